@@ -1,0 +1,9 @@
+# Configuration 1, 41 kg attached, thesis baseline valve settings
+# (section 5.4), multistep polynomial command.
+description: The pilot-operated check valve circuit (configuration 1) with 41 kg attached, before optimisation.
+circuit:
+  configuration: 1
+load:
+  attached_mass_kg: 41
+signal:
+  kind: multistep

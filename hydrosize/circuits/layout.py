@@ -1,0 +1,90 @@
+"""Index layout of the state, parameter and auxiliary-output vectors.
+
+The jitted kernels take flat float64 arrays (numba compiles module-level
+integer constants into the code, so named indices cost nothing). Everything
+is SI: m, m/s, Pa, m^3/s, kg, N.
+"""
+
+# --- state vector -----------------------------------------------------------
+# Configuration 1 uses the first five entries, configuration 2 all seven.
+X = 0        # piston position from mid-stroke, m (positive = extension)
+V = 1        # piston velocity, m/s
+P_A = 2      # cap-side chamber pressure, Pa (gauge)
+P_B = 3      # rod-side chamber pressure, Pa (gauge)
+Q_PUMP = 4   # pump displacement flow behind its first-order lag, m^3/s
+P_NA = 5     # configuration 2: pump-side line node 'a' (volume V_03), Pa
+P_NB = 6     # configuration 2: pump-side line node 'b' (volume V_04), Pa
+N_STATES_CONFIG1 = 5
+N_STATES_CONFIG2 = 7
+PRESSURE_STATES = (P_A, P_B, P_NA, P_NB)
+
+# --- parameter vector ---------------------------------------------------------
+CONFIGURATION = 0
+CAP_AREA = 1
+ROD_AREA = 2
+STROKE = 3
+VOLUME_A_MID = 4          # cap-side volume at mid-stroke (V_01), m^3
+VOLUME_B_MID = 5          # rod-side volume at mid-stroke (V_02), m^3
+MASS = 6                  # moving mass m = M_eq + M, kg
+BULK_MODULUS = 7
+DENSITY = 8
+DISCHARGE_COEFF = 9
+CHARGE_PRESSURE = 10
+CAVITATION_PRESSURE = 11  # below this the oil's stiffness falls off, Pa
+CAVITATION_KNEE = 12      # width of that fall-off, Pa
+PUMP_GAIN = 13
+PUMP_TAU = 14
+PUMP_DEAD_BAND = 15
+PUMP_LEAKAGE = 16
+LINE_VISCOUS = 17         # C_Tv, Pa s/m^3
+LINE_DRAG = 18            # C_Tl, Pa s^2/m^6
+LINE_VOLUME_A = 19        # V_03, configuration 2
+LINE_VOLUME_B = 20        # V_04, configuration 2
+FRICTION_VISCOUS = 21
+FRICTION_COULOMB_PRESSURE = 22
+FRICTION_PRELOAD = 23
+FRICTION_BREAKAWAY_RATIO = 24
+FRICTION_STRIBECK = 25
+FRICTION_REG_VELOCITY = 26
+LOAD_LAW = 27             # 0 none, 1 position spring, 2 constant force
+LOAD_STIFFNESS = 28       # c_m * M, N/m
+LOAD_CENTRE = 29          # x_c, m
+LOAD_FORCE = 30           # constant load, N
+END_STOP_STIFFNESS = 31
+END_STOP_DAMPING = 32
+ORIFICE_TRANSITION = 33   # laminar/turbulent transition pressure, Pa
+# POCV blocks: pilot ratio, cracking, full-open pressure, max area, area gain
+POCV_A = 34
+POCV_B = 39
+POCV_PILOT, POCV_CRACK, POCV_FULL, POCV_AMAX, POCV_GAIN = 0, 1, 2, 3, 4
+# CBV blocks: pilot ratio, cracking, area gain, max area, check cracking,
+# check area gain, check max area
+CBV_A = 44
+CBV_B = 51
+(CBV_PILOT, CBV_CRACK, CBV_GAIN, CBV_AMAX,
+ CBV_CHECK_CRACK, CBV_CHECK_GAIN, CBV_CHECK_AMAX) = 0, 1, 2, 3, 4, 5, 6
+RELIEF_SETTING = 58
+RELIEF_OVERRIDE = 59
+RELIEF_AMAX = 60
+PRESSURE_LIMIT_HIGH = 61  # divergence guard, Pa
+PRESSURE_LIMIT_LOW = 62
+N_PARAMS = 63
+
+# --- auxiliary outputs, computed alongside the derivative ----------------------
+ACCELERATION = 0
+P_PORT_A = 1              # pump port pressures (node plus line loss)
+P_PORT_B = 2
+Q_PORT_A = 3              # net flow out of pump port a (after leakage)
+LOAD = 4                  # F_L, N
+HYDRAULIC_FORCE = 5       # p_A A_a - p_B A_b, N
+AREA_POCV_A = 6
+AREA_POCV_B = 7
+AREA_CBV_A_PILOT = 8      # A_3
+AREA_CBV_A_CHECK = 9      # A_5
+AREA_CBV_B_PILOT = 10     # A_4
+AREA_CBV_B_CHECK = 11     # A_6
+AREA_RELIEF_A = 12
+AREA_RELIEF_B = 13
+Q_CHARGE = 14             # net flow drawn from the charge circuit, m^3/s
+FRICTION = 15
+N_AUX = 16

@@ -1,0 +1,110 @@
+"""From a validated spec to the flat parameter vector and initial state the
+kernels take."""
+import numpy as np
+
+from hydrosize.circuits import layout as L
+from hydrosize.circuits.components import load_force
+
+LOAD_LAWS = {"none": 0, "position_spring": 1, "constant": 2}
+# Guard against a diverged run: far beyond any relief setting, and below
+# absolute vacuum (the cavitation model keeps real runs above it).
+PRESSURE_LIMIT_HIGH_PA = 1.0e8
+PRESSURE_LIMIT_LOW_PA = -1.5e5
+
+STATE_NAMES = ("x", "v", "p_A", "p_B", "Q_pump", "p_a", "p_b")
+STATE_UNITS = ("m", "m/s", "Pa", "Pa", "m^3/s", "Pa", "Pa")
+
+
+def parameter_vector(circuit, load) -> np.ndarray:
+    """Parameter vector (see :mod:`hydrosize.circuits.layout`) of a circuit and load spec."""
+    p = np.zeros(L.N_PARAMS)
+    act = circuit.actuator
+    half = 0.5 * act.stroke_m
+    p[L.CONFIGURATION] = circuit.configuration
+    p[L.CAP_AREA] = act.cap_area_m2
+    p[L.ROD_AREA] = act.rod_side_area_m2
+    p[L.STROKE] = act.stroke_m
+    # Configuration 1 has no pump-side volume: its lines belong to the chambers.
+    line_a = circuit.lines.volume_a_m3 if circuit.configuration == 1 else 0.0
+    line_b = circuit.lines.volume_b_m3 if circuit.configuration == 1 else 0.0
+    p[L.VOLUME_A_MID] = act.dead_volume_a_m3 + line_a + act.cap_area_m2 * half
+    p[L.VOLUME_B_MID] = act.dead_volume_b_m3 + line_b + act.rod_side_area_m2 * half
+    p[L.MASS] = act.equivalent_mass_kg + load.attached_mass_kg
+    p[L.BULK_MODULUS] = circuit.fluid.bulk_modulus_pa
+    p[L.DENSITY] = circuit.fluid.density_kg_m3
+    p[L.DISCHARGE_COEFF] = circuit.orifice.discharge_coefficient
+    p[L.CHARGE_PRESSURE] = circuit.charge_pressure_pa
+    p[L.CAVITATION_PRESSURE] = circuit.fluid.cavitation_pressure_pa
+    p[L.CAVITATION_KNEE] = circuit.fluid.cavitation_knee_pa
+    p[L.PUMP_GAIN] = circuit.pump.flow_gain_m3_s_per_v
+    p[L.PUMP_TAU] = circuit.pump.time_constant_s
+    p[L.PUMP_DEAD_BAND] = circuit.pump.input_dead_band_v
+    p[L.PUMP_LEAKAGE] = circuit.pump.leakage_m3_s_per_pa
+    p[L.LINE_VISCOUS] = circuit.lines.viscous_coefficient_pa_s_per_m3
+    p[L.LINE_DRAG] = circuit.lines.drag_coefficient_pa_s2_per_m6
+    p[L.LINE_VOLUME_A] = circuit.lines.volume_a_m3
+    p[L.LINE_VOLUME_B] = circuit.lines.volume_b_m3
+    fr = circuit.friction
+    p[L.FRICTION_VISCOUS] = fr.viscous_n_s_per_m
+    p[L.FRICTION_COULOMB_PRESSURE] = fr.coulomb_pressure_coefficient_n_per_pa
+    p[L.FRICTION_PRELOAD] = fr.preload_n
+    p[L.FRICTION_BREAKAWAY_RATIO] = fr.breakaway_ratio
+    p[L.FRICTION_STRIBECK] = fr.stribeck_coefficient_s_per_m
+    p[L.FRICTION_REG_VELOCITY] = fr.regularisation_velocity_m_s
+    p[L.LOAD_LAW] = LOAD_LAWS[load.law]
+    p[L.LOAD_STIFFNESS] = load.coefficient_n_per_kg_m * load.attached_mass_kg
+    p[L.LOAD_CENTRE] = load.centre_position_m
+    p[L.LOAD_FORCE] = load.force_n
+    p[L.END_STOP_STIFFNESS] = circuit.end_stops.stiffness_n_per_m
+    p[L.END_STOP_DAMPING] = circuit.end_stops.damping_n_s_per_m
+    p[L.ORIFICE_TRANSITION] = circuit.orifice.transition_pressure_pa
+    for block, valve in ((L.POCV_A, circuit.pocv_a), (L.POCV_B, circuit.pocv_b)):
+        p[block + L.POCV_PILOT] = valve.pilot_ratio
+        p[block + L.POCV_CRACK] = valve.cracking_pressure_pa
+        p[block + L.POCV_FULL] = valve.full_open_pressure_pa
+        p[block + L.POCV_AMAX] = valve.max_area_m2
+        p[block + L.POCV_GAIN] = valve.area_gain_m2_per_pa
+    if circuit.configuration == 2:
+        for block, valve in ((L.CBV_A, circuit.cbv_a), (L.CBV_B, circuit.cbv_b)):
+            p[block + L.CBV_PILOT] = valve.pilot_ratio
+            p[block + L.CBV_CRACK] = valve.cracking_pressure_pa
+            p[block + L.CBV_GAIN] = valve.area_gain_m2_per_pa
+            p[block + L.CBV_AMAX] = valve.max_area_m2
+            p[block + L.CBV_CHECK_CRACK] = valve.check_cracking_pressure_pa
+            p[block + L.CBV_CHECK_GAIN] = valve.check_area_gain_m2_per_pa
+            p[block + L.CBV_CHECK_AMAX] = valve.check_max_area_m2
+    p[L.RELIEF_SETTING] = circuit.relief.setting_pa
+    p[L.RELIEF_OVERRIDE] = circuit.relief.override_pa
+    p[L.RELIEF_AMAX] = circuit.relief.max_area_m2
+    p[L.PRESSURE_LIMIT_HIGH] = PRESSURE_LIMIT_HIGH_PA
+    p[L.PRESSURE_LIMIT_LOW] = PRESSURE_LIMIT_LOW_PA
+    return p
+
+
+def initial_state(circuit, load, initial) -> np.ndarray:
+    """State at rest at ``initial.position_m``.
+
+    With ``pressures='equilibrium'`` the chamber pressures balance the load
+    (friction is zero at rest) with the lower of the two at charge
+    pressure, so a run starts without a start-up transient; pump-side nodes
+    sit at charge pressure.
+    """
+    n = L.N_STATES_CONFIG1 if circuit.configuration == 1 else L.N_STATES_CONFIG2
+    y = np.zeros(n)
+    pc = circuit.charge_pressure_pa
+    y[L.X] = initial.position_m
+    y[L.P_A] = y[L.P_B] = pc
+    if n > L.N_STATES_CONFIG1:
+        y[L.P_NA] = y[L.P_NB] = pc
+    if initial.pressures == "equilibrium":
+        a_cap = circuit.actuator.cap_area_m2
+        a_rod = circuit.actuator.rod_side_area_m2
+        force = load_force(initial.position_m, LOAD_LAWS[load.law],
+                           load.coefficient_n_per_kg_m * load.attached_mass_kg,
+                           load.centre_position_m, load.force_n)
+        if force >= pc * (a_cap - a_rod):
+            y[L.P_A] = (force + pc * a_rod) / a_cap
+        else:
+            y[L.P_B] = (pc * a_cap - force) / a_rod
+    return y
+

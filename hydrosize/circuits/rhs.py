@@ -1,0 +1,157 @@
+"""Right-hand side of the two circuits (thesis sections 3.1 and 3.2).
+
+One function serves both configurations (a switch on ``p[CONFIGURATION]``)
+so the integrator compiles once and numba's cache holds one kernel. Besides
+the state derivative it fills ``aux`` with the quantities engineers look at
+(acceleration, pump-port pressures, valve areas, ...), so the model is
+written once and the outputs can never disagree with the dynamics.
+
+Flow conventions: a POCV or relief flow is positive from its node into the
+charge line; the pump delivers ``Q_a`` out of port ``a`` and takes the same
+flow in at port ``b``; CBV flows are positive from ``a`` to ``A`` and from
+``B`` to ``b``.
+"""
+from numba import njit
+
+from hydrosize.circuits import layout as L
+from hydrosize.circuits.components import (
+    clipped_linear_area, dead_band, effective_bulk_modulus, end_stop_force,
+    friction_force, line_pressure_drop, load_force, orifice_flow,
+    pocv_area, pocv_effective_pressure, relief_area,
+)
+
+
+@njit(cache=True, inline="always")
+def _pocv(p_valve, p_pilot, p, block):
+    """Area and flow (node -> charge) of the POCV whose parameters start at ``block``."""
+    pc = p[L.CHARGE_PRESSURE]
+    pe = pocv_effective_pressure(p_valve, p_pilot, pc, p[block + L.POCV_PILOT])
+    area = pocv_area(pe, p[block + L.POCV_CRACK], p[block + L.POCV_FULL],
+                     p[block + L.POCV_AMAX], p[block + L.POCV_GAIN])
+    flow = orifice_flow(p[L.DISCHARGE_COEFF], area, p_valve - pc, p[L.DENSITY],
+                        p[L.ORIFICE_TRANSITION])
+    return area, flow
+
+
+@njit(cache=True, inline="always")
+def _relief(p_node, p):
+    """Area and flow (node -> charge) of a pressure-relief valve."""
+    area = relief_area(p_node, p[L.RELIEF_SETTING], p[L.RELIEF_OVERRIDE], p[L.RELIEF_AMAX])
+    flow = orifice_flow(p[L.DISCHARGE_COEFF], area, p_node - p[L.CHARGE_PRESSURE],
+                        p[L.DENSITY], p[L.ORIFICE_TRANSITION])
+    return area, flow
+
+
+@njit(cache=True, inline="always")
+def _cbv_areas(p_load, p_pilot, p_check_dp, p, block):
+    """Pilot-assisted throttling area (A_3/A_4, eqs. 3.19-3.21) and check
+    area (A_5/A_6, eq. 3.22) of one counterbalance valve."""
+    pe = p[block + L.CBV_PILOT] * p_pilot + p_load
+    pilot_area = clipped_linear_area(pe, p[block + L.CBV_CRACK], p[block + L.CBV_GAIN],
+                                     p[block + L.CBV_AMAX])
+    check_area = clipped_linear_area(p_check_dp, p[block + L.CBV_CHECK_CRACK],
+                                     p[block + L.CBV_CHECK_GAIN], p[block + L.CBV_CHECK_AMAX])
+    return pilot_area, check_area
+
+
+@njit(cache=True)
+def circuit_rhs(y, u_v, p, dydt, aux):
+    """Time derivative of the circuit state.
+
+    Parameters
+    ----------
+    y : ndarray
+        State (see :mod:`hydrosize.circuits.layout`), SI units.
+    u_v : float
+        Pump command, V.
+    p : ndarray
+        Parameter vector built by :func:`hydrosize.circuits.parameters.parameter_vector`.
+    dydt : ndarray
+        Output: the state derivative, same length as ``y``.
+    aux : ndarray
+        Output: auxiliary quantities, length ``layout.N_AUX``.
+    """
+    x = y[L.X]
+    v = y[L.V]
+    p_cap = y[L.P_A]
+    p_rod = y[L.P_B]
+    q_pump = y[L.Q_PUMP]
+    config2 = p[L.CONFIGURATION] == 2.0
+    rho = p[L.DENSITY]
+    cd = p[L.DISCHARGE_COEFF]
+    dp_tr = p[L.ORIFICE_TRANSITION]
+    a_cap = p[L.CAP_AREA]
+    a_rod = p[L.ROD_AREA]
+
+    # Pump (eq. 6.7 lag) with cross-port leakage between its two nodes.
+    if config2:
+        p_node_a = y[L.P_NA]
+        p_node_b = y[L.P_NB]
+    else:
+        p_node_a = p_cap
+        p_node_b = p_rod
+    dydt[L.Q_PUMP] = (p[L.PUMP_GAIN] * dead_band(u_v, p[L.PUMP_DEAD_BAND]) - q_pump) / p[L.PUMP_TAU]
+    q_port = q_pump - p[L.PUMP_LEAKAGE] * (p_node_a - p_node_b)
+
+    # POCVs and relief valves sit on the pump-side nodes, piloted crosswise.
+    area_pocv_a, q_pocv_a = _pocv(p_node_a, p_node_b, p, L.POCV_A)
+    area_pocv_b, q_pocv_b = _pocv(p_node_b, p_node_a, p, L.POCV_B)
+    area_rv_a, q_rv_a = _relief(p_node_a, p)
+    area_rv_b, q_rv_b = _relief(p_node_b, p)
+
+    # Chamber volumes change with position (eqs. 3.4a-b).
+    k_oil = p[L.BULK_MODULUS]
+    p_cav = p[L.CAVITATION_PRESSURE]
+    knee = p[L.CAVITATION_KNEE]
+    volume_cap = p[L.VOLUME_A_MID] + a_cap * x
+    volume_rod = p[L.VOLUME_B_MID] - a_rod * x
+    k_cap = effective_bulk_modulus(p_cap, k_oil, p_cav, knee)
+    k_rod = effective_bulk_modulus(p_rod, k_oil, p_cav, knee)
+
+    if config2:
+        # CBVs between the pump-side lines and the actuator (eqs. 3.13-3.24).
+        a3, a5 = _cbv_areas(p_cap, p_node_b, p_node_a - p_cap, p, L.CBV_A)
+        a4, a6 = _cbv_areas(p_rod, p_node_a, p_node_b - p_rod, p, L.CBV_B)
+        q_cbv_a = orifice_flow(cd, a3 + a5, p_node_a - p_cap, rho, dp_tr)
+        q_cbv_b = orifice_flow(cd, a4 + a6, p_rod - p_node_b, rho, dp_tr)
+        dydt[L.P_A] = k_cap / volume_cap * (q_cbv_a - a_cap * v)
+        dydt[L.P_B] = k_rod / volume_rod * (-q_cbv_b + a_rod * v)
+        k_na = effective_bulk_modulus(p_node_a, k_oil, p_cav, knee)
+        k_nb = effective_bulk_modulus(p_node_b, k_oil, p_cav, knee)
+        dydt[L.P_NA] = k_na / p[L.LINE_VOLUME_A] * (q_port - q_pocv_a - q_rv_a - q_cbv_a)
+        dydt[L.P_NB] = k_nb / p[L.LINE_VOLUME_B] * (-q_port - q_pocv_b - q_rv_b + q_cbv_b)
+    else:
+        a3 = a4 = a5 = a6 = 0.0
+        dydt[L.P_A] = k_cap / volume_cap * (q_port - q_pocv_a - q_rv_a - a_cap * v)
+        dydt[L.P_B] = k_rod / volume_rod * (-q_port - q_pocv_b - q_rv_b + a_rod * v)
+
+    # Piston and load (eq. 3.1).
+    hydraulic = p_cap * a_cap - p_rod * a_rod
+    friction = friction_force(v, p_cap, p_rod, p[L.FRICTION_VISCOUS],
+                              p[L.FRICTION_COULOMB_PRESSURE], p[L.FRICTION_PRELOAD],
+                              p[L.FRICTION_BREAKAWAY_RATIO], p[L.FRICTION_STRIBECK],
+                              p[L.FRICTION_REG_VELOCITY])
+    load = load_force(x, p[L.LOAD_LAW], p[L.LOAD_STIFFNESS], p[L.LOAD_CENTRE], p[L.LOAD_FORCE])
+    stop = end_stop_force(x, v, 0.5 * p[L.STROKE], p[L.END_STOP_STIFFNESS], p[L.END_STOP_DAMPING])
+    acceleration = (hydraulic - friction - load + stop) / p[L.MASS]
+    dydt[L.X] = v
+    dydt[L.V] = acceleration
+
+    # Pump-port pressures: the node plus the line loss of the pump flow.
+    dp_line = line_pressure_drop(q_port, p[L.LINE_VISCOUS], p[L.LINE_DRAG])
+    aux[L.ACCELERATION] = acceleration
+    aux[L.P_PORT_A] = p_node_a + dp_line
+    aux[L.P_PORT_B] = p_node_b - dp_line
+    aux[L.Q_PORT_A] = q_port
+    aux[L.LOAD] = load
+    aux[L.HYDRAULIC_FORCE] = hydraulic
+    aux[L.AREA_POCV_A] = area_pocv_a
+    aux[L.AREA_POCV_B] = area_pocv_b
+    aux[L.AREA_CBV_A_PILOT] = a3
+    aux[L.AREA_CBV_A_CHECK] = a5
+    aux[L.AREA_CBV_B_PILOT] = a4
+    aux[L.AREA_CBV_B_CHECK] = a6
+    aux[L.AREA_RELIEF_A] = area_rv_a
+    aux[L.AREA_RELIEF_B] = area_rv_b
+    aux[L.Q_CHARGE] = -(q_pocv_a + q_pocv_b + q_rv_a + q_rv_b)
+    aux[L.FRICTION] = friction

@@ -1,0 +1,159 @@
+"""Jitted fixed-step integration of the circuit right-hand side.
+
+The classical fourth-order Runge-Kutta method. It was chosen by
+measurement over a linearly implicit alternative (the L-stable ROS2
+Rosenbrock-W method): the valve laws of chapter 3 have kinks (a valve
+cracking open) and jumps (eq. 3.10 at p_max), and a Rosenbrock step whose
+Jacobian was taken before a valve opened behaves like an explicit step on
+the mode the opening creates; on the shipped cases it diverged at steps
+where RK4 was stable, and converged no faster (docs/benchmarks.md). The
+step is therefore set by the stiffest open valve: see docs/model.md.
+
+The command ``u`` is sampled on the step grid and interpolated linearly at
+the half-step. The integrator records the state, the command and the
+auxiliary outputs every ``record_every`` steps, and stops at the first step
+whose state is not finite or whose pressures leave the physical limits,
+returning where and why.
+"""
+import math
+
+import numpy as np
+from numba import njit
+
+from hydrosize.circuits import layout as L
+from hydrosize.circuits.rhs import circuit_rhs
+
+STATUS_OK = 0
+STATUS_NOT_FINITE = 1
+STATUS_PRESSURE_HIGH = 2
+STATUS_PRESSURE_LOW = 3
+
+
+@njit(cache=True)
+def command_at(u_grid, step_s, t_s):
+    """Linear interpolation of the command sampled every ``step_s`` at time ``t_s``."""
+    position = t_s / step_s
+    k = int(position)
+    if k >= u_grid.shape[0] - 1:
+        return u_grid[u_grid.shape[0] - 1]
+    if k < 0:
+        return u_grid[0]
+    w = position - k
+    return (1.0 - w) * u_grid[k] + w * u_grid[k + 1]
+
+
+@njit(cache=True)
+def _rk4_step(y, u0, u_half, u1, h, p, k1, k2, k3, k4, tmp, aux):
+    n = y.shape[0]
+    circuit_rhs(y, u0, p, k1, aux)
+    for i in range(n):
+        tmp[i] = y[i] + 0.5 * h * k1[i]
+    circuit_rhs(tmp, u_half, p, k2, aux)
+    for i in range(n):
+        tmp[i] = y[i] + 0.5 * h * k2[i]
+    circuit_rhs(tmp, u_half, p, k3, aux)
+    for i in range(n):
+        tmp[i] = y[i] + h * k3[i]
+    circuit_rhs(tmp, u1, p, k4, aux)
+    for i in range(n):
+        y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@njit(cache=True)
+def _check_state(y, p):
+    """(status, index of the offending state) of a state after a step."""
+    for i in range(y.shape[0]):
+        if not math.isfinite(y[i]):
+            return STATUS_NOT_FINITE, i
+    for i in range(L.P_A, y.shape[0]):
+        if i == L.Q_PUMP:
+            continue
+        if y[i] > p[L.PRESSURE_LIMIT_HIGH]:
+            return STATUS_PRESSURE_HIGH, i
+        if y[i] < p[L.PRESSURE_LIMIT_LOW]:
+            return STATUS_PRESSURE_LOW, i
+    return STATUS_OK, -1
+
+
+@njit(cache=True)
+def integrate(y0, p, u_grid, step_s, n_steps, record_every):
+    """Integrate the circuit from ``y0`` for ``n_steps`` RK4 steps of ``step_s``.
+
+    Parameters
+    ----------
+    y0 : ndarray
+        Initial state (length 5 or 7, by configuration).
+    p : ndarray
+        Parameter vector.
+    u_grid : ndarray
+        Command in volts at ``k * step_s``, ``k = 0 .. n_steps``.
+    step_s : float
+        Fixed step, s.
+    n_steps : int
+        Number of steps.
+    record_every : int
+        Record every this many steps (the output period over the step).
+
+    Returns
+    -------
+    status : int
+        ``STATUS_OK`` or the reason the run stopped.
+    n_recorded : int
+        Rows of ``states``, ``aux`` and ``u_out`` filled.
+    failed_state : int
+        Index of the state that failed (``-1`` if none).
+    failed_time_s : float
+        Time at the end of the failed step (``nan`` if none).
+    last_good : ndarray
+        The state before the failed step (the final state if none failed).
+    failed : ndarray
+        The state after the failed step (the final state if none failed).
+    states, aux_out, u_out : ndarray
+        Recorded states, auxiliary outputs and commands.
+    """
+    n = y0.shape[0]
+    n_out = n_steps // record_every + 1
+    states = np.empty((n_out, n))
+    aux_out = np.empty((n_out, L.N_AUX))
+    u_out = np.empty(n_out)
+    y = y0.copy()
+    last_good = y0.copy()
+    k1 = np.empty(n)
+    k2 = np.empty(n)
+    k3 = np.empty(n)
+    k4 = np.empty(n)
+    tmp = np.empty(n)
+    aux = np.empty(L.N_AUX)
+
+    circuit_rhs(y, u_grid[0], p, k1, aux)
+    states[0, :] = y
+    aux_out[0, :] = aux
+    u_out[0] = u_grid[0]
+    row = 1
+    for step in range(n_steps):
+        u0 = u_grid[step]
+        u1 = u_grid[step + 1]
+        u_half = 0.5 * (u0 + u1)
+        for i in range(n):
+            last_good[i] = y[i]
+        _rk4_step(y, u0, u_half, u1, step_s, p, k1, k2, k3, k4, tmp, aux)
+        status, bad = _check_state(y, p)
+        if status != STATUS_OK:
+            return status, row, bad, (step + 1) * step_s, last_good, y, states, aux_out, u_out
+        if (step + 1) % record_every == 0:
+            circuit_rhs(y, u1, p, k1, aux)
+            states[row, :] = y
+            aux_out[row, :] = aux
+            u_out[row] = u1
+            row += 1
+    return STATUS_OK, row, -1, math.nan, y, y, states, aux_out, u_out
+
+
+@njit(cache=True)
+def rhs_at(t_s, y, p, u_grid, step_s):
+    """The circuit derivative at time ``t_s`` with the interpolated command,
+    for reference solvers such as ``scipy.integrate.solve_ivp``."""
+    dydt = np.empty(y.shape[0])
+    aux = np.empty(L.N_AUX)
+    circuit_rhs(y, command_at(u_grid, step_s, t_s), p, dydt, aux)
+    return dydt

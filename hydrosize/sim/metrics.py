@@ -1,0 +1,44 @@
+"""Quantities derived from a run: jerk and its RMS (eq. 5.4), quadrants (section 4)."""
+import numpy as np
+from scipy import signal as sps
+
+
+def jerk(acceleration_m_s2, sample_rate_hz, filter_kind="butterworth", cutoff_hz=50.0, order=2):
+    """Jerk, m/s^3, from acceleration sampled at ``sample_rate_hz``.
+
+    The acceleration (exact, from the state derivative) is low-passed by a
+    zero-phase Butterworth filter (``filter_kind='butterworth'``; forward and
+    backward, so no lag) and differentiated by second-order central
+    differences (one-sided at the ends).
+    """
+    a = np.asarray(acceleration_m_s2, dtype=float)
+    if filter_kind == "butterworth" and a.size > 3 * (order + 1):
+        sos = sps.butter(order, cutoff_hz, fs=sample_rate_hz, output="sos")
+        a = sps.sosfiltfilt(sos, a)
+    if a.size < 2:
+        return np.zeros_like(a)
+    return np.gradient(a, 1.0 / sample_rate_hz)
+
+
+def rms(values) -> float:
+    """Root mean square over the samples (eq. 5.4)."""
+    values = np.asarray(values, dtype=float)
+    return float(np.sqrt(np.mean(values ** 2))) if values.size else 0.0
+
+
+def quadrants(v_m_s, load_n, hydraulic_force_n, rest_velocity_m_s):
+    """Operating quadrant per sample: 1-4 as in section 4, 0 at rest.
+
+    1: extension, resistive; 2: extension, assistive; 3: retraction,
+    resistive; 4: retraction, assistive. Resistive when the load F_L has
+    the sign of the velocity; where F_L is zero (no load law, or no mass)
+    the hydraulic force decides: the pump drives the motion (resistive)
+    when the pressure force has the velocity's sign.
+    """
+    v = np.asarray(v_m_s, dtype=float)
+    reference = np.where(np.asarray(load_n) != 0.0, load_n, hydraulic_force_n)
+    resistive = np.sign(reference) == np.sign(v)
+    extending = v > 0
+    quadrant = np.where(extending, np.where(resistive, 1, 2), np.where(resistive, 3, 4))
+    quadrant[np.abs(v) < rest_velocity_m_s] = 0
+    return quadrant.astype(np.int8)

@@ -1,0 +1,150 @@
+"""Compose circuit, load, signal and solver into a simulation (layer 2).
+
+>>> from hydrosize import load_case, simulate
+>>> result = simulate(load_case("configs/cbv_high_load.yaml"))   # doctest: +SKIP
+>>> result.rms_jerk                                               # doctest: +SKIP
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hydrosize.circuits import layout as L
+from hydrosize.circuits.parameters import (STATE_NAMES, initial_state, parameter_vector)
+from hydrosize.errors import SimulationDiverged
+from hydrosize.sim import metrics, signals
+from hydrosize.sim.integrate import STATUS_NOT_FINITE, STATUS_OK, STATUS_PRESSURE_HIGH, integrate
+from hydrosize.specs import CaseSpec, LoadedCase
+
+# Valve opening areas saved per configuration: name -> aux index.
+VALVES = {
+    1: {"pocv_a": L.AREA_POCV_A, "pocv_b": L.AREA_POCV_B,
+        "relief_a": L.AREA_RELIEF_A, "relief_b": L.AREA_RELIEF_B},
+    2: {"pocv_a": L.AREA_POCV_A, "pocv_b": L.AREA_POCV_B,
+        "cbv_a_pilot": L.AREA_CBV_A_PILOT, "cbv_a_check": L.AREA_CBV_A_CHECK,
+        "cbv_b_pilot": L.AREA_CBV_B_PILOT, "cbv_b_check": L.AREA_CBV_B_CHECK,
+        "relief_a": L.AREA_RELIEF_A, "relief_b": L.AREA_RELIEF_B},
+}
+
+# Saved series and their units, in artefact order.
+SERIES_UNITS = {
+    "t": "s", "u": "V", "x": "m", "v": "m/s", "a": "m/s^2", "jerk": "m/s^3",
+    "p_A": "Pa", "p_B": "Pa", "p_a": "Pa", "p_b": "Pa", "Q_pump": "m^3/s",
+    "Q_charge": "m^3/s", "F_load": "N", "quadrant": "1",
+}
+
+
+@dataclass
+class SimulationResult:
+    """Time histories of one run (SI units), sampled at the output rate.
+
+    ``p_A``/``p_B`` are the actuator chambers, ``p_a``/``p_b`` the pump
+    ports, ``Q_pump`` the net flow out of port a, ``Q_charge`` the net flow
+    drawn from the charge circuit, ``valves`` the opening area of each
+    valve (m^2), ``quadrant`` 1-4 (section 4) or 0 at rest.
+    """
+
+    t: np.ndarray
+    u: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    jerk: np.ndarray
+    p_A: np.ndarray
+    p_B: np.ndarray
+    p_a: np.ndarray
+    p_b: np.ndarray
+    Q_pump: np.ndarray
+    Q_charge: np.ndarray
+    F_load: np.ndarray
+    quadrant: np.ndarray
+    valves: dict = field(default_factory=dict)
+    configuration: int = 1
+    rms_jerk: float = float("nan")
+    wall_time_s: float = float("nan")
+
+    def series(self) -> dict:
+        """The saved series by name, in :data:`SERIES_UNITS` order."""
+        return {name: getattr(self, name) for name in SERIES_UNITS}
+
+
+def command_grid(signal_spec, step_s, base_dir=None):
+    """The command sampled on the step grid, and the number of steps."""
+    duration = signals.duration_s(signal_spec, base_dir)
+    n_steps = max(1, int(round(duration / step_s)))
+    t = np.arange(n_steps + 1) * step_s
+    return signals.sample(signal_spec, t, base_dir), n_steps
+
+
+def run_kernel(params, y0, u_grid, step_s, n_steps, record_every):
+    """Integrate and raise :class:`SimulationDiverged` if the run left the physical domain.
+
+    Returns the recorded ``(states, aux, u)`` arrays.
+    """
+    status, rows, bad, t_fail, last, failed, states, aux, u = integrate(
+        np.ascontiguousarray(y0, dtype=float), params, np.ascontiguousarray(u_grid, dtype=float),
+        float(step_s), int(n_steps), int(record_every))
+    if status != STATUS_OK:
+        reason = {STATUS_NOT_FINITE: "is not finite",
+                  STATUS_PRESSURE_HIGH: f"exceeds {params[L.PRESSURE_LIMIT_HIGH]:.3g} Pa"}.get(
+            status, f"is below {params[L.PRESSURE_LIMIT_LOW]:.3g} Pa")
+        named = dict(zip(STATE_NAMES, last))
+        raise SimulationDiverged(t_fail, STATE_NAMES[bad], failed[bad], reason, named)
+    return states[:rows], aux[:rows], u[:rows]
+
+
+def simulate(case, base_dir=None) -> SimulationResult:
+    """Simulate a case.
+
+    Parameters
+    ----------
+    case : LoadedCase or CaseSpec
+        The validated spec (a :class:`LoadedCase` also gives the folder that
+        relative paths in the spec are taken from).
+    base_dir : path-like, optional
+        Folder for relative paths when ``case`` is a bare :class:`CaseSpec`.
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    SimulationDiverged
+        The state became non-finite or a pressure left the physical limits;
+        the message names the time and the state.
+    """
+    if isinstance(case, LoadedCase):
+        spec, base_dir = case.spec, case.base_dir
+    else:
+        spec = case
+    assert isinstance(spec, CaseSpec)
+    params = parameter_vector(spec.circuit, spec.load)
+    y0 = initial_state(spec.circuit, spec.load, spec.initial)
+    u_grid, n_steps = command_grid(spec.signal, spec.step_s, base_dir)
+    started = time.perf_counter()
+    step_s = spec.step_s
+    states, aux, u = run_kernel(params, y0, u_grid, step_s, n_steps, spec.record_every)
+    wall = time.perf_counter() - started
+    return _result(spec, states, aux, u, wall)
+
+
+def _result(spec, states, aux, u, wall_time_s) -> SimulationResult:
+    m = spec.metrics
+    rate = spec.solver.output_rate_hz
+    t = np.arange(states.shape[0]) / rate
+    a = aux[:, L.ACCELERATION]
+    j = metrics.jerk(a, rate, m.jerk_filter, m.jerk_cutoff_hz, m.jerk_filter_order)
+    configuration = spec.circuit.configuration
+    return SimulationResult(
+        t=t, u=u, x=states[:, L.X], v=states[:, L.V], a=a, jerk=j,
+        p_A=states[:, L.P_A], p_B=states[:, L.P_B],
+        p_a=aux[:, L.P_PORT_A], p_b=aux[:, L.P_PORT_B],
+        Q_pump=aux[:, L.Q_PORT_A], Q_charge=aux[:, L.Q_CHARGE], F_load=aux[:, L.LOAD],
+        quadrant=metrics.quadrants(states[:, L.V], aux[:, L.LOAD], aux[:, L.HYDRAULIC_FORCE],
+                                   m.rest_velocity_m_s),
+        valves={name: aux[:, index].copy() for name, index in VALVES[configuration].items()},
+        configuration=configuration, rms_jerk=metrics.rms(j), wall_time_s=wall_time_s,
+    )
