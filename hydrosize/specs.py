@@ -60,7 +60,7 @@ class PumpSpec(_Section):
     flow_gain_m3_s_per_v: float = Field(105e-6, gt=0, le=1e-2, description="k_pmp, pump flow per volt, m^3/s/V (Table 4.2).")
     time_constant_s: float = Field(0.03, gt=0, le=10, description="Swash-plate lag tau_p, s (not given in the thesis; docs/model.md).")
     input_dead_band_v: float = Field(0.0, ge=0, le=10, description="Dead band before the pump, V (experiments: 1.82 V; 0 = off).")
-    leakage_m3_s_per_pa: float = Field(2e-12, ge=0, le=1e-9, description="Cross-port internal leakage, m^3/s/Pa (docs/model.md).")
+    leakage_m3_s_per_pa: float = Field(1e-12, ge=0, le=1e-9, description="Cross-port internal leakage, m^3/s/Pa (docs/model.md).")
 
 
 class LinesSpec(_Section):

@@ -1,6 +1,5 @@
 """Quantities derived from a run: jerk and its RMS (eq. 5.4), quadrants (section 4)."""
 import numpy as np
-from scipy import signal as sps
 
 
 def jerk(acceleration_m_s2, sample_rate_hz, filter_kind="butterworth", cutoff_hz=50.0, order=2):
@@ -13,6 +12,8 @@ def jerk(acceleration_m_s2, sample_rate_hz, filter_kind="butterworth", cutoff_hz
     """
     a = np.asarray(acceleration_m_s2, dtype=float)
     if filter_kind == "butterworth" and a.size > 3 * (order + 1):
+        from scipy import signal as sps  # imported here: it costs ~0.8 s at start-up
+
         sos = sps.butter(order, cutoff_hz, fs=sample_rate_hz, output="sos")
         a = sps.sosfiltfilt(sos, a)
     if a.size < 2:

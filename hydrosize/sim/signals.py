@@ -7,7 +7,6 @@ sample, as the rig's controller did for the pump's 1.82 V dead zone.
 from pathlib import Path
 
 import numpy as np
-from scipy import signal as sps
 
 from hydrosize.errors import SpecError
 
@@ -121,6 +120,8 @@ def chirp_noise(t_s, spec):
     rng = np.random.default_rng(spec.noise_seed)
     white = rng.standard_normal(n)
     cutoff_hz = spec.omega_max_rad_s / (2 * np.pi)
+    from scipy import signal as sps  # imported here: it costs ~0.8 s at start-up
+
     sos = sps.butter(2, cutoff_hz, fs=CHIRP_NOISE_RATE_HZ, output="sos")
     coloured = sps.sosfilt(sos, white)
     coloured /= np.sqrt(np.mean(coloured ** 2))

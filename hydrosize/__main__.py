@@ -1,0 +1,1 @@
+from hydrosize.cli import app; app()

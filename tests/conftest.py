@@ -1,0 +1,59 @@
+"""Shared helpers: build specs in code, run them jitted or as plain Python."""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hydrosize.simulation import simulate
+from hydrosize.specs import CaseSpec
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = ROOT / "configs"
+SHARED = ROOT.parent / "shared"
+
+
+def make_spec(configuration=1, mass_kg=245.0, signal=None, **sections) -> CaseSpec:
+    """A case spec from plain dicts, thesis defaults elsewhere."""
+    data = {"circuit": {"configuration": configuration, **sections.pop("circuit", {})},
+            "load": {"attached_mass_kg": mass_kg, **sections.pop("load", {})},
+            "signal": signal or {"kind": "step", "amplitude_v": 2.0, "start_s": 0.05, "duration_s": 1.0}}
+    data.update(sections)
+    return CaseSpec.model_validate(data)
+
+
+_PLAIN_PYTHON_RUNNER = """
+import json, sys
+import numpy as np
+from hydrosize.simulation import simulate
+from hydrosize.specs import CaseSpec
+spec = CaseSpec.model_validate(json.loads(sys.argv[1]))
+r = simulate(spec)
+np.savez(sys.argv[2], **r.series(), rms_jerk=r.rms_jerk)
+"""
+
+
+class _Series:
+    def __init__(self, data):
+        self.__dict__.update({k: data[k] for k in data.files})
+
+
+def run(spec: CaseSpec, backend: str = "jit", tmp_path=None):
+    """Simulate ``spec`` with the jitted kernels, or as plain Python
+    (``NUMBA_DISABLE_JIT=1`` in a subprocess, since numba reads it at import)."""
+    if backend == "jit":
+        return simulate(spec)
+    out = Path(tmp_path) / "plain.npz"
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
+    subprocess.run([sys.executable, "-c", _PLAIN_PYTHON_RUNNER, json.dumps(spec.model_dump(mode="json")),
+                    str(out)], check=True, env=env, cwd=ROOT)
+    return _Series(np.load(out))
+
+
+@pytest.fixture(params=["jit", "python"])
+def backend(request):
+    """Both paths of the kernels: numba-compiled and plain Python."""
+    return request.param
