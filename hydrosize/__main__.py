@@ -1,1 +1,4 @@
-from hydrosize.cli import app; app()
+"""Run the command line as ``python -m hydrosize``."""
+from hydrosize.cli import app
+
+app()

@@ -1,0 +1,1 @@
+"""Circuit models: component laws, the two circuits' right-hand side, parameter vectors."""

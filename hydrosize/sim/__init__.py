@@ -1,0 +1,1 @@
+"""Simulation kernels and helpers: the fixed-step integrator, signals, metrics."""

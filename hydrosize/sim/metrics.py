@@ -8,7 +8,7 @@ def jerk(acceleration_m_s2, sample_rate_hz, filter_kind="butterworth", cutoff_hz
     The acceleration (exact, from the state derivative) is low-passed by a
     zero-phase Butterworth filter (``filter_kind='butterworth'``; forward and
     backward, so no lag) and differentiated by second-order central
-    differences (one-sided at the ends).
+    differences (second-order one-sided at the ends).
     """
     a = np.asarray(acceleration_m_s2, dtype=float)
     if filter_kind == "butterworth" and a.size > 3 * (order + 1):
@@ -18,7 +18,7 @@ def jerk(acceleration_m_s2, sample_rate_hz, filter_kind="butterworth", cutoff_hz
         a = sps.sosfiltfilt(sos, a)
     if a.size < 2:
         return np.zeros_like(a)
-    return np.gradient(a, 1.0 / sample_rate_hz)
+    return np.gradient(a, 1.0 / sample_rate_hz, edge_order=2)
 
 
 def rms(values) -> float:
