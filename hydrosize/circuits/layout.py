@@ -16,7 +16,6 @@ P_NA = 5     # configuration 2: pump-side line node 'a' (volume V_03), Pa
 P_NB = 6     # configuration 2: pump-side line node 'b' (volume V_04), Pa
 N_STATES_CONFIG1 = 5
 N_STATES_CONFIG2 = 7
-PRESSURE_STATES = (P_A, P_B, P_NA, P_NB)
 
 # --- parameter vector ---------------------------------------------------------
 CONFIGURATION = 0

@@ -12,7 +12,6 @@ PRESSURE_LIMIT_HIGH_PA = 1.0e8
 PRESSURE_LIMIT_LOW_PA = -1.5e5
 
 STATE_NAMES = ("x", "v", "p_A", "p_B", "Q_pump", "p_a", "p_b")
-STATE_UNITS = ("m", "m/s", "Pa", "Pa", "m^3/s", "Pa", "Pa")
 
 
 def parameter_vector(circuit, load) -> np.ndarray:
