@@ -1,0 +1,209 @@
+"""MNM: a globalised, bounded Nelder–Mead with deterministic restarts.
+
+The method of the thesis's section 5.3 (eqs. 5.8–5.14), which cites it as
+its ref. [21]: the Guin-augmented Nelder–Mead (trial points are kept in the
+box; Guin 1968, "Modification of the complex method of constrained
+optimization", Comput. J. 10) globalised by restarts that exploit the
+simple-bound search space, as in the globalised bounded Nelder–Mead family
+of Luersen & Le Riche (2004, "Globalized Nelder–Mead method for
+engineering optimization", Comput. Struct. 82). The thesis's reference
+list is not in the source we have; the algorithm here is the thesis's
+equations as printed, read as follows (see ``docs/optimize.md``):
+
+1. First run: the simplex has vertex 0 at the box centroid ``X_c`` and
+   vertex ``i`` at ``X_c + beta_i e_i``, ``|beta_i| = (x_max - x_min)_i /
+   beta_B``, ``beta_1`` negative and the others positive (eqs. 5.9–5.10).
+2. A bounded Nelder–Mead (reflection, expansion, outside and inside
+   contraction, shrink) runs to a local minimiser ``X_0``; every trial point
+   is clipped onto the box.
+3. ``X_0`` is projected onto ``2^n`` points, one per box vertex ``V_k``:
+   ``P_k = X_c + (V_k - X_0)/2`` (eqs. 5.11–5.13: the box translated to the
+   origin, halved, translated back). All lie in the box. They are evaluated
+   together (a batch for the workers).
+4. The next start ``P_0`` is the best projected point not already in the
+   memory vector of earlier starts; its simplex opens toward the centroid:
+   ``beta_i < 0`` where ``P_0`` exceeds ``X_c``, ``> 0`` elsewhere (eq. 5.14).
+5. Stop at the target value, at the restart limit (``max_restarts`` local
+   runs in all, the first included; the thesis used 15), when the budget is
+   spent, or when every projected point is already in the memory. The
+   result is the best point evaluated.
+"""
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from hydrosize.optimize.evaluator import Evaluator, StopOptimisation
+
+MAX_DIMENSIONS = 16  # 2^n projections a restart: 65 536 at n = 16
+
+
+def box_vertices(lower, upper) -> np.ndarray:
+    """The ``2^n`` vertices of the box, one per row (eq. 5.8)."""
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    corners = np.array(list(itertools.product((0, 1), repeat=lower.size)), dtype=bool)
+    return np.where(corners, upper, lower)
+
+
+def project_onto_vertices(x0, lower, upper) -> np.ndarray:
+    """The ``2^n`` projected points ``X_c + (V_k - x0)/2`` (eqs. 5.11–5.13)."""
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    centre = 0.5 * (lower + upper)
+    points = centre + 0.5 * (box_vertices(lower, upper) - np.asarray(x0, float))
+    return np.clip(points, lower, upper)  # exact in real arithmetic; clip the rounding
+
+
+def initial_simplex(start, lower, upper, beta_b, first_run: bool) -> np.ndarray:
+    """Simplex of eqs. 5.9–5.10 (first run) or 5.9 with 5.14 (restarts)."""
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    centre = 0.5 * (lower + upper)
+    steps = (upper - lower) / beta_b
+    if first_run:
+        signs = np.ones_like(steps)
+        signs[0] = -1.0
+    else:
+        signs = np.where(start > centre, -1.0, 1.0)
+    simplex = np.tile(np.asarray(start, float), (steps.size + 1, 1))
+    simplex[1:] += np.diag(signs * steps)
+    return np.clip(simplex, lower, upper)
+
+
+def nelder_mead_bounded(evaluator: Evaluator, simplex, values=None, *, xatol=1e-8, fatol=1e-10,
+                        max_local_evals=None, adaptive=False):
+    """Bounded Nelder–Mead from ``simplex`` (``(n+1, n)``), trial points clipped to the box.
+
+    Parameters
+    ----------
+    evaluator : Evaluator
+        Counts, bounds and batches the evaluations.
+    simplex : ndarray
+        The starting simplex, one vertex per row.
+    values : ndarray, optional
+        Objective at the vertices, if already known.
+    xatol : float
+        Converged when every vertex lies within ``xatol`` of the best, per
+        coordinate, as a fraction of the box width ...
+    fatol : float
+        ... and the vertices' objective values lie within ``fatol`` of the best.
+    max_local_evals : int, optional
+        Evaluation cap for this run (default ``200 n``).
+    adaptive : bool
+        Dimension-dependent coefficients (Gao & Han 2012), better for n > 5.
+
+    Returns
+    -------
+    x : ndarray
+        The best vertex.
+    fun : float
+        Its objective.
+    nit : int
+        Iterations.
+    """
+    lower, upper = evaluator.lower, evaluator.upper
+    width = upper - lower
+    simplex = np.array(simplex, dtype=float)
+    n = simplex.shape[1]
+    if adaptive:
+        alpha, gamma, rho, sigma = 1.0, 1.0 + 2.0 / n, 0.75 - 0.5 / n, 1.0 - 1.0 / n
+    else:
+        alpha, gamma, rho, sigma = 1.0, 2.0, 0.5, 0.5
+    max_local_evals = max_local_evals or 200 * n
+    f = evaluator.batch(simplex) if values is None else np.array(values, dtype=float)
+    first = evaluator.nfev
+    nit = 0
+
+    def clip(point):
+        return np.clip(point, lower, upper)
+
+    while True:
+        order = np.argsort(f, kind="stable")
+        simplex, f = simplex[order], f[order]
+        spread_x = np.max(np.abs(simplex[1:] - simplex[0]) / width)
+        spread_f = np.max(np.abs(f[1:] - f[0])) if np.isfinite(f).all() else np.inf
+        if (spread_x <= xatol and spread_f <= fatol) or evaluator.nfev - first >= max_local_evals:
+            break
+        nit += 1
+        centroid = simplex[:-1].mean(axis=0)
+        direction = centroid - simplex[-1]
+        reflected = clip(centroid + alpha * direction)
+        expanded = clip(centroid + alpha * gamma * direction)
+        outside = clip(centroid + alpha * rho * direction)
+        inside = clip(centroid - rho * direction)
+        f_reflected = evaluator.one(reflected, prefetch=(expanded, inside, outside))
+        if f_reflected < f[0]:
+            f_expanded = evaluator.one(expanded)
+            if f_expanded < f_reflected:
+                simplex[-1], f[-1] = expanded, f_expanded
+            else:
+                simplex[-1], f[-1] = reflected, f_reflected
+            continue
+        if f_reflected < f[-2]:
+            simplex[-1], f[-1] = reflected, f_reflected
+            continue
+        if f_reflected < f[-1]:
+            f_outside = evaluator.one(outside)
+            if f_outside <= f_reflected:
+                simplex[-1], f[-1] = outside, f_outside
+                continue
+        else:
+            f_inside = evaluator.one(inside)
+            if f_inside < f[-1]:
+                simplex[-1], f[-1] = inside, f_inside
+                continue
+        simplex[1:] = clip(simplex[0] + sigma * (simplex[1:] - simplex[0]))
+        f[1:] = evaluator.batch(simplex[1:])
+    return simplex[0].copy(), float(f[0]), nit
+
+
+def mnm(evaluator: Evaluator, *, beta_b=4.0, max_restarts=15, xatol=1e-8, fatol=1e-10,
+        max_local_evals=None, adaptive=False):
+    """Run MNM on ``evaluator``'s box; stop as the module docstring says.
+
+    Parameters
+    ----------
+    evaluator : Evaluator
+        The bounded, counted objective.
+    beta_b : float
+        Simplex-size coefficient beta_B of eq. 5.10: edges are the box width over it.
+    max_restarts : int
+        Local runs in all, the first from the centroid included.
+    xatol, fatol, max_local_evals, adaptive
+        Each local run's stopping rule and coefficients (:func:`nelder_mead_bounded`).
+
+    Returns
+    -------
+    message : str
+        Why MNM stopped.
+    """
+    lower, upper = evaluator.lower, evaluator.upper
+    n = lower.size
+    if n > MAX_DIMENSIONS:
+        raise ValueError(f"MNM projects onto 2^n box vertices; n = {n} exceeds {MAX_DIMENSIONS}")
+    centre = 0.5 * (lower + upper)
+    tolerance = 1e-12 * (upper - lower)
+    memory = []
+    start = centre.copy()
+    for run in range(max_restarts):
+        evaluator.begin_run(start, "nelder-mead")
+        memory.append(start)
+        simplex = initial_simplex(start, lower, upper, beta_b, first_run=run == 0)
+        x0, f0, nit = nelder_mead_bounded(evaluator, simplex, xatol=xatol, fatol=fatol,
+                                          max_local_evals=max_local_evals, adaptive=adaptive)
+        evaluator.end_run(x0, f0, nit)
+        if run == max_restarts - 1:
+            return f"restart limit of {max_restarts} local runs reached"
+        projected = project_onto_vertices(x0, lower, upper)
+        # The projections belong to the run they start.
+        evaluator.begin_run(x0, "projection")
+        values = evaluator.batch(projected)
+        best = int(np.argmin(values))
+        evaluator.end_run(projected[best], values[best], 0)
+        start = None
+        for k in np.argsort(values, kind="stable"):
+            if not any(np.all(np.abs(projected[k] - m) <= tolerance) for m in memory):
+                start = projected[k]
+                break
+        if start is None:
+            return "every projected point is already a starting point"
+    return "restart limit reached"
