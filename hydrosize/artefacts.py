@@ -114,3 +114,102 @@ def read_simulation(path) -> SimulationResult:
         return SimulationResult(**series, valves=valves, configuration=int(f.attrs["configuration"]),
                                 rms_jerk=float(f.attrs["rms_jerk"]),
                                 wall_time_s=float(f.attrs["wall_time_s"]))
+
+
+# --------------------------------------------------------------------------- optimization
+def write_optimization(path, sized, spec_yaml: str) -> Path:
+    """Write a ``kind='optimization'`` artefact atomically and return its path.
+
+    Parameters
+    ----------
+    path : path-like
+        Where to write (``runs/<case>/optimize.h5``).
+    sized : hydrosize.optimize.sizing.ValveSizingResult
+        The run, complete or interrupted.
+    spec_yaml : str
+        The resolved case spec as YAML text.
+
+    Returns
+    -------
+    Path
+    """
+    path = Path(path)
+    result, problem = sized.result, sized.problem
+    with atomic_path(path) as tmp:
+        with h5py.File(tmp, "w") as f:
+            f.attrs.update(provenance("optimization", spec_yaml))
+            f.attrs.update({
+                "best_objective": result.fun, "baseline_objective": sized.baseline_objective,
+                "objective_units": "m/s^3", "objective": "weighted mean RMS jerk over the loads",
+                "nfev": result.nfev, "ncalls": result.ncalls, "nit": result.nit,
+                "wall_time_s": result.wall_time_s, "method": result.method, "message": result.message,
+                "success": bool(result.success), "incomplete": bool(result.incomplete),
+            })
+            names = np.array(problem.names, dtype=h5py.string_dtype())
+            parameters = f.create_group("parameters")
+            parameters.create_dataset("names", data=names)
+            for key, values in (("best", result.x), ("baseline", sized.baseline_x),
+                                ("lower", problem.lower), ("upper", problem.upper)):
+                parameters.create_dataset(key, data=values).attrs["units"] = "per parameter (see names)"
+            parameters.create_dataset("load_masses_kg", data=problem.masses_kg).attrs["units"] = "kg"
+            parameters.create_dataset("load_weights", data=problem.weights).attrs["units"] = "1"
+            history = f.create_group("history")
+            history.attrs["description"] = "every evaluation in order; run = index into runs/"
+            history.create_dataset("x", data=result.history_x, compression="gzip").attrs["units"] = "per parameter"
+            history.create_dataset("objective", data=result.history_f, compression="gzip").attrs["units"] = "m/s^3"
+            history.create_dataset("run", data=result.history_run, compression="gzip").attrs["units"] = "1"
+            runs = f.create_group("runs")
+            runs.attrs["description"] = ("stages in order: local Nelder-Mead runs and projection batches (MNM), "
+                                         "the swarm and its polish (PSO)")
+            runs.create_dataset("kind", data=np.array([r.kind for r in result.runs], dtype=h5py.string_dtype()))
+            for key in ("start", "x"):
+                data = np.array([getattr(r, key) for r in result.runs]).reshape(len(result.runs), len(problem.names))
+                runs.create_dataset(key, data=data).attrs["units"] = "per parameter"
+            runs.create_dataset("objective", data=np.array([r.fun for r in result.runs])).attrs["units"] = "m/s^3"
+            runs.create_dataset("nfev", data=np.array([r.nfev for r in result.runs], int)).attrs["units"] = "1"
+            runs.create_dataset("nit", data=np.array([r.nit for r in result.runs], int)).attrs["units"] = "1"
+            runs.create_dataset("first_eval", data=np.array([r.first_eval for r in result.runs], int)).attrs["units"] = "1"
+            signal_spec = sized.optimised_spec
+            for group_name, simulation in (("baseline", sized.baseline_simulation),
+                                           ("optimised", sized.optimised_simulation)):
+                group = f.create_group(group_name)
+                group.attrs["attached_mass_kg"] = float(problem.masses_kg[0])
+                group.attrs["rms_jerk"] = simulation.rms_jerk
+                group.attrs["configuration"] = simulation.configuration
+                _write_series(group, simulation, signal_spec)
+    return path
+
+
+def read_optimization_history(path):
+    """The parameter names and the :class:`~hydrosize.optimize.OptimizeResult`
+    stored in an optimization artefact (enough to resume it), and its spec hash.
+
+    Returns
+    -------
+    names : tuple of str
+    result : OptimizeResult
+    spec_sha256 : str
+    """
+    from hydrosize.optimize import OptimizeResult, RunRecord
+
+    with open_artefact(path, "optimization") as f:
+        names = tuple(n.decode() if isinstance(n, bytes) else str(n) for n in f["parameters/names"][()])
+        xs = np.asarray(f["history/x"]).reshape(-1, len(names))
+        fs = np.asarray(f["history/objective"])
+        run_index = np.asarray(f["history/run"])
+        runs = []
+        g = f["runs"]
+        kinds = [k.decode() if isinstance(k, bytes) else str(k) for k in g["kind"][()]]
+        for i, kind in enumerate(kinds):
+            first = int(g["first_eval"][i])
+            last = int(g["first_eval"][i + 1]) if i + 1 < len(kinds) else fs.size
+            runs.append(RunRecord(kind=kind, start=np.asarray(g["start"][i]), x=np.asarray(g["x"][i]),
+                                  fun=float(g["objective"][i]), nit=int(g["nit"][i]), first_eval=first,
+                                  history=fs[first:last]))
+        result = OptimizeResult(
+            x=np.asarray(f["parameters/best"]), fun=float(f.attrs["best_objective"]), nfev=int(f.attrs["nfev"]),
+            nit=int(f.attrs["nit"]), success=bool(f.attrs["success"]), message=str(f.attrs["message"]),
+            method=str(f.attrs["method"]), runs=runs, history_x=xs, history_f=fs, history_run=run_index,
+            incomplete=bool(f.attrs["incomplete"]), wall_time_s=float(f.attrs["wall_time_s"]),
+            ncalls=int(f.attrs["ncalls"]))
+        return names, result, str(f.attrs["spec_sha256"])

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import sys
+import time
 from pathlib import Path
 from typing import Optional
 
@@ -61,6 +62,117 @@ def simulate(
     simulated = result.t[-1]
     typer.echo(f"RMS jerk {result.rms_jerk:.4g} m/s^3; {simulated:g} s simulated in "
                f"{result.wall_time_s:.3g} s ({simulated / result.wall_time_s:.0f}x real time)")
+
+
+class _Progress:
+    """A one-line progress display on a terminal's stderr; silent otherwise."""
+
+    def __init__(self, method: str, quiet: bool):
+        self.method = method
+        self.enabled = not quiet and sys.stderr.isatty()
+        self.started = time.perf_counter()
+
+    def __call__(self, nfev, best, stage):
+        if self.enabled:
+            elapsed = time.perf_counter() - self.started
+            sys.stderr.write(f"\r{self.method}: {nfev} evaluations, best {best:.5g} m/s^3, "
+                             f"stage {stage + 1}, {elapsed:.0f} s   ")
+            sys.stderr.flush()
+
+    def close(self):
+        if self.enabled:
+            sys.stderr.write("\n")
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def _resumable(path: Path, spec):
+    """The interrupted run stored at ``path``, checked to be this spec's."""
+    from hydrosize.artefacts import read_optimization_history
+    from hydrosize.specs import parse_yaml_text
+
+    names, previous, _ = read_optimization_history(path)
+    with h5py_file(path) as f:
+        stored = parse_yaml_text(f.attrs["spec_yaml"], str(path))
+    current = spec.model_dump(mode="json")
+    for data in (stored, current):  # the worker count does not change the answer
+        (data.get("optimize") or {}).pop("workers", None)
+    if stored != current:
+        raise UserError(f"{path}: was written for a different spec; --resume needs the same case and "
+                        f"optimize settings (only optimize.workers may change)")
+    if not previous.incomplete:
+        raise UserError(f"{path}: the run it holds is complete; nothing to resume")
+    return previous
+
+
+def h5py_file(path):
+    """Open an HDF5 file for reading (imported late: h5py is slow to import)."""
+    import h5py
+    return h5py.File(path, "r")
+
+
+@app.command()
+def optimize(
+    spec: Path = typer.Argument(..., help="Case spec (YAML) with an optimize section."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Artefact path; default runs/<spec stem>/optimize.h5."),
+    plot: bool = typer.Option(False, "--plot", help="Also write the figures beside the artefact."),
+    resume: bool = typer.Option(False, "--resume", help="Carry on an interrupted run from its artefact."),
+    workers: Optional[int] = typer.Option(None, "--workers", help="Worker processes (-1: every core); default the spec's."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress display."),
+):
+    """Size the valves: minimise RMS jerk over the free circuit parameters (MNM or PSO).
+
+    Writes optimize.h5 and the optimised circuit as a case spec,
+    optimised.yaml. Ctrl-C or SIGTERM saves the best so far, marked
+    incomplete; --resume carries on to the answer an uninterrupted run gives.
+    """
+    import signal as signals
+
+    from hydrosize.artefacts import write_optimization
+    from hydrosize.optimize.sizing import size_valves
+    from hydrosize.specs import load_case
+
+    try:
+        case = load_case(spec)
+        if case.spec.optimize is None:
+            raise UserError(f"{spec}: no optimize section; add one (see docs/optimize.md)")
+        if workers == 0 or (workers is not None and workers < -1):
+            raise UserError("--workers must be a positive number of processes, or -1 for every core")
+        path = out or case.output_dir() / "optimize.h5"
+        previous = _resumable(path, case.spec) if resume else None
+    except UserError as error:
+        _fail(error)
+    progress = _Progress(case.spec.optimize.method, quiet)
+    handler = signals.signal(signals.SIGTERM, _raise_interrupt)
+    try:
+        sized = size_valves(case, workers=workers, resume=previous, progress=progress)
+    finally:
+        signals.signal(signals.SIGTERM, handler)
+        progress.close()
+    result = sized.result
+    write_optimization(path, sized, case.spec.to_yaml())
+    typer.echo(f"wrote {path}")
+    if result.incomplete:
+        typer.echo(f"interrupted after {result.nfev} evaluations: best so far {result.fun:.5g} m/s^3 "
+                   f"saved as incomplete; rerun with --resume to carry on", err=True)
+        raise typer.Exit(code=130)
+    spec_path = path.with_name("optimised.yaml")
+    from hydrosize.artefacts import atomic_path
+    with atomic_path(spec_path) as tmp:
+        tmp.write_text(f"# Optimised by hydrosize optimize from {spec} ({result.method}, "
+                       f"{result.nfev} evaluations)\n" + sized.optimised_spec.to_yaml())
+    typer.echo(f"wrote {spec_path}")
+    if plot:
+        from hydrosize.plots import plot_optimization
+        for figure in plot_optimization(path, path.with_suffix("")):
+            typer.echo(f"wrote {figure}")
+    typer.echo(f"{result.method}: RMS jerk {sized.baseline_objective:.5g} -> {result.fun:.5g} m/s^3 "
+               f"(ratio {sized.improvement_ratio:.3f}) after {result.nfev} evaluations in "
+               f"{result.wall_time_s:.1f} s; {result.message}")
+    for name, value in sized.best_parameters.items():
+        typer.echo(f"  {name} = {value:.6g}")
 
 
 @app.command()

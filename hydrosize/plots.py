@@ -57,3 +57,89 @@ def plot_simulation(result: SimulationResult, path, title: str = "") -> Path:
         fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
     return path
+
+
+def plot_optimization(artefact_path, path) -> list:
+    """Figures of an optimization artefact: the objective against
+    evaluations for every restart (figures 5.3-5.4), and before/after
+    velocity, jerk and valve areas (figures 5.5-5.16).
+
+    Parameters
+    ----------
+    artefact_path : path-like
+        An ``optimize.h5``.
+    path : path-like
+        Stem of the figures: ``<stem>_history.png`` and ``<stem>_before_after.png``.
+
+    Returns
+    -------
+    list of Path
+    """
+    import numpy as np
+
+    from hydrosize.artefacts import open_artefact
+
+    path = Path(path)
+    with open_artefact(artefact_path, "optimization") as f:
+        kinds = [k.decode() if isinstance(k, bytes) else str(k) for k in f["runs/kind"][()]]
+        first = np.asarray(f["runs/first_eval"])
+        objective = np.asarray(f["history/objective"])
+        method = str(f.attrs["method"])
+        baseline_objective = float(f.attrs["baseline_objective"])
+        series = {group: {name: np.asarray(f[group][name]) for name in ("t", "v", "jerk", "quadrant")}
+                  for group in ("baseline", "optimised")}
+        valves = {group: {name: np.asarray(data) for name, data in f[group]["valves"].items()}
+                  for group in ("baseline", "optimised")}
+        rms = {group: float(f[group].attrs["rms_jerk"]) for group in ("baseline", "optimised")}
+        incomplete = bool(f.attrs["incomplete"])
+    written = []
+
+    fig, ax = plt.subplots(figsize=(9, 5), constrained_layout=True)
+    local = 0
+    for i, kind in enumerate(kinds):
+        last = first[i + 1] if i + 1 < len(kinds) else objective.size
+        values = objective[first[i]:last]
+        if kind == "projection" or values.size == 0:
+            continue
+        local += 1
+        evaluations = np.arange(first[i], last) + 1
+        ax.plot(evaluations, np.minimum.accumulate(values), lw=1.2,
+                label=f"{kind} {local}: {values.min():.4g}")
+    ax.axhline(baseline_objective, color="k", ls=":", lw=1, label=f"baseline {baseline_objective:.4g}")
+    ax.set_xlabel("evaluation")
+    ax.set_ylabel("objective, best so far in the run (m/s³)")
+    finite = objective[np.isfinite(objective)]
+    if finite.size:
+        ax.set_ylim(finite.min() * 0.97, max(baseline_objective, np.percentile(finite, 90)) * 1.05)
+    ax.set_title(f"{method.upper()}: objective at every restart" + (" (incomplete)" if incomplete else ""))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2, loc="upper right")
+    history = path.with_name(path.name + "_history.png")
+    with atomic_path(history) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    written.append(history)
+
+    fig, axes = plt.subplots(3, 2, figsize=(12, 9), sharex=True, constrained_layout=True)
+    for column, group in enumerate(("baseline", "optimised")):
+        s = series[group]
+        for ax in axes[:, column]:
+            _shade_quadrants(ax, s["t"], s["quadrant"])
+            ax.grid(alpha=0.3)
+        axes[0, column].plot(s["t"], s["v"], lw=0.9)
+        axes[0, column].set_title(f"{group}: RMS jerk {rms[group]:.4g} m/s³")
+        axes[1, column].plot(s["t"], s["jerk"], lw=0.7)
+        for name, area in valves[group].items():
+            if area.max() > 0 and not name.startswith("relief"):
+                axes[2, column].plot(s["t"], area * 1e6, lw=0.9, label=name)
+        axes[2, column].legend(fontsize=7, ncol=2, loc="upper right")
+        axes[2, column].set_xlabel("time (s)")
+    axes[0, 0].set_ylabel("velocity (m/s)")
+    axes[1, 0].set_ylabel("jerk (m/s³)")
+    axes[2, 0].set_ylabel("valve area (mm²)")
+    before_after = path.with_name(path.name + "_before_after.png")
+    with atomic_path(before_after) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    written.append(before_after)
+    return written
