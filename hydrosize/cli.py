@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import signal
 import sys
 import time
 from pathlib import Path
@@ -84,8 +85,13 @@ class _Progress:
             sys.stderr.write("\n")
 
 
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
+def _stop_softly(signum, frame):
+    """First Ctrl-C or SIGTERM: finish the evaluation in hand, save, stop.
+    A second Ctrl-C stops at once, saving nothing."""
+    from hydrosize.optimize.evaluator import request_stop
+
+    request_stop()
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def _resumable(path: Path, spec):
@@ -128,8 +134,6 @@ def optimize(
     optimised.yaml. Ctrl-C or SIGTERM saves the best so far, marked
     incomplete; --resume carries on to the answer an uninterrupted run gives.
     """
-    import signal as signals
-
     from hydrosize.artefacts import write_optimization
     from hydrosize.optimize.sizing import size_valves
     from hydrosize.specs import load_case
@@ -144,12 +148,24 @@ def optimize(
         previous = _resumable(path, case.spec) if resume else None
     except UserError as error:
         _fail(error)
-    progress = _Progress(case.spec.optimize.method, quiet)
-    handler = signals.signal(signals.SIGTERM, _raise_interrupt)
+    settings = case.spec.optimize
+    progress = _Progress(settings.method, quiet)
+
+    def announce(problem, baseline_objective):
+        typer.echo(f"optimizing {len(problem.names)} parameters of {case.name} by {settings.method} "
+                   f"from a baseline RMS jerk of {baseline_objective:.5g} m/s^3"
+                   + (f", resuming after {previous.nfev} evaluations" if previous else ""))
+        sys.stdout.flush()
+
+    handlers = {number: signal.signal(number, _stop_softly) for number in (signal.SIGINT, signal.SIGTERM)}
     try:
-        sized = size_valves(case, workers=workers, resume=previous, progress=progress)
+        sized = size_valves(case, workers=workers, resume=previous, progress=progress, announce=announce)
+    except KeyboardInterrupt:
+        typer.echo("interrupted before the search began; nothing written", err=True)
+        raise typer.Exit(code=130)
     finally:
-        signals.signal(signals.SIGTERM, handler)
+        for number, handler in handlers.items():
+            signal.signal(number, handler)
         progress.close()
     result = sized.result
     write_optimization(path, sized, case.spec.to_yaml())

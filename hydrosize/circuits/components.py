@@ -47,14 +47,18 @@ def pocv_area(p_effective_pa, cracking_pa, full_open_pa, max_area_m2, area_gain_
 
     Closed at or below cracking, ``k (p_e - p_cr)`` between cracking and full
     opening, ``A_max`` at and above full opening. ``k``, ``p_cr``, ``p_max``
-    and ``A_max`` are independent, so the law may jump at ``p_max`` (as
-    written in the thesis, and as the optimiser of chapter 5 sees it).
+    and ``A_max`` are independent, so the law may jump up to ``A_max`` at
+    ``p_max`` (as written in the thesis, and as the optimiser of chapter 5
+    sees it). The ramp is capped at ``A_max``: a poppet cannot open wider
+    than its full stroke, and eq. 3.10 read literally lets the optimiser
+    pick a ramp that reaches tens of times the valve's port area before
+    dropping back to ``A_max`` at ``p_max`` (docs/model.md).
     """
     if p_effective_pa <= cracking_pa:
         return 0.0
     if p_effective_pa >= full_open_pa:
         return max_area_m2
-    return area_gain_m2_per_pa * (p_effective_pa - cracking_pa)
+    return min(area_gain_m2_per_pa * (p_effective_pa - cracking_pa), max_area_m2)
 
 
 @njit(cache=True)

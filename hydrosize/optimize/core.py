@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hydrosize.executors import make_executor
-from hydrosize.optimize.evaluator import Evaluator, StopOptimisation
+from hydrosize.optimize.evaluator import Evaluator, StopOptimisation, clear_stop
 from hydrosize.optimize.mnm import mnm
 from hydrosize.optimize.pso import pso
 
@@ -152,10 +152,11 @@ def minimize(fun, bounds, method="mnm", seed=None, max_evals=None, workers=1, ca
         else:
             message = pso(evaluator, seed=seed, **options)
     except StopOptimisation as stop:
-        message, success = stop.reason, stop.success
-    except KeyboardInterrupt:
+        message, success, incomplete = stop.reason, stop.success, stop.incomplete
+    except KeyboardInterrupt:  # Ctrl-C in a notebook: keep what was found
         message, success, incomplete = "interrupted", False, True
     finally:
+        clear_stop()
         executor.close()
     return _result(evaluator, method, message, success, incomplete, time.perf_counter() - started)
 

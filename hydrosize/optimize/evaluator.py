@@ -14,10 +14,35 @@ import numpy as np
 class StopOptimisation(Exception):
     """Raised inside an optimiser to end the run; ``reason`` says why."""
 
-    def __init__(self, reason: str, success: bool):
+    def __init__(self, reason: str, success: bool, incomplete: bool = False):
         super().__init__(reason)
         self.reason = reason
         self.success = success
+        self.incomplete = incomplete
+
+
+class _StopRequest:
+    requested = False
+
+
+_STOP = _StopRequest()
+
+
+def request_stop():
+    """Ask the running optimisation to stop at the next evaluation and
+    return what it has, marked incomplete. Safe to call from a signal
+    handler: it only sets a flag (raising inside compiled code is not)."""
+    _STOP.requested = True
+
+
+def clear_stop():
+    """Forget an earlier :func:`request_stop`."""
+    _STOP.requested = False
+
+
+def _check_stop():
+    if _STOP.requested:
+        raise StopOptimisation("interrupted", False, incomplete=True)
 
 
 class Evaluator:
@@ -97,6 +122,7 @@ class Evaluator:
 
     def batch(self, points, prefetch=()) -> np.ndarray:
         """The objective at every row of ``points``, in order."""
+        _check_stop()
         points = np.array(points, dtype=float, ndmin=2)
         outside = (points < self.lower) | (points > self.upper)
         if outside.any():
@@ -143,7 +169,14 @@ class Evaluator:
         if self.vectorized:
             values = np.asarray(self.fun(np.array(points)), dtype=float).reshape(len(points))
         else:
-            values = np.array(self.executor.map(self.fun, points), dtype=float)
+            # Big batches (MNM's 2^n projections) go in chunks, so a stop
+            # request is honoured within a few evaluations.
+            chunk = 4 * max(1, getattr(self.executor, "workers", 1))
+            values = []
+            for start in range(0, len(points), chunk):
+                _check_stop()
+                values.extend(self.executor.map(self.fun, points[start:start + chunk]))
+            values = np.array(values, dtype=float)
         self.calls += len(points)
         # A failed evaluation (NaN, a diverged simulation) ranks last.
         return np.where(np.isfinite(values), values, np.inf)

@@ -126,7 +126,7 @@ class ValveSizingResult:
 
 
 def size_valves(case, *, workers: Optional[int] = None, resume: Optional[OptimizeResult] = None,
-                progress=None) -> ValveSizingResult:
+                progress=None, announce=None) -> ValveSizingResult:
     """Run a case's ``optimize`` section.
 
     Parameters
@@ -139,6 +139,9 @@ def size_valves(case, *, workers: Optional[int] = None, resume: Optional[Optimiz
         An interrupted run of the same case, to carry on from.
     progress : callable, optional
         ``progress(nfev, f_best, stage)``, e.g. a progress bar.
+    announce : callable, optional
+        ``announce(problem, baseline_objective)`` once the baseline is
+        evaluated, just before the search starts.
 
     Returns
     -------
@@ -154,6 +157,8 @@ def size_valves(case, *, workers: Optional[int] = None, resume: Optional[Optimiz
     problem = ValveSizingProblem(spec, base_dir)
     baseline_x = problem.baseline()
     baseline_objective = problem(baseline_x)
+    if announce is not None:
+        announce(problem, baseline_objective)
     if settings.method == "mnm":
         options = settings.mnm.model_dump()
         options["fatol"] = options.pop("fatol_m_s3")
