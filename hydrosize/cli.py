@@ -192,6 +192,57 @@ def optimize(
 
 
 @app.command()
+def sweep(
+    spec: Path = typer.Argument(..., help="Base case spec (YAML)."),
+    over: list[str] = typer.Option(..., "--over", help="section.field=v1,v2,... (repeat for a grid)."),
+    stage: str = typer.Option("simulate", "--stage", help="What each point runs: simulate or optimize."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Folder; default runs/<spec stem>/sweep-<stage>."),
+    workers: int = typer.Option(-1, "--workers", help="Local worker processes (-1: every core)."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address, tcp://host:port."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress display."),
+):
+    """Run one stage over a grid of spec values in parallel: one artefact per
+    point, plus summary.csv and summary.h5. A failed point is recorded and
+    the rest complete; the exit code is then 1."""
+    from hydrosize.executors import make_executor
+    from hydrosize.specs import load_case
+    from hydrosize.sweep import SweepAxis, grid, run_sweep
+
+    try:
+        case = load_case(spec)
+        axes = [SweepAxis.parse(text) for text in over]
+        grid(case.spec, axes, case.name)  # every point validates before anything runs
+        if workers == 0 or workers < -1:
+            raise UserError("--workers must be a positive number of processes, or -1 for every core")
+        executor = make_executor(workers, scheduler)
+    except UserError as error:
+        _fail(error)
+    folder = out or case.output_dir() / f"sweep-{stage}"
+    show = not quiet and sys.stderr.isatty()
+
+    def progress(done, total):
+        if show:
+            sys.stderr.write(f"\r{stage} sweep: {done}/{total} points   ")
+
+    try:
+        result = run_sweep(case, axes, stage, folder, executor, progress)
+    except UserError as error:
+        _fail(error)
+    finally:
+        executor.close()
+    if show:
+        sys.stderr.write("\n")
+    for outcome in result.outcomes:
+        detail = ", ".join(f"{k} {v:.4g}" for k, v in outcome.metrics.items()) or outcome.error.splitlines()[0]
+        typer.echo(f"  {outcome.status:6s} {outcome.name}: {detail}")
+    typer.echo(f"wrote {result.summary_csv} and {result.summary_h5} "
+               f"({len(result.outcomes)} points in {result.wall_time_s:.1f} s)")
+    if result.failed:
+        typer.echo(f"{len(result.failed)} of {len(result.outcomes)} points failed", err=True)
+        raise typer.Exit(code=1)
+
+
+@app.command()
 def validate(spec: Path = typer.Argument(..., help="Case spec (YAML).")):
     """Check a spec and print it resolved, with every default filled in."""
     from hydrosize.specs import load_case

@@ -1,11 +1,12 @@
-"""One interface for running independent evaluations: in this process, or
-in local worker processes.
+"""One interface for running independent evaluations: in this process, in
+local worker processes, or on a Dask cluster.
 
 Every stage that fans work out (optimiser batches, load sweeps,
-identification cases) goes through :func:`make_executor`, so adding a
-backend (a Dask cluster) is one class here. Results always come back in
-the order of the inputs, which keeps seeded runs identical whatever the
-number of workers.
+identification cases) goes through :func:`make_executor`. Results always
+come back in the order of the inputs, which keeps seeded runs identical
+whatever the number or kind of workers. The Dask backend uses Dask's own
+distributed scheduler (``distributed.Client``); hydrosize must be
+importable on the cluster's workers.
 """
 from __future__ import annotations
 
@@ -66,18 +67,54 @@ class ProcessExecutor:
             self._pool = None
 
 
-def make_executor(workers: int = 1):
-    """An executor for ``workers`` processes; ``workers=-1`` means every core.
+class DaskExecutor:
+    """Evaluate on a Dask cluster: a scheduler address (``tcp://host:port``)
+    or a ``distributed`` cluster object such as ``LocalCluster``."""
+
+    def __init__(self, scheduler):
+        try:
+            from distributed import Client
+        except ImportError:  # pragma: no cover - distributed is a test dependency
+            from hydrosize.errors import UserError
+            raise UserError("--scheduler needs Dask's distributed package: pip install distributed") from None
+        try:
+            self.client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError) as error:
+            from hydrosize.errors import UserError
+            raise UserError(f"cannot reach the Dask scheduler at {scheduler}: {error}") from None
+
+    @property
+    def workers(self) -> int:
+        """Workers the scheduler knows of now."""
+        return max(1, len(self.client.scheduler_info().get("workers", {})))
+
+    def map(self, function, items):
+        """``[function(item) for item in items]`` on the cluster, in order."""
+        futures = self.client.map(function, list(items), pure=False)
+        return self.client.gather(futures)
+
+    def close(self):
+        """Disconnect from the scheduler (the cluster keeps running)."""
+        self.client.close()
+
+
+def make_executor(workers: int = 1, scheduler=None):
+    """An executor for ``workers`` local processes, or for a Dask cluster.
 
     Parameters
     ----------
     workers : int
-        1 evaluates in this process; more starts a local process pool.
+        1 evaluates in this process; more starts a local process pool;
+        -1 means every core. Ignored when ``scheduler`` is given.
+    scheduler : str or distributed cluster, optional
+        A Dask scheduler address (``tcp://host:port``) or cluster object.
 
     Returns
     -------
-    SerialExecutor or ProcessExecutor
+    SerialExecutor, ProcessExecutor or DaskExecutor
     """
+    if scheduler is not None:
+        return DaskExecutor(scheduler)
     if workers == -1:
         workers = available_cores()
     if workers < 1:

@@ -1,0 +1,275 @@
+"""Sweeps: one stage run over a grid of spec overrides, in parallel, with
+one artefact per point and a summary table.
+
+>>> from hydrosize.sweep import SweepAxis, run_sweep          # doctest: +SKIP
+>>> run_sweep(case, [SweepAxis.parse("load.attached_mass_kg=0,41,245")], "simulate", out_dir)
+
+Points run through one executor (:mod:`hydrosize.executors`): local
+processes, or a Dask cluster. The workers compute and return results; this
+process writes every artefact, so a remote cluster needs no shared disk. A
+point that fails (a diverged simulation) is recorded in the summary with
+its message; the others complete.
+"""
+from __future__ import annotations
+
+import copy
+import csv
+import itertools
+import re
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from hydrosize.errors import SpecError, UserError
+from hydrosize.specs import CaseSpec, LoadedCase, format_validation_error, parse_yaml_text
+
+STAGES = ("simulate", "optimize")
+
+
+@dataclass
+class SweepAxis:
+    """One ``--over`` axis: a dotted spec path and its values."""
+
+    path: str
+    values: list
+
+    @classmethod
+    def parse(cls, text: str) -> "SweepAxis":
+        """Read ``section.field=v1,v2,...`` (values read as YAML scalars).
+
+        Raises
+        ------
+        UserError
+            The text is not of that form.
+        """
+        match = re.fullmatch(r"\s*([A-Za-z_][\w.]*)\s*=\s*(.+)", text)
+        if not match:
+            raise UserError(f"--over {text!r}: expected section.field=value1,value2,... "
+                            "(e.g. load.attached_mass_kg=0,41,122,245,368)")
+        values = [parse_yaml_text(f"v: {item.strip()}", "--over")["v"] for item in match.group(2).split(",")]
+        if any(v is None for v in values):
+            raise UserError(f"--over {text!r}: an empty value")
+        return cls(match.group(1), values)
+
+
+@dataclass
+class SweepPoint:
+    """One grid point: its name, overrides and validated spec."""
+
+    name: str
+    overrides: dict
+    spec: CaseSpec
+
+
+@dataclass
+class PointOutcome:
+    """What one point gave: ``status`` "ok" or "failed", the stage's key
+    numbers, the artefact written, or the failure message."""
+
+    name: str
+    overrides: dict
+    status: str
+    metrics: dict = field(default_factory=dict)
+    error: str = ""
+    wall_time_s: float = float("nan")
+    artefact: Optional[str] = None
+
+
+@dataclass
+class SweepResult:
+    """Every point's outcome and where the summary went."""
+
+    stage: str
+    outcomes: list
+    summary_csv: Path
+    summary_h5: Path
+    wall_time_s: float
+
+    @property
+    def failed(self) -> list:
+        """The outcomes that failed."""
+        return [o for o in self.outcomes if o.status != "ok"]
+
+
+def _set_path(data: dict, path: str, value):
+    node = data
+    parts = path.split(".")
+    for depth, part in enumerate(parts):
+        if not isinstance(node, dict) or part not in node:
+            where = ".".join(parts[:depth]) or "the spec's top level"
+            keys = ", ".join(node) if isinstance(node, dict) else "none (not a section)"
+            raise UserError(f"--over {path}: no field {part!r} in {where}; fields there: {keys}")
+        if depth == len(parts) - 1:
+            node[part] = value
+        else:
+            node = node[part]
+
+
+def _slug(value) -> str:
+    return re.sub(r"[^\w.+-]", "_", str(value))
+
+
+def grid(case_spec: CaseSpec, axes, case_name: str = "case") -> list:
+    """The validated spec of every point of the grid (the product of the axes);
+    each point's spec is named ``<case_name>__<point>``.
+
+    Raises
+    ------
+    UserError
+        An axis names no field of the spec, or a point does not validate
+        (the message names the point and the field); nothing has run.
+    """
+    base = case_spec.model_dump(mode="json")
+    points = []
+    for combination in itertools.product(*[axis.values for axis in axes]):
+        overrides = {axis.path: value for axis, value in zip(axes, combination)}
+        data = copy.deepcopy(base)
+        for path, value in overrides.items():
+            _set_path(data, path, value)
+        name = "__".join(f"{path.split('.')[-1]}-{_slug(value)}" for path, value in overrides.items())
+        data["name"] = f"{case_name}__{name}"
+        try:
+            spec = CaseSpec.model_validate(data)
+        except Exception as error:  # pydantic ValidationError
+            if hasattr(error, "errors"):
+                raise SpecError(format_validation_error(error, f"sweep point {name}")) from None
+            raise
+        points.append(SweepPoint(name, overrides, spec))
+    return points
+
+
+def _run_point(task):
+    """Run one point's stage (in a worker); never raises for a user-caused failure."""
+    stage, spec, base_dir = task
+    started = time.perf_counter()
+    try:
+        if stage == "simulate":
+            from hydrosize.simulation import simulate
+            payload = simulate(spec, base_dir=base_dir)
+        else:
+            from hydrosize.optimize.sizing import size_valves
+            # The sweep parallelises over points, so each point searches serially.
+            payload = size_valves(LoadedCase(spec, Path(base_dir) / f"{spec.name}.yaml"), workers=1)
+        return "ok", payload, time.perf_counter() - started
+    except UserError as error:
+        return "failed", str(error), time.perf_counter() - started
+
+
+def _metrics(stage, payload) -> dict:
+    if stage == "simulate":
+        return {"rms_jerk_m_s3": payload.rms_jerk, "rms_velocity_m_s": float(np.sqrt(np.mean(payload.v ** 2))),
+                "max_abs_velocity_m_s": float(np.max(np.abs(payload.v))),
+                "max_pressure_pa": float(max(payload.p_A.max(), payload.p_B.max()))}
+    r = payload.result
+    return {"baseline_rms_jerk_m_s3": payload.baseline_objective, "best_rms_jerk_m_s3": r.fun,
+            "ratio": payload.improvement_ratio, "nfev": r.nfev}
+
+
+def _write_artefact(stage, payload, spec, directory: Path) -> Path:
+    from hydrosize import artefacts
+    if stage == "simulate":
+        return artefacts.write_simulation(directory / "sim.h5", payload, spec)
+    path = artefacts.write_optimization(directory / "optimize.h5", payload, spec.to_yaml())
+    with artefacts.atomic_path(directory / "optimised.yaml") as tmp:
+        tmp.write_text(payload.optimised_spec.to_yaml())
+    return path
+
+
+def run_sweep(case, axes, stage: str, out_dir, executor=None, progress=None) -> SweepResult:
+    """Run ``stage`` at every point of the grid and write the summary.
+
+    Parameters
+    ----------
+    case : LoadedCase
+        The base case.
+    axes : list of SweepAxis
+        The grid: the product of the axes' values.
+    stage : {"simulate", "optimize"}
+        What each point runs.
+    out_dir : path-like
+        ``<out_dir>/<point>/`` gets each artefact; ``summary.csv`` and
+        ``summary.h5`` the table.
+    executor : executor, optional
+        From :func:`hydrosize.executors.make_executor`; default serial.
+    progress : callable, optional
+        ``progress(done, total)`` as points finish.
+
+    Returns
+    -------
+    SweepResult
+    """
+    from hydrosize.executors import SerialExecutor
+
+    if stage not in STAGES:
+        raise UserError(f"--stage {stage!r}: one of {', '.join(STAGES)}")
+    if stage == "optimize" and case.spec.optimize is None:
+        raise UserError(f"{case.path}: --stage optimize needs an optimize section")
+    points = grid(case.spec, axes, case.name)
+    executor = executor or SerialExecutor()
+    out_dir = Path(out_dir)
+    started = time.perf_counter()
+    base_dir = str(case.base_dir)
+    tasks = [(stage, point.spec, base_dir) for point in points]
+    results = executor.map(_run_point, tasks)
+    outcomes = []
+    for done, (point, (status, payload, wall)) in enumerate(zip(points, results), start=1):
+        if status == "ok":
+            path = _write_artefact(stage, payload, point.spec, out_dir / point.name)
+            outcomes.append(PointOutcome(point.name, point.overrides, "ok", _metrics(stage, payload),
+                                         wall_time_s=wall, artefact=str(path)))
+        else:
+            outcomes.append(PointOutcome(point.name, point.overrides, "failed", error=payload, wall_time_s=wall))
+        if progress is not None:
+            progress(done, len(points))
+    csv_path, h5_path = write_summary(out_dir, stage, outcomes, [axis.path for axis in axes])
+    return SweepResult(stage, outcomes, csv_path, h5_path, time.perf_counter() - started)
+
+
+def write_summary(out_dir, stage, outcomes, axis_paths):
+    """Write ``summary.csv`` and ``summary.h5`` (``kind='sweep_summary'``) atomically.
+
+    Returns
+    -------
+    csv_path, h5_path : Path
+    """
+    import h5py
+
+    from hydrosize.artefacts import atomic_path, provenance
+
+    out_dir = Path(out_dir)
+    metric_names = sorted({name for o in outcomes for name in o.metrics})
+    header = ["point", *axis_paths, "status", *metric_names, "wall_time_s", "error"]
+    rows = [[o.name, *[o.overrides[p] for p in axis_paths], o.status,
+             *[o.metrics.get(m, "") for m in metric_names], f"{o.wall_time_s:.3f}", o.error]
+            for o in outcomes]
+    csv_path = out_dir / "summary.csv"
+    with atomic_path(csv_path) as tmp:
+        with open(tmp, "w", newline="") as handle:
+            writer = csv.writer(handle)
+            writer.writerow(header)
+            writer.writerows(rows)
+    h5_path = out_dir / "summary.h5"
+    with atomic_path(h5_path) as tmp:
+        with h5py.File(tmp, "w") as f:
+            f.attrs.update(provenance("sweep_summary", ""))
+            f.attrs["stage"] = stage
+            text = h5py.string_dtype()
+            f.create_dataset("point", data=np.array([o.name for o in outcomes], dtype=text))
+            f.create_dataset("status", data=np.array([o.status for o in outcomes], dtype=text))
+            f.create_dataset("error", data=np.array([o.error for o in outcomes], dtype=text))
+            f.create_dataset("wall_time_s", data=[o.wall_time_s for o in outcomes]).attrs["units"] = "s"
+            axes = f.create_group("axes")
+            for path in axis_paths:
+                values = [o.overrides[path] for o in outcomes]
+                data = np.array(values, dtype=float if all(isinstance(v, (int, float)) for v in values) else text)
+                axes.create_dataset(path, data=data).attrs["units"] = "as the spec field"
+            metrics = f.create_group("metrics")
+            for name in metric_names:
+                data = np.array([o.metrics.get(name, np.nan) for o in outcomes], dtype=float)
+                unit = "m/s^3" if name.endswith("m_s3") else "m/s" if name.endswith("m_s") else \
+                    "Pa" if name.endswith("_pa") else "1"
+                metrics.create_dataset(name, data=data).attrs["units"] = unit
+    return csv_path, h5_path

@@ -1,0 +1,111 @@
+"""Sweeps: the grid, one artefact per point, the summary, failures that do
+not stop the rest, and the same summary from local processes and Dask."""
+import csv
+
+import h5py
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from hydrosize.cli import app
+from hydrosize.executors import make_executor
+from hydrosize.specs import load_case
+from hydrosize.sweep import SweepAxis, grid, run_sweep
+
+runner = CliRunner()
+
+BASE = """
+circuit: {configuration: 2}
+load: {attached_mass_kg: 245}
+signal: {kind: step, amplitude_v: 2.0, start_s: 0.05, duration_s: 0.4}
+solver: {output_rate_hz: 100}
+metrics: {jerk_cutoff_hz: 20}
+"""
+LOADS = "load.attached_mass_kg=0,41,122,245,368"
+
+
+def invoke(*args):
+    result = runner.invoke(app, [str(a) for a in args])
+    return result.exit_code, result.output + (result.stderr if result.stderr_bytes is not None else "")
+
+
+@pytest.fixture
+def base(tmp_path):
+    path = tmp_path / "base.yaml"
+    path.write_text(BASE)
+    return load_case(path)
+
+
+def _table(path):
+    with open(path) as handle:
+        return list(csv.DictReader(handle))
+
+
+def test_axis_parsing_and_the_grid_is_the_product_of_the_axes(base):
+    axes = [SweepAxis.parse(LOADS), SweepAxis.parse("signal.amplitude_v=1, -2.5")]
+    assert axes[0].values == [0, 41, 122, 245, 368] and axes[1].values == [1, -2.5]
+    points = grid(base.spec, axes, "base")
+    assert len(points) == 10
+    assert {(p.spec.load.attached_mass_kg, p.spec.signal.amplitude_v) for p in points} == {
+        (m, a) for m in (0, 41, 122, 245, 368) for a in (1, -2.5)}
+    assert points[0].spec.name == "base__attached_mass_kg-0__amplitude_v-1"
+
+
+def test_the_same_summary_from_local_processes_and_a_dask_local_cluster(base, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    axes = [SweepAxis.parse(LOADS)]
+    local = run_sweep(base, axes, "simulate", tmp_path / "local", make_executor(2))
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        executor = make_executor(scheduler=cluster)
+        try:
+            dask = run_sweep(base, axes, "simulate", tmp_path / "dask", executor)
+        finally:
+            executor.close()
+    rows_local, rows_dask = _table(local.summary_csv), _table(dask.summary_csv)
+    assert len(rows_local) == 5 and all(row["status"] == "ok" for row in rows_local)
+    for a, b in zip(rows_local, rows_dask):
+        assert {k: v for k, v in a.items() if k != "wall_time_s"} == {k: v for k, v in b.items() if k != "wall_time_s"}
+    # Each point's artefact is its own simulation, and the summary quotes it.
+    assert len({row["rms_jerk_m_s3"] for row in rows_local}) == 5
+    for row in rows_local:
+        mass = row["load.attached_mass_kg"]
+        with h5py.File(tmp_path / "local" / f"attached_mass_kg-{mass}" / "sim.h5") as f:
+            assert f.attrs["kind"] == "simulation"
+            assert f"attached_mass_kg: {float(mass)}" in f.attrs["spec_yaml"]
+            assert f.attrs["rms_jerk"] == pytest.approx(float(row["rms_jerk_m_s3"]), rel=1e-12)
+
+
+def test_a_failing_point_is_recorded_and_the_rest_complete(base, tmp_path):
+    # A 5 ms step is far beyond the explicit integrator's stability limit on
+    # configuration 2: that point diverges.
+    code, text = invoke("sweep", base.path, "--over", "solver.step_s=2e-5,5e-3,1e-5", "--out", tmp_path / "s",
+                        "--workers", "2", "--quiet")
+    assert code == 1, text
+    assert "1 of 3 points failed" in text
+    rows = _table(tmp_path / "s" / "summary.csv")
+    assert [row["status"] for row in rows] == ["ok", "failed", "ok"]
+    assert "diverged" in rows[1]["error"] or "not finite" in rows[1]["error"]
+    assert not (tmp_path / "s" / "step_s-0.005").exists()
+    with h5py.File(tmp_path / "s" / "summary.h5") as f:
+        assert f.attrs["kind"] == "sweep_summary"
+        assert list(f["status"].asstr()[()]) == ["ok", "failed", "ok"]
+        assert np.isnan(f["metrics/rms_jerk_m_s3"][1])
+
+
+@pytest.mark.parametrize("over, message", [
+    ("load.mass_kg=0,41", "no field 'mass_kg' in load; fields there: attached_mass_kg"),
+    ("load.attached_mass_kg", "expected section.field=value1,value2"),
+    ("load.attached_mass_kg=0,-5", "sweep point attached_mass_kg--5: invalid spec"),
+])
+def test_bad_axes_fail_before_anything_runs(base, tmp_path, over, message):
+    code, text = invoke("sweep", base.path, "--over", over, "--out", tmp_path / "s")
+    assert code == 2 and message in text, text
+    assert not (tmp_path / "s").exists()
+
+
+def test_a_bad_stage_or_scheduler_is_refused(base, tmp_path):
+    code, text = invoke("sweep", base.path, "--over", LOADS, "--stage", "qft", "--out", tmp_path / "s")
+    assert code == 2 and "--stage 'qft'" in text
+    code, text = invoke("sweep", base.path, "--over", LOADS, "--stage", "optimize", "--out", tmp_path / "s")
+    assert code == 2 and "needs an optimize section" in text
