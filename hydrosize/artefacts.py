@@ -213,3 +213,39 @@ def read_optimization_history(path):
             incomplete=bool(f.attrs["incomplete"]), wall_time_s=float(f.attrs["wall_time_s"]),
             ncalls=int(f.attrs["ncalls"]))
         return names, result, str(f.attrs["spec_sha256"])
+
+
+# --------------------------------------------------------------------------- operating map
+def write_operating_map(path, maps, specs) -> Path:
+    """Write a ``kind='operating_map'`` artefact: one group per circuit.
+
+    Parameters
+    ----------
+    path : path-like
+        Where to write.
+    maps : list of hydrosize.opmap.OperatingMap
+        The maps, one per circuit.
+    specs : list of CaseSpec
+        The circuits' specs, in the same order.
+
+    Returns
+    -------
+    Path
+    """
+    path = Path(path)
+    joined = "---\n".join(spec.to_yaml() for spec in specs)
+    with atomic_path(path) as tmp:
+        with h5py.File(tmp, "w") as f:
+            f.attrs.update(provenance("operating_map", joined))
+            f.attrs["method"] = ("open loop: constant command u = v_ref A / k_pmp from rest (A_a extending, A_b retracting); "
+                                 "oscillation = sqrt(2) x RMS of v about a quadratic trend over the holding window")
+            for operating_map, spec in zip(maps, specs):
+                g = f.create_group(operating_map.name)
+                g.attrs["configuration"] = operating_map.configuration
+                g.attrs["oscillation_fraction"] = operating_map.oscillation_fraction
+                g.attrs["spec_yaml"] = spec.to_yaml()
+                for name, unit in (("loads_kg", "kg"), ("velocities_m_s", "m/s"), ("oscillation_m_s", "m/s"),
+                                   ("rms_jerk_m_s3", "m/s^3"), ("mean_velocity_m_s", "m/s"),
+                                   ("oscillates", "1"), ("failed", "1")):
+                    g.create_dataset(name, data=getattr(operating_map, name)).attrs["units"] = unit
+    return path

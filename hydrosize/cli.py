@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 from typing import Optional
 
+import numpy as np
 import typer
 
 from hydrosize import __version__
@@ -240,6 +241,62 @@ def sweep(
     if result.failed:
         typer.echo(f"{len(result.failed)} of {len(result.outcomes)} points failed", err=True)
         raise typer.Exit(code=1)
+
+
+def _floats(text: str, option: str) -> list:
+    try:
+        values = [float(item) for item in text.split(",") if item.strip()]
+    except ValueError:
+        raise UserError(f"{option} {text!r}: expected comma-separated numbers") from None
+    if not values:
+        raise UserError(f"{option}: give at least one value")
+    return values
+
+
+@app.command(name="operating-map")
+def operating_map_command(
+    specs: list[Path] = typer.Argument(..., help="One case spec per circuit to map (e.g. a pocv and a cbv case)."),
+    loads: str = typer.Option("0,41,122,245,368", "--loads", help="Attached masses, kg."),
+    velocities: str = typer.Option("-0.045,-0.03,-0.015,0.015,0.03,0.045", "--velocities",
+                                   help="Reference velocities, m/s (negative: retraction)."),
+    out: Path = typer.Option(Path("runs/operating_map/operating_map.h5"), "--out", help="Artefact path."),
+    plot: bool = typer.Option(False, "--plot", help="Also write the map figure beside the artefact."),
+    workers: int = typer.Option(-1, "--workers", help="Worker processes (-1: every core)."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address, tcp://host:port."),
+):
+    """Map where the open-loop circuit oscillates over load x velocity, one
+    map per spec (the POCV switching regions of section 6.3)."""
+    from hydrosize.artefacts import write_operating_map
+    from hydrosize.executors import make_executor
+    from hydrosize.opmap import operating_map
+    from hydrosize.specs import load_case
+
+    try:
+        cases = [load_case(path) for path in specs]
+        masses = _floats(loads, "--loads")
+        speeds = _floats(velocities, "--velocities")
+        if any(m < 0 for m in masses) or any(v == 0 for v in speeds):
+            raise UserError("--loads must be >= 0 kg and --velocities non-zero")
+        if workers == 0 or workers < -1:
+            raise UserError("--workers must be a positive number of processes, or -1 for every core")
+        executor = make_executor(workers, scheduler)
+    except UserError as error:
+        _fail(error)
+    try:
+        maps = [operating_map(case, masses, speeds, executor=executor) for case in cases]
+    except UserError as error:
+        _fail(error)
+    finally:
+        executor.close()
+    write_operating_map(out, maps, [case.spec for case in cases])
+    typer.echo(f"wrote {out}")
+    if plot:
+        from hydrosize.plots import plot_operating_maps
+        typer.echo(f"wrote {plot_operating_maps(maps, Path(out).with_suffix('.png'))}")
+    for m in maps:
+        cells = [f"{m.loads_kg[i]:g} kg at {m.velocities_m_s[j]:+g} m/s" for i, j in zip(*np.nonzero(m.oscillates))]
+        typer.echo(f"{m.name} (configuration {m.configuration}): oscillates at "
+                   + (", ".join(cells) if cells else "no point of the grid"))
 
 
 @app.command()

@@ -141,8 +141,10 @@ def grid(case_spec: CaseSpec, axes, case_name: str = "case") -> list:
     return points
 
 
-def _run_point(task):
-    """Run one point's stage (in a worker); never raises for a user-caused failure."""
+def run_point(task):
+    """Run one ``(stage, spec, base_dir)`` point (in a worker) and return
+    ``(status, result or message, wall_time_s)``; a user-caused failure (a
+    diverged simulation) is returned as ``"failed"``, not raised."""
     stage, spec, base_dir = task
     started = time.perf_counter()
     try:
@@ -213,7 +215,7 @@ def run_sweep(case, axes, stage: str, out_dir, executor=None, progress=None) -> 
     started = time.perf_counter()
     base_dir = str(case.base_dir)
     tasks = [(stage, point.spec, base_dir) for point in points]
-    results = executor.map(_run_point, tasks)
+    results = executor.map(run_point, tasks)
     outcomes = []
     for done, (point, (status, payload, wall)) in enumerate(zip(points, results), start=1):
         if status == "ok":

@@ -1,0 +1,65 @@
+"""The operating map: steady points hold their reference, oscillating
+points are the ones whose simulations oscillate, and the CLI writes it."""
+import h5py
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from conftest import CONFIGS
+from hydrosize.cli import app
+from hydrosize.opmap import operating_map, point_spec
+from hydrosize.simulation import simulate
+from hydrosize.specs import load_case
+
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def cbv_map():
+    return operating_map(load_case(CONFIGS / "cbv_high_load.yaml"), [41.0, 245.0], [-0.03, 0.015, 0.03],
+                         settle_s=1.0, hold_s=1.5)
+
+
+def test_steady_points_hold_the_reference_velocity(cbv_map):
+    steady = ~cbv_map.oscillates
+    assert steady.sum() >= 3
+    reference = np.broadcast_to(cbv_map.velocities_m_s, cbv_map.mean_velocity_m_s.shape)
+    # Mass balance: the pump's flow sets the speed, up to leakage and compressibility.
+    assert np.allclose(cbv_map.mean_velocity_m_s[steady], reference[steady], rtol=0.05)
+    assert np.all(cbv_map.oscillation_m_s[steady] < 0.05 * np.abs(reference[steady]))
+
+
+def test_flagged_points_are_the_ones_whose_velocity_oscillates(cbv_map):
+    assert cbv_map.oscillates.any(), "the baseline CBV circuit chatters at low extension speed"
+    spec = load_case(CONFIGS / "cbv_high_load.yaml").spec
+    for i, j in zip(*np.nonzero(cbv_map.oscillates)):
+        r = simulate(point_spec(spec, cbv_map.loads_kg[i], cbv_map.velocities_m_s[j], 1.0, 1.5))
+        window = r.t >= 1.2
+        v = r.v[window] - r.v[window].mean()
+        crossings = np.count_nonzero(np.diff(np.sign(v)) != 0) / (r.t[window][-1] - r.t[window][0]) / 2
+        assert crossings > 5, "an oscillation: more than 5 cycles a second about the mean"
+
+
+def test_operating_map_cli_writes_artefact_and_figure(tmp_path):
+    out = tmp_path / "map.h5"
+    result = runner.invoke(app, ["operating-map", str(CONFIGS / "pocv_high_load.yaml"), "--loads", "0,245",
+                                 "--velocities", "-0.03,0.03", "--out", str(out), "--plot", "--workers", "1"])
+    assert result.exit_code == 0, result.output
+    assert out.with_suffix(".png").stat().st_size > 10_000
+    with h5py.File(out) as f:
+        assert f.attrs["kind"] == "operating_map"
+        g = f["pocv_high_load"]
+        assert g["oscillation_m_s"].shape == (2, 2) and g["oscillation_m_s"].attrs["units"] == "m/s"
+        assert g.attrs["configuration"] == 1
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--loads", "a,b"], "--loads 'a,b': expected comma-separated numbers"),
+    (["--velocities", "0,0.03"], "--velocities non-zero"),
+    (["--velocities", "0.5"], "beyond the pump's"),
+])
+def test_operating_map_bad_options_exit_2(tmp_path, args, message):
+    out = tmp_path / "map.h5"
+    result = runner.invoke(app, ["operating-map", str(CONFIGS / "pocv_high_load.yaml"), *args, "--out", str(out)])
+    assert result.exit_code == 2 and message in result.output, result.output
+    assert not out.exists()
