@@ -249,3 +249,62 @@ def write_operating_map(path, maps, specs) -> Path:
                                    ("oscillates", "1"), ("failed", "1")):
                     g.create_dataset(name, data=getattr(operating_map, name)).attrs["units"] = unit
     return path
+
+
+# --------------------------------------------------------------------------- closed loop
+_RUN_SERIES = {"t": "s", "reference": "m/s", "filtered_reference": "m/s", "v": "m/s", "x": "m", "error": "m/s",
+               "command": "V", "saturated": "1", "p_A": "Pa", "p_B": "Pa", "jerk": "m/s^3",
+               "lower": "m/s", "upper": "m/s"}
+
+
+def write_closed_loop(path, result, spec_yaml: str) -> Path:
+    """Write a ``kind='closed_loop'`` artefact atomically.
+
+    Parameters
+    ----------
+    path : path-like
+        Where to write (``runs/<case>/closed_loop.h5``).
+    result : hydrosize.closedloop.run.ClosedLoopResult
+        The runs.
+    spec_yaml : str
+        The resolved case spec as YAML text.
+
+    Returns
+    -------
+    Path
+    """
+    path = Path(path)
+    table = result.table()
+    with atomic_path(path) as tmp:
+        with h5py.File(tmp, "w") as f:
+            f.attrs.update(provenance("closed_loop", spec_yaml))
+            f.attrs["sample_rate_hz"] = result.sample_rate_hz
+            f.attrs["wall_time_s"] = result.wall_time_s
+            for name, system, sos in (("controller", result.controller, result.sos_controller),
+                                      ("prefilter", result.prefilter, result.sos_prefilter)):
+                g = f.create_group(name)
+                g.attrs["gain"] = system.gain
+                g.create_dataset("zeros_rad_s", data=system.zeros).attrs["units"] = "rad/s (s-plane roots)"
+                g.create_dataset("poles_rad_s", data=system.poles).attrs["units"] = "rad/s (s-plane roots)"
+                g.create_dataset("sos", data=sos).attrs["units"] = "scipy second-order sections at sample_rate_hz"
+            runs = f.create_group("runs")
+            for run in result.runs:
+                g = runs.create_group(run.name)
+                g.attrs.update({"load_kg": run.load_kg, "reference_m_s": run.reference_step_m_s,
+                                "direction": run.direction, "status": run.status, "message": run.message})
+                g.attrs.update({k: v for k, v in run.metrics.items()})
+                for name, unit in _RUN_SERIES.items():
+                    data = getattr(run, name)
+                    if data is not None:
+                        g.create_dataset(name, data=data, compression="gzip", shuffle=True).attrs["units"] = unit
+            metrics = f.create_group("metrics")
+            metrics.attrs["description"] = "one row per run, in runs/ order"
+            columns = sorted({k for row in table for k in row})
+            for column in columns:
+                values = [row.get(column, np.nan) for row in table]
+                if all(isinstance(v, str) for v in values):
+                    data = np.array(values, dtype=h5py.string_dtype())
+                else:
+                    data = np.array([float(v) for v in values])
+                metrics.create_dataset(column, data=data)
+    return path

@@ -299,6 +299,51 @@ def operating_map_command(
                    + (", ".join(cells) if cells else "no point of the grid"))
 
 
+@app.command(name="closed-loop")
+def closed_loop_command(
+    spec: Path = typer.Argument(..., help="Case spec (YAML) with a closed_loop section."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Artefact path; default runs/<spec stem>/closed_loop.h5."),
+    plot: bool = typer.Option(False, "--plot", help="Also write the figure beside the artefact."),
+    workers: Optional[int] = typer.Option(None, "--workers", help="Worker processes (-1: every core); default the spec's."),
+):
+    """Run the sampled controller and prefilter on the nonlinear circuit:
+    every reference step at every load, with step-response metrics."""
+    from hydrosize.artefacts import write_closed_loop
+    from hydrosize.closedloop.run import run_closed_loop
+    from hydrosize.specs import load_case
+
+    try:
+        case = load_case(spec)
+        if case.spec.closed_loop is None:
+            raise UserError(f"{spec}: no closed_loop section; add one (see docs/closed-loop.md)")
+        if workers is not None and (workers == 0 or workers < -1):
+            raise UserError("--workers must be a positive number of processes, or -1 for every core")
+    except UserError as error:
+        _fail(error)
+    result = run_closed_loop(case, workers=workers)
+    path = out or case.output_dir() / "closed_loop.h5"
+    write_closed_loop(path, result, case.spec.to_yaml())
+    typer.echo(f"wrote {path}")
+    if plot:
+        from hydrosize.plots import plot_closed_loop
+        figure = plot_closed_loop(result, Path(path).with_suffix(".png"),
+                                  title=f"{case.name}: configuration {case.spec.circuit.configuration}")
+        typer.echo(f"wrote {figure}")
+    typer.echo(f"{'load':>6} {'ref m/s':>8} {'status':>8} {'rise s':>7} {'settle s':>8} {'OS %':>7} "
+               f"{'ss err':>9} {'sat s':>6} {'envelope':>8}")
+    for row in result.table():
+        def show(key, fmt):
+            value = row.get(key, float("nan"))
+            return format(value, fmt) if isinstance(value, float) else str(value)
+        typer.echo(f"{row['load_kg']:6g} {row['reference_m_s']:+8.3f} {row['status']:>8} {show('rise_time_s', '7.3f')} "
+                   f"{show('settling_time_s', '8.3f')} {show('overshoot_pct', '7.1f')} "
+                   f"{show('steady_state_error_m_s', '9.2e')} {show('saturation_time_s', '6.2f')} "
+                   f"{str(row.get('inside_envelope', '-')):>8}")
+    failed = [r for r in result.runs if r.status != "ok"]
+    for run in failed:
+        typer.echo(f"{run.name}: {run.message}", err=True)
+
+
 @app.command()
 def validate(spec: Path = typer.Argument(..., help="Case spec (YAML).")):
     """Check a spec and print it resolved, with every default filled in."""

@@ -480,6 +480,90 @@ def _physical_range(info):
     return low, high, f"{text_low}, {text_high}"
 
 
+# --------------------------------------------------------------------------- closed loop
+class TransferFunctionSpec(_Section):
+    """A controller, prefilter or bound as gain, zeros and poles (the thesis's forms)."""
+
+    gain: float = Field(description="k, in the output's units per the input's (controller: V per m/s).")
+    zeros_rad_s: list[Annotated[float, Field(gt=0)]] = Field([], description="Real zeros at s = -z, rad/s.")
+    poles_rad_s: list[Annotated[float, Field(gt=0)]] = Field([], description="Real poles at s = -p, rad/s.")
+    complex_zeros: list[tuple[Annotated[float, Field(gt=0)], Annotated[float, Field(ge=0)]]] = Field(
+        [], description="Complex zero pairs as [omega_n rad/s, zeta].")
+    complex_poles: list[tuple[Annotated[float, Field(gt=0)], Annotated[float, Field(ge=0)]]] = Field(
+        [], description="Complex pole pairs as [omega_n rad/s, zeta].")
+    integrators: int = Field(0, ge=0, le=2, description="Poles at the origin.")
+    form: Literal["time_constant", "zpk"] = Field(
+        "time_constant",
+        description="time_constant: k prod(s/z+1)/prod(s/p+1) (thesis controllers); "
+                    "zpk: k prod(s+z)/prod(s+p) (thesis prefilters).")
+
+    @model_validator(mode="after")
+    def _proper(self):
+        zeros = len(self.zeros_rad_s) + 2 * len(self.complex_zeros)
+        poles = len(self.poles_rad_s) + 2 * len(self.complex_poles) + self.integrators
+        if zeros > poles:
+            raise ValueError(f"improper: {zeros} zeros and {poles} poles; a realisable filter has no more zeros than poles")
+        if self.gain == 0:
+            raise ValueError("gain must not be zero")
+        return self
+
+    def system(self):
+        """The continuous transfer function (:class:`hydrosize.closedloop.controller.ContinuousZpk`)."""
+        from hydrosize.closedloop.controller import from_spec
+        return from_spec(self.gain, self.zeros_rad_s, self.poles_rad_s, self.integrators, self.form,
+                         self.complex_zeros, self.complex_poles)
+
+
+def _thesis_tracking_lower():
+    # Eq. 6.17's product, which is the lower bound (model-notes.md: the printed names are swapped).
+    return TransferFunctionSpec(gain=1.0, poles_rad_s=[15, 3, 4, 5, 60, 20000])
+
+
+def _thesis_tracking_upper():
+    # Eq. 6.16: 1/(s^2/30 + 10.95 s/30 + 1), a pair at omega_n = sqrt(30), zeta = 10.95/(2 sqrt(30)).
+    return TransferFunctionSpec(gain=1.0, complex_poles=[(30 ** 0.5, 10.95 / (2 * 30 ** 0.5))])
+
+
+class ClosedLoopSpec(_Section):
+    """The controller and prefilter on the nonlinear circuit (sections 6.3, 6.6)."""
+
+    controller: Optional[TransferFunctionSpec] = Field(None, description="C(s), V per m/s of error.")
+    prefilter: Optional[TransferFunctionSpec] = Field(None, description="F(s) on the reference; default 1.")
+    sample_rate_hz: float = Field(1000.0, gt=0, le=1e5, description="Controller sample rate, Hz.")
+    discretisation: Literal["tustin", "zoh"] = Field("tustin", description="How C(s) and F(s) become C(z), F(z).")
+    prewarp_rad_s: Optional[float] = Field(None, gt=0, description="Tustin's match frequency, rad/s; default none.")
+    saturation_v: float = Field(10.0, gt=0, le=10, description="Pump command limit, +/- V.")
+    dead_zone_compensation_v: Optional[float] = Field(
+        None, ge=0, le=10,
+        description="Added as sign(u)*value to the controller output (section 6.4: 1.82 V); default the "
+                    "pump's input_dead_band_v.")
+    anti_windup: bool = Field(True, description="Hold the controller state while saturated and the error pushes further.")
+    references_m_s: list[float] = Field([0.03, -0.03, 0.045, -0.045], min_length=1,
+                                        description="Reference velocity steps, m/s (negative: retraction).")
+    loads_kg: list[Annotated[float, Field(ge=0, le=1e5)]] = Field([0, 41, 122, 245, 368], min_length=1,
+                                                                   description="Attached masses, kg.")
+    step_time_s: float = Field(0.2, ge=0, le=100, description="Time of the reference step, s.")
+    duration_s: float = Field(4.0, gt=0, le=3600, description="Length of each run, s.")
+    settling_band: float = Field(0.02, gt=0, lt=1, description="Settling band, fraction of the step.")
+    tracking_lower: Optional[TransferFunctionSpec] = Field(
+        default_factory=_thesis_tracking_lower, description="T_L(s): the response's lower bound (eq. 6.17).")
+    tracking_upper: Optional[TransferFunctionSpec] = Field(
+        default_factory=_thesis_tracking_upper, description="T_U(s): the response's upper bound (eq. 6.16).")
+    workers: int = Field(-1, ge=-1, le=1024, description="Worker processes; -1: every core.")
+
+    @model_validator(mode="after")
+    def _checks(self):
+        if self.controller is None:
+            raise ValueError("closed_loop.controller: give the controller (gain, zeros_rad_s, poles_rad_s)")
+        if any(r == 0 for r in self.references_m_s):
+            raise ValueError("closed_loop.references_m_s: every reference step must be non-zero")
+        if self.step_time_s >= self.duration_s:
+            raise ValueError("closed_loop.step_time_s must come before the end of the run (duration_s)")
+        if self.workers == 0:
+            raise ValueError("closed_loop.workers must be a positive number of processes, or -1 for every core")
+        return self
+
+
 class CaseSpec(_Section):
     """One case: a circuit, its load, a command signal and how to simulate it."""
 
@@ -494,6 +578,7 @@ class CaseSpec(_Section):
     metrics: MetricsSpec = Field(default_factory=MetricsSpec)
     output: OutputSpec = Field(default_factory=OutputSpec)
     optimize: Optional[OptimizeSpec] = Field(None, description="Valve sizing by RMS-jerk minimisation (hydrosize optimize).")
+    closed_loop: Optional[ClosedLoopSpec] = Field(None, description="The controller on the nonlinear circuit (hydrosize closed-loop).")
 
     @property
     def step_s(self) -> float:
@@ -520,6 +605,11 @@ class CaseSpec(_Section):
             raise ValueError(f"metrics.jerk_cutoff_hz must be below half of solver.output_rate_hz ({nyquist:g} Hz)")
         if self.optimize is not None:
             self.optimize.free_parameters(self.circuit)
+        if self.closed_loop is not None:
+            steps = 1.0 / (self.closed_loop.sample_rate_hz * self.step_s)
+            if steps < 1 - 1e-9 or abs(steps - round(steps)) > 1e-6 * steps:
+                raise ValueError(f"closed_loop.sample_rate_hz: the sample period must be a whole number of "
+                                 f"integration steps of {self.step_s:g} s (now {steps:.6g})")
         return self
 
     def to_yaml(self) -> str:

@@ -1,0 +1,12 @@
+# Configuration 2 (counterbalance valves) under the thesis's published QFT
+# controller C2 (eq. 6.70) and prefilter F2 (eq. 6.71), sampled at 1 kHz:
+# the reference steps of section 6.6 (+/-0.03 and +/-0.045 m/s) at loads
+# 0-368 kg. C2's high-frequency gain is 147 dB; docs/closed-loop.md shows
+# what a 1 kHz implementation does with it.
+description: Configuration 2 with the published C2/F2 in closed loop.
+circuit:
+  configuration: 2
+closed_loop:
+  controller: {gain: 50528, zeros_rad_s: [23.66, 8.6], poles_rad_s: [1944, 44.72], form: time_constant}
+  prefilter: {gain: 0.047594, zeros_rad_s: [44.66, 47.82], poles_rad_s: [7.495, 13.56], form: zpk}
+  sample_rate_hz: 1000

@@ -1,0 +1,137 @@
+"""The jitted closed loop: a sampled controller and prefilter (second-order
+sections) driving the circuit, integrated between samples with the
+command held (zero-order hold)."""
+import math
+
+import numpy as np
+from numba import njit
+
+from hydrosize.circuits import layout as L
+from hydrosize.circuits.rhs import circuit_rhs
+from hydrosize.sim.integrate import STATUS_OK, _check_state, _rk4_step
+
+
+@njit(cache=True)
+def sos_step(sos, state, x):
+    """One sample through second-order sections (direct form II transposed)."""
+    for i in range(sos.shape[0]):
+        y = sos[i, 0] * x + state[i, 0]
+        state[i, 0] = sos[i, 1] * x - sos[i, 4] * y + state[i, 1]
+        state[i, 1] = sos[i, 2] * x - sos[i, 5] * y
+        x = y
+    return x
+
+
+@njit(cache=True)
+def controller_step(sos, state, scratch, error, feedthrough, saturation_v, dead_zone_compensation_v,
+                    anti_windup):
+    """One controller sample: the pump command and whether it saturated.
+
+    The output gets the dead-zone compensation ``sign(u) * value`` and is
+    clipped to ``±saturation_v``. With ``anti_windup`` and a saturated
+    command, Hanus's conditioning (Hanus, Kinnaert & Henrotte 1987) updates
+    ``state`` with the error that would have produced the applied command,
+    so the state never winds up; a strictly proper controller
+    (``feedthrough == 0``) holds its state instead.
+    """
+    scratch[:, :] = state
+    u_c = sos_step(sos, scratch, error)
+    u = u_c
+    if u_c > 0.0:
+        u += dead_zone_compensation_v
+    elif u_c < 0.0:
+        u -= dead_zone_compensation_v
+    clipped = min(max(u, -saturation_v), saturation_v)
+    is_saturated = clipped != u
+    if anti_windup and is_saturated:
+        if feedthrough != 0.0:
+            realisable = error + (clipped - (u - u_c) - u_c) / feedthrough
+            sos_step(sos, state, realisable)
+    else:
+        state[:, :] = scratch
+    return clipped, is_saturated
+
+
+@njit(cache=True)
+def closed_loop(y0, p, reference, sos_controller, sos_prefilter, step_s, steps_per_sample,
+                saturation_v, dead_zone_compensation_v, anti_windup):
+    """Run the sampled loop for ``reference.size`` samples.
+
+    Parameters
+    ----------
+    y0 : ndarray
+        Initial circuit state.
+    p : ndarray
+        Circuit parameter vector.
+    reference : ndarray
+        Reference velocity at each sample, m/s.
+    sos_controller, sos_prefilter : ndarray
+        ``(n, 6)`` second-order sections of C(z) and F(z).
+    step_s : float
+        Integration step, s.
+    steps_per_sample : int
+        Steps per controller sample.
+    saturation_v : float
+        The pump command is clipped to ``±saturation_v``, V.
+    dead_zone_compensation_v : float
+        Added as ``sign(u) * value`` to every non-zero controller output, V.
+    anti_windup : bool
+        Hanus's conditioning (Hanus, Kinnaert & Henrotte 1987): while the
+        command saturates, the controller's state is updated with the error
+        that would have produced the saturated command, so it never winds
+        up; for a strictly proper controller (no feedthrough) the state is
+        held instead.
+
+    Returns
+    -------
+    status : int
+        ``STATUS_OK`` or why the run stopped.
+    rows : int
+        Samples recorded.
+    failed_state : int
+        Index of the state that failed, or -1.
+    states, aux_out : ndarray
+        Circuit state and auxiliary outputs at each sample.
+    filtered, error, command, saturated : ndarray
+        Prefiltered reference (m/s), error (m/s), pump command (V), and
+        whether it saturated.
+    """
+    n = y0.shape[0]
+    n_samples = reference.shape[0]
+    states = np.empty((n_samples, n))
+    aux_out = np.empty((n_samples, L.N_AUX))
+    filtered = np.empty(n_samples)
+    error = np.empty(n_samples)
+    command = np.empty(n_samples)
+    saturated = np.zeros(n_samples, dtype=np.bool_)
+    zc = np.zeros((sos_controller.shape[0], 2))
+    zc_trial = np.zeros_like(zc)
+    zf = np.zeros((sos_prefilter.shape[0], 2))
+    feedthrough = 1.0
+    for i in range(sos_controller.shape[0]):
+        feedthrough *= sos_controller[i, 0]
+    y = y0.copy()
+    k1 = np.empty(n)
+    k2 = np.empty(n)
+    k3 = np.empty(n)
+    k4 = np.empty(n)
+    tmp = np.empty(n)
+    aux = np.empty(L.N_AUX)
+    for k in range(n_samples):
+        r = sos_step(sos_prefilter, zf, reference[k])
+        e = r - y[L.V]
+        clipped, is_saturated = controller_step(sos_controller, zc, zc_trial, e, feedthrough,
+                                                saturation_v, dead_zone_compensation_v, anti_windup)
+        circuit_rhs(y, clipped, p, k1, aux)
+        states[k, :] = y
+        aux_out[k, :] = aux
+        filtered[k] = r
+        error[k] = e
+        command[k] = clipped
+        saturated[k] = is_saturated
+        for _ in range(steps_per_sample):
+            _rk4_step(y, clipped, clipped, clipped, step_s, p, k1, k2, k3, k4, tmp, aux)
+        status, bad = _check_state(y, p)
+        if status != STATUS_OK:
+            return status, k + 1, bad, states, aux_out, filtered, error, command, saturated
+    return STATUS_OK, n_samples, -1, states, aux_out, filtered, error, command, saturated

@@ -1,0 +1,170 @@
+"""The closed loop: filters and their discretisation against scipy, the
+controller step's saturation and anti-windup, step metrics on known
+responses, the loop on the circuit, and the CLI."""
+import h5py
+import numpy as np
+import pytest
+from scipy import signal
+from typer.testing import CliRunner
+
+from conftest import CONFIGS
+from hydrosize.cli import app
+from hydrosize.closedloop.controller import discretise, from_spec
+from hydrosize.closedloop.kernel import controller_step, sos_step
+from hydrosize.closedloop.metrics import step_metrics
+from hydrosize.closedloop.run import run_closed_loop
+from hydrosize.specs import CaseSpec
+
+runner = CliRunner()
+C2 = {"gain": 50528, "zeros_rad_s": [23.66, 8.6], "poles_rad_s": [1944, 44.72]}
+PI = {"gain": 300, "zeros_rad_s": [10], "integrators": 1}
+
+
+@pytest.mark.parametrize("compiled", [True, False], ids=["jit", "python"])
+def test_sos_step_is_scipy_sosfilt(compiled):
+    rng = np.random.default_rng(1)
+    sos = signal.butter(4, 0.1, output="sos")
+    x = rng.standard_normal(300)
+    step = sos_step if compiled else sos_step.py_func
+    state = np.zeros((sos.shape[0], 2))
+    y = np.array([step(sos, state, value) for value in x])
+    assert np.allclose(y, signal.sosfilt(sos, x), atol=1e-12)
+
+
+def test_thesis_forms_give_the_published_gains():
+    c2 = from_spec(**C2)
+    assert abs(c2.response([1e-6])[0]) == pytest.approx(50528, rel=1e-6)  # (s/z+1) form: k at DC
+    assert 20 * np.log10(abs(c2.response([1e7])[0])) == pytest.approx(146.68, abs=0.01)  # 147 dB (issue 5)
+    f2 = from_spec(0.047594, [44.66, 47.82], [7.495, 13.56], form="zpk")
+    assert abs(f2.response([0.0])[0]) == pytest.approx(0.047594 * 44.66 * 47.82 / (7.495 * 13.56))
+    pair = from_spec(1.0, complex_poles=[(5.0, 0.2)])
+    assert np.allclose(sorted(np.abs(pair.poles)), [5.0, 5.0]) and abs(pair.response([0.0])[0]) == pytest.approx(1)
+    pi = from_spec(**PI)
+    assert abs(pi.response([1e3])[0]) == pytest.approx(30.0, rel=1e-3)  # 300 (s/10 + 1)/s -> 30 at high frequency
+
+
+def test_tustin_matches_the_continuous_response_well_below_nyquist():
+    system = from_spec(**C2)
+    sample_s = 1e-4
+    sos = discretise(system, sample_s, "tustin")
+    omega = np.array([0.5, 5.0, 50.0])
+    _, h = signal.sosfreqz(sos, worN=omega * sample_s)
+    assert np.allclose(h, system.response(omega), rtol=1e-3)
+
+
+def test_zoh_is_step_invariant():
+    system = from_spec(**C2)
+    sample_s = 1e-3
+    sos = discretise(system, sample_s, "zoh")
+    t = np.arange(200) * sample_s
+    _, continuous = signal.step(signal.ZerosPolesGain(system.zeros, system.poles, system.gain), T=t)
+    discrete = signal.sosfilt(sos, np.ones(t.size))
+    # The ZOH equivalent reproduces the step response at the samples, one sample late.
+    assert np.allclose(discrete[1:], continuous[1:], rtol=1e-6, atol=1e-6 * abs(continuous).max())
+
+
+def test_prewarped_tustin_is_exact_at_the_match_frequency():
+    system = from_spec(**C2)
+    sos = discretise(system, 1e-3, "tustin", prewarp_rad_s=300.0)
+    _, h = signal.sosfreqz(sos, worN=[300.0 * 1e-3])
+    assert h[0] == pytest.approx(system.response([300.0])[0], rel=1e-9)
+
+
+def test_anti_windup_keeps_the_state_where_the_limit_is():
+    sos = discretise(from_spec(**PI), 1e-3)
+    feedthrough = float(np.prod(sos[:, 0]))
+    results = {}
+    for anti_windup in (True, False):
+        state, scratch = np.zeros((sos.shape[0], 2)), np.zeros((sos.shape[0], 2))
+        for _ in range(2000):  # 2 s of a constant error the limit cannot remove
+            command, saturated = controller_step(sos, state, scratch, 0.01, feedthrough, 1.0, 0.0, anti_windup)
+        assert command == 1.0 and saturated
+        # What the controller would now output with the error gone.
+        results[anti_windup] = controller_step(sos, state.copy(), scratch, 0.0, feedthrough, 1e9, 0.0, False)[0]
+    assert results[True] == pytest.approx(1.0, rel=1e-6)  # the state holds the limit, not beyond
+    assert results[False] > 5.0  # the integrator wound up: 300 * 0.01 * 2 s = 6 V
+
+
+def test_dead_zone_compensation_and_saturation():
+    sos = np.array([[2.0, 0, 0, 1.0, 0, 0]])  # a pure gain of 2
+    state, scratch = np.zeros((1, 2)), np.zeros((1, 2))
+    assert controller_step(sos, state, scratch, 0.5, 2.0, 10.0, 1.82, True) == (pytest.approx(2.82), False)
+    assert controller_step(sos, state, scratch, -0.5, 2.0, 10.0, 1.82, True) == (pytest.approx(-2.82), False)
+    assert controller_step(sos, state, scratch, 0.0, 2.0, 10.0, 1.82, True) == (0.0, False)
+    assert controller_step(sos, state, scratch, 9.0, 2.0, 10.0, 1.82, True) == (10.0, True)
+
+
+def test_step_metrics_of_a_first_order_response():
+    tau, step_time = 0.1, 0.2
+    t = np.arange(0, 3, 1e-3)
+    v = np.where(t >= step_time, 0.03 * (1 - np.exp(-(t - step_time) / tau)), 0.0)
+    reference = np.where(t >= step_time, 0.03, 0.0)
+    m = step_metrics(t, reference, v, np.zeros_like(t), np.zeros(t.size, bool), np.zeros_like(t), step_time,
+                     envelope=(0.95 * reference, 1.05 * reference + 1e-3))
+    assert m["rise_time_s"] == pytest.approx(tau * np.log(9), abs=2e-3)
+    assert m["settling_time_s"] == pytest.approx(tau * np.log(50), abs=2e-3)
+    assert m["overshoot_pct"] == 0 and abs(m["steady_state_error_m_s"]) < 1e-9
+    assert not m["inside_envelope"]  # it starts below 95 % of the step
+    m = step_metrics(t, -reference, -v, np.zeros_like(t), np.zeros(t.size, bool), np.zeros_like(t), step_time,
+                     envelope=(-v * 0.98, -v * 1.02))
+    assert m["inside_envelope"] and m["settling_time_s"] == pytest.approx(tau * np.log(50), abs=2e-3)
+
+
+def _case(**section):
+    return CaseSpec.model_validate({"circuit": {"configuration": 2},
+                                    "closed_loop": {"controller": PI, "workers": 1, "duration_s": 3.0, **section}})
+
+
+def test_a_pi_loop_on_configuration_2_tracks_the_reference_in_both_directions():
+    result = run_closed_loop(_case(loads_kg=[0], references_m_s=[0.03, -0.03]))
+    for run in result.runs:
+        assert run.status == "ok"
+        assert abs(run.metrics["steady_state_error_m_s"]) < 0.02 * 0.03
+        assert run.metrics["saturation_time_s"] == 0
+        # Velocity is the derivative of position: the loop's x and v agree.
+        assert np.allclose(np.gradient(run.x, run.t)[10:-10], run.v[10:-10], atol=2e-3)
+
+
+def test_the_published_c2_at_1_khz_is_reported_not_hidden():
+    # 147 dB of high-frequency gain at 1 kHz sampling: the command saturates
+    # nearly all the time; the tool reports it in the metrics.
+    result = run_closed_loop(_case(controller=C2, loads_kg=[245], references_m_s=[0.03], duration_s=1.0))
+    run = result.runs[0]
+    assert run.status in ("ok", "diverged")
+    if run.status == "ok":
+        assert run.metrics["saturation_time_s"] > 0.5 and not run.metrics["inside_envelope"]
+
+
+def test_closed_loop_cli_writes_the_artefact_and_figure(tmp_path):
+    spec = tmp_path / "cl.yaml"
+    spec.write_text("circuit: {configuration: 2}\nclosed_loop:\n"
+                    "  controller: {gain: 300, zeros_rad_s: [10], integrators: 1}\n"
+                    "  loads_kg: [0, 245]\n  references_m_s: [0.03, -0.03]\n  duration_s: 1.5\n  workers: 2\n")
+    out = tmp_path / "closed_loop.h5"
+    result = runner.invoke(app, ["closed-loop", str(spec), "--out", str(out), "--plot"])
+    assert result.exit_code == 0, result.output
+    assert out.with_suffix(".png").stat().st_size > 10_000
+    with h5py.File(out) as f:
+        assert f.attrs["kind"] == "closed_loop"
+        assert set(f["runs"]) == {"0kg_+0.03m_s", "0kg_-0.03m_s", "245kg_+0.03m_s", "245kg_-0.03m_s"}
+        run = f["runs/0kg_-0.03m_s"]
+        for name in ("reference", "v", "error", "command", "x", "p_A", "p_B"):
+            assert "units" in run[name].attrs, name
+        assert run.attrs["direction"] == "retraction" and "settling_time_s" in run.attrs
+        assert f["metrics/settling_time_s"].shape == (4,)
+        assert f["controller/sos"].shape[1] == 6
+
+
+@pytest.mark.parametrize("section, message", [
+    ("loads_kg: [0]", "closed_loop.controller: give the controller"),
+    ("controller: {gain: 1, zeros_rad_s: [1, 2], poles_rad_s: [3]}", "improper: 2 zeros and 1 poles"),
+    ("controller: {gain: 1}\n  references_m_s: [0.03, 0]", "every reference step must be non-zero"),
+    ("controller: {gain: 1}\n  sample_rate_hz: 3000", "whole number of integration steps"),
+    ("controller: {gain: 1}\n  saturation_v: 20", "closed_loop.saturation_v"),
+])
+def test_bad_closed_loop_sections_exit_2(tmp_path, section, message):
+    spec = tmp_path / "bad.yaml"
+    spec.write_text(f"circuit: {{configuration: 1}}\nclosed_loop:\n  {section}\n")
+    result = runner.invoke(app, ["closed-loop", str(spec), "--out", str(tmp_path / "o.h5")])
+    assert result.exit_code == 2 and message in result.output, result.output
+    assert not (tmp_path / "o.h5").exists()
