@@ -26,7 +26,7 @@ import numpy as np
 from hydrosize.errors import SpecError, UserError
 from hydrosize.specs import CaseSpec, LoadedCase, format_validation_error, parse_yaml_text
 
-STAGES = ("simulate", "optimize")
+STAGES = ("simulate", "optimize", "closed-loop")
 
 
 @dataclass
@@ -49,10 +49,24 @@ class SweepAxis:
         if not match:
             raise UserError(f"--over {text!r}: expected section.field=value1,value2,... "
                             "(e.g. load.attached_mass_kg=0,41,122,245,368)")
-        values = [parse_yaml_text(f"v: {item.strip()}", "--over")["v"] for item in match.group(2).split(",")]
+        values = [parse_yaml_text(f"v: {item.strip()}", "--over")["v"] for item in _top_level_split(match.group(2))]
         if any(v is None for v in values):
             raise UserError(f"--over {text!r}: an empty value")
         return cls(match.group(1), values)
+
+
+def _top_level_split(text: str) -> list:
+    """Split on commas outside brackets, so ``[0, 41],[245]`` is two values."""
+    items, depth, current = [], 0, ""
+    for char in text:
+        depth += char in "[{"
+        depth -= char in "]}"
+        if char == "," and depth == 0:
+            items.append(current)
+            current = ""
+        else:
+            current += char
+    return items + [current]
 
 
 @dataclass
@@ -151,10 +165,13 @@ def run_point(task):
         if stage == "simulate":
             from hydrosize.simulation import simulate
             payload = simulate(spec, base_dir=base_dir)
-        else:
+        elif stage == "optimize":
             from hydrosize.optimize.sizing import size_valves
             # The sweep parallelises over points, so each point searches serially.
             payload = size_valves(LoadedCase(spec, Path(base_dir) / f"{spec.name}.yaml"), workers=1)
+        else:
+            from hydrosize.closedloop.run import run_closed_loop
+            payload = run_closed_loop(spec, workers=1)
         return "ok", payload, time.perf_counter() - started
     except UserError as error:
         return "failed", str(error), time.perf_counter() - started
@@ -165,6 +182,17 @@ def _metrics(stage, payload) -> dict:
         return {"rms_jerk_m_s3": payload.rms_jerk, "rms_velocity_m_s": float(np.sqrt(np.mean(payload.v ** 2))),
                 "max_abs_velocity_m_s": float(np.max(np.abs(payload.v))),
                 "max_pressure_pa": float(max(payload.p_A.max(), payload.p_B.max()))}
+    if stage == "closed-loop":
+        rows = payload.table()
+        ok = [row for row in rows if row["status"] == "ok"]
+
+        def worst(key):
+            values = [abs(row[key]) for row in ok if np.isfinite(row[key])]
+            return float(max(values)) if values and len(values) == len(ok) else float("nan")
+        return {"runs": len(rows), "diverged": len(rows) - len(ok), "worst_settling_time_s": worst("settling_time_s"),
+                "worst_overshoot_pct": worst("overshoot_pct"),
+                "worst_steady_state_error_m_s": worst("steady_state_error_m_s"),
+                "all_inside_envelope": float(all(row.get("inside_envelope", False) for row in ok) and len(ok) == len(rows))}
     r = payload.result
     return {"baseline_rms_jerk_m_s3": payload.baseline_objective, "best_rms_jerk_m_s3": r.fun,
             "ratio": payload.improvement_ratio, "nfev": r.nfev}
@@ -174,6 +202,8 @@ def _write_artefact(stage, payload, spec, directory: Path) -> Path:
     from hydrosize import artefacts
     if stage == "simulate":
         return artefacts.write_simulation(directory / "sim.h5", payload, spec)
+    if stage == "closed-loop":
+        return artefacts.write_closed_loop(directory / "closed_loop.h5", payload, spec.to_yaml())
     path = artefacts.write_optimization(directory / "optimize.h5", payload, spec.to_yaml())
     with artefacts.atomic_path(directory / "optimised.yaml") as tmp:
         tmp.write_text(payload.optimised_spec.to_yaml())
@@ -189,7 +219,7 @@ def run_sweep(case, axes, stage: str, out_dir, executor=None, progress=None) -> 
         The base case.
     axes : list of SweepAxis
         The grid: the product of the axes' values.
-    stage : {"simulate", "optimize"}
+    stage : {"simulate", "optimize", "closed-loop"}
         What each point runs.
     out_dir : path-like
         ``<out_dir>/<point>/`` gets each artefact; ``summary.csv`` and
@@ -209,6 +239,8 @@ def run_sweep(case, axes, stage: str, out_dir, executor=None, progress=None) -> 
         raise UserError(f"--stage {stage!r}: one of {', '.join(STAGES)}")
     if stage == "optimize" and case.spec.optimize is None:
         raise UserError(f"{case.path}: --stage optimize needs an optimize section")
+    if stage == "closed-loop" and case.spec.closed_loop is None:
+        raise UserError(f"{case.path}: --stage closed-loop needs a closed_loop section")
     points = grid(case.spec, axes, case.name)
     executor = executor or SerialExecutor()
     out_dir = Path(out_dir)
@@ -266,7 +298,8 @@ def write_summary(out_dir, stage, outcomes, axis_paths):
             axes = f.create_group("axes")
             for path in axis_paths:
                 values = [o.overrides[path] for o in outcomes]
-                data = np.array(values, dtype=float if all(isinstance(v, (int, float)) for v in values) else text)
+                numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+                data = np.array(values, dtype=float) if numeric else np.array([str(v) for v in values], dtype=text)
                 axes.create_dataset(path, data=data).attrs["units"] = "as the spec field"
             metrics = f.create_group("metrics")
             for name in metric_names:

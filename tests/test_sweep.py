@@ -109,3 +109,17 @@ def test_a_bad_stage_or_scheduler_is_refused(base, tmp_path):
     assert code == 2 and "--stage 'qft'" in text
     code, text = invoke("sweep", base.path, "--over", LOADS, "--stage", "optimize", "--out", tmp_path / "s")
     assert code == 2 and "needs an optimize section" in text
+
+
+def test_a_closed_loop_sweep_writes_each_points_artefact(tmp_path):
+    spec = tmp_path / "cl.yaml"
+    spec.write_text("circuit: {configuration: 2}\nclosed_loop:\n"
+                    "  controller: {gain: 300, zeros_rad_s: [10], integrators: 1}\n"
+                    "  references_m_s: [0.03]\n  duration_s: 1.0\n")
+    code, text = invoke("sweep", spec, "--over", "closed_loop.loads_kg=[0],[0, 245]", "--stage", "closed-loop",
+                        "--out", tmp_path / "s", "--workers", "1", "--quiet")
+    assert code == 0, text
+    rows = _table(tmp_path / "s" / "summary.csv")
+    assert [int(row["runs"]) for row in rows] == [1, 2]
+    with h5py.File(tmp_path / "s" / "loads_kg-_0__245_" / "closed_loop.h5") as f:
+        assert f.attrs["kind"] == "closed_loop" and len(f["runs"]) == 2
