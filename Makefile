@@ -7,7 +7,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 DEMO_SPEC ?= configs/cbv_high_load.yaml
 
-.PHONY: install demo test bench bench-optimize clean
+.PHONY: install demo test bench bench-optimize pipeline clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -22,6 +22,11 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+
+# make pipeline CASE=configs/cbv_high_load.yaml: the whole chain, rerun incrementally.
+CASE ?= configs/cbv_high_load.yaml
+pipeline: $(STAMP)
+	$(BIN)/hydrosize pipeline $(CASE)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_simulate.py

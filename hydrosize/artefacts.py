@@ -117,7 +117,7 @@ def read_simulation(path) -> SimulationResult:
 
 
 # --------------------------------------------------------------------------- optimization
-def write_optimization(path, sized, spec_yaml: str) -> Path:
+def write_optimization(path, sized, spec_yaml: str, extra_attrs=None) -> Path:
     """Write a ``kind='optimization'`` artefact atomically and return its path.
 
     Parameters
@@ -128,6 +128,8 @@ def write_optimization(path, sized, spec_yaml: str) -> Path:
         The run, complete or interrupted.
     spec_yaml : str
         The resolved case spec as YAML text.
+    extra_attrs : dict, optional
+        More root attributes (the pipeline's hashes).
 
     Returns
     -------
@@ -138,6 +140,7 @@ def write_optimization(path, sized, spec_yaml: str) -> Path:
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as f:
             f.attrs.update(provenance("optimization", spec_yaml))
+            f.attrs.update(extra_attrs or {})
             f.attrs.update({
                 "best_objective": result.fun, "baseline_objective": sized.baseline_objective,
                 "objective_units": "m/s^3", "objective": "weighted mean RMS jerk over the loads",
@@ -257,7 +260,7 @@ _RUN_SERIES = {"t": "s", "reference": "m/s", "filtered_reference": "m/s", "v": "
                "lower": "m/s", "upper": "m/s"}
 
 
-def write_closed_loop(path, result, spec_yaml: str) -> Path:
+def write_closed_loop(path, result, spec_yaml: str, extra_attrs=None) -> Path:
     """Write a ``kind='closed_loop'`` artefact atomically.
 
     Parameters
@@ -268,6 +271,8 @@ def write_closed_loop(path, result, spec_yaml: str) -> Path:
         The runs.
     spec_yaml : str
         The resolved case spec as YAML text.
+    extra_attrs : dict, optional
+        More root attributes (the pipeline's hashes).
 
     Returns
     -------
@@ -278,6 +283,7 @@ def write_closed_loop(path, result, spec_yaml: str) -> Path:
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as f:
             f.attrs.update(provenance("closed_loop", spec_yaml))
+            f.attrs.update(extra_attrs or {})
             f.attrs["sample_rate_hz"] = result.sample_rate_hz
             f.attrs["wall_time_s"] = result.wall_time_s
             for name, system, sos in (("controller", result.controller, result.sos_controller),

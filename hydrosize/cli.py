@@ -345,6 +345,35 @@ def closed_loop_command(
 
 
 @app.command()
+def pipeline(
+    spec: Path = typer.Argument(..., help="Case spec (YAML) with the sections of the stages to run."),
+    stages: Optional[str] = typer.Option(None, "--stages", help="Comma-separated subset, e.g. optimize,closed-loop."),
+    force: bool = typer.Option(False, "--force", help="Rerun every stage, even those up to date."),
+):
+    """Run the chain optimize -> closed-loop on one case into runs/<case>/,
+    skipping every stage whose spec sections and input artefacts are unchanged."""
+    from hydrosize.pipeline import ORDER, run_pipeline
+    from hydrosize.specs import load_case
+
+    try:
+        case = load_case(spec)
+        chosen = None
+        if stages:
+            chosen = [s.strip() for s in stages.split(",") if s.strip()]
+            unknown = [s for s in chosen if s not in ORDER]
+            if unknown:
+                raise UserError(f"--stages: unknown stage {unknown[0]!r}; stages: {', '.join(ORDER)}")
+        result = run_pipeline(case, chosen, force,
+                              report=lambda o: typer.echo(f"{o.stage:12s} {o.action:8s} {o.artefact}  {o.detail}"))
+    except UserError as error:
+        _fail(error)
+    except KeyboardInterrupt:
+        typer.echo("interrupted; the stages that finished are kept", err=True)
+        raise typer.Exit(code=130)
+    typer.echo(f"{case.name}: {len(result.ran)} stage(s) ran, {len(result.outcomes) - len(result.ran)} up to date")
+
+
+@app.command()
 def validate(spec: Path = typer.Argument(..., help="Case spec (YAML).")):
     """Check a spec and print it resolved, with every default filled in."""
     from hydrosize.specs import load_case

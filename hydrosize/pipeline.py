@@ -1,0 +1,170 @@
+"""The whole chain on one case, rerun incrementally.
+
+``optimize → identify → qft-design → closed-loop``, every artefact in
+``runs/<case>/``. Each stage depends on some sections of the case spec and
+on the artefacts of the stages before it; its artefact records the SHA-256
+of both (root attributes ``pipeline_sections_sha256`` and
+``pipeline_inputs``). A stage whose recorded hashes match is skipped, so a
+second run does nothing and editing one section reruns only the stages
+that read it and the ones after them.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from hydrosize.errors import UserError
+from hydrosize.specs import CaseSpec, LoadedCase
+
+# The spec sections each stage reads (besides its inputs' artefacts).
+STAGE_SECTIONS = {
+    "optimize": ("circuit", "load", "initial", "signal", "solver", "metrics", "optimize"),
+    "closed-loop": ("initial", "solver", "metrics", "closed_loop"),
+}
+ARTEFACTS = {"optimize": "optimize.h5", "closed-loop": "closed_loop.h5"}
+ORDER = ("optimize", "closed-loop")
+
+
+def sections_sha256(spec: CaseSpec, sections) -> str:
+    """SHA-256 of the named sections of the resolved spec."""
+    data = spec.model_dump(mode="json")
+    chosen = {name: data.get(name) for name in sections}
+    return hashlib.sha256(json.dumps(chosen, sort_keys=True).encode()).hexdigest()
+
+
+def file_sha256(path) -> str:
+    """SHA-256 of a file's bytes."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def recorded(path):
+    """The ``(sections_sha256, inputs)`` an artefact recorded, or None."""
+    import h5py
+    path = Path(path)
+    if not path.is_file():
+        return None
+    try:
+        with h5py.File(path, "r") as f:
+            if "pipeline_sections_sha256" not in f.attrs or f.attrs.get("incomplete", False):
+                return None
+            return str(f.attrs["pipeline_sections_sha256"]), json.loads(str(f.attrs["pipeline_inputs"]))
+    except OSError:
+        return None
+
+
+def stamp(sections_hash: str, inputs: dict) -> dict:
+    """The root attributes that record the hashes a stage ran with."""
+    return {"pipeline_sections_sha256": sections_hash, "pipeline_inputs": json.dumps(inputs, sort_keys=True)}
+
+
+@dataclass
+class StageOutcome:
+    """One stage of a pipeline run: ``ran`` or ``skipped`` (up to date)."""
+
+    stage: str
+    action: str
+    artefact: Path
+    detail: str = ""
+
+
+@dataclass
+class PipelineResult:
+    """What a pipeline run did, stage by stage."""
+
+    case: str
+    outcomes: list = field(default_factory=list)
+
+    @property
+    def ran(self) -> list:
+        """The stages that ran (not up to date)."""
+        return [o.stage for o in self.outcomes if o.action == "ran"]
+
+
+def _optimised_case(spec: CaseSpec, folder: Path) -> CaseSpec:
+    """The case with the optimised circuit, if the optimize stage has run."""
+    optimised = folder / "optimised.yaml"
+    if not optimised.is_file():
+        return spec
+    from hydrosize.specs import load_case
+    return spec.model_copy(update={"circuit": load_case(optimised).spec.circuit})
+
+
+def _run_optimize(case: LoadedCase, folder: Path, attrs: dict):
+    from hydrosize.artefacts import atomic_path, write_optimization
+    from hydrosize.optimize.sizing import size_valves
+    sized = size_valves(case)
+    if sized.result.incomplete:
+        raise KeyboardInterrupt
+    path = write_optimization(folder / "optimize.h5", sized, case.spec.to_yaml(), attrs)
+    with atomic_path(folder / "optimised.yaml") as tmp:
+        tmp.write_text(sized.optimised_spec.to_yaml())
+    return path, f"RMS jerk {sized.baseline_objective:.4g} -> {sized.result.fun:.4g} m/s^3"
+
+
+def _run_closed_loop(case: LoadedCase, folder: Path, attrs: dict):
+    from hydrosize.artefacts import write_closed_loop
+    from hydrosize.closedloop.run import run_closed_loop
+    spec = _optimised_case(case.spec, folder)
+    result = run_closed_loop(spec)
+    path = write_closed_loop(folder / "closed_loop.h5", result, spec.to_yaml(), attrs)
+    settled = sum(1 for row in result.table() if row["status"] == "ok" and row["settling_time_s"] == row["settling_time_s"])
+    return path, f"{settled} of {len(result.runs)} runs settled"
+
+
+RUNNERS = {"optimize": _run_optimize, "closed-loop": _run_closed_loop}
+INPUTS = {"optimize": (), "closed-loop": ("optimize",)}
+
+
+def run_pipeline(case: LoadedCase, stages=None, force: bool = False, report=None) -> PipelineResult:
+    """Run the stages the case has sections for, skipping the up-to-date ones.
+
+    Parameters
+    ----------
+    case : LoadedCase
+        The case; artefacts go to its output folder (``runs/<case>/``).
+    stages : sequence of str, optional
+        Run only these (in pipeline order); default every stage whose section
+        the spec has.
+    force : bool
+        Rerun even the up-to-date stages.
+    report : callable, optional
+        ``report(StageOutcome)`` as each stage finishes or is skipped.
+
+    Returns
+    -------
+    PipelineResult
+    """
+    spec = case.spec
+    folder = case.output_dir()
+    folder.mkdir(parents=True, exist_ok=True)
+    present = {"optimize": spec.optimize is not None, "closed-loop": spec.closed_loop is not None}
+    chosen = [s for s in ORDER if (stages is None and present[s]) or (stages is not None and s in stages)]
+    for stage in chosen:
+        if not present[stage]:
+            raise UserError(f"{case.path}: stage {stage} needs a {stage.replace('-', '_')} section")
+    result = PipelineResult(case.name)
+    for stage in ORDER:
+        if stage not in chosen:
+            continue
+        inputs = {}
+        for upstream in INPUTS[stage]:
+            path = folder / ARTEFACTS[upstream]
+            if path.is_file():
+                inputs[upstream] = file_sha256(path)
+        sections_hash = sections_sha256(spec, STAGE_SECTIONS[stage])
+        artefact = folder / ARTEFACTS[stage]
+        if not force and recorded(artefact) == (sections_hash, inputs):
+            outcome = StageOutcome(stage, "skipped", artefact, "up to date")
+        else:
+            path, detail = RUNNERS[stage](case, folder, stamp(sections_hash, inputs))
+            outcome = StageOutcome(stage, "ran", path, detail)
+        result.outcomes.append(outcome)
+        if report is not None:
+            report(outcome)
+    return result

@@ -1,0 +1,59 @@
+"""The pipeline reruns only what changed: a second run does nothing, and
+editing one section reruns the stages that read it and those after."""
+import h5py
+from typer.testing import CliRunner
+
+from hydrosize.cli import app
+
+runner = CliRunner()
+
+CASE = """
+name: tiny
+circuit: {{configuration: 1}}
+load: {{attached_mass_kg: 245}}
+signal: {{kind: step, amplitude_v: 2.0, start_s: 0.05, duration_s: 0.5}}
+output: {{directory: {out}}}
+optimize:
+  parameters: {{pocv_a.pilot_ratio: [1, 5]}}
+  max_evals: {evals}
+  workers: 1
+closed_loop:
+  controller: {{gain: 300, zeros_rad_s: [10], integrators: 1}}
+  loads_kg: [0]
+  references_m_s: [{reference}]
+  duration_s: 0.6
+  workers: 1
+"""
+
+
+def _run(spec):
+    result = runner.invoke(app, ["pipeline", str(spec)])
+    assert result.exit_code == 0, result.output
+    return {line.split()[0]: line.split()[1] for line in result.output.splitlines() if line.split()[0] in
+            ("optimize", "closed-loop")}
+
+
+def test_a_second_run_does_nothing_and_edits_rerun_only_what_depends_on_them(tmp_path):
+    spec = tmp_path / "tiny.yaml"
+    out = tmp_path / "runs"
+    spec.write_text(CASE.format(out=out, evals=6, reference=0.03))
+    assert _run(spec) == {"optimize": "ran", "closed-loop": "ran"}
+    assert (out / "optimize.h5").is_file() and (out / "optimised.yaml").is_file()
+    assert _run(spec) == {"optimize": "skipped", "closed-loop": "skipped"}
+    # The closed loop reads the optimised circuit.
+    with h5py.File(out / "closed_loop.h5") as f:
+        with h5py.File(out / "optimize.h5") as g:
+            best = g["parameters/best"][0]
+        assert f"pilot_ratio: {best}" in f.attrs["spec_yaml"]
+    spec.write_text(CASE.format(out=out, evals=6, reference=-0.03))  # the closed_loop section only
+    assert _run(spec) == {"optimize": "skipped", "closed-loop": "ran"}
+    spec.write_text(CASE.format(out=out, evals=8, reference=-0.03))  # the optimize section
+    assert _run(spec) == {"optimize": "ran", "closed-loop": "ran"}
+    assert _run(spec) == {"optimize": "skipped", "closed-loop": "skipped"}
+
+
+def test_unknown_stage_exits_2(tmp_path):
+    spec = tmp_path / "tiny.yaml"
+    spec.write_text(CASE.format(out=tmp_path / "runs", evals=6, reference=0.03))
+    result = runner.invoke(app, ["pipeline", str(spec), "--stages", "optimise"])
+    assert result.exit_code == 2 and "unknown stage 'optimise'" in result.output
