@@ -77,6 +77,9 @@ def write_simulation(path, result: SimulationResult, spec) -> Path:
             f.attrs["rms_jerk"] = result.rms_jerk
             f.attrs["rms_jerk_units"] = "m/s^3"
             f.attrs["configuration"] = result.configuration
+            f.attrs["solver_method"] = spec.method
+            if spec.method == "trbdf2":
+                f.attrs["solver_rtol"] = spec.rtol
             f.attrs["step_s"] = spec.step_s
             f.attrs["output_rate_hz"] = spec.solver.output_rate_hz
             f.attrs["wall_time_s"] = result.wall_time_s

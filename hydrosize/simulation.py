@@ -15,7 +15,8 @@ from hydrosize.circuits import layout as L
 from hydrosize.circuits.parameters import (STATE_NAMES, initial_state, parameter_vector)
 from hydrosize.errors import SimulationDiverged
 from hydrosize.sim import metrics, signals
-from hydrosize.sim.integrate import STATUS_NOT_FINITE, STATUS_OK, STATUS_PRESSURE_HIGH, integrate
+from hydrosize.sim.integrate import (METHODS, STATUS_NO_CONVERGENCE, STATUS_NOT_FINITE, STATUS_OK,
+                                     STATUS_PRESSURE_HIGH, integrate)
 from hydrosize.specs import CaseSpec, LoadedCase
 
 # Valve opening areas saved per configuration: name -> aux index.
@@ -78,17 +79,19 @@ def command_grid(signal_spec, step_s, base_dir=None):
     return signals.sample(signal_spec, t, base_dir), n_steps
 
 
-def run_kernel(params, y0, u_grid, step_s, n_steps, record_every):
-    """Integrate and raise :class:`SimulationDiverged` if the run left the physical domain.
+def run_kernel(params, y0, u_grid, step_s, n_steps, record_every, method="trbdf2", rtol=1e-4):
+    """Integrate and raise :class:`SimulationDiverged` if the run left the physical domain
+    (or, with TR-BDF2, Newton did not converge even at the smallest substep).
 
     Returns the recorded ``(states, aux, u)`` arrays.
     """
-    status, rows, bad, t_fail, last, failed, states, aux, u = integrate(
+    status, rows, bad, t_fail, last, failed, states, aux, u, _ = integrate(
         np.ascontiguousarray(y0, dtype=float), params, np.ascontiguousarray(u_grid, dtype=float),
-        float(step_s), int(n_steps), int(record_every))
+        float(step_s), int(n_steps), int(record_every), METHODS[method], float(rtol))
     if status != STATUS_OK:
         reason = {STATUS_NOT_FINITE: "is not finite",
-                  STATUS_PRESSURE_HIGH: f"exceeds {params[L.PRESSURE_LIMIT_HIGH]:.3g} Pa"}.get(
+                  STATUS_PRESSURE_HIGH: f"exceeds {params[L.PRESSURE_LIMIT_HIGH]:.3g} Pa",
+                  STATUS_NO_CONVERGENCE: "stopped Newton's iterations converging"}.get(
             status, f"is below {params[L.PRESSURE_LIMIT_LOW]:.3g} Pa")
         named = dict(zip(STATE_NAMES, last))
         raise SimulationDiverged(t_fail, STATE_NAMES[bad], failed[bad], reason, named)
@@ -126,7 +129,8 @@ def simulate(case, base_dir=None) -> SimulationResult:
     u_grid, n_steps = command_grid(spec.signal, spec.step_s, base_dir)
     started = time.perf_counter()
     step_s = spec.step_s
-    states, aux, u = run_kernel(params, y0, u_grid, step_s, n_steps, spec.record_every)
+    states, aux, u = run_kernel(params, y0, u_grid, step_s, n_steps, spec.record_every,
+                                spec.method, spec.rtol)
     wall = time.perf_counter() - started
     return _result(spec, states, aux, u, wall)
 

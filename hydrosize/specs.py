@@ -10,6 +10,7 @@ of ``docs/model.md``.
 """
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 from typing import Annotated, Literal, Optional, Union
@@ -311,17 +312,33 @@ SignalSpec = Annotated[Union[StepSignal, SquareSignal, MultistepSignal, ChirpSig
 
 
 # --------------------------------------------------------------------------- solver, metrics, output
-# Default steps: the largest that pass the convergence test of
-# tests/test_integrator.py on the shipped cases (docs/benchmarks.md).
-DEFAULT_STEP_S = {1: 1e-4, 2: 2e-5}
+# Defaults per configuration, measured on the shipped cases (docs/benchmarks.md):
+# steps are the largest that pass the convergence test of tests/test_integrator.py.
+# Configuration 2 (stiff line nodes behind the CBVs) runs TR-BDF2, ~10x faster than
+# RK4; configuration 1 stays on RK4, which is as fast as TR-BDF2 at equal accuracy.
+# TR-BDF2 takes a whole number of steps per output sample, none longer than its default.
+DEFAULT_METHOD = {1: "rk4", 2: "trbdf2"}
+DEFAULT_STEP_S = {"rk4": {1: 1e-4, 2: 2e-5}, "trbdf2": {1: 2.5e-4, 2: 1e-3}}
+DEFAULT_RTOL = {1: 1e-6, 2: 1e-5}
 
 
 class SolverSpec(_Section):
-    """Fixed-step RK4 integration."""
+    """Fixed-step integration: TR-BDF2 (implicit, with local substepping) or RK4."""
 
+    method: Optional[Literal["trbdf2", "rk4"]] = Field(
+        None,
+        description="trbdf2: L-stable implicit TR-BDF2 with Newton iterations, halving its step locally "
+                    "where its error estimate asks; rk4: classical explicit Runge-Kutta. Default rk4 for "
+                    "configuration 1, trbdf2 for configuration 2.")
     step_s: Optional[float] = Field(
         None, gt=0, le=0.01,
-        description="Integration step, s; default 1e-4 for configuration 1, 2e-5 for configuration 2.")
+        description="Integration step, s. Default for rk4 1e-4 (configuration 1) or 2e-5 (configuration 2); "
+                    "for trbdf2 5e-4 or 1e-3, shortened to a whole number of steps per output sample.")
+    rtol: Optional[float] = Field(
+        None, gt=0, le=1e-2,
+        description="trbdf2 only: relative tolerance on the local error estimate that decides where a step "
+                    "is split (each state's scale is its magnitude plus a typical value), -. Default 1e-5 "
+                    "(configuration 1), 1e-4 (configuration 2).")
     output_rate_hz: float = Field(1000.0, gt=0, le=1e6, description="Rate of the saved series and of the jerk, Hz.")
 
 
@@ -357,9 +374,26 @@ class CaseSpec(_Section):
     output: OutputSpec = Field(default_factory=OutputSpec)
 
     @property
+    def method(self) -> str:
+        """The integration method in force (the solver's, or the configuration's default)."""
+        return self.solver.method or DEFAULT_METHOD[self.circuit.configuration]
+
+    @property
+    def rtol(self) -> float:
+        """TR-BDF2's tolerance in force (the solver's, or the configuration's default)."""
+        return self.solver.rtol or DEFAULT_RTOL[self.circuit.configuration]
+
+    @property
     def step_s(self) -> float:
-        """The integration step in force, s (the solver's, or the configuration's default)."""
-        return self.solver.step_s or DEFAULT_STEP_S[self.circuit.configuration]
+        """The integration step in force, s (the solver's, or the method's default for the configuration)."""
+        if self.solver.step_s:
+            return self.solver.step_s
+        default = DEFAULT_STEP_S[self.method][self.circuit.configuration]
+        if self.method == "trbdf2":
+            # A whole number of steps per output sample, none longer than the default.
+            period = 1.0 / self.solver.output_rate_hz
+            return period / math.ceil(period / default * (1.0 - 1e-9))
+        return default
 
     @property
     def record_every(self) -> int:

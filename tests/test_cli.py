@@ -103,7 +103,7 @@ BAD_INPUTS = {
     "not a mapping": ("- just\n- a list\n", ["YAML mapping"]),
     "missing CSV": ("circuit: {configuration: 1}\nsignal: {kind: csv, path: nothere.csv}\n",
                     ["signal.path", "nothere.csv", "not found"]),
-    "diverged run": ("circuit: {configuration: 2}\nsolver: {step_s: 1.0e-3}\n",
+    "diverged run": ("circuit: {configuration: 2}\nsolver: {method: rk4, step_s: 1.0e-3}\n",
                      ["diverged at t =", "state", "step_s"]),
 }
 

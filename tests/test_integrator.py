@@ -1,5 +1,6 @@
-"""The fixed-step integrator: convergence as the step halves, agreement
-with scipy's stiff reference solvers, and the plain-Python path."""
+"""The fixed-step integrators (TR-BDF2 and RK4): convergence as the step
+halves, agreement with scipy's stiff reference solvers, and the plain-Python
+path. Every test runs for both methods."""
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -11,19 +12,25 @@ from hydrosize.sim.integrate import rhs_at
 from hydrosize.specs import load_case
 
 SHIPPED = ["pocv_high_load", "pocv_low_load", "cbv_high_load", "cbv_low_load"]
+METHODS = ["trbdf2", "rk4"]
 
 
 def _rms(values):
     return float(np.sqrt(np.mean(np.square(values))))
 
 
+def _with_solver(spec, **solver):
+    return spec.model_copy(update={"solver": spec.solver.model_copy(update=solver)})
+
+
 def _with_step(spec, step_s):
-    return spec.model_copy(update={"solver": spec.solver.model_copy(update={"step_s": step_s})})
+    return _with_solver(spec, step_s=step_s)
 
 
+@pytest.mark.parametrize("method", METHODS)
 @pytest.mark.parametrize("name", SHIPPED)
-def test_halving_the_default_step_changes_rms_velocity_by_less_than_0_1_percent(name):
-    spec = load_case(CONFIGS / f"{name}.yaml").spec
+def test_halving_the_default_step_changes_rms_velocity_by_less_than_0_1_percent(name, method):
+    spec = _with_solver(load_case(CONFIGS / f"{name}.yaml").spec, method=method)
     coarse = simulate(spec)
     fine = simulate(_with_step(spec, spec.step_s / 2))
     assert abs(_rms(coarse.v) / _rms(fine.v) - 1) < 1e-3
@@ -46,29 +53,32 @@ CHIRP = {"kind": "chirp", "amplitude_v": 2.0, "omega_min_rad_s": 2.0, "omega_max
          "fade_in_fraction": 0.1, "fade_out_fraction": 0.1}
 
 
+@pytest.mark.parametrize("method", METHODS)
 @pytest.mark.parametrize("configuration", [1, 2])
 @pytest.mark.parametrize("signal", [STEP, CHIRP], ids=["step", "chirp"])
-def test_rk4_agrees_with_lsoda_within_1_percent_rms_velocity(configuration, signal):
-    spec = make_spec(configuration, 245.0, signal={**signal, "duration_s": 3.0})
+def test_integrator_agrees_with_lsoda_within_1_percent_rms_velocity(configuration, signal, method):
+    spec = make_spec(configuration, 245.0, signal={**signal, "duration_s": 3.0}, solver={"method": method})
     r = simulate(spec)
     y = reference_solution(spec, r.t)
     assert abs(_rms(r.v) / _rms(y[1]) - 1) < 0.01
     assert _rms(r.v - y[1]) < 0.01 * _rms(y[1])
 
 
+@pytest.mark.parametrize("method", METHODS)
 @pytest.mark.parametrize("configuration", [1, 2])
 @pytest.mark.parametrize("signal", [STEP, CHIRP], ids=["step", "chirp"])
-def test_plain_python_and_jitted_kernels_agree_with_lsoda(configuration, signal, backend, tmp_path):
+def test_plain_python_and_jitted_kernels_agree_with_lsoda(configuration, signal, backend, method, tmp_path):
     # A short run, so the plain-Python path (NUMBA_DISABLE_JIT=1) stays quick.
-    spec = make_spec(configuration, 245.0, signal={**signal, "duration_s": 0.3})
+    spec = make_spec(configuration, 245.0, signal={**signal, "duration_s": 0.3}, solver={"method": method})
     r = run(spec, backend, tmp_path)
     y = reference_solution(spec, r.t)
     assert _rms(r.v - y[1]) < 0.01 * _rms(y[1])
     assert np.allclose(r.p_A, y[2], rtol=1e-3, atol=1e3)
 
 
-def test_plain_python_reproduces_the_jitted_run(tmp_path):
-    spec = make_spec(2, 41.0, signal={**CHIRP, "duration_s": 0.2})
+@pytest.mark.parametrize("method", METHODS)
+def test_plain_python_reproduces_the_jitted_run(method, tmp_path):
+    spec = make_spec(2, 41.0, signal={**CHIRP, "duration_s": 0.2}, solver={"method": method})
     jitted = run(spec, "jit")
     plain = run(spec, "python", tmp_path)
     for name in ("x", "v", "p_A", "p_B", "p_a", "p_b", "jerk"):

@@ -22,11 +22,20 @@ from numba import njit
 
 from hydrosize.circuits import layout as L
 from hydrosize.circuits.rhs import circuit_rhs
+from hydrosize.sim import implicit
 
 STATUS_OK = 0
 STATUS_NOT_FINITE = 1
 STATUS_PRESSURE_HIGH = 2
 STATUS_PRESSURE_LOW = 3
+STATUS_NO_CONVERGENCE = 4
+
+METHOD_RK4 = 0
+METHOD_TRBDF2 = 1
+METHODS = {"rk4": METHOD_RK4, "trbdf2": METHOD_TRBDF2}
+# A typical magnitude of each state: the floor of the error scale of the
+# implicit method, and the size of its finite-difference probes.
+TYPICAL_STATE = np.array([0.01, 0.01, 1e6, 1e6, 1e-5, 1e6, 1e6])
 
 
 @njit(cache=True)
@@ -76,8 +85,8 @@ def _check_state(y, p):
 
 
 @njit(cache=True)
-def integrate(y0, p, u_grid, step_s, n_steps, record_every):
-    """Integrate the circuit from ``y0`` for ``n_steps`` RK4 steps of ``step_s``.
+def integrate(y0, p, u_grid, step_s, n_steps, record_every, method=METHOD_RK4, rtol=1e-4):
+    """Integrate the circuit from ``y0`` for ``n_steps`` steps of ``step_s``.
 
     Parameters
     ----------
@@ -93,6 +102,11 @@ def integrate(y0, p, u_grid, step_s, n_steps, record_every):
         Number of steps.
     record_every : int
         Record every this many steps (the output period over the step).
+    method : int
+        ``METHOD_RK4`` or ``METHOD_TRBDF2``.
+    rtol : float
+        TR-BDF2's relative tolerance on its local error estimate (each
+        state's scale is its magnitude plus ``TYPICAL_STATE``); unused by RK4.
 
     Returns
     -------
@@ -110,6 +124,9 @@ def integrate(y0, p, u_grid, step_s, n_steps, record_every):
         The state after the failed step (the final state if none failed).
     states, aux_out, u_out : ndarray
         Recorded states, auxiliary outputs and commands.
+    counts : ndarray
+        Work done: right-hand-side evaluations, Jacobians, factorisations
+        and rejected substeps (TR-BDF2; zeros for RK4).
     """
     n = y0.shape[0]
     n_out = n_steps // record_every + 1
@@ -124,6 +141,14 @@ def integrate(y0, p, u_grid, step_s, n_steps, record_every):
     k4 = np.empty(n)
     tmp = np.empty(n)
     aux = np.empty(L.N_AUX)
+    vec = np.zeros((implicit.N_ROWS, n))
+    vec[implicit.TYPICAL] = TYPICAL_STATE[:n]
+    mats = np.zeros((implicit.N_MATS, n, n))
+    pivots = np.zeros(n, dtype=np.int64)
+    ctl = np.zeros(implicit.N_CTL)
+    if method == METHOD_TRBDF2:
+        implicit.start(y, u_grid[0], p, rtol, vec, mats, aux, ctl)
+    counts = ctl[implicit.C_N_RHS:implicit.C_N_REJECTED + 1]
 
     circuit_rhs(y, u_grid[0], p, k1, aux)
     states[0, :] = y
@@ -136,17 +161,27 @@ def integrate(y0, p, u_grid, step_s, n_steps, record_every):
         u_half = 0.5 * (u0 + u1)
         for i in range(n):
             last_good[i] = y[i]
-        _rk4_step(y, u0, u_half, u1, step_s, p, k1, k2, k3, k4, tmp, aux)
+        if method == METHOD_TRBDF2:
+            if not implicit.advance(y, step_s, u0, u1, p, vec, mats, pivots, aux, ctl):
+                # Newton failed at the smallest substep: blame the state it moved most.
+                bad = np.argmax(np.abs(vec[implicit.DELTA]) * vec[implicit.WEIGHT])
+                for i in range(n):
+                    last_good[i] = y[i]
+                    y[i] += vec[implicit.DELTA, i]
+                return (STATUS_NO_CONVERGENCE, row, bad, (step + 1) * step_s, last_good, y,
+                        states, aux_out, u_out, counts)
+        else:
+            _rk4_step(y, u0, u_half, u1, step_s, p, k1, k2, k3, k4, tmp, aux)
         status, bad = _check_state(y, p)
         if status != STATUS_OK:
-            return status, row, bad, (step + 1) * step_s, last_good, y, states, aux_out, u_out
+            return status, row, bad, (step + 1) * step_s, last_good, y, states, aux_out, u_out, counts
         if (step + 1) % record_every == 0:
             circuit_rhs(y, u1, p, k1, aux)
             states[row, :] = y
             aux_out[row, :] = aux
             u_out[row] = u1
             row += 1
-    return STATUS_OK, row, -1, math.nan, y, y, states, aux_out, u_out
+    return STATUS_OK, row, -1, math.nan, y, y, states, aux_out, u_out, counts
 
 
 @njit(cache=True)

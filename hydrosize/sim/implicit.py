@@ -1,0 +1,344 @@
+"""TR-BDF2 with Newton iterations and local substepping (jitted).
+
+TR-BDF2 (Bank et al. 1985; Hosea and Shampine 1996) is a trapezoidal
+stage to ``t + gamma h`` followed by a BDF2 stage to ``t + h``
+(``gamma = 2 - sqrt(2)``), written here as a stiffly accurate ESDIRK
+method. It is L-stable, so the stiff pressure modes of the small line
+nodes (eigenvalues ~1e5 1/s) neither limit the step nor ring, and second
+order with the smallest damping of the 30-75 Hz modes among the
+L-stable methods measured (docs/benchmarks.md).
+
+Each implicit stage is solved by simplified Newton iterations that
+re-evaluate the full right-hand side every iteration, so a valve that
+opens inside the step is seen. The Jacobian is a forward difference,
+reused across steps while Newton contracts fast, and retaken at the
+current iterate when it stops converging (a valve opened since it was
+taken). The embedded third-order estimate of Hosea and Shampine, filtered
+by ``(I - d h J)^-1`` so stiff components do not overstate it, decides
+whether a step is kept; a step is split in halves (recursively, down to
+``2^-MAX_DEPTH`` of the output-aligned step) where Newton fails or the
+estimate exceeds the tolerance: at valve kinks and inside limit cycles.
+"""
+import math
+
+import numpy as np
+from numba import njit
+
+from hydrosize.circuits.rhs import circuit_rhs
+
+SQRT2 = math.sqrt(2.0)
+D = 1.0 - 0.5 * SQRT2          # diagonal coefficient (gamma / 2)
+W = 0.25 * SQRT2               # BDF2-stage weights of the first two stages
+C2 = 2.0 * D                   # time of the trapezoidal stage, fraction of the step
+# Error weights: b - b_hat with Hosea and Shampine's third-order b_hat.
+E1 = W - (1.0 - W) / 3.0
+E2 = W - (3.0 * W + 1.0) / 3.0
+E3 = D - D / 3.0
+
+MAX_DEPTH = 10                 # smallest substep: 2^-10 of the step
+NEWTON_MAX_ITERATIONS = 6
+NEWTON_KAPPA = 0.03            # Newton stops at this fraction of the error tolerance
+ROUND_OFF = 2.2e-16
+
+# Scalars carried between steps, and work counters, in ``ctl``.
+C_RTOL = 0
+C_ETA = 1                      # Newton's convergence-rate factor, carried over
+C_J_FRESH = 2                  # 1 if the Jacobian was taken during this substep
+C_J_STALE = 3                  # 1 if the Jacobian should be retaken before the next substep
+C_LEVEL = 4                    # substep depth the last step ended at
+C_SLOT = 5                     # substep depth of the inverse in use
+C_N_RHS = 6                    # counters: right-hand-side evaluations,
+C_N_JACOBIAN = 7               # Jacobians, factorisations, rejected substeps
+C_N_FACTOR = 8
+C_N_REJECTED = 9
+C_SLOT_H = 10                  # per depth: the step its inverse was made for (0: none)
+N_CTL = C_SLOT_H + MAX_DEPTH + 1
+
+
+@njit(cache=True)
+def lu_factor(m, pivots):
+    """In-place LU factorisation with partial pivoting; False if singular."""
+    n = m.shape[0]
+    for k in range(n):
+        best = k
+        for i in range(k + 1, n):
+            if abs(m[i, k]) > abs(m[best, k]):
+                best = i
+        pivots[k] = best
+        if best != k:
+            for j in range(n):
+                m[k, j], m[best, j] = m[best, j], m[k, j]
+        if m[k, k] == 0.0:
+            return False
+        inverse = 1.0 / m[k, k]
+        for i in range(k + 1, n):
+            m[i, k] *= inverse
+            factor = m[i, k]
+            if factor != 0.0:
+                for j in range(k + 1, n):
+                    m[i, j] -= factor * m[k, j]
+    return True
+
+
+@njit(cache=True)
+def lu_solve(m, pivots, b):
+    """Solve ``m x = b`` in place with the factors from :func:`lu_factor`."""
+    n = m.shape[0]
+    for k in range(n):
+        j = pivots[k]
+        if j != k:
+            swap = b[k]
+            b[k] = b[j]
+            b[j] = swap
+    for i in range(1, n):
+        total = b[i]
+        for j in range(i):
+            total -= m[i, j] * b[j]
+        b[i] = total
+    for step in range(n):
+        i = n - 1 - step
+        total = b[i]
+        for j in range(i + 1, n):
+            total -= m[i, j] * b[j]
+        b[i] = total / m[i, i]
+
+
+# Rows of the workspace's vector array ``vec`` (each of the state's length).
+K0, K1, K2 = 0, 1, 2           # stage derivatives
+STAGE = 3                      # the stage being solved
+BASE = 4                       # its known part
+F = 5                          # right-hand side at the stage
+DELTA = 6                      # Newton update, then the error estimate
+PROBE = 7                      # finite-difference probe and its derivative
+F_PROBE = 8
+TYPICAL = 9                    # typical magnitude of each state
+WEIGHT = 10                    # 1 / (rtol * error scale)
+Y_SAVED = 11                   # state and derivative before a substep, for a retry
+K_SAVED = 12
+N_ROWS = 13
+# ``mats``: J, scratch for LU factors, then the inverse of I - d h J for each
+# substep depth (a 7x7 mat-vec is cheaper than two triangular solves, and
+# keeping one per depth saves refactoring where substeps change size).
+JAC, LU, INVERSE = 0, 1, 2
+N_MATS = INVERSE + MAX_DEPTH + 1
+
+
+def make_workspace(n, n_aux, typical):
+    """Work arrays of one run (``typical``: a typical magnitude of each state).
+
+    Few arrays, indexed by the constants above: numba counts references to
+    every array passed to a call, and the step is short enough to feel it."""
+    vec = np.zeros((N_ROWS, n))
+    vec[TYPICAL] = typical
+    return vec, np.zeros((N_MATS, n, n)), np.zeros(n, dtype=np.int64), np.zeros(n_aux), np.zeros(N_CTL)
+
+
+@njit(cache=True)
+def _jacobian_at(y, u_v, p, vec, mats, aux, ctl):
+    """Forward-difference Jacobian at ``y``; leaves ``f(y)`` in ``vec[F]``."""
+    n = y.shape[0]
+    f = vec[F]
+    probe = vec[PROBE]
+    f_probe = vec[F_PROBE]
+    circuit_rhs(y, u_v, p, f, aux)
+    for j in range(n):
+        for i in range(n):
+            probe[i] = y[i]
+        dy = 1.5e-8 * max(abs(y[j]), vec[TYPICAL, j])
+        probe[j] = y[j] + dy
+        circuit_rhs(probe, u_v, p, f_probe, aux)
+        for i in range(n):
+            mats[JAC, i, j] = (f_probe[i] - f[i]) / dy
+    ctl[C_N_RHS] += n + 1
+    ctl[C_N_JACOBIAN] += 1
+    ctl[C_SLOT_H:] = 0.0
+    ctl[C_J_FRESH] = 1.0
+    ctl[C_J_STALE] = 0.0
+
+
+@njit(cache=True)
+def _factor(h, level, mats, pivots, ctl):
+    """Make the inverse of ``I - d h J`` for substep depth ``level`` current,
+    factoring only if it was not made for this ``h`` and Jacobian."""
+    ctl[C_SLOT] = level
+    if ctl[C_SLOT_H + level] == h:
+        return True
+    n = pivots.shape[0]
+    lu = mats[LU]
+    for i in range(n):
+        for j in range(n):
+            lu[i, j] = -D * h * mats[JAC, i, j]
+        lu[i, i] += 1.0
+    ctl[C_N_FACTOR] += 1
+    if not lu_factor(lu, pivots):
+        ctl[C_SLOT_H + level] = 0.0
+        return False
+    inverse = mats[INVERSE + level]
+    column = np.zeros(n)
+    for j in range(n):
+        column[:] = 0.0
+        column[j] = 1.0
+        lu_solve(lu, pivots, column)
+        for i in range(n):
+            inverse[i, j] = column[i]
+    ctl[C_SLOT_H + level] = h
+    return True
+
+
+@njit(cache=True)
+def _apply_inverse(mats, ctl, b, out):
+    """``out = (I - d h J)^-1 b`` with the inverse in use."""
+    n = b.shape[0]
+    slot = INVERSE + int(ctl[C_SLOT])
+    for i in range(n):
+        total = 0.0
+        for j in range(n):
+            total += mats[slot, i, j] * b[j]
+        out[i] = total
+
+
+@njit(cache=True)
+def _newton(u_v, h, level, p, vec, mats, pivots, aux, ctl):
+    """Solve ``stage = base + d h f(stage)`` from the predictor in ``vec[STAGE]``.
+
+    Returns True on convergence. Retakes the Jacobian at the current iterate
+    once if it was stale."""
+    n = pivots.shape[0]
+    stage = vec[STAGE]
+    residual = vec[PROBE]
+    delta = vec[DELTA]
+    f = vec[F]
+    for attempt in range(2):
+        if not _factor(h, level, mats, pivots, ctl):
+            return False
+        eta = max(ctl[C_ETA], ROUND_OFF) ** 0.8
+        previous = 0.0
+        for iteration in range(NEWTON_MAX_ITERATIONS):
+            circuit_rhs(stage, u_v, p, f, aux)
+            ctl[C_N_RHS] += 1
+            for i in range(n):
+                residual[i] = vec[BASE, i] + D * h * f[i] - stage[i]
+            _apply_inverse(mats, ctl, residual, delta)
+            norm = 0.0
+            for i in range(n):
+                stage[i] += delta[i]
+                norm = max(norm, abs(delta[i]) * vec[WEIGHT, i])
+            if not norm < 1e300:
+                break
+            if iteration > 0:
+                theta = norm / previous
+                if theta >= 0.99:
+                    break
+                eta = theta / (1.0 - theta)
+                if theta > 0.3:
+                    ctl[C_J_STALE] = 1.0
+            previous = norm
+            if eta * norm <= NEWTON_KAPPA or norm <= 1e-10:
+                ctl[C_ETA] = eta
+                return True
+        if ctl[C_J_FRESH] == 1.0:
+            return False
+        # A valve opened or closed since the Jacobian was taken: retake it here.
+        probe_base = vec[Y_SAVED].copy()
+        _jacobian_at(stage.copy(), u_v, p, vec, mats, aux, ctl)
+        vec[Y_SAVED] = probe_base
+        ctl[C_ETA] = 1.0
+    return False
+
+
+@njit(cache=True)
+def _trbdf2_step(y, h, level, u_start, u_end, p, vec, mats, pivots, aux, ctl):
+    """One TR-BDF2 step of ``h`` from ``y`` (updated in place), with the
+    derivative at ``y`` in ``vec[K0]``. Returns the filtered error estimate
+    in units of the tolerance (``inf`` if Newton failed)."""
+    n = y.shape[0]
+    # Trapezoidal stage to t + C2 h.
+    for i in range(n):
+        vec[BASE, i] = y[i] + D * h * vec[K0, i]
+        vec[STAGE, i] = y[i] + C2 * h * vec[K0, i]
+    if not _newton(u_start + C2 * (u_end - u_start), h, level, p, vec, mats, pivots, aux, ctl):
+        return math.inf
+    for i in range(n):
+        vec[K1, i] = (vec[STAGE, i] - vec[BASE, i]) / (D * h)
+    # BDF2 stage to t + h.
+    for i in range(n):
+        vec[BASE, i] = y[i] + W * h * (vec[K0, i] + vec[K1, i])
+        vec[STAGE, i] = vec[BASE, i] + D * h * vec[K1, i]
+    if not _newton(u_end, h, level, p, vec, mats, pivots, aux, ctl):
+        return math.inf
+    estimate = vec[PROBE]
+    delta = vec[DELTA]
+    for i in range(n):
+        vec[K2, i] = (vec[STAGE, i] - vec[BASE, i]) / (D * h)
+        estimate[i] = h * (E1 * vec[K0, i] + E2 * vec[K1, i] + E3 * vec[K2, i])
+    _apply_inverse(mats, ctl, estimate, delta)
+    error = 0.0
+    for i in range(n):
+        error = max(error, abs(delta[i]) * vec[WEIGHT, i])
+    for i in range(n):
+        y[i] = vec[STAGE, i]
+        vec[K0, i] = vec[K2, i]
+    return error
+
+
+@njit(cache=True)
+def start(y, u_v, p, rtol, vec, mats, aux, ctl):
+    """Prepare the workspace for a run from ``y``."""
+    ctl[C_RTOL] = rtol
+    ctl[C_ETA] = 1.0
+    ctl[C_LEVEL] = 0.0
+    _jacobian_at(y, u_v, p, vec, mats, aux, ctl)
+    vec[K0] = vec[F]
+
+
+@njit(cache=True)
+def advance(y, h, u_start, u_end, p, vec, mats, pivots, aux, ctl):
+    """Advance ``y`` in place over one step ``h``, in substeps of
+    ``h / 2^level`` where Newton fails or the error estimate is too large.
+
+    Returns True on success; on failure ``y`` is the state after the last
+    substep that succeeded and ``vec[DELTA]`` the failed Newton update."""
+    n = y.shape[0]
+    rtol = ctl[C_RTOL]
+    total = 1 << MAX_DEPTH
+    done = 0
+    level = int(ctl[C_LEVEL])
+    while done < total:
+        size = total >> level
+        while done % size != 0:
+            level += 1            # a longer substep must start on its own grid
+            size = total >> level
+        h_sub = h * size / total
+        u_a = u_start + (u_end - u_start) * done / total
+        u_b = u_start + (u_end - u_start) * (done + size) / total
+        for i in range(n):
+            vec[Y_SAVED, i] = y[i]
+            vec[K_SAVED, i] = vec[K0, i]
+            vec[WEIGHT, i] = 1.0 / (rtol * (abs(y[i]) + vec[TYPICAL, i]))
+        ctl[C_J_FRESH] = 0.0
+        if ctl[C_J_STALE] == 1.0:
+            _jacobian_at(y, u_a, p, vec, mats, aux, ctl)
+        error = _trbdf2_step(y, h_sub, level, u_a, u_b, p, vec, mats, pivots, aux, ctl)
+        # The smallest substep is kept whatever its estimate once Newton has
+        # converged: across a jump of the right-hand side (an end stop's damper
+        # engaging) the local error is O(h) and no halving meets the tolerance.
+        if error <= 1.0 or (level == MAX_DEPTH and error < math.inf):
+            done += size
+            # Second order: doubling the step multiplies the local error by ~8.
+            if error < 0.1 and level > 0:
+                level -= 1
+            continue
+        ctl[C_N_REJECTED] += 1
+        for i in range(n):
+            y[i] = vec[Y_SAVED, i]
+            vec[K0, i] = vec[K_SAVED, i]
+        # Halve once per factor 8 of excess error (local error ~ h^3); once if Newton failed.
+        level += 1
+        while error > 8.0 and error < math.inf and level < MAX_DEPTH:
+            error /= 8.0
+            level += 1
+        if level > MAX_DEPTH:
+            ctl[C_LEVEL] = MAX_DEPTH
+            return False
+    ctl[C_LEVEL] = level
+    return True
