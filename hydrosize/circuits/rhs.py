@@ -55,7 +55,7 @@ def _cbv_areas(p_load, p_pilot, p_check_dp, p, block):
 
 
 @njit(cache=True)
-def circuit_rhs(y, u_v, p, dydt, aux):
+def circuit_rhs(y, u_v, p, dydt, aux, with_aux=True):
     """Time derivative of the circuit state.
 
     Parameters
@@ -70,6 +70,9 @@ def circuit_rhs(y, u_v, p, dydt, aux):
         Output: the state derivative, same length as ``y``.
     aux : ndarray
         Output: auxiliary quantities, length ``layout.N_AUX``.
+    with_aux : bool
+        Fill ``aux``. The integrators pass False inside their steps (about a
+        fifth of the cost) and True only at recorded samples.
     """
     x = y[L.X]
     v = y[L.V]
@@ -137,6 +140,8 @@ def circuit_rhs(y, u_v, p, dydt, aux):
     dydt[L.X] = v
     dydt[L.V] = acceleration
 
+    if not with_aux:
+        return
     # Pump-port pressures: the node plus the line loss of the pump flow.
     dp_line = line_pressure_drop(q_port, p[L.LINE_VISCOUS], p[L.LINE_DRAG])
     aux[L.ACCELERATION] = acceleration

@@ -140,13 +140,13 @@ def _jacobian_at(y, u_v, p, vec, mats, aux, ctl):
     f = vec[F]
     probe = vec[PROBE]
     f_probe = vec[F_PROBE]
-    circuit_rhs(y, u_v, p, f, aux)
+    circuit_rhs(y, u_v, p, f, aux, False)
     for j in range(n):
         for i in range(n):
             probe[i] = y[i]
         dy = 1.5e-8 * max(abs(y[j]), vec[TYPICAL, j])
         probe[j] = y[j] + dy
-        circuit_rhs(probe, u_v, p, f_probe, aux)
+        circuit_rhs(probe, u_v, p, f_probe, aux, False)
         for i in range(n):
             mats[JAC, i, j] = (f_probe[i] - f[i]) / dy
     ctl[C_N_RHS] += n + 1
@@ -214,7 +214,7 @@ def _newton(u_v, h, level, p, vec, mats, pivots, aux, ctl):
         eta = max(ctl[C_ETA], ROUND_OFF) ** 0.8
         previous = 0.0
         for iteration in range(NEWTON_MAX_ITERATIONS):
-            circuit_rhs(stage, u_v, p, f, aux)
+            circuit_rhs(stage, u_v, p, f, aux, False)
             ctl[C_N_RHS] += 1
             for i in range(n):
                 residual[i] = vec[BASE, i] + D * h * f[i] - stage[i]

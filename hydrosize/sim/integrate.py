@@ -54,16 +54,16 @@ def command_at(u_grid, step_s, t_s):
 @njit(cache=True)
 def _rk4_step(y, u0, u_half, u1, h, p, k1, k2, k3, k4, tmp, aux):
     n = y.shape[0]
-    circuit_rhs(y, u0, p, k1, aux)
+    circuit_rhs(y, u0, p, k1, aux, False)
     for i in range(n):
         tmp[i] = y[i] + 0.5 * h * k1[i]
-    circuit_rhs(tmp, u_half, p, k2, aux)
+    circuit_rhs(tmp, u_half, p, k2, aux, False)
     for i in range(n):
         tmp[i] = y[i] + 0.5 * h * k2[i]
-    circuit_rhs(tmp, u_half, p, k3, aux)
+    circuit_rhs(tmp, u_half, p, k3, aux, False)
     for i in range(n):
         tmp[i] = y[i] + h * k3[i]
-    circuit_rhs(tmp, u1, p, k4, aux)
+    circuit_rhs(tmp, u1, p, k4, aux, False)
     for i in range(n):
         y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
