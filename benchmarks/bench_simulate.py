@@ -1,8 +1,10 @@
-"""Speed of `simulate`: simulated seconds per wall second on one core, the
-ratio against scipy's solve_ivp (LSODA, with the same jitted right-hand
-side) at equal accuracy, and the CLI's wall time with a warm numba cache.
+"""Speed of `simulate`: simulated seconds per wall second on one core for
+both integrators (TR-BDF2 and RK4) at their default steps, their errors in
+RMS velocity and RMS jerk against a fine reference, the ratio against
+scipy's solve_ivp (LSODA, with the same jitted right-hand side) at equal
+accuracy, and the CLI's wall time with a warm numba cache.
 
-Run: make bench   (or .venv/bin/python benchmarks/bench_simulate.py)
+Run: make bench   (or .venv/bin/python benchmarks/bench_simulate.py [case ...])
 Results go in docs/benchmarks.md.
 """
 import os
@@ -19,24 +21,32 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from hydrosize.circuits.parameters import initial_state, parameter_vector  # noqa: E402
-from hydrosize.simulation import command_grid, run_kernel  # noqa: E402
+from hydrosize.sim import metrics  # noqa: E402
 from hydrosize.sim.integrate import rhs_at  # noqa: E402
+from hydrosize.simulation import command_grid, simulate  # noqa: E402
 from hydrosize.specs import load_case  # noqa: E402
 
-CASES = ["pocv_high_load", "cbv_high_load"]
+CASES = ["pocv_high_load", "pocv_low_load", "cbv_high_load", "cbv_low_load"]
+METHODS = ["trbdf2", "rk4"]
+LSODA_RTOLS = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9)
 
 
-def rk4(spec, step_s):
-    params = parameter_vector(spec.circuit, spec.load)
-    y0 = initial_state(spec.circuit, spec.load, spec.initial)
-    u_grid, n_steps = command_grid(spec.signal, step_s)
-    record_every = int(round(1.0 / (spec.solver.output_rate_hz * step_s)))
-    started = time.perf_counter()
-    states, _, _ = run_kernel(params, y0, u_grid, step_s, n_steps, record_every)
-    return time.perf_counter() - started, states
+def with_solver(spec, **solver):
+    return spec.model_copy(update={"solver": spec.solver.model_copy(update=solver)})
+
+
+def timed(spec, repeats=5):
+    """Best kernel wall time of ``repeats`` runs (after a warm-up) and the last result."""
+    simulate(spec)
+    walls = []
+    for _ in range(repeats):
+        result = simulate(spec)
+        walls.append(result.wall_time_s)
+    return min(walls), result
 
 
 def lsoda(spec, rtol, t_out):
+    """LSODA on the same right-hand side and command; (wall, v, rms jerk) or None if it failed."""
     params = parameter_vector(spec.circuit, spec.load)
     y0 = initial_state(spec.circuit, spec.load, spec.initial)
     u_grid, _ = command_grid(spec.signal, spec.step_s)
@@ -44,44 +54,61 @@ def lsoda(spec, rtol, t_out):
     started = time.perf_counter()
     sol = solve_ivp(lambda t, y: rhs_at(t, y, params, u_grid, spec.step_s), (0.0, t_out[-1]), y0,
                     method="LSODA", rtol=rtol, atol=atol, t_eval=t_out, max_step=5e-3)
-    return time.perf_counter() - started, sol
+    wall = time.perf_counter() - started
+    if not sol.success:
+        return None
+    a = np.array([rhs_at(t, y, params, u_grid, spec.step_s)[1] for t, y in zip(sol.t, sol.y.T)])
+    m = spec.metrics
+    j = metrics.jerk(a, spec.solver.output_rate_hz, m.jerk_filter, m.jerk_cutoff_hz, m.jerk_filter_order)
+    return wall, sol.y[1], metrics.rms(j)
 
 
-def rel_error(v, v_ref):
-    """Error in RMS velocity, the quantity the convergence test bounds.
+def rel_error(value, reference):
+    return abs(value / reference - 1.0)
 
-    Pointwise errors are no fair measure here: where a valve chatters, a
-    tiny difference shifts the phase of the limit cycle."""
-    return abs(float(np.sqrt(np.mean(v ** 2)) / np.sqrt(np.mean(v_ref ** 2))) - 1.0)
+
+def rms(values):
+    return float(np.sqrt(np.mean(np.square(values))))
 
 
 def main():
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+    cases = sys.argv[1:] or CASES
     print(f"python {sys.version.split()[0]}, numpy {np.__version__}, machine {os.uname().machine}, "
           f"{os.cpu_count()} cores\n")
-    print("| case | step (s) | simulated (s) | RK4 wall (s) | x real time | RK4 RMS-v error | "
-          "LSODA rtol | LSODA RMS-v error | LSODA wall (s) | RK4 speed-up |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
-    for name in CASES:
-        spec = load_case(ROOT / "configs" / f"{name}.yaml").spec
-        step = spec.step_s
-        rk4(spec, step)                                    # warm-up (compile or cache load)
-        wall = min(rk4(spec, step)[0] for _ in range(3))
-        _, states = rk4(spec, step)
-        _, reference = rk4(spec, step / 8)
-        t_out = np.arange(states.shape[0]) / spec.solver.output_rate_hz
-        error = rel_error(states[:, 1], reference[:, 1])
-        chosen = None
-        for rtol in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8):
-            lsoda_wall, sol = lsoda(spec, rtol, t_out)
-            lsoda_error = rel_error(sol.y[1], reference[:, 1]) if sol.success else float("inf")
-            chosen = (rtol, lsoda_error, lsoda_wall)
-            if lsoda_error <= max(error, 1e-6):
-                break
-        rtol, lsoda_error, lsoda_wall = chosen
-        simulated = t_out[-1]
-        print(f"| {name} | {step:g} | {simulated:g} | {wall:.3f} | {simulated / wall:.0f} | {error:.1e} | "
-              f"{rtol:g} | {lsoda_error:.1e} | {lsoda_wall:.2f} | {lsoda_wall / wall:.0f}x |")
+    print("| case | method | step (s) | rtol | wall (s) | x real time | RMS-v error | RMS-jerk error | "
+          "LSODA rtol | LSODA RMS-v error | LSODA RMS-jerk error | LSODA wall (s) | speed-up vs LSODA |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for name in cases:
+        case = load_case(ROOT / "configs" / f"{name}.yaml").spec
+        # Reference: RK4 at an eighth of its default step.
+        rk4_step = with_solver(case, method="rk4").step_s
+        reference = simulate(with_solver(case, method="rk4", step_s=rk4_step / 8))
+        v_ref, jerk_ref = rms(reference.v), reference.rms_jerk
+        lsoda_runs = {}
+        for method in METHODS:
+            spec = with_solver(case, method=method)
+            wall, result = timed(spec)
+            error_v = rel_error(rms(result.v), v_ref)
+            error_j = rel_error(result.rms_jerk, jerk_ref)
+            chosen = None
+            for rtol in LSODA_RTOLS:
+                if rtol not in lsoda_runs:
+                    lsoda_runs[rtol] = lsoda(spec, rtol, result.t)
+                run = lsoda_runs[rtol]
+                if run is None:
+                    continue
+                chosen = (rtol, *run)
+                if rel_error(rms(run[1]), v_ref) <= max(error_v, 1e-6):
+                    break
+            lsoda_rtol, lsoda_wall, lsoda_v, lsoda_jerk = chosen
+            simulated = result.t[-1]
+            rtol_text = f"{spec.rtol:g}" if spec.method == "trbdf2" else "-"
+            default = " (default)" if method == case.method else ""
+            print(f"| {name} | {method}{default} | {spec.step_s:g} | {rtol_text} | {wall:.4f} | "
+                  f"{simulated / wall:.0f} | {error_v:.1e} | {error_j:.1e} | {lsoda_rtol:g} | "
+                  f"{rel_error(rms(lsoda_v), v_ref):.1e} | {rel_error(lsoda_jerk, jerk_ref):.1e} | "
+                  f"{lsoda_wall:.2f} | {lsoda_wall / wall:.0f}x |", flush=True)
 
     with tempfile.TemporaryDirectory() as tmp:
         command = [str(Path(sys.executable).parent / "hydrosize"), "simulate",

@@ -314,9 +314,10 @@ SignalSpec = Annotated[Union[StepSignal, SquareSignal, MultistepSignal, ChirpSig
 # --------------------------------------------------------------------------- solver, metrics, output
 # Defaults per configuration, measured on the shipped cases (docs/benchmarks.md):
 # steps are the largest that pass the convergence test of tests/test_integrator.py.
-# Configuration 2 (stiff line nodes behind the CBVs) runs TR-BDF2, ~10x faster than
-# RK4; configuration 1 stays on RK4, which is as fast as TR-BDF2 at equal accuracy.
-# TR-BDF2 takes a whole number of steps per output sample, none longer than its default.
+# Configuration 2 (stiff line nodes behind the CBVs) runs TR-BDF2, several times
+# faster than RK4; configuration 1 stays on RK4, faster than TR-BDF2 at the accuracy
+# the tests ask for. TR-BDF2 takes a whole number of steps per output sample, none
+# longer than its default.
 DEFAULT_METHOD = {1: "rk4", 2: "trbdf2"}
 DEFAULT_STEP_S = {"rk4": {1: 1e-4, 2: 2e-5}, "trbdf2": {1: 2.5e-4, 2: 1e-3}}
 DEFAULT_RTOL = {1: 1e-6, 2: 1e-5}
@@ -333,12 +334,12 @@ class SolverSpec(_Section):
     step_s: Optional[float] = Field(
         None, gt=0, le=0.01,
         description="Integration step, s. Default for rk4 1e-4 (configuration 1) or 2e-5 (configuration 2); "
-                    "for trbdf2 5e-4 or 1e-3, shortened to a whole number of steps per output sample.")
+                    "for trbdf2 2.5e-4 or 1e-3, shortened to a whole number of steps per output sample.")
     rtol: Optional[float] = Field(
         None, gt=0, le=1e-2,
         description="trbdf2 only: relative tolerance on the local error estimate that decides where a step "
-                    "is split (each state's scale is its magnitude plus a typical value), -. Default 1e-5 "
-                    "(configuration 1), 1e-4 (configuration 2).")
+                    "is split (each state's scale is its magnitude plus a typical value), -. Default 1e-6 "
+                    "(configuration 1), 1e-5 (configuration 2).")
     output_rate_hz: float = Field(1000.0, gt=0, le=1e6, description="Rate of the saved series and of the jerk, Hz.")
 
 

@@ -1,23 +1,30 @@
 """TR-BDF2 with Newton iterations and local substepping (jitted).
 
-TR-BDF2 (Bank et al. 1985; Hosea and Shampine 1996) is a trapezoidal
-stage to ``t + gamma h`` followed by a BDF2 stage to ``t + h``
-(``gamma = 2 - sqrt(2)``), written here as a stiffly accurate ESDIRK
-method. It is L-stable, so the stiff pressure modes of the small line
-nodes (eigenvalues ~1e5 1/s) neither limit the step nor ring, and second
-order with the smallest damping of the 30-75 Hz modes among the
-L-stable methods measured (docs/benchmarks.md).
+TR-BDF2 (Bank et al. 1985; Hosea and Shampine 1996) is a trapezoidal stage
+to ``t + gamma h`` followed by a BDF2 stage to ``t + h`` (``gamma = 2 -
+sqrt(2)``), written here as a stiffly accurate ESDIRK method whose last
+stage derivative is the next step's first. It is L-stable and second
+order, so the stiff pressure modes of the small line nodes (eigenvalues
+~1e5 1/s) neither limit the step nor ring, while the 30-75 Hz modes of
+the circuits keep their amplitude: its damping of a 75 Hz mode at a 1 ms
+step is 0.2 1/s, at 28 Hz 0.004 1/s.
 
 Each implicit stage is solved by simplified Newton iterations that
 re-evaluate the full right-hand side every iteration, so a valve that
 opens inside the step is seen. The Jacobian is a forward difference,
-reused across steps while Newton contracts fast, and retaken at the
-current iterate when it stops converging (a valve opened since it was
-taken). The embedded third-order estimate of Hosea and Shampine, filtered
-by ``(I - d h J)^-1`` so stiff components do not overstate it, decides
-whether a step is kept; a step is split in halves (recursively, down to
-``2^-MAX_DEPTH`` of the output-aligned step) where Newton fails or the
-estimate exceeds the tolerance: at valve kinks and inside limit cycles.
+reused across steps while Newton contracts fast (rate below 0.3), and
+retaken at the current iterate when Newton stops converging (a valve
+opened or closed since it was taken). Newton's iteration matrix ``I - d h
+J`` is inverted explicitly (a 7x7 mat-vec per iteration) and kept per
+substep depth.
+
+Hosea and Shampine's embedded third-order estimate, filtered by ``(I - d
+h J)^-1`` so stiff components do not overstate it, decides whether a
+substep is kept; where Newton fails or the estimate exceeds the
+tolerance the substep is halved (down to ``2^-MAX_DEPTH`` of the
+output-aligned step), where it is small the next one doubles again. So
+the run never diverges at a kink, and small substeps are spent only at
+valve events and inside limit cycles.
 """
 import math
 
@@ -103,13 +110,17 @@ def lu_solve(m, pivots, b):
         b[i] = total / m[i, i]
 
 
-# Rows of the workspace's vector array ``vec`` (each of the state's length).
+# The workspace is five arrays (vec, mats, pivots, aux, ctl) indexed by the
+# constants below, not one array per quantity: numba counts references to
+# every array passed to a call, and with a dozen arrays that cost more than
+# the right-hand side. Rows of ``vec`` (each of the state's length):
 K0, K1, K2 = 0, 1, 2           # stage derivatives
 STAGE = 3                      # the stage being solved
 BASE = 4                       # its known part
 F = 5                          # right-hand side at the stage
 DELTA = 6                      # Newton update, then the error estimate
-PROBE = 7                      # finite-difference probe and its derivative
+PROBE = 7                      # finite-difference probe (also Newton's residual and
+                               # the raw error estimate) and its derivative
 F_PROBE = 8
 TYPICAL = 9                    # typical magnitude of each state
 WEIGHT = 10                    # 1 / (rtol * error scale)
@@ -121,16 +132,6 @@ N_ROWS = 13
 # keeping one per depth saves refactoring where substeps change size).
 JAC, LU, INVERSE = 0, 1, 2
 N_MATS = INVERSE + MAX_DEPTH + 1
-
-
-def make_workspace(n, n_aux, typical):
-    """Work arrays of one run (``typical``: a typical magnitude of each state).
-
-    Few arrays, indexed by the constants above: numba counts references to
-    every array passed to a call, and the step is short enough to feel it."""
-    vec = np.zeros((N_ROWS, n))
-    vec[TYPICAL] = typical
-    return vec, np.zeros((N_MATS, n, n)), np.zeros(n, dtype=np.int64), np.zeros(n_aux), np.zeros(N_CTL)
 
 
 @njit(cache=True)
@@ -239,9 +240,7 @@ def _newton(u_v, h, level, p, vec, mats, pivots, aux, ctl):
         if ctl[C_J_FRESH] == 1.0:
             return False
         # A valve opened or closed since the Jacobian was taken: retake it here.
-        probe_base = vec[Y_SAVED].copy()
         _jacobian_at(stage.copy(), u_v, p, vec, mats, aux, ctl)
-        vec[Y_SAVED] = probe_base
         ctl[C_ETA] = 1.0
     return False
 

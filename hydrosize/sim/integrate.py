@@ -1,19 +1,30 @@
 """Jitted fixed-step integration of the circuit right-hand side.
 
-The classical fourth-order Runge-Kutta method. It was chosen by
-measurement over a linearly implicit alternative (the L-stable ROS2
-Rosenbrock-W method): the valve laws of chapter 3 have kinks (a valve
-cracking open) and jumps (eq. 3.10 at p_max), and a Rosenbrock step whose
-Jacobian was taken before a valve opened behaves like an explicit step on
-the mode the opening creates; on the shipped cases it diverged at steps
-where RK4 was stable, and converged no faster (docs/benchmarks.md). The
-step is therefore set by the stiffest open valve: see docs/model.md.
+Two methods behind one entry point, :func:`integrate`, chosen by the spec's
+``solver.method`` (defaults per configuration in ``hydrosize.specs``):
 
-The command ``u`` is sampled on the step grid and interpolated linearly at
-the half-step. The integrator records the state, the command and the
-auxiliary outputs every ``record_every`` steps, and stops at the first step
-whose state is not finite or whose pressures leave the physical limits,
-returning where and why.
+- ``trbdf2`` (:mod:`hydrosize.sim.implicit`): L-stable implicit TR-BDF2 with
+  Newton iterations that re-evaluate the right-hand side every iteration,
+  so a valve opening inside a step is seen, and local halving of the step
+  where Newton fails or the embedded error estimate exceeds ``rtol``. The
+  stiff line nodes of configuration 2 (eigenvalues ~1e5 1/s behind an open
+  CBV) then no longer set the step: 1 ms there, about ten times faster
+  than RK4 at equal accuracy (docs/benchmarks.md).
+- ``rk4``: the classical fourth-order Runge-Kutta method, whose step is
+  set by the stiffest open valve. It stays the default for configuration 1,
+  where it is as fast as TR-BDF2 at the accuracy the tests ask for.
+
+A linearly implicit alternative (the Rosenbrock-W method ROS2) was tried
+first and dropped: its Jacobian, taken before a valve opens, makes it
+explicit on the mode the opening creates, and it diverged on the shipped
+cases.
+
+The command ``u`` is sampled on the step grid and interpolated linearly
+inside a step. The integrator records the state, the command and the
+auxiliary outputs every ``record_every`` steps (the auxiliary outputs are
+computed only there), and stops at the first step whose state is not
+finite or whose pressures leave the physical limits, or where Newton does
+not converge even at the smallest substep, returning where and why.
 """
 import math
 
