@@ -83,3 +83,20 @@ def test_plain_python_reproduces_the_jitted_run(method, tmp_path):
     plain = run(spec, "python", tmp_path)
     for name in ("x", "v", "p_A", "p_B", "p_a", "p_b", "jerk"):
         assert np.allclose(getattr(plain, name), getattr(jitted, name), rtol=1e-9, atol=1e-9), name
+
+
+@pytest.mark.parametrize("method, reason", [("trbdf2", "Newton"), ("rk4", "is not finite")])
+def test_a_failed_run_reports_when_and_in_which_state(method, reason):
+    from hydrosize.circuits import layout as L
+    from hydrosize.errors import SimulationDiverged
+    from hydrosize.simulation import run_kernel
+    spec = make_spec(1, 245.0, signal={**STEP, "duration_s": 0.01})
+    params = parameter_vector(spec.circuit, spec.load)
+    params[L.FRICTION_VISCOUS] = np.nan            # poisons the right-hand side from the start
+    y0 = initial_state(spec.circuit, spec.load, spec.initial)
+    u_grid, n_steps = command_grid(spec.signal, spec.step_s)
+    with pytest.raises(SimulationDiverged) as failure:
+        run_kernel(params, y0, u_grid, 1e-3, 10, 1, method, 1e-5)
+    assert failure.value.time_s == pytest.approx(1e-3)
+    assert failure.value.state in ("x", "v", "p_A", "p_B", "Q_pump")
+    assert reason in str(failure.value)

@@ -223,7 +223,9 @@ def _newton(u_v, h, level, p, vec, mats, pivots, aux, ctl):
             norm = 0.0
             for i in range(n):
                 stage[i] += delta[i]
-                norm = max(norm, abs(delta[i]) * vec[WEIGHT, i])
+                scaled = abs(delta[i]) * vec[WEIGHT, i]
+                if not scaled <= norm:      # written so that a nan propagates
+                    norm = scaled
             if not norm < 1e300:
                 break
             if iteration > 0:
@@ -273,7 +275,9 @@ def _trbdf2_step(y, h, level, u_start, u_end, p, vec, mats, pivots, aux, ctl):
     _apply_inverse(mats, ctl, estimate, delta)
     error = 0.0
     for i in range(n):
-        error = max(error, abs(delta[i]) * vec[WEIGHT, i])
+        scaled = abs(delta[i]) * vec[WEIGHT, i]
+        if not scaled <= error:             # a nan estimate rejects the step
+            error = scaled
     for i in range(n):
         y[i] = vec[STAGE, i]
         vec[K0, i] = vec[K2, i]
