@@ -152,7 +152,7 @@ def _jacobian_at(y, u_v, p, vec, mats, aux, ctl):
             mats[JAC, i, j] = (f_probe[i] - f[i]) / dy
     ctl[C_N_RHS] += n + 1
     ctl[C_N_JACOBIAN] += 1
-    ctl[C_SLOT_H:] = 0.0
+    ctl[C_SLOT_H:C_SLOT_H + MAX_DEPTH + 1] = 0.0
     ctl[C_J_FRESH] = 1.0
     ctl[C_J_STALE] = 0.0
 
