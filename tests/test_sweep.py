@@ -18,7 +18,7 @@ BASE = """
 circuit: {configuration: 2}
 load: {attached_mass_kg: 245}
 signal: {kind: step, amplitude_v: 2.0, start_s: 0.05, duration_s: 0.4}
-solver: {output_rate_hz: 100}
+solver: {output_rate_hz: 100, method: rk4}
 metrics: {jerk_cutoff_hz: 20}
 """
 LOADS = "load.attached_mass_kg=0,41,122,245,368"

@@ -8,7 +8,9 @@ from numba import njit
 
 from hydrosize.circuits import layout as L
 from hydrosize.circuits.rhs import circuit_rhs
-from hydrosize.sim.integrate import STATUS_OK, _check_state, _rk4_step
+from hydrosize.sim import implicit
+from hydrosize.sim.integrate import (METHOD_TRBDF2, STATUS_NO_CONVERGENCE, STATUS_OK, TYPICAL_STATE,
+                                     _check_state, _rk4_step)
 
 
 @njit(cache=True)
@@ -54,7 +56,7 @@ def controller_step(sos, state, scratch, error, feedthrough, saturation_v, dead_
 
 @njit(cache=True)
 def closed_loop(y0, p, reference, sos_controller, sos_prefilter, step_s, steps_per_sample,
-                saturation_v, dead_zone_compensation_v, anti_windup):
+                saturation_v, dead_zone_compensation_v, anti_windup, method, rtol):
     """Run the sampled loop for ``reference.size`` samples.
 
     Parameters
@@ -76,11 +78,11 @@ def closed_loop(y0, p, reference, sos_controller, sos_prefilter, step_s, steps_p
     dead_zone_compensation_v : float
         Added as ``sign(u) * value`` to every non-zero controller output, V.
     anti_windup : bool
-        Hanus's conditioning (Hanus, Kinnaert & Henrotte 1987): while the
-        command saturates, the controller's state is updated with the error
-        that would have produced the saturated command, so it never winds
-        up; for a strictly proper controller (no feedthrough) the state is
-        held instead.
+        Hanus's conditioning (see :func:`controller_step`).
+    method : int
+        ``METHOD_RK4`` or ``METHOD_TRBDF2`` (the simulate integrators).
+    rtol : float
+        TR-BDF2's tolerance.
 
     Returns
     -------
@@ -117,6 +119,13 @@ def closed_loop(y0, p, reference, sos_controller, sos_prefilter, step_s, steps_p
     k4 = np.empty(n)
     tmp = np.empty(n)
     aux = np.empty(L.N_AUX)
+    vec = np.zeros((implicit.N_ROWS, n))
+    vec[implicit.TYPICAL] = TYPICAL_STATE[:n]
+    mats = np.zeros((implicit.N_MATS, n, n))
+    pivots = np.zeros(n, dtype=np.int64)
+    ctl = np.zeros(implicit.N_CTL)
+    if method == METHOD_TRBDF2:
+        implicit.start(y, 0.0, p, rtol, vec, mats, aux, ctl)
     for k in range(n_samples):
         r = sos_step(sos_prefilter, zf, reference[k])
         e = r - y[L.V]
@@ -130,7 +139,12 @@ def closed_loop(y0, p, reference, sos_controller, sos_prefilter, step_s, steps_p
         command[k] = clipped
         saturated[k] = is_saturated
         for _ in range(steps_per_sample):
-            _rk4_step(y, clipped, clipped, clipped, step_s, p, k1, k2, k3, k4, tmp, aux)
+            if method == METHOD_TRBDF2:
+                if not implicit.advance(y, step_s, clipped, clipped, p, vec, mats, pivots, aux, ctl):
+                    bad = np.argmax(np.abs(vec[implicit.DELTA]) * vec[implicit.WEIGHT])
+                    return STATUS_NO_CONVERGENCE, k + 1, bad, states, aux_out, filtered, error, command, saturated
+            else:
+                _rk4_step(y, clipped, clipped, clipped, step_s, p, k1, k2, k3, k4, tmp, aux)
         status, bad = _check_state(y, p)
         if status != STATUS_OK:
             return status, k + 1, bad, states, aux_out, filtered, error, command, saturated

@@ -19,7 +19,7 @@ from hydrosize.closedloop.controller import ContinuousZpk, discretise
 from hydrosize.closedloop.kernel import closed_loop
 from hydrosize.closedloop.metrics import step_metrics
 from hydrosize.sim import metrics as sim_metrics
-from hydrosize.sim.integrate import STATUS_OK
+from hydrosize.sim.integrate import METHODS, STATUS_OK
 from hydrosize.specs import CaseSpec, LoadedCase
 
 
@@ -100,7 +100,7 @@ def _run_one(task):
     reference = np.where(t >= settings["step_time_s"], reference_m_s, 0.0)
     status, rows, bad, states, aux, filtered, error, command, saturated = closed_loop(
         y0, params, reference, sos_c, sos_f, settings["step_s"], settings["steps_per_sample"],
-        settings["saturation_v"], settings["dead_zone_v"], settings["anti_windup"])
+        settings["saturation_v"], settings["dead_zone_v"], settings["anti_windup"], METHODS[spec.method], spec.rtol)
     message = ""
     if status != STATUS_OK:
         message = (f"diverged at t = {rows / rate:.4g} s in state {STATE_NAMES[bad]} "
