@@ -8,9 +8,8 @@ from numba import njit
 
 from hydrosize.circuits import layout as L
 from hydrosize.circuits.rhs import circuit_rhs
-from hydrosize.sim import implicit
-from hydrosize.sim.integrate import (METHOD_TRBDF2, STATUS_NO_CONVERGENCE, STATUS_OK, TYPICAL_STATE,
-                                     _check_state, _rk4_step)
+from hydrosize.sim.integrate import (STATUS_NO_CONVERGENCE, STATUS_OK, _check_state, newton_culprit, step_once,
+                                     workspace)
 
 
 @njit(cache=True)
@@ -113,25 +112,14 @@ def closed_loop(y0, p, reference, sos_controller, sos_prefilter, step_s, steps_p
     for i in range(sos_controller.shape[0]):
         feedthrough *= sos_controller[i, 0]
     y = y0.copy()
-    k1 = np.empty(n)
-    k2 = np.empty(n)
-    k3 = np.empty(n)
-    k4 = np.empty(n)
-    tmp = np.empty(n)
-    aux = np.empty(L.N_AUX)
-    vec = np.zeros((implicit.N_ROWS, n))
-    vec[implicit.TYPICAL] = TYPICAL_STATE[:n]
-    mats = np.zeros((implicit.N_MATS, n, n))
-    pivots = np.zeros(n, dtype=np.int64)
-    ctl = np.zeros(implicit.N_CTL)
-    if method == METHOD_TRBDF2:
-        implicit.start(y, 0.0, p, rtol, vec, mats, aux, ctl)
+    work = workspace(y, 0.0, p, method, rtol)
+    dydt, aux = work[0], work[5]
     for k in range(n_samples):
         r = sos_step(sos_prefilter, zf, reference[k])
         e = r - y[L.V]
         clipped, is_saturated = controller_step(sos_controller, zc, zc_trial, e, feedthrough,
                                                 saturation_v, dead_zone_compensation_v, anti_windup)
-        circuit_rhs(y, clipped, p, k1, aux)
+        circuit_rhs(y, clipped, p, dydt, aux)
         states[k, :] = y
         aux_out[k, :] = aux
         filtered[k] = r
@@ -139,12 +127,9 @@ def closed_loop(y0, p, reference, sos_controller, sos_prefilter, step_s, steps_p
         command[k] = clipped
         saturated[k] = is_saturated
         for _ in range(steps_per_sample):
-            if method == METHOD_TRBDF2:
-                if not implicit.advance(y, step_s, clipped, clipped, p, vec, mats, pivots, aux, ctl):
-                    bad = np.argmax(np.abs(vec[implicit.DELTA]) * vec[implicit.WEIGHT])
-                    return STATUS_NO_CONVERGENCE, k + 1, bad, states, aux_out, filtered, error, command, saturated
-            else:
-                _rk4_step(y, clipped, clipped, clipped, step_s, p, k1, k2, k3, k4, tmp, aux)
+            if not step_once(y, step_s, clipped, clipped, clipped, p, method, work):
+                return (STATUS_NO_CONVERGENCE, k + 1, newton_culprit(work), states, aux_out, filtered, error,
+                        command, saturated)
         status, bad = _check_state(y, p)
         if status != STATUS_OK:
             return status, k + 1, bad, states, aux_out, filtered, error, command, saturated

@@ -96,6 +96,42 @@ def _check_state(y, p):
 
 
 @njit(cache=True)
+def workspace(y, u_v, p, method, rtol):
+    """Scratch arrays of both methods for the state ``y``, the implicit
+    method's started at ``y`` and the command ``u_v``: a tuple to pass to
+    :func:`step_once`."""
+    n = y.shape[0]
+    aux = np.empty(L.N_AUX)
+    vec = np.zeros((implicit.N_ROWS, n))
+    vec[implicit.TYPICAL] = TYPICAL_STATE[:n]
+    mats = np.zeros((implicit.N_MATS, n, n))
+    pivots = np.zeros(n, dtype=np.int64)
+    ctl = np.zeros(implicit.N_CTL)
+    if method == METHOD_TRBDF2:
+        implicit.start(y, u_v, p, rtol, vec, mats, aux, ctl)
+    return (np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), aux, vec, mats, pivots, ctl)
+
+
+@njit(cache=True)
+def step_once(y, h, u0, u_half, u1, p, method, work):
+    """Advance ``y`` in place by one step ``h`` of ``method``, the command
+    going from ``u0`` through ``u_half`` to ``u1``; False when TR-BDF2's
+    Newton failed even at the smallest substep (``y`` is then unchanged)."""
+    k1, k2, k3, k4, tmp, aux, vec, mats, pivots, ctl = work
+    if method == METHOD_TRBDF2:
+        return implicit.advance(y, h, u0, u1, p, vec, mats, pivots, aux, ctl)
+    _rk4_step(y, u0, u_half, u1, h, p, k1, k2, k3, k4, tmp, aux)
+    return True
+
+
+@njit(cache=True)
+def newton_culprit(work):
+    """After a failed TR-BDF2 step: the state Newton moved most (scaled)."""
+    vec = work[6]
+    return np.argmax(np.abs(vec[implicit.DELTA]) * vec[implicit.WEIGHT])
+
+
+@njit(cache=True)
 def integrate(y0, p, u_grid, step_s, n_steps, record_every, method=METHOD_RK4, rtol=1e-4):
     """Integrate the circuit from ``y0`` for ``n_steps`` steps of ``step_s``.
 
@@ -146,19 +182,8 @@ def integrate(y0, p, u_grid, step_s, n_steps, record_every, method=METHOD_RK4, r
     u_out = np.empty(n_out)
     y = y0.copy()
     last_good = y0.copy()
-    k1 = np.empty(n)
-    k2 = np.empty(n)
-    k3 = np.empty(n)
-    k4 = np.empty(n)
-    tmp = np.empty(n)
-    aux = np.empty(L.N_AUX)
-    vec = np.zeros((implicit.N_ROWS, n))
-    vec[implicit.TYPICAL] = TYPICAL_STATE[:n]
-    mats = np.zeros((implicit.N_MATS, n, n))
-    pivots = np.zeros(n, dtype=np.int64)
-    ctl = np.zeros(implicit.N_CTL)
-    if method == METHOD_TRBDF2:
-        implicit.start(y, u_grid[0], p, rtol, vec, mats, aux, ctl)
+    work = workspace(y, u_grid[0], p, method, rtol)
+    k1, aux, vec, ctl = work[0], work[5], work[6], work[9]
     counts = ctl[implicit.C_N_RHS:implicit.C_N_REJECTED + 1]
 
     circuit_rhs(y, u_grid[0], p, k1, aux)
@@ -172,17 +197,13 @@ def integrate(y0, p, u_grid, step_s, n_steps, record_every, method=METHOD_RK4, r
         u_half = 0.5 * (u0 + u1)
         for i in range(n):
             last_good[i] = y[i]
-        if method == METHOD_TRBDF2:
-            if not implicit.advance(y, step_s, u0, u1, p, vec, mats, pivots, aux, ctl):
-                # Newton failed at the smallest substep: blame the state it moved most.
-                bad = np.argmax(np.abs(vec[implicit.DELTA]) * vec[implicit.WEIGHT])
-                for i in range(n):
-                    last_good[i] = y[i]
-                    y[i] += vec[implicit.DELTA, i]
-                return (STATUS_NO_CONVERGENCE, row, bad, (step + 1) * step_s, last_good, y,
-                        states, aux_out, u_out, counts)
-        else:
-            _rk4_step(y, u0, u_half, u1, step_s, p, k1, k2, k3, k4, tmp, aux)
+        if not step_once(y, step_s, u0, u_half, u1, p, method, work):
+            bad = newton_culprit(work)
+            for i in range(n):
+                last_good[i] = y[i]
+                y[i] += vec[implicit.DELTA, i]
+            return (STATUS_NO_CONVERGENCE, row, bad, (step + 1) * step_s, last_good, y,
+                    states, aux_out, u_out, counts)
         status, bad = _check_state(y, p)
         if status != STATUS_OK:
             return status, row, bad, (step + 1) * step_s, last_good, y, states, aux_out, u_out, counts
