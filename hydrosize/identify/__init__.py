@@ -1,0 +1,9 @@
+"""Frequency-domain identification (chapter 6): chirp experiments, composite
+H1 frequency responses with coherence, transfer-function fits and the plant
+family handed to the QFT stage.
+
+>>> from hydrosize.identify.frf import estimate_frf, log_grid      # doctest: +SKIP
+>>> frf = estimate_frf(t_s, u_v, v_m_s, log_grid(0.376, 18.85, 100))  # doctest: +SKIP
+>>> from hydrosize.identify.fit import fit_transfer_function        # doctest: +SKIP
+>>> fit = fit_transfer_function(frf)   # TF1: (b1 s + b0)/(s^2 + a1 s + a0)  # doctest: +SKIP
+"""
