@@ -15,3 +15,15 @@ optimize:
   method: mnm
   mnm:
     max_restarts: 15
+identify:
+  # `hydrosize identify`: the thesis grid (section 6.2.1): 0/122/245/368 kg x
+  # 1.18/2.68/4.18 V symmetric chirps plus one +2.68/-2.28 V asymmetric chirp
+  # at this case's load (245 kg), 70 s each (eqs. 6.10-6.11), fitted by TF1/TF2
+  # (b1 s + b0)/(s^2 + a1 s + a0) over 0.37-7.5 rad/s where coherence >= 0.6.
+  loads_kg: [0, 122, 245, 368]
+  amplitudes_v: [1.18, 2.68, 4.18]
+  asymmetric: {amplitude_v: 2.68, negative_amplitude_v: 2.28}
+  band_rad_s: [0.37, 7.5]
+  coherence_min: 0.6
+  numerator_order: 1
+  denominator_order: 2

@@ -213,3 +213,115 @@ def read_optimization_history(path):
             incomplete=bool(f.attrs["incomplete"]), wall_time_s=float(f.attrs["wall_time_s"]),
             ncalls=int(f.attrs["ncalls"]))
         return names, result, str(f.attrs["spec_sha256"])
+
+
+# --------------------------------------------------------------------------- identification
+def _dataset(group, name, data, units, **attrs):
+    dataset = group.create_dataset(name, data=data)
+    dataset.attrs["units"] = units
+    dataset.attrs.update(attrs)
+    return dataset
+
+
+def _strings(values):
+    return np.array([str(v) for v in values], dtype=h5py.string_dtype())
+
+
+def write_identification(path, result, spec_yaml: str) -> Path:
+    """Write a ``kind='identification'`` artefact atomically and return its path.
+
+    Layout: ``cases/<case>/`` (``t``, ``u``, ``v``, ``omega``, complex ``H``,
+    ``coherence``, ``random_error``, fitted ``num``, ``den``, ``delay``, ``J``,
+    ``tic``, ``v_predicted``, ``coefficients/{names,values,cramer_rao,
+    insensitivity,insensitive}``, ``flags``) and ``family/`` (per case
+    ``family/<case>/{num,den}``; stacked ``num``, ``den``, ``case_names``;
+    ``ranges/<coefficient>`` = [min, max]; ``flagged_cases``, ``excluded_cases``).
+
+    Parameters
+    ----------
+    path : path-like
+        Where to write (``runs/<case>/identify.h5``).
+    result : hydrosize.identify.pipeline.IdentificationResult
+    spec_yaml : str
+        The resolved case spec as YAML text.
+
+    Returns
+    -------
+    Path
+    """
+    path = Path(path)
+    family = result.family
+    with atomic_path(path) as tmp:
+        with h5py.File(tmp, "w") as f:
+            f.attrs.update(provenance("identification", spec_yaml))
+            f.attrs.update({"source": result.source, "wall_time_s": result.wall_time_s,
+                            "n_cases": len(result.cases), "model": "(b_m s^m + ... + b_0)/(s^n + ... + a_0) * exp(-s delay)",
+                            "H_units": "m/s per V"})
+            cases = f.create_group("cases")
+            for case in result.cases:
+                g = cases.create_group(case.name)
+                record = case.record
+                g.attrs["source"] = record.source
+                for key in ("attached_mass_kg", "amplitude_v", "negative_amplitude_v"):
+                    value = getattr(record, key)
+                    g.attrs[key] = np.nan if value is None else float(value)
+                g.attrs["error"] = record.error
+                g.attrs["flagged"] = bool(case.flags)
+                g.create_dataset("flags", data=_strings(case.flags))
+                for name, data, units in (("t", record.t_s, "s"), ("u", record.u_v, "V"), ("v", record.v_m_s, "m/s")):
+                    g.create_dataset(name, data=data, compression="gzip", shuffle=True).attrs["units"] = units
+                if case.frf is None:
+                    continue
+                frf, fit, check = case.frf, case.fit, case.check
+                _dataset(g, "omega", frf.omega_rad_s, "rad/s")
+                _dataset(g, "H", frf.H, "m/s per V", estimator="H1, composite of windows (docs/identify.md)")
+                _dataset(g, "coherence", frf.coherence, "1")
+                _dataset(g, "random_error", frf.random_error, "1", formula="sqrt(1-g2)/(|g| sqrt(2 n_d))")
+                _dataset(g, "window_lengths", frf.window_lengths_s, "s")
+                _dataset(g, "num", fit.num, "per coefficient: m/s/V * s^k", order="highest power first")
+                _dataset(g, "den", fit.den, "per coefficient: s^k", order="highest power first")
+                _dataset(g, "delay", fit.delay_s, "s")
+                _dataset(g, "J", fit.cost, "1", definition="(20/n) sum W_g [dB^2 + 0.01745 deg^2]")
+                _dataset(g, "tic", check.tic, "1", definition="rms(y - y_hat)/(rms y + rms y_hat), means removed")
+                _dataset(g, "fit_omega", fit.omega_rad_s, "rad/s")
+                g.create_dataset("v_predicted", data=check.y_hat + record.v_m_s.mean(), compression="gzip",
+                                 shuffle=True).attrs["units"] = "m/s"
+                c = g.create_group("coefficients")
+                c.create_dataset("names", data=_strings(fit.names))
+                _dataset(c, "values", fit.values, "per coefficient (see names)")
+                _dataset(c, "cramer_rao", fit.cramer_rao, "per coefficient", definition="sqrt(diag(H^-1)), H = 2 Jr^T Jr")
+                _dataset(c, "insensitivity", fit.insensitivity, "per coefficient", definition="1/sqrt(diag(H))")
+                _dataset(c, "insensitive", fit.insensitive.astype(np.int8), "1", meaning="1: not determined by the band")
+            fam = f.create_group("family")
+            fam.attrs["description"] = ("the discrete set of fitted plants (m/s per V), highest power first; "
+                                        "ranges as Tables 6.1/6.2")
+            fam.create_dataset("case_names", data=_strings(family.case_names))
+            _dataset(fam, "num", family.num, "m/s/V * s^k")
+            _dataset(fam, "den", family.den, "s^k")
+            for name, num, den in zip(family.case_names, family.num, family.den):
+                member = fam.create_group(name)
+                _dataset(member, "num", num, "m/s/V * s^k")
+                _dataset(member, "den", den, "s^k")
+            ranges = fam.create_group("ranges")
+            for name, (low, high) in family.ranges.items():
+                _dataset(ranges, name, np.array([low, high]), "per coefficient", meaning="[min, max]")
+            fam.create_dataset("flagged_cases", data=_strings(family.flagged))
+            fam.create_dataset("excluded_cases", data=_strings(family.excluded))
+    return path
+
+
+def read_family(path):
+    """The plant family of an identification artefact as a list of
+    :class:`control.TransferFunction`, and their case names.
+
+    Returns
+    -------
+    plants : list of control.TransferFunction
+    case_names : list of str
+    """
+    import control
+
+    with open_artefact(path, "identification") as f:
+        num, den = np.asarray(f["family/num"]), np.asarray(f["family/den"])
+        names = [n.decode() if isinstance(n, bytes) else str(n) for n in f["family/case_names"][()]]
+    return [control.tf(n, d) for n, d in zip(num, den)], names

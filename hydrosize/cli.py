@@ -191,6 +191,80 @@ def optimize(
         typer.echo(f"  {name} = {value:.6g}")
 
 
+class _CaseProgress:
+    """A one-line progress bar of finished experiments on a terminal's stderr; silent otherwise."""
+
+    def __init__(self, quiet: bool):
+        self.enabled = not quiet and sys.stderr.isatty()
+        self.started = time.perf_counter()
+
+    def __call__(self, done, total, name):
+        if self.enabled:
+            width = 24
+            filled = int(width * done / max(total, 1))
+            elapsed = time.perf_counter() - self.started
+            sys.stderr.write(f"\ridentify: [{'#' * filled}{'.' * (width - filled)}] {done}/{total} "
+                             f"({name}), {elapsed:.0f} s   ")
+            sys.stderr.flush()
+
+    def close(self):
+        if self.enabled:
+            sys.stderr.write("\n")
+
+
+@app.command()
+def identify(
+    spec: Path = typer.Argument(..., help="Case spec (YAML) with an identify section."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Artefact path; default runs/<spec stem>/identify.h5."),
+    plot: bool = typer.Option(False, "--plot", help="Also write the figures beside the artefact."),
+    workers: Optional[int] = typer.Option(None, "--workers", help="Worker processes (-1: every core); default the spec's."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress display."),
+):
+    """Identify the plant family: chirp experiments (model grid or measured records),
+    frequency responses with coherence, transfer-function fits, time-domain checks.
+
+    Writes identify.h5 with every case and the family for qft-design.
+    """
+    from hydrosize.artefacts import write_identification
+    from hydrosize.identify.pipeline import identify as run
+    from hydrosize.specs import load_case
+
+    progress = _CaseProgress(quiet)
+    try:
+        case = load_case(spec)
+        if case.spec.identify is None:
+            raise UserError(f"{spec}: no identify section; add one (see docs/identify.md)")
+        if workers == 0 or (workers is not None and workers < -1):
+            raise UserError("--workers must be a positive number of processes, or -1 for every core")
+        result = run(case, workers=workers, progress=progress)
+    except UserError as error:
+        progress.close()
+        _fail(error)
+    progress.close()
+    path = out or case.output_dir() / "identify.h5"
+    write_identification(path, result, case.spec.to_yaml())
+    typer.echo(f"wrote {path}")
+    if plot:
+        from hydrosize.plots import plot_identification
+        for figure in plot_identification(result, Path(path).with_suffix("")):
+            typer.echo(f"wrote {figure}")
+    typer.echo(f"{len(result.cases)} cases ({result.source}) in {result.wall_time_s:.1f} s; "
+               f"family of {len(result.family.case_names)} plants")
+    for c in result.cases:
+        if c.fit is None:
+            typer.echo(f"  {c.name:24s} FLAGGED: {'; '.join(c.flags)}")
+            continue
+        loose = [n for n, bad in zip(c.fit.names, c.fit.insensitive) if bad]
+        text = f"  {c.name:24s} J {c.fit.cost:7.3g}  TIC {c.check.tic:5.3f}  points {c.fit.n_points:3d}"
+        if loose:
+            text += f"  not determined: {', '.join(loose)}"
+        if c.flags:
+            text += f"  FLAGGED: {'; '.join(c.flags)}"
+        typer.echo(text)
+    for name, (low, high) in result.family.ranges.items():
+        typer.echo(f"  {name}: {low:.5g} .. {high:.5g}")
+
+
 @app.command()
 def validate(spec: Path = typer.Argument(..., help="Case spec (YAML).")):
     """Check a spec and print it resolved, with every default filled in."""

@@ -143,3 +143,105 @@ def plot_optimization(artefact_path, path) -> list:
     plt.close(fig)
     written.append(before_after)
     return written
+
+
+# --------------------------------------------------------------------------- identification
+def _save(fig, path) -> Path:
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    return path
+
+
+def _bode_axes(title):
+    fig, axes = plt.subplots(3, 1, figsize=(8, 9), sharex=True, constrained_layout=True)
+    fig.suptitle(title)
+    axes[0].set_ylabel("coherence γ²")
+    axes[1].set_ylabel("magnitude (dB)")
+    axes[2].set_ylabel("phase (deg)")
+    axes[2].set_xlabel("ω (rad/s)")
+    for ax in axes:
+        ax.set_xscale("log")
+        ax.grid(True, which="both", alpha=0.3)
+    return fig, axes
+
+
+def plot_identification(result, stem) -> list:
+    """Figures of an identification (chapter 6) beside ``stem``; returns their paths.
+
+    ``<stem>_bode_<case>.png``: coherence, measured and fitted Bode per case
+    (figures 6.3-6.4); ``<stem>_all_cases.png``: every case together (6.9);
+    ``<stem>_time_check.png``: measured and predicted velocity (6.10);
+    ``<stem>_family.png``: family Bode and step responses (6.12-6.13).
+    """
+    import numpy as np
+
+    stem = Path(stem)
+    written = []
+    cases = [c for c in result.cases if c.frf is not None]
+    for c in cases:
+        frf, fit = c.frf, c.fit
+        fig, axes = _bode_axes(f"{c.name}: J = {fit.cost:.3g}, TIC = {c.check.tic:.3f}"
+                               + ("  (flagged)" if c.flags else ""))
+        w = frf.omega_rad_s
+        low, high = fit.band_rad_s
+        for ax in axes:
+            ax.axvspan(low, high, color="#eeeeee", zorder=0)
+        axes[0].plot(w, frf.coherence, "k.-", ms=3)
+        axes[0].set_ylim(0, 1.05)
+        axes[1].plot(w, frf.magnitude_db, "k.", ms=3, label="measured H1")
+        axes[2].plot(w, frf.phase_deg, "k.", ms=3)
+        if np.all(np.isfinite(fit.num)):
+            T = fit.response(w)
+            axes[1].plot(w, 20 * np.log10(np.abs(T)), "r-", label="fit")
+            phase = np.degrees(np.unwrap(np.angle(T)))
+            phase += 360 * np.round((frf.phase_deg[0] - phase[0]) / 360)
+            axes[2].plot(w, phase, "r-")
+        axes[1].legend(loc="lower left")
+        written.append(_save(fig, f"{stem}_bode_{c.name}.png"))
+    if cases:
+        fig, axes = _bode_axes("every case: measured frequency responses")
+        for c in cases:
+            w = c.frf.omega_rad_s
+            axes[0].plot(w, c.frf.coherence, lw=1)
+            axes[1].plot(w, c.frf.magnitude_db, lw=1, label=c.name)
+            axes[2].plot(w, c.frf.phase_deg, lw=1)
+        axes[1].legend(fontsize=6, ncol=2, loc="lower left")
+        written.append(_save(fig, f"{stem}_all_cases.png"))
+        columns = 3
+        rows = int(np.ceil(len(cases) / columns))
+        fig, axes = plt.subplots(rows, columns, figsize=(12, 2.2 * rows), squeeze=False, constrained_layout=True)
+        fig.suptitle("time-domain verification: measured (black) and fitted model (red), means removed")
+        for ax, c in zip(axes.ravel(), cases):
+            ax.plot(c.check.t_s, c.check.y, "k-", lw=0.6)
+            ax.plot(c.check.t_s, c.check.y_hat, "r-", lw=0.6)
+            ax.set_title(f"{c.name}: TIC {c.check.tic:.3f}", fontsize=8)
+            ax.tick_params(labelsize=7)
+        for ax in axes.ravel()[len(cases):]:
+            ax.axis("off")
+        written.append(_save(fig, f"{stem}_time_check.png"))
+    family = result.family
+    if family.case_names:
+        import control
+
+        fig, axes = plt.subplots(3, 1, figsize=(8, 10), constrained_layout=True)
+        fig.suptitle(f"plant family: {len(family.case_names)} transfer functions")
+        w = np.geomspace(0.1, 100, 400)
+        t = np.linspace(0, 5, 500)
+        for name, num, den in zip(family.case_names, family.num, family.den):
+            T = np.polyval(num, 1j * w) / np.polyval(den, 1j * w)
+            axes[0].semilogx(w, 20 * np.log10(np.abs(T)), lw=1, label=name)
+            axes[1].semilogx(w, np.degrees(np.unwrap(np.angle(T))), lw=1)
+            response = control.step_response(control.tf(num, den), t)
+            axes[2].plot(response.time, np.squeeze(response.outputs), lw=1)
+        axes[0].set_ylabel("magnitude (dB)")
+        axes[1].set_ylabel("phase (deg)")
+        axes[1].set_xlabel("ω (rad/s)")
+        axes[2].set_ylabel("velocity per volt (m/s)")
+        axes[2].set_xlabel("t (s), unit step")
+        axes[0].legend(fontsize=6, ncol=2)
+        for ax in axes:
+            ax.grid(True, which="both", alpha=0.3)
+        written.append(_save(fig, f"{stem}_family.png"))
+    return written

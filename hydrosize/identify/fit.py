@@ -335,10 +335,10 @@ def time_domain_check(fit: TransferFunctionFit, t_s, u, y) -> TimeDomainCheck:
     dt = float(np.median(np.diff(t_s)))
     shift = int(round(fit.delay_s / dt))
     driven = np.concatenate([np.full(shift, u[0]), u[:u.size - shift]]) if shift else u
-    system = sps.StateSpace(*sps.tf2ss(fit.num, fit.den))
-    discrete = system.to_discrete(dt, method="foh")
-    _, y_hat = sps.dlsim(discrete, driven)[:2]
-    y_hat = np.asarray(y_hat).ravel()
+    # First-order hold, as the record is a sampled continuous signal; lfilter
+    # runs in C (dlsim loops in Python).
+    numd, dend, _ = sps.cont2discrete((fit.num, fit.den), dt, method="foh")
+    y_hat = sps.lfilter(np.ravel(numd), dend, driven)
     if not np.all(np.isfinite(y_hat)) or np.max(np.abs(y_hat)) > 1e6 * max(np.max(np.abs(y)), 1e-300):
         # an unstable fit: no match at all
         return TimeDomainCheck(t_s=t_s, y=y - y.mean(), y_hat=y_hat, tic=1.0)
