@@ -1,0 +1,80 @@
+"""Known plants at the corners of Tables 6.1/6.2, simulated linearly under the
+thesis chirp with 5 % output noise: the fit reproduces the band, recovers every
+coefficient the band determines, and flags those it cannot."""
+import itertools
+
+import numpy as np
+import pytest
+import yaml
+from scipy import signal as sps
+
+from conftest import SHARED
+from hydrosize.identify.fit import fit_transfer_function, time_domain_check
+from hydrosize.identify.frf import estimate_frf, log_grid
+from hydrosize.sim.signals import chirp
+from hydrosize.specs import IdentifyChirp
+
+TABLES = yaml.safe_load((SHARED / "reference" / "thesis-tables.yaml").read_text())["identified_family"]
+# Four of each table's 16 corners: all low, all high, and the two that put a
+# slow pole or a fast pole-zero pair outside the band (the hardest to fit).
+PICKS = [(0, 0, 0, 0), (1, 1, 1, 1), (0, 1, 1, 0), (1, 0, 0, 1)]
+CORNERS = [(table, tuple(TABLES[table][k][i] for k, i in zip(("b1", "b0", "a1", "a0"), pick)))
+           for table in ("configuration_1", "configuration_2") for pick in PICKS]
+T_S = np.arange(0, 70.0 + 1e-9, 1e-3)  # the model's output rate
+U_V = chirp(T_S, IdentifyChirp(amplitude_v=2.68))
+OMEGA = log_grid(0.376, 18.85, 100)
+
+
+def noisy_response(num, den, noise=0.05, seed=1, t=T_S, u=U_V):
+    """lsim of num/den under u plus white output noise of ``noise`` times rms(y)."""
+    _, y, _ = sps.lsim((num, den), u, t)
+    rng = np.random.default_rng(seed)
+    return y + noise * np.sqrt(np.mean(y ** 2)) * rng.standard_normal(y.size)
+
+
+@pytest.mark.parametrize("table,coefficients", CORNERS, ids=[f"{t[-1]}-{'-'.join(f'{c:g}' for c in k)}"
+                                                             for t, k in CORNERS])
+def test_corner_plants_are_reproduced_and_undetermined_coefficients_flagged(table, coefficients):
+    b1, b0, a1, a0 = coefficients
+    y = noisy_response([b1, b0], [1, a1, a0])
+    fit = fit_transfer_function(estimate_frf(T_S, U_V, y, OMEGA))
+    check = time_domain_check(fit, T_S, U_V, y)
+    # Acceptance asks J < 20 and TIC < 0.1; every corner does far better.
+    assert fit.cost < 2.0 and check.tic < 0.05, (fit.cost, check.tic)
+    assert fit.n_points >= 60
+    true = np.array(coefficients)
+    error = np.abs(fit.values / true - 1)
+    determined = ~fit.insensitive
+    assert np.all(error[determined] < 0.05), dict(zip(fit.names, np.round(100 * error, 1)))
+    # Determined or not, the fitted response matches the true one in the band.
+    true_response = np.polyval([b1, b0], 1j * fit.omega_rad_s) / np.polyval([1, a1, a0], 1j * fit.omega_rad_s)
+    ratio = fit.response(fit.omega_rad_s) / true_response
+    assert np.max(np.abs(20 * np.log10(np.abs(ratio)))) < 0.5
+    assert np.max(np.abs(np.degrees(np.angle(ratio)))) < 2.0
+    # Every flagged coefficient has a bound beyond the thresholds.
+    bad = (fit.cramer_rao_percent > 20) | (fit.insensitivity_percent > 10)
+    assert np.array_equal(bad | fit.insensitive, fit.insensitive)
+
+
+def test_slow_pole_and_zero_below_the_band_are_flagged_not_trusted():
+    # Table 6.1's low corner: zero at 0.0125 rad/s, poles at 0.105 and 3.45 rad/s.
+    b1, b0, a1, a0 = (TABLES["configuration_1"][k][0] for k in ("b1", "b0", "a1", "a0"))
+    y = noisy_response([b1, b0], [1, a1, a0])
+    fit = fit_transfer_function(estimate_frf(T_S, U_V, y, OMEGA))
+    flags = dict(zip(fit.names, fit.insensitive))
+    assert flags["b0"] and flags["a0"] and not flags["b1"] and not flags["a1"]
+    assert fit.cramer_rao_percent[fit.names.index("b0")] > 100
+
+
+def test_delay_is_recovered_when_asked_for():
+    num, den, delay = [0.41138, 1.2564], [1, 14.39, 47.45], 0.08
+    shift = int(round(delay / 1e-3))
+    u_late = np.concatenate([np.zeros(shift), U_V[:-shift]])
+    y = noisy_response(num, den, u=u_late)
+    frf = estimate_frf(T_S, U_V, y, OMEGA)
+    without = fit_transfer_function(frf)
+    with_delay = fit_transfer_function(frf, fit_delay=True)
+    assert abs(with_delay.delay_s - delay) < 0.01
+    assert with_delay.cost < without.cost
+    np.testing.assert_allclose(with_delay.num, num, rtol=0.05)
+    np.testing.assert_allclose(with_delay.den, den, rtol=0.05)
