@@ -1,0 +1,152 @@
+"""hydrosize identify on measured records: CSV/HDF5 in, the same family as in
+memory, bad files rejected with exit 2 naming the problem, and the artefact."""
+import h5py
+import numpy as np
+import pytest
+import yaml
+from scipy import signal as sps
+from typer.testing import CliRunner
+
+from hydrosize.artefacts import read_family
+from hydrosize.cli import app
+from hydrosize.identify.experiments import ExperimentRecord, write_record_csv
+from hydrosize.identify.pipeline import identify_records
+from hydrosize.sim.signals import chirp
+from hydrosize.specs import CaseSpec, IdentifyChirp
+
+runner = CliRunner()
+DT = 5e-3
+T_S = np.arange(0, 70.0 + 1e-9, DT)
+PLANTS = {"rig_a": ([0.41138, 1.2564], [1, 14.39, 47.45]), "rig_b": ([0.137649, 0.873781], [1, 8.48604, 32.9731]),
+          "rig_c": ([0.05, 0.5], [1, 5.0, 10.0])}
+
+
+def invoke(*args):
+    result = runner.invoke(app, [str(a) for a in args])
+    return result.exit_code, result.output + (result.stderr if result.stderr_bytes is not None else "")
+
+
+def records():
+    out = []
+    for k, (name, (num, den)) in enumerate(PLANTS.items()):
+        u = chirp(T_S, IdentifyChirp(amplitude_v=1.18 + 1.5 * k))
+        y = sps.lsim((num, den), u, T_S)[1]
+        y = y + 0.05 * np.sqrt(np.mean(y ** 2)) * np.random.default_rng(k).standard_normal(y.size)
+        out.append(ExperimentRecord(name, T_S, u, y, source=f"{name}.csv"))
+    return out
+
+
+def write_spec(folder, files, columns=("t", "u", "v"), extra=""):
+    lines = "\n".join(f"      - {{path: {f}}}" for f in files)
+    text = (f"circuit: {{configuration: 1}}\noutput: {{directory: {folder / 'out'}}}\nidentify:\n  measured:\n"
+            f"    time_column: {columns[0]}\n    input_column: {columns[1]}\n    output_column: {columns[2]}\n"
+            f"    files:\n{lines}\n{extra}")
+    path = folder / "rig.yaml"
+    path.write_text(text)
+    return path
+
+
+@pytest.fixture(scope="module")
+def rig(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("rig")
+    recs = records()
+    for r in recs:
+        write_record_csv(folder / f"{r.name}.csv", r, columns=("time_s", "cmd_V", "vel_m_s"))
+    spec = write_spec(folder, [f"{r.name}.csv" for r in recs], ("time_s", "cmd_V", "vel_m_s"))
+    code, text = invoke("identify", spec, "--quiet")
+    assert code == 0, text
+    return folder, recs, spec, text
+
+
+def test_csv_gives_the_same_family_as_in_memory(rig):
+    folder, recs, spec, _ = rig
+    settings = CaseSpec.model_validate(yaml.safe_load(spec.read_text())).identify
+    in_memory = identify_records(recs, settings).family
+    plants, names = read_family(folder / "out" / "identify.h5")
+    assert names == in_memory.case_names == list(PLANTS)
+    for plant, num, den in zip(plants, in_memory.num, in_memory.den):
+        np.testing.assert_allclose(np.squeeze(plant.num[0][0]), num, rtol=1e-5)
+        np.testing.assert_allclose(np.squeeze(plant.den[0][0]), den, rtol=1e-5)
+    # And the family is the plants that made the records.
+    for (num, den), fitted_num, fitted_den in zip(PLANTS.values(), in_memory.num, in_memory.den):
+        np.testing.assert_allclose(fitted_num, num, rtol=0.05)
+        np.testing.assert_allclose(fitted_den, den, rtol=0.05)
+
+
+def test_artefact_layout_units_and_ranges(rig):
+    folder, recs, _, text = rig
+    assert "rig_a" in text and "b1:" in text
+    with h5py.File(folder / "out" / "identify.h5") as f:
+        assert f.attrs["kind"] == "identification" and f.attrs["source"] == "measured"
+        for attr in ("schema_version", "hydrosize_version", "created_utc", "spec_yaml", "spec_sha256"):
+            assert attr in f.attrs
+        case = f["cases/rig_a"]
+        for name in ("t", "u", "v", "omega", "H", "coherence", "num", "den", "J", "tic", "random_error",
+                     "coefficients/cramer_rao", "coefficients/insensitive", "flags"):
+            assert name in case, name
+        assert case["H"].dtype.kind == "c"
+        assert f["family/num"].shape == (3, 2) and f["family/den"].shape == (3, 3)
+        assert list(f["family/rig_b/den"][()]) == list(f["family/den"][1])
+        num = f["family/num"][()]
+        np.testing.assert_allclose(f["family/ranges/b1"][()], [num[:, 0].min(), num[:, 0].max()])
+        np.testing.assert_allclose(f["family/ranges/a2"][()], [1, 1])
+        missing = []
+        f.visititems(lambda name, obj: missing.append(name) if isinstance(obj, h5py.Dataset)
+                     and obj.dtype.kind != "O" and "units" not in obj.attrs else None)
+        assert not missing, missing
+
+
+def test_hdf5_records_are_read_too(tmp_path):
+    rec = records()[0]
+    with h5py.File(tmp_path / "rig_a.h5", "w") as f:
+        g = f.create_group("run1")
+        for name, data in (("t", rec.t_s), ("u", rec.u_v), ("v", rec.v_m_s)):
+            g[name] = data
+    spec = write_spec(tmp_path, ["rig_a.h5"], extra="")
+    text = spec.read_text().replace("    files:", "    hdf5_group: run1\n    files:")
+    spec.write_text(text)
+    code, out = invoke("identify", spec, "--quiet", "--out", tmp_path / "h.h5")
+    assert code == 0, out
+    plants, names = read_family(tmp_path / "h.h5")
+    np.testing.assert_allclose(np.squeeze(plants[0].num[0][0]), PLANTS["rig_a"][0], rtol=0.05)
+
+
+def _bad(tmp_path, kind):
+    rec = records()[0]
+    t, u, v = rec.t_s[:400].copy(), rec.u_v[:400], rec.v_m_s[:400].copy()
+    header = "t,u,v"
+    if kind == "missing":
+        header = "t,u,velocity"
+    elif kind == "backwards":
+        t[200] = t[100]
+    elif kind == "nan":
+        v[300] = np.nan
+    path = tmp_path / f"{kind}.csv"
+    np.savetxt(path, np.column_stack([t, u, v]), delimiter=",", header=header, comments="")
+    return path
+
+
+@pytest.mark.parametrize("kind,message", [
+    ("missing", "missing column(s) 'v'"), ("backwards", "not strictly increasing"), ("nan", "NaN")])
+def test_bad_csv_is_rejected_with_exit_2_naming_file_and_problem(tmp_path, kind, message):
+    path = _bad(tmp_path, kind)
+    spec = write_spec(tmp_path, [path.name])
+    code, out = invoke("identify", spec, "--quiet")
+    assert code == 2
+    assert out.startswith("error: ") and path.name in out and message in out, out
+    assert "Traceback" not in out
+    assert not (tmp_path / "out" / "identify.h5").exists()
+
+
+def test_spec_without_identify_section_and_missing_file(tmp_path):
+    plain = tmp_path / "plain.yaml"
+    plain.write_text("circuit: {configuration: 1}\n")
+    code, out = invoke("identify", plain)
+    assert code == 2 and "no identify section" in out
+    spec = write_spec(tmp_path, ["nowhere.csv"])
+    code, out = invoke("identify", spec)
+    assert code == 2 and "nowhere.csv" in out and "not found" in out
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("circuit: {configuration: 1}\nidentify: {band_rad_s: [7.5, 0.37]}\n")
+    code, out = invoke("identify", bad)
+    assert code == 2 and "band_rad_s" in out
