@@ -1,7 +1,6 @@
 """Known plants at the corners of Tables 6.1/6.2, simulated linearly under the
 thesis chirp with 5 % output noise: the fit reproduces the band, recovers every
 coefficient the band determines, and flags those it cannot."""
-import itertools
 
 import numpy as np
 import pytest
