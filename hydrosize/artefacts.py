@@ -331,7 +331,7 @@ def _strings(values):
     return np.array([str(v) for v in values], dtype=h5py.string_dtype())
 
 
-def write_identification(path, result, spec_yaml: str) -> Path:
+def write_identification(path, result, spec_yaml: str, extra_attrs=None) -> Path:
     """Write a ``kind='identification'`` artefact atomically and return its path.
 
     Layout: ``cases/<case>/`` (``t``, ``u``, ``v``, ``omega``, complex ``H``,
@@ -346,8 +346,11 @@ def write_identification(path, result, spec_yaml: str) -> Path:
     path : path-like
         Where to write (``runs/<case>/identify.h5``).
     result : hydrosize.identify.pipeline.IdentificationResult
+        The cases and the family.
     spec_yaml : str
         The resolved case spec as YAML text.
+    extra_attrs : dict, optional
+        More root attributes (the pipeline's hashes).
 
     Returns
     -------
@@ -358,6 +361,7 @@ def write_identification(path, result, spec_yaml: str) -> Path:
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as f:
             f.attrs.update(provenance("identification", spec_yaml))
+            f.attrs.update(extra_attrs or {})
             f.attrs.update({"source": result.source, "wall_time_s": result.wall_time_s,
                             "n_cases": len(result.cases), "model": "(b_m s^m + ... + b_0)/(s^n + ... + a_0) * exp(-s delay)",
                             "H_units": "m/s per V"})

@@ -1,7 +1,8 @@
 """The whole chain on one case, rerun incrementally.
 
 ``optimize → identify → qft-design → closed-loop``, every artefact in
-``runs/<case>/``. Each stage depends on some sections of the case spec and
+``runs/<case>/``. Identification and the closed loop run on the optimised
+circuit (``optimised.yaml``) when the case has an ``optimize`` section. Each stage depends on some sections of the case spec and
 on the artefacts of the stages before it; its artefact records the SHA-256
 of both (root attributes ``pipeline_sections_sha256`` and
 ``pipeline_inputs``). A stage whose recorded hashes match is skipped, so a
@@ -21,10 +22,12 @@ from hydrosize.specs import CaseSpec, LoadedCase
 # The spec sections each stage reads (besides its inputs' artefacts).
 STAGE_SECTIONS = {
     "optimize": ("circuit", "load", "initial", "signal", "solver", "metrics", "optimize"),
-    "closed-loop": ("initial", "solver", "metrics", "closed_loop"),
+    "identify": ("circuit", "load", "initial", "solver", "metrics", "identify"),
+    "closed-loop": ("circuit", "initial", "solver", "metrics", "closed_loop"),
 }
-ARTEFACTS = {"optimize": "optimize.h5", "closed-loop": "closed_loop.h5"}
-ORDER = ("optimize", "closed-loop")
+ARTEFACTS = {"optimize": "optimize.h5", "identify": "identify.h5", "closed-loop": "closed_loop.h5"}
+ORDER = ("optimize", "identify", "closed-loop")
+SECTION = {"optimize": "optimize", "identify": "identify", "closed-loop": "closed_loop"}
 
 
 def sections_sha256(spec: CaseSpec, sections) -> str:
@@ -117,8 +120,18 @@ def _run_closed_loop(case: LoadedCase, folder: Path, attrs: dict):
     return path, f"{settled} of {len(result.runs)} runs settled"
 
 
-RUNNERS = {"optimize": _run_optimize, "closed-loop": _run_closed_loop}
-INPUTS = {"optimize": (), "closed-loop": ("optimize",)}
+def _run_identify(case: LoadedCase, folder: Path, attrs: dict):
+    from hydrosize.artefacts import write_identification
+    from hydrosize.identify.pipeline import identify
+    spec = _optimised_case(case.spec, folder)
+    result = identify(LoadedCase(spec, case.path))
+    path = write_identification(folder / "identify.h5", result, spec.to_yaml(), attrs)
+    flagged = sum(1 for c in result.cases if c.flags)
+    return path, f"{len(result.cases)} cases, {flagged} flagged"
+
+
+RUNNERS = {"optimize": _run_optimize, "identify": _run_identify, "closed-loop": _run_closed_loop}
+INPUTS = {"optimize": (), "identify": ("optimize",), "closed-loop": ("optimize",)}
 
 
 def run_pipeline(case: LoadedCase, stages=None, force: bool = False, report=None) -> PipelineResult:
@@ -143,11 +156,11 @@ def run_pipeline(case: LoadedCase, stages=None, force: bool = False, report=None
     spec = case.spec
     folder = case.output_dir()
     folder.mkdir(parents=True, exist_ok=True)
-    present = {"optimize": spec.optimize is not None, "closed-loop": spec.closed_loop is not None}
+    present = {stage: getattr(spec, SECTION[stage]) is not None for stage in ORDER}
     chosen = [s for s in ORDER if (stages is None and present[s]) or (stages is not None and s in stages)]
     for stage in chosen:
         if not present[stage]:
-            raise UserError(f"{case.path}: stage {stage} needs a {stage.replace('-', '_')} section")
+            raise UserError(f"{case.path}: stage {stage} needs a {SECTION[stage]} section")
     result = PipelineResult(case.name)
     for stage in ORDER:
         if stage not in chosen:

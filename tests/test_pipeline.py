@@ -17,6 +17,12 @@ optimize:
   parameters: {{pocv_a.pilot_ratio: [1, 5]}}
   max_evals: {evals}
   workers: 1
+identify:
+  loads_kg: [0]
+  amplitudes_v: [{amplitude}]
+  asymmetric: null
+  chirp: {{duration_s: 20, omega_min_rad_s: 1.0}}
+  workers: 1
 closed_loop:
   controller: {{gain: 300, zeros_rad_s: [10], integrators: 1}}
   loads_kg: [0]
@@ -30,30 +36,32 @@ def _run(spec):
     result = runner.invoke(app, ["pipeline", str(spec)])
     assert result.exit_code == 0, result.output
     return {line.split()[0]: line.split()[1] for line in result.output.splitlines() if line.split()[0] in
-            ("optimize", "closed-loop")}
+            ("optimize", "identify", "closed-loop")}
 
 
 def test_a_second_run_does_nothing_and_edits_rerun_only_what_depends_on_them(tmp_path):
     spec = tmp_path / "tiny.yaml"
     out = tmp_path / "runs"
-    spec.write_text(CASE.format(out=out, evals=6, reference=0.03))
-    assert _run(spec) == {"optimize": "ran", "closed-loop": "ran"}
+    spec.write_text(CASE.format(out=out, evals=6, reference=0.03, amplitude=2.68))
+    assert _run(spec) == {"optimize": "ran", "identify": "ran", "closed-loop": "ran"}
     assert (out / "optimize.h5").is_file() and (out / "optimised.yaml").is_file()
-    assert _run(spec) == {"optimize": "skipped", "closed-loop": "skipped"}
+    assert _run(spec) == {"optimize": "skipped", "identify": "skipped", "closed-loop": "skipped"}
     # The closed loop reads the optimised circuit.
     with h5py.File(out / "closed_loop.h5") as f:
         with h5py.File(out / "optimize.h5") as g:
             best = g["parameters/best"][0]
         assert f"pilot_ratio: {best}" in f.attrs["spec_yaml"]
-    spec.write_text(CASE.format(out=out, evals=6, reference=-0.03))  # the closed_loop section only
-    assert _run(spec) == {"optimize": "skipped", "closed-loop": "ran"}
-    spec.write_text(CASE.format(out=out, evals=8, reference=-0.03))  # the optimize section
-    assert _run(spec) == {"optimize": "ran", "closed-loop": "ran"}
-    assert _run(spec) == {"optimize": "skipped", "closed-loop": "skipped"}
+    spec.write_text(CASE.format(out=out, evals=6, reference=-0.03, amplitude=2.68))  # closed_loop only
+    assert _run(spec) == {"optimize": "skipped", "identify": "skipped", "closed-loop": "ran"}
+    spec.write_text(CASE.format(out=out, evals=6, reference=-0.03, amplitude=1.18))  # identify only
+    assert _run(spec) == {"optimize": "skipped", "identify": "ran", "closed-loop": "skipped"}
+    spec.write_text(CASE.format(out=out, evals=8, reference=-0.03, amplitude=1.18))  # the optimize section
+    assert _run(spec) == {"optimize": "ran", "identify": "ran", "closed-loop": "ran"}
+    assert _run(spec) == {"optimize": "skipped", "identify": "skipped", "closed-loop": "skipped"}
 
 
 def test_unknown_stage_exits_2(tmp_path):
     spec = tmp_path / "tiny.yaml"
-    spec.write_text(CASE.format(out=tmp_path / "runs", evals=6, reference=0.03))
+    spec.write_text(CASE.format(out=tmp_path / "runs", evals=6, reference=0.03, amplitude=2.68))
     result = runner.invoke(app, ["pipeline", str(spec), "--stages", "optimise"])
     assert result.exit_code == 2 and "unknown stage 'optimise'" in result.output
