@@ -31,6 +31,16 @@ def main(version: bool = typer.Option(False, "--version", callback=_version, is_
     """hydrosize: simulate, and later size, identify and control, hydraulic actuators."""
 
 
+def _check_workers(workers: Optional[int]):
+    """--workers: None (the spec's), a positive number of processes, or -1."""
+    from hydrosize.specs import check_workers
+    if workers is not None:
+        try:
+            check_workers(workers)
+        except ValueError as error:
+            raise UserError(f"--{error}") from None
+
+
 def _fail(error: Exception):
     typer.echo(f"error: {error}", err=True)
     raise typer.Exit(code=2)
@@ -143,8 +153,7 @@ def optimize(
         case = load_case(spec)
         if case.spec.optimize is None:
             raise UserError(f"{spec}: no optimize section; add one (see docs/optimize.md)")
-        if workers == 0 or (workers is not None and workers < -1):
-            raise UserError("--workers must be a positive number of processes, or -1 for every core")
+        _check_workers(workers)
         path = out or case.output_dir() / "optimize.h5"
         previous = _resumable(path, case.spec) if resume else None
     except UserError as error:
@@ -235,8 +244,7 @@ def identify(
         case = load_case(spec)
         if case.spec.identify is None:
             raise UserError(f"{spec}: no identify section; add one (see docs/identify.md)")
-        if workers == 0 or (workers is not None and workers < -1):
-            raise UserError("--workers must be a positive number of processes, or -1 for every core")
+        _check_workers(workers)
         result = run(case, workers=workers, progress=progress)
     except UserError as error:
         progress.close()
@@ -287,8 +295,7 @@ def sweep(
         case = load_case(spec)
         axes = [SweepAxis.parse(text) for text in over]
         grid(case.spec, axes, case.name)  # every point validates before anything runs
-        if workers == 0 or workers < -1:
-            raise UserError("--workers must be a positive number of processes, or -1 for every core")
+        _check_workers(workers)
         executor = make_executor(workers, scheduler)
     except UserError as error:
         _fail(error)
@@ -351,8 +358,7 @@ def operating_map_command(
         speeds = _floats(velocities, "--velocities")
         if any(m < 0 for m in masses) or any(v == 0 for v in speeds):
             raise UserError("--loads must be >= 0 kg and --velocities non-zero")
-        if workers == 0 or workers < -1:
-            raise UserError("--workers must be a positive number of processes, or -1 for every core")
+        _check_workers(workers)
         executor = make_executor(workers, scheduler)
     except UserError as error:
         _fail(error)
@@ -390,8 +396,7 @@ def closed_loop_command(
         case = load_case(spec)
         if case.spec.closed_loop is None:
             raise UserError(f"{spec}: no closed_loop section; add one (see docs/closed-loop.md)")
-        if workers is not None and (workers == 0 or workers < -1):
-            raise UserError("--workers must be a positive number of processes, or -1 for every core")
+        _check_workers(workers)
     except UserError as error:
         _fail(error)
     result = run_closed_loop(case, workers=workers)

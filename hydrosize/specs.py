@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Annotated, Literal, Optional, Union
 
 import yaml
-from pydantic import (BaseModel, ConfigDict, Field, ValidationError, field_validator,
+from pydantic import (AfterValidator, BaseModel, ConfigDict, Field, ValidationError, field_validator,
                       model_validator)
 
 from hydrosize.errors import SpecError
@@ -26,6 +26,16 @@ SCHEMA_VERSION = 1
 
 class _Section(BaseModel):
     model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+def check_workers(value: int) -> int:
+    """A worker count: a positive number of processes, or -1 for every core."""
+    if value == 0 or value < -1:
+        raise ValueError("workers must be a positive number of processes, or -1 for every core")
+    return value
+
+
+WorkerCount = Annotated[int, Field(le=1024), AfterValidator(check_workers)]
 
 
 # --------------------------------------------------------------------------- circuit
@@ -414,16 +424,9 @@ class OptimizeSpec(_Section):
     seed: int = Field(0, ge=0, description="Seed of PSO's generator (MNM is deterministic).")
     max_evals: Optional[int] = Field(None, ge=1, le=10_000_000, description="Evaluation budget (simulations per load count once).")
     target_rms_jerk_m_s3: Optional[float] = Field(None, ge=0, description="Stop once the objective reaches this, m/s^3.")
-    workers: int = Field(-1, ge=-1, le=1024, description="Worker processes; -1: every core. The result does not depend on it.")
+    workers: WorkerCount = Field(-1, description="Worker processes; -1: every core. The result does not depend on it.")
     mnm: MnmOptions = Field(default_factory=MnmOptions)
     pso: PsoOptions = Field(default_factory=PsoOptions)
-
-    @field_validator("workers")
-    @classmethod
-    def _workers(cls, value):
-        if value == 0:
-            raise ValueError("workers must be a positive number of processes, or -1 for every core")
-        return value
 
     def free_parameters(self, circuit) -> dict[str, tuple[float, float]]:
         """The free parameters and their bounds for ``circuit``, checked.
@@ -566,14 +569,7 @@ class IdentifySpec(_Section):
     max_cramer_rao_percent: float = Field(20.0, gt=0, description="Flag a coefficient whose Cramer-Rao-style bound exceeds this % of it (CIFER: 20).")
     max_insensitivity_percent: float = Field(10.0, gt=0, description="Flag a coefficient whose insensitivity exceeds this % of it (CIFER: 10).")
     exclude_flagged: bool = Field(False, description="Leave flagged cases out of family/num and family/den (they stay under cases/).")
-    workers: int = Field(-1, ge=-1, le=1024, description="Worker processes for the experiments; -1: every core.")
-
-    @field_validator("workers")
-    @classmethod
-    def _workers(cls, value):
-        if value == 0:
-            raise ValueError("workers must be a positive number of processes, or -1 for every core")
-        return value
+    workers: WorkerCount = Field(-1, description="Worker processes for the experiments; -1: every core.")
 
     @model_validator(mode="after")
     def _consistent(self):
@@ -671,7 +667,7 @@ class ClosedLoopSpec(_Section):
         default_factory=_thesis_tracking_lower, description="T_L(s): the response's lower bound (eq. 6.17).")
     tracking_upper: Optional[TransferFunctionSpec] = Field(
         default_factory=_thesis_tracking_upper, description="T_U(s): the response's upper bound (eq. 6.16).")
-    workers: int = Field(-1, ge=-1, le=1024, description="Worker processes; -1: every core.")
+    workers: WorkerCount = Field(-1, description="Worker processes; -1: every core.")
 
     @model_validator(mode="after")
     def _checks(self):
@@ -681,8 +677,6 @@ class ClosedLoopSpec(_Section):
             raise ValueError("closed_loop.references_m_s: every reference step must be non-zero")
         if self.step_time_s >= self.duration_s:
             raise ValueError("closed_loop.step_time_s must come before the end of the run (duration_s)")
-        if self.workers == 0:
-            raise ValueError("closed_loop.workers must be a positive number of processes, or -1 for every core")
         return self
 
 
