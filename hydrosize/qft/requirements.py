@@ -1,0 +1,161 @@
+"""Closed-loop requirements of a QFT design, as the library sees them.
+
+Each closed-loop magnitude spec bounds one function of the loop L = G P over
+its frequency range: robust stability |L/(1+L)| <= W, sensitivity and output
+disturbance |1/(1+L)| <= W, input disturbance |P/(1+L)| <= W, control effort
+|G/(1+L)| <= W; tracking keeps |F L/(1+L)| between |T_L| and |T_U|.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+KINDS = ("robust_stability", "sensitivity", "output_disturbance", "input_disturbance", "effort")
+
+
+@dataclass(frozen=True)
+class Weight:
+    """A magnitude weight W(w): a constant, or |num(jw)/den(jw)|.
+
+    Attributes
+    ----------
+    constant : float or None
+        Linear magnitude used at every frequency.
+    num, den : tuple of float
+        Polynomial coefficients (highest power first) when ``constant`` is None.
+    """
+
+    constant: Optional[float] = None
+    num: tuple = ()
+    den: tuple = ()
+
+    def magnitude(self, frequency_rad_s) -> np.ndarray:
+        """Linear magnitude of the weight at each frequency (rad/s)."""
+        w = np.asarray(frequency_rad_s, dtype=float)
+        if self.constant is not None:
+            return np.full(w.shape, float(self.constant))
+        s = 1j * w
+        return np.abs(np.polyval(self.num, s) / np.polyval(self.den, s))
+
+
+@dataclass(frozen=True)
+class Requirement:
+    """One closed-loop magnitude spec over a frequency range.
+
+    Attributes
+    ----------
+    kind : str
+        One of :data:`KINDS`.
+    weight : Weight
+        The bound W(w), linear.
+    frequency_min_rad_s, frequency_max_rad_s : float
+        Where it applies (0 and inf: every frequency).
+    """
+
+    kind: str
+    weight: Weight
+    frequency_min_rad_s: float = 0.0
+    frequency_max_rad_s: float = np.inf
+
+    def applies(self, frequency_rad_s) -> np.ndarray:
+        """Boolean mask of the frequencies inside the range."""
+        w = np.asarray(frequency_rad_s, dtype=float)
+        return (w >= self.frequency_min_rad_s * (1 - 1e-12)) & (w <= self.frequency_max_rad_s * (1 + 1e-12))
+
+    @property
+    def name(self) -> str:
+        """The spec's name in tables and artefacts."""
+        return self.kind
+
+
+@dataclass(frozen=True)
+class Tracking:
+    """Tracking spec: T_L(w) <= |T(jw)| <= T_U(w) over a band.
+
+    Attributes
+    ----------
+    lower_num, lower_den, upper_num, upper_den : tuple of float
+        T_L and T_U, polynomial coefficients highest power first.
+    frequency_min_rad_s, frequency_max_rad_s : float
+        The tracking band.
+    """
+
+    lower_num: tuple
+    lower_den: tuple
+    upper_num: tuple
+    upper_den: tuple
+    frequency_min_rad_s: float
+    frequency_max_rad_s: float
+
+    name = "tracking"
+
+    def lower(self, frequency_rad_s) -> np.ndarray:
+        """|T_L(jw)|, linear."""
+        s = 1j * np.asarray(frequency_rad_s, dtype=float)
+        return np.abs(np.polyval(self.lower_num, s) / np.polyval(self.lower_den, s))
+
+    def upper(self, frequency_rad_s) -> np.ndarray:
+        """|T_U(jw)|, linear."""
+        s = 1j * np.asarray(frequency_rad_s, dtype=float)
+        return np.abs(np.polyval(self.upper_num, s) / np.polyval(self.upper_den, s))
+
+    def spread_db(self, frequency_rad_s) -> np.ndarray:
+        """delta(w) = 20 log10 |T_U|/|T_L|: the closed-loop spread the loop must achieve."""
+        return 20 * np.log10(self.upper(frequency_rad_s) / self.lower(frequency_rad_s))
+
+    def applies(self, frequency_rad_s) -> np.ndarray:
+        """Boolean mask of the frequencies inside the band."""
+        w = np.asarray(frequency_rad_s, dtype=float)
+        return (w >= self.frequency_min_rad_s * (1 - 1e-12)) & (w <= self.frequency_max_rad_s * (1 + 1e-12))
+
+    def step_bounds(self, time_s) -> tuple[np.ndarray, np.ndarray]:
+        """Unit-step responses of T_L and T_U at ``time_s`` (the time-domain bounds)."""
+        from scipy import signal
+
+        t = np.asarray(time_s, dtype=float)
+        _, low = signal.step((self.lower_num, self.lower_den), T=t)
+        _, high = signal.step((self.upper_num, self.upper_den), T=t)
+        return low, high
+
+
+@dataclass(frozen=True)
+class InfeasibleTracking:
+    """Where a tracking spec's upper bound lies below its lower bound.
+
+    Attributes
+    ----------
+    frequency_rad_s : float
+        The first (lowest) such frequency on the check grid.
+    lower_db, upper_db : float
+        |T_L| and |T_U| there, dB.
+    """
+
+    frequency_rad_s: float
+    lower_db: float
+    upper_db: float
+
+
+def check_tracking_feasible(tracking: Tracking, points: int = 400) -> Optional[InfeasibleTracking]:
+    """Find the first frequency of the band where |T_U| < |T_L|.
+
+    Parameters
+    ----------
+    tracking : Tracking
+        The spec to check.
+    points : int
+        Log-spaced check frequencies across the band (ends included).
+
+    Returns
+    -------
+    InfeasibleTracking or None
+        None when |T_U| >= |T_L| at every check frequency (to 1e-9 relative).
+    """
+    w = np.geomspace(tracking.frequency_min_rad_s, tracking.frequency_max_rad_s, points)
+    low, high = tracking.lower(w), tracking.upper(w)
+    bad = np.flatnonzero(high < low * (1 - 1e-9))
+    if bad.size == 0:
+        return None
+    k = bad[0]
+    return InfeasibleTracking(float(w[k]), float(20 * np.log10(low[k])), float(20 * np.log10(high[k])))

@@ -1,0 +1,70 @@
+"""Plant templates: the family's responses at the design frequencies."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hydrosize.qft.family import PlantFamily
+
+
+@dataclass
+class Template:
+    """The family's frequency responses at the design frequencies.
+
+    Attributes
+    ----------
+    frequency_rad_s : ndarray, shape (K,)
+    response : ndarray of complex, shape (K, n)
+        P_i(jw_k).
+    nominal_index : int
+        Column of the nominal plant.
+    """
+
+    frequency_rad_s: np.ndarray
+    response: np.ndarray
+    nominal_index: int
+
+    @property
+    def nominal(self) -> np.ndarray:
+        """P_0(jw_k), shape (K,)."""
+        return self.response[:, self.nominal_index]
+
+    @property
+    def magnitude_db(self) -> np.ndarray:
+        """20 log10 |P_i(jw_k)|, shape (K, n)."""
+        return 20 * np.log10(np.abs(self.response))
+
+    @property
+    def phase_deg(self) -> np.ndarray:
+        """Phase of each plant in degrees, in (-360, 0] as on a Nichols chart."""
+        phase = np.degrees(np.angle(self.response))
+        return np.where(phase > 0, phase - 360, phase)
+
+    def ratio(self) -> np.ndarray:
+        """P_i/P_0 at each frequency, shape (K, n): the template relative to the nominal."""
+        return self.response / self.nominal[:, None]
+
+
+def compute_template(family: PlantFamily, frequency_rad_s) -> Template:
+    """Templates of a family at the given frequencies.
+
+    Parameters
+    ----------
+    family : PlantFamily
+        The plants.
+    frequency_rad_s : array_like
+        Design frequencies, rad/s.
+
+    Returns
+    -------
+    Template
+    """
+    w = np.atleast_1d(np.asarray(frequency_rad_s, dtype=float))
+    return Template(w, family.response(w).T.copy(), family.nominal_index)
+
+
+def default_design_frequencies(band_rad_s, count: int = 8) -> np.ndarray:
+    """``count`` log-spaced frequencies spanning the band (ends included), rad/s."""
+    low, high = band_rad_s
+    return np.geomspace(low, high, count)
