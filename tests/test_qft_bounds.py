@@ -141,4 +141,4 @@ def test_interval_family_samples_vertices_edges_and_interior():
     assert np.all(coefficients[:, 0] >= 1) and np.all(coefficients[:, 0] <= 2)
     assert np.all(coefficients[:, 1] == 3) and np.all(coefficients[:, 2] == 1)
     vertices = coefficients[family.origin == "vertex"]
-    assert len({tuple(v) for v in vertices}) == 2 ** p - 1   # the nominal (all lows) is plant 0
+    assert len({tuple(v) for v in vertices}) == 2 ** p
