@@ -113,6 +113,13 @@ class PlantFamily:
         return PlantFamily(pick(self.num), pick(self.den), nominal, self.origin[index],
                            self.frd_frequency_rad_s, pick(self.frd_response))
 
+    def take(self, index) -> "PlantFamily":
+        """Only the plants at ``index`` (the first becomes the nominal)."""
+        index = np.atleast_1d(np.asarray(index, dtype=int))
+        pick = (lambda a: None if a is None else a[index])
+        return PlantFamily(pick(self.num), pick(self.den), 0, self.origin[index],
+                           self.frd_frequency_rad_s, pick(self.frd_response))
+
     def merged(self, other: "PlantFamily") -> "PlantFamily":
         """This family followed by the plants of ``other`` (same kind); nominal kept."""
         if self.is_rational:

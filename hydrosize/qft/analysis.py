@@ -1,0 +1,410 @@
+"""Analysis of a controller and prefilter on the whole family: independent of
+the bounds, on a dense frequency grid and a plant set denser than the design's.
+
+Every spec becomes a margin in dB at each frequency (positive: met), with the
+plant that sets it; closed-loop stability is checked from the poles of every
+plant's loop; the family's step responses are compared with the step
+responses of T_L and T_U.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional, Sequence
+
+import numpy as np
+
+from hydrosize.qft.family import PlantFamily
+from hydrosize.qft.requirements import Requirement, Tracking
+from hydrosize.qft.zpk import Zpk
+
+
+def _db(x):
+    with np.errstate(divide="ignore"):
+        return 20 * np.log10(np.abs(x))
+
+
+@dataclass
+class SpecMargin:
+    """One spec checked over frequency.
+
+    Attributes
+    ----------
+    name : str
+    frequency_rad_s : ndarray, shape (m,)
+    margin_db : ndarray, shape (m,)
+        Worst margin over the plants at each frequency (nan outside the spec's range).
+    worst_plant : ndarray of int, shape (m,)
+        The plant that sets it (-1 outside the range).
+    """
+
+    name: str
+    frequency_rad_s: np.ndarray
+    margin_db: np.ndarray
+    worst_plant: np.ndarray
+
+    @property
+    def worst(self) -> tuple[float, float, int]:
+        """(margin dB, frequency rad/s, plant) at the worst frequency."""
+        if np.all(np.isnan(self.margin_db)):
+            return np.inf, np.nan, -1
+        k = int(np.nanargmin(self.margin_db))
+        return float(self.margin_db[k]), float(self.frequency_rad_s[k]), int(self.worst_plant[k])
+
+
+def _worst(margin):
+    """Min over plants (axis 0) and its argmin, nan-safe for all-nan columns."""
+    filled = np.where(np.isnan(margin), np.inf, margin)
+    plant = np.argmin(filled, axis=0)
+    return np.take_along_axis(filled, plant[None, :], axis=0)[0], plant
+
+
+def spec_margins(frequency_rad_s, plant_response, controller_response, requirements: Sequence[Requirement],
+                 tracking: Optional[Tracking] = None, prefilter_response=None,
+                 tracking_slack_fraction: float = 0.0) -> list:
+    """Margin of every spec at every frequency, worst over the plants.
+
+    Parameters
+    ----------
+    frequency_rad_s : ndarray, shape (m,)
+    plant_response : ndarray, shape (n, m)
+        P_i(jw).
+    controller_response : ndarray, shape (m,)
+        G(jw).
+    requirements : sequence of Requirement
+    tracking : Tracking, optional
+    prefilter_response : ndarray, shape (m,), optional
+        F(jw). With it, tracking is |F T_i| between |T_L| and |T_U|; without
+        it, the loop-only spread max|T_i| / min|T_i| <= |T_U|/|T_L| (what the
+        bounds impose, less ``tracking_slack_fraction``), row ``tracking_spread``.
+    tracking_slack_fraction : float
+        See above.
+
+    Returns
+    -------
+    list of SpecMargin
+    """
+    w = np.asarray(frequency_rad_s, dtype=float)
+    P = np.asarray(plant_response)
+    G = np.asarray(controller_response)[None, :]
+    L = G * P
+    one_plus = 1 + L
+    out = []
+    for req in requirements:
+        weight_db = _db(req.weight.magnitude(w))[None, :]
+        if req.kind == "robust_stability":
+            value = L / one_plus
+        elif req.kind in ("sensitivity", "output_disturbance"):
+            value = 1 / one_plus
+        elif req.kind == "input_disturbance":
+            value = P / one_plus
+        else:
+            value = G / one_plus
+        margin = weight_db - _db(value)
+        margin[:, ~req.applies(w)] = np.nan
+        worst, plant = _worst(margin)
+        worst = np.where(req.applies(w), worst, np.nan)
+        out.append(SpecMargin(req.name, w, worst, np.where(req.applies(w), plant, -1)))
+    if tracking is not None:
+        on = tracking.applies(w)
+        t_db = _db(L / one_plus)
+        if prefilter_response is None:
+            spread = t_db.max(axis=0) - t_db.min(axis=0)
+            margin = tracking.spread_db(w) * (1 - tracking_slack_fraction) - spread
+            plant = np.argmax(t_db, axis=0)
+            out.append(SpecMargin("tracking_spread", w, np.where(on, margin, np.nan), np.where(on, plant, -1)))
+        else:
+            ft = t_db + _db(prefilter_response)[None, :]
+            margin = np.minimum(_db(tracking.upper(w))[None, :] - ft, ft - _db(tracking.lower(w))[None, :])
+            margin[:, ~on] = np.nan
+            worst, plant = _worst(margin)
+            out.append(SpecMargin("tracking", w, np.where(on, worst, np.nan), np.where(on, plant, -1)))
+    return out
+
+
+def closed_loop_poles(controller: Zpk, family: PlantFamily) -> list:
+    """Roots of den_G den_P + num_G num_P for every plant (the closed-loop poles).
+
+    Parameters
+    ----------
+    controller : Zpk
+    family : PlantFamily
+        Must be rational.
+
+    Returns
+    -------
+    list of ndarray of complex
+    """
+    num_g, den_g = controller.num_den()
+    out = []
+    for num_p, den_p in zip(family.num, family.den):
+        char = np.polyadd(np.polymul(den_g, den_p), np.polymul(num_g, num_p))
+        out.append(np.roots(np.trim_zeros(char, "f")))
+    return out
+
+
+def max_real_pole(controller: Zpk, family: PlantFamily) -> np.ndarray:
+    """Largest real part of the closed-loop poles of each plant, 1/s."""
+    return np.array([r.real.max() if r.size else -np.inf for r in closed_loop_poles(controller, family)])
+
+
+@dataclass
+class TableRow:
+    """One line of the pass/fail table.
+
+    Attributes
+    ----------
+    spec : str
+    required : bool
+        False for informational rows (the step envelope): they do not decide ``all_specs_met``.
+    met : bool
+    worst_margin : float
+        dB for frequency specs; 1/s (minus the largest pole real part) for stability;
+        output units for the step envelope.
+    margin_units : str
+    worst_frequency_rad_s : float
+        nan where not a frequency spec.
+    worst_time_s : float
+        nan unless the step envelope.
+    worst_plant : int
+    """
+
+    spec: str
+    required: bool
+    met: bool
+    worst_margin: float
+    margin_units: str
+    worst_frequency_rad_s: float = np.nan
+    worst_time_s: float = np.nan
+    worst_plant: int = -1
+
+
+@dataclass
+class LoopMetrics:
+    """Classical numbers of the loop.
+
+    Attributes
+    ----------
+    crossover_rad_s : float
+        Nominal loop's last 0 dB crossing.
+    crossover_range_rad_s : (float, float)
+        Over the family.
+    gain_margin_db, phase_margin_deg : float
+        Nominal loop (control.stability_margins).
+    worst_gain_margin_db, worst_phase_margin_deg : float
+        Smallest over the family, from the dense grid.
+    robust_stability_peak_db : float
+        max over plants and frequencies of |L/(1+L)|.
+    hf_gain_db : float
+        |lim s^r G| of the controller, dB (r = relative degree).
+    relative_degree : int
+    """
+
+    crossover_rad_s: float
+    crossover_range_rad_s: tuple
+    gain_margin_db: float
+    phase_margin_deg: float
+    worst_gain_margin_db: float
+    worst_phase_margin_deg: float
+    robust_stability_peak_db: float
+    hf_gain_db: float
+    relative_degree: int
+
+
+@dataclass
+class Analysis:
+    """Everything the analysis found.
+
+    Attributes
+    ----------
+    rows : list of TableRow
+    margins : list of SpecMargin
+        Per-frequency margins behind the frequency rows.
+    metrics : LoopMetrics
+    frequency_rad_s : ndarray
+    closed_loop_db : ndarray, shape (n, m)
+        |F T_i| in dB (the tracking envelope).
+    time_s : ndarray
+    step : ndarray, shape (n, t)
+        Step responses of F T_i.
+    step_lower, step_upper : ndarray
+        Step responses of T_L and T_U.
+    max_real_pole : ndarray, shape (n,)
+    plants : int
+    """
+
+    rows: list
+    margins: list
+    metrics: LoopMetrics
+    frequency_rad_s: np.ndarray
+    closed_loop_db: np.ndarray
+    time_s: np.ndarray
+    step: np.ndarray
+    step_lower: np.ndarray
+    step_upper: np.ndarray
+    max_real_pole: np.ndarray
+    plants: int
+
+    @property
+    def all_specs_met(self) -> bool:
+        """Every required row met."""
+        return all(r.met for r in self.rows if r.required)
+
+    def row(self, spec: str) -> TableRow:
+        """The row of one spec."""
+        return next(r for r in self.rows if r.spec == spec)
+
+    def table(self) -> str:
+        """The pass/fail table as aligned text."""
+        lines = [f"{'spec':<24}{'met':<6}{'worst margin':>16}  {'at':>14}  plant"]
+        for r in self.rows:
+            where = (f"{r.worst_frequency_rad_s:.4g} rad/s" if np.isfinite(r.worst_frequency_rad_s)
+                     else f"{r.worst_time_s:.3g} s" if np.isfinite(r.worst_time_s) else "-")
+            tag = ("yes" if r.met else "NO") + ("" if r.required else "*")
+            lines.append(f"{r.spec:<24}{tag:<6}{r.worst_margin:>11.4g} {r.margin_units:<4} {where:>14}  {r.worst_plant}")
+        lines.append("(* informational: not part of all_specs_met)")
+        return "\n".join(lines)
+
+
+def _crossings(frequency_rad_s, loop):
+    """Per plant: crossover (last 0 dB crossing), PM (deg) and GM (dB) from a dense grid."""
+    mag_db = _db(loop)
+    phase = np.degrees(np.unwrap(np.angle(loop), axis=-1))
+    n = loop.shape[0]
+    crossover = np.full(n, np.nan)
+    pm = np.full(n, np.inf)
+    gm = np.full(n, np.inf)
+    for i in range(n):
+        down = np.flatnonzero((mag_db[i, :-1] >= 0) & (mag_db[i, 1:] < 0))
+        up = np.flatnonzero((mag_db[i, :-1] < 0) & (mag_db[i, 1:] >= 0))
+        for k in np.concatenate([down, up]):
+            wrapped = (phase[i, k] + 180.0) % 360.0
+            pm[i] = min(pm[i], min(wrapped, 360.0 - wrapped) if wrapped > 180 else wrapped)
+        if down.size:
+            crossover[i] = frequency_rad_s[down[-1]]
+        shifted = (phase[i] + 180.0) / 360.0
+        cross = np.flatnonzero(np.floor(shifted[:-1]) != np.floor(shifted[1:]))
+        for k in cross:
+            if mag_db[i, k] < 0:
+                gm[i] = min(gm[i], -mag_db[i, k])
+    return crossover, pm, gm
+
+
+def family_step_responses(controller: Zpk, prefilter: Zpk, family: PlantFamily, time_s) -> np.ndarray:
+    """Unit-step responses of F G P_i/(1 + G P_i) for every plant.
+
+    Each closed loop is put in state space and stepped exactly (a step is its
+    own zero-order hold): x_{k+1} = e^{A dt} x_k + A^{-1}(e^{A dt} - I) B, all
+    plants at once.
+
+    Parameters
+    ----------
+    controller, prefilter : Zpk
+    family : PlantFamily
+        Rational.
+    time_s : ndarray
+        Evenly spaced times from 0, s.
+
+    Returns
+    -------
+    ndarray, shape (n, t)
+    """
+    from scipy import linalg, signal
+
+    t = np.asarray(time_s, dtype=float)
+    dt = t[1] - t[0]
+    num_g, den_g = controller.num_den()
+    num_f, den_f = prefilter.num_den()
+    systems = []
+    for num_p, den_p in zip(family.num, family.den):
+        num = np.polymul(num_f, np.polymul(num_g, num_p))
+        den = np.polymul(den_f, np.polyadd(np.polymul(den_g, den_p), np.polymul(num_g, num_p)))
+        systems.append(signal.tf2ss(np.trim_zeros(num, "f"), np.trim_zeros(den, "f")))
+    order = max(a.shape[0] for a, *_ in systems)
+    n = len(systems)
+    Ad = np.zeros((n, order, order))
+    Bd = np.zeros((n, order))
+    Cm = np.zeros((n, order))
+    Dm = np.zeros(n)
+    for i, (a, b, c, d) in enumerate(systems):
+        k = a.shape[0]
+        # Augmented exponential gives both e^{A dt} and the integral of e^{A s} B.
+        aug = np.zeros((k + 1, k + 1))
+        aug[:k, :k], aug[:k, k] = a * dt, b[:, 0] * dt
+        e = linalg.expm(aug)
+        Ad[i, :k, :k], Bd[i, :k] = e[:k, :k], e[:k, k]
+        Cm[i, :k], Dm[i] = c[0], d[0, 0]
+    x = np.zeros((n, order))
+    y = np.zeros((n, t.size))
+    for j in range(t.size):
+        y[:, j] = np.einsum("ij,ij->i", Cm, x) + Dm
+        x = np.einsum("ijk,ik->ij", Ad, x) + Bd
+    return y
+
+
+def analyse(controller: Zpk, prefilter: Zpk, family: PlantFamily, requirements: Sequence[Requirement],
+            tracking: Optional[Tracking], frequency_rad_s, time_s) -> Analysis:
+    """Check a continuous controller and prefilter on every plant of ``family``.
+
+    Parameters
+    ----------
+    controller, prefilter : Zpk
+    family : PlantFamily
+        The (dense) analysis plant set; for a data family only the frequency rows are checked.
+    requirements : sequence of Requirement
+    tracking : Tracking, optional
+    frequency_rad_s : ndarray
+        Dense frequency grid, rad/s.
+    time_s : ndarray
+        Times of the step responses, s.
+
+    Returns
+    -------
+    Analysis
+    """
+    import control
+
+    w = np.asarray(frequency_rad_s, dtype=float)
+    P = family.response(w)
+    G = controller.response(w)
+    F = prefilter.response(w)
+    margins = spec_margins(w, P, G, requirements, tracking, F)
+    rows = []
+    if family.is_rational:
+        poles = max_real_pole(controller, family)
+        worst = int(np.argmax(poles))
+        rows.append(TableRow("closed_loop_stability", True, bool(np.all(poles < 0)), float(-poles[worst]),
+                             "1/s", worst_plant=worst))
+    else:
+        poles = np.full(family.size, np.nan)
+    for m in margins:
+        value, where, plant = m.worst
+        rows.append(TableRow(m.name, True, bool(value >= 0), value, "dB", where, worst_plant=plant))
+    L = G[None, :] * P
+    T = L / (1 + L)
+    closed_db = _db(F[None, :] * T)
+    t = np.asarray(time_s, dtype=float)
+    step = np.zeros((family.size, t.size))
+    step_lo = step_hi = np.zeros(t.size)
+    if tracking is not None and family.is_rational:
+        step_lo, step_hi = tracking.step_bounds(t)
+        step = family_step_responses(controller, prefilter, family, t)
+        margin = np.minimum(step_hi[None, :] - step, step - step_lo[None, :])
+        i, k = np.unravel_index(np.argmin(margin), margin.shape)
+        rows.append(TableRow("step_envelope", False, bool(margin[i, k] >= -1e-9), float(margin[i, k]), "-",
+                             worst_time_s=float(t[k]), worst_plant=int(i)))
+    crossover, pm, gm = _crossings(w, L)
+    nominal = family.nominal_index
+    if family.is_rational:
+        loop = controller.to_tf() * control.tf(np.trim_zeros(family.num[nominal], "f"), family.den[nominal])
+        gm_n, pm_n = control.stability_margins(loop)[:2]
+        gm_n_db = float(20 * np.log10(gm_n)) if np.isfinite(gm_n) and gm_n > 0 else np.inf
+    else:
+        gm_n_db, pm_n = float(gm[nominal]), float(pm[nominal])
+    metrics = LoopMetrics(
+        crossover_rad_s=float(crossover[nominal]),
+        crossover_range_rad_s=(float(np.nanmin(crossover)), float(np.nanmax(crossover))),
+        gain_margin_db=gm_n_db, phase_margin_deg=float(pm_n),
+        worst_gain_margin_db=float(np.min(gm)), worst_phase_margin_deg=float(np.min(pm)),
+        robust_stability_peak_db=float(_db(T).max()), hf_gain_db=controller.hf_gain_db,
+        relative_degree=controller.relative_degree)
+    return Analysis(rows, margins, metrics, w, closed_db, t, step, step_lo, step_hi, poles, family.size)

@@ -1,0 +1,122 @@
+"""Prefilter: place every plant's |F T_i| between |T_L| and |T_U| over the band.
+
+At each frequency the loop fixes the closed-loop magnitudes |T_i|; any F with
+|T_L|/min|T_i| <= |F| <= |T_U|/max|T_i| works there (qft-notes.md). The
+automatic prefilter searches a fixed structure (default: two real poles and
+one real zero) for the largest worst-case margin, measured in dB and
+normalised by half the width of that window.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import optimize
+
+from hydrosize.qft.requirements import Tracking
+from hydrosize.qft.zpk import Zpk
+
+
+def _db(x):
+    return 20 * np.log10(np.abs(x))
+
+
+@dataclass
+class PrefilterWindow:
+    """Where |F| must lie at each band frequency.
+
+    Attributes
+    ----------
+    frequency_rad_s : ndarray
+    lower_db, upper_db : ndarray
+        |T_L|/min|T_i| and |T_U|/max|T_i|, dB.
+    """
+
+    frequency_rad_s: np.ndarray
+    lower_db: np.ndarray
+    upper_db: np.ndarray
+
+    @property
+    def feasible(self) -> bool:
+        """True if the window is open at every frequency (upper >= lower)."""
+        return bool(np.all(self.upper_db >= self.lower_db))
+
+
+def prefilter_window(tracking: Tracking, frequency_rad_s, closed_loop_response) -> PrefilterWindow:
+    """The window for |F| from the family's closed-loop responses.
+
+    Parameters
+    ----------
+    tracking : Tracking
+    frequency_rad_s : ndarray, shape (m,)
+        Band frequencies.
+    closed_loop_response : ndarray, shape (n, m)
+        T_i(jw) = L_i/(1 + L_i).
+
+    Returns
+    -------
+    PrefilterWindow
+    """
+    t_db = _db(closed_loop_response)
+    w = np.asarray(frequency_rad_s, dtype=float)
+    return PrefilterWindow(w, _db(tracking.lower(w)) - t_db.min(axis=0), _db(tracking.upper(w)) - t_db.max(axis=0))
+
+
+@dataclass
+class PrefilterDesign:
+    """The automatic prefilter.
+
+    Attributes
+    ----------
+    prefilter : Zpk
+    window : PrefilterWindow
+    worst_margin_db : float
+        Smallest distance of |F| inside the window over the band (negative: outside).
+    """
+
+    prefilter: Zpk
+    window: PrefilterWindow
+    worst_margin_db: float
+
+
+def design_prefilter(window: PrefilterWindow, zeros: int = 1, poles: int = 2,
+                     corner_range_rad_s=(1e-2, 1e4), seed: int = 0) -> PrefilterDesign:
+    """Search F = g prod(s/z+1)/prod(s/p+1) to sit inside the window.
+
+    Parameters
+    ----------
+    window : PrefilterWindow
+    zeros, poles : int
+        Real zeros and poles of F.
+    corner_range_rad_s : (float, float)
+        Range of the corners.
+    seed : int
+        Seed of the global search.
+
+    Returns
+    -------
+    PrefilterDesign
+    """
+    w = window.frequency_rad_s
+    half = np.maximum(0.5 * (window.upper_db - window.lower_db), 1e-6)
+    lo, hi = np.log10(corner_range_rad_s)
+    centre = 0.5 * (window.upper_db + window.lower_db)
+    gain_box = (float(np.min(centre)) / 20 - 2, float(np.max(centre)) / 20 + 2)
+    box = [gain_box] + [(lo, hi)] * (zeros + poles)
+
+    def make(x):
+        return Zpk(float(10 ** x[0]), tuple(sorted(10 ** x[1:1 + zeros])), tuple(sorted(10 ** x[1 + zeros:])))
+
+    def score(x):
+        f_db = _db(make(x).response(w))
+        margin = np.minimum(window.upper_db - f_db, f_db - window.lower_db)
+        return -float(np.min(margin / half))
+
+    result = optimize.differential_evolution(score, box, seed=seed, maxiter=200, popsize=15, tol=1e-10,
+                                             polish=False, init="sobol")
+    local = optimize.minimize(score, result.x, method="Nelder-Mead", bounds=box,
+                              options={"xatol": 1e-8, "fatol": 1e-10, "maxfev": 4000})
+    f = make(local.x if local.fun <= result.fun else result.x)
+    f_db = _db(f.response(w))
+    worst = float(np.min(np.minimum(window.upper_db - f_db, f_db - window.lower_db)))
+    return PrefilterDesign(f, window, worst)
