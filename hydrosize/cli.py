@@ -63,6 +63,45 @@ def simulate(
                f"{result.wall_time_s:.3g} s ({simulated / result.wall_time_s:.0f}x real time)")
 
 
+@app.command("qft-design")
+def qft_design(
+    spec: Path = typer.Argument(..., help="Case spec (YAML) with a qft section."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Artefact path; default runs/<spec stem>/qft.h5."),
+    plot: bool = typer.Option(False, "--plot", help="Also write the QFT figures (PNG) beside the artefact."),
+):
+    """Design or analyse a QFT controller and prefilter for a plant family; write a qft_design artefact."""
+    from hydrosize.qft.artefact import write_qft
+    from hydrosize.qft.design import run_qft
+    from hydrosize.specs import load_case
+
+    try:
+        case = load_case(spec)
+        if case.spec.qft is None:
+            raise UserError(f"{spec}: no qft section (see docs/qft.md)")
+        result = run_qft(case.spec.qft, case.base_dir)
+    except UserError as error:
+        _fail(error)
+    path = out or case.output_dir() / "qft.h5"
+    write_qft(path, result, case.spec.to_yaml())
+    typer.echo(f"wrote {path}")
+    if plot:
+        from hydrosize.qft.plots import plot_qft
+        for figure in plot_qft(result, Path(path).parent, stem=Path(path).stem):
+            typer.echo(f"wrote {figure}")
+    typer.echo(f"C(s) = {result.controller.describe()}")
+    typer.echo(f"F(s) = {result.prefilter.describe()}")
+    typer.echo(result.analysis.table())
+    m = result.analysis.metrics
+    typer.echo(f"high-frequency gain {m.hf_gain_db:.1f} dB (relative degree {m.relative_degree}); "
+               f"nominal crossover {m.crossover_rad_s:.4g} rad/s; PM {m.phase_margin_deg:.1f} deg")
+    if result.sampled is not None:
+        broken = ", ".join(result.sampled.broken) or "nothing"
+        typer.echo(f"sampled at {result.controller_discrete.sample_time_s:g} s "
+                   f"({result.controller_discrete.method}): all specs met: {result.sampled.all_specs_met}; "
+                   f"sampling breaks: {broken}")
+    typer.echo(f"all specs met: {result.analysis.all_specs_met} ({result.wall_time_s:.3g} s)")
+
+
 @app.command()
 def validate(spec: Path = typer.Argument(..., help="Case spec (YAML).")):
     """Check a spec and print it resolved, with every default filled in."""

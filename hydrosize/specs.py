@@ -19,6 +19,7 @@ from pydantic import (BaseModel, ConfigDict, Field, ValidationError, field_valid
                       model_validator)
 
 from hydrosize.errors import SpecError
+from hydrosize.qft.spec import QftSpec
 
 SCHEMA_VERSION = 1
 
@@ -355,6 +356,7 @@ class CaseSpec(_Section):
     solver: SolverSpec = Field(default_factory=SolverSpec)
     metrics: MetricsSpec = Field(default_factory=MetricsSpec)
     output: OutputSpec = Field(default_factory=OutputSpec)
+    qft: Optional[QftSpec] = Field(None, description="QFT controller design (hydrosize qft-design, docs/qft.md).")
 
     @property
     def step_s(self) -> float:

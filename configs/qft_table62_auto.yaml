@@ -1,0 +1,21 @@
+# Configuration 2 (CBVs): the Table 6.2 plant family with an automatic design instead of the published
+# controller C2 (eq. 6.70) and prefilter F2 (eq. 6.71): integrator + 2 zeros + 2 poles searched for the least high-frequency gain.
+# Tracking bounds: eqs. 6.68-6.69 with their names swapped (as printed,
+# |T_U| < |T_L| at every frequency: see docs/qft.md).
+description: Table 6.2 family, automatic controller and prefilter (compare C2/F2), sampled at 1 kHz.
+circuit:
+  configuration: 2
+qft:
+  family:
+    kind: intervals
+    numerator: [[0.010828, 0.137649], [0.070368, 0.873781]]
+    denominator: [1, [3.73427, 8.48604], [2.46266, 32.9731]]
+  specs:
+    robust_stability: {max: 1.6}
+    tracking:
+      upper: {num: [1], den: [0.0333333333333, 0.365, 1]}
+      lower: {gain: 1, poles_rad_s: [15, 3, 4, 5, 60, 20000]}
+      band_rad_s: [0.37, 7.5]
+  controller: {mode: auto, integrators: 1, real_zeros: 2, real_poles: 2}
+  prefilter: {mode: auto, real_zeros: 1, real_poles: 2}
+  discretise: {sample_time_s: 0.001, method: tustin}

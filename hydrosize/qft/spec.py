@@ -1,0 +1,336 @@
+"""The ``qft`` section of a case spec (pydantic v2).
+
+A QFT case is a full case spec (``circuit: {configuration: 1}`` and defaults
+elsewhere) with a ``qft`` section: the plant family (inline or
+``family_from`` an identification artefact), the closed-loop specs, the
+controller (given or searched), the prefilter (given or designed), the
+analysis grid and an optional discretisation.
+"""
+from __future__ import annotations
+
+from typing import Annotated, Literal, Optional, Union
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from hydrosize.qft.requirements import Tracking, check_tracking_feasible
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+Coefficient = Union[float, tuple[float, float]]
+
+
+class IntervalFamilySpec(_Section):
+    """Coefficient intervals of (num)/(den), as Tables 6.1/6.2."""
+
+    kind: Literal["intervals"]
+    numerator: list[Coefficient] = Field(min_length=1, description="Numerator coefficients, highest power first: a number or [low, high].")
+    denominator: list[Coefficient] = Field(min_length=1, description="Denominator coefficients, highest power first: a number or [low, high].")
+    nominal: Optional[list[float]] = Field(None, description="Every coefficient of the nominal plant (numerator then denominator); default each interval's low end.")
+    edge_points: int = Field(1, ge=0, le=20, description="Design template: points inside each edge of the parameter box (besides the vertices).")
+    grid_points: int = Field(2, ge=0, le=10, description="Design template: interior grid points per uncertain coefficient.")
+    analysis_edge_points: int = Field(4, ge=0, le=40, description="Analysis plant set: points inside each edge.")
+    analysis_grid_points: int = Field(5, ge=0, le=12, description="Analysis plant set: interior grid points per uncertain coefficient.")
+
+    @field_validator("numerator", "denominator")
+    @classmethod
+    def _ordered(cls, coefficients):
+        for c in coefficients:
+            if isinstance(c, tuple) and c[1] < c[0]:
+                raise ValueError(f"interval [{c[0]:g}, {c[1]:g}] has low > high")
+        return coefficients
+
+    @model_validator(mode="after")
+    def _nominal_inside(self):
+        lows = [c[0] if isinstance(c, tuple) else c for c in self.numerator + self.denominator]
+        highs = [c[1] if isinstance(c, tuple) else c for c in self.numerator + self.denominator]
+        if abs(highs[len(self.numerator)]) == 0:
+            raise ValueError("the leading denominator coefficient must not be zero")
+        if self.nominal is not None:
+            if len(self.nominal) != len(lows):
+                raise ValueError(f"nominal needs {len(lows)} coefficients (numerator then denominator)")
+            for v, lo, hi in zip(self.nominal, lows, highs):
+                if not lo <= v <= hi:
+                    raise ValueError(f"nominal coefficient {v:g} outside its interval [{lo:g}, {hi:g}]")
+        return self
+
+
+class TransferFunctionSpec(_Section):
+    """A transfer function: ``num``/``den`` (highest power first), or gain, zeros and poles in rad/s."""
+
+    num: Optional[list[float]] = Field(None, description="Numerator coefficients, highest power first.")
+    den: Optional[list[float]] = Field(None, description="Denominator coefficients, highest power first.")
+    gain: Optional[float] = Field(None, description="Gain of the normalised form gain*prod(s/z+1)/prod(s/p+1).")
+    zeros_rad_s: list[float] = Field(default_factory=list, description="Real zeros z of (s/z+1), rad/s.")
+    poles_rad_s: list[float] = Field(default_factory=list, description="Real poles p of (s/p+1), rad/s.")
+
+    @model_validator(mode="after")
+    def _one_form(self):
+        polynomial = self.num is not None or self.den is not None
+        factored = self.gain is not None or self.zeros_rad_s or self.poles_rad_s
+        if polynomial == bool(factored):
+            raise ValueError("give either num and den, or gain with zeros_rad_s/poles_rad_s")
+        if polynomial and (self.num is None or self.den is None or not any(self.den)):
+            raise ValueError("num and den are both needed, den not all zero")
+        if any(v == 0 for v in self.zeros_rad_s + self.poles_rad_s):
+            raise ValueError("zeros_rad_s and poles_rad_s must be non-zero")
+        return self
+
+    def polynomials(self) -> tuple[tuple, tuple]:
+        """(num, den) coefficient tuples."""
+        if self.num is not None:
+            return tuple(self.num), tuple(self.den)
+        num, den = np.array([1.0 if self.gain is None else self.gain]), np.array([1.0])
+        for z in self.zeros_rad_s:
+            num = np.polymul(num, [1 / z, 1])
+        for p in self.poles_rad_s:
+            den = np.polymul(den, [1 / p, 1])
+        return tuple(num), tuple(den)
+
+
+class PlantTfSpec(_Section):
+    """One plant of a listed family."""
+
+    num: list[float] = Field(min_length=1, description="Numerator coefficients, highest power first.")
+    den: list[float] = Field(min_length=1, description="Denominator coefficients, highest power first.")
+
+
+class ListFamilySpec(_Section):
+    """A family given as a list of transfer functions."""
+
+    kind: Literal["list"]
+    plants: list[PlantTfSpec] = Field(min_length=1, description="The plants.")
+    nominal_index: int = Field(0, ge=0, description="Which plant is the nominal.")
+
+    @model_validator(mode="after")
+    def _nominal_exists(self):
+        if self.nominal_index >= len(self.plants):
+            raise ValueError(f"nominal_index {self.nominal_index} but only {len(self.plants)} plants")
+        return self
+
+
+class FrdPlantSpec(_Section):
+    """Frequency-response data of one plant."""
+
+    magnitude_db: list[float] = Field(description="|P(jw)|, dB, one per frequency.")
+    phase_deg: list[float] = Field(description="Phase of P(jw), degrees, one per frequency.")
+
+
+class FrdFamilySpec(_Section):
+    """A family given as frequency-response data (no poles: stability is not checked)."""
+
+    kind: Literal["frd"]
+    frequency_rad_s: list[float] = Field(min_length=2, description="Increasing frequencies, rad/s.")
+    plants: list[FrdPlantSpec] = Field(min_length=1, description="The plants' responses.")
+    nominal_index: int = Field(0, ge=0, description="Which plant is the nominal.")
+
+    @model_validator(mode="after")
+    def _shapes(self):
+        w = self.frequency_rad_s
+        if any(b <= a for a, b in zip(w, w[1:])) or w[0] <= 0:
+            raise ValueError("frequency_rad_s must be positive and increasing")
+        for i, p in enumerate(self.plants):
+            if len(p.magnitude_db) != len(w) or len(p.phase_deg) != len(w):
+                raise ValueError(f"plants[{i}]: magnitude_db and phase_deg need {len(w)} values")
+        if self.nominal_index >= len(self.plants):
+            raise ValueError(f"nominal_index {self.nominal_index} but only {len(self.plants)} plants")
+        return self
+
+
+FamilySpec = Annotated[Union[IntervalFamilySpec, ListFamilySpec, FrdFamilySpec], Field(discriminator="kind")]
+
+
+class MagnitudeSpec(_Section):
+    """A closed-loop magnitude bound: a constant ``max`` (linear) or a weight TF, over a frequency range."""
+
+    max: Optional[float] = Field(None, gt=0, le=1e6, description="Constant bound, linear magnitude (e.g. 1.6).")
+    weight: Optional[TransferFunctionSpec] = Field(None, description="Frequency-dependent bound |W(jw)|.")
+    frequency_min_rad_s: float = Field(0.0, ge=0, description="Lowest frequency where it applies, rad/s.")
+    frequency_max_rad_s: float = Field(1e12, gt=0, description="Highest frequency where it applies, rad/s.")
+
+    @model_validator(mode="after")
+    def _one(self):
+        if (self.max is None) == (self.weight is None):
+            raise ValueError("give exactly one of max or weight")
+        if self.frequency_max_rad_s <= self.frequency_min_rad_s:
+            raise ValueError("frequency_max_rad_s must exceed frequency_min_rad_s")
+        return self
+
+
+class TrackingSpec(_Section):
+    """Tracking: |T_L(jw)| <= |F T(jw)| <= |T_U(jw)| over the band."""
+
+    lower: TransferFunctionSpec = Field(description="T_L(s), the slow bound.")
+    upper: TransferFunctionSpec = Field(description="T_U(s), the fast bound.")
+    band_rad_s: tuple[float, float] = Field((0.37, 7.5), description="Tracking band [low, high], rad/s (the fit band).")
+
+    @model_validator(mode="after")
+    def _feasible(self):
+        low, high = self.band_rad_s
+        if not 0 < low < high:
+            raise ValueError("band_rad_s must be [low, high] with 0 < low < high")
+        problem = check_tracking_feasible(self.to_tracking())
+        if problem is not None:
+            raise ValueError(
+                f"infeasible: |T_U| = {problem.upper_db:.3g} dB is below |T_L| = {problem.lower_db:.3g} dB "
+                f"at {problem.frequency_rad_s:.4g} rad/s (are lower and upper swapped? see docs/qft.md)")
+        return self
+
+    def to_tracking(self) -> Tracking:
+        """The library's :class:`Tracking`."""
+        ln, ld = self.lower.polynomials()
+        un, ud = self.upper.polynomials()
+        return Tracking(ln, ld, un, ud, float(self.band_rad_s[0]), float(self.band_rad_s[1]))
+
+
+class QftSpecsSpec(_Section):
+    """The closed-loop specs (eqs. 6.13-6.17 by default: robust stability 1.6)."""
+
+    robust_stability: MagnitudeSpec = Field(default_factory=lambda: MagnitudeSpec(max=1.6),
+                                            description="|L/(1+L)| <= W_s (default 1.6 at every frequency).")
+    tracking: Optional[TrackingSpec] = Field(None, description="Tracking bounds T_L, T_U over the band.")
+    sensitivity: Optional[MagnitudeSpec] = Field(None, description="|1/(1+L)| <= W.")
+    output_disturbance: Optional[MagnitudeSpec] = Field(None, description="|1/(1+L)| <= W (output disturbance to output).")
+    input_disturbance: Optional[MagnitudeSpec] = Field(None, description="|P/(1+L)| <= W.")
+    effort: Optional[MagnitudeSpec] = Field(None, description="|G/(1+L)| <= W (control effort).")
+
+
+class ComplexPairSpec(_Section):
+    """A second-order factor s^2/wn^2 + 2 zeta s/wn + 1."""
+
+    wn_rad_s: float = Field(gt=0, le=1e9, description="Natural frequency, rad/s.")
+    zeta: float = Field(gt=-2, le=10, description="Damping ratio, -.")
+
+
+class GivenControllerSpec(_Section):
+    """A controller (or prefilter) given in the spec."""
+
+    mode: Literal["given"]
+    form: Literal["normalised", "roots"] = Field(
+        "normalised", description="normalised: gain*prod(s/z+1)/prod(s/p+1) (eq. 6.18); roots: gain*prod(s+z)/prod(s+p) (eq. 6.19).")
+    gain: float = Field(description="Gain of the chosen form.")
+    zeros_rad_s: list[float] = Field(default_factory=list, description="Real zeros, rad/s (positive: left half-plane).")
+    poles_rad_s: list[float] = Field(default_factory=list, description="Real poles, rad/s (positive: left half-plane).")
+    complex_zeros: list[ComplexPairSpec] = Field(default_factory=list, description="Complex zero pairs by wn, zeta.")
+    complex_poles: list[ComplexPairSpec] = Field(default_factory=list, description="Complex pole pairs by wn, zeta.")
+    integrators: int = Field(0, ge=0, le=3, description="Poles at the origin.")
+
+    @field_validator("zeros_rad_s", "poles_rad_s")
+    @classmethod
+    def _non_zero(cls, values):
+        if any(v == 0 for v in values):
+            raise ValueError("a zero or pole at the origin: use integrators")
+        return values
+
+    def to_zpk(self):
+        """The controller as a :class:`~hydrosize.qft.zpk.Zpk`."""
+        from hydrosize.qft.zpk import Zpk
+
+        extra = dict(complex_zeros=tuple((c.wn_rad_s, c.zeta) for c in self.complex_zeros),
+                     complex_poles=tuple((c.wn_rad_s, c.zeta) for c in self.complex_poles),
+                     integrators=self.integrators)
+        if self.form == "roots":
+            return Zpk.from_roots_form(self.gain, self.zeros_rad_s, self.poles_rad_s, **extra)
+        return Zpk(float(self.gain), tuple(self.zeros_rad_s), tuple(self.poles_rad_s), **extra)
+
+
+class AutoControllerSpec(_Section):
+    """Automatic loop shaping: the structure searched and the search settings."""
+
+    mode: Literal["auto"]
+    integrators: int = Field(1, ge=0, le=2, description="Poles at the origin.")
+    real_zeros: int = Field(2, ge=0, le=4, description="Real zeros searched.")
+    real_poles: int = Field(2, ge=0, le=4, description="Real poles searched.")
+    complex_zero_pairs: int = Field(0, ge=0, le=2, description="Complex zero pairs searched.")
+    complex_pole_pairs: int = Field(0, ge=0, le=2, description="Complex pole pairs searched.")
+    corner_range_rad_s: tuple[float, float] = Field((1e-3, 1e5), description="Range of every corner frequency searched, rad/s.")
+    margin_db: float = Field(0.2, ge=0, le=20, description="Clearance demanded from every bound, dB.")
+    tracking_slack_fraction: float = Field(0.15, ge=0, lt=1, description="Fraction of the tracking spread (dB) left to the prefilter.")
+    max_rounds: int = Field(6, ge=1, le=30, description="Cutting-plane rounds (search, dense check, add the worst frequency and plant).")
+    generations: int = Field(150, ge=10, le=5000, description="Generations of the first global search (later rounds: half).")
+    seed: int = Field(0, ge=0, description="Seed of the global search.")
+
+    @model_validator(mode="after")
+    def _proper(self):
+        poles = self.integrators + self.real_poles + 2 * self.complex_pole_pairs
+        zeros = self.real_zeros + 2 * self.complex_zero_pairs
+        if zeros > poles:
+            raise ValueError(f"improper controller: {zeros} zeros but {poles} poles")
+        if not 0 < self.corner_range_rad_s[0] < self.corner_range_rad_s[1]:
+            raise ValueError("corner_range_rad_s must be [low, high] with 0 < low < high")
+        return self
+
+
+ControllerSpec = Annotated[Union[GivenControllerSpec, AutoControllerSpec], Field(discriminator="mode")]
+
+
+class AutoPrefilterSpec(_Section):
+    """Automatic prefilter: F = gain*prod(s/z+1)/prod(s/p+1) placed inside the tracking window."""
+
+    mode: Literal["auto"]
+    real_zeros: int = Field(1, ge=0, le=4, description="Real zeros.")
+    real_poles: int = Field(2, ge=0, le=4, description="Real poles.")
+    corner_range_rad_s: tuple[float, float] = Field((1e-2, 1e4), description="Range of the corners, rad/s.")
+
+    @model_validator(mode="after")
+    def _proper(self):
+        if self.real_zeros > self.real_poles:
+            raise ValueError("improper prefilter: more zeros than poles")
+        return self
+
+
+PrefilterSpec = Annotated[Union[GivenControllerSpec, AutoPrefilterSpec], Field(discriminator="mode")]
+
+
+class QftAnalysisSpec(_Section):
+    """The independent analysis grid."""
+
+    frequency_min_rad_s: Optional[float] = Field(None, gt=0, description="Lowest frequency; default band low / 100, rad/s.")
+    frequency_max_rad_s: Optional[float] = Field(None, gt=0, description="Highest frequency; default 1e6 rad/s.")
+    points: int = Field(800, ge=50, le=20000, description="Log-spaced frequencies.")
+    step_duration_s: float = Field(4.0, gt=0, le=1000, description="Length of the step responses, s.")
+    step_points: int = Field(801, ge=50, le=100000, description="Samples of the step responses.")
+
+
+class DiscretiseSpec(_Section):
+    """A sampled implementation of C and F."""
+
+    sample_time_s: float = Field(gt=0, le=10, description="Sample time T_s, s.")
+    method: Literal["tustin", "zoh"] = Field("tustin", description="tustin (bilinear, prewarped) or zoh.")
+    prewarp_frequency_rad_s: Optional[float] = Field(
+        None, gt=0, description="Tustin prewarp frequency, rad/s; default the nominal crossover (capped below Nyquist).")
+
+
+class QftSpec(_Section):
+    """``hydrosize qft-design``: family, specs, controller, prefilter, analysis, discretisation."""
+
+    family: Optional[FamilySpec] = Field(None, description="The plant family inline (intervals, list or frd).")
+    family_from: Optional[str] = Field(
+        None, description="identify.h5 whose family/ group holds the plants (num, den per case); relative to the spec's folder.")
+    specs: QftSpecsSpec = Field(default_factory=QftSpecsSpec, description="Closed-loop specs.")
+    design_frequencies_rad_s: Optional[list[float]] = Field(
+        None, description="Design frequencies inside the band; default 8 log-spaced across the tracking band, rad/s.")
+    stability_frequencies_rad_s: Optional[list[float]] = Field(
+        None, description="Extra design frequencies for the stability-type specs; default 10 log-spaced from 2x band high to 1e5 rad/s.")
+    phase_step_deg: float = Field(1.0, gt=0, le=30, description="Phase grid of the stored and plotted bounds, degrees.")
+    controller: ControllerSpec = Field(default_factory=lambda: AutoControllerSpec(mode="auto"),
+                                       description="given (gain, zeros, poles) or auto (structure searched).")
+    prefilter: PrefilterSpec = Field(default_factory=lambda: AutoPrefilterSpec(mode="auto"),
+                                     description="given, or auto (designed after the controller).")
+    analysis: QftAnalysisSpec = Field(default_factory=QftAnalysisSpec, description="Dense analysis grid.")
+    discretise: Optional[DiscretiseSpec] = Field(None, description="Sampled C(z), F(z) and the analysis repeated on them.")
+
+    @model_validator(mode="after")
+    def _one_family(self):
+        if (self.family is None) == (self.family_from is None):
+            raise ValueError("give exactly one of family (inline) or family_from (an identify.h5)")
+        for name in ("design_frequencies_rad_s", "stability_frequencies_rad_s"):
+            values = getattr(self, name)
+            if values is not None and (not values or min(values) <= 0):
+                raise ValueError(f"{name} must be positive frequencies")
+        if isinstance(self.family, FrdFamilySpec) and self.discretise is not None:
+            raise ValueError("discretise needs a rational family (transfer functions), not frd")
+        return self
