@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Optional, Sequence
 
+import numba
 import numpy as np
 
 from hydrosize.qft.requirements import Requirement, Tracking
@@ -433,3 +434,174 @@ def point_margins_db(template: Template, requirements: Sequence[Requirement], tr
         margin = np.where(on, margin, np.inf)
         out["tracking"] = margin
     return out
+
+
+@numba.njit(cache=True)
+def _distance(m, lo, hi, state):
+    # In ratios, not dB (no logs per plant): state[0] is the deepest
+    # min(m/lo, hi/m) > 1 inside an interval, state[1] the smallest gap ratio
+    # (lo/m or m/hi >= 1) outside all.
+    if lo < m < hi:
+        depth = hi / m if lo <= 0.0 else min(m / lo, hi / m)
+        if depth > state[0]:
+            state[0] = depth
+    else:
+        gap = lo / m if m <= lo else m / hi
+        if gap < state[1]:
+            state[1] = gap
+
+
+@numba.njit(cache=True)
+def _scan_plant(A, B, C, m, state):
+    """Forbidden m > 0 where A m^2 + B m + C > 0 (scalar version of quadratic_forbidden)."""
+    scale = abs(A) + abs(B) + abs(C)
+    if abs(A) <= 1e-13 * scale:
+        if B > 0:
+            _distance(m, max(-C / B, 0.0), np.inf, state)
+        elif B < 0:
+            if -C / B > 0:
+                _distance(m, 0.0, -C / B, state)
+        elif C > 0:
+            _distance(m, 0.0, np.inf, state)
+        return
+    disc = B * B - 4.0 * A * C
+    if disc <= 0.0:
+        if A > 0:
+            _distance(m, 0.0, np.inf, state)
+        return
+    sq = np.sqrt(disc)
+    q = -0.5 * (B + sq) if B >= 0 else -0.5 * (B - sq)
+    ra = q / A
+    rb = C / q if q != 0 else ra
+    r1, r2 = min(ra, rb), max(ra, rb)
+    if A > 0:
+        if r1 > 0:
+            _distance(m, 0.0, r1, state)
+        _distance(m, max(r2, 0.0), np.inf, state)
+    elif r2 > 0:
+        _distance(m, max(r1, 0.0), r2, state)
+
+
+@numba.njit(cache=True)
+def _margins_kernel(r, theta, m, phase, kinds, w2, on, delta_db, tracking_on, out):
+    K, n = r.shape
+    state = np.empty(2)
+    cosines = np.empty((K, n))
+    for k in range(K):
+        for i in range(n):
+            cosines[k, i] = np.cos(phase[k] + theta[k, i])
+    for s in range(kinds.size):
+        for k in range(K):
+            if not on[s, k]:
+                out[s, k] = np.inf
+                continue
+            state[0] = 0.0
+            state[1] = np.inf
+            for i in range(n):
+                c = cosines[k, i]
+                ww = w2[s, k, i]
+                ri = r[k, i]
+                if kinds[s] == 0:      # |L/(1+L)| <= W
+                    _scan_plant((1 - ww) * ri * ri, -2 * ww * ri * c, -ww, m[k], state)
+                else:                  # |1/(1+L)| <= W
+                    _scan_plant(-ww * ri * ri, -2 * ww * ri * c, 1 - ww, m[k], state)
+            if state[0] > 0.0:
+                out[s, k] = -20.0 * np.log10(state[0])
+            else:
+                out[s, k] = 20.0 * np.log10(state[1]) if state[1] < np.inf else np.inf
+    last = kinds.size
+    for k in range(K):
+        if not tracking_on[k]:
+            out[last, k] = np.inf
+            continue
+        top, bottom = -np.inf, np.inf
+        for i in range(n):
+            x = m[k] * r[k, i]
+            t2 = x * x / (1 + 2 * x * cosines[k, i] + x * x)
+            top = max(top, t2)
+            bottom = min(bottom, t2)
+        spread = max(10.0 * np.log10(top / bottom), 1e-300)
+        out[last, k] = 20.0 * np.log10(delta_db[k] / spread) if delta_db[k] > 0 else -np.inf
+
+
+class MarginEvaluator:
+    """:func:`point_margins_db` with everything that does not depend on the
+    controller computed once (the search calls it tens of thousands of times).
+
+    Parameters
+    ----------
+    template : Template
+    requirements : sequence of Requirement
+    tracking : Tracking or None
+    tracking_slack_fraction : float
+    """
+
+    def __init__(self, template: Template, requirements: Sequence[Requirement], tracking: Optional[Tracking],
+                 tracking_slack_fraction: float = 0.0):
+        w = template.frequency_rad_s
+        self.template = template
+        self.ratio = template.ratio()
+        self.r = np.abs(self.ratio)
+        self.theta = np.angle(self.ratio)
+        plant_mag = np.abs(template.response)
+        self.specs = []
+        for req in requirements:
+            weight = req.weight.magnitude(w)[:, None]
+            if req.kind == "effort":
+                weight = weight * plant_mag
+            elif req.kind == "input_disturbance":
+                weight = weight / plant_mag
+            kind = "t" if req.kind in ("robust_stability", "effort") else "s"
+            self.specs.append((req.name, kind, weight * weight, req.applies(w)))
+        self.tracking_on = None
+        if tracking is not None:
+            self.tracking_on = tracking.applies(w)
+            self.delta_db = tracking.spread_db(w) * (1 - tracking_slack_fraction)
+        # Packed for the compiled kernel.
+        K, n = self.r.shape
+        self._names = [name for name, *_ in self.specs]
+        self._kinds = np.array([0 if kind == "t" else 1 for _, kind, _, _ in self.specs], dtype=np.int64)
+        self._w2 = np.array([np.broadcast_to(w2, (K, n)) for _, _, w2, _ in self.specs]).reshape(-1, K, n)
+        self._on = np.array([on for *_, on in self.specs], dtype=np.bool_).reshape(-1, K)
+        self._tracking_on = (np.zeros(K, dtype=np.bool_) if self.tracking_on is None
+                             else self.tracking_on.astype(np.bool_))
+        self._delta_db = np.zeros(K) if tracking is None else np.asarray(self.delta_db, dtype=float)
+
+    def fast_margins(self, loop_response) -> dict:
+        """The same margins as :meth:`margins`, from a compiled kernel."""
+        loop = np.asarray(loop_response, dtype=complex)
+        out = np.empty((len(self._names) + 1, loop.size))
+        _margins_kernel(self.r, self.theta, np.abs(loop), np.angle(loop), self._kinds, self._w2, self._on,
+                        self._delta_db, self._tracking_on, out)
+        result = dict(zip(self._names, out[:-1]))
+        if self.tracking_on is not None:
+            result["tracking"] = out[-1]
+        return result
+
+    def margins(self, loop_response) -> dict:
+        """Signed margins (dB) per spec at each design frequency, as :func:`point_margins_db`."""
+        loop = np.asarray(loop_response)
+        m_db = _to_db(np.abs(loop))[:, None]
+        r = self.r
+        c = np.cos(np.angle(loop)[:, None] + self.theta)
+        out = {}
+        for name, kind, w2, on in self.specs:
+            if kind == "t":
+                A, B, C = (1 - w2) * r * r, -2 * w2 * r * c, -w2 + 0 * r
+            else:
+                A, B, C = -w2 * r * r, -2 * w2 * r * c, (1 - w2) + 0 * r
+            lo1, hi1, lo2, hi2 = quadratic_forbidden(A, B, C)
+            if np.isnan(lo2).all():
+                lo, hi = _to_db(lo1), _to_db(hi1)
+            else:
+                lo = _to_db(np.concatenate([lo1, lo2], axis=-1))
+                hi = _to_db(np.concatenate([hi1, hi2], axis=-1))
+            out[name] = np.where(on, _signed_distance(m_db, lo, hi), np.inf)
+        if self.tracking_on is not None:
+            loops = loop[:, None] * self.ratio
+            t_db = _to_db(np.abs(loops / (1 + loops)))
+            spread = t_db.max(axis=1) - t_db.min(axis=1)
+            with np.errstate(divide="ignore"):
+                margin = 20 * np.log10(self.delta_db / np.maximum(spread, 1e-300))
+            out["tracking"] = np.where(self.tracking_on, margin, np.inf)
+        return out

@@ -148,7 +148,7 @@ def design_frequencies(qft: QftSpec, family: PlantFamily) -> np.ndarray:
     extra = qft.stability_frequencies_rad_s
     if extra is None:
         top = 1e5 if family.is_rational else float(family.frd_frequency_rad_s[-1])
-        extra = np.geomspace(2 * band[1], top, 10) if top > 2 * band[1] else []
+        extra = np.geomspace(2 * band[1], top, 24) if top > 2 * band[1] else []
     return np.unique(np.concatenate([inner, np.asarray(extra, dtype=float)]))
 
 

@@ -19,7 +19,7 @@ import numpy as np
 from scipy import optimize
 
 from hydrosize.qft.analysis import max_real_pole, spec_margins
-from hydrosize.qft.bounds import compute_bounds, point_margins_db, tracking_points
+from hydrosize.qft.bounds import MarginEvaluator, compute_bounds, tracking_points
 from hydrosize.qft.family import PlantFamily
 from hydrosize.qft.requirements import Requirement, Tracking
 from hydrosize.qft.templates import Template, compute_template
@@ -179,7 +179,8 @@ def auto_design(family: PlantFamily, design_frequency_rad_s, requirements: Seque
         check_frequency_rad_s = np.geomspace(freqs.min() / 10, freqs.max() * 10, 400)
     check_w = np.asarray(check_frequency_rad_s, dtype=float)
     check_p = check_family.response(check_w)
-    nominal_only = family.subset([family.nominal_index])
+    num_p0 = np.trim_zeros(family.num[family.nominal_index], "f")
+    den_p0 = family.den[family.nominal_index]
     design_family = family
     box = structure.search_box(corner_range_rad_s)
     best_x = None
@@ -188,24 +189,28 @@ def auto_design(family: PlantFamily, design_frequency_rad_s, requirements: Seque
     template = None
     for rounds in range(1, max_rounds + 1):
         template = compute_template(design_family, freqs)
-        index = tracking_points(template)
+        evaluator = MarginEvaluator(template, requirements, tracking, tracking_slack_fraction)
+        s_k = 1j * template.frequency_rad_s
+        p0 = template.nominal
 
         def cost(x):
             g = structure.controller(x)
-            loop = g.response(template.frequency_rad_s) * template.nominal
-            m = point_margins_db(template, requirements, tracking, loop, tracking_slack_fraction, index)
+            num_g, den_g = g.num_den()
+            loop = np.polyval(num_g, s_k) / np.polyval(den_g, s_k) * p0
+            m = evaluator.fast_margins(loop)
             penalty = _penalty(m, margin_db)
             if penalty > 10.0:
-                # Far from feasible: skip the (costlier) pole check.
+                # Far from feasible: skip the pole check.
                 return g.hf_gain_db + 100.0 * penalty + 1e3
-            unstable = max_real_pole(g, nominal_only)[0]
+            char = np.polyadd(np.convolve(den_g, den_p0), np.convolve(num_g, num_p0))
+            unstable = np.roots(char).real.max()
             stab = 0.0 if unstable < 0 else 1e3 + 1e3 * np.log1p(unstable)
             return g.hf_gain_db + 100.0 * penalty + stab
 
         # Every round searches globally again (the cuts can make the last optimum
         # infeasible far from any nearby fix), seeded with the last optimum.
-        result = optimize.differential_evolution(cost, box, seed=seed + rounds, popsize=15, tol=1e-10,
-                                                 maxiter=maxiter if best_x is None else maxiter // 2,
+        result = optimize.differential_evolution(cost, box, seed=seed + rounds, popsize=15, tol=1e-3,
+                                                 maxiter=maxiter if best_x is None else maxiter // 3,
                                                  polish=False, init="sobol", x0=best_x)
         x = result.x
         for _ in range(2 if rounds == 1 else 1):

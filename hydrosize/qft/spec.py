@@ -32,8 +32,8 @@ class IntervalFamilySpec(_Section):
     nominal: Optional[list[float]] = Field(None, description="Every coefficient of the nominal plant (numerator then denominator); default each interval's low end.")
     edge_points: int = Field(1, ge=0, le=20, description="Design template: points inside each edge of the parameter box (besides the vertices).")
     grid_points: int = Field(2, ge=0, le=10, description="Design template: interior grid points per uncertain coefficient.")
-    analysis_edge_points: int = Field(4, ge=0, le=40, description="Analysis plant set: points inside each edge.")
-    analysis_grid_points: int = Field(5, ge=0, le=12, description="Analysis plant set: interior grid points per uncertain coefficient.")
+    analysis_edge_points: int = Field(3, ge=0, le=40, description="Analysis plant set: points inside each edge.")
+    analysis_grid_points: int = Field(4, ge=0, le=12, description="Analysis plant set: interior grid points per uncertain coefficient.")
 
     @field_validator("numerator", "denominator")
     @classmethod
@@ -249,8 +249,8 @@ class AutoControllerSpec(_Section):
     corner_range_rad_s: tuple[float, float] = Field((1e-3, 1e5), description="Range of every corner frequency searched, rad/s.")
     margin_db: float = Field(0.2, ge=0, le=20, description="Clearance demanded from every bound, dB.")
     tracking_slack_fraction: float = Field(0.15, ge=0, lt=1, description="Fraction of the tracking spread (dB) left to the prefilter.")
-    max_rounds: int = Field(6, ge=1, le=30, description="Cutting-plane rounds (search, dense check, add the worst frequency and plant).")
-    generations: int = Field(150, ge=10, le=5000, description="Generations of the first global search (later rounds: half).")
+    max_rounds: int = Field(8, ge=1, le=30, description="Cutting-plane rounds (search, dense check, add the worst frequency and plant).")
+    generations: int = Field(150, ge=10, le=5000, description="Generations of the first global search (later rounds: a third).")
     seed: int = Field(0, ge=0, description="Seed of the global search.")
 
     @model_validator(mode="after")
@@ -314,7 +314,7 @@ class QftSpec(_Section):
     design_frequencies_rad_s: Optional[list[float]] = Field(
         None, description="Design frequencies inside the band; default 8 log-spaced across the tracking band, rad/s.")
     stability_frequencies_rad_s: Optional[list[float]] = Field(
-        None, description="Extra design frequencies for the stability-type specs; default 10 log-spaced from 2x band high to 1e5 rad/s.")
+        None, description="Extra design frequencies for the stability-type specs; default 24 log-spaced from 2x band high to 1e5 rad/s.")
     phase_step_deg: float = Field(1.0, gt=0, le=30, description="Phase grid of the stored and plotted bounds, degrees.")
     controller: ControllerSpec = Field(default_factory=lambda: AutoControllerSpec(mode="auto"),
                                        description="given (gain, zeros, poles) or auto (structure searched).")

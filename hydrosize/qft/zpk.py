@@ -76,17 +76,19 @@ class Zpk:
 
     def num_den(self) -> tuple[np.ndarray, np.ndarray]:
         """Polynomial coefficients (highest power first) of numerator and denominator."""
+        # np.convolve, not np.polymul: this runs inside the search loop.
         num = np.array([float(self.gain)])
         den = np.array([1.0])
         for z in self.zeros_rad_s:
-            num = np.polymul(num, [1.0 / z, 1.0])
+            num = np.convolve(num, [1.0 / z, 1.0])
         for wn, zeta in self.complex_zeros:
-            num = np.polymul(num, [1.0 / wn ** 2, 2 * zeta / wn, 1.0])
+            num = np.convolve(num, [1.0 / wn ** 2, 2 * zeta / wn, 1.0])
         for p in self.poles_rad_s:
-            den = np.polymul(den, [1.0 / p, 1.0])
+            den = np.convolve(den, [1.0 / p, 1.0])
         for wn, zeta in self.complex_poles:
-            den = np.polymul(den, [1.0 / wn ** 2, 2 * zeta / wn, 1.0])
-        den = np.polymul(den, [1.0] + [0.0] * self.integrators)
+            den = np.convolve(den, [1.0 / wn ** 2, 2 * zeta / wn, 1.0])
+        if self.integrators:
+            den = np.concatenate([den, np.zeros(self.integrators)])
         return num, den
 
     def roots(self) -> tuple[np.ndarray, np.ndarray]:
