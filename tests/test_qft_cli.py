@@ -1,0 +1,174 @@
+"""`hydrosize qft-design`: the shipped thesis configs (exit 0, artefact
+contents, figures), automatic designs checked independently, and bad input
+(exit 2, one message naming the field or frequency, no file)."""
+import h5py
+import numpy as np
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from conftest import CONFIGS
+from hydrosize.cli import app
+from hydrosize.qft.artefact import read_qft
+
+runner = CliRunner()
+
+
+def invoke(*args):
+    result = runner.invoke(app, [str(a) for a in args])
+    return result.exit_code, result.output + (result.stderr if result.stderr_bytes is not None else "")
+
+
+def write(tmp_path, data, name="case.yaml"):
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data) if isinstance(data, dict) else data)
+    return path
+
+
+def all_datasets(group):
+    found = []
+    group.visititems(lambda name, obj: found.append(obj) if isinstance(obj, h5py.Dataset) else None)
+    return found
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """Every shipped QFT config run once through the CLI."""
+    folder = tmp_path_factory.mktemp("qft")
+    out = {}
+    for name in ("qft_table61_published", "qft_table62_published", "qft_table61_auto", "qft_table62_auto"):
+        path = folder / name / "qft.h5"
+        args = ["qft-design", CONFIGS / f"{name}.yaml", "--out", path] + (["--plot"] if name == "qft_table61_published" else [])
+        code, text = invoke(*args)
+        out[name] = (code, text, path)
+    return out
+
+
+@pytest.mark.parametrize("name", ["qft_table61_published", "qft_table62_published", "qft_table61_auto", "qft_table62_auto"])
+def test_shipped_configs_write_a_self_describing_artefact(runs, name):
+    code, text, path = runs[name]
+    assert code == 0, text
+    assert "all specs met:" in text
+    with h5py.File(path) as f:
+        assert f.attrs["kind"] == "qft_design"
+        for attr in ("schema_version", "hydrosize_version", "created_utc", "spec_yaml", "spec_sha256", "all_specs_met"):
+            assert attr in f.attrs, attr
+        for group in ("specs", "templates", "bounds", "controller", "prefilter", "analysis", "analysis/table",
+                      "controller/discrete", "prefilter/discrete", "analysis/sampled", "bounds/composite",
+                      "bounds/robust_stability", "bounds/tracking"):
+            assert group in f, group
+        for key in ("gain", "zeros_rad_s", "poles_rad_s", "num", "den"):
+            assert key in f["controller"] and key in f["prefilter"], key
+        for ds in all_datasets(f):
+            assert "units" in ds.attrs, ds.name
+        assert f["analysis"].attrs["all_specs_met"] == f.attrs["all_specs_met"]
+        k, j = f["bounds/composite/low_db"].shape[:2]
+        assert k == f["design_frequency_rad_s"].shape[0] and j == f["bounds/phase_deg"].shape[0]
+        # The stored discrete controller's sections multiply out to its num/den.
+        from scipy import signal
+        num, den = signal.sos2tf(f["controller/discrete/sos"][()])
+        assert np.allclose(num / den[0], f["controller/discrete/num"][()], rtol=1e-6, atol=1e-9)
+        from hydrosize.specs import CaseSpec, parse_yaml_text
+        spec = CaseSpec.model_validate(parse_yaml_text(f.attrs["spec_yaml"], "artefact"))
+        assert spec.to_yaml() == f.attrs["spec_yaml"]
+
+
+def test_plot_writes_the_six_thesis_figures(runs):
+    code, text, path = runs["qft_table61_published"]
+    assert code == 0, text
+    for suffix in ("templates", "tracking_time", "bounds", "loop", "closed_loop"):
+        figure = path.parent / f"qft_{suffix}.png"
+        assert figure.stat().st_size > 10_000, figure
+
+
+def independent_check(config, controller, prefilter, levels=4):
+    """numpy only: every vertex and a grid of the interval family, 3000 frequencies."""
+    qft = yaml.safe_load(config.read_text())["qft"]
+    coeffs = qft["family"]["numerator"] + qft["family"]["denominator"]
+    axes = [np.linspace(c[0], c[1], levels) if isinstance(c, list) else np.array([c]) for c in coeffs]
+    grid = np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(axes), -1).T
+    w = np.geomspace(1e-3, 1e6, 3000)
+    s = 1j * w
+    c_num, c_den = controller.num_den()
+    f_num, f_den = prefilter.num_den()
+    C = np.polyval(c_num, s) / np.polyval(c_den, s)
+    F = np.polyval(f_num, s) / np.polyval(f_den, s)
+    peak, worst_track, worst_pole = 0.0, np.inf, -np.inf
+    lo_db = -10 * np.log10(np.prod([1 + (w / p) ** 2 for p in qft["specs"]["tracking"]["lower"]["poles_rad_s"]], axis=0))
+    up = qft["specs"]["tracking"]["upper"]
+    hi_db = 20 * np.log10(np.abs(np.polyval(up["num"], s) / np.polyval(up["den"], s)))
+    band = (w >= 0.37) & (w <= 7.5)
+    for row in grid:
+        num, den = row[:2], row[2:]
+        L = C * np.polyval(num, s) / np.polyval(den, s)
+        T = L / (1 + L)
+        peak = max(peak, np.abs(T).max())
+        ft = 20 * np.log10(np.abs(F * T))[band]
+        worst_track = min(worst_track, np.min(np.minimum(hi_db[band] - ft, ft - lo_db[band])))
+        char = np.polyadd(np.polymul(c_den, den), np.polymul(c_num, num))
+        worst_pole = max(worst_pole, np.roots(char).real.max())
+    return peak, worst_track, worst_pole
+
+
+@pytest.mark.parametrize("family", ["61", "62"])
+def test_automatic_designs_meet_every_spec_at_a_fraction_of_the_published_gain(runs, family):
+    code, text, path = runs[f"qft_table{family}_auto"]
+    assert code == 0, text
+    auto = read_qft(path)
+    published = read_qft(runs[f"qft_table{family}_published"][2])
+    assert auto.all_specs_met, auto.table
+    for spec in ("closed_loop_stability", "robust_stability", "tracking"):
+        assert auto.table[spec]["met"], spec
+    peak, track, pole = independent_check(CONFIGS / f"qft_table{family}_auto.yaml", auto.controller, auto.prefilter)
+    assert peak <= 1.6 and track >= 0 and pole < 0, (peak, track, pole)
+    # The cost of feedback: at least 20 dB below C1 and 30 dB below C2.
+    needed = 20.0 if family == "61" else 30.0
+    assert published.controller.hf_gain_db - auto.controller.hf_gain_db >= needed
+    assert auto.metrics["crossover_rad_s"] < published.metrics["crossover_rad_s"]
+
+
+def test_printed_thesis_tracking_spec_is_rejected_naming_the_frequency(tmp_path):
+    data = yaml.safe_load((CONFIGS / "qft_table61_published.yaml").read_text())
+    tracking = data["qft"]["specs"]["tracking"]
+    tracking["lower"], tracking["upper"] = tracking["upper"], tracking["lower"]   # eqs. 6.16-6.17 as printed
+    out = tmp_path / "qft.h5"
+    code, text = invoke("qft-design", write(tmp_path, data), "--out", out)
+    assert code == 2
+    assert "qft.specs.tracking" in text and "infeasible" in text and "0.37 rad/s" in text
+    assert "Traceback" not in text
+    assert not out.exists() and not list(tmp_path.glob("*.h5*"))
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda q: q.update(colour=1), "unknown key"),
+    (lambda q: q.pop("family"), "give exactly one of family"),
+    (lambda q: q["specs"]["robust_stability"].update(max=-1), "robust_stability.max"),
+    (lambda q: q["family"].update(numerator=[[0.5, 0.1], 1]), "low > high"),
+    (lambda q: q.update(controller={"mode": "auto", "real_zeros": 4, "real_poles": 1, "integrators": 0}), "improper"),
+    (lambda q: q.update(family_from="missing.h5", family=None) or q.pop("family"), "artefact not found"),
+])
+def test_bad_qft_input_exits_2_with_one_message_and_no_file(tmp_path, change, message):
+    data = yaml.safe_load((CONFIGS / "qft_table61_published.yaml").read_text())
+    change(data["qft"])
+    out = tmp_path / "qft.h5"
+    code, text = invoke("qft-design", write(tmp_path, data), "--out", out)
+    assert code == 2, text
+    assert text.startswith("error: ") and message in text, text
+    assert not out.exists()
+
+
+def test_spec_without_qft_section_is_refused(tmp_path):
+    out = tmp_path / "qft.h5"
+    code, text = invoke("qft-design", write(tmp_path, "circuit: {configuration: 1}\n"), "--out", out)
+    assert code == 2 and "no qft section" in text and not out.exists()
+
+
+def test_default_output_is_runs_spec_stem_qft_h5(tmp_path, monkeypatch):
+    data = yaml.safe_load((CONFIGS / "qft_table62_published.yaml").read_text())
+    data["qft"].pop("discretise")
+    data["qft"]["family"].update(analysis_edge_points=1, analysis_grid_points=1)
+    spec = write(tmp_path, data, "mine.yaml")
+    monkeypatch.chdir(tmp_path)
+    code, text = invoke("qft-design", spec)
+    assert code == 0, text
+    assert (tmp_path / "runs" / "mine" / "qft.h5").is_file()

@@ -1,0 +1,131 @@
+"""The QFT library from a notebook: families from an identify.h5 (written
+here), from data and from lists; controllers in the thesis's forms with
+complex pairs; C and F as control.TransferFunction; discretisation."""
+import control
+import h5py
+import numpy as np
+import pytest
+import yaml
+
+from conftest import CONFIGS
+from hydrosize.artefacts import provenance
+from hydrosize.errors import UserError
+from hydrosize.qft.artefact import read_identified_family
+from hydrosize.qft.design import run_qft
+from hydrosize.qft.discretise import analyse_sampled, discretise
+from hydrosize.qft.family import family_from_frd, family_from_list
+from hydrosize.qft.requirements import Requirement, Weight
+from hydrosize.qft.spec import QftSpec
+from hydrosize.qft.zpk import Zpk
+
+PLANTS = [([0.2, 0.5], [1.0, 5.0, 10.0]), ([0.3, 1.0], [1.0, 8.0, 30.0]), ([0.15, 0.05], [1.0, 4.0, 1.0])]
+
+
+def write_identify(path, flagged=()):
+    with h5py.File(path, "w") as f:
+        f.attrs.update(provenance("identification", "circuit: {configuration: 1}\n"))
+        family = f.create_group("family")
+        family.attrs["nominal"] = "case_01"
+        for i, (num, den) in enumerate(PLANTS):
+            g = family.create_group(f"case_{i:02d}")
+            g.create_dataset("num", data=num).attrs["units"] = "m/s/V"
+            g.create_dataset("den", data=den).attrs["units"] = "-"
+            g.attrs["flagged"] = i in flagged
+    return path
+
+
+def test_family_from_identify_h5_reads_every_unflagged_case(tmp_path):
+    family = read_identified_family(write_identify(tmp_path / "identify.h5", flagged=(2,)))
+    assert family.size == 2 and family.nominal_index == 1
+    w = np.array([0.5, 3.0])
+    expected = np.array([np.polyval(n, 1j * w) / np.polyval(d, 1j * w) for n, d in PLANTS[:2]])
+    assert np.allclose(family.response(w), expected)
+
+
+def test_family_from_wrong_artefact_kind_is_a_user_error(tmp_path):
+    path = tmp_path / "sim.h5"
+    with h5py.File(path, "w") as f:
+        f.attrs.update(provenance("simulation", ""))
+    with pytest.raises(UserError, match="expected a 'identification' artefact"):
+        read_identified_family(path)
+
+
+def test_qft_design_from_identify_h5_via_family_from(tmp_path):
+    write_identify(tmp_path / "identify.h5")
+    qft = QftSpec.model_validate({
+        "family_from": "identify.h5",
+        "controller": {"mode": "given", "gain": 20.0, "zeros_rad_s": [2.0], "poles_rad_s": [200.0], "integrators": 1},
+        "prefilter": {"mode": "given", "gain": 1.0},
+        "analysis": {"points": 200}})
+    result = run_qft(qft, tmp_path)
+    assert result.analysis.plants == 3
+    poles = [np.roots(np.polyadd(np.polymul([1 / 200, 1, 0], d), np.polymul([10.0, 20.0], n))).real.max()
+             for n, d in PLANTS]
+    assert result.analysis.row("closed_loop_stability").met == all(p < 0 for p in poles)
+
+
+def test_frequency_response_data_family_interpolates_and_skips_poles():
+    w = np.geomspace(0.1, 100, 60)
+    h = np.array([np.polyval(n, 1j * w) / np.polyval(d, 1j * w) for n, d in PLANTS])
+    family = family_from_frd(w, h)
+    wq = np.array([0.37, 7.5])
+    exact = np.array([np.polyval(n, 1j * wq) / np.polyval(d, 1j * wq) for n, d in PLANTS])
+    assert np.allclose(family.response(wq), exact, rtol=2e-3)
+    assert not family.is_rational
+    with pytest.raises(ValueError, match="outside the measured range"):
+        family.response([1000.0])
+
+
+def test_controller_forms_and_complex_pairs():
+    w = np.geomspace(0.1, 1e3, 40)
+    s = 1j * w
+    g = Zpk(5.0, (2.0,), (50.0,), complex_zeros=((10.0, 0.3),), complex_poles=((80.0, 0.7),), integrators=1)
+    expected = 5.0 * (s / 2 + 1) * (s ** 2 / 100 + 0.06 * s + 1) / (s * (s / 50 + 1) * (s ** 2 / 6400 + 1.4 * s / 80 + 1))
+    assert np.allclose(g.response(w), expected)
+    tf = g.to_tf()
+    assert isinstance(tf, control.TransferFunction)
+    assert np.allclose(np.squeeze(tf(s)), expected)
+    # Relative degree 1: s G -> 5 * 50 * 80^2 / (2 * 10^2).
+    assert g.relative_degree == 1
+    assert g.hf_gain == pytest.approx(5.0 * 50 * 6400 / (2 * 100))
+    roots = Zpk.from_roots_form(0.032019, (128, 51.87), (5.324, 39.93))
+    direct = 0.032019 * (s + 128) * (s + 51.87) / ((s + 5.324) * (s + 39.93))
+    assert np.allclose(roots.response(w), direct)
+
+
+def test_library_result_exposes_c_and_f_as_transfer_functions():
+    data = yaml.safe_load((CONFIGS / "qft_table62_published.yaml").read_text())["qft"]
+    data.pop("discretise")
+    data["family"].update(analysis_edge_points=1, analysis_grid_points=1)
+    result = run_qft(QftSpec.model_validate(data))
+    assert isinstance(result.controller_tf, control.TransferFunction)
+    assert isinstance(result.prefilter_tf, control.TransferFunction)
+    w = np.array([1.0, 10.0])
+    assert np.allclose(np.squeeze(result.controller_tf(1j * w)), result.controller.response(w))
+
+
+def test_tustin_prewarp_matches_the_continuous_response_at_the_prewarp_frequency():
+    g = Zpk(3.0, (4.0,), (40.0, 400.0), integrators=1)
+    ts, w0 = 2e-3, 300.0
+    d = discretise(g, ts, "tustin", w0)
+    assert np.allclose(d.response([w0]), g.response([w0]), rtol=1e-9)
+    assert not np.allclose(discretise(g, ts, "tustin").response([w0]), g.response([w0]), rtol=1e-3)
+    z = discretise(g, ts, "zoh")
+    assert z.method == "zoh" and z.sos.shape[1] == 6
+    # At low frequency both approximate C(jw) closely.
+    assert np.allclose(z.response([0.5]), g.response([0.5]), rtol=1e-2)
+
+
+def test_sampled_analysis_finds_instability_from_too_slow_sampling():
+    family = family_from_list([n for n, _ in PLANTS], [d for _, d in PLANTS])
+    g = Zpk(4e4, (5.0,), (1e4,), integrators=1)          # crossover ~ 1600 rad/s, Nyquist at 5 ms: 628
+    reqs = [Requirement("robust_stability", Weight(1.6))]
+    w = np.geomspace(0.1, 1e4, 300)
+    fast = analyse_sampled(discretise(g, 1e-5, "tustin"), discretise(Zpk(1.0), 1e-5), family, reqs, None, w)
+    slow = analyse_sampled(discretise(g, 5e-3, "tustin"), discretise(Zpk(1.0), 5e-3), family, reqs, None, w)
+    assert fast.rows[0].met and fast.rows[0].spec == "closed_loop_stability"
+    assert not slow.rows[0].met
+    # Independently: the discrete closed loop of the first plant has a pole outside the unit circle.
+    pd = control.sample_system(control.tf(*PLANTS[0]), 5e-3, method="zoh")
+    cd = discretise(g, 5e-3, "tustin").to_tf()
+    assert np.abs(control.poles(control.feedback(cd * pd))).max() > 1
