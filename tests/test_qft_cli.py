@@ -64,10 +64,12 @@ def test_shipped_configs_write_a_self_describing_artefact(runs, name):
         assert f["analysis"].attrs["all_specs_met"] == f.attrs["all_specs_met"]
         k, j = f["bounds/composite/low_db"].shape[:2]
         assert k == f["design_frequency_rad_s"].shape[0] and j == f["bounds/phase_deg"].shape[0]
-        # The stored discrete controller's sections multiply out to its num/den.
+        # The stored discrete controller's sections give the response of its num/den.
         from scipy import signal
-        num, den = signal.sos2tf(f["controller/discrete/sos"][()])
-        assert np.allclose(num / den[0], f["controller/discrete/num"][()], rtol=1e-6, atol=1e-9)
+        d = f["controller/discrete"]
+        z = np.exp(1j * np.linspace(0.01, 3.0, 20))
+        _, h = signal.sosfreqz(d["sos"][()], worN=np.angle(z))
+        assert np.allclose(h, np.polyval(d["num"][()], z) / np.polyval(d["den"][()], z), rtol=1e-6)
         from hydrosize.specs import CaseSpec, parse_yaml_text
         spec = CaseSpec.model_validate(parse_yaml_text(f.attrs["spec_yaml"], "artefact"))
         assert spec.to_yaml() == f.attrs["spec_yaml"]

@@ -321,18 +321,16 @@ def family_step_responses(controller: Zpk, prefilter: Zpk, family: PlantFamily, 
         systems.append(signal.tf2ss(np.trim_zeros(num, "f"), np.trim_zeros(den, "f")))
     order = max(a.shape[0] for a, *_ in systems)
     n = len(systems)
-    Ad = np.zeros((n, order, order))
-    Bd = np.zeros((n, order))
+    aug = np.zeros((n, order + 1, order + 1))
     Cm = np.zeros((n, order))
     Dm = np.zeros(n)
     for i, (a, b, c, d) in enumerate(systems):
         k = a.shape[0]
         # Augmented exponential gives both e^{A dt} and the integral of e^{A s} B.
-        aug = np.zeros((k + 1, k + 1))
-        aug[:k, :k], aug[:k, k] = a * dt, b[:, 0] * dt
-        e = linalg.expm(aug)
-        Ad[i, :k, :k], Bd[i, :k] = e[:k, :k], e[:k, k]
+        aug[i, :k, :k], aug[i, :k, order] = a * dt, b[:, 0] * dt
         Cm[i, :k], Dm[i] = c[0], d[0, 0]
+    e = linalg.expm(aug)                       # one stacked call for every plant
+    Ad, Bd = e[:, :order, :order], e[:, :order, order]
     x = np.zeros((n, order))
     y = np.zeros((n, t.size))
     for j in range(t.size):

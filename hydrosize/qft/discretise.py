@@ -82,11 +82,20 @@ def discretise(zpk: Zpk, sample_time_s: float, method: str = "tustin",
 
 
 def _zoh_plants(family: PlantFamily, sample_time_s: float):
-    from scipy import signal
+    """ZOH equivalents of every plant: one stacked matrix exponential, then back to num/den."""
+    from scipy import linalg, signal
 
+    systems = [signal.tf2ss(np.trim_zeros(num, "f"), den) for num, den in zip(family.num, family.den)]
+    order = max(a.shape[0] for a, *_ in systems)
+    aug = np.zeros((len(systems), order + 1, order + 1))
+    for i, (a, b, _, _) in enumerate(systems):
+        k = a.shape[0]
+        aug[i, :k, :k], aug[i, :k, order] = a * sample_time_s, b[:, 0] * sample_time_s
+    e = linalg.expm(aug)
     out = []
-    for num, den in zip(family.num, family.den):
-        numd, dend, _ = signal.cont2discrete((np.trim_zeros(num, "f"), den), sample_time_s, method="zoh")
+    for i, (a, b, c, d) in enumerate(systems):
+        k = a.shape[0]
+        numd, dend = signal.ss2tf(e[i, :k, :k], e[i, :k, order:order + 1], c, d)
         out.append((np.atleast_1d(np.squeeze(numd)), np.atleast_1d(dend)))
     return out
 
