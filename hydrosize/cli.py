@@ -91,6 +91,8 @@ def qft_design(
     typer.echo(f"C(s) = {result.controller.describe()}")
     typer.echo(f"F(s) = {result.prefilter.describe()}")
     typer.echo(result.analysis.table())
+    margins = ", ".join(f"{name} {min(values):.3g} dB" for name, values in result.bound_margins_db.items())
+    typer.echo(f"nominal loop's smallest margin from each bound at the design frequencies: {margins}")
     m = result.analysis.metrics
     typer.echo(f"high-frequency gain {m.hf_gain_db:.1f} dB (relative degree {m.relative_degree}); "
                f"nominal crossover {m.crossover_rad_s:.4g} rad/s; PM {m.phase_margin_deg:.1f} deg")

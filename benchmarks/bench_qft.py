@@ -1,0 +1,74 @@
+"""Speed of `qft-design`: exact bound computation for 10 design frequencies x
+360 phases x a 1000-plant template (robust stability and a sensitivity bound;
+and the exact pairwise tracking bound on a 64-plant template), and the
+automatic design of each thesis family (search with its cutting-plane
+rounds, and the whole run with prefilter, analysis and sampled analysis).
+
+Run: .venv/bin/python benchmarks/bench_qft.py
+Results go in docs/benchmarks.md.
+"""
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from hydrosize.qft.bounds import compute_bounds  # noqa: E402
+from hydrosize.qft.design import run_qft  # noqa: E402
+from hydrosize.qft.family import family_from_list  # noqa: E402
+from hydrosize.qft.requirements import Requirement, Tracking, Weight  # noqa: E402
+from hydrosize.qft.templates import compute_template  # noqa: E402
+from hydrosize.specs import load_case  # noqa: E402
+
+
+def best_of(n, func):
+    times = []
+    for _ in range(n):
+        start = time.perf_counter()
+        func()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def bounds_benchmark():
+    rng = np.random.default_rng(0)
+    k, a, b = rng.uniform(1, 10, 1000), rng.uniform(1, 5, 1000), rng.uniform(20, 30, 1000)
+    k[0], a[0], b[0] = 1, 1, 30
+    family = family_from_list([[x] for x in k], [np.polymul([1, ai], [1, bi]) for ai, bi in zip(a, b)])
+    template = compute_template(family, np.geomspace(0.1, 100, 10))
+    specs = [Requirement("robust_stability", Weight(1.2)), Requirement("sensitivity", Weight(2.0))]
+    phases = np.arange(-359.0, 1.0)
+    seconds = best_of(3, lambda: compute_bounds(template, specs, phase_deg=phases))
+    small = compute_template(family.take(np.arange(64)), np.geomspace(0.1, 100, 10))
+    tracking = Tracking((1.0,), (0.25, 1.0), (1.0,), (0.01, 0.16, 1.0), 0.1, 100.0)
+    tracking_s = best_of(3, lambda: compute_bounds(small, specs, tracking, phase_deg=phases))
+    return seconds, tracking_s
+
+
+def main():
+    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+          f"numpy {np.__version__}; load average {os.getloadavg()[0]:.1f}")
+    run_qft(load_case(ROOT / "configs" / "qft_table62_published.yaml").spec.qft)   # warm caches (numba, imports)
+    seconds, tracking_s = bounds_benchmark()
+    print(f"bounds, 10 frequencies x 360 phases x 1000 plants (|T| <= 1.2, |S| <= 2): {seconds:.3f} s (target < 2 s)")
+    print(f"bounds with the exact pairwise tracking bound, 64-plant template: {tracking_s:.3f} s")
+    print("| family | search (s) | rounds | whole run (s) | HF gain (dB) | crossover (rad/s) | all specs met |")
+    for name in ("qft_table61_auto", "qft_table62_auto"):
+        case = load_case(ROOT / "configs" / f"{name}.yaml")
+        start = time.perf_counter()
+        result = run_qft(case.spec.qft, case.base_dir)
+        whole = time.perf_counter() - start
+        m = result.analysis.metrics
+        print(f"| {name} | {result.auto.wall_time_s:.1f} | {result.auto.rounds} | {whole:.1f} | "
+              f"{m.hf_gain_db:.1f} | {m.crossover_rad_s:.3g} | {result.analysis.all_specs_met} |")
+        print(f"   C = {result.controller.describe()}; F = {result.prefilter.describe()}; "
+              f"sampling breaks: {', '.join(result.sampled.broken) or 'nothing'}")
+
+
+if __name__ == "__main__":
+    main()
