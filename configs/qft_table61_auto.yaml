@@ -1,5 +1,6 @@
-# Configuration 1 (POCVs): the Table 6.1 plant family with an automatic design instead of the published
-# controller C1 (eq. 6.18) and prefilter F1 (eq. 6.19): integrator + 2 zeros + 2 poles searched for the least high-frequency gain.
+# Configuration 1 (POCVs): the Table 6.1 plant family with an automatic design
+# (compare the published C1/F1): integrator + 2 zeros + 2 poles searched for
+# the least high-frequency gain, then an automatic prefilter.
 # Tracking bounds: eqs. 6.16-6.17 with their names swapped (as printed,
 # |T_U| < |T_L| at every frequency: see docs/qft.md).
 description: Table 6.1 family, automatic controller and prefilter (compare C1/F1), sampled at 1 kHz.

@@ -1,5 +1,6 @@
-# Configuration 2 (CBVs): the Table 6.2 plant family with an automatic design instead of the published
-# controller C2 (eq. 6.70) and prefilter F2 (eq. 6.71): integrator + 2 zeros + 2 poles searched for the least high-frequency gain.
+# Configuration 2 (CBVs): the Table 6.2 plant family with an automatic design
+# (compare the published C2/F2): integrator + 2 zeros + 2 poles searched for
+# the least high-frequency gain, then an automatic prefilter.
 # Tracking bounds: eqs. 6.68-6.69 with their names swapped (as printed,
 # |T_U| < |T_L| at every frequency: see docs/qft.md).
 description: Table 6.2 family, automatic controller and prefilter (compare C2/F2), sampled at 1 kHz.
