@@ -429,7 +429,7 @@ def point_margins_db(template: Template, requirements: Sequence[Requirement], tr
         t_db = _to_db(np.abs(loops / (1 + loops)))
         spread = t_db.max(axis=1) - t_db.min(axis=1)
         delta_db = tracking.spread_db(template.frequency_rad_s) * (1 - tracking_slack_fraction)
-        with np.errstate(divide="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore"):
             margin = 20 * np.log10(delta_db / np.maximum(spread, 1e-300))
         margin = np.where(on, margin, np.inf)
         out["tracking"] = margin
@@ -601,7 +601,8 @@ class MarginEvaluator:
             loops = loop[:, None] * self.ratio
             t_db = _to_db(np.abs(loops / (1 + loops)))
             spread = t_db.max(axis=1) - t_db.min(axis=1)
-            with np.errstate(divide="ignore"):
+            # Outside the band delta may be negative: masked below, so no warning.
+            with np.errstate(divide="ignore", invalid="ignore"):
                 margin = 20 * np.log10(self.delta_db / np.maximum(spread, 1e-300))
             out["tracking"] = np.where(self.tracking_on, margin, np.inf)
         return out
