@@ -129,3 +129,32 @@ def test_sampled_analysis_finds_instability_from_too_slow_sampling():
     pd = control.sample_system(control.tf(*PLANTS[0]), 5e-3, method="zoh")
     cd = discretise(g, 5e-3, "tustin").to_tf()
     assert np.abs(control.poles(control.feedback(cd * pd))).max() > 1
+
+
+def frd_spec(controller):
+    w = list(np.geomspace(0.01, 1e4, 120))
+    plants = []
+    for num, den in PLANTS:
+        h = np.polyval(num, 1j * np.array(w)) / np.polyval(den, 1j * np.array(w))
+        plants.append({"magnitude_db": list(20 * np.log10(np.abs(h))), "phase_deg": list(np.degrees(np.angle(h)))})
+    return {"family": {"kind": "frd", "frequency_rad_s": w, "plants": plants},
+            "specs": {"robust_stability": {"max": 1.6}}, "controller": controller,
+            "prefilter": {"mode": "given", "gain": 1.0}, "analysis": {"points": 200}}
+
+
+def test_frd_family_through_the_spec_matches_the_rational_family():
+    given = {"mode": "given", "gain": 20.0, "zeros_rad_s": [2.0], "poles_rad_s": [200.0], "integrators": 1}
+    from_data = run_qft(QftSpec.model_validate(frd_spec(given)))
+    rational = run_qft(QftSpec.model_validate({
+        "family": {"kind": "list", "plants": [{"num": n, "den": d} for n, d in PLANTS]},
+        "specs": {"robust_stability": {"max": 1.6}}, "controller": given,
+        "prefilter": {"mode": "given", "gain": 1.0},
+        "analysis": {"points": 200, "frequency_min_rad_s": 0.01, "frequency_max_rad_s": 1e4}}))
+    a, b = from_data.analysis.row("robust_stability"), rational.analysis.row("robust_stability")
+    assert abs(a.worst_margin - b.worst_margin) < 0.05
+    assert "closed_loop_stability" not in [r.spec for r in from_data.analysis.rows]
+
+
+def test_frd_family_refuses_the_pole_based_search():
+    with pytest.raises(UserError, match="frd family needs a given controller"):
+        run_qft(QftSpec.model_validate(frd_spec({"mode": "auto"})))
