@@ -37,9 +37,12 @@ class Template:
 
     @property
     def phase_deg(self) -> np.ndarray:
-        """Phase of each plant in degrees, in (-360, 0] as on a Nichols chart."""
-        phase = np.degrees(np.angle(self.response))
-        return np.where(phase > 0, phase - 360, phase)
+        """Phase of each plant in degrees: the nominal's in (-360, 0] as on a
+        Nichols chart, every other plant within 180 degrees of it (so a template
+        is drawn in one piece)."""
+        nominal = np.degrees(np.angle(self.nominal))
+        nominal = np.where(nominal > 0, nominal - 360, nominal)
+        return nominal[:, None] + np.degrees(np.angle(self.ratio()))
 
     def ratio(self) -> np.ndarray:
         """P_i/P_0 at each frequency, shape (K, n): the template relative to the nominal."""
