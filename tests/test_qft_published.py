@@ -50,7 +50,8 @@ def brute_force(qft, num, den, w):
 @pytest.fixture(scope="module", params=sorted(CASES))
 def published(request):
     case = load_case(CONFIGS / f"{request.param}.yaml")
-    return request.param, case.spec.qft, run_qft(case.spec.qft, case.base_dir)
+    qft = case.spec.qft.model_copy(update={"discretise": None})    # the CLI tests cover sampling
+    return request.param, qft, run_qft(qft, case.base_dir)
 
 
 def test_given_designs_are_the_thesis_equations(published):
@@ -62,7 +63,7 @@ def test_given_designs_are_the_thesis_equations(published):
     c, f = table["controller"], table["prefilter"]
     w = np.geomspace(0.01, 1e4, 50)
     expected_c = Zpk(c["gain"], tuple(c["zeros_rad_s"]), tuple(c["poles_rad_s"]))
-    expected_f = c_f = f["gain"] * np.prod([1j * w + z for z in f["zeros_rad_s"]], axis=0) / np.prod(
+    expected_f = f["gain"] * np.prod([1j * w + z for z in f["zeros_rad_s"]], axis=0) / np.prod(
         [1j * w + p for p in f["poles_rad_s"]], axis=0)
     assert np.allclose(result.controller.response(w), expected_c.response(w), rtol=1e-12)
     assert np.allclose(result.prefilter.response(w), expected_f, rtol=1e-12)

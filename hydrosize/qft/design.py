@@ -205,7 +205,8 @@ def run_qft(qft: QftSpec, base_dir: Path = Path(".")) -> QftResult:
         auto = auto_design(design_family, freqs, requirements, tracking, structure, check_family=dense_family,
                            check_frequency_rad_s=grid, corner_range_rad_s=c.corner_range_rad_s,
                            margin_db=c.margin_db, tracking_slack_fraction=c.tracking_slack_fraction,
-                           max_rounds=c.max_rounds, seed=c.seed, maxiter=c.generations)
+                           max_rounds=c.max_rounds, seed=c.seed, maxiter=c.generations,
+                           restarts=c.restarts)
         controller = auto.controller
         freqs = auto.design_frequency_rad_s
     template = compute_template(design_family, freqs)

@@ -4,8 +4,8 @@ controller structure for the least high-frequency gain that meets them.
 The search minimises hf_gain_db + penalty, where the penalty is the dB depth
 of the nominal loop inside each design frequency's bound (computed exactly at
 the loop's own phase) plus a large term if the nominal closed loop is
-unstable: a global search (scipy's differential evolution, seeded) then a
-Nelder-Mead polish. Then the loop is checked on a dense grid and a denser
+unstable: global searches (scipy's differential evolution from several seeds)
+then Nelder-Mead polishes. Then the loop is checked on a dense grid and a denser
 plant set; the worst frequency and plant found are added to the design set and
 the search is repeated (cutting planes) until the check passes.
 """
@@ -137,7 +137,8 @@ def auto_design(family: PlantFamily, design_frequency_rad_s, requirements: Seque
                 tracking: Optional[Tracking] = None, structure: ControllerStructure = ControllerStructure(),
                 check_family: Optional[PlantFamily] = None, check_frequency_rad_s=None,
                 corner_range_rad_s=(1e-3, 1e5), margin_db: float = 0.2, tracking_slack_fraction: float = 0.15,
-                max_rounds: int = 6, seed: int = 0, maxiter: int = 150, verbose: bool = False) -> AutoDesign:
+                max_rounds: int = 6, seed: int = 0, maxiter: int = 150, restarts: int = 3,
+                verbose: bool = False) -> AutoDesign:
     """Search ``structure`` for the least high-frequency gain meeting every bound.
 
     Parameters
@@ -165,6 +166,8 @@ def auto_design(family: PlantFamily, design_frequency_rad_s, requirements: Seque
         Seed of the global search.
     maxiter : int
         Generations of the global search in the first round.
+    restarts : int
+        Independent global searches (seeds) in the first round.
     verbose : bool
         Print one line per round.
 
@@ -208,16 +211,24 @@ def auto_design(family: PlantFamily, design_frequency_rad_s, requirements: Seque
             return g.hf_gain_db + 100.0 * penalty + stab
 
         # Every round searches globally again (the cuts can make the last optimum
-        # infeasible far from any nearby fix), seeded with the last optimum.
-        result = optimize.differential_evolution(cost, box, seed=seed + rounds, popsize=15, tol=1e-3,
-                                                 maxiter=maxiter if best_x is None else maxiter // 3,
-                                                 polish=False, init="sobol", x0=best_x)
-        x = result.x
-        for _ in range(2 if rounds == 1 else 1):
-            local = optimize.minimize(cost, x, method="Nelder-Mead", bounds=box,
-                                      options={"xatol": 1e-6, "fatol": 1e-6, "maxiter": 3000, "maxfev": 3000})
-            x = local.x
-        best_x = x
+        # infeasible far from any nearby fix), seeded with the last optimum; the
+        # first round restarts from several seeds; the last optimum is also
+        # polished locally; the cheapest candidate wins.
+        starts = []
+        for restart in range(restarts if best_x is None else 1):
+            result = optimize.differential_evolution(cost, box, seed=seed + 1000 * restart + rounds, popsize=15,
+                                                     tol=1e-3, maxiter=maxiter if best_x is None else maxiter // 3,
+                                                     polish=False, init="sobol", x0=best_x)
+            starts.append(result.x)
+        if best_x is not None:
+            starts.append(best_x)
+        candidates = []
+        for x in starts:
+            for _ in range(2):
+                x = optimize.minimize(cost, x, method="Nelder-Mead", bounds=box,
+                                      options={"xatol": 1e-6, "fatol": 1e-6, "maxiter": 3000, "maxfev": 3000}).x
+            candidates.append((cost(x), tuple(x)))
+        best_x = np.array(min(candidates)[1])
         g = structure.controller(best_x)
         if verbose:
             print(f"round {rounds}: cost {cost(best_x):.4g}, {g.describe()}, {len(freqs)} frequencies, "

@@ -251,6 +251,7 @@ class AutoControllerSpec(_Section):
     tracking_slack_fraction: float = Field(0.15, ge=0, lt=1, description="Fraction of the tracking spread (dB) left to the prefilter.")
     max_rounds: int = Field(8, ge=1, le=30, description="Cutting-plane rounds (search, dense check, add the worst frequency and plant).")
     generations: int = Field(150, ge=10, le=5000, description="Generations of the first global search (later rounds: a third).")
+    restarts: int = Field(3, ge=1, le=20, description="Independent global searches (seeds) in the first round.")
     seed: int = Field(0, ge=0, description="Seed of the global search.")
 
     @model_validator(mode="after")
