@@ -75,7 +75,7 @@ def test_shipped_configs_write_a_self_describing_artefact(runs, name):
         assert spec.to_yaml() == f.attrs["spec_yaml"]
 
 
-def test_plot_writes_the_six_thesis_figures(runs):
+def test_plot_writes_the_thesis_figures(runs):
     code, text, path = runs["qft_table61_published"]
     assert code == 0, text
     for suffix in ("templates", "tracking_time", "bounds", "loop", "closed_loop"):
