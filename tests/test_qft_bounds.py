@@ -143,3 +143,27 @@ def test_interval_family_samples_vertices_edges_and_interior():
     assert np.all(coefficients[:, 1] == 3) and np.all(coefficients[:, 2] == 1)
     vertices = coefficients[family.origin == "vertex"]
     assert len({tuple(v) for v in vertices}) == 2 ** p
+
+
+def test_large_templates_use_their_outer_hull_points_for_tracking():
+    from hydrosize.qft.bounds import tracking_points
+    rng = np.random.default_rng(2)
+    k, a, b = rng.uniform(1, 10, 300), rng.uniform(1, 5, 300), rng.uniform(20, 30, 300)
+    family = family_from_list([[x] for x in k], [np.polymul([1, ai], [1, bi]) for ai, bi in zip(a, b)])
+    template = compute_template(family, [0.5, 5.0])
+    subset = tracking_points(template)
+    ratio = template.ratio()
+    for i, ix in enumerate(subset):
+        assert 3 <= ix.size < 300
+        mag = np.abs(ratio[i])
+        assert {int(np.argmax(mag)), int(np.argmin(mag))} <= set(ix.tolist())
+    tracking = Tracking((1.0,), (1 / 4.0, 1.0), (1.0,), (1 / 100.0, 2 * 0.8 / 10.0, 1.0), 0.1, 10.0)
+    hull = compute_bounds(template, [], tracking, phase_deg=PHASES, tracking_index=subset).per_spec["tracking"]
+    full = compute_bounds(template, [], tracking, phase_deg=PHASES,
+                          tracking_index=[np.arange(300)] * 2).per_spec["tracking"]
+    gains_db = np.arange(-20.0, 80.0, 0.1)
+    for i in range(2):
+        for j in range(PHASES.size):
+            h = inside(hull.low_db[i, j], hull.high_db[i, j], gains_db)
+            f = inside(full.low_db[i, j], full.high_db[i, j], gains_db)
+            assert np.all(f[h])                      # the subset never forbids more than the template

@@ -172,14 +172,6 @@ class Bound:
         outside = np.where(np.isnan(lo), np.inf, outside)
         return outside.min(axis=-1)
 
-    def open_upper_db(self) -> np.ndarray:
-        """The top of the forbidden region at each (k, j): |L_0| must be above it
-        or inside a gap below (nan where nothing is forbidden). Shape (K, J)."""
-        top = np.where(np.isnan(self.high_db), -np.inf, self.high_db)
-        finite = np.where(np.isinf(top), np.nan, top)
-        out = np.nanmax(np.where(np.isnan(finite), -np.inf, finite), axis=-1)
-        return np.where(np.isinf(out), np.nan, out)
-
 
 @dataclass
 class BoundSet:
@@ -374,68 +366,6 @@ def _signed_distance(m, lo, hi):
     return np.where(deepest > -np.inf, -deepest, gap.min(axis=-1))
 
 
-def point_margins_db(template: Template, requirements: Sequence[Requirement], tracking: Optional[Tracking],
-                     loop_response, tracking_slack_fraction: float = 0.0, tracking_index=None) -> dict:
-    """Fast signed margin of a nominal loop from each spec's bound, per design frequency.
-
-    Exact about feasibility (zero or positive iff the loop is outside every
-    plant's forbidden interval); inside, the depth is that of the deepest single
-    plant's interval (a lower bound of the distance to leave the merged bound),
-    which is what a search penalty needs, without the merge's sort. Tracking is
-    scored as 20 log10(delta_dB / spread_dB) over every template point: its sign
-    is exact, its size close to the dB distance from the bound at high loop gain.
-
-    Parameters
-    ----------
-    template : Template
-    requirements : sequence of Requirement
-    tracking : Tracking or None
-    loop_response : ndarray of complex, shape (K,)
-        L_0(jw_k).
-    tracking_slack_fraction : float
-    tracking_index : list of ndarray, optional
-
-    Returns
-    -------
-    dict of str -> ndarray, shape (K,)
-        dB; inf where a spec forbids nothing at that frequency.
-    """
-    K = template.frequency_rad_s.size
-    loop = np.asarray(loop_response)
-    m_db = _to_db(np.abs(loop))[:, None]
-    ratio = template.ratio()
-    r = np.abs(ratio)
-    psi = np.angle(loop)[:, None] + np.angle(ratio)
-    c = np.cos(psi)
-    plant_mag = np.abs(template.response)
-    out = {}
-    for req in requirements:
-        weight = req.weight.magnitude(template.frequency_rad_s)[:, None]
-        A, B, C = _spec_coefficients(req.kind, weight, r, c, plant_mag)
-        lo1, hi1, lo2, hi2 = quadratic_forbidden(A, B, C)
-        lo = _to_db(np.concatenate([lo1, lo2], axis=-1))
-        hi = _to_db(np.concatenate([hi1, hi2], axis=-1))
-        margin = _signed_distance(m_db, lo, hi)
-        out[req.name if req.name not in out else f"{req.name}_{len(out)}"] = np.where(
-            req.applies(template.frequency_rad_s), margin, np.inf)
-    if tracking is not None:
-        on = tracking.applies(template.frequency_rad_s)
-        delta2 = 10 ** (tracking.spread_db(template.frequency_rad_s) * (1 - tracking_slack_fraction) / 10)
-        index = tracking_index if tracking_index is not None else tracking_points(template)
-        # The tracking spread is evaluated directly over every template point:
-        # with spread_dB ~ 1/|L| at high loop gain, 20 log10(delta_dB/spread_dB)
-        # is close to the dB distance of |L_0| from the bound, and its sign is exact.
-        loops = loop[:, None] * ratio
-        t_db = _to_db(np.abs(loops / (1 + loops)))
-        spread = t_db.max(axis=1) - t_db.min(axis=1)
-        delta_db = tracking.spread_db(template.frequency_rad_s) * (1 - tracking_slack_fraction)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            margin = 20 * np.log10(delta_db / np.maximum(spread, 1e-300))
-        margin = np.where(on, margin, np.inf)
-        out["tracking"] = margin
-    return out
-
-
 @numba.njit(cache=True)
 def _distance(m, lo, hi, state):
     # In ratios, not dB (no logs per plant): state[0] is the deepest
@@ -525,7 +455,7 @@ def _margins_kernel(r, theta, m, phase, kinds, w2, on, delta_db, tracking_on, ou
 
 
 class MarginEvaluator:
-    """:func:`point_margins_db` with everything that does not depend on the
+    """Signed margins of a nominal loop from each spec's bound, with everything that does not depend on the
     controller computed once (the search calls it tens of thousands of times).
 
     Parameters
@@ -579,7 +509,16 @@ class MarginEvaluator:
         return result
 
     def margins(self, loop_response) -> dict:
-        """Signed margins (dB) per spec at each design frequency, as :func:`point_margins_db`."""
+        """Signed margins (dB) per spec at each design frequency (numpy reference).
+
+        Exact about feasibility (zero or positive iff the loop is outside every
+        plant's forbidden interval); inside, the depth is that of the deepest
+        single plant's interval (a lower bound of the distance to leave the
+        merged bound), which is what a search penalty needs, without the merge's
+        sort. Tracking is scored as 20 log10(delta_dB / spread_dB) over every
+        template point: its sign is exact, its size close to the dB distance
+        from the bound at high loop gain.
+        """
         loop = np.asarray(loop_response)
         m_db = _to_db(np.abs(loop))[:, None]
         r = self.r
