@@ -20,6 +20,7 @@ from pydantic import (AfterValidator, BaseModel, ConfigDict, Field, ValidationEr
                       model_validator)
 
 from hydrosize.errors import SpecError
+from hydrosize.qft.spec import QftSpec
 
 SCHEMA_VERSION = 1
 
@@ -695,6 +696,7 @@ class CaseSpec(_Section):
     output: OutputSpec = Field(default_factory=OutputSpec)
     optimize: Optional[OptimizeSpec] = Field(None, description="Valve sizing by RMS-jerk minimisation (hydrosize optimize).")
     identify: Optional[IdentifySpec] = Field(None, description="Chirp identification of the plant family (hydrosize identify).")
+    qft: Optional[QftSpec] = Field(None, description="QFT controller design (hydrosize qft-design, docs/qft.md).")
     closed_loop: Optional[ClosedLoopSpec] = Field(None, description="The controller on the nonlinear circuit (hydrosize closed-loop).")
 
     @property
