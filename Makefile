@@ -1,11 +1,11 @@
 # Two commands do all set-up on a fresh machine with only python3:
-#   make demo   create .venv, install hydrosize, simulate a shipped case
+#   make demo   create .venv, install hydrosize, run the whole pipeline on a shipped case
 #   make test   the test suite (what CI runs)
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-DEMO_SPEC ?= configs/cbv_high_load.yaml
+DEMO_SPEC ?= configs/demo.yaml
 
 .PHONY: install demo test bench bench-optimize pipeline clean
 
@@ -18,7 +18,7 @@ $(STAMP): pyproject.toml
 install: $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/hydrosize simulate $(DEMO_SPEC) --plot
+	$(BIN)/hydrosize pipeline $(DEMO_SPEC) --plot
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -293,8 +293,13 @@ def write_closed_loop(path, result, spec_yaml: str, extra_attrs=None) -> Path:
                                       ("prefilter", result.prefilter, result.sos_prefilter)):
                 g = f.create_group(name)
                 g.attrs["gain"] = system.gain
-                g.create_dataset("zeros_rad_s", data=system.zeros).attrs["units"] = "rad/s (s-plane roots)"
-                g.create_dataset("poles_rad_s", data=system.poles).attrs["units"] = "rad/s (s-plane roots)"
+                g.attrs["integrators"] = system.integrators
+                g.attrs["form"] = "gain prod(s/z+1) prod(s^2/wn^2+2 zeta s/wn+1) / (s^i prod(s/p+1) ...)"
+                for key in ("zeros_rad_s", "poles_rad_s"):
+                    g.create_dataset(key, data=np.array(getattr(system, key), float)).attrs["units"] = "rad/s"
+                for key in ("complex_zeros", "complex_poles"):
+                    data = np.array(getattr(system, key), float).reshape(-1, 2)
+                    g.create_dataset(key, data=data).attrs["units"] = "[rad/s, 1]: omega_n, zeta"
                 g.create_dataset("sos", data=sos).attrs["units"] = "scipy second-order sections at sample_rate_hz"
             runs = f.create_group("runs")
             for run in result.runs:

@@ -385,6 +385,7 @@ def closed_loop_command(
     out: Optional[Path] = typer.Option(None, "--out", help="Artefact path; default runs/<spec stem>/closed_loop.h5."),
     plot: bool = typer.Option(False, "--plot", help="Also write the figure beside the artefact."),
     workers: Optional[int] = typer.Option(None, "--workers", help="Worker processes (-1: every core); default the spec's."),
+    qft: Optional[Path] = typer.Option(None, "--qft", help="Take C(s) and F(s) from this qft.h5."),
 ):
     """Run the sampled controller and prefilter on the nonlinear circuit:
     every reference step at every load, with step-response metrics."""
@@ -397,9 +398,9 @@ def closed_loop_command(
         if case.spec.closed_loop is None:
             raise UserError(f"{spec}: no closed_loop section; add one (see docs/closed-loop.md)")
         _check_workers(workers)
+        result = run_closed_loop(case, workers=workers, qft_path=qft)
     except UserError as error:
         _fail(error)
-    result = run_closed_loop(case, workers=workers)
     path = out or case.output_dir() / "closed_loop.h5"
     write_closed_loop(path, result, case.spec.to_yaml())
     typer.echo(f"wrote {path}")
@@ -428,9 +429,11 @@ def pipeline(
     spec: Path = typer.Argument(..., help="Case spec (YAML) with the sections of the stages to run."),
     stages: Optional[str] = typer.Option(None, "--stages", help="Comma-separated subset, e.g. optimize,closed-loop."),
     force: bool = typer.Option(False, "--force", help="Rerun every stage, even those up to date."),
+    plot: bool = typer.Option(False, "--plot", help="Write each stage's figures beside its artefact."),
 ):
-    """Run the chain optimize -> closed-loop on one case into runs/<case>/,
-    skipping every stage whose spec sections and input artefacts are unchanged."""
+    """Run the chain optimize -> identify -> qft-design -> closed-loop on one
+    case into runs/<case>/, skipping every stage whose spec sections and
+    input artefacts are unchanged; each stage takes the previous one's artefact."""
     from hydrosize.pipeline import ORDER, run_pipeline
     from hydrosize.specs import load_case
 
@@ -442,7 +445,7 @@ def pipeline(
             unknown = [s for s in chosen if s not in ORDER]
             if unknown:
                 raise UserError(f"--stages: unknown stage {unknown[0]!r}; stages: {', '.join(ORDER)}")
-        result = run_pipeline(case, chosen, force,
+        result = run_pipeline(case, chosen, force, plot=plot,
                               report=lambda o: typer.echo(f"{o.stage:12s} {o.action:8s} {o.artefact}  {o.detail}"))
     except UserError as error:
         _fail(error)

@@ -23,11 +23,13 @@ from hydrosize.specs import CaseSpec, LoadedCase
 STAGE_SECTIONS = {
     "optimize": ("circuit", "load", "initial", "signal", "solver", "metrics", "optimize"),
     "identify": ("circuit", "load", "initial", "solver", "metrics", "identify"),
+    "qft-design": ("qft",),
     "closed-loop": ("circuit", "initial", "solver", "metrics", "closed_loop"),
 }
-ARTEFACTS = {"optimize": "optimize.h5", "identify": "identify.h5", "closed-loop": "closed_loop.h5"}
-ORDER = ("optimize", "identify", "closed-loop")
-SECTION = {"optimize": "optimize", "identify": "identify", "closed-loop": "closed_loop"}
+ARTEFACTS = {"optimize": "optimize.h5", "identify": "identify.h5", "qft-design": "qft.h5",
+             "closed-loop": "closed_loop.h5"}
+ORDER = ("optimize", "identify", "qft-design", "closed-loop")
+SECTION = {"optimize": "optimize", "identify": "identify", "qft-design": "qft", "closed-loop": "closed_loop"}
 
 
 def sections_sha256(spec: CaseSpec, sections) -> str:
@@ -98,7 +100,7 @@ def _optimised_case(spec: CaseSpec, folder: Path) -> CaseSpec:
     return spec.model_copy(update={"circuit": load_case(optimised).spec.circuit})
 
 
-def _run_optimize(case: LoadedCase, folder: Path, attrs: dict):
+def _run_optimize(case: LoadedCase, folder: Path, attrs: dict, plot: bool):
     from hydrosize.artefacts import atomic_path, write_optimization
     from hydrosize.optimize.sizing import size_valves
     sized = size_valves(case)
@@ -107,34 +109,63 @@ def _run_optimize(case: LoadedCase, folder: Path, attrs: dict):
     path = write_optimization(folder / "optimize.h5", sized, case.spec.to_yaml(), attrs)
     with atomic_path(folder / "optimised.yaml") as tmp:
         tmp.write_text(sized.optimised_spec.to_yaml())
+    if plot:
+        from hydrosize.plots import plot_optimization
+        plot_optimization(path, path.with_suffix(""))
     return path, f"RMS jerk {sized.baseline_objective:.4g} -> {sized.result.fun:.4g} m/s^3"
 
 
-def _run_closed_loop(case: LoadedCase, folder: Path, attrs: dict):
+def _run_qft(case: LoadedCase, folder: Path, attrs: dict, plot: bool):
+    from hydrosize.qft.artefact import write_qft
+    from hydrosize.qft.design import run_qft
+    qft = case.spec.qft
+    if (folder / "identify.h5").is_file():
+        # The pipeline's own identification is the family.
+        qft = qft.model_copy(update={"family": None, "family_from": str((folder / "identify.h5").resolve())})
+    result = run_qft(qft, case.base_dir)
+    path = write_qft(folder / "qft.h5", result, case.spec.to_yaml(), attrs)
+    if plot:
+        from hydrosize.qft.plots import plot_qft
+        plot_qft(result, folder, stem="qft")
+    m = result.analysis.metrics
+    return path, (f"all specs met: {result.analysis.all_specs_met}; high-frequency gain {m.hf_gain_db:.1f} dB, "
+                  f"crossover {m.crossover_rad_s:.3g} rad/s")
+
+
+def _run_closed_loop(case: LoadedCase, folder: Path, attrs: dict, plot: bool):
     from hydrosize.artefacts import write_closed_loop
     from hydrosize.closedloop.run import run_closed_loop
     spec = _optimised_case(case.spec, folder)
-    result = run_closed_loop(spec)
+    qft = folder / "qft.h5"
+    result = run_closed_loop(LoadedCase(spec, case.path), qft_path=qft if qft.is_file() else None)
     path = write_closed_loop(folder / "closed_loop.h5", result, spec.to_yaml(), attrs)
+    if plot:
+        from hydrosize.plots import plot_closed_loop
+        plot_closed_loop(result, path.with_suffix(".png"), title=f"{case.name}: closed loop")
     settled = sum(1 for row in result.table() if row["status"] == "ok" and row["settling_time_s"] == row["settling_time_s"])
     return path, f"{settled} of {len(result.runs)} runs settled"
 
 
-def _run_identify(case: LoadedCase, folder: Path, attrs: dict):
+def _run_identify(case: LoadedCase, folder: Path, attrs: dict, plot: bool):
     from hydrosize.artefacts import write_identification
     from hydrosize.identify.pipeline import identify
     spec = _optimised_case(case.spec, folder)
     result = identify(LoadedCase(spec, case.path))
     path = write_identification(folder / "identify.h5", result, spec.to_yaml(), attrs)
+    if plot:
+        from hydrosize.plots import plot_identification
+        plot_identification(result, path.with_suffix(""))
     flagged = sum(1 for c in result.cases if c.flags)
     return path, f"{len(result.cases)} cases, {flagged} flagged"
 
 
-RUNNERS = {"optimize": _run_optimize, "identify": _run_identify, "closed-loop": _run_closed_loop}
-INPUTS = {"optimize": (), "identify": ("optimize",), "closed-loop": ("optimize",)}
+RUNNERS = {"optimize": _run_optimize, "identify": _run_identify, "qft-design": _run_qft,
+           "closed-loop": _run_closed_loop}
+INPUTS = {"optimize": (), "identify": ("optimize",), "qft-design": ("identify",),
+          "closed-loop": ("optimize", "qft-design")}
 
 
-def run_pipeline(case: LoadedCase, stages=None, force: bool = False, report=None) -> PipelineResult:
+def run_pipeline(case: LoadedCase, stages=None, force: bool = False, report=None, plot: bool = False) -> PipelineResult:
     """Run the stages the case has sections for, skipping the up-to-date ones.
 
     Parameters
@@ -148,6 +179,8 @@ def run_pipeline(case: LoadedCase, stages=None, force: bool = False, report=None
         Rerun even the up-to-date stages.
     report : callable, optional
         ``report(StageOutcome)`` as each stage finishes or is skipped.
+    plot : bool
+        Write each stage's figures beside its artefact (stages that run).
 
     Returns
     -------
@@ -175,7 +208,7 @@ def run_pipeline(case: LoadedCase, stages=None, force: bool = False, report=None
         if not force and recorded(artefact) == (sections_hash, inputs):
             outcome = StageOutcome(stage, "skipped", artefact, "up to date")
         else:
-            path, detail = RUNNERS[stage](case, folder, stamp(sections_hash, inputs))
+            path, detail = RUNNERS[stage](case, folder, stamp(sections_hash, inputs), plot)
             outcome = StageOutcome(stage, "ran", path, detail)
         result.outcomes.append(outcome)
         if report is not None:

@@ -627,7 +627,7 @@ class TransferFunctionSpec(_Section):
         return self
 
     def system(self):
-        """The continuous transfer function (:class:`hydrosize.closedloop.controller.ContinuousZpk`)."""
+        """The continuous transfer function (:class:`hydrosize.qft.zpk.Zpk`)."""
         from hydrosize.closedloop.controller import from_spec
         return from_spec(self.gain, self.zeros_rad_s, self.poles_rad_s, self.integrators, self.form,
                          self.complex_zeros, self.complex_poles)
@@ -646,8 +646,13 @@ def _thesis_tracking_upper():
 class ClosedLoopSpec(_Section):
     """The controller and prefilter on the nonlinear circuit (sections 6.3, 6.6)."""
 
-    controller: Optional[TransferFunctionSpec] = Field(None, description="C(s), V per m/s of error.")
+    controller: Optional[TransferFunctionSpec] = Field(
+        None, description="C(s), V per m/s of error. Without it (and without qft_artefact) the controller comes "
+                          "from --qft or, in the pipeline, from the qft-design stage.")
     prefilter: Optional[TransferFunctionSpec] = Field(None, description="F(s) on the reference; default 1.")
+    qft_artefact: Optional[str] = Field(
+        None, description="Take C(s) and F(s) from this qft.h5 (hydrosize qft-design), relative to the spec's "
+                          "folder, instead of controller/prefilter.")
     sample_rate_hz: float = Field(1000.0, gt=0, le=1e5, description="Controller sample rate, Hz.")
     discretisation: Literal["tustin", "zoh"] = Field("tustin", description="How C(s) and F(s) become C(z), F(z).")
     prewarp_rad_s: Optional[float] = Field(None, gt=0, description="Tustin's match frequency, rad/s; default none.")
@@ -672,8 +677,8 @@ class ClosedLoopSpec(_Section):
 
     @model_validator(mode="after")
     def _checks(self):
-        if self.controller is None:
-            raise ValueError("closed_loop.controller: give the controller (gain, zeros_rad_s, poles_rad_s)")
+        if self.qft_artefact is not None and (self.controller is not None or self.prefilter is not None):
+            raise ValueError("closed_loop: give either qft_artefact or controller/prefilter, not both")
         if any(r == 0 for r in self.references_m_s):
             raise ValueError("closed_loop.references_m_s: every reference step must be non-zero")
         if self.step_time_s >= self.duration_s:

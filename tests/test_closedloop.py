@@ -9,7 +9,7 @@ from typer.testing import CliRunner
 
 from conftest import CONFIGS
 from hydrosize.cli import app
-from hydrosize.closedloop.controller import discretise, from_spec
+from hydrosize.closedloop.controller import discretise, from_spec, roots_and_gain
 from hydrosize.closedloop.kernel import controller_step, sos_step
 from hydrosize.closedloop.metrics import step_metrics
 from hydrosize.closedloop.run import run_closed_loop
@@ -38,7 +38,9 @@ def test_thesis_forms_give_the_published_gains():
     f2 = from_spec(0.047594, [44.66, 47.82], [7.495, 13.56], form="zpk")
     assert abs(f2.response([0.0])[0]) == pytest.approx(0.047594 * 44.66 * 47.82 / (7.495 * 13.56))
     pair = from_spec(1.0, complex_poles=[(5.0, 0.2)])
-    assert np.allclose(sorted(np.abs(pair.poles)), [5.0, 5.0]) and abs(pair.response([0.0])[0]) == pytest.approx(1)
+    assert np.allclose(np.abs(pair.roots()[1]), [5.0, 5.0]) and abs(pair.response([0.0])[0]) == pytest.approx(1)
+    pair_zpk = from_spec(25.0, complex_poles=[(5.0, 0.2)], form="zpk")  # 25/(s² + 2 s + 25)
+    assert np.allclose(pair_zpk.response([3.0]), 25.0 / (-9 + 6j + 25))
     pi = from_spec(**PI)
     assert abs(pi.response([1e3])[0]) == pytest.approx(30.0, rel=1e-3)  # 300 (s/10 + 1)/s -> 30 at high frequency
 
@@ -57,7 +59,7 @@ def test_zoh_is_step_invariant():
     sample_s = 1e-3
     sos = discretise(system, sample_s, "zoh")
     t = np.arange(200) * sample_s
-    _, continuous = signal.step(signal.ZerosPolesGain(system.zeros, system.poles, system.gain), T=t)
+    _, continuous = signal.step(signal.ZerosPolesGain(*roots_and_gain(system)), T=t)
     discrete = signal.sosfilt(sos, np.ones(t.size))
     # The ZOH equivalent reproduces the step response at the samples, one sample late.
     assert np.allclose(discrete[1:], continuous[1:], rtol=1e-6, atol=1e-6 * abs(continuous).max())

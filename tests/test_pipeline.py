@@ -23,8 +23,11 @@ identify:
   asymmetric: null
   chirp: {{duration_s: 20, omega_min_rad_s: 1.0}}
   workers: 1
+qft:
+  family_from: unused.h5
+  controller: {{mode: given, gain: {qft_gain}, zeros_rad_s: [10], integrators: 1}}
+  prefilter: {{mode: given, gain: 1}}
 closed_loop:
-  controller: {{gain: 300, zeros_rad_s: [10], integrators: 1}}
   loads_kg: [0]
   references_m_s: [{reference}]
   duration_s: 0.6
@@ -36,32 +39,43 @@ def _run(spec):
     result = runner.invoke(app, ["pipeline", str(spec)])
     assert result.exit_code == 0, result.output
     return {line.split()[0]: line.split()[1] for line in result.output.splitlines() if line.split()[0] in
-            ("optimize", "identify", "closed-loop")}
+            ("optimize", "identify", "qft-design", "closed-loop")}
 
 
 def test_a_second_run_does_nothing_and_edits_rerun_only_what_depends_on_them(tmp_path):
     spec = tmp_path / "tiny.yaml"
     out = tmp_path / "runs"
-    spec.write_text(CASE.format(out=out, evals=6, reference=0.03, amplitude=2.68))
-    assert _run(spec) == {"optimize": "ran", "identify": "ran", "closed-loop": "ran"}
+    def write(evals=6, reference=0.03, amplitude=2.68, qft_gain=300):
+        spec.write_text(CASE.format(out=out, evals=evals, reference=reference, amplitude=amplitude,
+                                    qft_gain=qft_gain))
+
+    everything = {"optimize": "ran", "identify": "ran", "qft-design": "ran", "closed-loop": "ran"}
+    nothing = {stage: "skipped" for stage in everything}
+    write()
+    assert _run(spec) == everything
     assert (out / "optimize.h5").is_file() and (out / "optimised.yaml").is_file()
-    assert _run(spec) == {"optimize": "skipped", "identify": "skipped", "closed-loop": "skipped"}
+    assert _run(spec) == nothing
     # The closed loop reads the optimised circuit.
     with h5py.File(out / "closed_loop.h5") as f:
         with h5py.File(out / "optimize.h5") as g:
             best = g["parameters/best"][0]
         assert f"pilot_ratio: {best}" in f.attrs["spec_yaml"]
-    spec.write_text(CASE.format(out=out, evals=6, reference=-0.03, amplitude=2.68))  # closed_loop only
-    assert _run(spec) == {"optimize": "skipped", "identify": "skipped", "closed-loop": "ran"}
-    spec.write_text(CASE.format(out=out, evals=6, reference=-0.03, amplitude=1.18))  # identify only
-    assert _run(spec) == {"optimize": "skipped", "identify": "ran", "closed-loop": "skipped"}
-    spec.write_text(CASE.format(out=out, evals=8, reference=-0.03, amplitude=1.18))  # the optimize section
-    assert _run(spec) == {"optimize": "ran", "identify": "ran", "closed-loop": "ran"}
-    assert _run(spec) == {"optimize": "skipped", "identify": "skipped", "closed-loop": "skipped"}
+    # The closed loop runs the pipeline's qft.h5 design.
+    with h5py.File(out / "closed_loop.h5") as f:
+        assert f["controller"].attrs["gain"] == 300 and f["controller"].attrs["integrators"] == 1
+    write(reference=-0.03)  # the closed_loop section only
+    assert _run(spec) == {**nothing, "closed-loop": "ran"}
+    write(reference=-0.03, qft_gain=250)  # the qft section: the design and the loop after it
+    assert _run(spec) == {**nothing, "qft-design": "ran", "closed-loop": "ran"}
+    write(reference=-0.03, qft_gain=250, amplitude=1.18)  # identify: and everything after it
+    assert _run(spec) == {**nothing, "identify": "ran", "qft-design": "ran", "closed-loop": "ran"}
+    write(evals=8, reference=-0.03, qft_gain=250, amplitude=1.18)  # the optimize section
+    assert _run(spec) == everything
+    assert _run(spec) == nothing
 
 
 def test_unknown_stage_exits_2(tmp_path):
     spec = tmp_path / "tiny.yaml"
-    spec.write_text(CASE.format(out=tmp_path / "runs", evals=6, reference=0.03, amplitude=2.68))
+    spec.write_text(CASE.format(out=tmp_path / "runs", evals=6, reference=0.03, amplitude=2.68, qft_gain=300))
     result = runner.invoke(app, ["pipeline", str(spec), "--stages", "optimise"])
     assert result.exit_code == 2 and "unknown stage 'optimise'" in result.output

@@ -1,5 +1,6 @@
-"""Controllers and prefilters: from their spec forms to continuous transfer
-functions and to discrete second-order sections.
+"""Controllers and prefilters for the closed loop: from their spec forms to
+the one transfer-function type of the package (:class:`hydrosize.qft.zpk.Zpk`)
+and to discrete second-order sections.
 
 The thesis writes its designs as ``k Π(s/z + 1) / Π(s/p + 1)`` (the
 controllers, eqs. 6.18 and 6.70) and ``k Π(s + z) / Π(s + p)`` (the
@@ -8,47 +9,15 @@ rad/s for the roots at ``s = -z`` and ``s = -p``.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from hydrosize.qft.zpk import Zpk
 
-@dataclass
-class ContinuousZpk:
-    """Zeros, poles (rad/s, as roots in the s-plane) and gain of ``k Π(s - z)/Π(s - p)``."""
-
-    zeros: np.ndarray
-    poles: np.ndarray
-    gain: float
-
-    def response(self, omega_rad_s) -> np.ndarray:
-        """Frequency response at ``omega_rad_s``."""
-        s = 1j * np.asarray(omega_rad_s, dtype=float)
-        value = np.full(s.shape, self.gain, dtype=complex)
-        for z in self.zeros:
-            value *= s - z
-        for p in self.poles:
-            value /= s - p
-        return value
-
-    def to_control(self):
-        """As a ``control.TransferFunction``."""
-        import control
-        num = np.real_if_close(self.gain * np.poly(self.zeros)) if self.zeros.size else np.array([self.gain])
-        den = np.real_if_close(np.poly(self.poles)) if self.poles.size else np.array([1.0])
-        return control.tf(np.real(num), np.real(den))
-
-
-def _pair(omega_n, zeta):
-    root = complex(-zeta * omega_n, omega_n * np.sqrt(complex(1.0 - zeta ** 2)).real)
-    if zeta >= 1.0:  # two real roots
-        d = omega_n * np.sqrt(zeta ** 2 - 1.0)
-        return [-zeta * omega_n + d, -zeta * omega_n - d]
-    return [root, root.conjugate()]
+UNITY = Zpk(1.0)
 
 
 def from_spec(gain, zeros_rad_s=(), poles_rad_s=(), integrators=0, form="time_constant",
-              complex_zeros=(), complex_poles=()) -> ContinuousZpk:
+              complex_zeros=(), complex_poles=()) -> Zpk:
     """The transfer function of a spec's gain, zeros and poles.
 
     Parameters
@@ -67,29 +36,32 @@ def from_spec(gain, zeros_rad_s=(), poles_rad_s=(), integrators=0, form="time_co
 
     Returns
     -------
-    ContinuousZpk
+    Zpk
     """
-    zeros = [-float(z) for z in zeros_rad_s]
-    poles = [-float(p) for p in poles_rad_s] + [0.0] * int(integrators)
     k = float(gain)
-    if form == "time_constant":
-        # (s/z + 1) = (s + z)/z and (s²/ω² + 2ζs/ω + 1) = (s² + 2ζωs + ω²)/ω²
-        k *= np.prod([1.0 / float(z) for z in zeros_rad_s]) / np.prod([1.0 / float(p) for p in poles_rad_s])
-        k *= np.prod([1.0 / w ** 2 for w, _ in complex_zeros]) / np.prod([1.0 / w ** 2 for w, _ in complex_poles])
-    for omega_n, zeta in complex_zeros:
-        zeros += _pair(omega_n, zeta)
-    for omega_n, zeta in complex_poles:
-        poles += _pair(omega_n, zeta)
-    return ContinuousZpk(np.array(zeros, dtype=complex if any(isinstance(z, complex) for z in zeros) else float),
-                         np.array(poles, dtype=complex if any(isinstance(p, complex) for p in poles) else float), k)
+    if form == "zpk":
+        # (s + z) = z (s/z + 1) and (s² + 2ζωs + ω²) = ω² (s²/ω² + 2ζs/ω + 1)
+        k *= np.prod(zeros_rad_s) / np.prod(poles_rad_s)
+        k *= np.prod([w ** 2 for w, _ in complex_zeros]) / np.prod([w ** 2 for w, _ in complex_poles])
+    return Zpk(k, tuple(map(float, zeros_rad_s)), tuple(map(float, poles_rad_s)),
+               tuple(map(tuple, complex_zeros)), tuple(map(tuple, complex_poles)), int(integrators))
 
 
-def discretise(system: ContinuousZpk, sample_s: float, method="tustin", prewarp_rad_s=None) -> np.ndarray:
+def roots_and_gain(system: Zpk):
+    """``(zeros, poles, k)`` of ``k Π(s - z)/Π(s - p)``: s-plane roots, rad/s."""
+    num, den = system.num_den()
+    return np.roots(num), np.roots(den), float(num[0] / den[0])
+
+
+def discretise(system: Zpk, sample_s: float, method="tustin", prewarp_rad_s=None) -> np.ndarray:
     """Second-order sections of the discrete system, scipy's ``(n, 6)`` layout.
+
+    Works on the roots (not the polynomials), which keeps high-gain designs
+    with decades between their corners well conditioned.
 
     Parameters
     ----------
-    system : ContinuousZpk
+    system : Zpk
         The continuous system.
     sample_s : float
         Sample time, s.
@@ -104,12 +76,13 @@ def discretise(system: ContinuousZpk, sample_s: float, method="tustin", prewarp_
     """
     from scipy import signal
 
+    zeros, poles, k = roots_and_gain(system)
     if method == "tustin":
         fs = 1.0 / sample_s
         if prewarp_rad_s:
             fs = prewarp_rad_s / (2.0 * np.tan(prewarp_rad_s * sample_s / 2.0))
-        z, p, k = signal.bilinear_zpk(system.zeros, system.poles, system.gain, fs)
+        z, p, kd = signal.bilinear_zpk(zeros, poles, k, fs)
     else:
-        z, p, k, _ = signal.cont2discrete((system.zeros, system.poles, system.gain), sample_s, method="zoh")
+        z, p, kd, _ = signal.cont2discrete((zeros, poles, k), sample_s, method="zoh")
         z, p = np.atleast_1d(np.squeeze(z)), np.atleast_1d(np.squeeze(p))
-    return signal.zpk2sos(z, p, float(np.real(k)))
+    return signal.zpk2sos(z, p, float(np.real(kd)))

@@ -15,7 +15,8 @@ import numpy as np
 
 from hydrosize.circuits import layout as L
 from hydrosize.circuits.parameters import STATE_NAMES, initial_state, parameter_vector
-from hydrosize.closedloop.controller import ContinuousZpk, discretise
+from hydrosize.closedloop.controller import UNITY, discretise, roots_and_gain
+from hydrosize.qft.zpk import Zpk
 from hydrosize.closedloop.kernel import closed_loop
 from hydrosize.closedloop.metrics import step_metrics
 from hydrosize.sim import metrics as sim_metrics
@@ -62,8 +63,8 @@ class ClosedLoopResult:
     """Every run, the controller and prefilter (continuous and discrete)."""
 
     runs: list
-    controller: ContinuousZpk
-    prefilter: ContinuousZpk
+    controller: Zpk
+    prefilter: Zpk
     sos_controller: np.ndarray
     sos_prefilter: np.ndarray
     sample_rate_hz: float
@@ -82,8 +83,7 @@ def _envelope(system, t, step_time_s, size):
     after = t >= step_time_s
     values = np.zeros_like(t)
     if after.sum() > 1:
-        _, response = signal.step(signal.ZerosPolesGain(system.zeros, system.poles, system.gain),
-                                  T=t[after] - t[after][0])
+        _, response = signal.step(signal.ZerosPolesGain(*roots_and_gain(system)), T=t[after] - t[after][0])
         values[after] = response
     return size * values
 
@@ -116,7 +116,33 @@ def _run_one(task):
         jerk=jerk, lower=None, upper=None, status="ok" if status == STATUS_OK else "diverged", message=message)
 
 
-def run_closed_loop(case, workers=None, executor=None) -> ClosedLoopResult:
+def controller_and_prefilter(section, base_dir=None, qft_path=None):
+    """C(s) and F(s) of a ``closed_loop`` section: given inline, or read
+    from a ``qft.h5`` (``qft_path`` overrides the section's ``qft_artefact``).
+
+    Returns
+    -------
+    controller, prefilter : Zpk
+    """
+    from pathlib import Path
+
+    path = qft_path or section.qft_artefact
+    if path is not None:
+        from hydrosize.qft.artefact import read_qft
+        path = Path(path)
+        if not path.is_absolute() and base_dir is not None and qft_path is None:
+            path = Path(base_dir) / path
+        design = read_qft(path)
+        return design.controller, design.prefilter
+    if section.controller is None:
+        from hydrosize.errors import UserError
+        raise UserError("closed_loop: no controller; give closed_loop.controller or closed_loop.qft_artefact, "
+                        "or pass --qft PATH (the pipeline passes its qft.h5)")
+    prefilter = section.prefilter.system() if section.prefilter else UNITY
+    return section.controller.system(), prefilter
+
+
+def run_closed_loop(case, workers=None, executor=None, qft_path=None) -> ClosedLoopResult:
     """Run every (load, reference step) of a case's ``closed_loop`` section.
 
     Parameters
@@ -127,6 +153,8 @@ def run_closed_loop(case, workers=None, executor=None) -> ClosedLoopResult:
         Override the section's ``workers``.
     executor : executor, optional
         Use this executor (e.g. a Dask one) instead of local processes.
+    qft_path : path-like, optional
+        Take C(s), F(s) from this ``qft.h5`` (overrides the section).
 
     Returns
     -------
@@ -137,14 +165,13 @@ def run_closed_loop(case, workers=None, executor=None) -> ClosedLoopResult:
     from hydrosize.executors import make_executor
 
     spec = case.spec if isinstance(case, LoadedCase) else case
+    base_dir = case.base_dir if isinstance(case, LoadedCase) else None
     assert isinstance(spec, CaseSpec) and spec.closed_loop is not None
     section = spec.closed_loop
     sample_s = 1.0 / section.sample_rate_hz
-    controller = section.controller.system()
-    prefilter = section.prefilter.system() if section.prefilter else ContinuousZpk(np.array([]), np.array([]), 1.0)
+    controller, prefilter = controller_and_prefilter(section, base_dir, qft_path)
     sos_c = discretise(controller, sample_s, section.discretisation, section.prewarp_rad_s)
-    sos_f = discretise(prefilter, sample_s, section.discretisation, section.prewarp_rad_s) \
-        if section.prefilter else np.array([[1.0, 0, 0, 1.0, 0, 0]])
+    sos_f = discretise(prefilter, sample_s, section.discretisation, section.prewarp_rad_s)
     dead_zone = section.dead_zone_compensation_v
     if dead_zone is None:
         dead_zone = spec.circuit.pump.input_dead_band_v

@@ -109,7 +109,7 @@ def _write_table(group, rows):
     _put(t, "worst_plant", np.array([r.worst_plant for r in rows], dtype=int), "-")
 
 
-def write_qft(path, result, spec_yaml: str) -> Path:
+def write_qft(path, result, spec_yaml: str, extra_attrs=None) -> Path:
     """Write the ``kind='qft_design'`` artefact atomically.
 
     Parameters
@@ -118,6 +118,8 @@ def write_qft(path, result, spec_yaml: str) -> Path:
     result : QftResult
     spec_yaml : str
         The resolved case spec.
+    extra_attrs : dict, optional
+        More root attributes (the pipeline's hashes).
 
     Returns
     -------
@@ -128,6 +130,7 @@ def write_qft(path, result, spec_yaml: str) -> Path:
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as f:
             f.attrs.update(provenance(KIND, spec_yaml))
+            f.attrs.update(extra_attrs or {})
             f.attrs["all_specs_met"] = a.all_specs_met
             f.attrs["wall_time_s"] = result.wall_time_s
             specs = f.create_group("specs")
