@@ -19,6 +19,7 @@ install: $(STAMP)
 
 demo: $(STAMP)
 	$(BIN)/hydrosize pipeline $(DEMO_SPEC) --plot
+	$(BIN)/hydrosize report $(DEMO_SPEC)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
@@ -26,7 +27,8 @@ test: $(STAMP)
 # make pipeline CASE=configs/cbv_high_load.yaml: the whole chain, rerun incrementally.
 CASE ?= configs/cbv_high_load.yaml
 pipeline: $(STAMP)
-	$(BIN)/hydrosize pipeline $(CASE)
+	$(BIN)/hydrosize pipeline $(CASE) --plot
+	$(BIN)/hydrosize report $(CASE)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_simulate.py

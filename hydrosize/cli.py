@@ -497,6 +497,20 @@ def qft_design(
 
 
 @app.command()
+def report(spec: Path = typer.Argument(..., help="Case spec (YAML) whose artefacts to report on.")):
+    """Write runs/<case>/report.md: every stage's key numbers and figures."""
+    from hydrosize.report import write_report
+    from hydrosize.specs import load_case
+
+    try:
+        case = load_case(spec)
+        path = write_report(case.output_dir(), case.name)
+    except UserError as error:
+        _fail(error)
+    typer.echo(f"wrote {path}")
+
+
+@app.command()
 def validate(spec: Path = typer.Argument(..., help="Case spec (YAML).")):
     """Check a spec and print it resolved, with every default filled in."""
     from hydrosize.specs import load_case

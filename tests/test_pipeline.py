@@ -79,3 +79,22 @@ def test_unknown_stage_exits_2(tmp_path):
     spec.write_text(CASE.format(out=tmp_path / "runs", evals=6, reference=0.03, amplitude=2.68, qft_gain=300))
     result = runner.invoke(app, ["pipeline", str(spec), "--stages", "optimise"])
     assert result.exit_code == 2 and "unknown stage 'optimise'" in result.output
+
+
+def test_report_summarises_every_stage_that_ran(tmp_path):
+    spec = tmp_path / "tiny.yaml"
+    out = tmp_path / "runs"
+    spec.write_text(CASE.format(out=out, evals=6, reference=0.03, amplitude=2.68, qft_gain=300))
+    assert runner.invoke(app, ["pipeline", str(spec)]).exit_code == 0
+    (out / "identify.h5").unlink()
+    result = runner.invoke(app, ["report", str(spec)])
+    assert result.exit_code == 0, result.output
+    text = (out / "report.md").read_text()
+    assert "## Valve sizing (optimize)" in text and "## QFT design" in text and "## Closed loop" in text
+    assert "## Identification" not in text  # its artefact is gone
+    with h5py.File(out / "optimize.h5") as f:
+        assert f"{f.attrs['best_objective']:.4g} m/s³" in text
+    empty = tmp_path / "empty.yaml"
+    empty.write_text(f"circuit: {{configuration: 1}}\noutput: {{directory: {tmp_path / 'none'}}}\n")
+    result = runner.invoke(app, ["report", str(empty)])
+    assert result.exit_code == 2 and "no artefacts to report on" in result.output
