@@ -29,7 +29,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--workers", type=int, default=-1, help="worker processes (-1: every core)")
     args = parser.parse_args()
-    tables = yaml.safe_load((ROOT.parent / "shared" / "reference" / "thesis-tables.yaml").read_text())
+    tables = yaml.safe_load((ROOT / "tests" / "data" / "thesis-tables.yaml").read_text())
     tables = tables["identified_family"]
     print(f"cores available: {available_cores()}, workers: {args.workers}, load average: "
           f"{', '.join(f'{x:.1f}' for x in os.getloadavg())}")

@@ -67,8 +67,8 @@ def run_methods(problem, budget, seed=0):
     record("PSO", lambda f: minimize(f, list(zip(zeros, ones)), method="pso", seed=seed, max_evals=budget,
                                      patience=30))
     record("scipy differential_evolution",
-           lambda f: differential_evolution(f, Bounds(zeros, ones), maxfun=budget, seed=seed, polish=False,
-                                            popsize=10, tol=0, maxiter=10_000))
+           lambda f: differential_evolution(f, Bounds(zeros, ones), seed=seed, polish=False, popsize=10, tol=0,
+                                            maxiter=budget // (10 * lower.size)))
     record("scipy dual_annealing",
            lambda f: dual_annealing(f, list(zip(zeros, ones)), maxfun=budget, seed=seed, x0=centre))
     record("scipy Nelder-Mead (bounded)",
@@ -104,6 +104,7 @@ def main():
     parser.add_argument("--budget", type=int, default=2000)
     parser.add_argument("--skip-full", action="store_true")
     parser.add_argument("--skip-compare", action="store_true")
+    parser.add_argument("--methods", default=None, help="Comma-separated subset of the comparison's methods.")
     args = parser.parse_args()
     case = load_case(ROOT / "configs" / "pocv_high_load.yaml")
     problem = ValveSizingProblem(case.spec)

@@ -14,6 +14,9 @@ from hydrosize.specs import CaseSpec
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
 SHARED = ROOT.parent / "shared"
+# The thesis's published numbers (shared/reference/thesis-tables.yaml), kept
+# here so the suite runs from any checkout; a test checks the copy is current.
+THESIS_TABLES = ROOT / "tests" / "data" / "thesis-tables.yaml"
 
 
 def make_spec(configuration=1, mass_kg=245.0, signal=None, **sections) -> CaseSpec:

@@ -7,13 +7,13 @@ import pytest
 import yaml
 from scipy import signal as sps
 
-from conftest import SHARED
+from conftest import THESIS_TABLES
 from hydrosize.identify.fit import fit_transfer_function, time_domain_check
 from hydrosize.identify.frf import estimate_frf, log_grid
 from hydrosize.sim.signals import chirp
 from hydrosize.specs import IdentifyChirp
 
-TABLES = yaml.safe_load((SHARED / "reference" / "thesis-tables.yaml").read_text())["identified_family"]
+TABLES = yaml.safe_load(THESIS_TABLES.read_text())["identified_family"]
 # Four of each table's 16 corners: all low, all high, and the two that put a
 # slow pole or a fast pole-zero pair outside the band (the hardest to fit).
 PICKS = [(0, 0, 0, 0), (1, 1, 1, 1), (0, 1, 1, 0), (1, 0, 0, 1)]

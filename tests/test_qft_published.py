@@ -57,9 +57,9 @@ def published(request):
 def test_given_designs_are_the_thesis_equations(published):
     from hydrosize.qft.zpk import Zpk
     import yaml
-    from conftest import SHARED
+    from conftest import THESIS_TABLES
     name, qft, result = published
-    table = yaml.safe_load((SHARED / "reference" / "thesis-tables.yaml").read_text())["qft_designs"][CASES[name]]
+    table = yaml.safe_load(THESIS_TABLES.read_text())["qft_designs"][CASES[name]]
     c, f = table["controller"], table["prefilter"]
     w = np.geomspace(0.01, 1e4, 50)
     expected_c = Zpk(c["gain"], tuple(c["zeros_rad_s"]), tuple(c["poles_rad_s"]))

@@ -4,17 +4,16 @@ import numpy as np
 import pytest
 import yaml
 
-from conftest import SHARED, make_spec
+from conftest import SHARED, THESIS_TABLES, make_spec
 from hydrosize.artefacts import atomic_path, read_simulation, write_simulation
 from hydrosize.errors import UserError
 from hydrosize.sim import metrics, signals
 from hydrosize.simulation import simulate
 from hydrosize.specs import ChirpSignal, MultistepSignal, parse_yaml_text
 
-THESIS = SHARED / "reference" / "thesis-tables.yaml"
+THESIS = THESIS_TABLES
 
 
-@pytest.mark.skipif(not THESIS.is_file(), reason="shared/reference is not beside this checkout")
 def test_defaults_are_the_thesis_rig():
     rig = yaml.safe_load(THESIS.read_text())["rig"]
     baseline = yaml.safe_load(THESIS.read_text())["baseline"]
@@ -162,3 +161,9 @@ def test_reading_the_wrong_kind_of_artefact_says_so(tmp_path):
         f.attrs["schema_version"] = 1
     with pytest.raises(UserError, match="expected a 'simulation' artefact"):
         read_simulation(tmp_path / "other.h5")
+
+
+@pytest.mark.skipif(not (SHARED / "reference" / "thesis-tables.yaml").is_file(),
+                    reason="shared/reference is not beside this checkout")
+def test_the_vendored_thesis_tables_match_the_shared_reference():
+    assert THESIS.read_bytes() == (SHARED / "reference" / "thesis-tables.yaml").read_bytes()
