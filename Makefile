@@ -34,7 +34,6 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_simulate.py
 
 bench-optimize: $(STAMP)
-	$(BIN)/pip install -q -e '.[bench]'
 	$(BIN)/python benchmarks/bench_optimize.py
 
 clean:

@@ -410,6 +410,14 @@ class PsoOptions(_Section):
     polish: bool = Field(True, description="Refine the best point by a bounded Nelder-Mead.")
 
 
+class CmaesOptions(_Section):
+    """Settings of BIPOP-CMA-ES (the ``cma`` package)."""
+
+    sigma0: float = Field(0.25, gt=0, le=1, description="Initial step size as a fraction of the box.")
+    restarts: int = Field(9, ge=0, le=100, description="Restarts with changing population sizes.")
+    bipop: bool = Field(True, description="BIPOP's two restart regimes.")
+
+
 class OptimizeSpec(_Section):
     """Valve sizing: minimise the weighted mean RMS jerk over free circuit parameters (chapter 5)."""
 
@@ -421,13 +429,17 @@ class OptimizeSpec(_Section):
     loads: Optional[list[OptimizeLoad]] = Field(
         None, min_length=1, description="Loads of the objective with weights; default the case's load alone.")
     signal: Optional[SignalSpec] = Field(None, description="Command of every evaluation; default the case's signal.")
-    method: Literal["mnm", "pso"] = Field("mnm", description="mnm: globalised bounded Nelder-Mead with deterministic restarts; pso: particle swarm.")
-    seed: int = Field(0, ge=0, description="Seed of PSO's generator (MNM is deterministic).")
+    method: Literal["mnm", "pso", "cmaes"] = Field(
+        "mnm", description="mnm: globalised bounded Nelder-Mead with deterministic restarts (the thesis's); "
+                           "pso: particle swarm; cmaes: BIPOP-CMA-ES (fastest on the 10-parameter problem, "
+                           "docs/benchmarks.md).")
+    seed: int = Field(0, ge=0, description="Seed of PSO's and CMA-ES's generators (MNM is deterministic).")
     max_evals: Optional[int] = Field(None, ge=1, le=10_000_000, description="Evaluation budget (simulations per load count once).")
     target_rms_jerk_m_s3: Optional[float] = Field(None, ge=0, description="Stop once the objective reaches this, m/s^3.")
     workers: WorkerCount = Field(-1, description="Worker processes; -1: every core. The result does not depend on it.")
     mnm: MnmOptions = Field(default_factory=MnmOptions)
     pso: PsoOptions = Field(default_factory=PsoOptions)
+    cmaes: CmaesOptions = Field(default_factory=CmaesOptions)
 
     def free_parameters(self, circuit) -> dict[str, tuple[float, float]]:
         """The free parameters and their bounds for ``circuit``, checked.

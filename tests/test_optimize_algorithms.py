@@ -70,8 +70,10 @@ BUDGETS = {
             "shekel10": 8000, "rastrigin2": 3000, "rosenbrock5": 60000},
     "pso": {"branin": 20000, "goldstein_price": 20000, "hartmann3": 30000, "hartmann6": 60000,
             "shekel10": 60000, "rastrigin2": 20000, "rosenbrock5": 100000},
+    "cmaes": {"branin": 5000, "goldstein_price": 5000, "hartmann3": 5000, "hartmann6": 20000,
+              "shekel10": 30000, "rastrigin2": 10000, "rosenbrock5": 20000},
 }
-OPTIONS = {"mnm": {}, "pso": {"seed": 3}}
+OPTIONS = {"mnm": {}, "pso": {"seed": 3}, "cmaes": {"seed": 3}}
 LOCAL_OPTIONS = {"rosenbrock5": {"mnm": {"max_local_evals": 4000, "adaptive": True}}}
 
 
@@ -96,7 +98,7 @@ def test_no_box_has_its_optimum_at_the_centre(name):
     assert fun(centre) > f_star + 1e-2
 
 
-@pytest.mark.parametrize("method", ["mnm", "pso"])
+@pytest.mark.parametrize("method", ["mnm", "pso", "cmaes"])
 @pytest.mark.parametrize("name", PROBLEMS)
 def test_reaches_the_global_minimum_within_budget_and_never_leaves_the_box(method, name):
     fun, bounds, f_star = PROBLEMS[name]
@@ -159,7 +161,7 @@ def test_vectorized_objective_gives_the_same_run():
     assert plain.fun == batched.fun
 
 
-@pytest.mark.parametrize("method", ["mnm", "pso"])
+@pytest.mark.parametrize("method", ["mnm", "pso", "cmaes"])
 def test_same_seed_same_result_with_one_or_two_workers(method):
     fun, bounds, _ = PROBLEMS["hartmann3"]
     kwargs = dict(method=method, seed=11, max_evals=2500)
@@ -183,7 +185,7 @@ class InterruptAfter:
         return self.fun(x)
 
 
-@pytest.mark.parametrize("method", ["mnm", "pso"])
+@pytest.mark.parametrize("method", ["mnm", "pso", "cmaes"])
 def test_an_interrupted_and_resumed_run_ends_where_an_uninterrupted_one_does(method):
     fun, bounds, _ = PROBLEMS["shekel10"]
     kwargs = dict(method=method, seed=2, max_evals=4000)

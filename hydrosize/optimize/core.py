@@ -8,10 +8,11 @@ import numpy as np
 
 from hydrosize.executors import make_executor
 from hydrosize.optimize.evaluator import Evaluator, StopOptimisation, clear_stop
+from hydrosize.optimize.cmaes import cmaes
 from hydrosize.optimize.mnm import mnm
 from hydrosize.optimize.pso import pso
 
-METHODS = ("mnm", "pso")
+METHODS = ("mnm", "pso", "cmaes")
 
 
 @dataclass
@@ -95,11 +96,12 @@ def minimize(fun, bounds, method="mnm", seed=None, max_evals=None, workers=1, ca
         when ``workers > 1``. A NaN or infinite value ranks last.
     bounds : sequence of (lower, upper) pairs, or scipy.optimize.Bounds
         The box; no evaluation ever falls outside it.
-    method : {"mnm", "pso"}
-        :func:`hydrosize.optimize.mnm.mnm` (deterministic) or
-        :func:`hydrosize.optimize.pso.pso` (seeded).
+    method : {"mnm", "pso", "cmaes"}
+        :func:`hydrosize.optimize.mnm.mnm` (deterministic),
+        :func:`hydrosize.optimize.pso.pso` (seeded) or
+        :func:`hydrosize.optimize.cmaes.cmaes` (BIPOP-CMA-ES, seeded).
     seed : int, optional
-        Seed of PSO's generator (MNM uses no randomness).
+        Seed of PSO's and CMA-ES's generators (MNM uses no randomness).
     max_evals : int, optional
         Evaluation budget.
     workers : int
@@ -120,7 +122,8 @@ def minimize(fun, bounds, method="mnm", seed=None, max_evals=None, workers=1, ca
     **options
         Method settings: MNM ``beta_b``, ``max_restarts``, ``xatol``,
         ``fatol``, ``max_local_evals``, ``adaptive``; PSO ``swarm_size``,
-        ``max_iter``, ``informants``, ``patience``, ``ftol``, ``polish``.
+        ``max_iter``, ``informants``, ``patience``, ``ftol``, ``polish``;
+        CMA-ES ``sigma0``, ``restarts``, ``bipop``, ``max_iter``.
 
     Returns
     -------
@@ -149,8 +152,10 @@ def minimize(fun, bounds, method="mnm", seed=None, max_evals=None, workers=1, ca
     try:
         if method == "mnm":
             message = mnm(evaluator, **options)
-        else:
+        elif method == "pso":
             message = pso(evaluator, seed=seed, **options)
+        else:
+            message = cmaes(evaluator, seed=seed, **options)
     except StopOptimisation as stop:
         message, success, incomplete = stop.reason, stop.success, stop.incomplete
     except KeyboardInterrupt:  # Ctrl-C in a notebook: keep what was found

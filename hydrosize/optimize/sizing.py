@@ -164,8 +164,10 @@ def size_valves(case, *, workers: Optional[int] = None, resume: Optional[Optimiz
         options["fatol"] = options.pop("fatol_m_s3")
         if options["adaptive"] is None:
             options["adaptive"] = len(problem.names) >= 5
-    else:
+    elif settings.method == "pso":
         options = settings.pso.model_dump()
+    else:
+        options = settings.cmaes.model_dump()
     result = minimize(problem, problem.bounds, method=settings.method, seed=settings.seed,
                       max_evals=settings.max_evals, workers=settings.workers if workers is None else workers,
                       target=settings.target_rms_jerk_m_s3, resume=resume, progress=progress, **options)

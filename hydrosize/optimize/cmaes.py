@@ -1,0 +1,59 @@
+"""BIPOP-CMA-ES (Hansen 2009, "Benchmarking a BI-population CMA-ES on the
+BBOB-2009 function testbed") through the ``cma`` package, on the same
+bounded, counted, batched evaluator as MNM and PSO.
+
+On the configuration 1 10-parameter sizing problem it reached within 1 % of
+the best value any method found in 468 evaluations, where MNM and PSO had
+not after 2 000 (docs/benchmarks.md), so it is offered as a method. The
+search runs on the unit box (the bounds scaled to [0, 1]); ``cma`` keeps
+its samples feasible (its boundary transform), and every point is clipped
+onto the box before it is evaluated.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from hydrosize.optimize.evaluator import Evaluator
+
+
+def cmaes(evaluator: Evaluator, *, seed=None, sigma0=0.25, restarts=9, bipop=True, max_iter=None):
+    """Run BIPOP-CMA-ES on ``evaluator``'s box from its centre.
+
+    Parameters
+    ----------
+    evaluator : Evaluator
+        The bounded, counted objective.
+    seed : int, optional
+        Seed of ``cma``'s generator (0 or None: ``cma`` draws one).
+    sigma0 : float
+        Initial step size as a fraction of the box.
+    restarts : int
+        Restarts with changing population sizes.
+    bipop : bool
+        BIPOP's two restart regimes (large and small populations).
+    max_iter : int, optional
+        Iterations at most per run.
+
+    Returns
+    -------
+    message : str
+        Why the search stopped.
+    """
+    import cma
+
+    lower, upper = evaluator.lower, evaluator.upper
+    width = upper - lower
+
+    def batch(unit_points):
+        points = lower + np.clip(np.asarray(unit_points, dtype=float), 0.0, 1.0) * width
+        return list(evaluator.batch(np.clip(points, lower, upper)))
+
+    options = {"bounds": [0.0, 1.0], "verbose": -9, "seed": (seed or 0) + 1}
+    if max_iter:
+        options["maxiter"] = max_iter
+    evaluator.begin_run(lower + 0.5 * width, "cma-es")
+    _, es = cma.fmin2(None, np.full(lower.size, 0.5), sigma0, options=options, restarts=restarts, bipop=bipop,
+                      parallel_objective=batch)
+    best = np.asarray(es.result.xbest if es.result.xbest is not None else np.full(lower.size, 0.5))
+    evaluator.end_run(lower + np.clip(best, 0, 1) * width, es.result.fbest, es.result.iterations)
+    return "CMA-ES stopped: " + ", ".join(f"{k}" for k in es.stop()) if es.stop() else "CMA-ES finished"
