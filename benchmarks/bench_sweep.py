@@ -31,7 +31,8 @@ def main():
 circuit: {{configuration: 2}}
 closed_loop:
   qft_artefact: {qft}
-  references_m_s: [0.03, -0.03]
+  references_m_s: [0.03, -0.03, 0.045, -0.045]
+  duration_s: 20
   workers: 1
 """)
         swept = load_case(spec)
@@ -43,7 +44,7 @@ closed_loop:
             result = run_sweep(swept, axes, "closed-loop", Path(folder) / f"w{workers}", executor)
             executor.close()
             walls[workers] = time.perf_counter() - started
-            print(f"closed-loop sweep, 5 loads x 2 steps, {workers} worker(s): {walls[workers]:.1f} s "
+            print(f"closed-loop sweep, 5 loads x 4 steps of 20 s, {workers} worker(s): {walls[workers]:.1f} s "
                   f"({len(result.failed)} failed)", flush=True)
     print(f"speed-up 1 -> 2 workers: {walls[1] / walls[2]:.2f}x")
 
