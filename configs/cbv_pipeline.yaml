@@ -1,0 +1,45 @@
+# Configuration 2 (counterbalance valves) at 245 kg through the whole chain
+# (make pipeline CASE=configs/cbv_pipeline.yaml, about a minute):
+# - optimize: the CBV pilot ratios by MNM, 60 evaluations;
+# - identify: the thesis grid (0/122/245/368 kg x 1.18/2.68/4.18 V and the
+#   asymmetric chirp) on the optimised circuit, fitted with a first-order model
+#   (our plant is first order in the band: the pump lag, docs/identify.md);
+# - qft-design: an automatic design for that family, with the thesis's robust
+#   stability and tracking specs and a sensitivity bound that gives the loop
+#   its bandwidth;
+# - closed-loop: the design at 1 kHz over the thesis's loads and +/-0.03,
+#   +/-0.045 m/s steps (section 6.6).
+name: cbv_pipeline
+description: Configuration 2 through optimize, identify, qft-design and closed-loop.
+circuit:
+  configuration: 2
+load:
+  attached_mass_kg: 245
+signal:
+  kind: multistep
+optimize:
+  parameters:
+    cbv_a.pilot_ratio: [0.5, 10]
+    cbv_b.pilot_ratio: [0.5, 10]
+  max_evals: 60
+identify:
+  numerator_order: 0
+  denominator_order: 1
+  band_rad_s: [0.37, 18]
+qft:
+  # The pipeline replaces this with its own runs/cbv_pipeline/identify.h5.
+  family_from: ../runs/cbv_pipeline/identify.h5
+  specs:
+    robust_stability: {max: 1.6}
+    sensitivity: {max: 0.3, frequency_max_rad_s: 3}
+    tracking:
+      upper: {num: [1], den: [0.0333333333333, 0.365, 1]}
+      lower: {gain: 1, poles_rad_s: [15, 3, 4, 5, 60, 20000]}
+      band_rad_s: [0.37, 7.5]
+  controller: {mode: auto, integrators: 1, real_zeros: 2, real_poles: 2}
+  prefilter: {mode: auto, real_zeros: 1, real_poles: 2}
+  discretise: {sample_time_s: 0.001, method: tustin}
+closed_loop:
+  # No controller: the pipeline passes its qft.h5.
+  references_m_s: [0.03, -0.03, 0.045, -0.045]
+  duration_s: 6
