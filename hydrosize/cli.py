@@ -278,7 +278,7 @@ def identify(
 def sweep(
     spec: Path = typer.Argument(..., help="Base case spec (YAML)."),
     over: list[str] = typer.Option(..., "--over", help="section.field=v1,v2,... (repeat for a grid)."),
-    stage: str = typer.Option("simulate", "--stage", help="What each point runs: simulate, optimize or closed-loop."),
+    stage: str = typer.Option("simulate", "--stage", help="What each point runs: simulate, optimize, identify or closed-loop."),
     out: Optional[Path] = typer.Option(None, "--out", help="Folder; default runs/<spec stem>/sweep-<stage>."),
     workers: int = typer.Option(-1, "--workers", help="Local worker processes (-1: every core)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address, tcp://host:port."),

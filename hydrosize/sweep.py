@@ -26,7 +26,7 @@ import numpy as np
 from hydrosize.errors import SpecError, UserError
 from hydrosize.specs import CaseSpec, LoadedCase, format_validation_error, parse_yaml_text
 
-STAGES = ("simulate", "optimize", "closed-loop")
+STAGES = ("simulate", "optimize", "identify", "closed-loop")
 
 
 @dataclass
@@ -169,6 +169,9 @@ def run_point(task):
             from hydrosize.optimize.sizing import size_valves
             # The sweep parallelises over points, so each point searches serially.
             payload = size_valves(LoadedCase(spec, Path(base_dir) / f"{spec.name}.yaml"), workers=1)
+        elif stage == "identify":
+            from hydrosize.identify.pipeline import identify
+            payload = identify(LoadedCase(spec, Path(base_dir) / f"{spec.name}.yaml"), workers=1)
         else:
             from hydrosize.closedloop.run import run_closed_loop
             payload = run_closed_loop(spec, workers=1)
@@ -182,6 +185,11 @@ def _metrics(stage, payload) -> dict:
         return {"rms_jerk_m_s3": payload.rms_jerk, "rms_velocity_m_s": float(np.sqrt(np.mean(payload.v ** 2))),
                 "max_abs_velocity_m_s": float(np.max(np.abs(payload.v))),
                 "max_pressure_pa": float(max(payload.p_A.max(), payload.p_B.max()))}
+    if stage == "identify":
+        fitted = [c for c in payload.cases if c.fit is not None]
+        return {"cases": len(payload.cases), "flagged": sum(1 for c in payload.cases if c.flags),
+                "worst_cost_J": float(max((c.fit.cost for c in fitted), default=np.nan)),
+                "worst_tic": float(max((c.check.tic for c in fitted), default=np.nan))}
     if stage == "closed-loop":
         rows = payload.table()
         ok = [row for row in rows if row["status"] == "ok"]
@@ -204,6 +212,8 @@ def _write_artefact(stage, payload, spec, directory: Path) -> Path:
         return artefacts.write_simulation(directory / "sim.h5", payload, spec)
     if stage == "closed-loop":
         return artefacts.write_closed_loop(directory / "closed_loop.h5", payload, spec.to_yaml())
+    if stage == "identify":
+        return artefacts.write_identification(directory / "identify.h5", payload, spec.to_yaml())
     path = artefacts.write_optimization(directory / "optimize.h5", payload, spec.to_yaml())
     with artefacts.atomic_path(directory / "optimised.yaml") as tmp:
         tmp.write_text(payload.optimised_spec.to_yaml())
@@ -219,7 +229,7 @@ def run_sweep(case, axes, stage: str, out_dir, executor=None, progress=None) -> 
         The base case.
     axes : list of SweepAxis
         The grid: the product of the axes' values.
-    stage : {"simulate", "optimize", "closed-loop"}
+    stage : {"simulate", "optimize", "identify", "closed-loop"}
         What each point runs.
     out_dir : path-like
         ``<out_dir>/<point>/`` gets each artefact; ``summary.csv`` and
@@ -239,6 +249,8 @@ def run_sweep(case, axes, stage: str, out_dir, executor=None, progress=None) -> 
         raise UserError(f"--stage {stage!r}: one of {', '.join(STAGES)}")
     if stage == "optimize" and case.spec.optimize is None:
         raise UserError(f"{case.path}: --stage optimize needs an optimize section")
+    if stage == "identify" and case.spec.identify is None:
+        raise UserError(f"{case.path}: --stage identify needs an identify section")
     if stage == "closed-loop" and case.spec.closed_loop is None:
         raise UserError(f"{case.path}: --stage closed-loop needs a closed_loop section")
     points = grid(case.spec, axes, case.name)

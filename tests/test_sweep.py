@@ -123,3 +123,16 @@ def test_a_closed_loop_sweep_writes_each_points_artefact(tmp_path):
     assert [int(row["runs"]) for row in rows] == [1, 2]
     with h5py.File(tmp_path / "s" / "loads_kg-_0__245_" / "closed_loop.h5") as f:
         assert f.attrs["kind"] == "closed_loop" and len(f["runs"]) == 2
+
+
+def test_an_identify_sweep_over_the_pump_lag(tmp_path):
+    spec = tmp_path / "id.yaml"
+    spec.write_text("circuit: {configuration: 1}\nidentify:\n  loads_kg: [245]\n  amplitudes_v: [2.68]\n"
+                    "  asymmetric: null\n  chirp: {duration_s: 30, omega_min_rad_s: 1.0}\n")
+    code, text = invoke("sweep", spec, "--over", "circuit.pump.time_constant_s=0.02,0.05", "--stage", "identify",
+                        "--out", tmp_path / "s", "--workers", "2", "--quiet")
+    assert code == 0, text
+    rows = _table(tmp_path / "s" / "summary.csv")
+    assert [int(row["cases"]) for row in rows] == [1, 1]
+    with h5py.File(tmp_path / "s" / "time_constant_s-0.05" / "identify.h5") as f:
+        assert f.attrs["kind"] == "identification"
