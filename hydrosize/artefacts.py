@@ -178,6 +178,8 @@ def write_optimization(path, sized, spec_yaml: str, extra_attrs=None) -> Path:
             signal_spec = sized.optimised_spec
             for group_name, simulation in (("baseline", sized.baseline_simulation),
                                            ("optimised", sized.optimised_simulation)):
+                if simulation is None:  # it diverged
+                    continue
                 group = f.create_group(group_name)
                 group.attrs["attached_mass_kg"] = float(problem.masses_kg[0])
                 group.attrs["rms_jerk"] = simulation.rms_jerk

@@ -422,6 +422,9 @@ def closed_loop_command(
     failed = [r for r in result.runs if r.status != "ok"]
     for run in failed:
         typer.echo(f"{run.name}: {run.message}", err=True)
+    if failed:
+        typer.echo(f"{len(failed)} of {len(result.runs)} runs diverged", err=True)
+        raise typer.Exit(code=1)
 
 
 @app.command()

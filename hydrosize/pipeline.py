@@ -24,7 +24,7 @@ STAGE_SECTIONS = {
     "optimize": ("circuit", "load", "initial", "signal", "solver", "metrics", "optimize"),
     "identify": ("circuit", "load", "initial", "solver", "metrics", "identify"),
     "qft-design": ("qft",),
-    "closed-loop": ("circuit", "initial", "solver", "metrics", "closed_loop"),
+    "closed-loop": ("circuit", "load", "initial", "solver", "metrics", "closed_loop"),
 }
 ARTEFACTS = {"optimize": "optimize.h5", "identify": "identify.h5", "qft-design": "qft.h5",
              "closed-loop": "closed_loop.h5"}
@@ -92,9 +92,10 @@ class PipelineResult:
 
 
 def _optimised_case(spec: CaseSpec, folder: Path) -> CaseSpec:
-    """The case with the optimised circuit, if the optimize stage has run."""
+    """The case with the optimised circuit, if the case has an optimize stage
+    (a leftover optimised.yaml of an earlier spec is not used)."""
     optimised = folder / "optimised.yaml"
-    if not optimised.is_file():
+    if spec.optimize is None or not optimised.is_file():
         return spec
     from hydrosize.specs import load_case
     return spec.model_copy(update={"circuit": load_case(optimised).spec.circuit})
@@ -106,9 +107,10 @@ def _run_optimize(case: LoadedCase, folder: Path, attrs: dict, plot: bool):
     sized = size_valves(case)
     if sized.result.incomplete:
         raise KeyboardInterrupt
-    path = write_optimization(folder / "optimize.h5", sized, case.spec.to_yaml(), attrs)
+    # optimised.yaml first: the stamped optimize.h5 must never stand beside a missing or old one.
     with atomic_path(folder / "optimised.yaml") as tmp:
         tmp.write_text(sized.optimised_spec.to_yaml())
+    path = write_optimization(folder / "optimize.h5", sized, case.spec.to_yaml(), attrs)
     if plot:
         from hydrosize.plots import plot_optimization
         plot_optimization(path, path.with_suffix(""))
@@ -119,7 +121,7 @@ def _run_qft(case: LoadedCase, folder: Path, attrs: dict, plot: bool):
     from hydrosize.qft.artefact import write_qft
     from hydrosize.qft.design import run_qft
     qft = case.spec.qft
-    if (folder / "identify.h5").is_file():
+    if case.spec.identify is not None and (folder / "identify.h5").is_file():
         # The pipeline's own identification is the family.
         qft = qft.model_copy(update={"family": None, "family_from": str((folder / "identify.h5").resolve())})
     result = run_qft(qft, case.base_dir)
@@ -136,8 +138,12 @@ def _run_closed_loop(case: LoadedCase, folder: Path, attrs: dict, plot: bool):
     from hydrosize.artefacts import write_closed_loop
     from hydrosize.closedloop.run import run_closed_loop
     spec = _optimised_case(case.spec, folder)
+    section = spec.closed_loop
     qft = folder / "qft.h5"
-    result = run_closed_loop(LoadedCase(spec, case.path), qft_path=qft if qft.is_file() else None)
+    # The pipeline's design only where the section names no controller of its own.
+    use_qft = (spec.qft is not None and qft.is_file() and section.controller is None
+               and section.qft_artefact is None)
+    result = run_closed_loop(LoadedCase(spec, case.path), qft_path=qft if use_qft else None)
     path = write_closed_loop(folder / "closed_loop.h5", result, spec.to_yaml(), attrs)
     if plot:
         from hydrosize.plots import plot_closed_loop

@@ -86,11 +86,11 @@ def plot_optimization(artefact_path, path) -> list:
         objective = np.asarray(f["history/objective"])
         method = str(f.attrs["method"])
         baseline_objective = float(f.attrs["baseline_objective"])
+        groups = [group for group in ("baseline", "optimised") if group in f]  # a diverged one is absent
         series = {group: {name: np.asarray(f[group][name]) for name in ("t", "v", "jerk", "quadrant")}
-                  for group in ("baseline", "optimised")}
-        valves = {group: {name: np.asarray(data) for name, data in f[group]["valves"].items()}
-                  for group in ("baseline", "optimised")}
-        rms = {group: float(f[group].attrs["rms_jerk"]) for group in ("baseline", "optimised")}
+                  for group in groups}
+        valves = {group: {name: np.asarray(data) for name, data in f[group]["valves"].items()} for group in groups}
+        rms = {group: float(f[group].attrs["rms_jerk"]) for group in groups}
         incomplete = bool(f.attrs["incomplete"])
     written = []
 
@@ -122,6 +122,9 @@ def plot_optimization(artefact_path, path) -> list:
 
     fig, axes = plt.subplots(3, 2, figsize=(12, 9), sharex=True, constrained_layout=True)
     for column, group in enumerate(("baseline", "optimised")):
+        if group not in series:
+            axes[0, column].set_title(f"{group}: diverged")
+            continue
         s = series[group]
         for ax in axes[:, column]:
             _shade_quadrants(ax, s["t"], s["quadrant"])

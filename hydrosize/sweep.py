@@ -174,7 +174,7 @@ def run_point(task):
             payload = identify(LoadedCase(spec, Path(base_dir) / f"{spec.name}.yaml"), workers=1)
         else:
             from hydrosize.closedloop.run import run_closed_loop
-            payload = run_closed_loop(spec, workers=1)
+            payload = run_closed_loop(LoadedCase(spec, Path(base_dir) / f"{spec.name}.yaml"), workers=1)
         return "ok", payload, time.perf_counter() - started
     except UserError as error:
         return "failed", str(error), time.perf_counter() - started
@@ -316,7 +316,8 @@ def write_summary(out_dir, stage, outcomes, axis_paths):
             metrics = f.create_group("metrics")
             for name in metric_names:
                 data = np.array([o.metrics.get(name, np.nan) for o in outcomes], dtype=float)
-                unit = "m/s^3" if name.endswith("m_s3") else "m/s" if name.endswith("m_s") else \
-                    "Pa" if name.endswith("_pa") else "1"
+                unit = ("m/s^3" if name.endswith("m_s3") else "m/s" if name.endswith("m_s") else
+                        "Pa" if name.endswith("_pa") else "s" if name.endswith("_s") else
+                        "%" if name.endswith("_pct") else "1")
                 metrics.create_dataset(name, data=data).attrs["units"] = unit
     return csv_path, h5_path

@@ -172,3 +172,13 @@ def test_bad_closed_loop_sections_exit_2(tmp_path, section, message):
     result = runner.invoke(app, ["closed-loop", str(spec), "--out", str(tmp_path / "o.h5")])
     assert result.exit_code == 2 and message in result.output, result.output
     assert not (tmp_path / "o.h5").exists()
+
+
+def test_zoh_of_a_strictly_proper_filter_keeps_its_sample_of_delay():
+    system = from_spec(2.0, poles_rad_s=[10.0, 40.0])
+    sos = discretise(system, 1e-3, "zoh")
+    t = np.arange(300) * 1e-3
+    _, continuous = signal.step(signal.ZerosPolesGain(*roots_and_gain(system)), T=t)
+    discrete = signal.sosfilt(sos, np.ones(t.size))
+    assert discrete[0] == 0.0  # no feedthrough: the held input reaches the output a sample later
+    assert np.allclose(discrete, continuous, atol=1e-9)

@@ -48,16 +48,33 @@ def from_spec(gain, zeros_rad_s=(), poles_rad_s=(), integrators=0, form="time_co
 
 
 def roots_and_gain(system: Zpk):
-    """``(zeros, poles, k)`` of ``k Π(s - z)/Π(s - p)``: s-plane roots, rad/s."""
-    num, den = system.num_den()
-    return np.roots(num), np.roots(den), float(num[0] / den[0])
+    """``(zeros, poles, k)`` of ``k Π(s - z)/Π(s - p)``: s-plane roots, rad/s,
+    built from the factors (no polynomial is expanded)."""
+    def pair(omega_n, zeta):
+        root = -zeta * omega_n + 1j * omega_n * np.sqrt(complex(1.0 - zeta ** 2))
+        return [root, np.conj(root)]
+    zeros = [-float(z) for z in system.zeros_rad_s]
+    poles = [-float(p) for p in system.poles_rad_s] + [0.0] * system.integrators
+    for omega_n, zeta in system.complex_zeros:
+        zeros += pair(omega_n, zeta)
+    for omega_n, zeta in system.complex_poles:
+        poles += pair(omega_n, zeta)
+    # k(s/z + 1) = (k/z)(s + z); (s²/ω² + 2ζs/ω + 1) = (s² + 2ζωs + ω²)/ω²
+    k = float(system.gain) / np.prod(system.zeros_rad_s) * np.prod(system.poles_rad_s)
+    k *= np.prod([w ** 2 for w, _ in system.complex_poles]) / np.prod([w ** 2 for w, _ in system.complex_zeros])
+    zeros, poles = np.array(zeros, dtype=complex), np.array(poles, dtype=complex)
+    if np.all(zeros.imag == 0):
+        zeros = zeros.real
+    if np.all(poles.imag == 0):
+        poles = poles.real
+    return zeros, poles, float(k)
 
 
 def discretise(system: Zpk, sample_s: float, method="tustin", prewarp_rad_s=None) -> np.ndarray:
     """Second-order sections of the discrete system, scipy's ``(n, 6)`` layout.
 
-    Works on the roots (not the polynomials), which keeps high-gain designs
-    with decades between their corners well conditioned.
+    Tustin works on the roots (not the polynomials), which keeps high-gain
+    designs with decades between their corners well conditioned.
 
     Parameters
     ----------
@@ -82,7 +99,18 @@ def discretise(system: Zpk, sample_s: float, method="tustin", prewarp_rad_s=None
         if prewarp_rad_s:
             fs = prewarp_rad_s / (2.0 * np.tan(prewarp_rad_s * sample_s / 2.0))
         z, p, kd = signal.bilinear_zpk(zeros, poles, k, fs)
-    else:
-        z, p, kd, _ = signal.cont2discrete((zeros, poles, k), sample_s, method="zoh")
-        z, p = np.atleast_1d(np.squeeze(z)), np.atleast_1d(np.squeeze(p))
-    return signal.zpk2sos(z, p, float(np.real(kd)))
+        return signal.zpk2sos(z, p, float(np.real(kd)))
+    z, p, kd, _ = signal.cont2discrete((zeros, poles, k), sample_s, method="zoh")
+    z, p = np.atleast_1d(np.squeeze(z)), np.atleast_1d(np.squeeze(p))
+    z = z[np.isfinite(z)]
+    sos = signal.zpk2sos(z, p, float(np.real(kd)))
+    # A strictly proper ZOH equivalent has fewer zeros than poles, and
+    # zpk2sos fills the gap with zeros at z = 0, which advances it a sample
+    # per missing zero: take each such zero back out (a one-sample shift of
+    # a section's numerator).
+    for _ in range(p.size - z.size):
+        for section in sos:
+            if section[2] == 0.0 and section[0] != 0.0:
+                section[:3] = [0.0, section[0], section[1]]
+                break
+    return sos

@@ -24,7 +24,8 @@ def cmaes(evaluator: Evaluator, *, seed=None, sigma0=0.25, restarts=9, bipop=Tru
     evaluator : Evaluator
         The bounded, counted objective.
     seed : int, optional
-        Seed of ``cma``'s generator (0 or None: ``cma`` draws one).
+        Seed (``seed + 1`` goes to ``cma``, whose 0 means "draw one");
+        None lets ``cma`` draw one.
     sigma0 : float
         Initial step size as a fraction of the box.
     restarts : int
@@ -48,7 +49,9 @@ def cmaes(evaluator: Evaluator, *, seed=None, sigma0=0.25, restarts=9, bipop=Tru
         points = lower + np.clip(np.asarray(unit_points, dtype=float), 0.0, 1.0) * width
         return list(evaluator.batch(np.clip(points, lower, upper)))
 
-    options = {"bounds": [0.0, 1.0], "verbose": -9, "seed": (seed or 0) + 1}
+    options = {"bounds": [0.0, 1.0], "verbose": -9}
+    if seed is not None:
+        options["seed"] = abs(int(seed)) + 1
     if max_iter:
         options["maxiter"] = max_iter
     evaluator.begin_run(lower + 0.5 * width, "cma-es")

@@ -124,7 +124,7 @@ class Evaluator:
         """The objective at every row of ``points``, in order."""
         _check_stop()
         points = np.array(points, dtype=float, ndmin=2)
-        outside = (points < self.lower) | (points > self.upper)
+        outside = ~((points >= self.lower) & (points <= self.upper))  # NaN counts as outside
         if outside.any():
             raise AssertionError(f"optimiser bug: point outside the bounds: {points[outside.any(axis=1)][0]}")
         stop = None

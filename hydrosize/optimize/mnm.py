@@ -109,8 +109,8 @@ def nelder_mead_bounded(evaluator: Evaluator, simplex, values=None, *, xatol=1e-
     else:
         alpha, gamma, rho, sigma = 1.0, 2.0, 0.5, 0.5
     max_local_evals = max_local_evals or 200 * n
+    first = evaluator.nfev  # the starting simplex counts towards the cap
     f = evaluator.batch(simplex) if values is None else np.array(values, dtype=float)
-    first = evaluator.nfev
     nit = 0
 
     def clip(point):

@@ -110,8 +110,8 @@ class ValveSizingResult:
     result: OptimizeResult
     baseline_x: np.ndarray
     baseline_objective: float
-    baseline_simulation: SimulationResult
-    optimised_simulation: SimulationResult
+    baseline_simulation: Optional[SimulationResult]
+    optimised_simulation: Optional[SimulationResult]
     optimised_spec: CaseSpec
 
     @property
@@ -176,5 +176,15 @@ def size_valves(case, *, workers: Optional[int] = None, resume: Optional[Optimiz
                                              "name": f"{name}_optimised"})
     return ValveSizingResult(
         problem=problem, result=result, baseline_x=baseline_x, baseline_objective=baseline_objective,
-        baseline_simulation=problem.simulate_at(baseline_x), optimised_simulation=problem.simulate_at(best),
+        baseline_simulation=_simulate_or_none(problem, baseline_x),
+        optimised_simulation=_simulate_or_none(problem, best),
         optimised_spec=CaseSpec.model_validate(optimised_spec.model_dump()))
+
+
+def _simulate_or_none(problem, x):
+    # A circuit that diverges (a baseline outside the stable region) has no
+    # simulation to keep; its objective is already inf.
+    try:
+        return problem.simulate_at(x)
+    except SimulationDiverged:
+        return None
