@@ -522,8 +522,13 @@ def validate(spec: Path = typer.Argument(..., help="Case spec (YAML).")):
         case = load_case(spec)
     except UserError as error:
         _fail(error)
+    import yaml
+
+    data = case.spec.model_dump(mode="json")
+    # The solver's defaults depend on the configuration: show the ones in force.
+    data["solver"].update(method=case.spec.method, step_s=case.spec.step_s, rtol=case.spec.rtol)
     typer.echo(f"# {spec}: valid; resolved with every default")
-    typer.echo(case.spec.to_yaml(), nl=False)
+    typer.echo(yaml.safe_dump(data, sort_keys=False), nl=False)
 
 
 @app.command()

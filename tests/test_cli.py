@@ -141,3 +141,15 @@ def test_console_script_exits_2_without_traceback(tmp_path):
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert "load.attached_mass_kg" in proc.stderr
+
+
+@pytest.mark.parametrize("name, method, step", [("pocv_high_load", "rk4", 1e-4), ("cbv_high_load", "trbdf2", 1e-3)])
+def test_validate_shows_the_solver_defaults_in_force(tmp_path, name, method, step):
+    import yaml
+    code, text = invoke("validate", CONFIGS / f"{name}.yaml")
+    assert code == 0
+    solver = yaml.safe_load(text)["solver"]
+    assert solver["method"] == method and solver["step_s"] == pytest.approx(step)
+    resolved = tmp_path / "resolved.yaml"
+    resolved.write_text(text)
+    assert invoke("validate", resolved)[0] == 0  # the resolved spec is itself a valid spec
