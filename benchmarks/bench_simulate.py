@@ -1,5 +1,7 @@
 """Speed of `simulate`: simulated seconds per wall second on one core for
-both integrators (TR-BDF2 and RK4) at their default steps, their errors in
+the three integrators (RKC, TR-BDF2 and RK4) at their default steps, the
+right-hand-side evaluations per simulated millisecond (independent of the
+machine's load), their errors in
 RMS velocity and RMS jerk against a fine reference, the ratio against
 scipy's solve_ivp (LSODA, with the same jitted right-hand side) at equal
 accuracy, and the CLI's wall time with a warm numba cache.
@@ -22,12 +24,12 @@ sys.path.insert(0, str(ROOT))
 
 from hydrosize.circuits.parameters import initial_state, parameter_vector  # noqa: E402
 from hydrosize.sim import metrics  # noqa: E402
-from hydrosize.sim.integrate import rhs_at  # noqa: E402
+from hydrosize.sim.integrate import METHODS as METHOD_CODES, integrate, rhs_at  # noqa: E402
 from hydrosize.simulation import command_grid, simulate  # noqa: E402
 from hydrosize.specs import load_case  # noqa: E402
 
 CASES = ["pocv_high_load", "pocv_low_load", "cbv_high_load", "cbv_low_load"]
-METHODS = ["trbdf2", "rk4"]
+METHODS = ["rkc", "trbdf2", "rk4"]
 LSODA_RTOLS = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9)
 
 
@@ -43,6 +45,17 @@ def timed(spec, repeats=5):
         result = simulate(spec)
         walls.append(result.wall_time_s)
     return min(walls), result
+
+
+def rhs_per_ms(spec):
+    """Right-hand-side evaluations per simulated millisecond of the whole run."""
+    params = parameter_vector(spec.circuit, spec.load)
+    y0 = initial_state(spec.circuit, spec.load, spec.initial)
+    u_grid, n_steps = command_grid(spec.signal, spec.step_s)
+    counts = integrate(y0, params, u_grid, spec.step_s, n_steps, spec.record_every,
+                       METHOD_CODES[spec.method], spec.rtol or 0.0)[9]
+    evaluations = 4 * n_steps if spec.method == "rk4" else counts[0]
+    return evaluations / (n_steps * spec.step_s * 1e3)
 
 
 def lsoda(spec, rtol, t_out):
@@ -76,9 +89,9 @@ def main():
     cases = sys.argv[1:] or CASES
     print(f"python {sys.version.split()[0]}, numpy {np.__version__}, machine {os.uname().machine}, "
           f"{os.cpu_count()} cores\n")
-    print("| case | method | step (s) | rtol | wall (s) | x real time | RMS-v error | RMS-jerk error | "
+    print("| case | method | step (s) | rtol | RHS / ms | wall (s) | x real time | RMS-v error | RMS-jerk error | "
           "LSODA rtol | LSODA RMS-v error | LSODA RMS-jerk error | LSODA wall (s) | speed-up vs LSODA |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name in cases:
         case = load_case(ROOT / "configs" / f"{name}.yaml").spec
         # Reference: RK4 at an eighth of its default step.
@@ -103,9 +116,9 @@ def main():
                     break
             lsoda_rtol, lsoda_wall, lsoda_v, lsoda_jerk = chosen
             simulated = result.t[-1]
-            rtol_text = f"{spec.rtol:g}" if spec.method == "trbdf2" else "-"
+            rtol_text = f"{spec.rtol:g}" if spec.rtol is not None else "-"
             default = " (default)" if method == case.method else ""
-            print(f"| {name} | {method}{default} | {spec.step_s:g} | {rtol_text} | {wall:.4f} | "
+            print(f"| {name} | {method}{default} | {spec.step_s:g} | {rtol_text} | {rhs_per_ms(spec):.1f} | {wall:.4f} | "
                   f"{simulated / wall:.0f} | {error_v:.1e} | {error_j:.1e} | {lsoda_rtol:g} | "
                   f"{rel_error(rms(lsoda_v), v_ref):.1e} | {rel_error(lsoda_jerk, jerk_ref):.1e} | "
                   f"{lsoda_wall:.2f} | {lsoda_wall / wall:.0f}x |", flush=True)

@@ -78,7 +78,7 @@ def write_simulation(path, result: SimulationResult, spec) -> Path:
             f.attrs["rms_jerk_units"] = "m/s^3"
             f.attrs["configuration"] = result.configuration
             f.attrs["solver_method"] = spec.method
-            if spec.method == "trbdf2":
+            if spec.rtol is not None:
                 f.attrs["solver_rtol"] = spec.rtol
             f.attrs["step_s"] = spec.step_s
             f.attrs["output_rate_hz"] = spec.solver.output_rate_hz

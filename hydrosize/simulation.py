@@ -130,7 +130,7 @@ def simulate(case, base_dir=None) -> SimulationResult:
     started = time.perf_counter()
     step_s = spec.step_s
     states, aux, u = run_kernel(params, y0, u_grid, step_s, n_steps, spec.record_every,
-                                spec.method, spec.rtol)
+                                spec.method, spec.rtol or 0.0)
     wall = time.perf_counter() - started
     return _result(spec, states, aux, u, wall)
 

@@ -323,30 +323,34 @@ SignalSpec = Annotated[Union[StepSignal, SquareSignal, MultistepSignal, ChirpSig
 # --------------------------------------------------------------------------- solver, metrics, output
 # Defaults per configuration, measured on the shipped cases (docs/benchmarks.md):
 # steps are the largest that pass the convergence test of tests/test_integrator.py.
-# Configuration 2 (stiff line nodes behind the CBVs) runs TR-BDF2, several times
-# faster than RK4; configuration 1 stays on RK4, faster than TR-BDF2 at the accuracy
-# the tests ask for. TR-BDF2 takes a whole number of steps per output sample, none
-# longer than its default.
-DEFAULT_METHOD = {1: "rk4", 2: "trbdf2"}
-DEFAULT_STEP_S = {"rk4": {1: 1e-4, 2: 2e-5}, "trbdf2": {1: 2.5e-4, 2: 1e-3}}
-DEFAULT_RTOL = {1: 1e-6, 2: 1e-5}
+# Configuration 1 (stiff only along the real axis: a chamber relaxing through an
+# open POCV) runs RKC, 3-4x faster than RK4 at RK4's accuracy; configuration 2
+# (stiff line nodes behind the CBVs, violent CBV chatter) runs TR-BDF2, faster
+# than RKC there and several times faster than RK4. The substepping methods take a
+# whole number of steps per output sample, none longer than their default.
+DEFAULT_METHOD = {1: "rkc", 2: "trbdf2"}
+DEFAULT_STEP_S = {"rk4": {1: 1e-4, 2: 2e-5}, "trbdf2": {1: 2.5e-4, 2: 1e-3}, "rkc": {1: 1e-3, 2: 1e-3}}
+DEFAULT_RTOL = {"trbdf2": {1: 1e-6, 2: 1e-5}, "rkc": {1: 1e-6, 2: 1e-5}, "rk4": {1: None, 2: None}}
+SUBSTEPPING_METHODS = ("trbdf2", "rkc")
 
 
 class SolverSpec(_Section):
-    """Fixed-step integration: TR-BDF2 (implicit, with local substepping) or RK4."""
+    """Fixed-step integration: RKC or TR-BDF2 (with local substepping), or RK4."""
 
-    method: Optional[Literal["trbdf2", "rk4"]] = Field(
+    method: Optional[Literal["rkc", "trbdf2", "rk4"]] = Field(
         None,
-        description="trbdf2: L-stable implicit TR-BDF2 with Newton iterations, halving its step locally "
-                    "where its error estimate asks; rk4: classical explicit Runge-Kutta. Default rk4 for "
-                    "configuration 1, trbdf2 for configuration 2.")
+        description="rkc: explicit second-order Runge-Kutta-Chebyshev, its stage count set by the stiffness, "
+                    "halving its step locally where its error estimate asks; trbdf2: L-stable implicit "
+                    "TR-BDF2 with Newton iterations and the same local halving; rk4: classical explicit "
+                    "Runge-Kutta. Default rkc for configuration 1, trbdf2 for configuration 2.")
     step_s: Optional[float] = Field(
         None, gt=0, le=0.01,
-        description="Integration step, s. Default for rk4 1e-4 (configuration 1) or 2e-5 (configuration 2); "
-                    "for trbdf2 2.5e-4 or 1e-3, shortened to a whole number of steps per output sample.")
+        description="Integration step, s. Default for rkc 1e-3; for trbdf2 2.5e-4 (configuration 1) or 1e-3 "
+                    "(configuration 2); rkc and trbdf2 shorten it to a whole number of steps per output "
+                    "sample. For rk4 1e-4 (configuration 1) or 2e-5 (configuration 2).")
     rtol: Optional[float] = Field(
         None, gt=0, le=1e-2,
-        description="trbdf2 only: relative tolerance on the local error estimate that decides where a step "
+        description="rkc and trbdf2: relative tolerance on the local error estimate that decides where a step "
                     "is split (each state's scale is its magnitude plus a typical value), -. Default 1e-6 "
                     "(configuration 1), 1e-5 (configuration 2).")
     output_rate_hz: float = Field(1000.0, gt=0, le=1e6, description="Rate of the saved series and of the jerk, Hz.")
@@ -722,9 +726,11 @@ class CaseSpec(_Section):
         return self.solver.method or DEFAULT_METHOD[self.circuit.configuration]
 
     @property
-    def rtol(self) -> float:
-        """TR-BDF2's tolerance in force (the solver's, or the configuration's default)."""
-        return self.solver.rtol or DEFAULT_RTOL[self.circuit.configuration]
+    def rtol(self) -> Optional[float]:
+        """The substepping method's tolerance in force (the solver's, or the default; None for rk4)."""
+        if self.method not in SUBSTEPPING_METHODS:
+            return None
+        return self.solver.rtol or DEFAULT_RTOL[self.method][self.circuit.configuration]
 
     @property
     def step_s(self) -> float:
@@ -732,7 +738,7 @@ class CaseSpec(_Section):
         if self.solver.step_s:
             return self.solver.step_s
         default = DEFAULT_STEP_S[self.method][self.circuit.configuration]
-        if self.method == "trbdf2":
+        if self.method in SUBSTEPPING_METHODS:
             # A whole number of steps per output sample, none longer than the default.
             period = 1.0 / self.solver.output_rate_hz
             return period / math.ceil(period / default * (1.0 - 1e-9))

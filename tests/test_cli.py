@@ -143,7 +143,7 @@ def test_console_script_exits_2_without_traceback(tmp_path):
     assert "load.attached_mass_kg" in proc.stderr
 
 
-@pytest.mark.parametrize("name, method, step", [("pocv_high_load", "rk4", 1e-4), ("cbv_high_load", "trbdf2", 1e-3)])
+@pytest.mark.parametrize("name, method, step", [("pocv_high_load", "rkc", 1e-3), ("cbv_high_load", "trbdf2", 1e-3)])
 def test_validate_shows_the_solver_defaults_in_force(tmp_path, name, method, step):
     import yaml
     code, text = invoke("validate", CONFIGS / f"{name}.yaml")

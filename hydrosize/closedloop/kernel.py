@@ -79,9 +79,9 @@ def closed_loop(y0, p, reference, sos_controller, sos_prefilter, step_s, steps_p
     anti_windup : bool
         Hanus's conditioning (see :func:`controller_step`).
     method : int
-        ``METHOD_RK4`` or ``METHOD_TRBDF2`` (the simulate integrators).
+        ``METHOD_RKC``, ``METHOD_TRBDF2`` or ``METHOD_RK4`` (the simulate integrators).
     rtol : float
-        TR-BDF2's tolerance.
+        The substepping methods' tolerance (unused by RK4).
 
     Returns
     -------

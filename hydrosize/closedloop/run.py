@@ -100,7 +100,7 @@ def _run_one(task):
     reference = np.where(t >= settings["step_time_s"], reference_m_s, 0.0)
     status, rows, bad, states, aux, filtered, error, command, saturated = closed_loop(
         y0, params, reference, sos_c, sos_f, settings["step_s"], settings["steps_per_sample"],
-        settings["saturation_v"], settings["dead_zone_v"], settings["anti_windup"], METHODS[spec.method], spec.rtol)
+        settings["saturation_v"], settings["dead_zone_v"], settings["anti_windup"], METHODS[spec.method], spec.rtol or 0.0)
     message = ""
     if status != STATUS_OK:
         message = (f"diverged at t = {rows / rate:.4g} s in state {STATE_NAMES[bad]} "

@@ -59,7 +59,8 @@ C_N_JACOBIAN = 7               # Jacobians, factorisations, rejected substeps
 C_N_FACTOR = 8
 C_N_REJECTED = 9
 C_SLOT_H = 10                  # per depth: the step its inverse was made for (0: none)
-N_CTL = C_SLOT_H + MAX_DEPTH + 1
+C_U_K0 = C_SLOT_H + MAX_DEPTH + 1  # the command vec[K0] was evaluated at
+N_CTL = C_U_K0 + 1
 
 
 @njit(cache=True)
@@ -292,6 +293,18 @@ def start(y, u_v, p, rtol, vec, mats, aux, ctl):
     ctl[C_LEVEL] = 0.0
     _jacobian_at(y, u_v, p, vec, mats, aux, ctl)
     vec[K0] = vec[F]
+    ctl[C_U_K0] = u_v
+
+
+@njit(cache=True)
+def refresh_first_derivative(y, u_v, p, vec, aux, ctl):
+    """Re-evaluate ``vec[K0]`` (the derivative carried over from the last
+    step) if the command jumped since: a zero-order-hold controller output
+    changes at each sample, and the carried value would lag it a step."""
+    if ctl[C_U_K0] != u_v:
+        circuit_rhs(y, u_v, p, vec[K0], aux, False)
+        ctl[C_N_RHS] += 1
+        ctl[C_U_K0] = u_v
 
 
 @njit(cache=True)
@@ -306,6 +319,7 @@ def advance(y, h, u_start, u_end, p, vec, mats, pivots, aux, ctl):
     total = 1 << MAX_DEPTH
     done = 0
     level = int(ctl[C_LEVEL])
+    refresh_first_derivative(y, u_start, p, vec, aux, ctl)
     while done < total:
         size = total >> level
         while done % size != 0:
@@ -344,4 +358,5 @@ def advance(y, h, u_start, u_end, p, vec, mats, pivots, aux, ctl):
             ctl[C_LEVEL] = MAX_DEPTH
             return False
     ctl[C_LEVEL] = level
+    ctl[C_U_K0] = u_end
     return True

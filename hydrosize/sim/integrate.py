@@ -1,8 +1,15 @@
 """Jitted fixed-step integration of the circuit right-hand side.
 
-Two methods behind one entry point, :func:`integrate`, chosen by the spec's
+Three methods behind one entry point, :func:`integrate`, chosen by the spec's
 ``solver.method`` (defaults per configuration in ``hydrosize.specs``):
 
+- ``rkc`` (:mod:`hydrosize.sim.rkc`): the explicit second-order
+  Runge-Kutta-Chebyshev method, with as many stages as a bound on the
+  stiffness asks (its stability interval grows with the square of the
+  stage count) and the same local halving on its embedded error estimate.
+  The default for configuration 1, whose stiffness (a chamber relaxing
+  through an open POCV, ~1.5e4 1/s) lies on the negative real axis: 1 ms
+  steps of 5-7 stages, 3-4 times faster than RK4 at RK4's accuracy.
 - ``trbdf2`` (:mod:`hydrosize.sim.implicit`): L-stable implicit TR-BDF2 with
   Newton iterations that re-evaluate the right-hand side every iteration,
   so a valve opening inside a step is seen, and local halving of the step
@@ -10,9 +17,11 @@ Two methods behind one entry point, :func:`integrate`, chosen by the spec's
   stiff line nodes of configuration 2 (eigenvalues ~1e5 1/s behind an open
   CBV) then no longer set the step: 1 ms there, about ten times faster
   than RK4 at equal accuracy (docs/benchmarks.md).
+  The default for configuration 2, where the CBVs' chatter defeats RKC's
+  long steps.
 - ``rk4``: the classical fourth-order Runge-Kutta method, whose step is
-  set by the stiffest open valve. It stays the default for configuration 1,
-  where it is as fast as TR-BDF2 at the accuracy the tests ask for.
+  set by the stiffest open valve: the reference the others are checked
+  against.
 
 A linearly implicit alternative (the Rosenbrock-W method ROS2) was tried
 first and dropped: its Jacobian, taken before a valve opens, makes it
@@ -23,8 +32,9 @@ The command ``u`` is sampled on the step grid and interpolated linearly
 inside a step. The integrator records the state, the command and the
 auxiliary outputs every ``record_every`` steps (the auxiliary outputs are
 computed only there), and stops at the first step whose state is not
-finite or whose pressures leave the physical limits, or where Newton does
-not converge even at the smallest substep, returning where and why.
+finite or whose pressures leave the physical limits, or where TR-BDF2's
+Newton does not converge even at the smallest substep, returning where and
+why.
 """
 import math
 
@@ -33,7 +43,7 @@ from numba import njit
 
 from hydrosize.circuits import layout as L
 from hydrosize.circuits.rhs import circuit_rhs
-from hydrosize.sim import implicit
+from hydrosize.sim import implicit, rkc
 
 STATUS_OK = 0
 STATUS_NOT_FINITE = 1
@@ -43,7 +53,8 @@ STATUS_NO_CONVERGENCE = 4
 
 METHOD_RK4 = 0
 METHOD_TRBDF2 = 1
-METHODS = {"rk4": METHOD_RK4, "trbdf2": METHOD_TRBDF2}
+METHOD_RKC = 2
+METHODS = {"rk4": METHOD_RK4, "trbdf2": METHOD_TRBDF2, "rkc": METHOD_RKC}
 # A typical magnitude of each state: the floor of the error scale of the
 # implicit method, and the size of its finite-difference probes.
 TYPICAL_STATE = np.array([0.01, 0.01, 1e6, 1e6, 1e-5, 1e6, 1e6])
@@ -109,6 +120,8 @@ def workspace(y, u_v, p, method, rtol):
     ctl = np.zeros(implicit.N_CTL)
     if method == METHOD_TRBDF2:
         implicit.start(y, u_v, p, rtol, vec, mats, aux, ctl)
+    elif method == METHOD_RKC:
+        rkc.start(y, u_v, p, rtol, vec, aux, ctl)
     return (np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), aux, vec, mats, pivots, ctl)
 
 
@@ -120,6 +133,8 @@ def step_once(y, h, u0, u_half, u1, p, method, work):
     k1, k2, k3, k4, tmp, aux, vec, mats, pivots, ctl = work
     if method == METHOD_TRBDF2:
         return implicit.advance(y, h, u0, u1, p, vec, mats, pivots, aux, ctl)
+    if method == METHOD_RKC:
+        return rkc.advance(y, h, u0, u1, p, vec, aux, ctl)
     _rk4_step(y, u0, u_half, u1, h, p, k1, k2, k3, k4, tmp, aux)
     return True
 
@@ -150,10 +165,10 @@ def integrate(y0, p, u_grid, step_s, n_steps, record_every, method=METHOD_RK4, r
     record_every : int
         Record every this many steps (the output period over the step).
     method : int
-        ``METHOD_RK4`` or ``METHOD_TRBDF2``.
+        ``METHOD_RK4``, ``METHOD_TRBDF2`` or ``METHOD_RKC``.
     rtol : float
-        TR-BDF2's relative tolerance on its local error estimate (each
-        state's scale is its magnitude plus ``TYPICAL_STATE``); unused by RK4.
+        TR-BDF2's and RKC's relative tolerance on their local error estimates
+        (each state's scale is its magnitude plus ``TYPICAL_STATE``); unused by RK4.
 
     Returns
     -------
@@ -173,7 +188,8 @@ def integrate(y0, p, u_grid, step_s, n_steps, record_every, method=METHOD_RK4, r
         Recorded states, auxiliary outputs and commands.
     counts : ndarray
         Work done: right-hand-side evaluations, Jacobians, factorisations
-        and rejected substeps (TR-BDF2; zeros for RK4).
+        and rejected substeps (TR-BDF2; RKC counts right-hand sides and
+        rejections; zeros for RK4).
     """
     n = y0.shape[0]
     n_out = n_steps // record_every + 1

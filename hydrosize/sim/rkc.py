@@ -1,0 +1,227 @@
+"""RKC: the second-order Runge–Kutta–Chebyshev method with error control (jitted).
+
+An explicit method whose ``s`` stages stretch its stability interval along
+the negative real axis to about ``0.653 (s^2 - 1)`` (van der Houwen and
+Sommeijer 1980; Sommeijer, Shampine and Verwer 1997, "RKC: an explicit
+solver for parabolic PDEs", J. Comput. Appl. Math. 88), so the cost of a
+step grows with the square root of the stiffness instead of linearly as
+for RK4. It fits configuration 1: the stiffness there is the chamber
+pressure relaxing through an open POCV to the charge line (a real
+eigenvalue of ~1.5e4 1/s at mid-stroke), while the oscillatory modes are
+slow (the 40 Hz hydraulic-mechanical mode; the end stops while in
+contact). Along the imaginary axis the damped RKC (``epsilon = 2/13``)
+amplifies by ``1 + O((h omega)^4)`` a step: 2e-4 a step for ``h omega =
+0.25``, far below the physical damping of those modes.
+
+The stage count comes from a bound on the spectral radius: each pressure
+node's ``K / V`` times the zero-pressure-drop conductance of every orifice
+at the node fully open (:func:`spectral_radius_bound`), taken at the
+start of each substep with a safety factor for the valves' area
+gradients and pilot coupling. Sommeijer et al.'s embedded estimate
+decides whether a substep is kept; substeps are ``h / 2^level`` as in
+:mod:`hydrosize.sim.implicit`, so the run lands on the output grid, halves
+where the estimate exceeds ``rtol`` (at a valve event, in contact with an
+end stop) and doubles back where it is small.
+"""
+import math
+
+import numpy as np
+from numba import njit
+
+from hydrosize.circuits import layout as L
+from hydrosize.circuits.rhs import circuit_rhs
+from hydrosize.sim.implicit import (BASE, C_LEVEL, C_N_REJECTED, C_N_RHS, C_RTOL, C_U_K0, DELTA, F, K0,
+                                    K1, K_SAVED, STAGE, TYPICAL, Y_SAVED, refresh_first_derivative)
+
+DAMPING = 2.0 / 13.0           # epsilon: keeps |R(z)| < 1 - epsilon/3 inside the interval
+STABILITY_PER_STAGE = 0.653    # beta(s) ~ 0.653 (s^2 - 1) for epsilon = 2/13
+SAFETY = 1.2                   # on the spectral-radius bound (area gradients, pilot coupling)
+MAX_STAGES = 64                # beyond this the substep is halved instead
+MAX_DEPTH = 10                 # smallest substep: 2^-10 of the step
+MIN_STAGES = 2
+
+
+@njit(cache=True)
+def spectral_radius_bound(y, p):
+    """Upper bound on the stiffest pressure node's eigenvalue, 1/s.
+
+    A node's ``K_oil / V`` times the sum over its orifices of the slope of
+    the regularised orifice law at zero pressure drop, ``C_d A_max
+    sqrt(2/rho) / sqrt(dp_tr)``, the steepest it gets. Relief valves count
+    only within two override bands of their setting.
+    """
+    k_oil = p[L.BULK_MODULUS]
+    slope = p[L.DISCHARGE_COEFF] * math.sqrt(2.0 / p[L.DENSITY]) / math.sqrt(p[L.ORIFICE_TRANSITION])
+    relief_near = p[L.RELIEF_SETTING] - 2.0 * p[L.RELIEF_OVERRIDE]
+    x = y[L.X]
+    volume_cap = p[L.VOLUME_A_MID] + p[L.CAP_AREA] * x
+    volume_rod = p[L.VOLUME_B_MID] - p[L.ROD_AREA] * x
+    floor = 1e-3 * (p[L.VOLUME_A_MID] + p[L.VOLUME_B_MID])
+    volume_cap = max(volume_cap, floor)
+    volume_rod = max(volume_rod, floor)
+    pocv_a = p[L.POCV_A + L.POCV_AMAX]
+    pocv_b = p[L.POCV_B + L.POCV_AMAX]
+    if p[L.CONFIGURATION] == 2.0:
+        cbv_a = p[L.CBV_A + L.CBV_AMAX] + p[L.CBV_A + L.CBV_CHECK_AMAX]
+        cbv_b = p[L.CBV_B + L.CBV_AMAX] + p[L.CBV_B + L.CBV_CHECK_AMAX]
+        node_a, node_b = y[L.P_NA], y[L.P_NB]
+        area_na = pocv_a + cbv_a + (p[L.RELIEF_AMAX] if node_a > relief_near else 0.0)
+        area_nb = pocv_b + cbv_b + (p[L.RELIEF_AMAX] if node_b > relief_near else 0.0)
+        rho = max(cbv_a / volume_cap, cbv_b / volume_rod,
+                  area_na / p[L.LINE_VOLUME_A], area_nb / p[L.LINE_VOLUME_B])
+    else:
+        area_a = pocv_a + (p[L.RELIEF_AMAX] if y[L.P_A] > relief_near else 0.0)
+        area_b = pocv_b + (p[L.RELIEF_AMAX] if y[L.P_B] > relief_near else 0.0)
+        rho = max(area_a / volume_cap, area_b / volume_rod)
+    return k_oil * slope * rho
+
+
+@njit(cache=True)
+def stage_count(h, rho):
+    """Fewest stages (at least two) whose stability interval covers ``h rho``."""
+    root = math.sqrt(1.0 + h * rho / STABILITY_PER_STAGE)
+    if not root < MAX_STAGES:
+        return MAX_STAGES + 1
+    return max(MIN_STAGES, int(math.ceil(root)))
+
+
+@njit(cache=True)
+def start(y, u_v, p, rtol, vec, aux, ctl):
+    """Prepare the workspace for a run from ``y``."""
+    ctl[C_RTOL] = rtol
+    ctl[C_LEVEL] = 0.0
+    circuit_rhs(y, u_v, p, vec[K0], aux, False)
+    ctl[C_N_RHS] += 1
+    ctl[C_U_K0] = u_v
+
+
+@njit(cache=True)
+def _rkc_step(y, h, s, u_a, u_b, p, vec, aux, ctl):
+    """One RKC step of ``s`` stages from ``y`` (``vec[K0]`` = f(y)) in place;
+    leaves f at the new state in ``vec[K0]`` and returns the error norm."""
+    n = y.shape[0]
+    f0 = vec[K0]
+    fj = vec[K1]
+    y_prev = vec[STAGE]       # Y_{j-1}
+    y_prev2 = vec[BASE]       # Y_{j-2}
+    y_new = vec[F]
+    w0 = 1.0 + DAMPING / (s * s)
+    # T_s'(w0) and T_s''(w0) for w1.
+    t1, t0 = w0, 1.0
+    d1, d0 = 1.0, 0.0
+    e1, e0 = 0.0, 0.0
+    for _ in range(2, s + 1):
+        t2 = 2.0 * w0 * t1 - t0
+        d2 = 2.0 * t1 + 2.0 * w0 * d1 - d0
+        e2 = 4.0 * d1 + 2.0 * w0 * e1 - e0
+        t0, t1, d0, d1, e0, e1 = t1, t2, d1, d2, e1, e2
+    w1 = d1 / e1
+    # b_j = T_j''/T_j'^2 with b_0 = b_1 = b_2 = 1/3 ... (T_2'' / T_2'^2 = 4 / (4 w0)^2)
+    b2 = 4.0 / (16.0 * w0 * w0)
+    b_prev2 = b2              # b_{j-2}
+    b_prev = b2               # b_{j-1}
+    a_prev = 1.0 - b2 * w0    # a_{j-1} = 1 - b_{j-1} T_{j-1}
+    mu1 = b2 * w1
+    c_prev2 = 0.0
+    c_prev = mu1
+    for i in range(n):
+        y_prev2[i] = y[i]
+        y_prev[i] = y[i] + mu1 * h * f0[i]
+    t1, t0 = w0, 1.0
+    d1, d0 = 1.0, 0.0
+    e1, e0 = 0.0, 0.0
+    for j in range(2, s + 1):
+        t2 = 2.0 * w0 * t1 - t0
+        d2 = 2.0 * t1 + 2.0 * w0 * d1 - d0
+        e2 = 4.0 * d1 + 2.0 * w0 * e1 - e0
+        b_j = e2 / (d2 * d2)
+        mu = 2.0 * b_j * w0 / b_prev
+        nu = -b_j / b_prev2
+        mu_t = 2.0 * b_j * w1 / b_prev
+        gamma_t = -a_prev * mu_t
+        circuit_rhs(y_prev, u_a + c_prev * (u_b - u_a), p, fj, aux, False)
+        keep = 1.0 - mu - nu
+        for i in range(n):
+            y_new[i] = (keep * y[i] + mu * y_prev[i] + nu * y_prev2[i]
+                        + h * (mu_t * fj[i] + gamma_t * f0[i]))
+            y_prev2[i] = y_prev[i]
+            y_prev[i] = y_new[i]
+        c_new = mu * c_prev + nu * c_prev2 + mu_t + gamma_t
+        c_prev2, c_prev = c_prev, c_new
+        b_prev2, b_prev = b_prev, b_j
+        a_prev = 1.0 - b_j * t2
+        t0, t1, d0, d1, e0, e1 = t1, t2, d1, d2, e1, e2
+    ctl[C_N_RHS] += s
+    # Sommeijer et al.'s estimate: (12 (y_n - y_n+1) + 6 h (f_n + f_n+1)) / 15.
+    error = 0.0
+    rtol = ctl[C_RTOL]
+    estimate = vec[DELTA]
+    for i in range(n):
+        estimate[i] = y[i]    # y_n, kept for the estimate
+        y[i] = y_prev[i]
+    circuit_rhs(y, u_b, p, fj, aux, False)
+    for i in range(n):
+        est = (12.0 * (estimate[i] - y[i]) + 6.0 * h * (f0[i] + fj[i])) / 15.0
+        scale = rtol * (max(abs(estimate[i]), abs(y[i])) + vec[TYPICAL, i])
+        ratio = abs(est) / scale
+        if not ratio < math.inf:
+            ratio = math.inf
+        if ratio > error:
+            error = ratio
+        f0[i] = fj[i]
+    return error
+
+
+@njit(cache=True)
+def advance(y, h, u_start, u_end, p, vec, aux, ctl):
+    """Advance ``y`` in place over one step ``h`` in substeps of ``h / 2^level``.
+
+    Always True (the signature of :func:`hydrosize.sim.implicit.advance`):
+    an explicit step cannot fail to converge. A substep that is not finite
+    even at the smallest size ends the step with that state in ``y``.
+    """
+    n = y.shape[0]
+    total = 1 << MAX_DEPTH
+    done = 0
+    level = int(ctl[C_LEVEL])
+    refresh_first_derivative(y, u_start, p, vec, aux, ctl)
+    while done < total:
+        size = total >> level
+        while done % size != 0:
+            level += 1
+            size = total >> level
+        h_sub = h * size / total
+        s = stage_count(h_sub, SAFETY * spectral_radius_bound(y, p))
+        if s > MAX_STAGES and level < MAX_DEPTH:
+            level += 1
+            continue
+        u_a = u_start + (u_end - u_start) * done / total
+        u_b = u_start + (u_end - u_start) * (done + size) / total
+        for i in range(n):
+            vec[Y_SAVED, i] = y[i]
+            vec[K_SAVED, i] = vec[K0, i]
+        error = _rkc_step(y, h_sub, s, u_a, u_b, p, vec, aux, ctl)
+        # Across a jump of the right-hand side (an end stop's damper engaging)
+        # the local error is O(h): the smallest substep is kept. A non-finite
+        # one ends the step; the caller's state check names the state.
+        if error <= 1.0 or level == MAX_DEPTH:
+            if not error < math.inf:
+                ctl[C_LEVEL] = level
+                ctl[C_U_K0] = math.nan
+                return True
+            done += size
+            # Second order: doubling the step multiplies the local error by ~8.
+            if error < 0.1 and level > 0:
+                level -= 1
+            continue
+        ctl[C_N_REJECTED] += 1
+        for i in range(n):
+            y[i] = vec[Y_SAVED, i]
+            vec[K0, i] = vec[K_SAVED, i]
+        level += 1
+        while error > 8.0 and error < math.inf and level < MAX_DEPTH:
+            error /= 8.0
+            level += 1
+    ctl[C_LEVEL] = level
+    ctl[C_U_K0] = u_end
+    return True
