@@ -100,3 +100,19 @@ def test_a_failed_run_reports_when_and_in_which_state(method, reason):
     assert failure.value.time_s == pytest.approx(1e-3)
     assert failure.value.state in ("x", "v", "p_A", "p_B", "Q_pump")
     assert reason in str(failure.value)
+
+
+
+@pytest.mark.parametrize("name", ["pocv_high_load", "cbv_high_load"])
+def test_derived_parameters_follow_in_place_edits_through_derive_constants(name):
+    # The right-hand side reads 1/tau_p, 1/m, sqrt(2/rho), ... from the vector:
+    # an edited primary entry takes effect once derive_constants has run.
+    from hydrosize.circuits import layout as L
+    from hydrosize.circuits.parameters import derive_constants
+    spec = load_case(CONFIGS / f"{name}.yaml").spec
+    params = parameter_vector(spec.circuit, spec.load)
+    assert np.array_equal(derive_constants(params.copy()), params)
+    params[L.PUMP_TAU], params[L.DENSITY], params[L.MASS] = 0.05, 900.0, 400.0
+    derive_constants(params)
+    assert params[L.INV_PUMP_TAU] == 1.0 / 0.05 and params[L.INV_MASS] == 1.0 / 400.0
+    assert params[L.SQRT_2_OVER_DENSITY] == np.sqrt(2.0 / 900.0)

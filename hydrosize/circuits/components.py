@@ -10,17 +10,18 @@ from numba import njit
 
 
 @njit(cache=True)
-def orifice_flow(discharge_coeff, area_m2, dp_pa, density_kg_m3, transition_pa):
+def orifice_flow(discharge_coeff, area_m2, dp_pa, sqrt_2_over_density, transition_sq_pa2):
     """Regularised orifice flow, m^3/s, positive in the direction of ``dp_pa``.
 
     ``Q = C_d A sqrt(2/rho) dp / (dp^2 + dp_tr^2)^(1/4)``: the turbulent law
     ``C_d A sign(dp) sqrt(2|dp|/rho)`` for ``|dp| >> dp_tr`` and a laminar
     (linear) law near ``dp = 0``, so the slope stays finite and smooth.
+    ``sqrt(2/rho)`` and ``dp_tr^2`` come precomputed (parameter vector).
     """
     if area_m2 <= 0.0:
         return 0.0
-    return (discharge_coeff * area_m2 * math.sqrt(2.0 / density_kg_m3) * dp_pa
-            / math.sqrt(math.sqrt(dp_pa * dp_pa + transition_pa * transition_pa)))
+    return (discharge_coeff * area_m2 * sqrt_2_over_density * dp_pa
+            / math.sqrt(math.sqrt(dp_pa * dp_pa + transition_sq_pa2)))
 
 
 @njit(cache=True)
@@ -123,11 +124,11 @@ def end_stop_force(x_m, v_m_s, half_stroke_m, stiffness_n_m, damping_n_s_m):
 
 
 @njit(cache=True)
-def effective_bulk_modulus(p_pa, bulk_modulus_pa, cavitation_pa, knee_pa):
+def effective_bulk_modulus(p_pa, bulk_modulus_pa, cavitation_pa, inv_knee_per_pa):
     """Oil stiffness, Pa: ``K_oil`` above ``p_cav + knee``, falling linearly
     to 0.1 % of it at ``p_cav`` so a chamber cannot be pulled far below
-    vapour pressure."""
-    fraction = (p_pa - cavitation_pa) / knee_pa
+    vapour pressure (``inv_knee_per_pa = 1 / knee``)."""
+    fraction = (p_pa - cavitation_pa) * inv_knee_per_pa
     if fraction >= 1.0:
         return bulk_modulus_pa
     if fraction <= 1e-3:
@@ -147,7 +148,12 @@ def dead_band(u_v, width_v):
 
 @njit(cache=True)
 def relief_area(p_pa, setting_pa, override_pa, max_area_m2):
-    """Pressure-relief valve area, m^2: opens linearly over ``override`` above ``setting``."""
+    """Pressure-relief valve area, m^2: opens linearly over ``override`` above ``setting``.
+
+    Divides rather than multiplying by a precomputed ``1 / override``: the
+    area feeds the flow sums of the pressure derivatives, where a one-ulp
+    change can be amplified by cancellation past round-off.
+    """
     fraction = (p_pa - setting_pa) / override_pa
     if fraction <= 0.0:
         return 0.0

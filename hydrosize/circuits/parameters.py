@@ -77,6 +77,26 @@ def parameter_vector(circuit, load) -> np.ndarray:
     p[L.RELIEF_AMAX] = circuit.relief.max_area_m2
     p[L.PRESSURE_LIMIT_HIGH] = PRESSURE_LIMIT_HIGH_PA
     p[L.PRESSURE_LIMIT_LOW] = PRESSURE_LIMIT_LOW_PA
+    return derive_constants(p)
+
+
+def derive_constants(p: np.ndarray) -> np.ndarray:
+    """Fill the derived entries of a parameter vector (``layout.SQRT_2_OVER_DENSITY``
+    onwards) from its primary entries, in place, and return it.
+
+    :func:`parameter_vector` calls it; call it again after editing a primary
+    entry in place, or the right-hand side keeps using the old value.
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f = np.float64
+        p[L.SQRT_2_OVER_DENSITY] = np.sqrt(f(2.0) / p[L.DENSITY])
+        p[L.ORIFICE_TRANSITION_SQ] = p[L.ORIFICE_TRANSITION] * p[L.ORIFICE_TRANSITION]
+        p[L.HALF_STROKE] = 0.5 * p[L.STROKE]
+        p[L.INV_PUMP_TAU] = f(1.0) / p[L.PUMP_TAU]
+        p[L.INV_MASS] = f(1.0) / p[L.MASS]
+        p[L.INV_CAVITATION_KNEE] = f(1.0) / p[L.CAVITATION_KNEE]
+        p[L.INV_LINE_VOLUME_A] = f(1.0) / p[L.LINE_VOLUME_A]
+        p[L.INV_LINE_VOLUME_B] = f(1.0) / p[L.LINE_VOLUME_B]
     return p
 
 

@@ -22,23 +22,20 @@ from hydrosize.circuits.components import (
 
 
 @njit(cache=True, inline="always")
-def _pocv(p_valve, p_pilot, p, block):
+def _pocv(p_valve, p_pilot, p, block, pc, cd, s2r, dp_tr_sq):
     """Area and flow (node -> charge) of the POCV whose parameters start at ``block``."""
-    pc = p[L.CHARGE_PRESSURE]
     pe = pocv_effective_pressure(p_valve, p_pilot, pc, p[block + L.POCV_PILOT])
     area = pocv_area(pe, p[block + L.POCV_CRACK], p[block + L.POCV_FULL],
                      p[block + L.POCV_AMAX], p[block + L.POCV_GAIN])
-    flow = orifice_flow(p[L.DISCHARGE_COEFF], area, p_valve - pc, p[L.DENSITY],
-                        p[L.ORIFICE_TRANSITION])
+    flow = orifice_flow(cd, area, p_valve - pc, s2r, dp_tr_sq)
     return area, flow
 
 
 @njit(cache=True, inline="always")
-def _relief(p_node, p):
+def _relief(p_node, p, pc, cd, s2r, dp_tr_sq):
     """Area and flow (node -> charge) of a pressure-relief valve."""
     area = relief_area(p_node, p[L.RELIEF_SETTING], p[L.RELIEF_OVERRIDE], p[L.RELIEF_AMAX])
-    flow = orifice_flow(p[L.DISCHARGE_COEFF], area, p_node - p[L.CHARGE_PRESSURE],
-                        p[L.DENSITY], p[L.ORIFICE_TRANSITION])
+    flow = orifice_flow(cd, area, p_node - pc, s2r, dp_tr_sq)
     return area, flow
 
 
@@ -65,7 +62,8 @@ def circuit_rhs(y, u_v, p, dydt, aux, with_aux=True):
     u_v : float
         Pump command, V.
     p : ndarray
-        Parameter vector built by :func:`hydrosize.circuits.parameters.parameter_vector`.
+        Parameter vector built by :func:`hydrosize.circuits.parameters.parameter_vector`
+        (its derived constants up to date: ``parameters.derive_constants``).
     dydt : ndarray
         Output: the state derivative, same length as ``y``.
     aux : ndarray
@@ -73,6 +71,10 @@ def circuit_rhs(y, u_v, p, dydt, aux, with_aux=True):
     with_aux : bool
         Fill ``aux``. The integrators pass False inside their steps (about a
         fifth of the cost) and True only at recorded samples.
+
+    All outputs are written at the end: numba cannot tell ``dydt`` and
+    ``aux`` from ``y`` and ``p``, so an earlier store would make it reload
+    every parameter read after it.
     """
     x = y[L.X]
     v = y[L.V]
@@ -80,9 +82,10 @@ def circuit_rhs(y, u_v, p, dydt, aux, with_aux=True):
     p_rod = y[L.P_B]
     q_pump = y[L.Q_PUMP]
     config2 = p[L.CONFIGURATION] == 2.0
-    rho = p[L.DENSITY]
     cd = p[L.DISCHARGE_COEFF]
-    dp_tr = p[L.ORIFICE_TRANSITION]
+    s2r = p[L.SQRT_2_OVER_DENSITY]
+    dp_tr_sq = p[L.ORIFICE_TRANSITION_SQ]
+    pc = p[L.CHARGE_PRESSURE]
     a_cap = p[L.CAP_AREA]
     a_rod = p[L.ROD_AREA]
 
@@ -93,40 +96,41 @@ def circuit_rhs(y, u_v, p, dydt, aux, with_aux=True):
     else:
         p_node_a = p_cap
         p_node_b = p_rod
-    dydt[L.Q_PUMP] = (p[L.PUMP_GAIN] * dead_band(u_v, p[L.PUMP_DEAD_BAND]) - q_pump) / p[L.PUMP_TAU]
+    dq_pump = (p[L.PUMP_GAIN] * dead_band(u_v, p[L.PUMP_DEAD_BAND]) - q_pump) * p[L.INV_PUMP_TAU]
     q_port = q_pump - p[L.PUMP_LEAKAGE] * (p_node_a - p_node_b)
 
     # POCVs and relief valves sit on the pump-side nodes, piloted crosswise.
-    area_pocv_a, q_pocv_a = _pocv(p_node_a, p_node_b, p, L.POCV_A)
-    area_pocv_b, q_pocv_b = _pocv(p_node_b, p_node_a, p, L.POCV_B)
-    area_rv_a, q_rv_a = _relief(p_node_a, p)
-    area_rv_b, q_rv_b = _relief(p_node_b, p)
+    area_pocv_a, q_pocv_a = _pocv(p_node_a, p_node_b, p, L.POCV_A, pc, cd, s2r, dp_tr_sq)
+    area_pocv_b, q_pocv_b = _pocv(p_node_b, p_node_a, p, L.POCV_B, pc, cd, s2r, dp_tr_sq)
+    area_rv_a, q_rv_a = _relief(p_node_a, p, pc, cd, s2r, dp_tr_sq)
+    area_rv_b, q_rv_b = _relief(p_node_b, p, pc, cd, s2r, dp_tr_sq)
 
     # Chamber volumes change with position (eqs. 3.4a-b).
     k_oil = p[L.BULK_MODULUS]
     p_cav = p[L.CAVITATION_PRESSURE]
-    knee = p[L.CAVITATION_KNEE]
+    inv_knee = p[L.INV_CAVITATION_KNEE]
     volume_cap = p[L.VOLUME_A_MID] + a_cap * x
     volume_rod = p[L.VOLUME_B_MID] - a_rod * x
-    k_cap = effective_bulk_modulus(p_cap, k_oil, p_cav, knee)
-    k_rod = effective_bulk_modulus(p_rod, k_oil, p_cav, knee)
+    k_cap = effective_bulk_modulus(p_cap, k_oil, p_cav, inv_knee)
+    k_rod = effective_bulk_modulus(p_rod, k_oil, p_cav, inv_knee)
 
     if config2:
         # CBVs between the pump-side lines and the actuator (eqs. 3.13-3.24).
         a3, a5 = _cbv_areas(p_cap, p_node_b, p_node_a - p_cap, p, L.CBV_A)
         a4, a6 = _cbv_areas(p_rod, p_node_a, p_node_b - p_rod, p, L.CBV_B)
-        q_cbv_a = orifice_flow(cd, a3 + a5, p_node_a - p_cap, rho, dp_tr)
-        q_cbv_b = orifice_flow(cd, a4 + a6, p_rod - p_node_b, rho, dp_tr)
-        dydt[L.P_A] = k_cap / volume_cap * (q_cbv_a - a_cap * v)
-        dydt[L.P_B] = k_rod / volume_rod * (-q_cbv_b + a_rod * v)
-        k_na = effective_bulk_modulus(p_node_a, k_oil, p_cav, knee)
-        k_nb = effective_bulk_modulus(p_node_b, k_oil, p_cav, knee)
-        dydt[L.P_NA] = k_na / p[L.LINE_VOLUME_A] * (q_port - q_pocv_a - q_rv_a - q_cbv_a)
-        dydt[L.P_NB] = k_nb / p[L.LINE_VOLUME_B] * (-q_port - q_pocv_b - q_rv_b + q_cbv_b)
+        q_cbv_a = orifice_flow(cd, a3 + a5, p_node_a - p_cap, s2r, dp_tr_sq)
+        q_cbv_b = orifice_flow(cd, a4 + a6, p_rod - p_node_b, s2r, dp_tr_sq)
+        dp_cap = k_cap / volume_cap * (q_cbv_a - a_cap * v)
+        dp_rod = k_rod / volume_rod * (-q_cbv_b + a_rod * v)
+        k_na = effective_bulk_modulus(p_node_a, k_oil, p_cav, inv_knee)
+        k_nb = effective_bulk_modulus(p_node_b, k_oil, p_cav, inv_knee)
+        dp_na = k_na * p[L.INV_LINE_VOLUME_A] * (q_port - q_pocv_a - q_rv_a - q_cbv_a)
+        dp_nb = k_nb * p[L.INV_LINE_VOLUME_B] * (-q_port - q_pocv_b - q_rv_b + q_cbv_b)
     else:
         a3 = a4 = a5 = a6 = 0.0
-        dydt[L.P_A] = k_cap / volume_cap * (q_port - q_pocv_a - q_rv_a - a_cap * v)
-        dydt[L.P_B] = k_rod / volume_rod * (-q_port - q_pocv_b - q_rv_b + a_rod * v)
+        dp_cap = k_cap / volume_cap * (q_port - q_pocv_a - q_rv_a - a_cap * v)
+        dp_rod = k_rod / volume_rod * (-q_port - q_pocv_b - q_rv_b + a_rod * v)
+        dp_na = dp_nb = 0.0
 
     # Piston and load (eq. 3.1).
     hydraulic = p_cap * a_cap - p_rod * a_rod
@@ -135,15 +139,22 @@ def circuit_rhs(y, u_v, p, dydt, aux, with_aux=True):
                               p[L.FRICTION_BREAKAWAY_RATIO], p[L.FRICTION_STRIBECK],
                               p[L.FRICTION_REG_VELOCITY])
     load = load_force(x, p[L.LOAD_LAW], p[L.LOAD_STIFFNESS], p[L.LOAD_CENTRE], p[L.LOAD_FORCE])
-    stop = end_stop_force(x, v, 0.5 * p[L.STROKE], p[L.END_STOP_STIFFNESS], p[L.END_STOP_DAMPING])
-    acceleration = (hydraulic - friction - load + stop) / p[L.MASS]
+    stop = end_stop_force(x, v, p[L.HALF_STROKE], p[L.END_STOP_STIFFNESS], p[L.END_STOP_DAMPING])
+    acceleration = (hydraulic - friction - load + stop) * p[L.INV_MASS]
+    if with_aux:
+        # Pump-port pressures: the node plus the line loss of the pump flow.
+        dp_line = line_pressure_drop(q_port, p[L.LINE_VISCOUS], p[L.LINE_DRAG])
+
     dydt[L.X] = v
     dydt[L.V] = acceleration
-
+    dydt[L.P_A] = dp_cap
+    dydt[L.P_B] = dp_rod
+    dydt[L.Q_PUMP] = dq_pump
+    if config2:
+        dydt[L.P_NA] = dp_na
+        dydt[L.P_NB] = dp_nb
     if not with_aux:
         return
-    # Pump-port pressures: the node plus the line loss of the pump flow.
-    dp_line = line_pressure_drop(q_port, p[L.LINE_VISCOUS], p[L.LINE_DRAG])
     aux[L.ACCELERATION] = acceleration
     aux[L.P_PORT_A] = p_node_a + dp_line
     aux[L.P_PORT_B] = p_node_b - dp_line

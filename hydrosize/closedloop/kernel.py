@@ -8,8 +8,8 @@ from numba import njit
 
 from hydrosize.circuits import layout as L
 from hydrosize.circuits.rhs import circuit_rhs
-from hydrosize.sim.integrate import (STATUS_NO_CONVERGENCE, STATUS_OK, _check_state, newton_culprit, step_once,
-                                     workspace)
+from hydrosize.sim.integrate import (METHOD_RK4, STATUS_NO_CONVERGENCE, STATUS_OK, _check_state, _rk4_step,
+                                     newton_culprit, step_once, workspace)
 
 
 @njit(cache=True)
@@ -113,7 +113,8 @@ def closed_loop(y0, p, reference, sos_controller, sos_prefilter, step_s, steps_p
         feedthrough *= sos_controller[i, 0]
     y = y0.copy()
     work = workspace(y, 0.0, p, method, rtol)
-    dydt, aux = work[0], work[5]
+    dydt, k2, k3, k4, tmp, aux = work[0], work[1], work[2], work[3], work[4], work[5]
+    rk4 = method == METHOD_RK4
     for k in range(n_samples):
         r = sos_step(sos_prefilter, zf, reference[k])
         e = r - y[L.V]
@@ -127,7 +128,11 @@ def closed_loop(y0, p, reference, sos_controller, sos_prefilter, step_s, steps_p
         command[k] = clipped
         saturated[k] = is_saturated
         for _ in range(steps_per_sample):
-            if not step_once(y, step_s, clipped, clipped, clipped, p, method, work):
+            if rk4:
+                # Directly: through step_once the work tuple's arrays are
+                # reference-counted every step (see integrate.integrate).
+                _rk4_step(y, clipped, clipped, clipped, step_s, p, dydt, k2, k3, k4, tmp, aux)
+            elif not step_once(y, step_s, clipped, clipped, clipped, p, method, work):
                 return (STATUS_NO_CONVERGENCE, k + 1, newton_culprit(work), states, aux_out, filtered, error,
                         command, saturated)
         status, bad = _check_state(y, p)

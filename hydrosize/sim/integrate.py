@@ -183,8 +183,9 @@ def integrate(y0, p, u_grid, step_s, n_steps, record_every, method=METHOD_RK4, r
     y = y0.copy()
     last_good = y0.copy()
     work = workspace(y, u_grid[0], p, method, rtol)
-    k1, aux, vec, ctl = work[0], work[5], work[6], work[9]
+    k1, k2, k3, k4, tmp, aux, vec, ctl = work[0], work[1], work[2], work[3], work[4], work[5], work[6], work[9]
     counts = ctl[implicit.C_N_RHS:implicit.C_N_REJECTED + 1]
+    rk4 = method == METHOD_RK4
 
     circuit_rhs(y, u_grid[0], p, k1, aux)
     states[0, :] = y
@@ -197,7 +198,12 @@ def integrate(y0, p, u_grid, step_s, n_steps, record_every, method=METHOD_RK4, r
         u_half = 0.5 * (u0 + u1)
         for i in range(n):
             last_good[i] = y[i]
-        if not step_once(y, step_s, u0, u_half, u1, p, method, work):
+        if rk4:
+            # Directly rather than through step_once: passing the work tuple
+            # costs reference counting of its ten arrays every step, ~15 %
+            # of an RK4 step.
+            _rk4_step(y, u0, u_half, u1, step_s, p, k1, k2, k3, k4, tmp, aux)
+        elif not step_once(y, step_s, u0, u_half, u1, p, method, work):
             bad = newton_culprit(work)
             for i in range(n):
                 last_good[i] = y[i]
