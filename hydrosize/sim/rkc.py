@@ -22,6 +22,15 @@ decides whether a substep is kept; substeps are ``h / 2^level`` as in
 :mod:`hydrosize.sim.implicit`, so the run lands on the output grid, halves
 where the estimate exceeds ``rtol`` (at a valve event, in contact with an
 end stop) and doubles back where it is small.
+
+The halving stops at ``h / 16`` (62.5 us at 1 ms), where a substep is kept
+whatever its estimate. A valve whose full-open pressure is at or below its
+cracking pressure snaps open (docs/model.md), and the circuit then chatters
+on a discontinuous right-hand side: no step meets a tolerance there, and an
+unbounded halving spent up to 30 times the work of a smooth run on such
+designs (the optimiser meets many). At ``h / 16`` the cost is bounded by
+about RK4's at 1e-4 s, and the shipped cases lose nothing measurable
+(docs/benchmarks.md).
 """
 import math
 
@@ -37,7 +46,7 @@ DAMPING = 2.0 / 13.0           # epsilon: keeps |R(z)| < 1 - epsilon/3 inside th
 STABILITY_PER_STAGE = 0.653    # beta(s) ~ 0.653 (s^2 - 1) for epsilon = 2/13
 SAFETY = 1.2                   # on the spectral-radius bound (area gradients, pilot coupling)
 MAX_STAGES = 64                # beyond this the substep is halved instead
-MAX_DEPTH = 10                 # smallest substep: 2^-10 of the step
+MAX_DEPTH = 4                  # smallest substep: 2^-4 of the step (see advance)
 MIN_STAGES = 2
 
 
