@@ -37,8 +37,9 @@ def with_solver(spec, **solver):
     return spec.model_copy(update={"solver": spec.solver.model_copy(update=solver)})
 
 
-def timed(spec, repeats=5):
-    """Best kernel wall time of ``repeats`` runs (after a warm-up) and the last result."""
+def timed(spec, repeats=25):
+    """Best kernel wall time of ``repeats`` runs (after a warm-up) and the last result: the
+    machine's neighbours make single runs vary by up to 2x, so many short runs, and the best."""
     simulate(spec)
     walls = []
     for _ in range(repeats):
