@@ -50,7 +50,7 @@ DAMPING = 2.0 / 13.0           # epsilon: keeps |R(z)| < 1 - epsilon/3 inside th
 STABILITY_PER_STAGE = 0.653    # beta(s) ~ 0.653 (s^2 - 1) for epsilon = 2/13
 SAFETY = 1.2                   # on the spectral-radius bound (area gradients, pilot coupling)
 MAX_STAGES = 32                # beyond this the substep is halved instead
-MAX_DEPTH = 4                  # smallest substep: 2^-4 of the step (see advance)
+MAX_DEPTH = 4                  # smallest substep: 2^-4 of the step (see the module docstring)
 MIN_STAGES = 2
 
 
@@ -64,7 +64,7 @@ def spectral_radius_bound(y, p):
     only within two override bands of their setting.
     """
     k_oil = p[L.BULK_MODULUS]
-    slope = p[L.DISCHARGE_COEFF] * math.sqrt(2.0 / p[L.DENSITY]) / math.sqrt(p[L.ORIFICE_TRANSITION])
+    slope = p[L.DISCHARGE_COEFF] * p[L.SQRT_2_OVER_DENSITY] / math.sqrt(p[L.ORIFICE_TRANSITION])
     relief_near = p[L.RELIEF_SETTING] - 2.0 * p[L.RELIEF_OVERRIDE]
     x = y[L.X]
     volume_cap = p[L.VOLUME_A_MID] + p[L.CAP_AREA] * x
@@ -108,6 +108,10 @@ def start(y, u_v, p, rtol, vec, aux, ctl):
     ctl[C_U_K0] = u_v
 
 
+MU, NU, MU_T, GAMMA_T, C = 0, 1, 2, 3, 4   # columns of the coefficient table
+N_COEFFICIENTS = 5
+
+
 def _coefficient_table(max_stages):
     """The recurrence coefficients ``mu, nu, mu~, gamma~, c`` of stage ``j`` of
     the ``s``-stage method in ``table[s, j]`` (Sommeijer et al. 1997, eq. 2.5;
@@ -142,8 +146,6 @@ def _coefficient_table(max_stages):
     return table
 
 
-MU, NU, MU_T, GAMMA_T, C = 0, 1, 2, 3, 4
-N_COEFFICIENTS = 5
 COEFFICIENTS = _coefficient_table(MAX_STAGES)
 
 
