@@ -324,7 +324,7 @@ SignalSpec = Annotated[Union[StepSignal, SquareSignal, MultistepSignal, ChirpSig
 # Defaults per configuration, measured on the shipped cases (docs/benchmarks.md):
 # steps are the largest that pass the convergence test of tests/test_integrator.py.
 # Configuration 1 (stiff only along the real axis: a chamber relaxing through an
-# open POCV) runs RKC, 2-4x faster than RK4 at RK4's accuracy; configuration 2
+# open POCV) runs RKC, 1.6-4.6x faster than RK4 at RK4's accuracy; configuration 2
 # (stiff line nodes behind the CBVs, violent CBV chatter) runs TR-BDF2, faster
 # than RKC there and several times faster than RK4. The substepping methods take a
 # whole number of steps per output sample, none longer than their default.

@@ -10,7 +10,7 @@ Three methods behind one entry point, :func:`integrate`, chosen by the spec's
   The default for configuration 1, whose stiffness (a chamber relaxing
   through an open POCV, ~1.5e4 1/s) lies on the negative real axis: 1 ms
   steps of about 6 stages, a quarter of RK4's right-hand-side evaluations
-  and 2-4 times faster than RK4 at RK4's accuracy.
+  and 1.6-4.6 times faster than RK4 at RK4's accuracy.
 - ``trbdf2`` (:mod:`hydrosize.sim.implicit`): L-stable implicit TR-BDF2 with
   Newton iterations that re-evaluate the right-hand side every iteration,
   so a valve opening inside a step is seen, and local halving of the step
