@@ -138,3 +138,30 @@ def test_derived_parameters_follow_in_place_edits_through_derive_constants(name)
     derive_constants(params)
     assert params[L.INV_PUMP_TAU] == 1.0 / 0.05 and params[L.INV_MASS] == 1.0 / 400.0
     assert params[L.SQRT_2_OVER_DENSITY] == np.sqrt(2.0 / 900.0)
+
+
+def test_newton_matrix_inverse_pivots_and_reports_a_singular_matrix():
+    # TR-BDF2 keeps (I - d h J)^-1 explicitly (Gauss-Jordan with partial
+    # pivoting). States relaxing at exactly 1 / (d h) zero the diagonal of
+    # I - d h J, so the inverse needs the pivoting; a zero column (one such
+    # state that nothing depends on) has no inverse.
+    from hydrosize.sim import implicit
+    rng = np.random.default_rng(3)
+    n = 7
+    mats = np.zeros((implicit.N_MATS, n, n))
+    ctl = np.zeros(implicit.N_CTL)
+    h, level = 0.5, 2              # a step at which d h / (d h) rounds to exactly 1
+    jacobian = rng.normal(size=(n, n)) / (implicit.D * h)
+    np.fill_diagonal(jacobian, 1.0 / (implicit.D * h))
+    mats[implicit.JAC] = jacobian
+    assert np.all(np.diag(np.eye(n) - implicit.D * h * jacobian) == 0.0)
+    assert implicit._invert(h, level, mats, ctl)
+    newton_matrix = np.eye(n) - implicit.D * h * jacobian
+    np.testing.assert_allclose(mats[implicit.INVERSE + level] @ newton_matrix, np.eye(n), atol=1e-10)
+    assert ctl[implicit.C_SLOT_H + level] == h
+    jacobian[:, 3] = 0.0
+    jacobian[3, 3] = 1.0 / (implicit.D * h)
+    mats[implicit.JAC] = jacobian
+    assert 1.0 - implicit.D * h * jacobian[3, 3] == 0.0
+    assert not implicit._invert(h, level, mats, ctl)
+    assert ctl[implicit.C_SLOT_H + level] == 0.0

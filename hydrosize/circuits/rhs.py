@@ -171,3 +171,9 @@ def circuit_rhs(y, u_v, p, dydt, aux, with_aux=True):
     aux[L.AREA_RELIEF_B] = area_rv_b
     aux[L.Q_CHARGE] = -(q_pocv_a + q_pocv_b + q_rv_a + q_rv_b)
     aux[L.FRICTION] = friction
+
+
+# The same function inlined into the integrators' stage loops (numba's IR
+# inlining: no call, no reference counting of its array arguments).
+# With NUMBA_DISABLE_JIT=1 ``circuit_rhs`` is the plain function.
+circuit_rhs_inlined = njit(cache=True, inline="always")(getattr(circuit_rhs, "py_func", circuit_rhs))

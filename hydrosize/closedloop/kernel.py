@@ -8,8 +8,9 @@ from numba import njit
 
 from hydrosize.circuits import layout as L
 from hydrosize.circuits.rhs import circuit_rhs
-from hydrosize.sim.integrate import (METHOD_RK4, STATUS_NO_CONVERGENCE, STATUS_OK, _check_state, _rk4_step,
-                                     newton_culprit, step_once, workspace)
+from hydrosize.sim import implicit, rkc
+from hydrosize.sim.integrate import (METHOD_RK4, METHOD_RKC, STATUS_NO_CONVERGENCE, STATUS_OK, _check_state,
+                                     _rk4_step, newton_culprit, workspace)
 
 
 @njit(cache=True)
@@ -113,26 +114,31 @@ def closed_loop(y0, p, reference, sos_controller, sos_prefilter, step_s, steps_p
         feedthrough *= sos_controller[i, 0]
     y = y0.copy()
     work = workspace(y, 0.0, p, method, rtol)
-    dydt, k2, k3, k4, tmp, aux = work[0], work[1], work[2], work[3], work[4], work[5]
+    dydt, k2, k3, k4, tmp, aux, vec, mats, ctl = work
     rk4 = method == METHOD_RK4
+    rkc_method = method == METHOD_RKC
     for k in range(n_samples):
         r = sos_step(sos_prefilter, zf, reference[k])
         e = r - y[L.V]
         clipped, is_saturated = controller_step(sos_controller, zc, zc_trial, e, feedthrough,
                                                 saturation_v, dead_zone_compensation_v, anti_windup)
         circuit_rhs(y, clipped, p, dydt, aux)
-        states[k, :] = y
-        aux_out[k, :] = aux
+        for i in range(n):
+            states[k, i] = y[i]
+        for i in range(L.N_AUX):
+            aux_out[k, i] = aux[i]
         filtered[k] = r
         error[k] = e
         command[k] = clipped
         saturated[k] = is_saturated
         for _ in range(steps_per_sample):
+            # Each method directly: through step_once the work tuple's arrays
+            # are reference-counted every step (see integrate.integrate).
             if rk4:
-                # Directly: through step_once the work tuple's arrays are
-                # reference-counted every step (see integrate.integrate).
                 _rk4_step(y, clipped, clipped, clipped, step_s, p, dydt, k2, k3, k4, tmp, aux)
-            elif not step_once(y, step_s, clipped, clipped, clipped, p, method, work):
+            elif rkc_method:
+                rkc.advance(y, step_s, clipped, clipped, p, vec, aux, ctl)
+            elif not implicit.advance(y, step_s, clipped, clipped, p, vec, mats, aux, ctl):
                 return (STATUS_NO_CONVERGENCE, k + 1, newton_culprit(work), states, aux_out, filtered, error,
                         command, saturated)
         status, bad = _check_state(y, p)

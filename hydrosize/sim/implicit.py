@@ -11,12 +11,16 @@ step is 0.2 1/s, at 28 Hz 0.004 1/s.
 
 Each implicit stage is solved by simplified Newton iterations that
 re-evaluate the full right-hand side every iteration, so a valve that
-opens inside the step is seen. The Jacobian is a forward difference,
-reused across steps while Newton contracts fast (rate below 0.3), and
-retaken at the current iterate when Newton stops converging (a valve
-opened or closed since it was taken). Newton's iteration matrix ``I - d h
-J`` is inverted explicitly (a 7x7 mat-vec per iteration) and kept per
-substep depth.
+opens inside the step is seen. The iterations start from predictors that
+extrapolate the derivative (along its rate of change over the last
+substep for the first stage, through the first two stages for the
+second), which leaves about 1.2 iterations a stage. They stop when the
+estimated remaining error is ``NEWTON_KAPPA`` of the tolerance (Hairer and
+Wanner's test). The Jacobian is a forward difference, reused across steps
+while Newton contracts fast (rate below 0.3), and retaken at the current
+iterate when Newton stops converging (a valve opened or closed since it
+was taken). Newton's iteration matrix ``I - d h J`` is inverted explicitly
+(Gauss-Jordan; a 7x7 mat-vec per iteration) and kept per substep depth.
 
 Hosea and Shampine's embedded third-order estimate, filtered by ``(I - d
 h J)^-1`` so stiff components do not overstate it, decides whether a
@@ -25,18 +29,24 @@ tolerance the substep is halved (down to ``2^-MAX_DEPTH`` of the
 output-aligned step), where it is small the next one doubles again. So
 the run never diverges at a kink, and small substeps are spent only at
 valve events and inside limit cycles.
+
+A whole step is one function, :func:`advance`, with the right-hand side
+inlined: numba reference-counts every array passed to a call and every
+row view of the workspace, and with the dozen calls a substep used to
+make that cost more than the arithmetic (docs/benchmarks.md).
 """
 import math
 
 import numpy as np
 from numba import njit
 
-from hydrosize.circuits.rhs import circuit_rhs
+from hydrosize.circuits.rhs import circuit_rhs, circuit_rhs_inlined
 
 SQRT2 = math.sqrt(2.0)
 D = 1.0 - 0.5 * SQRT2          # diagonal coefficient (gamma / 2)
 W = 0.25 * SQRT2               # BDF2-stage weights of the first two stages
 C2 = 2.0 * D                   # time of the trapezoidal stage, fraction of the step
+INV_C2 = 1.0 / C2
 # Error weights: b - b_hat with Hosea and Shampine's third-order b_hat.
 E1 = W - (1.0 - W) / 3.0
 E2 = W - (3.0 * W + 1.0) / 3.0
@@ -44,7 +54,7 @@ E3 = D - D / 3.0
 
 MAX_DEPTH = 10                 # smallest substep: 2^-10 of the step
 NEWTON_MAX_ITERATIONS = 6
-NEWTON_KAPPA = 0.03            # Newton stops at this fraction of the error tolerance
+NEWTON_KAPPA = 0.1             # Newton stops at this fraction of the error tolerance
 ROUND_OFF = 2.2e-16
 
 # Scalars carried between steps, and work counters, in ``ctl``.
@@ -53,65 +63,16 @@ C_ETA = 1                      # Newton's convergence-rate factor, carried over
 C_J_FRESH = 2                  # 1 if the Jacobian was taken during this substep
 C_J_STALE = 3                  # 1 if the Jacobian should be retaken before the next substep
 C_LEVEL = 4                    # substep depth the last step ended at
-C_SLOT = 5                     # substep depth of the inverse in use
-C_N_RHS = 6                    # counters: right-hand-side evaluations,
-C_N_JACOBIAN = 7               # Jacobians, factorisations, rejected substeps
-C_N_FACTOR = 8
-C_N_REJECTED = 9
-C_SLOT_H = 10                  # per depth: the step its inverse was made for (0: none)
+C_N_RHS = 5                    # counters: right-hand-side evaluations,
+C_N_JACOBIAN = 6               # Jacobians, inversions, rejected substeps
+C_N_FACTOR = 7
+C_N_REJECTED = 8
+C_SLOT_H = 9                   # per depth: the step its inverse was made for (0: none)
 C_U_K0 = C_SLOT_H + MAX_DEPTH + 1  # the command vec[K0] was evaluated at
 N_CTL = C_U_K0 + 1
 
 
-@njit(cache=True)
-def lu_factor(m, pivots):
-    """In-place LU factorisation with partial pivoting; False if singular."""
-    n = m.shape[0]
-    for k in range(n):
-        best = k
-        for i in range(k + 1, n):
-            if abs(m[i, k]) > abs(m[best, k]):
-                best = i
-        pivots[k] = best
-        if best != k:
-            for j in range(n):
-                m[k, j], m[best, j] = m[best, j], m[k, j]
-        if m[k, k] == 0.0:
-            return False
-        inverse = 1.0 / m[k, k]
-        for i in range(k + 1, n):
-            m[i, k] *= inverse
-            factor = m[i, k]
-            if factor != 0.0:
-                for j in range(k + 1, n):
-                    m[i, j] -= factor * m[k, j]
-    return True
-
-
-@njit(cache=True)
-def lu_solve(m, pivots, b):
-    """Solve ``m x = b`` in place with the factors from :func:`lu_factor`."""
-    n = m.shape[0]
-    for k in range(n):
-        j = pivots[k]
-        if j != k:
-            swap = b[k]
-            b[k] = b[j]
-            b[j] = swap
-    for i in range(1, n):
-        total = b[i]
-        for j in range(i):
-            total -= m[i, j] * b[j]
-        b[i] = total
-    for step in range(n):
-        i = n - 1 - step
-        total = b[i]
-        for j in range(i + 1, n):
-            total -= m[i, j] * b[j]
-        b[i] = total / m[i, i]
-
-
-# The workspace is five arrays (vec, mats, pivots, aux, ctl) indexed by the
+# The workspace is four arrays (vec, mats, aux, ctl) indexed by the
 # constants below, not one array per quantity: numba counts references to
 # every array passed to a call, and with a dozen arrays that cost more than
 # the right-hand side. Rows of ``vec`` (each of the state's length):
@@ -127,11 +88,12 @@ TYPICAL = 9                    # typical magnitude of each state
 WEIGHT = 10                    # 1 / (rtol * error scale)
 Y_SAVED = 11                   # state and derivative before a substep, for a retry
 K_SAVED = 12
-N_ROWS = 13
-# ``mats``: J, scratch for LU factors, then the inverse of I - d h J for each
-# substep depth (a 7x7 mat-vec is cheaper than two triangular solves, and
-# keeping one per depth saves refactoring where substeps change size).
-JAC, LU, INVERSE = 0, 1, 2
+SLOPE = 13                     # rate of change of the derivative over the last substep
+N_ROWS = 14
+# ``mats``: J, scratch for the inversion, then the inverse of I - d h J for
+# each substep depth (a 7x7 mat-vec is cheaper than two triangular solves,
+# and keeping one per depth saves inverting again where substeps change size).
+JAC, SCRATCH, INVERSE = 0, 1, 2
 N_MATS = INVERSE + MAX_DEPTH + 1
 
 
@@ -159,130 +121,45 @@ def _jacobian_at(y, u_v, p, vec, mats, aux, ctl):
 
 
 @njit(cache=True)
-def _factor(h, level, mats, pivots, ctl):
-    """Make the inverse of ``I - d h J`` for substep depth ``level`` current,
-    factoring only if it was not made for this ``h`` and Jacobian."""
-    ctl[C_SLOT] = level
-    if ctl[C_SLOT_H + level] == h:
-        return True
-    n = pivots.shape[0]
-    lu = mats[LU]
+def _invert(h, level, mats, ctl):
+    """Make ``mats[INVERSE + level]`` the inverse of ``I - d h J`` (Gauss-Jordan
+    with partial pivoting, ``mats[SCRATCH]`` reduced to the identity); False
+    if singular."""
+    n = mats.shape[1]
+    a = mats[SCRATCH]
+    inverse = mats[INVERSE + level]
     for i in range(n):
         for j in range(n):
-            lu[i, j] = -D * h * mats[JAC, i, j]
-        lu[i, i] += 1.0
+            a[i, j] = -D * h * mats[JAC, i, j]
+            inverse[i, j] = 0.0
+        a[i, i] += 1.0
+        inverse[i, i] = 1.0
     ctl[C_N_FACTOR] += 1
-    if not lu_factor(lu, pivots):
-        ctl[C_SLOT_H + level] = 0.0
-        return False
-    inverse = mats[INVERSE + level]
-    column = np.zeros(n)
-    for j in range(n):
-        column[:] = 0.0
-        column[j] = 1.0
-        lu_solve(lu, pivots, column)
+    for k in range(n):
+        best = k
+        for i in range(k + 1, n):
+            if abs(a[i, k]) > abs(a[best, k]):
+                best = i
+        if a[best, k] == 0.0:
+            ctl[C_SLOT_H + level] = 0.0
+            return False
+        if best != k:
+            for j in range(n):
+                a[k, j], a[best, j] = a[best, j], a[k, j]
+                inverse[k, j], inverse[best, j] = inverse[best, j], inverse[k, j]
+        pivot = 1.0 / a[k, k]
+        for j in range(n):
+            a[k, j] *= pivot
+            inverse[k, j] *= pivot
         for i in range(n):
-            inverse[i, j] = column[i]
+            factor = a[i, k]
+            if i == k or factor == 0.0:
+                continue
+            for j in range(n):
+                a[i, j] -= factor * a[k, j]
+                inverse[i, j] -= factor * inverse[k, j]
     ctl[C_SLOT_H + level] = h
     return True
-
-
-@njit(cache=True)
-def _apply_inverse(mats, ctl, b, out):
-    """``out = (I - d h J)^-1 b`` with the inverse in use."""
-    n = b.shape[0]
-    slot = INVERSE + int(ctl[C_SLOT])
-    for i in range(n):
-        total = 0.0
-        for j in range(n):
-            total += mats[slot, i, j] * b[j]
-        out[i] = total
-
-
-@njit(cache=True)
-def _newton(u_v, h, level, p, vec, mats, pivots, aux, ctl):
-    """Solve ``stage = base + d h f(stage)`` from the predictor in ``vec[STAGE]``.
-
-    Returns True on convergence. Retakes the Jacobian at the current iterate
-    once if it was stale."""
-    n = pivots.shape[0]
-    stage = vec[STAGE]
-    residual = vec[PROBE]
-    delta = vec[DELTA]
-    f = vec[F]
-    for attempt in range(2):
-        if not _factor(h, level, mats, pivots, ctl):
-            return False
-        eta = max(ctl[C_ETA], ROUND_OFF) ** 0.8
-        previous = 0.0
-        for iteration in range(NEWTON_MAX_ITERATIONS):
-            circuit_rhs(stage, u_v, p, f, aux, False)
-            ctl[C_N_RHS] += 1
-            for i in range(n):
-                residual[i] = vec[BASE, i] + D * h * f[i] - stage[i]
-            _apply_inverse(mats, ctl, residual, delta)
-            norm = 0.0
-            for i in range(n):
-                stage[i] += delta[i]
-                scaled = abs(delta[i]) * vec[WEIGHT, i]
-                if not scaled <= norm:      # written so that a nan propagates
-                    norm = scaled
-            if not norm < 1e300:
-                break
-            if iteration > 0:
-                theta = norm / previous
-                if theta >= 0.99:
-                    break
-                eta = theta / (1.0 - theta)
-                if theta > 0.3:
-                    ctl[C_J_STALE] = 1.0
-            previous = norm
-            if eta * norm <= NEWTON_KAPPA or norm <= 1e-10:
-                ctl[C_ETA] = eta
-                return True
-        if ctl[C_J_FRESH] == 1.0:
-            return False
-        # A valve opened or closed since the Jacobian was taken: retake it here.
-        _jacobian_at(stage.copy(), u_v, p, vec, mats, aux, ctl)
-        ctl[C_ETA] = 1.0
-    return False
-
-
-@njit(cache=True)
-def _trbdf2_step(y, h, level, u_start, u_end, p, vec, mats, pivots, aux, ctl):
-    """One TR-BDF2 step of ``h`` from ``y`` (updated in place), with the
-    derivative at ``y`` in ``vec[K0]``. Returns the filtered error estimate
-    in units of the tolerance (``inf`` if Newton failed)."""
-    n = y.shape[0]
-    # Trapezoidal stage to t + C2 h.
-    for i in range(n):
-        vec[BASE, i] = y[i] + D * h * vec[K0, i]
-        vec[STAGE, i] = y[i] + C2 * h * vec[K0, i]
-    if not _newton(u_start + C2 * (u_end - u_start), h, level, p, vec, mats, pivots, aux, ctl):
-        return math.inf
-    for i in range(n):
-        vec[K1, i] = (vec[STAGE, i] - vec[BASE, i]) / (D * h)
-    # BDF2 stage to t + h.
-    for i in range(n):
-        vec[BASE, i] = y[i] + W * h * (vec[K0, i] + vec[K1, i])
-        vec[STAGE, i] = vec[BASE, i] + D * h * vec[K1, i]
-    if not _newton(u_end, h, level, p, vec, mats, pivots, aux, ctl):
-        return math.inf
-    estimate = vec[PROBE]
-    delta = vec[DELTA]
-    for i in range(n):
-        vec[K2, i] = (vec[STAGE, i] - vec[BASE, i]) / (D * h)
-        estimate[i] = h * (E1 * vec[K0, i] + E2 * vec[K1, i] + E3 * vec[K2, i])
-    _apply_inverse(mats, ctl, estimate, delta)
-    error = 0.0
-    for i in range(n):
-        scaled = abs(delta[i]) * vec[WEIGHT, i]
-        if not scaled <= error:             # a nan estimate rejects the step
-            error = scaled
-    for i in range(n):
-        y[i] = vec[STAGE, i]
-        vec[K0, i] = vec[K2, i]
-    return error
 
 
 @njit(cache=True)
@@ -293,6 +170,7 @@ def start(y, u_v, p, rtol, vec, mats, aux, ctl):
     ctl[C_LEVEL] = 0.0
     _jacobian_at(y, u_v, p, vec, mats, aux, ctl)
     vec[K0] = vec[F]
+    vec[SLOPE] = 0.0
     ctl[C_U_K0] = u_v
 
 
@@ -305,27 +183,36 @@ def refresh_first_derivative(y, u_v, p, vec, aux, ctl):
         circuit_rhs(y, u_v, p, vec[K0], aux, False)
         ctl[C_N_RHS] += 1
         ctl[C_U_K0] = u_v
+        vec[SLOPE] = 0.0
 
 
 @njit(cache=True)
-def advance(y, h, u_start, u_end, p, vec, mats, pivots, aux, ctl):
+def advance(y, h, u_start, u_end, p, vec, mats, aux, ctl):
     """Advance ``y`` in place over one step ``h``, in substeps of
     ``h / 2^level`` where Newton fails or the error estimate is too large.
 
     Returns True on success; on failure ``y`` is the state after the last
-    substep that succeeded and ``vec[DELTA]`` the failed Newton update."""
+    substep that succeeded and ``vec[DELTA]`` the failed Newton update.
+    """
     n = y.shape[0]
     rtol = ctl[C_RTOL]
     total = 1 << MAX_DEPTH
     done = 0
     level = int(ctl[C_LEVEL])
-    refresh_first_derivative(y, u_start, p, vec, aux, ctl)
+    if ctl[C_U_K0] != u_start:
+        refresh_first_derivative(y, u_start, p, vec, aux, ctl)
+    stage = vec[STAGE]
+    f = vec[F]
     while done < total:
         size = total >> level
         while done % size != 0:
             level += 1            # a longer substep must start on its own grid
             size = total >> level
         h_sub = h * size / total
+        hd = D * h_sub
+        # Reciprocals once, so the loops below multiply.
+        inv_hd = 1.0 / hd
+        inv_bdf_span = 1.0 / ((1.0 - C2) * h_sub)
         u_a = u_start + (u_end - u_start) * done / total
         u_b = u_start + (u_end - u_start) * (done + size) / total
         for i in range(n):
@@ -335,7 +222,94 @@ def advance(y, h, u_start, u_end, p, vec, mats, pivots, aux, ctl):
         ctl[C_J_FRESH] = 0.0
         if ctl[C_J_STALE] == 1.0:
             _jacobian_at(y, u_a, p, vec, mats, aux, ctl)
-        error = _trbdf2_step(y, h_sub, level, u_a, u_b, p, vec, mats, pivots, aux, ctl)
+        # Trapezoidal stage to t + C2 h, predicted along the derivative's
+        # last rate of change; then the BDF2 stage to t + h, predicted with
+        # the derivative extrapolated from the first two stages.
+        for i in range(n):
+            k0 = vec[K0, i]
+            vec[BASE, i] = y[i] + hd * k0
+            stage[i] = y[i] + C2 * h_sub * (k0 + hd * vec[SLOPE, i])
+        converged = True
+        for which in range(2):
+            if which == 0:
+                u_v = u_a + C2 * (u_b - u_a)
+            else:
+                u_v = u_b
+                for i in range(n):
+                    k0 = vec[K0, i]
+                    k1 = (stage[i] - vec[BASE, i]) * inv_hd
+                    vec[K1, i] = k1
+                    vec[BASE, i] = y[i] + W * h_sub * (k0 + k1)
+                    stage[i] = vec[BASE, i] + hd * (k0 + (k1 - k0) * INV_C2)
+            # Simplified Newton on stage = base + d h f(stage); the Jacobian
+            # is retaken at the current iterate once if it was stale.
+            converged = False
+            for attempt in range(2):
+                if ctl[C_SLOT_H + level] != h_sub:
+                    if not _invert(h_sub, level, mats, ctl):
+                        break
+                slot = INVERSE + level
+                # Hairer's carried rate, relaxed towards 1 at every solve.
+                eta = max(ctl[C_ETA], ROUND_OFF) ** 0.8
+                previous = 0.0
+                for iteration in range(NEWTON_MAX_ITERATIONS):
+                    circuit_rhs_inlined(stage, u_v, p, f, aux, False)
+                    ctl[C_N_RHS] += 1
+                    for i in range(n):
+                        vec[PROBE, i] = vec[BASE, i] + hd * f[i] - stage[i]
+                    norm = 0.0
+                    for i in range(n):
+                        delta = 0.0
+                        for j in range(n):
+                            delta += mats[slot, i, j] * vec[PROBE, j]
+                        vec[DELTA, i] = delta
+                        stage[i] += delta
+                        scaled = abs(delta) * vec[WEIGHT, i]
+                        if not scaled <= norm:      # written so that a nan propagates
+                            norm = scaled
+                    if not norm < 1e300:
+                        break
+                    if iteration > 0:
+                        theta = norm / previous
+                        if theta >= 0.99:
+                            break
+                        eta = theta / (1.0 - theta)
+                        if theta > 0.3:
+                            ctl[C_J_STALE] = 1.0
+                    previous = norm
+                    if eta * norm <= NEWTON_KAPPA or norm <= 1e-10:
+                        ctl[C_ETA] = eta
+                        converged = True
+                        break
+                if converged or ctl[C_J_FRESH] == 1.0:
+                    break
+                # A valve opened or closed since the Jacobian was taken: retake it here.
+                _jacobian_at(stage.copy(), u_v, p, vec, mats, aux, ctl)
+                ctl[C_ETA] = 1.0
+            if not converged:
+                break
+        if converged:
+            # Hosea and Shampine's estimate, filtered by (I - d h J)^-1.
+            slot = INVERSE + level
+            for i in range(n):
+                k2 = (stage[i] - vec[BASE, i]) * inv_hd
+                vec[K2, i] = k2
+                vec[PROBE, i] = h_sub * (E1 * vec[K0, i] + E2 * vec[K1, i] + E3 * k2)
+            error = 0.0
+            for i in range(n):
+                estimate = 0.0
+                for j in range(n):
+                    estimate += mats[slot, i, j] * vec[PROBE, j]
+                vec[DELTA, i] = estimate
+                scaled = abs(estimate) * vec[WEIGHT, i]
+                if not scaled <= error:             # a nan estimate rejects the step
+                    error = scaled
+            for i in range(n):
+                y[i] = stage[i]
+                vec[SLOPE, i] = (vec[K2, i] - vec[K1, i]) * inv_bdf_span
+                vec[K0, i] = vec[K2, i]
+        else:
+            error = math.inf
         # The smallest substep is kept whatever its estimate once Newton has
         # converged: across a jump of the right-hand side (an end stop's damper
         # engaging) the local error is O(h) and no halving meets the tolerance.

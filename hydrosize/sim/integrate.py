@@ -57,8 +57,14 @@ METHOD_TRBDF2 = 1
 METHOD_RKC = 2
 METHODS = {"rk4": METHOD_RK4, "trbdf2": METHOD_TRBDF2, "rkc": METHOD_RKC}
 # A typical magnitude of each state: the floor of the error scale of the
-# implicit method, and the size of its finite-difference probes.
-TYPICAL_STATE = np.array([0.01, 0.01, 1e6, 1e6, 1e-5, 1e6, 1e6])
+# substepping methods, and the size of TR-BDF2's finite-difference probes.
+# The line nodes of configuration 2 get 10 MPa, not the chambers' 1 MPa:
+# they are small, their pressure jumps by MPa within a millisecond when a
+# CBV or POCV switches, and it reaches the motion only through the valves
+# it pilots. A 1 MPa floor there spent 14 % more work on configuration 2
+# while the errors in RMS velocity and RMS jerk against a fine RK4 run moved
+# by at most 3e-5 at 0-368 kg (docs/benchmarks.md).
+TYPICAL_STATE = np.array([0.01, 0.01, 1e6, 1e6, 1e-5, 1e7, 1e7])
 
 
 @njit(cache=True)
@@ -117,13 +123,12 @@ def workspace(y, u_v, p, method, rtol):
     vec = np.zeros((implicit.N_ROWS, n))
     vec[implicit.TYPICAL] = TYPICAL_STATE[:n]
     mats = np.zeros((implicit.N_MATS, n, n))
-    pivots = np.zeros(n, dtype=np.int64)
     ctl = np.zeros(implicit.N_CTL)
     if method == METHOD_TRBDF2:
         implicit.start(y, u_v, p, rtol, vec, mats, aux, ctl)
     elif method == METHOD_RKC:
         rkc.start(y, u_v, p, rtol, vec, aux, ctl)
-    return (np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), aux, vec, mats, pivots, ctl)
+    return (np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), aux, vec, mats, ctl)
 
 
 @njit(cache=True)
@@ -131,9 +136,9 @@ def step_once(y, h, u0, u_half, u1, p, method, work):
     """Advance ``y`` in place by one step ``h`` of ``method``, the command
     going from ``u0`` through ``u_half`` to ``u1``; False when TR-BDF2's
     Newton failed even at the smallest substep (``y`` is then unchanged)."""
-    k1, k2, k3, k4, tmp, aux, vec, mats, pivots, ctl = work
+    k1, k2, k3, k4, tmp, aux, vec, mats, ctl = work
     if method == METHOD_TRBDF2:
-        return implicit.advance(y, h, u0, u1, p, vec, mats, pivots, aux, ctl)
+        return implicit.advance(y, h, u0, u1, p, vec, mats, aux, ctl)
     if method == METHOD_RKC:
         return rkc.advance(y, h, u0, u1, p, vec, aux, ctl)
     _rk4_step(y, u0, u_half, u1, h, p, k1, k2, k3, k4, tmp, aux)
@@ -200,15 +205,17 @@ def integrate(y0, p, u_grid, step_s, n_steps, record_every, method=METHOD_RK4, r
     y = y0.copy()
     last_good = y0.copy()
     work = workspace(y, u_grid[0], p, method, rtol)
-    k1, k2, k3, k4, tmp, aux, vec, ctl = work[0], work[1], work[2], work[3], work[4], work[5], work[6], work[9]
+    k1, k2, k3, k4, tmp, aux, vec, mats, ctl = work
     counts = ctl[implicit.C_N_RHS:implicit.C_N_REJECTED + 1]
     rk4 = method == METHOD_RK4
+    rkc_method = method == METHOD_RKC
 
     circuit_rhs(y, u_grid[0], p, k1, aux)
     states[0, :] = y
     aux_out[0, :] = aux
     u_out[0] = u_grid[0]
     row = 1
+    until_record = record_every
     for step in range(n_steps):
         u0 = u_grid[step]
         u1 = u_grid[step + 1]
@@ -216,11 +223,13 @@ def integrate(y0, p, u_grid, step_s, n_steps, record_every, method=METHOD_RK4, r
         for i in range(n):
             last_good[i] = y[i]
         if rk4:
-            # Directly rather than through step_once: passing the work tuple
-            # costs reference counting of its ten arrays every step, ~15 %
-            # of an RK4 step.
+            # Each method directly rather than through step_once: passing the
+            # work tuple costs reference counting of its ten arrays every
+            # step, ~15 % of an RK4 step.
             _rk4_step(y, u0, u_half, u1, step_s, p, k1, k2, k3, k4, tmp, aux)
-        elif not step_once(y, step_s, u0, u_half, u1, p, method, work):
+        elif rkc_method:
+            rkc.advance(y, step_s, u0, u1, p, vec, aux, ctl)
+        elif not implicit.advance(y, step_s, u0, u1, p, vec, mats, aux, ctl):
             bad = newton_culprit(work)
             for i in range(n):
                 last_good[i] = y[i]
@@ -230,10 +239,16 @@ def integrate(y0, p, u_grid, step_s, n_steps, record_every, method=METHOD_RK4, r
         status, bad = _check_state(y, p)
         if status != STATUS_OK:
             return status, row, bad, (step + 1) * step_s, last_good, y, states, aux_out, u_out, counts
-        if (step + 1) % record_every == 0:
+        until_record -= 1
+        if until_record == 0:
+            until_record = record_every
             circuit_rhs(y, u1, p, k1, aux)
-            states[row, :] = y
-            aux_out[row, :] = aux
+            # Element by element: a slice assignment costs numba a view and a
+            # broadcast check each, more than the right-hand side.
+            for i in range(n):
+                states[row, i] = y[i]
+            for i in range(L.N_AUX):
+                aux_out[row, i] = aux[i]
             u_out[row] = u1
             row += 1
     return STATUS_OK, row, -1, math.nan, y, y, states, aux_out, u_out, counts

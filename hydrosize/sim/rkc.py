@@ -38,13 +38,9 @@ import numpy as np
 from numba import njit
 
 from hydrosize.circuits import layout as L
-from hydrosize.circuits.rhs import circuit_rhs
+from hydrosize.circuits.rhs import circuit_rhs, circuit_rhs_inlined
 from hydrosize.sim.implicit import (BASE, C_LEVEL, C_N_REJECTED, C_N_RHS, C_RTOL, C_U_K0, DELTA, F, K0,
                                     K1, K_SAVED, STAGE, TYPICAL, Y_SAVED, refresh_first_derivative)
-
-# Inlined into the stage loop (its only call site): 11 % off a stage.
-# (With NUMBA_DISABLE_JIT=1 circuit_rhs is the plain function.)
-_rhs = njit(cache=True, inline="always")(getattr(circuit_rhs, "py_func", circuit_rhs))
 
 DAMPING = 2.0 / 13.0           # epsilon: keeps |R(z)| < 1 - epsilon/3 inside the interval
 STABILITY_PER_STAGE = 0.653    # beta(s) ~ 0.653 (s^2 - 1) for epsilon = 2/13
@@ -150,66 +146,28 @@ COEFFICIENTS = _coefficient_table(MAX_STAGES)
 
 
 @njit(cache=True)
-def _rkc_step(y, h, s, u_a, u_b, p, vec, aux, ctl):
-    """One RKC step of ``s`` stages from ``y`` (``vec[K0]`` = f(y)) in place;
-    leaves f at the new state in ``vec[K0]`` and returns the error norm."""
-    n = y.shape[0]
-    f0 = vec[K0]
-    fj = vec[K1]
-    y_prev = vec[STAGE]       # Y_{j-1}
-    y_prev2 = vec[BASE]       # Y_{j-2}
-    y_new = vec[F]
-    table = COEFFICIENTS[s]
-    mu1 = table[1, MU_T]
-    for i in range(n):
-        y_prev2[i] = y[i]
-        y_prev[i] = y[i] + mu1 * h * f0[i]
-    for j in range(2, s + 1):
-        mu = table[j, MU]
-        nu = table[j, NU]
-        mu_t = table[j, MU_T]
-        gamma_t = table[j, GAMMA_T]
-        _rhs(y_prev, u_a + table[j - 1, C] * (u_b - u_a), p, fj, aux, False)
-        keep = 1.0 - mu - nu
-        for i in range(n):
-            y_new[i] = (keep * y[i] + mu * y_prev[i] + nu * y_prev2[i]
-                        + h * (mu_t * fj[i] + gamma_t * f0[i]))
-            y_prev2[i] = y_prev[i]
-            y_prev[i] = y_new[i]
-    ctl[C_N_RHS] += s
-    # Sommeijer et al.'s estimate: (12 (y_n - y_n+1) + 6 h (f_n + f_n+1)) / 15.
-    error = 0.0
-    rtol = ctl[C_RTOL]
-    estimate = vec[DELTA]
-    for i in range(n):
-        estimate[i] = y[i]    # y_n, kept for the estimate
-        y[i] = y_prev[i]
-    circuit_rhs(y, u_b, p, fj, aux, False)
-    for i in range(n):
-        est = (12.0 * (estimate[i] - y[i]) + 6.0 * h * (f0[i] + fj[i])) / 15.0
-        scale = rtol * (max(abs(estimate[i]), abs(y[i])) + vec[TYPICAL, i])
-        ratio = abs(est) / scale
-        if not ratio < math.inf:
-            ratio = math.inf
-        if ratio > error:
-            error = ratio
-        f0[i] = fj[i]
-    return error
-
-
-@njit(cache=True)
 def advance(y, h, u_start, u_end, p, vec, aux, ctl):
     """Advance ``y`` in place over one step ``h`` in substeps of ``h / 2^level``.
 
     Always True (the signature of :func:`hydrosize.sim.implicit.advance`):
     an explicit step cannot fail to converge. A substep that is not finite
     even at the smallest size ends the step with that state in ``y``.
+
+    Each substep is one RKC step of ``s`` stages from ``y`` with ``vec[K0]``
+    = f(y), written out here rather than called: a call and its row views
+    of the workspace cost numba reference counts worth a fifth of a stage.
     """
     n = y.shape[0]
     total = 1 << MAX_DEPTH
     done = 0
     level = int(ctl[C_LEVEL])
-    refresh_first_derivative(y, u_start, p, vec, aux, ctl)
+    rtol = ctl[C_RTOL]
+    if ctl[C_U_K0] != u_start:
+        refresh_first_derivative(y, u_start, p, vec, aux, ctl)
+    f0 = vec[K0]
+    fj = vec[K1]
+    y_prev = vec[STAGE]       # Y_{j-1}
+    y_prev2 = vec[BASE]       # Y_{j-2}
     while done < total:
         size = total >> level
         while done % size != 0:
@@ -224,10 +182,39 @@ def advance(y, h, u_start, u_end, p, vec, aux, ctl):
             s = MAX_STAGES
         u_a = u_start + (u_end - u_start) * done / total
         u_b = u_start + (u_end - u_start) * (done + size) / total
+        mu1 = COEFFICIENTS[s, 1, MU_T]
         for i in range(n):
             vec[Y_SAVED, i] = y[i]
-            vec[K_SAVED, i] = vec[K0, i]
-        error = _rkc_step(y, h_sub, s, u_a, u_b, p, vec, aux, ctl)
+            vec[K_SAVED, i] = f0[i]
+            y_prev2[i] = y[i]
+            y_prev[i] = y[i] + mu1 * h_sub * f0[i]
+        for j in range(2, s + 1):
+            mu = COEFFICIENTS[s, j, MU]
+            nu = COEFFICIENTS[s, j, NU]
+            mu_t = COEFFICIENTS[s, j, MU_T]
+            gamma_t = COEFFICIENTS[s, j, GAMMA_T]
+            circuit_rhs_inlined(y_prev, u_a + COEFFICIENTS[s, j - 1, C] * (u_b - u_a), p, fj, aux, False)
+            keep = 1.0 - mu - nu
+            for i in range(n):
+                y_new_i = (keep * y[i] + mu * y_prev[i] + nu * y_prev2[i]
+                           + h_sub * (mu_t * fj[i] + gamma_t * f0[i]))
+                y_prev2[i] = y_prev[i]
+                y_prev[i] = y_new_i
+        # The new state is in y_prev; f there, then Sommeijer et al.'s estimate
+        # (12 (y_n - y_n+1) + 6 h (f_n + f_n+1)) / 15.
+        circuit_rhs_inlined(y_prev, u_b, p, fj, aux, False)
+        ctl[C_N_RHS] += s
+        error = 0.0
+        for i in range(n):
+            est = (12.0 * (y[i] - y_prev[i]) + 6.0 * h_sub * (f0[i] + fj[i])) / 15.0
+            scale = rtol * (max(abs(y[i]), abs(y_prev[i])) + vec[TYPICAL, i])
+            ratio = abs(est) / scale
+            if not ratio < math.inf:
+                ratio = math.inf
+            if ratio > error:
+                error = ratio
+            y[i] = y_prev[i]
+            f0[i] = fj[i]
         # Across a jump of the right-hand side (an end stop's damper engaging)
         # the local error is O(h): the smallest substep is kept. A non-finite
         # one ends the step; the caller's state check names the state.
@@ -244,7 +231,7 @@ def advance(y, h, u_start, u_end, p, vec, aux, ctl):
         ctl[C_N_REJECTED] += 1
         for i in range(n):
             y[i] = vec[Y_SAVED, i]
-            vec[K0, i] = vec[K_SAVED, i]
+            f0[i] = vec[K_SAVED, i]
         level += 1
         while error > 8.0 and error < math.inf and level < MAX_DEPTH:
             error /= 8.0
