@@ -197,6 +197,7 @@ def advance(y, h, u_start, u_end, p, vec, mats, aux, ctl):
     n = y.shape[0]
     rtol = ctl[C_RTOL]
     total = 1 << MAX_DEPTH
+    per_total = 1.0 / total   # exact (a power of two): multiplying by it divides
     done = 0
     level = int(ctl[C_LEVEL])
     if ctl[C_U_K0] != u_start:
@@ -205,21 +206,23 @@ def advance(y, h, u_start, u_end, p, vec, mats, aux, ctl):
     f = vec[F]
     while done < total:
         size = total >> level
-        while done % size != 0:
+        while done & (size - 1) != 0:   # done % size, size a power of two
             level += 1            # a longer substep must start on its own grid
             size = total >> level
-        h_sub = h * size / total
+        h_sub = h * size * per_total
         hd = D * h_sub
         # Reciprocals once, so the loops below multiply.
         inv_hd = 1.0 / hd
         inv_bdf_span = 1.0 / ((1.0 - C2) * h_sub)
-        u_a = u_start + (u_end - u_start) * done / total
-        u_b = u_start + (u_end - u_start) * (done + size) / total
+        u_a = u_start + (u_end - u_start) * done * per_total
+        u_b = u_start + (u_end - u_start) * (done + size) * per_total
         for i in range(n):
             vec[Y_SAVED, i] = y[i]
             vec[K_SAVED, i] = vec[K0, i]
             vec[WEIGHT, i] = 1.0 / (rtol * (abs(y[i]) + vec[TYPICAL, i]))
         ctl[C_J_FRESH] = 0.0
+        # Newton's carried rate, relaxed towards 1 once a step (Hairer and Wanner).
+        ctl[C_ETA] = max(ctl[C_ETA], ROUND_OFF) ** 0.8
         if ctl[C_J_STALE] == 1.0:
             _jacobian_at(y, u_a, p, vec, mats, aux, ctl)
         # Trapezoidal stage to t + C2 h, predicted along the derivative's
@@ -249,8 +252,7 @@ def advance(y, h, u_start, u_end, p, vec, mats, aux, ctl):
                     if not _invert(h_sub, level, mats, ctl):
                         break
                 slot = INVERSE + level
-                # Hairer's carried rate, relaxed towards 1 at every solve.
-                eta = max(ctl[C_ETA], ROUND_OFF) ** 0.8
+                eta = ctl[C_ETA]
                 previous = 0.0
                 for iteration in range(NEWTON_MAX_ITERATIONS):
                     circuit_rhs_inlined(stage, u_v, p, f, aux, False)

@@ -159,6 +159,7 @@ def advance(y, h, u_start, u_end, p, vec, aux, ctl):
     """
     n = y.shape[0]
     total = 1 << MAX_DEPTH
+    per_total = 1.0 / total   # exact (a power of two): multiplying by it divides
     done = 0
     level = int(ctl[C_LEVEL])
     rtol = ctl[C_RTOL]
@@ -170,18 +171,18 @@ def advance(y, h, u_start, u_end, p, vec, aux, ctl):
     y_prev2 = vec[BASE]       # Y_{j-2}
     while done < total:
         size = total >> level
-        while done % size != 0:
+        while done & (size - 1) != 0:   # done % size, size a power of two
             level += 1
             size = total >> level
-        h_sub = h * size / total
+        h_sub = h * size * per_total
         s = stage_count(h_sub, SAFETY * spectral_radius_bound(y, p))
         if s > MAX_STAGES:
             if level < MAX_DEPTH:
                 level += 1
                 continue
             s = MAX_STAGES
-        u_a = u_start + (u_end - u_start) * done / total
-        u_b = u_start + (u_end - u_start) * (done + size) / total
+        u_a = u_start + (u_end - u_start) * done * per_total
+        u_b = u_start + (u_end - u_start) * (done + size) * per_total
         mu1 = COEFFICIENTS[s, 1, MU_T]
         for i in range(n):
             vec[Y_SAVED, i] = y[i]
