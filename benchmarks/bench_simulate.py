@@ -1,10 +1,17 @@
 """Speed of `simulate`: simulated seconds per wall second on one core for
 the three integrators (RKC, TR-BDF2 and RK4) at their default steps, the
 right-hand-side evaluations per simulated millisecond (independent of the
-machine's load), their errors in
-RMS velocity and RMS jerk against a fine reference, the ratio against
-scipy's solve_ivp (LSODA, with the same jitted right-hand side) at equal
-accuracy, and the CLI's wall time with a warm numba cache.
+machine's load), their errors in RMS velocity and RMS jerk against a fine
+reference, the ratio against scipy's solve_ivp (LSODA, with the same jitted
+right-hand side) at equal accuracy, and the CLI's wall time with a warm
+numba cache.
+
+Each kernel's wall time is the best of ``ROUNDS`` runs, taken in rounds
+that run every case and method once, so each best is drawn from the whole
+length of the benchmark: the VM's neighbours slow single runs by up to 2x
+for seconds at a time. "Equal accuracy": LSODA's ``rtol`` is tightened
+until its errors in RMS velocity and in RMS jerk are both no larger than
+the method's (or below 1e-6).
 
 Run: make bench   (or .venv/bin/python benchmarks/bench_simulate.py [case ...])
 Results go in docs/benchmarks.md.
@@ -37,15 +44,19 @@ def with_solver(spec, **solver):
     return spec.model_copy(update={"solver": spec.solver.model_copy(update=solver)})
 
 
-def timed(spec, repeats=25):
-    """Best kernel wall time of ``repeats`` runs (after a warm-up) and the last result: the
-    machine's neighbours make single runs vary by up to 2x, so many short runs, and the best."""
-    simulate(spec)
-    walls = []
-    for _ in range(repeats):
-        result = simulate(spec)
-        walls.append(result.wall_time_s)
-    return min(walls), result
+ROUNDS = 25
+
+
+def best_walls(specs, rounds=ROUNDS):
+    """Best kernel wall time of each spec over ``rounds`` rounds (after a warm-up), and
+    each spec's last result."""
+    results = [simulate(spec) for spec in specs]
+    best = [float("inf")] * len(specs)
+    for _ in range(rounds):
+        for k, spec in enumerate(specs):
+            results[k] = simulate(spec)
+            best[k] = min(best[k], results[k].wall_time_s)
+    return best, results
 
 
 def rhs_per_ms(spec):
@@ -93,36 +104,39 @@ def main():
     print("| case | method | step (s) | rtol | RHS / ms | wall (s) | x real time | RMS-v error | RMS-jerk error | "
           "LSODA rtol | LSODA RMS-v error | LSODA RMS-jerk error | LSODA wall (s) | speed-up vs LSODA |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    runs = []          # (name, method, spec, v_ref, jerk_ref)
     for name in cases:
         case = load_case(ROOT / "configs" / f"{name}.yaml").spec
         # Reference: RK4 at an eighth of its default step.
         rk4_step = with_solver(case, method="rk4").step_s
         reference = simulate(with_solver(case, method="rk4", step_s=rk4_step / 8))
-        v_ref, jerk_ref = rms(reference.v), reference.rms_jerk
-        lsoda_runs = {}
         for method in METHODS:
-            spec = with_solver(case, method=method)
-            wall, result = timed(spec)
-            error_v = rel_error(rms(result.v), v_ref)
-            error_j = rel_error(result.rms_jerk, jerk_ref)
-            chosen = None
-            for rtol in LSODA_RTOLS:
-                if rtol not in lsoda_runs:
-                    lsoda_runs[rtol] = lsoda(spec, rtol, result.t)
-                run = lsoda_runs[rtol]
-                if run is None:
-                    continue
-                chosen = (rtol, *run)
-                if rel_error(rms(run[1]), v_ref) <= max(error_v, 1e-6):
-                    break
-            lsoda_rtol, lsoda_wall, lsoda_v, lsoda_jerk = chosen
-            simulated = result.t[-1]
-            rtol_text = f"{spec.rtol:g}" if spec.rtol is not None else "-"
-            default = " (default)" if method == case.method else ""
-            print(f"| {name} | {method}{default} | {spec.step_s:g} | {rtol_text} | {rhs_per_ms(spec):.1f} | {wall:.4f} | "
-                  f"{simulated / wall:.0f} | {error_v:.1e} | {error_j:.1e} | {lsoda_rtol:g} | "
-                  f"{rel_error(rms(lsoda_v), v_ref):.1e} | {rel_error(lsoda_jerk, jerk_ref):.1e} | "
-                  f"{lsoda_wall:.2f} | {lsoda_wall / wall:.0f}x |", flush=True)
+            runs.append((name, method, case.method, with_solver(case, method=method),
+                         rms(reference.v), reference.rms_jerk))
+    walls, results = best_walls([run[3] for run in runs])
+    lsoda_runs = {}
+    for (name, method, default_method, spec, v_ref, jerk_ref), wall, result in zip(runs, walls, results):
+        error_v = rel_error(rms(result.v), v_ref)
+        error_j = rel_error(result.rms_jerk, jerk_ref)
+        chosen = None
+        for rtol in LSODA_RTOLS:
+            if (name, rtol) not in lsoda_runs:
+                lsoda_runs[name, rtol] = lsoda(spec, rtol, result.t)
+            run = lsoda_runs[name, rtol]
+            if run is None:
+                continue
+            chosen = (rtol, *run)
+            if (rel_error(rms(run[1]), v_ref) <= max(error_v, 1e-6)
+                    and rel_error(run[2], jerk_ref) <= max(error_j, 1e-6)):
+                break
+        lsoda_rtol, lsoda_wall, lsoda_v, lsoda_jerk = chosen
+        simulated = result.t[-1]
+        rtol_text = f"{spec.rtol:g}" if spec.rtol is not None else "-"
+        default = " (default)" if method == default_method else ""
+        print(f"| {name} | {method}{default} | {spec.step_s:g} | {rtol_text} | {rhs_per_ms(spec):.1f} | {wall:.4f} | "
+              f"{simulated / wall:.0f} | {error_v:.1e} | {error_j:.1e} | {lsoda_rtol:g} | "
+              f"{rel_error(rms(lsoda_v), v_ref):.1e} | {rel_error(lsoda_jerk, jerk_ref):.1e} | "
+              f"{lsoda_wall:.2f} | {lsoda_wall / wall:.0f}x |", flush=True)
 
     with tempfile.TemporaryDirectory() as tmp:
         command = [str(Path(sys.executable).parent / "hydrosize"), "simulate",

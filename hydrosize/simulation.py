@@ -6,6 +6,7 @@
 """
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, field
 
@@ -72,11 +73,29 @@ class SimulationResult:
 
 
 def command_grid(signal_spec, step_s, base_dir=None):
-    """The command sampled on the step grid, and the number of steps."""
+    """The command sampled on the step grid, and the number of steps.
+
+    Except for a CSV command (whose file may change), the grid is computed
+    once per signal and step and copied out: an optimiser simulates the same
+    command thousands of times (a copy costs 1/50 of sampling it again, and a
+    read-only array would make numba compile the kernels a second time).
+    """
+    if signal_spec.kind == "csv":
+        return _sampled_grid(signal_spec, step_s, base_dir)
+    u_grid, n_steps = _cached_grid(type(signal_spec), signal_spec.model_dump_json(), float(step_s))
+    return u_grid.copy(), n_steps
+
+
+def _sampled_grid(signal_spec, step_s, base_dir=None):
     duration = signals.duration_s(signal_spec, base_dir)
     n_steps = max(1, int(round(duration / step_s)))
     t = np.arange(n_steps + 1) * step_s
     return signals.sample(signal_spec, t, base_dir), n_steps
+
+
+@functools.lru_cache(maxsize=32)
+def _cached_grid(signal_type, signal_json, step_s):
+    return _sampled_grid(signal_type.model_validate_json(signal_json), step_s)
 
 
 def run_kernel(params, y0, u_grid, step_s, n_steps, record_every, method="trbdf2", rtol=1e-4):
