@@ -167,3 +167,23 @@ def test_reading_the_wrong_kind_of_artefact_says_so(tmp_path):
                     reason="shared/reference is not beside this checkout")
 def test_the_vendored_thesis_tables_match_the_shared_reference():
     assert THESIS.read_bytes() == (SHARED / "reference" / "thesis-tables.yaml").read_bytes()
+
+
+def test_the_cached_command_grid_is_the_sampled_signal_and_cannot_be_poisoned(tmp_path):
+    # command_grid computes a grid once per signal and step (optimisers
+    # simulate one command thousands of times) and hands out copies; a CSV
+    # command is read afresh, so an edited file is seen.
+    from hydrosize.simulation import command_grid
+    spec = make_spec(1, 245.0, signal={"kind": "chirp", "amplitude_v": 1.0, "duration_s": 2.0})
+    first, n_steps = command_grid(spec.signal, 1e-3)
+    expected = signals.sample(spec.signal, np.arange(n_steps + 1) * 1e-3)
+    np.testing.assert_array_equal(first, expected)
+    first[:] = 0.0
+    again, _ = command_grid(spec.signal, 1e-3)
+    np.testing.assert_array_equal(again, expected)
+    csv = tmp_path / "u.csv"
+    csv.write_text("t,u\n0,0\n1,1\n")
+    csv_spec = make_spec(1, 245.0, signal={"kind": "csv", "path": str(csv)})
+    assert command_grid(csv_spec.signal, 1e-3)[0][-1] == pytest.approx(1.0)
+    csv.write_text("t,u\n0,0\n1,2\n")
+    assert command_grid(csv_spec.signal, 1e-3)[0][-1] == pytest.approx(2.0)
