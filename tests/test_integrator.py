@@ -165,3 +165,26 @@ def test_newton_matrix_inverse_pivots_and_reports_a_singular_matrix():
     assert 1.0 - implicit.D * h * jacobian[3, 3] == 0.0
     assert not implicit._invert(h, level, mats, ctl)
     assert ctl[implicit.C_SLOT_H + level] == 0.0
+
+
+def test_trbdf2_takes_quiet_steps_two_at_a_time_and_the_samples_between_do_not_perturb_the_run():
+    # Configuration 2 holding a steady extension: once settled, TR-BDF2
+    # steps 2 ms at a time, under 1.5 right-hand sides per millisecond
+    # where 1 ms steps need two. The samples between are interpolated
+    # (cubic Hermite): recording at 1 kHz or 500 Hz integrates the same
+    # trajectory.
+    from hydrosize.sim.integrate import METHODS as CODES, integrate
+    def run(duration_s, record_every):
+        spec = make_spec(2, 245.0, signal={"kind": "step", "amplitude_v": 1.0, "start_s": 0.05,
+                                           "duration_s": duration_s}, solver={"method": "trbdf2"})
+        params = parameter_vector(spec.circuit, spec.load)
+        y0 = initial_state(spec.circuit, spec.load, spec.initial)
+        u_grid, n_steps = command_grid(spec.signal, spec.step_s)
+        out = integrate(y0, params, u_grid, spec.step_s, n_steps, record_every, CODES["trbdf2"], spec.rtol)
+        assert out[0] == 0
+        return out[6][:out[1]], out[9][0]
+    states_6s, work_6s = run(6.0, 1)
+    _, work_3s = run(3.0, 1)
+    assert (work_6s - work_3s) / 3000.0 < 1.5      # right-hand sides per ms over the last 3 s
+    states_500hz, _ = run(6.0, 2)
+    np.testing.assert_array_equal(states_500hz, states_6s[::2])

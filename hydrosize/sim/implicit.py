@@ -69,7 +69,8 @@ C_N_FACTOR = 7
 C_N_REJECTED = 8
 C_SLOT_H = 9                   # per depth: the step its inverse was made for (0: none)
 C_U_K0 = C_SLOT_H + MAX_DEPTH + 1  # the command vec[K0] was evaluated at
-N_CTL = C_U_K0 + 1
+C_LAST_ERROR = C_U_K0 + 1      # error estimate of the last accepted substep, in tolerances
+N_CTL = C_LAST_ERROR + 1
 
 
 # The workspace is four arrays (vec, mats, aux, ctl) indexed by the
@@ -168,6 +169,7 @@ def start(y, u_v, p, rtol, vec, mats, aux, ctl):
     ctl[C_RTOL] = rtol
     ctl[C_ETA] = 1.0
     ctl[C_LEVEL] = 0.0
+    ctl[C_LAST_ERROR] = math.inf     # no step taken yet: none to double
     _jacobian_at(y, u_v, p, vec, mats, aux, ctl)
     vec[K0] = vec[F]
     vec[SLOPE] = 0.0
@@ -317,6 +319,7 @@ def advance(y, h, u_start, u_end, p, vec, mats, aux, ctl):
         # engaging) the local error is O(h) and no halving meets the tolerance.
         if error <= 1.0 or (level == MAX_DEPTH and error < math.inf):
             done += size
+            ctl[C_LAST_ERROR] = error
             # Second order: doubling the step multiplies the local error by ~8.
             if error < 0.1 and level > 0:
                 level -= 1

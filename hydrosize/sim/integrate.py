@@ -30,7 +30,9 @@ explicit on the mode the opening creates, and it diverged on the shipped
 cases.
 
 The command ``u`` is sampled on the step grid and interpolated linearly
-inside a step. The integrator records the state, the command and the
+inside a step. Where TR-BDF2 could double its last step and the command is
+linear across the next two, it takes them as one (a sample in between is
+interpolated). The integrator records the state, the command and the
 auxiliary outputs every ``record_every`` steps (the auxiliary outputs are
 computed only there), and stops at the first step whose state is not
 finite or whose pressures leave the physical limits, or where TR-BDF2's
@@ -65,6 +67,9 @@ METHODS = {"rk4": METHOD_RK4, "trbdf2": METHOD_TRBDF2, "rkc": METHOD_RKC}
 # while the errors in RMS velocity and RMS jerk against a fine RK4 run moved
 # by at most 3e-5 at 0-368 kg (docs/benchmarks.md).
 TYPICAL_STATE = np.array([0.01, 0.01, 1e6, 1e6, 1e-5, 1e7, 1e7])
+# Second order: doubling a step multiplies its local error by ~8, so below
+# this estimate (in tolerances) the next step may be twice as long.
+DOUBLING_ERROR = 0.1
 
 
 @njit(cache=True)
@@ -209,6 +214,7 @@ def integrate(y0, p, u_grid, step_s, n_steps, record_every, method=METHOD_RK4, r
     counts = ctl[implicit.C_N_RHS:implicit.C_N_REJECTED + 1]
     rk4 = method == METHOD_RK4
     rkc_method = method == METHOD_RKC
+    trbdf2 = method == METHOD_TRBDF2
 
     circuit_rhs(y, u_grid[0], p, k1, aux)
     states[0, :] = y
@@ -216,41 +222,71 @@ def integrate(y0, p, u_grid, step_s, n_steps, record_every, method=METHOD_RK4, r
     u_out[0] = u_grid[0]
     row = 1
     until_record = record_every
-    for step in range(n_steps):
+    step = 0
+    while step < n_steps:
         u0 = u_grid[step]
-        u1 = u_grid[step + 1]
-        u_half = 0.5 * (u0 + u1)
+        # Where TR-BDF2's last step went at full length with an error
+        # estimate small enough to double, it takes the next two steps as
+        # one (its own control halves it again if need be), the command
+        # being linear across both; a recorded sample in between is
+        # interpolated (cubic Hermite on the end states and derivatives).
+        # Not RKC: on pocv_high_load that moved the onset of the retracting
+        # limit cycle (RMS-jerk error 7.8e-4 -> 1.7e-3, docs/benchmarks.md).
+        span = 1
+        if (trbdf2 and step + 2 <= n_steps and ctl[implicit.C_LEVEL] == 0.0
+                and ctl[implicit.C_LAST_ERROR] < DOUBLING_ERROR):
+            u2 = u_grid[step + 2]
+            if abs(u_grid[step + 1] - 0.5 * (u0 + u2)) <= 1e-12 * (1.0 + abs(u0) + abs(u2)):
+                span = 2
+        u_end = u_grid[step + span]
+        h = span * step_s
         for i in range(n):
             last_good[i] = y[i]
+        if span == 2:
+            implicit.refresh_first_derivative(y, u0, p, vec, aux, ctl)
+            for i in range(n):
+                tmp[i] = vec[implicit.K0, i]
         if rk4:
             # Each method directly rather than through step_once: passing the
             # work tuple costs reference counting of its ten arrays every
             # step, ~15 % of an RK4 step.
-            _rk4_step(y, u0, u_half, u1, step_s, p, k1, k2, k3, k4, tmp, aux)
+            _rk4_step(y, u0, 0.5 * (u0 + u_end), u_end, step_s, p, k1, k2, k3, k4, tmp, aux)
         elif rkc_method:
-            rkc.advance(y, step_s, u0, u1, p, vec, aux, ctl)
-        elif not implicit.advance(y, step_s, u0, u1, p, vec, mats, aux, ctl):
+            rkc.advance(y, h, u0, u_end, p, vec, aux, ctl)
+        elif not implicit.advance(y, h, u0, u_end, p, vec, mats, aux, ctl):
             bad = newton_culprit(work)
             for i in range(n):
                 last_good[i] = y[i]
                 y[i] += vec[implicit.DELTA, i]
-            return (STATUS_NO_CONVERGENCE, row, bad, (step + 1) * step_s, last_good, y,
+            return (STATUS_NO_CONVERGENCE, row, bad, (step + span) * step_s, last_good, y,
                     states, aux_out, u_out, counts)
         status, bad = _check_state(y, p)
         if status != STATUS_OK:
-            return status, row, bad, (step + 1) * step_s, last_good, y, states, aux_out, u_out, counts
-        until_record -= 1
-        if until_record == 0:
+            return status, row, bad, (step + span) * step_s, last_good, y, states, aux_out, u_out, counts
+        if span == 2 and ctl[implicit.C_LEVEL] > 0.0:
+            ctl[implicit.C_LEVEL] -= 1.0      # the level is relative to the step taken
+        for sub in range(span):
+            until_record -= 1
+            if until_record != 0:
+                continue
             until_record = record_every
-            circuit_rhs(y, u1, p, k1, aux)
+            if sub + 1 < span:
+                for i in range(n):
+                    k2[i] = 0.5 * (last_good[i] + y[i]) + 0.125 * h * (tmp[i] - vec[implicit.K0, i])
+                point = k2
+            else:
+                point = y
+            u_point = u_grid[step + sub + 1]
+            circuit_rhs(point, u_point, p, k1, aux)
             # Element by element: a slice assignment costs numba a view and a
             # broadcast check each, more than the right-hand side.
             for i in range(n):
-                states[row, i] = y[i]
+                states[row, i] = point[i]
             for i in range(L.N_AUX):
                 aux_out[row, i] = aux[i]
-            u_out[row] = u1
+            u_out[row] = u_point
             row += 1
+        step += span
     return STATUS_OK, row, -1, math.nan, y, y, states, aux_out, u_out, counts
 
 
