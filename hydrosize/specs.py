@@ -16,17 +16,14 @@ from pathlib import Path
 from typing import Annotated, Literal, Optional, Union
 
 import yaml
-from pydantic import (AfterValidator, BaseModel, ConfigDict, Field, ValidationError, field_validator,
+from pydantic import (AfterValidator, BaseModel, Field, ValidationError, field_validator,
                       model_validator)
 
 from hydrosize.errors import SpecError
+from hydrosize.specbase import Section
 from hydrosize.qft.spec import QftSpec
 
 SCHEMA_VERSION = 1
-
-
-class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
 
 
 def check_workers(value: int) -> int:
@@ -40,7 +37,7 @@ WorkerCount = Annotated[int, Field(le=1024), AfterValidator(check_workers)]
 
 
 # --------------------------------------------------------------------------- circuit
-class ActuatorSpec(_Section):
+class ActuatorSpec(Section):
     """Single-rod cylinder (Table 4.2)."""
 
     cap_area_m2: float = Field(31.67e-4, gt=0, le=0.1, description="Cap-side piston area A_a, m^2 (Table 4.2).")
@@ -57,7 +54,7 @@ class ActuatorSpec(_Section):
         return self
 
 
-class FluidSpec(_Section):
+class FluidSpec(Section):
     """Hydraulic oil."""
 
     bulk_modulus_pa: float = Field(1.2e9, gt=1e7, le=1e10, description="Oil bulk modulus K_oil, Pa (constants list).")
@@ -66,7 +63,7 @@ class FluidSpec(_Section):
     cavitation_knee_pa: float = Field(0.5e5, gt=0, le=1e6, description="Pressure band above cavitation_pressure_pa over which stiffness falls, Pa.")
 
 
-class PumpSpec(_Section):
+class PumpSpec(Section):
     """Variable-displacement pump behind a first-order lag (eq. 6.7)."""
 
     flow_gain_m3_s_per_v: float = Field(105e-6, gt=0, le=1e-2, description="k_pmp, pump flow per volt, m^3/s/V (Table 4.2).")
@@ -75,7 +72,7 @@ class PumpSpec(_Section):
     leakage_m3_s_per_pa: float = Field(1e-12, ge=0, le=1e-9, description="Cross-port internal leakage, m^3/s/Pa (docs/model.md).")
 
 
-class LinesSpec(_Section):
+class LinesSpec(Section):
     """Pump-to-actuator lines (eq. 3.11, eqs. 3.15-3.16)."""
 
     volume_a_m3: float = Field(1.3e-4, gt=0, le=0.1, description="Line volume pump port a to actuator side A (V_03), m^3: 1 m of 1/2 in hose.")
@@ -84,7 +81,7 @@ class LinesSpec(_Section):
     drag_coefficient_pa_s2_per_m6: float = Field(5.3e10, ge=0, le=1e15, description="C_Tl of eq. 3.11, Pa s^2/m^6 (two fittings).")
 
 
-class FrictionSpec(_Section):
+class FrictionSpec(Section):
     """Stribeck/Coulomb/viscous friction (eqs. 3.5-3.6)."""
 
     viscous_n_s_per_m: float = Field(2000.0, ge=0, le=1e7, description="f_v, N s/m (Table 4.2).")
@@ -95,14 +92,14 @@ class FrictionSpec(_Section):
     regularisation_velocity_m_s: float = Field(1e-3, gt=0, le=1, description="v_reg of sign(v) ~ v/sqrt(v^2 + v_reg^2), m/s.")
 
 
-class EndStopSpec(_Section):
+class EndStopSpec(Section):
     """Cylinder end stops at x = +/- stroke/2."""
 
     stiffness_n_per_m: float = Field(1e9, gt=0, le=1e12, description="Contact stiffness, N/m.")
     damping_n_s_per_m: float = Field(2e5, ge=0, le=1e9, description="Contact damping, N s/m.")
 
 
-class ReliefSpec(_Section):
+class ReliefSpec(Section):
     """Pressure-relief valves on both pump-side nodes, venting to charge."""
 
     setting_pa: float = Field(21e6, gt=0, le=1e8, description="Cracking pressure, Pa (docs/model.md).")
@@ -110,14 +107,14 @@ class ReliefSpec(_Section):
     max_area_m2: float = Field(20e-6, gt=0, le=1e-2, description="Full-open area, m^2.")
 
 
-class OrificeSpec(_Section):
+class OrificeSpec(Section):
     """Regularisation shared by every orifice."""
 
     discharge_coefficient: float = Field(0.61, gt=0, le=1, description="C_d, - (constants list).")
     transition_pressure_pa: float = Field(1e4, gt=0, le=1e6, description="Laminar/turbulent transition dp_tr, Pa (docs/model.md).")
 
 
-class PocvSpec(_Section):
+class PocvSpec(Section):
     """Pilot-operated check valve (eqs. 3.7-3.10). Defaults: section 5.2, before optimisation."""
 
     pilot_ratio: float = Field(3.0, gt=0, le=50, description="K_pilot, - (baseline 3; Table 5.1 searches 1-5).")
@@ -137,7 +134,7 @@ _CBV_SIDE_DEFAULTS = {
 }
 
 
-class CbvSpec(_Section):
+class CbvSpec(Section):
     """Counterbalance valve (eqs. 3.17-3.24). Defaults: section 5.2 and 5.4."""
 
     pilot_ratio: float = Field(1.0, gt=0, le=50, description="K_pilot, - (baseline 1; Table 5.1 searches 0.5-10).")
@@ -156,7 +153,7 @@ class CbvSpec(_Section):
         return self.min_setting_pa + self.screw_turns * self.pressure_per_turn_pa
 
 
-class _CircuitCommon(_Section):
+class _CircuitCommon(Section):
     actuator: ActuatorSpec = Field(default_factory=ActuatorSpec)
     fluid: FluidSpec = Field(default_factory=FluidSpec)
     pump: PumpSpec = Field(default_factory=PumpSpec)
@@ -202,7 +199,7 @@ CircuitSpec = Annotated[Union[PocvCircuitSpec, CbvCircuitSpec], Field(discrimina
 
 
 # --------------------------------------------------------------------------- load, initial
-class LoadSpec(_Section):
+class LoadSpec(Section):
     """External load on the piston (positive opposes extension)."""
 
     attached_mass_kg: float = Field(245.0, ge=0, le=1e5, description="Attached mass M, kg (thesis: 0-368).")
@@ -215,7 +212,7 @@ class LoadSpec(_Section):
     force_n: float = Field(0.0, ge=-1e7, le=1e7, description="Load for law 'constant', N.")
 
 
-class InitialSpec(_Section):
+class InitialSpec(Section):
     """Initial condition: at rest."""
 
     position_m: float = Field(0.0, description="Initial piston position from mid-stroke, m.")
@@ -226,7 +223,7 @@ class InitialSpec(_Section):
 
 
 # --------------------------------------------------------------------------- signals
-class _SignalCommon(_Section):
+class _SignalCommon(Section):
     amplitude_v: float = Field(2.0, ge=-10, le=10, description="Amplitude, V.")
     offset_v: float = Field(0.0, ge=-10, le=10, description="Constant added to the signal, V.")
     dead_band_compensation_v: float = Field(
@@ -324,9 +321,9 @@ SignalSpec = Annotated[Union[StepSignal, SquareSignal, MultistepSignal, ChirpSig
 # Defaults per configuration, measured on the shipped cases (docs/benchmarks.md):
 # steps are the largest that pass the convergence test of tests/test_integrator.py.
 # Configuration 1 (stiff only along the real axis: a chamber relaxing through an
-# open POCV) runs RKC, 1.6-4.6x faster than RK4 at RK4's accuracy; configuration 2
-# (stiff line nodes behind the CBVs, violent CBV chatter) runs TR-BDF2, faster
-# than RKC there and several times faster than RK4. The substepping methods take a
+# open POCV) runs RKC, 3.7-5.1x faster than RK4 at RK4's accuracy; configuration 2
+# (stiff line nodes behind the CBVs, violent CBV chatter) runs TR-BDF2, twice as
+# fast as RKC there and 13-20x faster than RK4. The substepping methods take a
 # whole number of steps per output sample, none longer than their default.
 DEFAULT_METHOD = {1: "rkc", 2: "trbdf2"}
 DEFAULT_STEP_S = {"rk4": {1: 1e-4, 2: 2e-5}, "trbdf2": {1: 2.5e-4, 2: 1e-3}, "rkc": {1: 1e-3, 2: 1e-3}}
@@ -334,7 +331,7 @@ DEFAULT_RTOL = {"trbdf2": {1: 1e-6, 2: 1e-5}, "rkc": {1: 1e-6, 2: 1e-5}, "rk4": 
 SUBSTEPPING_METHODS = ("trbdf2", "rkc")
 
 
-class SolverSpec(_Section):
+class SolverSpec(Section):
     """Fixed-step integration: RKC or TR-BDF2 (with local substepping), or RK4."""
 
     method: Optional[Literal["rkc", "trbdf2", "rk4"]] = Field(
@@ -356,7 +353,7 @@ class SolverSpec(_Section):
     output_rate_hz: float = Field(1000.0, gt=0, le=1e6, description="Rate of the saved series and of the jerk, Hz.")
 
 
-class MetricsSpec(_Section):
+class MetricsSpec(Section):
     """How jerk and quadrants are computed from the run."""
 
     jerk_filter: Literal["butterworth", "none"] = Field(
@@ -366,7 +363,7 @@ class MetricsSpec(_Section):
     rest_velocity_m_s: float = Field(2e-3, ge=0, le=1, description="Below this speed the quadrant is 0 (at rest), m/s.")
 
 
-class OutputSpec(_Section):
+class OutputSpec(Section):
     """Where artefacts go."""
 
     directory: Optional[str] = Field(
@@ -386,14 +383,14 @@ TABLE_5_1_BOUNDS = {
 }
 
 
-class OptimizeLoad(_Section):
+class OptimizeLoad(Section):
     """One load of the design objective and its weight."""
 
     attached_mass_kg: float = Field(ge=0, le=1e5, description="Attached mass, kg.")
     weight: float = Field(1.0, gt=0, le=1e6, description="Weight in the weighted mean RMS jerk, -.")
 
 
-class MnmOptions(_Section):
+class MnmOptions(Section):
     """Settings of MNM (section 5.3; docs/optimize.md)."""
 
     beta_b: float = Field(4.0, ge=1, le=1e3, description="Simplex-size coefficient beta_B (eq. 5.10): edges are the box width over it, -.")
@@ -404,7 +401,7 @@ class MnmOptions(_Section):
     adaptive: Optional[bool] = Field(None, description="Dimension-dependent Nelder-Mead coefficients (Gao & Han 2012); default: on for 5 or more parameters.")
 
 
-class PsoOptions(_Section):
+class PsoOptions(Section):
     """Settings of the SPSO-2011 swarm."""
 
     swarm_size: int = Field(40, ge=2, le=10000, description="Particles.")
@@ -414,7 +411,7 @@ class PsoOptions(_Section):
     polish: bool = Field(True, description="Refine the best point by a bounded Nelder-Mead.")
 
 
-class CmaesOptions(_Section):
+class CmaesOptions(Section):
     """Settings of BIPOP-CMA-ES (the ``cma`` package)."""
 
     sigma0: float = Field(0.25, gt=0, le=1, description="Initial step size as a fraction of the box.")
@@ -422,7 +419,7 @@ class CmaesOptions(_Section):
     bipop: bool = Field(True, description="BIPOP's two restart regimes.")
 
 
-class OptimizeSpec(_Section):
+class OptimizeSpec(Section):
     """Valve sizing: minimise the weighted mean RMS jerk over free circuit parameters (chapter 5)."""
 
     parameters: Optional[Union[list[str], dict[str, Optional[tuple[float, float]]]]] = Field(
@@ -529,7 +526,7 @@ class IdentifyChirp(ChirpSignal):
     kind: Literal["chirp"] = Field("chirp", description="Always chirp.")
 
 
-class AsymmetricChirp(_Section):
+class AsymmetricChirp(Section):
     """The asymmetric chirp of section 6.2.1: different positive and negative half-waves."""
 
     amplitude_v: float = Field(2.68, gt=0, le=10, description="Positive half-wave amplitude, V (thesis 2.68).")
@@ -538,7 +535,7 @@ class AsymmetricChirp(_Section):
         None, ge=0, le=1e5, description="Load of this experiment, kg; default the case's load.attached_mass_kg.")
 
 
-class MeasuredRecord(_Section):
+class MeasuredRecord(Section):
     """One measured experiment: a CSV or HDF5 file."""
 
     path: str = Field(description="CSV (header row of column names) or HDF5 (.h5/.hdf5) file, relative to the spec's folder.")
@@ -547,7 +544,7 @@ class MeasuredRecord(_Section):
     amplitude_v: Optional[float] = Field(None, description="Chirp amplitude, V (for labels only).")
 
 
-class MeasuredSpec(_Section):
+class MeasuredSpec(Section):
     """Rig records to identify instead of simulating; one file per case."""
 
     files: list[MeasuredRecord] = Field(min_length=1, description="The records, one per case.")
@@ -557,7 +554,7 @@ class MeasuredSpec(_Section):
     hdf5_group: str = Field("/", description="HDF5 group holding the three datasets.")
 
 
-class IdentifySpec(_Section):
+class IdentifySpec(Section):
     """Chirp experiments, frequency responses, transfer-function fits and the plant family (chapter 6)."""
 
     loads_kg: list[float] = Field([0.0, 122.0, 245.0, 368.0], min_length=1, description="Attached masses of the grid, kg (thesis).")
@@ -616,7 +613,7 @@ class IdentifySpec(_Section):
 
 
 # --------------------------------------------------------------------------- closed loop
-class TransferFunctionSpec(_Section):
+class TransferFunctionSpec(Section):
     """A controller, prefilter or bound as gain, zeros and poles (the thesis's forms)."""
 
     gain: float = Field(description="k, in the output's units per the input's (controller: V per m/s).")
@@ -659,7 +656,7 @@ def _thesis_tracking_upper():
     return TransferFunctionSpec(gain=1.0, complex_poles=[(30 ** 0.5, 10.95 / (2 * 30 ** 0.5))])
 
 
-class ClosedLoopSpec(_Section):
+class ClosedLoopSpec(Section):
     """The controller and prefilter on the nonlinear circuit (sections 6.3, 6.6)."""
 
     controller: Optional[TransferFunctionSpec] = Field(
@@ -702,7 +699,7 @@ class ClosedLoopSpec(_Section):
         return self
 
 
-class CaseSpec(_Section):
+class CaseSpec(Section):
     """One case: a circuit, its load, a command signal and how to simulate it."""
 
     schema_version: Literal[1] = Field(SCHEMA_VERSION, description="Version of this spec format.")

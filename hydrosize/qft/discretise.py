@@ -3,6 +3,7 @@ second-order sections, and the analysis repeated on the sampled loop (the
 plants discretised by ZOH, as a D/A converter holds the command)."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Optional, Sequence
 
@@ -43,8 +44,10 @@ class DiscreteFilter:
 
     @property
     def nyquist_gain_db(self) -> float:
-        """|C(z = -1)|, dB: the gain at the Nyquist frequency."""
-        return float(20 * np.log10(abs(np.polyval(self.num, -1.0) / np.polyval(self.den, -1.0))))
+        """|C(z = -1)|, dB: the gain at the Nyquist frequency (``-inf`` where the
+        controller has a zero there, as a Tustin-discretised strictly proper one)."""
+        gain = abs(np.polyval(self.num, -1.0) / np.polyval(self.den, -1.0))
+        return float(20 * np.log10(gain)) if gain > 0.0 else -math.inf
 
     def to_tf(self):
         """As a discrete-time ``control.TransferFunction``."""

@@ -11,19 +11,16 @@ from __future__ import annotations
 from typing import Annotated, Literal, Optional, Union
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from hydrosize.qft.requirements import Tracking, check_tracking_feasible
-
-
-class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+from hydrosize.specbase import Section
 
 
 Coefficient = Union[float, tuple[float, float]]
 
 
-class IntervalFamilySpec(_Section):
+class IntervalFamilySpec(Section):
     """Coefficient intervals of (num)/(den), as Tables 6.1/6.2."""
 
     kind: Literal["intervals"]
@@ -58,7 +55,7 @@ class IntervalFamilySpec(_Section):
         return self
 
 
-class TransferFunctionSpec(_Section):
+class TransferFunctionSpec(Section):
     """A transfer function: ``num``/``den`` (highest power first), or gain, zeros and poles in rad/s."""
 
     num: Optional[list[float]] = Field(None, description="Numerator coefficients, highest power first.")
@@ -91,14 +88,14 @@ class TransferFunctionSpec(_Section):
         return tuple(num), tuple(den)
 
 
-class PlantTfSpec(_Section):
+class PlantTfSpec(Section):
     """One plant of a listed family."""
 
     num: list[float] = Field(min_length=1, description="Numerator coefficients, highest power first.")
     den: list[float] = Field(min_length=1, description="Denominator coefficients, highest power first.")
 
 
-class ListFamilySpec(_Section):
+class ListFamilySpec(Section):
     """A family given as a list of transfer functions."""
 
     kind: Literal["list"]
@@ -112,14 +109,14 @@ class ListFamilySpec(_Section):
         return self
 
 
-class FrdPlantSpec(_Section):
+class FrdPlantSpec(Section):
     """Frequency-response data of one plant."""
 
     magnitude_db: list[float] = Field(description="|P(jw)|, dB, one per frequency.")
     phase_deg: list[float] = Field(description="Phase of P(jw), degrees, one per frequency.")
 
 
-class FrdFamilySpec(_Section):
+class FrdFamilySpec(Section):
     """A family given as frequency-response data (no poles: stability is not checked)."""
 
     kind: Literal["frd"]
@@ -143,7 +140,7 @@ class FrdFamilySpec(_Section):
 FamilySpec = Annotated[Union[IntervalFamilySpec, ListFamilySpec, FrdFamilySpec], Field(discriminator="kind")]
 
 
-class MagnitudeSpec(_Section):
+class MagnitudeSpec(Section):
     """A closed-loop magnitude bound: a constant ``max`` (linear) or a weight TF, over a frequency range."""
 
     max: Optional[float] = Field(None, gt=0, le=1e6, description="Constant bound, linear magnitude (e.g. 1.6).")
@@ -160,7 +157,7 @@ class MagnitudeSpec(_Section):
         return self
 
 
-class TrackingSpec(_Section):
+class TrackingSpec(Section):
     """Tracking: |T_L(jw)| <= |F T(jw)| <= |T_U(jw)| over the band."""
 
     lower: TransferFunctionSpec = Field(description="T_L(s), the slow bound.")
@@ -186,7 +183,7 @@ class TrackingSpec(_Section):
         return Tracking(ln, ld, un, ud, float(self.band_rad_s[0]), float(self.band_rad_s[1]))
 
 
-class QftSpecsSpec(_Section):
+class QftSpecsSpec(Section):
     """The closed-loop specs (eqs. 6.13-6.17 by default: robust stability 1.6)."""
 
     robust_stability: MagnitudeSpec = Field(default_factory=lambda: MagnitudeSpec(max=1.6),
@@ -198,14 +195,14 @@ class QftSpecsSpec(_Section):
     effort: Optional[MagnitudeSpec] = Field(None, description="|G/(1+L)| <= W (control effort).")
 
 
-class ComplexPairSpec(_Section):
+class ComplexPairSpec(Section):
     """A second-order factor s^2/wn^2 + 2 zeta s/wn + 1."""
 
     wn_rad_s: float = Field(gt=0, le=1e9, description="Natural frequency, rad/s.")
     zeta: float = Field(gt=-2, le=10, description="Damping ratio, -.")
 
 
-class GivenControllerSpec(_Section):
+class GivenControllerSpec(Section):
     """A controller (or prefilter) given in the spec."""
 
     mode: Literal["given"]
@@ -237,7 +234,7 @@ class GivenControllerSpec(_Section):
         return Zpk(float(self.gain), tuple(self.zeros_rad_s), tuple(self.poles_rad_s), **extra)
 
 
-class AutoControllerSpec(_Section):
+class AutoControllerSpec(Section):
     """Automatic loop shaping: the structure searched and the search settings."""
 
     mode: Literal["auto"]
@@ -268,7 +265,7 @@ class AutoControllerSpec(_Section):
 ControllerSpec = Annotated[Union[GivenControllerSpec, AutoControllerSpec], Field(discriminator="mode")]
 
 
-class AutoPrefilterSpec(_Section):
+class AutoPrefilterSpec(Section):
     """Automatic prefilter: F = gain*prod(s/z+1)/prod(s/p+1) placed inside the tracking window."""
 
     mode: Literal["auto"]
@@ -286,7 +283,7 @@ class AutoPrefilterSpec(_Section):
 PrefilterSpec = Annotated[Union[GivenControllerSpec, AutoPrefilterSpec], Field(discriminator="mode")]
 
 
-class QftAnalysisSpec(_Section):
+class QftAnalysisSpec(Section):
     """The independent analysis grid."""
 
     frequency_min_rad_s: Optional[float] = Field(None, gt=0, description="Lowest frequency; default band low / 100, rad/s.")
@@ -296,7 +293,7 @@ class QftAnalysisSpec(_Section):
     step_points: int = Field(801, ge=50, le=100000, description="Samples of the step responses.")
 
 
-class DiscretiseSpec(_Section):
+class DiscretiseSpec(Section):
     """A sampled implementation of C and F."""
 
     sample_time_s: float = Field(gt=0, le=10, description="Sample time T_s, s.")
@@ -305,7 +302,7 @@ class DiscretiseSpec(_Section):
         None, gt=0, description="Tustin prewarp frequency, rad/s; default the nominal crossover (capped below Nyquist).")
 
 
-class QftSpec(_Section):
+class QftSpec(Section):
     """``hydrosize qft-design``: family, specs, controller, prefilter, analysis, discretisation."""
 
     family: Optional[FamilySpec] = Field(None, description="The plant family inline (intervals, list or frd).")
