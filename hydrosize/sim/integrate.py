@@ -10,14 +10,14 @@ Three methods behind one entry point, :func:`integrate`, chosen by the spec's
   The default for configuration 1, whose stiffness (a chamber relaxing
   through an open POCV, ~1.5e4 1/s) lies on the negative real axis: 1 ms
   steps of about 6 stages, a quarter of RK4's right-hand-side evaluations
-  and 1.6-4.6 times faster than RK4 at RK4's accuracy.
+  and 3.7-5.1 times faster than RK4 at RK4's accuracy (docs/benchmarks.md).
 - ``trbdf2`` (:mod:`hydrosize.sim.implicit`): L-stable implicit TR-BDF2 with
   Newton iterations that re-evaluate the right-hand side every iteration,
   so a valve opening inside a step is seen, and local halving of the step
   where Newton fails or the embedded error estimate exceeds ``rtol``. The
   stiff line nodes of configuration 2 (eigenvalues ~1e5 1/s behind an open
-  CBV) then no longer set the step: 1 ms there, about ten times faster
-  than RK4 at equal accuracy (docs/benchmarks.md).
+  CBV) then no longer set the step: 1 ms there (2 ms where quiet), 13-20
+  times faster than RK4 at equal accuracy (docs/benchmarks.md).
   The default for configuration 2, where the CBVs' chatter defeats RKC's
   long steps.
 - ``rk4``: the classical fourth-order Runge-Kutta method, whose step is
