@@ -188,3 +188,16 @@ def test_trbdf2_takes_quiet_steps_two_at_a_time_and_the_samples_between_do_not_p
     assert (work_6s - work_3s) / 3000.0 < 1.5      # right-hand sides per ms over the last 3 s
     states_500hz, _ = run(6.0, 2)
     np.testing.assert_array_equal(states_500hz, states_6s[::2])
+
+
+def test_the_sample_between_double_steps_is_exact_for_a_cubic():
+    # The cubic Hermite midpoint from the ends' values and derivatives
+    # reproduces any cubic (the interpolant TR-BDF2's double steps record).
+    from hydrosize.sim.integrate import hermite_midpoint
+    coefficients = np.array([[0.3, -1.2, 4.0, 7.5], [-2.0, 0.5, -3.0, 11.0]])   # a + b t + c t^2 + d t^3
+    t0, h = 0.7, 2e-3
+    value = lambda t: coefficients @ np.array([1.0, t, t * t, t ** 3])
+    slope = lambda t: coefficients @ np.array([0.0, 1.0, 2.0 * t, 3.0 * t * t])
+    out = np.empty(2)
+    hermite_midpoint(value(t0), slope(t0), value(t0 + h), slope(t0 + h), h, out)
+    np.testing.assert_allclose(out, value(t0 + 0.5 * h), rtol=0, atol=1e-14)

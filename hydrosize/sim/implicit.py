@@ -310,7 +310,6 @@ def advance(y, h, u_start, u_end, p, vec, mats, aux, ctl):
                     error = scaled
             for i in range(n):
                 y[i] = stage[i]
-                vec[SLOPE, i] = (vec[K2, i] - vec[K1, i]) * inv_bdf_span
                 vec[K0, i] = vec[K2, i]
         else:
             error = math.inf
@@ -319,7 +318,10 @@ def advance(y, h, u_start, u_end, p, vec, mats, aux, ctl):
         # engaging) the local error is O(h) and no halving meets the tolerance.
         if error <= 1.0 or (level == MAX_DEPTH and error < math.inf):
             done += size
-            ctl[C_LAST_ERROR] = error
+            # Only a full-length substep's estimate says the next step may double.
+            ctl[C_LAST_ERROR] = error if level == 0 else math.inf
+            for i in range(n):
+                vec[SLOPE, i] = (vec[K2, i] - vec[K1, i]) * inv_bdf_span
             # Second order: doubling the step multiplies the local error by ~8.
             if error < 0.1 and level > 0:
                 level -= 1

@@ -140,7 +140,8 @@ def workspace(y, u_v, p, method, rtol):
 def step_once(y, h, u0, u_half, u1, p, method, work):
     """Advance ``y`` in place by one step ``h`` of ``method``, the command
     going from ``u0`` through ``u_half`` to ``u1``; False when TR-BDF2's
-    Newton failed even at the smallest substep (``y`` is then unchanged)."""
+    Newton failed even at the smallest substep (``y`` is then the state
+    after the last substep that succeeded)."""
     k1, k2, k3, k4, tmp, aux, vec, mats, ctl = work
     if method == METHOD_TRBDF2:
         return implicit.advance(y, h, u0, u1, p, vec, mats, aux, ctl)
@@ -198,8 +199,8 @@ def integrate(y0, p, u_grid, step_s, n_steps, record_every, method=METHOD_RK4, r
     states, aux_out, u_out : ndarray
         Recorded states, auxiliary outputs and commands.
     counts : ndarray
-        Work done: right-hand-side evaluations, Jacobians, factorisations
-        and rejected substeps (TR-BDF2; RKC counts right-hand sides and
+        Work done: right-hand-side evaluations, Jacobians, inversions of
+        Newton's matrix and rejected substeps (TR-BDF2; RKC counts right-hand sides and
         rejections; zeros for RK4).
     """
     n = y0.shape[0]
@@ -238,29 +239,45 @@ def integrate(y0, p, u_grid, step_s, n_steps, record_every, method=METHOD_RK4, r
             u2 = u_grid[step + 2]
             if abs(u_grid[step + 1] - 0.5 * (u0 + u2)) <= 1e-12 * (1.0 + abs(u0) + abs(u2)):
                 span = 2
-        u_end = u_grid[step + span]
-        h = span * step_s
         for i in range(n):
             last_good[i] = y[i]
         if span == 2:
             implicit.refresh_first_derivative(y, u0, p, vec, aux, ctl)
             for i in range(n):
                 tmp[i] = vec[implicit.K0, i]
-        if rk4:
-            # Each method directly rather than through step_once: passing the
-            # work tuple costs reference counting of its ten arrays every
-            # step, ~15 % of an RK4 step.
-            _rk4_step(y, u0, 0.5 * (u0 + u_end), u_end, step_s, p, k1, k2, k3, k4, tmp, aux)
-        elif rkc_method:
-            rkc.advance(y, h, u0, u_end, p, vec, aux, ctl)
-        elif not implicit.advance(y, h, u0, u_end, p, vec, mats, aux, ctl):
+        while True:
+            u_end = u_grid[step + span]
+            h = span * step_s
+            converged = True
+            if rk4:
+                # Each method directly rather than through step_once: passing the
+                # work tuple costs reference counting of its nine arrays every
+                # step, ~15 % of an RK4 step.
+                _rk4_step(y, u0, 0.5 * (u0 + u_end), u_end, step_s, p, k1, k2, k3, k4, tmp, aux)
+            elif rkc_method:
+                rkc.advance(y, h, u0, u_end, p, vec, aux, ctl)
+            else:
+                converged = implicit.advance(y, h, u0, u_end, p, vec, mats, aux, ctl)
+            status, bad = _check_state(y, p) if converged else (STATUS_NO_CONVERGENCE, -1)
+            if status == STATUS_OK or span == 1:
+                break
+            # A double step that failed (its smallest substep is twice as long):
+            # the two steps again, one at a time.
+            for i in range(n):
+                y[i] = last_good[i]
+                vec[implicit.K0, i] = tmp[i]
+            vec[implicit.SLOPE] = 0.0
+            ctl[implicit.C_U_K0] = u0
+            ctl[implicit.C_LEVEL] = 0.0
+            ctl[implicit.C_LAST_ERROR] = math.inf
+            span = 1
+        if status == STATUS_NO_CONVERGENCE:
             bad = newton_culprit(work)
             for i in range(n):
                 last_good[i] = y[i]
                 y[i] += vec[implicit.DELTA, i]
             return (STATUS_NO_CONVERGENCE, row, bad, (step + span) * step_s, last_good, y,
                     states, aux_out, u_out, counts)
-        status, bad = _check_state(y, p)
         if status != STATUS_OK:
             return status, row, bad, (step + span) * step_s, last_good, y, states, aux_out, u_out, counts
         if span == 2 and ctl[implicit.C_LEVEL] > 0.0:
@@ -271,8 +288,7 @@ def integrate(y0, p, u_grid, step_s, n_steps, record_every, method=METHOD_RK4, r
                 continue
             until_record = record_every
             if sub + 1 < span:
-                for i in range(n):
-                    k2[i] = 0.5 * (last_good[i] + y[i]) + 0.125 * h * (tmp[i] - vec[implicit.K0, i])
+                hermite_midpoint(last_good, tmp, y, vec[implicit.K0], h, k2)
                 point = k2
             else:
                 point = y
@@ -288,6 +304,14 @@ def integrate(y0, p, u_grid, step_s, n_steps, record_every, method=METHOD_RK4, r
             row += 1
         step += span
     return STATUS_OK, row, -1, math.nan, y, y, states, aux_out, u_out, counts
+
+
+@njit(cache=True)
+def hermite_midpoint(y0, f0, y1, f1, h, out):
+    """The cubic Hermite interpolant of a step ``h`` from ``(y0, f0)`` to
+    ``(y1, f1)`` (states and their derivatives) at its midpoint, into ``out``."""
+    for i in range(y0.shape[0]):
+        out[i] = 0.5 * (y0[i] + y1[i]) + 0.125 * h * (f0[i] - f1[i])
 
 
 @njit(cache=True)

@@ -226,7 +226,7 @@ def advance(y, h, u_start, u_end, p, vec, aux, ctl):
                 ctl[C_U_K0] = math.nan
                 return True
             done += size
-            ctl[C_LAST_ERROR] = error
+            ctl[C_LAST_ERROR] = error if level == 0 else math.inf
             # Second order: doubling the step multiplies the local error by ~8.
             if error < 0.1 and level > 0:
                 level -= 1
