@@ -234,8 +234,8 @@ def integrate(y0, p, u_grid, step_s, n_steps, record_every, method=METHOD_RK4, r
         # Not RKC: on pocv_high_load that moved the onset of the retracting
         # limit cycle (RMS-jerk error 7.8e-4 -> 1.7e-3, docs/benchmarks.md).
         span = 1
-        if (trbdf2 and step + 2 <= n_steps and ctl[implicit.C_LEVEL] == 0.0
-                and ctl[implicit.C_LAST_ERROR] < DOUBLING_ERROR):
+        # (C_LAST_ERROR is inf unless the step's last substep was full length.)
+        if trbdf2 and step + 2 <= n_steps and ctl[implicit.C_LAST_ERROR] < DOUBLING_ERROR:
             u2 = u_grid[step + 2]
             if abs(u_grid[step + 1] - 0.5 * (u0 + u2)) <= 1e-12 * (1.0 + abs(u0) + abs(u2)):
                 span = 2
