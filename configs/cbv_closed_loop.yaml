@@ -8,5 +8,5 @@ circuit:
   configuration: 2
 closed_loop:
   controller: {gain: 50528, zeros_rad_s: [23.66, 8.6], poles_rad_s: [1944, 44.72], form: time_constant}
-  prefilter: {gain: 0.047594, zeros_rad_s: [44.66, 47.82], poles_rad_s: [7.495, 13.56], form: zpk}
+  prefilter: {gain: 0.047594, zeros_rad_s: [44.66, 47.82], poles_rad_s: [7.495, 13.56], form: roots}
   sample_rate_hz: 1000

@@ -6,5 +6,5 @@ circuit:
   configuration: 1
 closed_loop:
   controller: {gain: 530467, zeros_rad_s: [19, 2.967], poles_rad_s: [414, 0.0828], form: time_constant}
-  prefilter: {gain: 0.032019, zeros_rad_s: [128, 51.87], poles_rad_s: [5.324, 39.93], form: zpk}
+  prefilter: {gain: 0.032019, zeros_rad_s: [128, 51.87], poles_rad_s: [5.324, 39.93], form: roots}
   sample_rate_hz: 1000

@@ -6,8 +6,9 @@ class UserError(Exception):
     """A problem with the user's input: bad spec, missing file, ..."""
 
 
-class SpecError(UserError):
-    """A spec file that cannot be read or does not validate."""
+class SpecError(UserError, ValueError):
+    """A spec file that cannot be read or does not validate (also a ``ValueError``,
+    as pydantic's own validation errors are)."""
 
 
 class SimulationDiverged(UserError):

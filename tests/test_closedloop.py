@@ -9,7 +9,7 @@ from typer.testing import CliRunner
 
 from conftest import CONFIGS
 from hydrosize.cli import app
-from hydrosize.closedloop.controller import discretise, from_spec, roots_and_gain
+from hydrosize.lti import Zpk, discretise
 from hydrosize.closedloop.kernel import controller_step, sos_step
 from hydrosize.closedloop.metrics import step_metrics
 from hydrosize.closedloop.run import run_closed_loop
@@ -31,49 +31,8 @@ def test_sos_step_is_scipy_sosfilt(compiled):
     assert np.allclose(y, signal.sosfilt(sos, x), atol=1e-12)
 
 
-def test_thesis_forms_give_the_published_gains():
-    c2 = from_spec(**C2)
-    assert abs(c2.response([1e-6])[0]) == pytest.approx(50528, rel=1e-6)  # (s/z+1) form: k at DC
-    assert 20 * np.log10(abs(c2.response([1e7])[0])) == pytest.approx(146.68, abs=0.01)  # 147 dB (issue 5)
-    f2 = from_spec(0.047594, [44.66, 47.82], [7.495, 13.56], form="zpk")
-    assert abs(f2.response([0.0])[0]) == pytest.approx(0.047594 * 44.66 * 47.82 / (7.495 * 13.56))
-    pair = from_spec(1.0, complex_poles=[(5.0, 0.2)])
-    assert np.allclose(np.abs(pair.roots()[1]), [5.0, 5.0]) and abs(pair.response([0.0])[0]) == pytest.approx(1)
-    pair_zpk = from_spec(25.0, complex_poles=[(5.0, 0.2)], form="zpk")  # 25/(s² + 2 s + 25)
-    assert np.allclose(pair_zpk.response([3.0]), 25.0 / (-9 + 6j + 25))
-    pi = from_spec(**PI)
-    assert abs(pi.response([1e3])[0]) == pytest.approx(30.0, rel=1e-3)  # 300 (s/10 + 1)/s -> 30 at high frequency
-
-
-def test_tustin_matches_the_continuous_response_well_below_nyquist():
-    system = from_spec(**C2)
-    sample_s = 1e-4
-    sos = discretise(system, sample_s, "tustin")
-    omega = np.array([0.5, 5.0, 50.0])
-    _, h = signal.sosfreqz(sos, worN=omega * sample_s)
-    assert np.allclose(h, system.response(omega), rtol=1e-3)
-
-
-def test_zoh_is_step_invariant():
-    system = from_spec(**C2)
-    sample_s = 1e-3
-    sos = discretise(system, sample_s, "zoh")
-    t = np.arange(200) * sample_s
-    _, continuous = signal.step(signal.ZerosPolesGain(*roots_and_gain(system)), T=t)
-    discrete = signal.sosfilt(sos, np.ones(t.size))
-    # The ZOH equivalent reproduces the step response at the samples, one sample late.
-    assert np.allclose(discrete[1:], continuous[1:], rtol=1e-6, atol=1e-6 * abs(continuous).max())
-
-
-def test_prewarped_tustin_is_exact_at_the_match_frequency():
-    system = from_spec(**C2)
-    sos = discretise(system, 1e-3, "tustin", prewarp_rad_s=300.0)
-    _, h = signal.sosfreqz(sos, worN=[300.0 * 1e-3])
-    assert h[0] == pytest.approx(system.response([300.0])[0], rel=1e-9)
-
-
 def test_anti_windup_keeps_the_state_where_the_limit_is():
-    sos = discretise(from_spec(**PI), 1e-3)
+    sos = discretise(Zpk.from_form(**PI), 1e-3).sos
     feedthrough = float(np.prod(sos[:, 0]))
     results = {}
     for anti_windup in (True, False):
@@ -161,7 +120,7 @@ def test_closed_loop_cli_writes_the_artefact_and_figure(tmp_path):
     ("loads_kg: [0]", "closed_loop: no controller; give closed_loop.controller or closed_loop.qft_artefact"),
     ("controller: {gain: 1}\n  qft_artefact: qft.h5", "give either qft_artefact or controller/prefilter"),
     ("qft_artefact: missing/qft.h5", "qft.h5: artefact not found"),
-    ("controller: {gain: 1, zeros_rad_s: [1, 2], poles_rad_s: [3]}", "improper: 2 zeros and 1 poles"),
+    ("controller: {gain: 1, zeros_rad_s: [1, 2], poles_rad_s: [3]}", "improper: 1 more zeros than poles"),
     ("controller: {gain: 1}\n  references_m_s: [0.03, 0]", "every reference step must be non-zero"),
     ("controller: {gain: 1}\n  sample_rate_hz: 3000", "whole number of integration steps"),
     ("controller: {gain: 1}\n  saturation_v: 20", "closed_loop.saturation_v"),
@@ -174,11 +133,3 @@ def test_bad_closed_loop_sections_exit_2(tmp_path, section, message):
     assert not (tmp_path / "o.h5").exists()
 
 
-def test_zoh_of_a_strictly_proper_filter_keeps_its_sample_of_delay():
-    system = from_spec(2.0, poles_rad_s=[10.0, 40.0])
-    sos = discretise(system, 1e-3, "zoh")
-    t = np.arange(300) * 1e-3
-    _, continuous = signal.step(signal.ZerosPolesGain(*roots_and_gain(system)), T=t)
-    discrete = signal.sosfilt(sos, np.ones(t.size))
-    assert discrete[0] == 0.0  # no feedthrough: the held input reaches the output a sample later
-    assert np.allclose(discrete, continuous, atol=1e-9)

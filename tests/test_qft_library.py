@@ -12,11 +12,12 @@ from hydrosize.artefacts import provenance
 from hydrosize.errors import UserError
 from hydrosize.qft.artefact import read_identified_family
 from hydrosize.qft.design import run_qft
-from hydrosize.qft.discretise import analyse_sampled, discretise
+from hydrosize.lti import discretise
+from hydrosize.qft.discretise import analyse_sampled
 from hydrosize.qft.family import family_from_frd, family_from_list
 from hydrosize.qft.requirements import Requirement, Weight
-from hydrosize.qft.spec import QftSpec
-from hydrosize.qft.zpk import Zpk
+from hydrosize.specs.qft import QftSpec
+from hydrosize.lti import Zpk
 
 PLANTS = [([0.2, 0.5], [1.0, 5.0, 10.0]), ([0.3, 1.0], [1.0, 8.0, 30.0]), ([0.15, 0.05], [1.0, 4.0, 1.0])]
 
@@ -88,7 +89,7 @@ def test_controller_forms_and_complex_pairs():
     # Relative degree 1: s G -> 5 * 50 * 80^2 / (2 * 10^2).
     assert g.relative_degree == 1
     assert g.hf_gain == pytest.approx(5.0 * 50 * 6400 / (2 * 100))
-    roots = Zpk.from_roots_form(0.032019, (128, 51.87), (5.324, 39.93))
+    roots = Zpk.from_form(0.032019, (128, 51.87), (5.324, 39.93), form="roots")
     direct = 0.032019 * (s + 128) * (s + 51.87) / ((s + 5.324) * (s + 39.93))
     assert np.allclose(roots.response(w), direct)
 

@@ -55,7 +55,7 @@ def published(request):
 
 
 def test_given_designs_are_the_thesis_equations(published):
-    from hydrosize.qft.zpk import Zpk
+    from hydrosize.lti import Zpk
     import yaml
     from conftest import THESIS_TABLES
     name, qft, result = published

@@ -7,7 +7,7 @@ from hydrosize.qft.family import family_from_list
 from hydrosize.qft.loopshaping import ControllerStructure, auto_design
 from hydrosize.qft.requirements import Requirement, Tracking, Weight, check_tracking_feasible
 from hydrosize.qft.templates import compute_template
-from hydrosize.qft.zpk import Zpk
+from hydrosize.lti import Zpk
 
 
 def benchmark_family(levels=3):

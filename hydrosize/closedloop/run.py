@@ -15,8 +15,8 @@ import numpy as np
 
 from hydrosize.circuits import layout as L
 from hydrosize.circuits.parameters import STATE_NAMES, initial_state, parameter_vector
-from hydrosize.closedloop.controller import UNITY, discretise, roots_and_gain
-from hydrosize.qft.zpk import Zpk
+from hydrosize.errors import UserError
+from hydrosize.lti import UNITY, DiscreteFilter, Zpk, discretise
 from hydrosize.closedloop.kernel import closed_loop
 from hydrosize.closedloop.metrics import step_metrics
 from hydrosize.sim import metrics as sim_metrics
@@ -77,14 +77,12 @@ class ClosedLoopResult:
 
 
 def _envelope(system, t, step_time_s, size):
-    from scipy import signal
     if system is None:
         return None
     after = t >= step_time_s
     values = np.zeros_like(t)
     if after.sum() > 1:
-        _, response = signal.step(signal.ZerosPolesGain(*roots_and_gain(system)), T=t[after] - t[after][0])
-        values[after] = response
+        values[after] = system.step(t[after] - t[after][0])
     return size * values
 
 
@@ -116,16 +114,47 @@ def _run_one(task):
         jerk=jerk, lower=None, upper=None, status="ok" if status == STATUS_OK else "diverged", message=message)
 
 
-def controller_and_prefilter(section, base_dir=None, qft_path=None):
-    """C(s) and F(s) of a ``closed_loop`` section: given inline, or read
-    from a ``qft.h5`` (``qft_path`` overrides the section's ``qft_artefact``).
+@dataclass
+class SampledController:
+    """What the sampled loop runs: C and F, continuous and sampled, and where they came from.
+
+    Attributes
+    ----------
+    controller, prefilter : Zpk
+    controller_discrete, prefilter_discrete : DiscreteFilter
+    source : str
+        ``spec`` (the section's own C and F, sampled with its settings), or the
+        ``qft.h5`` path (its stored sampled pair, or its continuous pair
+        sampled with the section's settings where it stores none).
+    """
+
+    controller: Zpk
+    prefilter: Zpk
+    controller_discrete: DiscreteFilter
+    prefilter_discrete: DiscreteFilter
+    source: str
+
+
+def sampled_controller(section, base_dir=None, qft_path=None) -> SampledController:
+    """C and F of a ``closed_loop`` section, continuous and sampled: given inline,
+    or from a ``qft.h5`` (``qft_path`` overrides the section's ``qft_artefact``).
+
+    A ``qft.h5`` that stores a sampled design (``qft.discretise``) gives that
+    very C(z), F(z): the loop runs what ``qft-design`` analysed.
 
     Returns
     -------
-    controller, prefilter : Zpk
+    SampledController
+
+    Raises
+    ------
+    UserError
+        No controller anywhere, or a stored sampled design at another rate
+        than ``closed_loop.sample_rate_hz``.
     """
     from pathlib import Path
 
+    sample_s = 1.0 / section.sample_rate_hz
     path = qft_path or section.qft_artefact
     if path is not None:
         from hydrosize.qft.artefact import read_qft
@@ -133,13 +162,26 @@ def controller_and_prefilter(section, base_dir=None, qft_path=None):
         if not path.is_absolute() and base_dir is not None and qft_path is None:
             path = Path(base_dir) / path
         design = read_qft(path)
-        return design.controller, design.prefilter
-    if section.controller is None:
-        from hydrosize.errors import UserError
+        stored_c, stored_f = design.controller_discrete, design.prefilter_discrete
+        if stored_c is not None:
+            if abs(stored_c.sample_time_s - sample_s) > 1e-9 * sample_s:
+                raise UserError(
+                    f"closed_loop.sample_rate_hz: {section.sample_rate_hz:g} Hz, but {path} holds a controller "
+                    f"designed and analysed at {1 / stored_c.sample_time_s:g} Hz (qft.discretise.sample_time_s); "
+                    f"make the two agree")
+            return SampledController(design.controller, design.prefilter, stored_c, stored_f, str(path))
+        controller, prefilter, source = design.controller, design.prefilter, str(path)
+    elif section.controller is None:
         raise UserError("closed_loop: no controller; give closed_loop.controller or closed_loop.qft_artefact, "
                         "or pass --qft PATH (the pipeline passes its qft.h5)")
-    prefilter = section.prefilter.system() if section.prefilter else UNITY
-    return section.controller.system(), prefilter
+    else:
+        controller = section.controller.to_zpk()
+        prefilter = section.prefilter.to_zpk() if section.prefilter else UNITY
+        source = "spec"
+    return SampledController(
+        controller, prefilter,
+        discretise(controller, sample_s, section.discretisation, section.prewarp_rad_s),
+        discretise(prefilter, sample_s, section.discretisation, section.prewarp_rad_s), source)
 
 
 def run_closed_loop(case, workers=None, executor=None, qft_path=None) -> ClosedLoopResult:
@@ -169,9 +211,8 @@ def run_closed_loop(case, workers=None, executor=None, qft_path=None) -> ClosedL
     assert isinstance(spec, CaseSpec) and spec.closed_loop is not None
     section = spec.closed_loop
     sample_s = 1.0 / section.sample_rate_hz
-    controller, prefilter = controller_and_prefilter(section, base_dir, qft_path)
-    sos_c = discretise(controller, sample_s, section.discretisation, section.prewarp_rad_s)
-    sos_f = discretise(prefilter, sample_s, section.discretisation, section.prewarp_rad_s)
+    sampled = sampled_controller(section, base_dir, qft_path)
+    sos_c, sos_f = sampled.controller_discrete.sos, sampled.prefilter_discrete.sos
     dead_zone = section.dead_zone_compensation_v
     if dead_zone is None:
         dead_zone = spec.circuit.pump.input_dead_band_v
@@ -189,8 +230,8 @@ def run_closed_loop(case, workers=None, executor=None, qft_path=None) -> ClosedL
     finally:
         if own:
             executor.close()
-    lower_tf = section.tracking_lower.system() if section.tracking_lower else None
-    upper_tf = section.tracking_upper.system() if section.tracking_upper else None
+    lower_tf = section.tracking_lower.to_zpk() if section.tracking_lower else None
+    upper_tf = section.tracking_upper.to_zpk() if section.tracking_upper else None
     for run in runs:
         if lower_tf is not None and upper_tf is not None:
             run.lower = _envelope(lower_tf, run.t, section.step_time_s, run.reference_step_m_s)
@@ -199,5 +240,5 @@ def run_closed_loop(case, workers=None, executor=None, qft_path=None) -> ClosedL
         if run.status == "ok":
             run.metrics = step_metrics(run.t, run.reference, run.v, run.command, run.saturated, run.jerk,
                                        section.step_time_s, section.settling_band, envelope)
-    return ClosedLoopResult(runs, controller, prefilter, sos_c, sos_f, section.sample_rate_hz,
+    return ClosedLoopResult(runs, sampled.controller, sampled.prefilter, sos_c, sos_f, section.sample_rate_hz,
                             time.perf_counter() - started)

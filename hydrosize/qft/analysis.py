@@ -15,7 +15,7 @@ import numpy as np
 
 from hydrosize.qft.family import PlantFamily
 from hydrosize.qft.requirements import Requirement, Tracking
-from hydrosize.qft.zpk import Zpk
+from hydrosize.lti import Zpk
 
 
 def _db(x):

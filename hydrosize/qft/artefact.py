@@ -17,7 +17,7 @@ import numpy as np
 from hydrosize.artefacts import atomic_path, open_artefact, provenance
 from hydrosize.errors import UserError
 from hydrosize.qft.family import PlantFamily, family_from_list
-from hydrosize.qft.zpk import Zpk
+from hydrosize.lti import DiscreteFilter, Zpk
 
 KIND = "qft_design"
 
@@ -212,6 +212,8 @@ class QftArtefact:
         Per spec: met, required, worst_margin, worst_frequency_rad_s, worst_plant.
     metrics : dict
     sampled_table : dict or None
+    controller_discrete, prefilter_discrete : DiscreteFilter or None
+        The sampled pair, where the design has one (``qft.discretise``).
     """
 
     controller: Zpk
@@ -220,12 +222,23 @@ class QftArtefact:
     table: dict
     metrics: dict
     sampled_table: dict | None
+    controller_discrete: DiscreteFilter | None = None
+    prefilter_discrete: DiscreteFilter | None = None
 
 
 def _read_zpk(g) -> Zpk:
     return Zpk(float(g["gain"][()]), tuple(g["zeros_rad_s"][()]), tuple(g["poles_rad_s"][()]),
                tuple(map(tuple, g["complex_zeros"][()])), tuple(map(tuple, g["complex_poles"][()])),
                int(g.attrs["integrators"]))
+
+
+def _read_discrete(g):
+    if "discrete" not in g:
+        return None
+    d = g["discrete"]
+    prewarp = float(d.attrs["prewarp_frequency_rad_s"])
+    return DiscreteFilter.from_sos(d["sos"][()], float(d.attrs["sample_time_s"]), str(d.attrs["method"]),
+                                   None if np.isnan(prewarp) else prewarp)
 
 
 def _read_table(g) -> dict:
@@ -243,4 +256,5 @@ def read_qft(path) -> QftArtefact:
         an = f["analysis"]
         return QftArtefact(_read_zpk(f["controller"]), _read_zpk(f["prefilter"]), bool(f.attrs["all_specs_met"]),
                            _read_table(an), {k: an.attrs[k] for k in an.attrs},
-                           _read_table(an["sampled"]) if "sampled" in an else None)
+                           _read_table(an["sampled"]) if "sampled" in an else None,
+                           _read_discrete(f["controller"]), _read_discrete(f["prefilter"]))

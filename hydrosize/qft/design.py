@@ -12,16 +12,16 @@ import numpy as np
 from hydrosize.errors import UserError
 from hydrosize.qft.analysis import Analysis, analyse
 from hydrosize.qft.bounds import BoundSet, DEFAULT_PHASE_DEG, compute_bounds
-from hydrosize.qft.discretise import DiscreteFilter, SampledAnalysis, analyse_sampled, discretise
+from hydrosize.lti import DiscreteFilter, Zpk, discretise
+from hydrosize.qft.discretise import SampledAnalysis, analyse_sampled
 from hydrosize.qft.family import (IntervalStructure, PlantFamily, family_from_frd, family_from_list,
                                   sample_intervals)
 from hydrosize.qft.loopshaping import AutoDesign, ControllerStructure, auto_design, bound_margins_db
 from hydrosize.qft.prefilter import PrefilterDesign, design_prefilter, prefilter_window
 from hydrosize.qft.requirements import Requirement, Tracking, Weight
-from hydrosize.qft.spec import (FrdFamilySpec, GivenControllerSpec, IntervalFamilySpec, ListFamilySpec,
+from hydrosize.specs.qft import (FrdFamilySpec, GivenControllerSpec, IntervalFamilySpec, ListFamilySpec,
                                 MagnitudeSpec, QftSpec)
 from hydrosize.qft.templates import Template, compute_template, default_design_frequencies
-from hydrosize.qft.zpk import Zpk
 
 
 @dataclass
@@ -128,7 +128,11 @@ def build_requirements(qft: QftSpec) -> tuple[list, Optional[Tracking]]:
         m = getattr(qft.specs, kind)
         if m is not None:
             reqs.append(Requirement(kind, _weight(m), m.frequency_min_rad_s, m.frequency_max_rad_s))
-    tracking = qft.specs.tracking.to_tracking() if qft.specs.tracking is not None else None
+    t = qft.specs.tracking
+    tracking = None
+    if t is not None:
+        (ln, ld), (un, ud) = t.lower.polynomials(), t.upper.polynomials()
+        tracking = Tracking(ln, ld, un, ud, float(t.band_rad_s[0]), float(t.band_rad_s[1]))
     return reqs, tracking
 
 

@@ -1,6 +1,6 @@
-"""Sampled implementation: C(z) and F(z) by Tustin (prewarped) or ZOH, as
-second-order sections, and the analysis repeated on the sampled loop (the
-plants discretised by ZOH, as a D/A converter holds the command)."""
+"""The analysis repeated on the sampled loop: C(z) and F(z) from
+:func:`hydrosize.lti.discretise`, the plants discretised by ZOH (as a D/A
+converter holds the command)."""
 from __future__ import annotations
 
 import math
@@ -12,76 +12,7 @@ import numpy as np
 from hydrosize.qft.analysis import TableRow, spec_margins
 from hydrosize.qft.family import PlantFamily
 from hydrosize.qft.requirements import Requirement, Tracking
-from hydrosize.qft.zpk import Zpk
-
-
-@dataclass
-class DiscreteFilter:
-    """A sampled transfer function.
-
-    Attributes
-    ----------
-    num, den : ndarray
-        Coefficients in z, highest power first (den[0] = 1).
-    sos : ndarray, shape (sections, 6)
-        Second-order sections (scipy's b0 b1 b2 a0 a1 a2 rows).
-    sample_time_s : float
-    method : str
-    prewarp_frequency_rad_s : float or None
-    """
-
-    num: np.ndarray
-    den: np.ndarray
-    sos: np.ndarray
-    sample_time_s: float
-    method: str
-    prewarp_frequency_rad_s: Optional[float]
-
-    def response(self, frequency_rad_s) -> np.ndarray:
-        """Frequency response at z = exp(j w T_s)."""
-        z = np.exp(1j * np.asarray(frequency_rad_s, dtype=float) * self.sample_time_s)
-        return np.polyval(self.num, z) / np.polyval(self.den, z)
-
-    @property
-    def nyquist_gain_db(self) -> float:
-        """|C(z = -1)|, dB: the gain at the Nyquist frequency (``-inf`` where the
-        controller has a zero there, as a Tustin-discretised strictly proper one)."""
-        gain = abs(np.polyval(self.num, -1.0) / np.polyval(self.den, -1.0))
-        return float(20 * np.log10(gain)) if gain > 0.0 else -math.inf
-
-    def to_tf(self):
-        """As a discrete-time ``control.TransferFunction``."""
-        import control
-
-        return control.tf(self.num, self.den, self.sample_time_s)
-
-
-def discretise(zpk: Zpk, sample_time_s: float, method: str = "tustin",
-               prewarp_frequency_rad_s: Optional[float] = None) -> DiscreteFilter:
-    """Sample a continuous controller or prefilter.
-
-    Parameters
-    ----------
-    zpk : Zpk
-    sample_time_s : float
-    method : {"tustin", "zoh"}
-    prewarp_frequency_rad_s : float, optional
-        Tustin only: the frequency where C(z) matches C(jw) exactly (below Nyquist).
-
-    Returns
-    -------
-    DiscreteFilter
-    """
-    import control
-    from scipy import signal
-
-    sampled = control.sample_system(zpk.to_tf(), sample_time_s, method=method,
-                                     prewarp_frequency=prewarp_frequency_rad_s if method == "tustin" else None)
-    num = np.atleast_1d(np.squeeze(sampled.num[0][0]))
-    den = np.atleast_1d(np.squeeze(sampled.den[0][0]))
-    num, den = num / den[0], den / den[0]
-    return DiscreteFilter(num, den, signal.tf2sos(num, den), sample_time_s, method,
-                          prewarp_frequency_rad_s if method == "tustin" else None)
+from hydrosize.lti import DiscreteFilter
 
 
 def _zoh_plants(family: PlantFamily, sample_time_s: float):

@@ -23,7 +23,7 @@ from hydrosize.qft.bounds import MarginEvaluator, compute_bounds, tracking_point
 from hydrosize.qft.family import PlantFamily
 from hydrosize.qft.requirements import Requirement, Tracking
 from hydrosize.qft.templates import Template, compute_template
-from hydrosize.qft.zpk import Zpk
+from hydrosize.lti import Zpk
 
 
 @dataclass(frozen=True)

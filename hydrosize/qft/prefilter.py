@@ -14,7 +14,7 @@ import numpy as np
 from scipy import optimize
 
 from hydrosize.qft.requirements import Tracking
-from hydrosize.qft.zpk import Zpk
+from hydrosize.lti import Zpk
 
 
 def _db(x):

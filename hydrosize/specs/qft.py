@@ -13,8 +13,9 @@ from typing import Annotated, Literal, Optional, Union
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
-from hydrosize.qft.requirements import Tracking, check_tracking_feasible
-from hydrosize.specbase import Section
+from hydrosize.specs.base import Section
+from hydrosize.specs.transfer_function import (ProperTransferFunctionSpec, TransferFunctionSpec,
+                                                  _check_proper)
 
 
 Coefficient = Union[float, tuple[float, float]]
@@ -53,39 +54,6 @@ class IntervalFamilySpec(Section):
                 if not lo <= v <= hi:
                     raise ValueError(f"nominal coefficient {v:g} outside its interval [{lo:g}, {hi:g}]")
         return self
-
-
-class TransferFunctionSpec(Section):
-    """A transfer function: ``num``/``den`` (highest power first), or gain, zeros and poles in rad/s."""
-
-    num: Optional[list[float]] = Field(None, description="Numerator coefficients, highest power first.")
-    den: Optional[list[float]] = Field(None, description="Denominator coefficients, highest power first.")
-    gain: Optional[float] = Field(None, description="Gain of the normalised form gain*prod(s/z+1)/prod(s/p+1).")
-    zeros_rad_s: list[float] = Field(default_factory=list, description="Real zeros z of (s/z+1), rad/s.")
-    poles_rad_s: list[float] = Field(default_factory=list, description="Real poles p of (s/p+1), rad/s.")
-
-    @model_validator(mode="after")
-    def _one_form(self):
-        polynomial = self.num is not None or self.den is not None
-        factored = self.gain is not None or self.zeros_rad_s or self.poles_rad_s
-        if polynomial == bool(factored):
-            raise ValueError("give either num and den, or gain with zeros_rad_s/poles_rad_s")
-        if polynomial and (self.num is None or self.den is None or not any(self.den)):
-            raise ValueError("num and den are both needed, den not all zero")
-        if any(v == 0 for v in self.zeros_rad_s + self.poles_rad_s):
-            raise ValueError("zeros_rad_s and poles_rad_s must be non-zero")
-        return self
-
-    def polynomials(self) -> tuple[tuple, tuple]:
-        """(num, den) coefficient tuples."""
-        if self.num is not None:
-            return tuple(self.num), tuple(self.den)
-        num, den = np.array([1.0 if self.gain is None else self.gain]), np.array([1.0])
-        for z in self.zeros_rad_s:
-            num = np.polymul(num, [1 / z, 1])
-        for p in self.poles_rad_s:
-            den = np.polymul(den, [1 / p, 1])
-        return tuple(num), tuple(den)
 
 
 class PlantTfSpec(Section):
@@ -160,8 +128,8 @@ class MagnitudeSpec(Section):
 class TrackingSpec(Section):
     """Tracking: |T_L(jw)| <= |F T(jw)| <= |T_U(jw)| over the band."""
 
-    lower: TransferFunctionSpec = Field(description="T_L(s), the slow bound.")
-    upper: TransferFunctionSpec = Field(description="T_U(s), the fast bound.")
+    lower: ProperTransferFunctionSpec = Field(description="T_L(s), the slow bound.")
+    upper: ProperTransferFunctionSpec = Field(description="T_U(s), the fast bound.")
     band_rad_s: tuple[float, float] = Field((0.37, 7.5), description="Tracking band [low, high], rad/s (the fit band).")
 
     @model_validator(mode="after")
@@ -169,18 +137,16 @@ class TrackingSpec(Section):
         low, high = self.band_rad_s
         if not 0 < low < high:
             raise ValueError("band_rad_s must be [low, high] with 0 < low < high")
-        problem = check_tracking_feasible(self.to_tracking())
-        if problem is not None:
+        w = np.geomspace(low, high, 400)
+        lower_db, upper_db = 20 * np.log10(self.lower.magnitude(w)), 20 * np.log10(self.upper.magnitude(w))
+        bad = np.flatnonzero(upper_db < lower_db + 20 * np.log10(1 - 1e-9))
+        if bad.size:
+            k = bad[0]
             raise ValueError(
-                f"infeasible: |T_U| = {problem.upper_db:.3g} dB is below |T_L| = {problem.lower_db:.3g} dB "
-                f"at {problem.frequency_rad_s:.4g} rad/s (are lower and upper swapped? see docs/qft.md)")
+                f"infeasible: |T_U| = {upper_db[k]:.3g} dB is below |T_L| = {lower_db[k]:.3g} dB "
+                f"at {w[k]:.4g} rad/s (are lower and upper swapped? see docs/qft.md)")
         return self
 
-    def to_tracking(self) -> Tracking:
-        """The library's :class:`Tracking`."""
-        ln, ld = self.lower.polynomials()
-        un, ud = self.upper.polynomials()
-        return Tracking(ln, ld, un, ud, float(self.band_rad_s[0]), float(self.band_rad_s[1]))
 
 
 class QftSpecsSpec(Section):
@@ -195,43 +161,15 @@ class QftSpecsSpec(Section):
     effort: Optional[MagnitudeSpec] = Field(None, description="|G/(1+L)| <= W (control effort).")
 
 
-class ComplexPairSpec(Section):
-    """A second-order factor s^2/wn^2 + 2 zeta s/wn + 1."""
-
-    wn_rad_s: float = Field(gt=0, le=1e9, description="Natural frequency, rad/s.")
-    zeta: float = Field(gt=-2, le=10, description="Damping ratio, -.")
-
-
-class GivenControllerSpec(Section):
-    """A controller (or prefilter) given in the spec."""
+class GivenControllerSpec(TransferFunctionSpec):
+    """A controller (or prefilter) given in the spec, in the one transfer-function syntax."""
 
     mode: Literal["given"]
-    form: Literal["normalised", "roots"] = Field(
-        "normalised", description="normalised: gain*prod(s/z+1)/prod(s/p+1) (eq. 6.18); roots: gain*prod(s+z)/prod(s+p) (eq. 6.19).")
-    gain: float = Field(description="Gain of the chosen form.")
-    zeros_rad_s: list[float] = Field(default_factory=list, description="Real zeros, rad/s (positive: left half-plane).")
-    poles_rad_s: list[float] = Field(default_factory=list, description="Real poles, rad/s (positive: left half-plane).")
-    complex_zeros: list[ComplexPairSpec] = Field(default_factory=list, description="Complex zero pairs by wn, zeta.")
-    complex_poles: list[ComplexPairSpec] = Field(default_factory=list, description="Complex pole pairs by wn, zeta.")
-    integrators: int = Field(0, ge=0, le=3, description="Poles at the origin.")
 
-    @field_validator("zeros_rad_s", "poles_rad_s")
-    @classmethod
-    def _non_zero(cls, values):
-        if any(v == 0 for v in values):
-            raise ValueError("a zero or pole at the origin: use integrators")
-        return values
-
-    def to_zpk(self):
-        """The controller as a :class:`~hydrosize.qft.zpk.Zpk`."""
-        from hydrosize.qft.zpk import Zpk
-
-        extra = dict(complex_zeros=tuple((c.wn_rad_s, c.zeta) for c in self.complex_zeros),
-                     complex_poles=tuple((c.wn_rad_s, c.zeta) for c in self.complex_poles),
-                     integrators=self.integrators)
-        if self.form == "roots":
-            return Zpk.from_roots_form(self.gain, self.zeros_rad_s, self.poles_rad_s, **extra)
-        return Zpk(float(self.gain), tuple(self.zeros_rad_s), tuple(self.poles_rad_s), **extra)
+    @model_validator(mode="after")
+    def _proper(self):
+        _check_proper(self)
+        return self
 
 
 class AutoControllerSpec(Section):

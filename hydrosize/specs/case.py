@@ -1,0 +1,96 @@
+"""The case spec: one YAML file, one case; every stage reads its own section."""
+from __future__ import annotations
+
+import math
+from typing import Literal, Optional
+
+import yaml
+from pydantic import Field, model_validator
+
+from hydrosize.specs.base import Section
+from hydrosize.specs.circuit import CircuitSpec, InitialSpec, LoadSpec
+from hydrosize.specs.closed_loop import ClosedLoopSpec
+from hydrosize.specs.identify import IdentifySpec
+from hydrosize.specs.optimize import OptimizeSpec
+from hydrosize.specs.qft import QftSpec
+from hydrosize.specs.signal import MultistepSignal, SignalSpec
+from hydrosize.specs.solver import (DEFAULT_METHOD, DEFAULT_RTOL, DEFAULT_STEP_S, SUBSTEPPING_METHODS,
+                                    MetricsSpec, OutputSpec, SolverSpec)
+
+SCHEMA_VERSION = 1
+
+
+class CaseSpec(Section):
+    """One case: a circuit, its load, a command signal and how to simulate it."""
+
+    schema_version: Literal[1] = Field(SCHEMA_VERSION, description="Version of this spec format.")
+    name: Optional[str] = Field(None, description="Case name; default the file stem.")
+    description: Optional[str] = Field(None, description="Free text.")
+    circuit: CircuitSpec
+    load: LoadSpec = Field(default_factory=LoadSpec)
+    initial: InitialSpec = Field(default_factory=InitialSpec)
+    signal: SignalSpec = Field(default_factory=lambda: MultistepSignal(kind="multistep"))
+    solver: SolverSpec = Field(default_factory=SolverSpec)
+    metrics: MetricsSpec = Field(default_factory=MetricsSpec)
+    output: OutputSpec = Field(default_factory=OutputSpec)
+    optimize: Optional[OptimizeSpec] = Field(None, description="Valve sizing by RMS-jerk minimisation (hydrosize optimize).")
+    identify: Optional[IdentifySpec] = Field(None, description="Chirp identification of the plant family (hydrosize identify).")
+    qft: Optional[QftSpec] = Field(None, description="QFT controller design (hydrosize qft-design, docs/qft.md).")
+    closed_loop: Optional[ClosedLoopSpec] = Field(None, description="The controller on the nonlinear circuit (hydrosize closed-loop).")
+
+    @property
+    def method(self) -> str:
+        """The integration method in force (the solver's, or the configuration's default)."""
+        return self.solver.method or DEFAULT_METHOD[self.circuit.configuration]
+
+    @property
+    def rtol(self) -> Optional[float]:
+        """The substepping method's tolerance in force (the solver's, or the default; None for rk4)."""
+        if self.method not in SUBSTEPPING_METHODS:
+            return None
+        return self.solver.rtol or DEFAULT_RTOL[self.method][self.circuit.configuration]
+
+    @property
+    def step_s(self) -> float:
+        """The integration step in force, s (the solver's, or the method's default for the configuration)."""
+        if self.solver.step_s:
+            return self.solver.step_s
+        default = DEFAULT_STEP_S[self.method][self.circuit.configuration]
+        if self.method in SUBSTEPPING_METHODS:
+            # A whole number of steps per output sample, none longer than the default.
+            period = 1.0 / self.solver.output_rate_hz
+            return period / math.ceil(period / default * (1.0 - 1e-9))
+        return default
+
+    @property
+    def record_every(self) -> int:
+        """Steps per output sample."""
+        return int(round(1.0 / (self.solver.output_rate_hz * self.step_s)))
+
+    @model_validator(mode="after")
+    def _cross_checks(self):
+        ratio = 1.0 / (self.solver.output_rate_hz * self.step_s)
+        if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
+            raise ValueError(
+                f"solver: 1/output_rate_hz must be a whole number of steps of {self.step_s:g} s "
+                f"(now {ratio:.6g})")
+        half = 0.5 * self.circuit.actuator.stroke_m
+        if abs(self.initial.position_m) > half:
+            raise ValueError(f"initial.position_m must lie within the stroke, |x| <= {half:g} m")
+        nyquist = 0.5 * self.solver.output_rate_hz
+        if self.metrics.jerk_filter == "butterworth" and self.metrics.jerk_cutoff_hz >= nyquist:
+            raise ValueError(f"metrics.jerk_cutoff_hz must be below half of solver.output_rate_hz ({nyquist:g} Hz)")
+        if self.optimize is not None:
+            self.optimize.free_parameters(self.circuit)
+        if self.closed_loop is not None:
+            steps = 1.0 / (self.closed_loop.sample_rate_hz * self.step_s)
+            if steps < 1 - 1e-9 or abs(steps - round(steps)) > 1e-6 * steps:
+                raise ValueError(f"closed_loop.sample_rate_hz: the sample period must be a whole number of "
+                                 f"integration steps of {self.step_s:g} s (now {steps:.6g})")
+        return self
+
+    def to_yaml(self) -> str:
+        """The resolved spec (every default filled in) as YAML text."""
+        return yaml.safe_dump(self.model_dump(mode="json"), sort_keys=False)
+
+

@@ -1,0 +1,154 @@
+"""The ``optimize`` section: valve sizing by RMS-jerk minimisation (chapter 5)."""
+from __future__ import annotations
+
+from typing import Literal, Optional, Union
+
+from pydantic import BaseModel, Field
+
+from hydrosize.specs.base import Section, WorkerCount
+from hydrosize.specs.signal import SignalSpec
+
+# Table 5.1: the search space of each configuration, by circuit parameter.
+TABLE_5_1_BOUNDS = {
+    1: {"pocv_a.pilot_ratio": (1.0, 5.0), "pocv_b.pilot_ratio": (1.0, 5.0),
+        "pocv_a.cracking_pressure_pa": (0.3e5, 7.0e5), "pocv_b.cracking_pressure_pa": (0.3e5, 7.0e5),
+        "pocv_a.full_open_pressure_pa": (0.75e5, 17.5e5), "pocv_b.full_open_pressure_pa": (0.75e5, 17.5e5),
+        "pocv_a.max_area_m2": (0.10e-4, 0.44e-4), "pocv_b.max_area_m2": (0.10e-4, 0.44e-4),
+        "pocv_a.area_gain_m2_per_pa": (2.0e-11, 5.0e-10), "pocv_b.area_gain_m2_per_pa": (2.0e-11, 5.0e-10)},
+    2: {"cbv_a.pilot_ratio": (0.5, 10.0), "cbv_b.pilot_ratio": (0.5, 10.0),
+        "cbv_a.screw_turns": (0.0, 5.0), "cbv_b.screw_turns": (0.0, 5.0)},
+}
+
+
+class OptimizeLoad(Section):
+    """One load of the design objective and its weight."""
+
+    attached_mass_kg: float = Field(ge=0, le=1e5, description="Attached mass, kg.")
+    weight: float = Field(1.0, gt=0, le=1e6, description="Weight in the weighted mean RMS jerk, -.")
+
+
+class MnmOptions(Section):
+    """Settings of MNM (section 5.3; docs/optimize.md)."""
+
+    beta_b: float = Field(4.0, ge=1, le=1e3, description="Simplex-size coefficient beta_B (eq. 5.10): edges are the box width over it, -.")
+    max_restarts: int = Field(15, ge=1, le=1000, description="Local runs in all, the first from the box centroid included (thesis: 15).")
+    xatol: float = Field(1e-3, gt=0, le=1, description="A local run has converged when its simplex spans less than this fraction of the box ...")
+    fatol_m_s3: float = Field(0.05, ge=0, description="... and its RMS-jerk values lie within this of the best, m/s^3.")
+    max_local_evals: Optional[int] = Field(None, ge=2, description="Evaluation cap of each local run; default 200 n.")
+    adaptive: Optional[bool] = Field(None, description="Dimension-dependent Nelder-Mead coefficients (Gao & Han 2012); default: on for 5 or more parameters.")
+
+
+class PsoOptions(Section):
+    """Settings of the SPSO-2011 swarm."""
+
+    swarm_size: int = Field(40, ge=2, le=10000, description="Particles.")
+    max_iter: int = Field(200, ge=1, le=100000, description="Iterations at most.")
+    informants: int = Field(3, ge=1, le=100, description="Particles each one informs.")
+    patience: int = Field(30, ge=1, description="Stop after this many iterations without improvement.")
+    polish: bool = Field(True, description="Refine the best point by a bounded Nelder-Mead.")
+
+
+class CmaesOptions(Section):
+    """Settings of BIPOP-CMA-ES (the ``cma`` package)."""
+
+    sigma0: float = Field(0.25, gt=0, le=1, description="Initial step size as a fraction of the box.")
+    restarts: int = Field(9, ge=0, le=100, description="Restarts with changing population sizes.")
+    bipop: bool = Field(True, description="BIPOP's two restart regimes.")
+
+
+class OptimizeSpec(Section):
+    """Valve sizing: minimise the weighted mean RMS jerk over free circuit parameters (chapter 5)."""
+
+    parameters: Optional[Union[list[str], dict[str, Optional[tuple[float, float]]]]] = Field(
+        None,
+        description="Free circuit parameters by dotted name (e.g. pocv_a.pilot_ratio), as a list or as "
+                    "name: [lower, upper]; a name without bounds takes Table 5.1's. Default: Table 5.1's "
+                    "full set for the configuration (10 for configuration 1, 4 for 2).")
+    loads: Optional[list[OptimizeLoad]] = Field(
+        None, min_length=1, description="Loads of the objective with weights; default the case's load alone.")
+    signal: Optional[SignalSpec] = Field(None, description="Command of every evaluation; default the case's signal.")
+    method: Literal["mnm", "pso", "cmaes"] = Field(
+        "mnm", description="mnm: globalised bounded Nelder-Mead with deterministic restarts (the thesis's); "
+                           "pso: particle swarm; cmaes: BIPOP-CMA-ES (fastest on the 10-parameter problem, "
+                           "docs/benchmarks.md).")
+    seed: int = Field(0, ge=0, description="Seed of PSO's and CMA-ES's generators (MNM is deterministic).")
+    max_evals: Optional[int] = Field(None, ge=1, le=10_000_000, description="Evaluation budget (simulations per load count once).")
+    target_rms_jerk_m_s3: Optional[float] = Field(None, ge=0, description="Stop once the objective reaches this, m/s^3.")
+    workers: WorkerCount = Field(-1, description="Worker processes; -1: every core. The result does not depend on it.")
+    mnm: MnmOptions = Field(default_factory=MnmOptions)
+    pso: PsoOptions = Field(default_factory=PsoOptions)
+    cmaes: CmaesOptions = Field(default_factory=CmaesOptions)
+
+    def free_parameters(self, circuit) -> dict[str, tuple[float, float]]:
+        """The free parameters and their bounds for ``circuit``, checked.
+
+        Raises
+        ------
+        ValueError
+            A name that is not a numeric circuit parameter, inverted bounds,
+            or bounds outside the parameter's physical range.
+        """
+        table = TABLE_5_1_BOUNDS[circuit.configuration]
+        if self.parameters is None:
+            chosen = dict(table)
+        elif isinstance(self.parameters, list):
+            chosen = {name: None for name in self.parameters}
+        else:
+            chosen = dict(self.parameters)
+        if not chosen:
+            raise ValueError("optimize.parameters: name at least one free parameter")
+        resolved = {}
+        for name, bounds in chosen.items():
+            where = f"optimize.parameters.{name}"
+            info = _circuit_field(circuit, name)
+            if info is None:
+                known = ", ".join(table)
+                raise ValueError(f"{where}: not a numeric parameter of configuration {circuit.configuration}'s "
+                                 f"circuit; valve parameters: {known} (or any numeric circuit field as section.field)")
+            if bounds is None:
+                if name not in table:
+                    raise ValueError(f"{where}: Table 5.1 gives no bounds for it; give them as [lower, upper]")
+                bounds = table[name]
+            lower, upper = float(bounds[0]), float(bounds[1])
+            if not lower < upper:
+                raise ValueError(f"{where}: lower bound {lower:g} must be below upper bound {upper:g}")
+            low_ok, high_ok, allowed = _physical_range(info)
+            if not (low_ok(lower) and high_ok(upper)):
+                raise ValueError(f"{where}: bounds [{lower:g}, {upper:g}] leave the physical range {allowed}")
+            resolved[name] = (lower, upper)
+        return resolved
+
+
+def _circuit_field(circuit, name):
+    """The pydantic field of a dotted circuit parameter, or None if there is no numeric one."""
+    parts = name.split(".")
+    model = circuit
+    for part in parts[:-1]:
+        model = getattr(model, part, None)
+        if not isinstance(model, BaseModel):
+            return None
+    info = type(model).model_fields.get(parts[-1])
+    if info is None or info.annotation not in (float, int):
+        return None
+    return info
+
+
+def _physical_range(info):
+    import annotated_types as at
+    low, high, text_low, text_high = (lambda v: True), (lambda v: True), "-inf", "inf"
+    for item in info.metadata:
+        if isinstance(item, at.Gt):
+            low, text_low = (lambda v, b=item.gt: v > b), f"({item.gt:g}"
+        elif isinstance(item, at.Ge):
+            low, text_low = (lambda v, b=item.ge: v >= b), f"[{item.ge:g}"
+        elif isinstance(item, at.Lt):
+            high, text_high = (lambda v, b=item.lt: v < b), f"{item.lt:g})"
+        elif isinstance(item, at.Le):
+            high, text_high = (lambda v, b=item.le: v <= b), f"{item.le:g}]"
+    if not text_low.startswith(("(", "[")):
+        text_low = "(-inf"
+    if not text_high.endswith((")", "]")):
+        text_high = "inf)"
+    return low, high, f"{text_low}, {text_high}"
+
+
