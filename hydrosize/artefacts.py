@@ -1,9 +1,13 @@
-"""HDF5 artefacts: self-describing, written atomically, read with kind and
-version checks.
+"""What every artefact shares: atomic writes, provenance, the kind and version
+check, one dataset helper, the resolved spec read back, and the base of every
+stage's result.
 
 Every artefact has the root attributes ``kind``, ``schema_version``,
 ``hydrosize_version``, ``created_utc``, ``spec_yaml`` (the resolved spec)
-and ``spec_sha256``; every dataset has a ``units`` attribute.
+and ``spec_sha256``; every dataset has a ``units`` attribute. Each stage
+owns its layout (``<stage>/artefact.py``) and its figures (``<stage>/plots.py``);
+its result (a :class:`StageResult`) has ``write(path)``, ``read(path)``
+returning the same type, and ``plot(name)`` returning a matplotlib Figure.
 """
 from __future__ import annotations
 
@@ -13,15 +17,18 @@ import tempfile
 from contextlib import contextmanager
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import ClassVar
 
 import h5py
 import numpy as np
 
 from hydrosize import __version__
 from hydrosize.errors import UserError
-from hydrosize.simulation import SERIES_UNITS, SimulationResult
 
 ARTEFACT_SCHEMA_VERSION = 1
+
+# Root attributes that say when and by what a file was made, not what it holds.
+PROVENANCE_ONLY = ("created_utc", "hydrosize_version")
 
 
 @contextmanager
@@ -52,38 +59,31 @@ def provenance(kind: str, spec_yaml: str) -> dict:
     }
 
 
-def _write_series(group, result: SimulationResult, spec):
-    for name, unit in SERIES_UNITS.items():
-        data = getattr(result, name)
-        dataset = group.create_dataset(name, data=data, compression="gzip", shuffle=True)
-        dataset.attrs["units"] = unit
-    group["jerk"].attrs["sample_rate_hz"] = spec.solver.output_rate_hz
-    group["jerk"].attrs["filter"] = spec.metrics.jerk_filter
-    group["jerk"].attrs["cutoff_hz"] = spec.metrics.jerk_cutoff_hz
-    group["jerk"].attrs["filter_order"] = spec.metrics.jerk_filter_order
-    group["jerk"].attrs["method"] = "zero-phase Butterworth on a(t), then central differences"
-    valves = group.create_group("valves")
-    valves.attrs["description"] = "opening area of each valve"
-    for name, area in result.valves.items():
-        valves.create_dataset(name, data=area, compression="gzip", shuffle=True).attrs["units"] = "m^2"
+def write_artefact(path, kind: str, spec_yaml: str, fill, extra_attrs=None) -> Path:
+    """Write an HDF5 artefact atomically: provenance, ``extra_attrs``, then ``fill(file)``.
 
+    Parameters
+    ----------
+    path : path-like
+    kind : str
+        The artefact kind (``simulation``, ``optimization``, ...).
+    spec_yaml : str
+        The resolved spec as YAML text.
+    fill : callable
+        ``fill(h5py.File)`` writes the stage's own layout.
+    extra_attrs : dict, optional
+        More root attributes (the pipeline's hashes).
 
-def write_simulation(path, result: SimulationResult, spec) -> Path:
-    """Write a ``kind='simulation'`` artefact atomically and return its path."""
+    Returns
+    -------
+    Path
+    """
     path = Path(path)
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as f:
-            f.attrs.update(provenance("simulation", spec.to_yaml()))
-            f.attrs["rms_jerk"] = result.rms_jerk
-            f.attrs["rms_jerk_units"] = "m/s^3"
-            f.attrs["configuration"] = result.configuration
-            f.attrs["solver_method"] = spec.method
-            if spec.rtol is not None:
-                f.attrs["solver_rtol"] = spec.rtol
-            f.attrs["step_s"] = spec.step_s
-            f.attrs["output_rate_hz"] = spec.solver.output_rate_hz
-            f.attrs["wall_time_s"] = result.wall_time_s
-            _write_series(f, result, spec)
+            f.attrs.update(provenance(kind, spec_yaml))
+            f.attrs.update(extra_attrs or {})
+            fill(f)
     return path
 
 
@@ -109,14 +109,153 @@ def open_artefact(path, kind: str) -> h5py.File:
     return f
 
 
-def read_simulation(path) -> SimulationResult:
-    """Read a simulation artefact back into a :class:`SimulationResult`."""
-    with open_artefact(path, "simulation") as f:
-        series = {name: np.asarray(f[name]) for name in SERIES_UNITS}
-        valves = {name: np.asarray(data) for name, data in f["valves"].items()}
-        return SimulationResult(**series, valves=valves, configuration=int(f.attrs["configuration"]),
-                                rms_jerk=float(f.attrs["rms_jerk"]),
-                                wall_time_s=float(f.attrs["wall_time_s"]))
+def put_dataset(group, name, data, units, compress: bool = False, **attrs):
+    """Create dataset ``name`` with its ``units`` (and any other attributes);
+    text arrays are stored as HDF5 strings, long series gzip-compressed."""
+    data = np.asarray(data)
+    if data.dtype.kind in "UO":
+        data = np.array([str(v) for v in data.ravel()], dtype=h5py.string_dtype()).reshape(data.shape)
+    options = {"compression": "gzip", "shuffle": True} if compress and data.ndim and data.size > 1 else {}
+    dataset = group.create_dataset(name, data=data, **options)
+    dataset.attrs["units"] = units
+    dataset.attrs.update(attrs)
+    return dataset
+
+
+def text(value) -> str:
+    """An HDF5 string attribute or element as ``str``."""
+    return value.decode() if isinstance(value, bytes) else str(value)
+
+
+def texts(dataset) -> list:
+    """An HDF5 string dataset as a list of ``str``."""
+    return [text(v) for v in np.atleast_1d(dataset[()])]
+
+
+def read_spec(f):
+    """The resolved :class:`~hydrosize.specs.CaseSpec` an artefact was written from."""
+    import warnings
+
+    from pydantic import ValidationError
+
+    from hydrosize.specs import CaseSpec, SpecDeprecationWarning, format_validation_error, parse_yaml_text
+
+    source = f"{f.filename} (spec_yaml)"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SpecDeprecationWarning)
+        try:
+            return CaseSpec.model_validate(parse_yaml_text(text(f.attrs["spec_yaml"]), source))
+        except ValidationError as error:
+            raise UserError(format_validation_error(error, source)) from None
+
+
+def contents(path, ignore_attrs=PROVENANCE_ONLY) -> dict:
+    """Every attribute and dataset of an artefact, flattened to ``{"/group/name": value}``.
+
+    Two artefacts hold the same thing when their contents are equal
+    (:func:`same_contents`); attributes named in ``ignore_attrs`` are left out
+    (by default when and by which version it was made).
+    """
+    out = {}
+
+    def visit(name, obj):
+        prefix = "/" + name if name else ""
+        for key, value in obj.attrs.items():
+            if key not in ignore_attrs:
+                out[f"{prefix}@{key}"] = value
+        if isinstance(obj, h5py.Dataset):
+            out[prefix] = obj[()]
+
+    with h5py.File(path, "r") as f:
+        visit("", f)
+        f.visititems(visit)
+    return out
+
+
+def same_contents(path_a, path_b, ignore_attrs=PROVENANCE_ONLY) -> list:
+    """The keys at which two artefacts differ (empty: the same contents)."""
+    a, b = contents(path_a, ignore_attrs), contents(path_b, ignore_attrs)
+    differ = sorted(set(a) ^ set(b))
+    for key in sorted(set(a) & set(b)):
+        x, y = np.asarray(a[key]), np.asarray(b[key])
+        if x.shape != y.shape or x.dtype.kind != y.dtype.kind:
+            differ.append(key)
+        elif x.dtype.kind in "fc":
+            if not np.array_equal(x, y, equal_nan=True):
+                differ.append(key)
+        elif not np.array_equal(x, y):
+            differ.append(key)
+    return differ
+
+
+def save_figure(figure, path) -> Path:
+    """Save a matplotlib Figure as PNG atomically."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        figure.savefig(tmp, dpi=110, format="png")
+    return path
+
+
+class StageResult:
+    """The base of every stage's result.
+
+    A subclass sets :attr:`KIND`, carries its resolved ``spec`` and implements
+    ``_fill(file)`` (its layout), ``_from_file(file, spec)`` (a classmethod
+    that reads it back), ``figure_names()``, ``_figure(name)`` and
+    ``summary()``.
+    """
+
+    KIND: ClassVar[str] = ""
+
+    def write(self, path, extra_attrs=None) -> Path:
+        """Write this result's artefact atomically and return its path.
+
+        Parameters
+        ----------
+        path : path-like
+        extra_attrs : dict, optional
+            More root attributes (the pipeline's hashes).
+        """
+        return write_artefact(path, self.KIND, self._spec_yaml(), self._fill, extra_attrs)
+
+    @classmethod
+    def read(cls, path):
+        """Read an artefact of this kind back into this type.
+
+        Raises
+        ------
+        UserError
+            Missing file, not HDF5, another kind or an unsupported version.
+        """
+        with open_artefact(path, cls.KIND) as f:
+            return cls._from_file(f, read_spec(f))
+
+    def plot(self, name=None):
+        """One of :meth:`figure_names` (default the first) as a matplotlib ``Figure``."""
+        names = self.figure_names()
+        name = names[0] if name is None else name
+        if name not in names:
+            raise ValueError(f"figure {name!r}: one of {', '.join(map(repr, names))}")
+        return self._figure(name)
+
+    def figure_names(self) -> list:
+        """The figures this result draws (``""``: the one main figure)."""
+        return [""]
+
+    def save_figures(self, artefact_path) -> list:
+        """Every figure as ``<artefact stem>[_<name>].png`` beside the artefact; their paths."""
+        artefact_path = Path(artefact_path)
+        written = []
+        for name in self.figure_names():
+            stem = artefact_path.stem + (f"_{name}" if name else "")
+            written.append(save_figure(self.plot(name), artefact_path.with_name(stem + ".png")))
+        return written
+
+    def _spec_yaml(self) -> str:
+        return self.spec.to_yaml()
+
+
+# --------------------------------------------------------------------------- legacy (moving into the stages)
 
 
 # --------------------------------------------------------------------------- optimization
@@ -184,7 +323,8 @@ def write_optimization(path, sized, spec_yaml: str, extra_attrs=None) -> Path:
                 group.attrs["attached_mass_kg"] = float(problem.masses_kg[0])
                 group.attrs["rms_jerk"] = simulation.rms_jerk
                 group.attrs["configuration"] = simulation.configuration
-                _write_series(group, simulation, signal_spec)
+                from hydrosize.simulation.artefact import write_series
+                write_series(group, simulation)
     return path
 
 

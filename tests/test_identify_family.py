@@ -3,7 +3,8 @@ excluded cases, and control.TransferFunction objects."""
 import numpy as np
 
 from hydrosize.identify.experiments import ExperimentRecord
-from hydrosize.identify.family import build_family, coefficient_labels
+from hydrosize.identify.family import build_family
+from hydrosize.lti import coefficient_labels
 from hydrosize.identify.fit import TransferFunctionFit
 from hydrosize.identify.pipeline import identify_record
 from hydrosize.specs import IdentifySpec

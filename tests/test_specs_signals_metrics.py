@@ -5,7 +5,8 @@ import pytest
 import yaml
 
 from conftest import SHARED, THESIS_TABLES, make_spec
-from hydrosize.artefacts import atomic_path, read_simulation, write_simulation
+from hydrosize.artefacts import atomic_path
+from hydrosize.simulation import SimulationResult
 from hydrosize.errors import UserError
 from hydrosize.sim import metrics, signals
 from hydrosize.simulation import simulate
@@ -142,8 +143,8 @@ def test_quadrants_follow_section_4():
 def test_artefact_round_trip_and_atomic_write(tmp_path):
     spec = make_spec(1, signal={"kind": "step", "duration_s": 0.2})
     result = simulate(spec)
-    path = write_simulation(tmp_path / "sim.h5", result, spec)
-    back = read_simulation(path)
+    path = result.write(tmp_path / "sim.h5")
+    back = SimulationResult.read(path)
     assert np.array_equal(back.v, result.v) and back.rms_jerk == result.rms_jerk
     assert set(back.valves) == set(result.valves)
     target = tmp_path / "never.h5"
@@ -160,7 +161,7 @@ def test_reading_the_wrong_kind_of_artefact_says_so(tmp_path):
         f.attrs["kind"] = "optimization"
         f.attrs["schema_version"] = 1
     with pytest.raises(UserError, match="expected a 'simulation' artefact"):
-        read_simulation(tmp_path / "other.h5")
+        SimulationResult.read(tmp_path / "other.h5")
 
 
 @pytest.mark.skipif(not (SHARED / "reference" / "thesis-tables.yaml").is_file(),

@@ -15,7 +15,8 @@ import numpy as np
 
 from hydrosize.errors import UserError
 from hydrosize.identify.experiments import ExperimentRecord, plan, read_measured, run_planned
-from hydrosize.identify.family import PlantFamily, build_family
+from hydrosize.identify.family import build_family
+from hydrosize.lti import PlantFamily
 from hydrosize.identify.fit import TimeDomainCheck, TransferFunctionFit, fit_transfer_function, time_domain_check
 from hydrosize.identify.frf import FrequencyResponse, estimate_frf, log_grid
 

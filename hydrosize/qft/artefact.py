@@ -16,7 +16,8 @@ import numpy as np
 
 from hydrosize.artefacts import atomic_path, open_artefact, provenance
 from hydrosize.errors import UserError
-from hydrosize.qft.family import PlantFamily, family_from_list
+from hydrosize.lti import PlantFamily
+from hydrosize.qft.family import family_from_list
 from hydrosize.lti import DiscreteFilter, Zpk
 
 KIND = "qft_design"

@@ -12,9 +12,9 @@ import numpy as np
 from hydrosize.errors import UserError
 from hydrosize.qft.analysis import Analysis, analyse
 from hydrosize.qft.bounds import BoundSet, DEFAULT_PHASE_DEG, compute_bounds
-from hydrosize.lti import DiscreteFilter, Zpk, discretise
 from hydrosize.qft.discretise import SampledAnalysis, analyse_sampled
-from hydrosize.qft.family import (IntervalStructure, PlantFamily, family_from_frd, family_from_list,
+from hydrosize.lti import DiscreteFilter, PlantFamily, Zpk, discretise
+from hydrosize.qft.family import (IntervalStructure, family_from_frd, family_from_list,
                                   sample_intervals)
 from hydrosize.qft.loopshaping import AutoDesign, ControllerStructure, auto_design, bound_margins_db
 from hydrosize.qft.prefilter import PrefilterDesign, design_prefilter, prefilter_window

@@ -10,7 +10,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from hydrosize.qft.analysis import TableRow, spec_margins
-from hydrosize.qft.family import PlantFamily
+from hydrosize.lti import PlantFamily
 from hydrosize.qft.requirements import Requirement, Tracking
 from hydrosize.lti import DiscreteFilter
 

@@ -3,134 +3,12 @@ functions, or frequency-response data, with a selectable nominal plant."""
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Optional, Sequence
 
 import numpy as np
 
-
-def _pad_left(rows: Sequence[Sequence[float]]) -> np.ndarray:
-    width = max(len(r) for r in rows)
-    out = np.zeros((len(rows), width))
-    for i, r in enumerate(rows):
-        out[i, width - len(r):] = r
-    return out
-
-
-def polyval_rows(coefficients: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """Evaluate one polynomial per row (highest power first) at every ``s``.
-
-    Parameters
-    ----------
-    coefficients : ndarray, shape (n, k)
-        Polynomial coefficients, one polynomial per row.
-    s : ndarray, shape (m,)
-        Complex evaluation points.
-
-    Returns
-    -------
-    ndarray, shape (n, m)
-        Horner evaluation, vectorised over rows and points.
-    """
-    s = np.asarray(s, dtype=complex)
-    out = np.zeros((coefficients.shape[0], s.size), dtype=complex)
-    for j in range(coefficients.shape[1]):
-        out = out * s[None, :] + coefficients[:, j:j + 1]
-    return out
-
-
-@dataclass
-class PlantFamily:
-    """A finite set of plants P_i(s), one of them the nominal.
-
-    Attributes
-    ----------
-    num, den : ndarray, shape (n, k) or None
-        Coefficients, highest power first, left-padded with zeros; ``None`` for
-        a frequency-response-data family.
-    nominal_index : int
-        Which plant is the nominal P_0.
-    origin : ndarray of str, shape (n,)
-        How each plant was made: ``vertex``, ``edge``, ``interior``, ``nominal``,
-        ``listed`` or ``frd``.
-    frd_frequency_rad_s, frd_response : ndarray or None
-        For a data family: the measured frequencies and complex responses (n, m).
-    """
-
-    num: Optional[np.ndarray]
-    den: Optional[np.ndarray]
-    nominal_index: int = 0
-    origin: np.ndarray = field(default_factory=lambda: np.array([], dtype=str))
-    frd_frequency_rad_s: Optional[np.ndarray] = None
-    frd_response: Optional[np.ndarray] = None
-
-    @property
-    def size(self) -> int:
-        """Number of plants."""
-        return (self.num if self.num is not None else self.frd_response).shape[0]
-
-    @property
-    def is_rational(self) -> bool:
-        """True if every plant has a transfer function (poles can be checked)."""
-        return self.num is not None
-
-    def response(self, frequency_rad_s) -> np.ndarray:
-        """Complex frequency response of every plant, shape (n, m).
-
-        Parameters
-        ----------
-        frequency_rad_s : array_like
-            Frequencies, rad/s. A data family is interpolated linearly in
-            log-frequency on magnitude (dB) and unwrapped phase; outside its
-            measured range it raises ``ValueError``.
-
-        Returns
-        -------
-        ndarray, shape (n, m)
-        """
-        w = np.atleast_1d(np.asarray(frequency_rad_s, dtype=float))
-        if self.is_rational:
-            s = 1j * w
-            return polyval_rows(self.num, s) / polyval_rows(self.den, s)
-        grid = self.frd_frequency_rad_s
-        if w.min() < grid.min() * (1 - 1e-9) or w.max() > grid.max() * (1 + 1e-9):
-            raise ValueError(f"frequencies outside the measured range "
-                             f"{grid.min():g}-{grid.max():g} rad/s of the data family")
-        mag = 20 * np.log10(np.abs(self.frd_response))
-        phase = np.unwrap(np.angle(self.frd_response), axis=1)
-        x, xq = np.log10(grid), np.log10(w)
-        out_mag = np.array([np.interp(xq, x, row) for row in mag])
-        out_phase = np.array([np.interp(xq, x, row) for row in phase])
-        return 10 ** (out_mag / 20) * np.exp(1j * out_phase)
-
-    def subset(self, index) -> "PlantFamily":
-        """The plants at ``index`` (the nominal is kept as plant 0 if it is dropped)."""
-        index = np.asarray(index, dtype=int)
-        if self.nominal_index not in index:
-            index = np.concatenate([[self.nominal_index], index])
-        nominal = int(np.flatnonzero(index == self.nominal_index)[0])
-        pick = (lambda a: None if a is None else a[index])
-        return PlantFamily(pick(self.num), pick(self.den), nominal, self.origin[index],
-                           self.frd_frequency_rad_s, pick(self.frd_response))
-
-    def take(self, index) -> "PlantFamily":
-        """Only the plants at ``index`` (the first becomes the nominal)."""
-        index = np.atleast_1d(np.asarray(index, dtype=int))
-        pick = (lambda a: None if a is None else a[index])
-        return PlantFamily(pick(self.num), pick(self.den), 0, self.origin[index],
-                           self.frd_frequency_rad_s, pick(self.frd_response))
-
-    def merged(self, other: "PlantFamily") -> "PlantFamily":
-        """This family followed by the plants of ``other`` (same kind); nominal kept."""
-        if self.is_rational:
-            width_n = max(self.num.shape[1], other.num.shape[1])
-            width_d = max(self.den.shape[1], other.den.shape[1])
-            pad = (lambda a, w: np.pad(a, ((0, 0), (w - a.shape[1], 0))))
-            return PlantFamily(np.vstack([pad(self.num, width_n), pad(other.num, width_n)]),
-                               np.vstack([pad(self.den, width_d), pad(other.den, width_d)]),
-                               self.nominal_index, np.concatenate([self.origin, other.origin]))
-        return PlantFamily(None, None, self.nominal_index, np.concatenate([self.origin, other.origin]),
-                           self.frd_frequency_rad_s, np.vstack([self.frd_response, other.frd_response]))
+from hydrosize.lti.family import PlantFamily, pad_left
 
 
 def family_from_list(num: Sequence[Sequence[float]], den: Sequence[Sequence[float]],
@@ -152,7 +30,7 @@ def family_from_list(num: Sequence[Sequence[float]], den: Sequence[Sequence[floa
         raise ValueError("need the same, non-zero number of numerators and denominators")
     if not 0 <= nominal_index < len(num):
         raise ValueError(f"nominal index {nominal_index} outside 0..{len(num) - 1}")
-    return PlantFamily(_pad_left(num), _pad_left(den), nominal_index,
+    return PlantFamily(pad_left(num), pad_left(den), nominal_index,
                        np.array(["listed"] * len(num)))
 
 

@@ -20,7 +20,7 @@ from scipy import optimize
 
 from hydrosize.qft.analysis import max_real_pole, spec_margins
 from hydrosize.qft.bounds import MarginEvaluator, compute_bounds, tracking_points
-from hydrosize.qft.family import PlantFamily
+from hydrosize.lti import PlantFamily
 from hydrosize.qft.requirements import Requirement, Tracking
 from hydrosize.qft.templates import Template, compute_template
 from hydrosize.lti import Zpk

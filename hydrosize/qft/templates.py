@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hydrosize.qft.family import PlantFamily
+from hydrosize.lti import PlantFamily
 
 
 @dataclass

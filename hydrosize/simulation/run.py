@@ -1,14 +1,14 @@
-"""Compose circuit, load, signal and solver into a simulation (layer 2).
+"""Compose circuit, load, signal and solver into a simulation.
 
 >>> from hydrosize import load_case, simulate
->>> result = simulate(load_case("configs/cbv_high_load.yaml"))   # doctest: +SKIP
->>> result.rms_jerk                                               # doctest: +SKIP
+>>> result = simulate(load_case("configs/cbv_high_load.yaml"))
+>>> bool(result.rms_jerk > 0)
+True
 """
 from __future__ import annotations
 
 import functools
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -18,7 +18,8 @@ from hydrosize.errors import SimulationDiverged
 from hydrosize.sim import metrics, signals
 from hydrosize.sim.integrate import (METHODS, STATUS_NO_CONVERGENCE, STATUS_NOT_FINITE, STATUS_OK,
                                      STATUS_PRESSURE_HIGH, integrate)
-from hydrosize.specs import CaseSpec, LoadedCase
+from hydrosize.simulation.result import SimulationResult
+from hydrosize.specs import CaseSpec, LoadedCase, as_loaded_case
 
 # Valve opening areas saved per configuration: name -> aux index.
 VALVES = {
@@ -29,48 +30,6 @@ VALVES = {
         "cbv_b_pilot": L.AREA_CBV_B_PILOT, "cbv_b_check": L.AREA_CBV_B_CHECK,
         "relief_a": L.AREA_RELIEF_A, "relief_b": L.AREA_RELIEF_B},
 }
-
-# Saved series and their units, in artefact order.
-SERIES_UNITS = {
-    "t": "s", "u": "V", "x": "m", "v": "m/s", "a": "m/s^2", "jerk": "m/s^3",
-    "p_A": "Pa", "p_B": "Pa", "p_a": "Pa", "p_b": "Pa", "Q_pump": "m^3/s",
-    "Q_charge": "m^3/s", "F_load": "N", "quadrant": "1",
-}
-
-
-@dataclass
-class SimulationResult:
-    """Time histories of one run (SI units), sampled at the output rate.
-
-    ``p_A``/``p_B`` are the actuator chambers, ``p_a``/``p_b`` the pump
-    ports, ``Q_pump`` the net flow out of port a, ``Q_charge`` the net flow
-    drawn from the charge circuit, ``valves`` the opening area of each
-    valve (m^2), ``quadrant`` 1-4 (section 4) or 0 at rest.
-    """
-
-    t: np.ndarray
-    u: np.ndarray
-    x: np.ndarray
-    v: np.ndarray
-    a: np.ndarray
-    jerk: np.ndarray
-    p_A: np.ndarray
-    p_B: np.ndarray
-    p_a: np.ndarray
-    p_b: np.ndarray
-    Q_pump: np.ndarray
-    Q_charge: np.ndarray
-    F_load: np.ndarray
-    quadrant: np.ndarray
-    valves: dict = field(default_factory=dict)
-    configuration: int = 1
-    rms_jerk: float = float("nan")
-    wall_time_s: float = float("nan")
-
-    def series(self) -> dict:
-        """The saved series by name, in :data:`SERIES_UNITS` order."""
-        return {name: getattr(self, name) for name in SERIES_UNITS}
-
 
 def command_grid(signal_spec, step_s, base_dir=None):
     """The command sampled on the step grid, and the number of steps.
@@ -117,7 +76,7 @@ def run_kernel(params, y0, u_grid, step_s, n_steps, record_every, method="trbdf2
     return states[:rows], aux[:rows], u[:rows]
 
 
-def simulate(case, base_dir=None) -> SimulationResult:
+def simulate(case, *, workers=None, progress=None, base_dir=None) -> SimulationResult:
     """Simulate a case.
 
     Parameters
@@ -125,6 +84,9 @@ def simulate(case, base_dir=None) -> SimulationResult:
     case : LoadedCase or CaseSpec
         The validated spec (a :class:`LoadedCase` also gives the folder that
         relative paths in the spec are taken from).
+    workers, progress
+        Accepted for the shape every stage shares; one run uses one process
+        and reports nothing.
     base_dir : path-like, optional
         Folder for relative paths when ``case`` is a bare :class:`CaseSpec`.
 
@@ -139,10 +101,8 @@ def simulate(case, base_dir=None) -> SimulationResult:
         the message names the time and the state.
     """
     if isinstance(case, LoadedCase):
-        spec, base_dir = case.spec, case.base_dir
-    else:
-        spec = case
-    assert isinstance(spec, CaseSpec)
+        base_dir = case.base_dir
+    spec = as_loaded_case(case).spec
     params = parameter_vector(spec.circuit, spec.load)
     y0 = initial_state(spec.circuit, spec.load, spec.initial)
     u_grid, n_steps = command_grid(spec.signal, spec.step_s, base_dir)
@@ -169,5 +129,5 @@ def _result(spec, states, aux, u, wall_time_s) -> SimulationResult:
         quadrant=metrics.quadrants(states[:, L.V], aux[:, L.LOAD], aux[:, L.HYDRAULIC_FORCE],
                                    m.rest_velocity_m_s),
         valves={name: aux[:, index].copy() for name, index in VALVES[configuration].items()},
-        configuration=configuration, rms_jerk=metrics.rms(j), wall_time_s=wall_time_s,
+        configuration=configuration, rms_jerk=metrics.rms(j), wall_time_s=wall_time_s, spec=spec,
     )

@@ -1,0 +1,73 @@
+"""The result of ``simulate``: time histories of one run, with its spec."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+
+from hydrosize.artefacts import StageResult
+
+# Saved series and their units, in artefact order.
+SERIES_UNITS = {
+    "t": "s", "u": "V", "x": "m", "v": "m/s", "a": "m/s^2", "jerk": "m/s^3",
+    "p_A": "Pa", "p_B": "Pa", "p_a": "Pa", "p_b": "Pa", "Q_pump": "m^3/s",
+    "Q_charge": "m^3/s", "F_load": "N", "quadrant": "1",
+}
+
+
+@dataclass(eq=False)
+class SimulationResult(StageResult):
+    """Time histories of one run (SI units), sampled at the output rate.
+
+    ``p_A``/``p_B`` are the actuator chambers, ``p_a``/``p_b`` the pump
+    ports, ``Q_pump`` the net flow out of port a, ``Q_charge`` the net flow
+    drawn from the charge circuit, ``valves`` the opening area of each
+    valve (m^2), ``quadrant`` 1-4 (section 4) or 0 at rest; ``spec`` the
+    resolved case spec that ran.
+    """
+
+    KIND = "simulation"
+
+    t: np.ndarray
+    u: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    jerk: np.ndarray
+    p_A: np.ndarray
+    p_B: np.ndarray
+    p_a: np.ndarray
+    p_b: np.ndarray
+    Q_pump: np.ndarray
+    Q_charge: np.ndarray
+    F_load: np.ndarray
+    quadrant: np.ndarray
+    valves: dict = field(default_factory=dict)
+    configuration: int = 1
+    rms_jerk: float = float("nan")
+    wall_time_s: float = float("nan")
+    spec: Optional[object] = None
+
+    def series(self) -> dict:
+        """The saved series by name, in :data:`SERIES_UNITS` order."""
+        return {name: getattr(self, name) for name in SERIES_UNITS}
+
+    def summary(self) -> list:
+        """Console lines: RMS jerk and speed."""
+        simulated = float(self.t[-1])
+        return [f"RMS jerk {self.rms_jerk:.4g} m/s^3; {simulated:g} s simulated in {self.wall_time_s:.3g} s "
+                f"({simulated / self.wall_time_s:.0f}x real time)"]
+
+    def _fill(self, f):
+        from hydrosize.simulation.artefact import fill_simulation
+        fill_simulation(f, self)
+
+    @classmethod
+    def _from_file(cls, f, spec):
+        from hydrosize.simulation.artefact import read_simulation_group
+        return read_simulation_group(f, spec)
+
+    def _figure(self, name):
+        from hydrosize.simulation.plots import simulation_figure
+        return simulation_figure(self)
