@@ -1,7 +1,9 @@
 """hydrosize: size, identify and control pump-controlled single-rod hydraulic actuators.
 
-The library API (``load_case``, ``simulate``) is imported lazily so the
-command line starts fast for ``--version``, ``validate`` and ``schema``.
+The library API (``load_case`` and the stages' run functions and results:
+``simulate``, ``size_valves``, ``design_qft``, ``run_closed_loop``;
+``hydrosize.identify.identify``) is imported lazily so the command line starts fast for
+``--version``, ``validate`` and ``schema``.
 """
 from importlib.metadata import PackageNotFoundError, version as _version
 
@@ -10,10 +12,16 @@ try:
 except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0.0.0+unknown"
 
-__all__ = ["CaseSpec", "LoadedCase", "SimulationResult", "load_case", "simulate", "__version__"]
-
+# Every stage's run function and result type, and the spec entry points
+# (identify's run function is hydrosize.identify.identify: the package has its name).
 _LAZY = {"CaseSpec": "hydrosize.specs", "LoadedCase": "hydrosize.specs", "load_case": "hydrosize.specs",
-         "SimulationResult": "hydrosize.simulation", "simulate": "hydrosize.simulation"}
+         "simulate": "hydrosize.simulation", "SimulationResult": "hydrosize.simulation",
+         "size_valves": "hydrosize.optimize", "ValveSizingResult": "hydrosize.optimize",
+         "IdentificationResult": "hydrosize.identify",
+         "design_qft": "hydrosize.qft", "QftResult": "hydrosize.qft",
+         "run_closed_loop": "hydrosize.closedloop", "ClosedLoopResult": "hydrosize.closedloop"}
+
+__all__ = [*_LAZY, "__version__"]
 
 
 def __getattr__(name):

@@ -1,4 +1,5 @@
 """Run the command line as ``python -m hydrosize``."""
 from hydrosize.cli import app
 
-app()
+if __name__ == "__main__":
+    app()

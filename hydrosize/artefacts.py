@@ -12,6 +12,7 @@ returning the same type, and ``plot(name)`` returning a matplotlib Figure.
 from __future__ import annotations
 
 import hashlib
+from abc import ABC, abstractmethod
 import os
 import tempfile
 from contextlib import contextmanager
@@ -196,16 +197,49 @@ def save_figure(figure, path) -> Path:
     return path
 
 
-class StageResult:
+class StageResult(ABC):
     """The base of every stage's result.
 
     A subclass sets :attr:`KIND`, carries its resolved ``spec`` and implements
     ``_fill(file)`` (its layout), ``_from_file(file, spec)`` (a classmethod
-    that reads it back), ``figure_names()``, ``_figure(name)`` and
-    ``summary()``.
+    that reads it back), ``figure_names()``, ``_figure(name)``, ``summary()``
+    (console lines, the headline first), ``metrics()`` (a sweep's columns)
+    and ``report_lines()`` (Markdown); ``failures()`` where a run can fail
+    in part.
     """
 
     KIND: ClassVar[str] = ""
+    #: True for a run stopped before its end (saved so it can be resumed).
+    incomplete: ClassVar[bool] = False
+
+    @abstractmethod
+    def summary(self) -> list:
+        """Console lines, the headline first."""
+
+    @abstractmethod
+    def _fill(self, f):
+        """Write this kind's layout into the open file ``f``."""
+
+    @classmethod
+    @abstractmethod
+    def _from_file(cls, f, spec):
+        """Read this kind's layout back from the open, checked file ``f``."""
+
+    @abstractmethod
+    def _figure(self, name):
+        """Draw figure ``name`` (one of :meth:`figure_names`)."""
+
+    def failures(self) -> list:
+        """What failed, one line each; the command line prints them and exits 1."""
+        return []
+
+    def metrics(self) -> dict:
+        """Key numbers by name with their unit in the name: a sweep's summary columns."""
+        return {}
+
+    def report_lines(self) -> list:
+        """Markdown lines for ``report.md``; default the summary as a list."""
+        return [f"- {line}" for line in self.summary()]
 
     def write(self, path, extra_attrs=None) -> Path:
         """Write this result's artefact atomically and return its path.

@@ -42,10 +42,18 @@ class Stage:
         The spec sections its result depends on (the pipeline's staleness).
     docs : str
         Its user guide.
+    title : str
+        Its heading in ``report.md``.
     help : str
         One line: what it does (command help and the README's table).
     in_pipeline : bool
         Part of ``hydrosize pipeline``'s chain.
+    resume : str or None
+        ``module:function(path, spec)`` that checks and loads an interrupted
+        run to carry on (``--resume``); None: the stage cannot resume.
+    stop : str or None
+        ``module:function()`` that asks a running stage to finish the work in
+        hand and return what it has (Ctrl-C, SIGTERM); None: it stops at once.
     """
 
     name: str
@@ -57,16 +65,19 @@ class Stage:
     inputs: tuple
     reads: tuple
     docs: str
+    title: str
     help: str
     in_pipeline: bool = True
+    resume: str | None = None
+    stop: str | None = None
 
     def run_function(self):
         """The stage's run function."""
-        return _attribute(self.runner)
+        return attribute(self.runner)
 
     def result_type(self):
         """The stage's result class (``read(path)`` gives one back)."""
-        return _attribute(self.result)
+        return attribute(self.result)
 
     @property
     def simulates(self) -> bool:
@@ -74,29 +85,38 @@ class Stage:
         return "circuit" in self.reads
 
 
-def _attribute(path: str):
+def attribute(path: str):
+    """The object a ``module:attribute`` path names (imported on use)."""
     module, _, name = path.partition(":")
     return getattr(importlib.import_module(module), name)
 
 
 STAGES = (
-    Stage("simulate", None, "hydrosize.simulation:simulate", "hydrosize.simulation:SimulationResult",
-          "sim.h5", "simulation", (), CIRCUIT_SECTIONS + ("signal",), "docs/simulate.md",
-          "Simulate a case on the nonlinear circuit and write a simulation artefact.", in_pipeline=False),
-    Stage("optimize", "optimize", "hydrosize.optimize:size_valves", "hydrosize.optimize:ValveSizingResult",
-          "optimize.h5", "optimization", (), CIRCUIT_SECTIONS + ("signal", "optimize"), "docs/optimize.md",
-          "Size the valves: minimise RMS jerk over free circuit parameters by MNM, PSO or CMA-ES."),
-    Stage("identify", "identify", "hydrosize.identify:identify", "hydrosize.identify:IdentificationResult",
-          "identify.h5", "identification", ("optimize",), CIRCUIT_SECTIONS + ("identify",), "docs/identify.md",
-          "Identify the plant family: chirp experiments, frequency responses with coherence, "
-          "transfer-function fits."),
-    Stage("qft-design", "qft", "hydrosize.qft:design_qft", "hydrosize.qft:QftResult",
-          "qft.h5", "qft_design", ("identify",), ("qft",), "docs/qft.md",
-          "Design or analyse a QFT controller and prefilter for a plant family."),
-    Stage("closed-loop", "closed_loop", "hydrosize.closedloop:run_closed_loop",
-          "hydrosize.closedloop:ClosedLoopResult", "closed_loop.h5", "closed_loop", ("optimize", "qft-design"),
-          CIRCUIT_SECTIONS + ("closed_loop",), "docs/closed-loop.md",
-          "Run the sampled controller and prefilter on the nonlinear circuit over reference steps and loads."),
+    Stage(name="simulate", section=None, runner="hydrosize.simulation:simulate",
+          result="hydrosize.simulation:SimulationResult", artefact="sim.h5", kind="simulation", inputs=(),
+          reads=CIRCUIT_SECTIONS + ("signal",), docs="docs/simulate.md", title="Simulation",
+          help="Simulate a case on the nonlinear circuit and write a simulation artefact.", in_pipeline=False),
+    Stage(name="optimize", section="optimize", runner="hydrosize.optimize:size_valves",
+          result="hydrosize.optimize:ValveSizingResult", artefact="optimize.h5", kind="optimization", inputs=(),
+          reads=CIRCUIT_SECTIONS + ("signal", "optimize"), docs="docs/optimize.md", title="Valve sizing (optimize)",
+          help="Size the valves: minimise RMS jerk over free circuit parameters by MNM, PSO or CMA-ES; writes "
+               "optimize.h5 and optimised.yaml. Ctrl-C or SIGTERM saves the best so far; --resume carries on.",
+          resume="hydrosize.optimize:resumable_run", stop="hydrosize.optimize.evaluator:request_stop"),
+    Stage(name="identify", section="identify", runner="hydrosize.identify:identify",
+          result="hydrosize.identify:IdentificationResult", artefact="identify.h5", kind="identification",
+          inputs=("optimize",), reads=CIRCUIT_SECTIONS + ("identify",), docs="docs/identify.md",
+          title="Identification",
+          help="Identify the plant family: chirp experiments (model grid or rig records), frequency responses "
+               "with coherence, transfer-function fits, time-domain checks."),
+    Stage(name="qft-design", section="qft", runner="hydrosize.qft:design_qft", result="hydrosize.qft:QftResult",
+          artefact="qft.h5", kind="qft_design", inputs=("identify",), reads=("qft",), docs="docs/qft.md",
+          title="QFT design", help="Design or analyse a QFT controller and prefilter for a plant family."),
+    Stage(name="closed-loop", section="closed_loop", runner="hydrosize.closedloop:run_closed_loop",
+          result="hydrosize.closedloop:ClosedLoopResult", artefact="closed_loop.h5", kind="closed_loop",
+          inputs=("optimize", "qft-design"), reads=CIRCUIT_SECTIONS + ("closed_loop",), docs="docs/closed-loop.md",
+          title="Closed loop",
+          help="Run the sampled controller and prefilter on the nonlinear circuit: every reference step at every "
+               "load, with step-response metrics."),
 )
 
 BY_NAME = {stage.name: stage for stage in STAGES}

@@ -1,8 +1,13 @@
 """Sweeps: one stage run over a grid of spec overrides, in parallel, with
 one artefact per point and a summary table.
 
->>> from hydrosize.sweep import SweepAxis, run_sweep          # doctest: +SKIP
->>> run_sweep(case, [SweepAxis.parse("load.attached_mass_kg=0,41,245")], "simulate", out_dir)
+>>> from hydrosize import load_case
+>>> from hydrosize.sweep import SweepAxis, run_sweep
+>>> case = load_case("configs/pocv_low_load.yaml")
+>>> axes = [SweepAxis.parse("load.attached_mass_kg=0,41")]
+>>> result = run_sweep(case, axes, "simulate", getfixture("tmp_path"))
+>>> [o.status for o in result.outcomes]
+['ok', 'ok']
 
 Points run through one executor (:mod:`hydrosize.executors`): local
 processes, or a Dask cluster. The workers compute and return results; this
@@ -25,8 +30,7 @@ import numpy as np
 
 from hydrosize.errors import SpecError, UserError
 from hydrosize.specs import CaseSpec, LoadedCase, format_validation_error, parse_yaml_text
-
-STAGES = ("simulate", "optimize", "identify", "closed-loop")
+from hydrosize.stages import STAGES, stage as registered_stage
 
 
 @dataclass
@@ -156,68 +160,18 @@ def grid(case_spec: CaseSpec, axes, case_name: str = "case") -> list:
 
 
 def run_point(task):
-    """Run one ``(stage, spec, base_dir)`` point (in a worker) and return
+    """Run one ``(stage name, spec, base_dir)`` point (in a worker) and return
     ``(status, result or message, wall_time_s)``; a user-caused failure (a
-    diverged simulation) is returned as ``"failed"``, not raised."""
-    stage, spec, base_dir = task
+    diverged simulation) is returned as ``"failed"``, not raised. The sweep
+    parallelises over points, so each point runs in one process."""
+    name, spec, base_dir = task
     started = time.perf_counter()
     try:
-        if stage == "simulate":
-            from hydrosize.simulation import simulate
-            payload = simulate(spec, base_dir=base_dir)
-        elif stage == "optimize":
-            from hydrosize.optimize.sizing import size_valves
-            # The sweep parallelises over points, so each point searches serially.
-            payload = size_valves(LoadedCase(spec, Path(base_dir) / f"{spec.name}.yaml"), workers=1)
-        elif stage == "identify":
-            from hydrosize.identify.pipeline import identify
-            payload = identify(LoadedCase(spec, Path(base_dir) / f"{spec.name}.yaml"), workers=1)
-        else:
-            from hydrosize.closedloop.run import run_closed_loop
-            payload = run_closed_loop(LoadedCase(spec, Path(base_dir) / f"{spec.name}.yaml"), workers=1)
+        run = registered_stage(name).run_function()
+        payload = run(LoadedCase(spec, Path(base_dir) / f"{spec.name}.yaml"), workers=1)
         return "ok", payload, time.perf_counter() - started
     except UserError as error:
         return "failed", str(error), time.perf_counter() - started
-
-
-def _metrics(stage, payload) -> dict:
-    if stage == "simulate":
-        return {"rms_jerk_m_s3": payload.rms_jerk, "rms_velocity_m_s": float(np.sqrt(np.mean(payload.v ** 2))),
-                "max_abs_velocity_m_s": float(np.max(np.abs(payload.v))),
-                "max_pressure_pa": float(max(payload.p_A.max(), payload.p_B.max()))}
-    if stage == "identify":
-        fitted = [c for c in payload.cases if c.fit is not None]
-        return {"cases": len(payload.cases), "flagged": sum(1 for c in payload.cases if c.flags),
-                "worst_cost_J": float(max((c.fit.cost for c in fitted), default=np.nan)),
-                "worst_tic": float(max((c.check.tic for c in fitted), default=np.nan))}
-    if stage == "closed-loop":
-        rows = payload.table()
-        ok = [row for row in rows if row["status"] == "ok"]
-
-        def worst(key):
-            values = [abs(row[key]) for row in ok if np.isfinite(row[key])]
-            return float(max(values)) if values and len(values) == len(ok) else float("nan")
-        return {"runs": len(rows), "diverged": len(rows) - len(ok), "worst_settling_time_s": worst("settling_time_s"),
-                "worst_overshoot_pct": worst("overshoot_pct"),
-                "worst_steady_state_error_m_s": worst("steady_state_error_m_s"),
-                "all_inside_envelope": float(all(row.get("inside_envelope", False) for row in ok) and len(ok) == len(rows))}
-    r = payload.result
-    return {"baseline_rms_jerk_m_s3": payload.baseline_objective, "best_rms_jerk_m_s3": r.fun,
-            "ratio": payload.improvement_ratio, "nfev": r.nfev}
-
-
-def _write_artefact(stage, payload, spec, directory: Path) -> Path:
-    from hydrosize import artefacts
-    if stage == "simulate":
-        return artefacts.write_simulation(directory / "sim.h5", payload, spec)
-    if stage == "closed-loop":
-        return artefacts.write_closed_loop(directory / "closed_loop.h5", payload, spec.to_yaml())
-    if stage == "identify":
-        return artefacts.write_identification(directory / "identify.h5", payload, spec.to_yaml())
-    path = artefacts.write_optimization(directory / "optimize.h5", payload, spec.to_yaml())
-    with artefacts.atomic_path(directory / "optimised.yaml") as tmp:
-        tmp.write_text(payload.optimised_spec.to_yaml())
-    return path
 
 
 def run_sweep(case, axes, stage: str, out_dir, executor=None, progress=None) -> SweepResult:
@@ -229,8 +183,8 @@ def run_sweep(case, axes, stage: str, out_dir, executor=None, progress=None) -> 
         The base case.
     axes : list of SweepAxis
         The grid: the product of the axes' values.
-    stage : {"simulate", "optimize", "identify", "closed-loop"}
-        What each point runs.
+    stage : str
+        What each point runs: a registered stage (:data:`hydrosize.stages.STAGES`).
     out_dir : path-like
         ``<out_dir>/<point>/`` gets each artefact; ``summary.csv`` and
         ``summary.h5`` the table.
@@ -245,14 +199,11 @@ def run_sweep(case, axes, stage: str, out_dir, executor=None, progress=None) -> 
     """
     from hydrosize.executors import SerialExecutor
 
-    if stage not in STAGES:
-        raise UserError(f"--stage {stage!r}: one of {', '.join(STAGES)}")
-    if stage == "optimize" and case.spec.optimize is None:
-        raise UserError(f"{case.path}: --stage optimize needs an optimize section")
-    if stage == "identify" and case.spec.identify is None:
-        raise UserError(f"{case.path}: --stage identify needs an identify section")
-    if stage == "closed-loop" and case.spec.closed_loop is None:
-        raise UserError(f"{case.path}: --stage closed-loop needs a closed_loop section")
+    if stage not in [s.name for s in STAGES]:
+        raise UserError(f"--stage {stage!r}: one of {', '.join(s.name for s in STAGES)}")
+    chosen = registered_stage(stage)
+    if chosen.section is not None:
+        case.section(chosen.section, stage, chosen.docs)
     points = grid(case.spec, axes, case.name)
     executor = executor or SerialExecutor()
     out_dir = Path(out_dir)
@@ -263,8 +214,8 @@ def run_sweep(case, axes, stage: str, out_dir, executor=None, progress=None) -> 
     outcomes = []
     for done, (point, (status, payload, wall)) in enumerate(zip(points, results), start=1):
         if status == "ok":
-            path = _write_artefact(stage, payload, point.spec, out_dir / point.name)
-            outcomes.append(PointOutcome(point.name, point.overrides, "ok", _metrics(stage, payload),
+            path = payload.write(out_dir / point.name / chosen.artefact)
+            outcomes.append(PointOutcome(point.name, point.overrides, "ok", payload.metrics(),
                                          wall_time_s=wall, artefact=str(path)))
         else:
             outcomes.append(PointOutcome(point.name, point.overrides, "failed", error=payload, wall_time_s=wall))

@@ -1,4 +1,4 @@
-"""MNM and PSO on standard test functions with known global minima, the
+"""MNM, PSO and CMA-ES on standard test functions with known global minima, the
 bound guarantee, determinism across workers, and interrupt/resume."""
 import numpy as np
 import pytest

@@ -2,83 +2,30 @@
 in parallel, with step-response metrics (layer 2).
 
 >>> from hydrosize.specs import load_case
->>> from hydrosize.closedloop.run import run_closed_loop
+>>> from hydrosize.closedloop import run_closed_loop
 >>> result = run_closed_loop(load_case("configs/cbv_closed_loop.yaml"))   # doctest: +SKIP
 >>> result.table()[0]["settling_time_s"]                                  # doctest: +SKIP
 """
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from hydrosize.circuits import layout as L
 from hydrosize.circuits.parameters import STATE_NAMES, initial_state, parameter_vector
-from hydrosize.errors import UserError
-from hydrosize.lti import UNITY, DiscreteFilter, Zpk, discretise
 from hydrosize.closedloop.kernel import closed_loop
 from hydrosize.closedloop.metrics import step_metrics
+from hydrosize.closedloop.result import ClosedLoopResult, ClosedLoopRun, SampledController
+from hydrosize.errors import UserError
+from hydrosize.lti import UNITY, discretise
 from hydrosize.sim import metrics as sim_metrics
 from hydrosize.sim.integrate import METHODS, STATUS_OK
-from hydrosize.specs import CaseSpec, LoadedCase
-
-
-@dataclass
-class ClosedLoopRun:
-    """One reference step at one load, sampled at the controller rate (SI units)."""
-
-    load_kg: float
-    reference_step_m_s: float
-    t: np.ndarray
-    reference: np.ndarray
-    filtered_reference: np.ndarray
-    v: np.ndarray
-    x: np.ndarray
-    error: np.ndarray
-    command: np.ndarray
-    saturated: np.ndarray
-    p_A: np.ndarray
-    p_B: np.ndarray
-    jerk: np.ndarray
-    lower: np.ndarray
-    upper: np.ndarray
-    metrics: dict = field(default_factory=dict)
-    status: str = "ok"
-    message: str = ""
-
-    @property
-    def name(self) -> str:
-        """``<load>kg_<+/-reference>``, the run's group name in the artefact."""
-        return f"{self.load_kg:g}kg_{self.reference_step_m_s:+g}m_s"
-
-    @property
-    def direction(self) -> str:
-        """``extension`` or ``retraction``."""
-        return "extension" if self.reference_step_m_s > 0 else "retraction"
-
-
-@dataclass
-class ClosedLoopResult:
-    """Every run, the controller and prefilter (continuous and discrete)."""
-
-    runs: list
-    controller: Zpk
-    prefilter: Zpk
-    sos_controller: np.ndarray
-    sos_prefilter: np.ndarray
-    sample_rate_hz: float
-    wall_time_s: float
-
-    def table(self) -> list:
-        """One row per run: load, reference, direction, status and every metric."""
-        return [{"load_kg": r.load_kg, "reference_m_s": r.reference_step_m_s, "direction": r.direction,
-                 "status": r.status, **r.metrics} for r in self.runs]
+from hydrosize.specs import as_loaded_case
 
 
 def _envelope(system, t, step_time_s, size):
-    if system is None:
-        return None
     after = t >= step_time_s
     values = np.zeros_like(t)
     if after.sum() > 1:
@@ -114,33 +61,21 @@ def _run_one(task):
         jerk=jerk, lower=None, upper=None, status="ok" if status == STATUS_OK else "diverged", message=message)
 
 
-@dataclass
-class SampledController:
-    """What the sampled loop runs: C and F, continuous and sampled, and where they came from.
-
-    Attributes
-    ----------
-    controller, prefilter : Zpk
-    controller_discrete, prefilter_discrete : DiscreteFilter
-    source : str
-        ``spec`` (the section's own C and F, sampled with its settings), or the
-        ``qft.h5`` path (its stored sampled pair, or its continuous pair
-        sampled with the section's settings where it stores none).
-    """
-
-    controller: Zpk
-    prefilter: Zpk
-    controller_discrete: DiscreteFilter
-    prefilter_discrete: DiscreteFilter
-    source: str
-
-
 def sampled_controller(section, base_dir=None, qft_path=None) -> SampledController:
     """C and F of a ``closed_loop`` section, continuous and sampled: given inline,
-    or from a ``qft.h5`` (``qft_path`` overrides the section's ``qft_artefact``).
+    from the section's ``qft_artefact``, or from ``qft_path`` (the qft-design
+    input) where the section names neither.
 
     A ``qft.h5`` that stores a sampled design (``qft.discretise``) gives that
     very C(z), F(z): the loop runs what ``qft-design`` analysed.
+
+    Parameters
+    ----------
+    section : ClosedLoopSpec
+    base_dir : path-like, optional
+        Folder the section's ``qft_artefact`` is relative to.
+    qft_path : path-like, optional
+        A ``qft.h5`` given from outside the section (``--qft``, the pipeline's).
 
     Returns
     -------
@@ -149,70 +84,92 @@ def sampled_controller(section, base_dir=None, qft_path=None) -> SampledControll
     Raises
     ------
     UserError
-        No controller anywhere, or a stored sampled design at another rate
+        No controller anywhere, one both in the section and in ``qft_path``,
+        an unreadable ``qft.h5``, or a stored sampled design at another rate
         than ``closed_loop.sample_rate_hz``.
     """
-    from pathlib import Path
+    from hydrosize.qft import QftResult
 
     sample_s = 1.0 / section.sample_rate_hz
-    path = qft_path or section.qft_artefact
-    if path is not None:
-        from hydrosize.qft.artefact import read_qft
-        path = Path(path)
-        if not path.is_absolute() and base_dir is not None and qft_path is None:
-            path = Path(base_dir) / path
-        design = read_qft(path)
-        stored_c, stored_f = design.controller_discrete, design.prefilter_discrete
-        if stored_c is not None:
-            if abs(stored_c.sample_time_s - sample_s) > 1e-9 * sample_s:
-                raise UserError(
-                    f"closed_loop.sample_rate_hz: {section.sample_rate_hz:g} Hz, but {path} holds a controller "
-                    f"designed and analysed at {1 / stored_c.sample_time_s:g} Hz (qft.discretise.sample_time_s); "
-                    f"make the two agree")
-            return SampledController(design.controller, design.prefilter, stored_c, stored_f, str(path))
-        controller, prefilter, source = design.controller, design.prefilter, str(path)
-    elif section.controller is None:
-        raise UserError("closed_loop: no controller; give closed_loop.controller or closed_loop.qft_artefact, "
-                        "or pass --qft PATH (the pipeline passes its qft.h5)")
-    else:
+
+    def sample(system):
+        return discretise(system, sample_s, section.discretisation, section.prewarp_rad_s)
+
+    if qft_path is None and section.qft_artefact is None:
+        if section.controller is None:
+            raise UserError("closed_loop: no controller; give closed_loop.controller or closed_loop.qft_artefact, "
+                            "or pass --qft PATH (the pipeline passes its qft.h5)")
         controller = section.controller.to_zpk()
         prefilter = section.prefilter.to_zpk() if section.prefilter else UNITY
-        source = "spec"
-    return SampledController(
-        controller, prefilter,
-        discretise(controller, sample_s, section.discretisation, section.prewarp_rad_s),
-        discretise(prefilter, sample_s, section.discretisation, section.prewarp_rad_s), source)
+        return SampledController(controller, prefilter, sample(controller), sample(prefilter), "spec")
+    if qft_path is not None:
+        named = [key for key in ("controller", "prefilter", "qft_artefact") if getattr(section, key) is not None]
+        if named:
+            raise UserError(f"closed_loop.{named[0]} and the qft-design artefact {qft_path} (--qft, or the "
+                            f"pipeline's qft.h5) both give the controller; give one or the other")
+        path = Path(qft_path)
+    else:
+        path = Path(section.qft_artefact)
+        if not path.is_absolute() and base_dir is not None:
+            path = Path(base_dir) / path
+    design = QftResult.read(path)
+    stored_c = design.controller_discrete
+    if stored_c is None:
+        return SampledController(design.controller, design.prefilter, sample(design.controller),
+                                 sample(design.prefilter), str(path))
+    if abs(stored_c.sample_time_s - sample_s) > 1e-9 * sample_s:
+        raise UserError(
+            f"closed_loop.sample_rate_hz: {section.sample_rate_hz:g} Hz, but {path} holds a controller "
+            f"designed and analysed at {1 / stored_c.sample_time_s:g} Hz (qft.discretise.sample_time_s); "
+            f"make the two agree")
+    return SampledController(design.controller, design.prefilter, stored_c, design.prefilter_discrete, str(path))
 
 
-def run_closed_loop(case, workers=None, executor=None, qft_path=None) -> ClosedLoopResult:
+def run_closed_loop(case, *, workers=None, progress=None, inputs=None, executor=None) -> ClosedLoopResult:
     """Run every (load, reference step) of a case's ``closed_loop`` section.
 
     Parameters
     ----------
     case : LoadedCase or CaseSpec
-        A case with a ``closed_loop`` section.
+        A case with a ``closed_loop`` section (a :class:`LoadedCase` also
+        gives the folder its ``qft_artefact`` is relative to).
     workers : int, optional
         Override the section's ``workers``.
+    progress : callable, optional
+        ``progress(done, total, detail)``: runs done, runs in all, the last
+        run's name; called after each batch of one run per worker.
+    inputs : dict of str to path-like, optional
+        ``"optimize"``: an ``optimize.h5`` whose optimised circuit the runs
+        use; ``"qft-design"``: a ``qft.h5`` whose C and F they run, where the
+        section names no controller of its own.
     executor : executor, optional
         Use this executor (e.g. a Dask one) instead of local processes.
-    qft_path : path-like, optional
-        Take C(s), F(s) from this ``qft.h5`` (overrides the section).
 
     Returns
     -------
     ClosedLoopResult
         A run that diverged has ``status="diverged"``, its message, and the
         samples up to the failure.
+
+    Raises
+    ------
+    SpecError
+        The case has no ``closed_loop`` section.
+    UserError
+        No controller, or two (see :func:`sampled_controller`); an unreadable input artefact.
     """
     from hydrosize.executors import make_executor
 
-    spec = case.spec if isinstance(case, LoadedCase) else case
-    base_dir = case.base_dir if isinstance(case, LoadedCase) else None
-    assert isinstance(spec, CaseSpec) and spec.closed_loop is not None
+    case = as_loaded_case(case)
+    inputs = inputs or {}
+    case.section("closed_loop", "closed-loop", "docs/closed-loop.md")
+    if inputs.get("optimize") is not None:
+        from hydrosize.optimize import with_optimised_circuit
+        case = with_optimised_circuit(case, inputs["optimize"])
+    spec = case.spec
     section = spec.closed_loop
+    sampled = sampled_controller(section, case.base_dir, inputs.get("qft-design"))
     sample_s = 1.0 / section.sample_rate_hz
-    sampled = sampled_controller(section, base_dir, qft_path)
-    sos_c, sos_f = sampled.controller_discrete.sos, sampled.prefilter_discrete.sos
     dead_zone = section.dead_zone_compensation_v
     if dead_zone is None:
         dead_zone = spec.circuit.pump.input_dead_band_v
@@ -220,13 +177,20 @@ def run_closed_loop(case, workers=None, executor=None, qft_path=None) -> ClosedL
                 "step_time_s": section.step_time_s, "step_s": spec.step_s,
                 "steps_per_sample": int(round(sample_s / spec.step_s)), "saturation_v": section.saturation_v,
                 "dead_zone_v": float(dead_zone), "anti_windup": section.anti_windup}
+    sos_c, sos_f = sampled.controller_discrete.sos, sampled.prefilter_discrete.sos
     tasks = [(spec, load, reference, sos_c, sos_f, settings)
              for load in section.loads_kg for reference in section.references_m_s]
     own = executor is None
     executor = executor or make_executor(section.workers if workers is None else workers)
     started = time.perf_counter()
+    runs = []
     try:
-        runs = executor.map(_run_one, tasks)
+        # Batches of one run per worker let the progress display move; without one, one batch.
+        batch = max(1, executor.workers) if progress is not None else len(tasks)
+        for first in range(0, len(tasks), batch):
+            runs += executor.map(_run_one, tasks[first:first + batch])
+            if progress is not None:
+                progress(len(runs), len(tasks), runs[-1].name)
     finally:
         if own:
             executor.close()
@@ -240,5 +204,5 @@ def run_closed_loop(case, workers=None, executor=None, qft_path=None) -> ClosedL
         if run.status == "ok":
             run.metrics = step_metrics(run.t, run.reference, run.v, run.command, run.saturated, run.jerk,
                                        section.step_time_s, section.settling_band, envelope)
-    return ClosedLoopResult(runs, sampled.controller, sampled.prefilter, sos_c, sos_f, section.sample_rate_hz,
-                            time.perf_counter() - started)
+    return ClosedLoopResult(runs=runs, sampled=sampled, sample_rate_hz=section.sample_rate_hz,
+                            wall_time_s=time.perf_counter() - started, spec=spec)

@@ -1,4 +1,4 @@
-"""``minimize``: one entry point for MNM and PSO on any Python function."""
+"""``minimize``: one entry point for MNM, PSO and CMA-ES on any Python function."""
 from __future__ import annotations
 
 import time
@@ -18,7 +18,7 @@ METHODS = ("mnm", "pso", "cmaes")
 @dataclass
 class RunRecord:
     """One stage of an optimisation: a local Nelder–Mead run, a projection
-    batch (MNM), the swarm or its polish (PSO).
+    batch (MNM), the swarm or its polish (PSO), the BIPOP run (CMA-ES).
 
     ``history`` is the objective of each of the stage's evaluations, in
     order; ``first_eval`` its index in the whole run's history.
@@ -65,7 +65,7 @@ class OptimizeResult:
 
     @property
     def local_runs(self) -> list:
-        """The stages that are local searches (MNM's restarts, PSO's swarm and polish)."""
+        """The stages that are searches (MNM's restarts, PSO's swarm and polish, CMA-ES's run)."""
         return [run for run in self.runs if run.kind != "projection"]
 
 
@@ -87,7 +87,7 @@ def _as_bounds(bounds):
 
 def minimize(fun, bounds, method="mnm", seed=None, max_evals=None, workers=1, callback=None, *,
              vectorized=False, target=None, resume=None, progress=None, **options) -> OptimizeResult:
-    """Minimise ``fun`` over a box by MNM or PSO.
+    """Minimise ``fun`` over a box by MNM, PSO or CMA-ES.
 
     Parameters
     ----------

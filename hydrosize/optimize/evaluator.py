@@ -1,4 +1,4 @@
-"""Counted, bounded, batched objective evaluation shared by MNM and PSO.
+"""Counted, bounded, batched objective evaluation shared by MNM, PSO and CMA-ES.
 
 The evaluator is where the optimisers' promises are kept: no point
 outside the box reaches the objective, the evaluation budget and the

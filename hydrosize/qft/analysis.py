@@ -220,15 +220,19 @@ class Analysis:
     margins : list of SpecMargin
         Per-frequency margins behind the frequency rows.
     metrics : LoopMetrics
-    frequency_rad_s : ndarray
-    closed_loop_db : ndarray, shape (n, m)
-        |F T_i| in dB (the tracking envelope).
-    time_s : ndarray
-    step : ndarray, shape (n, t)
-        Step responses of F T_i.
-    step_lower, step_upper : ndarray
+    frequency_rad_s : ndarray, shape (m,)
+        rad/s.
+    closed_loop_min_db, closed_loop_max_db : ndarray, shape (m,)
+        Min and max over the plants of |F T_i|, dB (the tracking envelope).
+    time_s : ndarray, shape (t,)
+        s.
+    step_min, step_max : ndarray, shape (t,)
+        Min and max over the plants of the unit-step response of F T_i
+        (zero without a tracking spec or for a data family).
+    step_lower, step_upper : ndarray, shape (t,)
         Step responses of T_L and T_U.
     max_real_pole : ndarray, shape (n,)
+        1/s.
     plants : int
     """
 
@@ -236,9 +240,11 @@ class Analysis:
     margins: list
     metrics: LoopMetrics
     frequency_rad_s: np.ndarray
-    closed_loop_db: np.ndarray
+    closed_loop_min_db: np.ndarray
+    closed_loop_max_db: np.ndarray
     time_s: np.ndarray
-    step: np.ndarray
+    step_min: np.ndarray
+    step_max: np.ndarray
     step_lower: np.ndarray
     step_upper: np.ndarray
     max_real_pole: np.ndarray
@@ -405,4 +411,5 @@ def analyse(controller: Zpk, prefilter: Zpk, family: PlantFamily, requirements: 
         worst_gain_margin_db=float(np.min(gm)), worst_phase_margin_deg=float(np.min(pm)),
         robust_stability_peak_db=float(_db(T).max()), hf_gain_db=controller.hf_gain_db,
         relative_degree=controller.relative_degree)
-    return Analysis(rows, margins, metrics, w, closed_db, t, step, step_lo, step_hi, poles, family.size)
+    return Analysis(rows, margins, metrics, w, closed_db.min(axis=0), closed_db.max(axis=0), t, step.min(axis=0),
+                    step.max(axis=0), step_lo, step_hi, poles, family.size)

@@ -1,7 +1,7 @@
 """Plant templates: the family's responses at the design frequencies."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -19,11 +19,14 @@ class Template:
         P_i(jw_k).
     nominal_index : int
         Column of the nominal plant.
+    origin : ndarray of str, shape (n,)
+        How each plant was made (the family's ``origin``: vertex, edge, ...).
     """
 
     frequency_rad_s: np.ndarray
     response: np.ndarray
     nominal_index: int
+    origin: np.ndarray = field(default_factory=lambda: np.array([], dtype=str))
 
     @property
     def nominal(self) -> np.ndarray:
@@ -64,7 +67,7 @@ def compute_template(family: PlantFamily, frequency_rad_s) -> Template:
     Template
     """
     w = np.atleast_1d(np.asarray(frequency_rad_s, dtype=float))
-    return Template(w, family.response(w).T.copy(), family.nominal_index)
+    return Template(w, family.response(w).T.copy(), family.nominal_index, family.origin)
 
 
 def default_design_frequencies(band_rad_s, count: int = 8) -> np.ndarray:

@@ -6,10 +6,16 @@ from __future__ import annotations
 import numpy as np
 
 from hydrosize.artefacts import put_dataset
-from hydrosize.simulation.result import SERIES_UNITS, SimulationResult
+
+# Saved series and their units, in artefact order.
+SERIES_UNITS = {
+    "t": "s", "u": "V", "x": "m", "v": "m/s", "a": "m/s^2", "jerk": "m/s^3",
+    "p_A": "Pa", "p_B": "Pa", "p_a": "Pa", "p_b": "Pa", "Q_pump": "m^3/s",
+    "Q_charge": "m^3/s", "F_load": "N", "quadrant": "1",
+}
 
 
-def write_series(group, result: SimulationResult):
+def write_series(group, result):
     """Every series, the jerk's settings and the valve areas of ``result`` into ``group``."""
     spec = result.spec
     for name, unit in SERIES_UNITS.items():
@@ -28,16 +34,16 @@ def write_series(group, result: SimulationResult):
     group.attrs["wall_time_s"] = result.wall_time_s
 
 
-def read_series(group, spec) -> SimulationResult:
-    """A :class:`SimulationResult` from a group written by :func:`write_series`."""
+def read_series(group) -> dict:
+    """The fields of a :class:`~hydrosize.simulation.SimulationResult` (all but
+    its spec) from a group written by :func:`write_series`."""
     series = {name: np.asarray(group[name]) for name in SERIES_UNITS}
     valves = {name: np.asarray(data) for name, data in group["valves"].items()}
-    return SimulationResult(**series, valves=valves, configuration=int(group.attrs["configuration"]),
-                            rms_jerk=float(group.attrs["rms_jerk"]), wall_time_s=float(group.attrs["wall_time_s"]),
-                            spec=spec)
+    return dict(series, valves=valves, configuration=int(group.attrs["configuration"]),
+                rms_jerk=float(group.attrs["rms_jerk"]), wall_time_s=float(group.attrs["wall_time_s"]))
 
 
-def fill_simulation(f, result: SimulationResult):
+def fill_simulation(f, result):
     """The whole ``sim.h5`` layout."""
     spec = result.spec
     f.attrs["solver_method"] = spec.method
@@ -46,8 +52,3 @@ def fill_simulation(f, result: SimulationResult):
     f.attrs["step_s"] = spec.step_s
     f.attrs["output_rate_hz"] = spec.solver.output_rate_hz
     write_series(f, result)
-
-
-def read_simulation_group(f, spec) -> SimulationResult:
-    """Read ``sim.h5`` (opened and checked) back."""
-    return read_series(f, spec)

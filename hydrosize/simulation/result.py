@@ -7,13 +7,7 @@ from typing import Optional
 import numpy as np
 
 from hydrosize.artefacts import StageResult
-
-# Saved series and their units, in artefact order.
-SERIES_UNITS = {
-    "t": "s", "u": "V", "x": "m", "v": "m/s", "a": "m/s^2", "jerk": "m/s^3",
-    "p_A": "Pa", "p_B": "Pa", "p_a": "Pa", "p_b": "Pa", "Q_pump": "m^3/s",
-    "Q_charge": "m^3/s", "F_load": "N", "quadrant": "1",
-}
+from hydrosize.simulation.artefact import SERIES_UNITS, fill_simulation, read_series
 
 
 @dataclass(eq=False)
@@ -59,15 +53,19 @@ class SimulationResult(StageResult):
         return [f"RMS jerk {self.rms_jerk:.4g} m/s^3; {simulated:g} s simulated in {self.wall_time_s:.3g} s "
                 f"({simulated / self.wall_time_s:.0f}x real time)"]
 
+    def metrics(self) -> dict:
+        """RMS jerk, RMS and peak velocity, peak pressure."""
+        return {"rms_jerk_m_s3": self.rms_jerk, "rms_velocity_m_s": float(np.sqrt(np.mean(self.v ** 2))),
+                "max_abs_velocity_m_s": float(np.max(np.abs(self.v))),
+                "max_pressure_pa": float(max(self.p_A.max(), self.p_B.max()))}
+
     def _fill(self, f):
-        from hydrosize.simulation.artefact import fill_simulation
         fill_simulation(f, self)
 
     @classmethod
     def _from_file(cls, f, spec):
-        from hydrosize.simulation.artefact import read_simulation_group
-        return read_simulation_group(f, spec)
+        return cls(**read_series(f), spec=spec)
 
     def _figure(self, name):
-        from hydrosize.simulation.plots import simulation_figure
+        from hydrosize.simulation.plots import simulation_figure  # matplotlib only when drawing
         return simulation_figure(self)

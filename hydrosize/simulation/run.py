@@ -76,7 +76,7 @@ def run_kernel(params, y0, u_grid, step_s, n_steps, record_every, method="trbdf2
     return states[:rows], aux[:rows], u[:rows]
 
 
-def simulate(case, *, workers=None, progress=None, base_dir=None) -> SimulationResult:
+def simulate(case, *, workers=None, progress=None, inputs=None, base_dir=None) -> SimulationResult:
     """Simulate a case.
 
     Parameters
@@ -84,9 +84,9 @@ def simulate(case, *, workers=None, progress=None, base_dir=None) -> SimulationR
     case : LoadedCase or CaseSpec
         The validated spec (a :class:`LoadedCase` also gives the folder that
         relative paths in the spec are taken from).
-    workers, progress
-        Accepted for the shape every stage shares; one run uses one process
-        and reports nothing.
+    workers, progress, inputs
+        Accepted for the shape every stage shares: one run uses one process,
+        reports nothing and takes no upstream artefact.
     base_dir : path-like, optional
         Folder for relative paths when ``case`` is a bare :class:`CaseSpec`.
 

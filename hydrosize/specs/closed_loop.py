@@ -1,11 +1,12 @@
 """The ``closed_loop`` section: the sampled controller on the nonlinear circuit (sections 6.3, 6.6)."""
 from __future__ import annotations
 
+import warnings
 from typing import Annotated, Literal, Optional
 
 from pydantic import Field, model_validator
 
-from hydrosize.specs.base import Section, WorkerCount
+from hydrosize.specs.base import Section, SpecDeprecationWarning, WorkerCount
 from hydrosize.specs.transfer_function import ProperTransferFunctionSpec, TransferFunctionSpec
 
 
@@ -34,7 +35,7 @@ class ClosedLoopSpec(Section):
     discretisation: Literal["tustin", "zoh"] = Field("tustin", description="How C(s) and F(s) become C(z), F(z).")
     prewarp_rad_s: Optional[float] = Field(None, gt=0, description="Tustin's match frequency, rad/s; default none.")
     saturation_v: float = Field(10.0, gt=0, le=10, description="Pump command limit, +/- V.")
-    dead_zone_compensation_v: Optional[float] = Field(
+    dead_band_compensation_v: Optional[float] = Field(
         None, ge=0, le=10,
         description="Added as sign(u)*value to the controller output (section 6.4: 1.82 V); default the "
                     "pump's input_dead_band_v.")
@@ -51,6 +52,19 @@ class ClosedLoopSpec(Section):
     tracking_upper: Optional[ProperTransferFunctionSpec] = Field(
         default_factory=_thesis_tracking_upper, description="T_U(s): the response's upper bound (eq. 6.16).")
     workers: WorkerCount = Field(-1, description="Worker processes; -1: every core.")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _old_keys(cls, data):
+        if isinstance(data, dict) and "dead_zone_compensation_v" in data:
+            data = dict(data)
+            warnings.warn(SpecDeprecationWarning(
+                "closed_loop.dead_zone_compensation_v is deprecated; write closed_loop.dead_band_compensation_v "
+                "(one name for the pump's dead band everywhere)"), stacklevel=2)
+            if "dead_band_compensation_v" in data:
+                raise ValueError("give dead_band_compensation_v only (dead_zone_compensation_v is its old name)")
+            data["dead_band_compensation_v"] = data.pop("dead_zone_compensation_v")
+        return data
 
     @model_validator(mode="after")
     def _checks(self):

@@ -1,0 +1,117 @@
+"""The ``closed_loop.h5`` layout (``kind="closed_loop"``).
+
+Root attributes ``sample_rate_hz``, ``wall_time_s`` and ``controller_source``
+(``spec`` or the ``qft.h5`` the controller came from). ``controller/`` and
+``prefilter/``: the continuous system (attributes ``gain``, ``integrators``;
+datasets ``zeros_rad_s``, ``poles_rad_s``, ``complex_zeros``,
+``complex_poles``) and the sampled one (dataset ``sos`` with attributes
+``sample_time_s``, ``method``, ``prewarp_frequency_rad_s``, NaN for none).
+``runs/<load>kg_<±ref>m_s/``: every series with its units, the metrics and
+``load_kg``, ``reference_m_s``, ``direction``, ``status``, ``message`` as
+attributes, in run order. ``metrics/``: one dataset per metric, one row per run.
+"""
+from __future__ import annotations
+
+import h5py
+import numpy as np
+
+from hydrosize.artefacts import put_dataset, text
+from hydrosize.closedloop.result import ClosedLoopResult, ClosedLoopRun, SampledController
+from hydrosize.lti import DiscreteFilter, Zpk
+
+RUN_SERIES = {"t": "s", "reference": "m/s", "filtered_reference": "m/s", "v": "m/s", "x": "m", "error": "m/s",
+              "command": "V", "saturated": "1", "p_A": "Pa", "p_B": "Pa", "jerk": "m/s^3",
+              "lower": "m/s", "upper": "m/s"}
+# Run attributes that are not metrics.
+RUN_ATTRS = ("load_kg", "reference_m_s", "direction", "status", "message")
+ZPK_FORM = "gain prod(s/z+1) prod(s^2/wn^2+2 zeta s/wn+1) / (s^i prod(s/p+1) ...)"
+
+
+def write_filter(group, system: Zpk, discrete: DiscreteFilter):
+    """A continuous system and its sampled second-order sections into ``group``."""
+    group.attrs["gain"] = system.gain
+    group.attrs["integrators"] = system.integrators
+    group.attrs["form"] = ZPK_FORM
+    for key in ("zeros_rad_s", "poles_rad_s"):
+        put_dataset(group, key, np.array(getattr(system, key), float), "rad/s")
+    for key in ("complex_zeros", "complex_poles"):
+        put_dataset(group, key, np.array(getattr(system, key), float).reshape(-1, 2), "[rad/s, 1]: omega_n, zeta")
+    prewarp = discrete.prewarp_frequency_rad_s
+    put_dataset(group, "sos", discrete.sos, "scipy second-order sections at sample_rate_hz",
+                sample_time_s=discrete.sample_time_s, method=discrete.method,
+                prewarp_frequency_rad_s=np.nan if prewarp is None else prewarp)
+
+
+def read_filter(group):
+    """The ``(Zpk, DiscreteFilter)`` a group written by :func:`write_filter` holds."""
+    system = Zpk(float(group.attrs["gain"]), tuple(map(float, group["zeros_rad_s"][()])),
+                 tuple(map(float, group["poles_rad_s"][()])),
+                 tuple(tuple(map(float, pair)) for pair in group["complex_zeros"][()]),
+                 tuple(tuple(map(float, pair)) for pair in group["complex_poles"][()]),
+                 int(group.attrs["integrators"]))
+    sos = group["sos"]
+    prewarp = float(sos.attrs["prewarp_frequency_rad_s"])
+    discrete = DiscreteFilter.from_sos(sos[()], float(sos.attrs["sample_time_s"]), text(sos.attrs["method"]),
+                                       None if np.isnan(prewarp) else prewarp)
+    return system, discrete
+
+
+def write_run(group, run: ClosedLoopRun):
+    """One run's attributes, metrics and series into ``group``."""
+    group.attrs.update({"load_kg": run.load_kg, "reference_m_s": run.reference_step_m_s,
+                        "direction": run.direction, "status": run.status, "message": run.message})
+    group.attrs.update(run.metrics)
+    for name, unit in RUN_SERIES.items():
+        data = getattr(run, name)
+        if data is not None:
+            put_dataset(group, name, data, unit, compress=True)
+
+
+def _metric(value):
+    return bool(value) if isinstance(value, np.bool_) else float(value)
+
+
+def read_run(group) -> ClosedLoopRun:
+    """The :class:`ClosedLoopRun` a group written by :func:`write_run` holds."""
+    series = {name: np.asarray(group[name]) if name in group else None for name in RUN_SERIES}
+    metrics = {key: _metric(value) for key, value in group.attrs.items() if key not in RUN_ATTRS}
+    return ClosedLoopRun(load_kg=float(group.attrs["load_kg"]), reference_step_m_s=float(group.attrs["reference_m_s"]),
+                         **series, metrics=metrics, status=text(group.attrs["status"]),
+                         message=text(group.attrs["message"]))
+
+
+def write_metrics_table(group, table):
+    """One dataset per column of :meth:`ClosedLoopResult.table`, one row per run (NaN where a run has none)."""
+    group.attrs["description"] = "one row per run, in runs/ order"
+    for column in sorted({k for row in table for k in row}):
+        values = [row.get(column, np.nan) for row in table]
+        if all(isinstance(v, str) for v in values):
+            group.create_dataset(column, data=np.array(values, dtype=h5py.string_dtype()))
+        else:
+            group.create_dataset(column, data=np.array([float(v) for v in values]))
+
+
+def fill_closed_loop(f, result: ClosedLoopResult):
+    """The whole ``closed_loop.h5`` layout."""
+    sampled = result.sampled
+    f.attrs["sample_rate_hz"] = result.sample_rate_hz
+    f.attrs["wall_time_s"] = result.wall_time_s
+    f.attrs["controller_source"] = sampled.source
+    write_filter(f.create_group("controller"), sampled.controller, sampled.controller_discrete)
+    write_filter(f.create_group("prefilter"), sampled.prefilter, sampled.prefilter_discrete)
+    # Groups list alphabetically unless told otherwise: keep the runs in run order.
+    runs = f.create_group("runs", track_order=True)
+    for run in result.runs:
+        write_run(runs.create_group(run.name), run)
+    write_metrics_table(f.create_group("metrics"), result.table())
+
+
+def read_closed_loop(f, spec) -> ClosedLoopResult:
+    """Read ``closed_loop.h5`` (opened and checked) back."""
+    controller, controller_discrete = read_filter(f["controller"])
+    prefilter, prefilter_discrete = read_filter(f["prefilter"])
+    sampled = SampledController(controller, prefilter, controller_discrete, prefilter_discrete,
+                                text(f.attrs["controller_source"]))
+    return ClosedLoopResult(runs=[read_run(g) for g in f["runs"].values()], sampled=sampled,
+                            sample_rate_hz=float(f.attrs["sample_rate_hz"]), wall_time_s=float(f.attrs["wall_time_s"]),
+                            spec=spec)

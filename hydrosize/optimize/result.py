@@ -1,0 +1,151 @@
+"""The result of ``optimize``: the search, the baseline and the optimised case, with its spec."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from hydrosize.artefacts import StageResult, atomic_path
+from hydrosize.optimize import artefact
+from hydrosize.optimize.core import OptimizeResult
+from hydrosize.optimize.problem import ValveSizingProblem
+from hydrosize.simulation import SimulationResult
+from hydrosize.specs import CaseSpec
+
+
+@dataclass(eq=False)
+class ValveSizingResult(StageResult):
+    """A valve-sizing run, complete or interrupted (``result.incomplete``).
+
+    Attributes
+    ----------
+    spec : CaseSpec
+        The resolved case spec that ran.
+    problem : ValveSizingProblem
+        The objective: free parameters, bounds, loads.
+    result : OptimizeResult
+        The search, with every evaluation.
+    baseline_x : ndarray
+        The spec's own values of the free parameters (units per parameter).
+    baseline_objective : float
+        The objective there, m/s^3 (inf: the baseline diverged).
+    baseline_simulation, optimised_simulation : SimulationResult or None
+        The runs at the first load before and after (None: it diverged).
+    optimised_spec : CaseSpec
+        The case with the optimised circuit, named ``<case>_optimised``.
+    """
+
+    KIND = "optimization"
+
+    spec: CaseSpec
+    problem: ValveSizingProblem
+    result: OptimizeResult
+    baseline_x: np.ndarray
+    baseline_objective: float
+    baseline_simulation: Optional[SimulationResult]
+    optimised_simulation: Optional[SimulationResult]
+    optimised_spec: CaseSpec
+
+    @property
+    def best_parameters(self) -> dict:
+        """The best point found, by parameter name (units per parameter)."""
+        return dict(zip(self.problem.names, map(float, self.result.x)))
+
+    @property
+    def incomplete(self) -> bool:
+        """True if the run was interrupted (``size_valves(..., resume=)`` carries it on)."""
+        return self.result.incomplete
+
+    @property
+    def improvement_ratio(self) -> float:
+        """Best objective over the baseline's (below 1: smoother)."""
+        return self.result.fun / self.baseline_objective
+
+    def write(self, path, extra_attrs=None) -> Path:
+        """Write ``optimised.yaml`` beside ``path``, then the artefact, atomically.
+
+        An interrupted run writes the artefact alone: its best point so far
+        is no design to hand on.
+
+        Parameters
+        ----------
+        path : path-like
+            The artefact (``runs/<case>/optimize.h5``).
+        extra_attrs : dict, optional
+            More root attributes (the pipeline's hashes).
+
+        Returns
+        -------
+        Path
+            The artefact's.
+        """
+        path = Path(path)
+        if not self.incomplete:
+            # optimised.yaml first: a stamped optimize.h5 must never stand beside a missing or old one.
+            with atomic_path(path.with_name("optimised.yaml")) as tmp:
+                tmp.write_text(f"# Optimised by hydrosize optimize ({self.result.method}, "
+                               f"{self.result.nfev} evaluations)\n" + self.optimised_spec.to_yaml())
+        return super().write(path, extra_attrs)
+
+    def summary(self) -> list:
+        """Console lines: the objective before and after, then the best point."""
+        r = self.result
+        return ([f"{r.method}: RMS jerk {self.baseline_objective:.5g} -> {r.fun:.5g} m/s^3 "
+                 f"(ratio {self.improvement_ratio:.3f}) after {r.nfev} evaluations in {r.wall_time_s:.1f} s; "
+                 f"{r.message}"]
+                + [f"  {name} = {value:.6g}" for name, value in self.best_parameters.items()])
+
+    def failures(self) -> list:
+        """For an interrupted run, the line saying what was saved (the command
+        exits 130); none otherwise: a search always ends on a best point."""
+        r = self.result
+        if not r.incomplete:
+            return []
+        return [f"interrupted after {r.nfev} evaluations: best so far {r.fun:.5g} m/s^3 "
+                f"saved as incomplete; rerun with --resume to carry on"]
+
+    def metrics(self) -> dict:
+        """The sweep's numbers: RMS jerk before and after (m/s^3), their ratio, evaluations."""
+        return {"baseline_rms_jerk_m_s3": self.baseline_objective, "best_rms_jerk_m_s3": self.result.fun,
+                "ratio": self.improvement_ratio, "nfev": self.result.nfev}
+
+    def report_lines(self) -> list:
+        """The report's Markdown: the objective before and after, then a table of the parameters."""
+        r = self.result
+        lines = [f"- {r.method}: RMS jerk {self.baseline_objective:.4g} → {r.fun:.4g} m/s³ "
+                 f"(ratio {self.improvement_ratio:.3f}), {r.nfev} evaluations in {r.wall_time_s:.0f} s; {r.message}"
+                 + (" (**incomplete**)" if r.incomplete else ""),
+                 "", "| parameter | baseline | optimised |", "|---|---|---|"]
+        return lines + [f"| `{name}` | {b:.4g} | {x:.4g} |"
+                        for name, b, x in zip(self.problem.names, self.baseline_x, self.result.x)]
+
+    def figure_names(self) -> list:
+        """``history`` (figures 5.3-5.4) and ``before_after`` (figures 5.5-5.16)."""
+        return ["history", "before_after"]
+
+    def _figure(self, name):
+        from hydrosize.optimize import plots
+        return plots.history_figure(self) if name == "history" else plots.before_after_figure(self)
+
+    def _fill(self, f):
+        artefact.fill_optimization(f, self)
+
+    @classmethod
+    def _from_file(cls, f, spec):
+        problem = ValveSizingProblem(spec)
+        result = artefact.read_optimize_result(f)
+        baseline_x = np.asarray(f["parameters/baseline"])
+        baseline_simulation, optimised_simulation = artefact.read_simulations(
+            f, problem, baseline_x, optimised_x(result, baseline_x))
+        return cls(spec=spec, problem=problem, result=result, baseline_x=baseline_x,
+                   baseline_objective=float(f.attrs["baseline_objective"]),
+                   baseline_simulation=baseline_simulation, optimised_simulation=optimised_simulation,
+                   optimised_spec=artefact.read_optimised_spec(f))
+
+
+def optimised_x(result: OptimizeResult, baseline_x) -> np.ndarray:
+    """The point the optimised circuit takes: the best evaluated, or the
+    baseline when no evaluation was finite (every circuit tried diverged)."""
+    return result.x if np.isfinite(result.fun) else np.asarray(baseline_x)

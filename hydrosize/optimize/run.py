@@ -1,0 +1,179 @@
+"""Run a case's ``optimize`` section (:func:`size_valves`), pick up an
+interrupted run (:func:`resumable_run`), and hand the optimised circuit to
+the stages downstream (:func:`with_optimised_circuit`).
+
+>>> from hydrosize.specs import load_case
+>>> from hydrosize.optimize import size_valves
+>>> sized = size_valves(load_case("configs/pocv_pilot_ratio.yaml"))   # doctest: +SKIP
+>>> sized.best_parameters                                             # doctest: +SKIP
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+from pydantic import ValidationError
+
+from hydrosize.artefacts import open_artefact, text
+from hydrosize.errors import SimulationDiverged, SpecError, UserError
+from hydrosize.optimize.artefact import read_optimised_spec, read_optimize_result
+from hydrosize.optimize.core import OptimizeResult, minimize
+from hydrosize.optimize.problem import ValveSizingProblem
+from hydrosize.optimize.result import ValveSizingResult, optimised_x
+from hydrosize.specs import CaseSpec, LoadedCase, as_loaded_case, format_validation_error, parse_yaml_text
+
+
+def size_valves(case, *, workers: Optional[int] = None, progress=None, inputs=None,
+                resume: Optional[OptimizeResult] = None) -> ValveSizingResult:
+    """Size the valves: minimise a case's RMS jerk over its free circuit parameters.
+
+    Parameters
+    ----------
+    case : LoadedCase or CaseSpec
+        A case with an ``optimize`` section (a :class:`LoadedCase` also gives
+        the folder that relative paths in the spec are taken from).
+    workers : int, optional
+        Processes for batches of evaluations (-1: every core); default the
+        section's ``workers``. The result does not depend on it.
+    progress : callable, optional
+        ``progress(done, total, detail)``: evaluations made, the budget
+        (``max_evals``, or None) and what is going on. First, with
+        ``done == 0``, once the baseline is evaluated (its RMS jerk in the
+        detail); then after every batch (the best objective and the stage).
+    inputs : dict, optional
+        Upstream artefacts by stage name; optimize has no upstream stage.
+    resume : OptimizeResult, optional
+        An interrupted run of the same case (:func:`resumable_run`): its
+        evaluations are replayed, not recomputed.
+
+    Returns
+    -------
+    ValveSizingResult
+        An interrupted run (Ctrl-C,
+        :func:`hydrosize.optimize.evaluator.request_stop`) comes back with
+        ``result.incomplete`` set and the best point so far.
+
+    Raises
+    ------
+    SpecError
+        The case has no ``optimize`` section.
+    """
+    case = as_loaded_case(case)
+    settings = case.section("optimize", "optimize", "docs/optimize.md")
+    spec = case.spec
+    problem = ValveSizingProblem(spec, case.base_dir)
+    baseline_x = problem.baseline()
+    baseline_objective = problem(baseline_x)
+    report = None
+    if progress is not None:
+        progress(0, settings.max_evals,
+                 f"optimizing {len(problem.names)} parameters of {case.name} by {settings.method} "
+                 f"from a baseline RMS jerk of {baseline_objective:.5g} m/s^3"
+                 + (f", resuming after {resume.nfev} evaluations" if resume is not None else ""))
+
+        def report(nfev, best, stage_index):
+            progress(nfev, settings.max_evals, f"best {best:.5g} m/s^3, stage {stage_index + 1}")
+    result = minimize(problem, problem.bounds, method=settings.method, seed=settings.seed,
+                      max_evals=settings.max_evals, workers=settings.workers if workers is None else workers,
+                      target=settings.target_rms_jerk_m_s3, resume=resume, progress=report,
+                      **_method_options(settings, len(problem.names)))
+    best = optimised_x(result, baseline_x)
+    optimised_spec = spec.model_copy(update={"circuit": problem.circuit_at(best), "name": f"{case.name}_optimised"})
+    return ValveSizingResult(
+        spec=spec, problem=problem, result=result, baseline_x=baseline_x, baseline_objective=baseline_objective,
+        baseline_simulation=_simulate_or_none(problem, baseline_x),
+        optimised_simulation=_simulate_or_none(problem, best),
+        optimised_spec=CaseSpec.model_validate(optimised_spec.model_dump()))
+
+
+def _method_options(settings, n_parameters: int) -> dict:
+    """The method's keyword arguments to :func:`minimize` from the section."""
+    if settings.method == "mnm":
+        options = settings.mnm.model_dump()
+        options["fatol"] = options.pop("fatol_m_s3")
+        if options["adaptive"] is None:
+            options["adaptive"] = n_parameters >= 5
+        return options
+    if settings.method == "pso":
+        return settings.pso.model_dump()
+    return settings.cmaes.model_dump()
+
+
+def _simulate_or_none(problem, x):
+    # A circuit that diverges (a baseline outside the stable region) has no
+    # simulation to keep; its objective is already inf.
+    try:
+        return problem.simulate_at(x)
+    except SimulationDiverged:
+        return None
+
+
+def resumable_run(path, spec: CaseSpec) -> OptimizeResult:
+    """The interrupted run stored at ``path``, checked to be ``spec``'s.
+
+    Parameters
+    ----------
+    path : path-like
+        An ``optimize.h5``.
+    spec : CaseSpec
+        The case about to run; it must equal the stored one except
+        ``optimize.workers`` (which does not change the answer).
+
+    Returns
+    -------
+    OptimizeResult
+        To pass as ``size_valves(..., resume=)``.
+
+    Raises
+    ------
+    UserError
+        No such artefact, another kind, a different spec, or a complete run.
+    """
+    path = Path(path)
+    with open_artefact(path, ValveSizingResult.KIND) as f:
+        stored = parse_yaml_text(text(f.attrs["spec_yaml"]), f"{path} (spec_yaml)")
+        previous = read_optimize_result(f)
+    current = spec.model_dump(mode="json")
+    for data in (stored, current):
+        (data.get("optimize") or {}).pop("workers", None)
+    if stored != current:
+        raise UserError(f"{path}: was written for a different spec; --resume needs the same case and "
+                        f"optimize settings (only optimize.workers may change)")
+    if not previous.incomplete:
+        raise UserError(f"{path}: the run it holds is complete; nothing to resume")
+    return previous
+
+
+def with_optimised_circuit(case, optimize_h5) -> LoadedCase:
+    """The case with the circuit a valve-sizing run found.
+
+    Parameters
+    ----------
+    case : LoadedCase or CaseSpec
+        The case; its other sections are kept.
+    optimize_h5 : path-like
+        A complete run's ``optimize.h5``; its optimised spec gives the circuit.
+
+    Returns
+    -------
+    LoadedCase
+        The same ``path`` as ``case`` (relative paths resolve as before).
+
+    Raises
+    ------
+    UserError
+        No such artefact, another kind, an interrupted run, or a circuit
+        the rest of the case does not validate with.
+    """
+    case = as_loaded_case(case)
+    with open_artefact(optimize_h5, ValveSizingResult.KIND) as f:
+        if f.attrs["incomplete"]:
+            raise UserError(f"{optimize_h5}: the run it holds was interrupted; finish it first "
+                            f"(hydrosize optimize --resume)")
+        circuit = read_optimised_spec(f).circuit
+    source = f"{case.path or case.name} with the optimised circuit of {optimize_h5}"
+    try:
+        spec = CaseSpec.model_validate({**case.spec.model_dump(), "circuit": circuit.model_dump()})
+    except ValidationError as error:
+        raise SpecError(format_validation_error(error, source)) from None
+    return LoadedCase(spec, case.path)

@@ -1,0 +1,165 @@
+"""The result of ``qft-design``: the controller and prefilter, the templates and
+bounds they were shaped on, the analysis on the whole family and, where asked
+for, the sampled pair and its analysis, with the spec that ran.
+
+Every field is in the artefact (``qft.h5``) or rebuilt from the spec on
+reading (the requirements and the tracking spec), so a result read back
+writes the same artefact and draws the same figures.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Optional
+
+import numpy as np
+
+from hydrosize.artefacts import StageResult
+
+if TYPE_CHECKING:  # the numerics load on use: reading the registry must not import numba
+    from hydrosize.lti import DiscreteFilter, PlantFamily, Zpk
+    from hydrosize.qft.analysis import Analysis
+    from hydrosize.qft.bounds import BoundSet
+    from hydrosize.qft.discretise import SampledAnalysis
+    from hydrosize.qft.requirements import Tracking
+    from hydrosize.qft.templates import Template
+    from hydrosize.specs import CaseSpec
+
+
+@dataclass(frozen=True)
+class SearchSummary:
+    """What the automatic loop shaping reports.
+
+    Attributes
+    ----------
+    rounds : int
+        Cutting-plane rounds run.
+    converged : bool
+        The dense check passed.
+    wall_time_s : float
+        Time of the search, s.
+    added_plants : int
+        Plants the cuts added to the design template.
+    """
+
+    rounds: int
+    converged: bool
+    wall_time_s: float
+    added_plants: int
+
+
+@dataclass(eq=False)
+class QftResult(StageResult):
+    """Everything ``qft-design`` found.
+
+    Attributes
+    ----------
+    spec : CaseSpec
+        The resolved case spec that ran.
+    analysis_family : PlantFamily
+        The plants the analysis checked (for an interval family, denser than the design's).
+    requirements : list of Requirement
+    tracking : Tracking or None
+    template : Template
+        The design plants at the final design frequencies.
+    bounds : BoundSet
+        On the phase grid (``qft.phase_step_deg``).
+    controller, prefilter : Zpk
+        C(s) (V per m/s) and F(s).
+    search : SearchSummary or None
+        The automatic search (None for a given controller).
+    bound_margins_db : dict of str -> ndarray
+        Each spec's margin from its bound at the design frequencies, dB.
+    analysis : Analysis
+    controller_discrete, prefilter_discrete : DiscreteFilter or None
+        C(z), F(z) (``qft.discretise``).
+    sampled : SampledAnalysis or None
+    wall_time_s : float
+        Time of the whole design, s.
+    """
+
+    KIND = "qft_design"
+
+    spec: CaseSpec
+    analysis_family: PlantFamily
+    requirements: list
+    tracking: Optional[Tracking]
+    template: Template
+    bounds: BoundSet
+    controller: Zpk
+    prefilter: Zpk
+    search: Optional[SearchSummary]
+    bound_margins_db: dict
+    analysis: Analysis
+    controller_discrete: Optional[DiscreteFilter]
+    prefilter_discrete: Optional[DiscreteFilter]
+    sampled: Optional[SampledAnalysis]
+    wall_time_s: float
+
+    @property
+    def controller_tf(self):
+        """C(s) as a ``control.TransferFunction``."""
+        return self.controller.to_tf()
+
+    @property
+    def prefilter_tf(self):
+        """F(s) as a ``control.TransferFunction``."""
+        return self.prefilter.to_tf()
+
+    def summary(self) -> list:
+        """Console lines: the verdict (the headline), C(s), F(s), the pass/fail
+        table, the bound margins, the loop's numbers and the sampled verdict."""
+        a, m = self.analysis, self.analysis.metrics
+        lines = [f"all specs met: {a.all_specs_met}; high-frequency gain {m.hf_gain_db:.1f} dB, "
+                 f"crossover {m.crossover_rad_s:.3g} rad/s ({self.wall_time_s:.3g} s)",
+                 f"C(s) = {self.controller.describe()}",
+                 f"F(s) = {self.prefilter.describe()}"]
+        lines += a.table().splitlines()
+        margins = ", ".join(f"{name} {np.min(values):.3g} dB" for name, values in self.bound_margins_db.items())
+        lines.append(f"nominal loop's smallest margin from each bound at the design frequencies: {margins}")
+        lines.append(f"high-frequency gain {m.hf_gain_db:.1f} dB (relative degree {m.relative_degree}); "
+                     f"nominal crossover {m.crossover_rad_s:.4g} rad/s; PM {m.phase_margin_deg:.1f} deg")
+        if self.sampled is not None:
+            broken = ", ".join(self.sampled.broken) or "nothing"
+            lines.append(f"sampled at {self.controller_discrete.sample_time_s:g} s "
+                         f"({self.controller_discrete.method}): all specs met: {self.sampled.all_specs_met}; "
+                         f"sampling breaks: {broken}")
+        return lines
+
+    def failures(self) -> list:
+        """None: a design or an analysis that misses a spec is a finding, not a
+        failure (the published designs are analysed to show what they miss); the
+        table and ``all_specs_met`` say it."""
+        return []
+
+    def metrics(self) -> dict:
+        """Key numbers: all_specs_met (1 or 0), hf_gain_db (dB), crossover_rad_s
+        (rad/s) and phase_margin_deg (deg) of the nominal loop."""
+        m = self.analysis.metrics
+        return {"all_specs_met": float(self.analysis.all_specs_met), "hf_gain_db": m.hf_gain_db,
+                "crossover_rad_s": m.crossover_rad_s, "phase_margin_deg": m.phase_margin_deg}
+
+    def report_lines(self) -> list:
+        """The case report's Markdown lines for this stage."""
+        a, m = self.analysis, self.analysis.metrics
+        return [f"- all specs met: **{a.all_specs_met}**; high-frequency gain {m.hf_gain_db:.1f} dB; "
+                f"crossover {m.crossover_rad_s:.3g} rad/s; phase margin {m.phase_margin_deg:.1f}°; "
+                f"robust-stability peak {m.robust_stability_peak_db:.2f} dB over {a.plants} plants"]
+
+    def figure_names(self) -> list:
+        """templates (figure 6.14), tracking_time (6.15), bounds (6.16), loop
+        (6.17-6.18) and closed_loop (6.19-6.20)."""
+        from hydrosize.qft.plots import FIGURES
+        return list(FIGURES)
+
+    def _figure(self, name):
+        from hydrosize.qft.plots import FIGURES
+        return FIGURES[name](self)
+
+    def _fill(self, f):
+        from hydrosize.qft.artefact import fill_qft
+        fill_qft(f, self)
+
+    @classmethod
+    def _from_file(cls, f, spec):
+        from hydrosize.qft.artefact import read_qft_group
+        return read_qft_group(f, spec)

@@ -1,0 +1,155 @@
+"""The package keeps its shape: the layer order of docs/architecture.md holds
+for every import (no module imports a higher layer, no import-time cycle),
+every registered stage has its command, its README row and its user guide,
+and the README's layout names every package."""
+import ast
+import re
+from pathlib import Path
+
+import pytest
+
+from hydrosize.stages import STAGES
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGE = ROOT / "hydrosize"
+ARCHITECTURE = ROOT / "docs" / "architecture.md"
+README = ROOT / "README.md"
+
+
+def _layers() -> dict:
+    """``{module or package: layer}`` from the table of docs/architecture.md."""
+    layers = {}
+    for line in ARCHITECTURE.read_text().splitlines():
+        match = re.match(r"\|\s*(\d+)\s*\|(.*?)\|", line)
+        if match:
+            for name in re.findall(r"`(hydrosize[\w.]*)`", match.group(2)):
+                layers[name] = int(match.group(1))
+    return layers
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def _imports(path: Path, top_level_only: bool) -> set:
+    """The hydrosize modules a file imports (anywhere, or at module level only)."""
+    return _imports_of(path.read_text(), _module_name(path), path.name == "__init__.py", top_level_only)
+
+
+def _imports_of(source: str, module: str, is_package: bool, top_level_only: bool) -> set:
+    tree = ast.parse(source)
+    nodes = tree.body if top_level_only else ast.walk(tree)
+    found = set()
+    for node in nodes:
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names if a.name.startswith("hydrosize")}
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:  # relative import
+                base = ".".join(module.split(".")[:len(module.split(".")) - node.level + is_package]
+                                + ([node.module] if node.module else []))
+            if base.startswith("hydrosize"):
+                found.add(base)
+                # `from hydrosize.x import y` may import the submodule hydrosize.x.y
+                for alias in node.names:
+                    if (PACKAGE.parent / (base.replace(".", "/") + f"/{alias.name}.py")).is_file():
+                        found.add(f"{base}.{alias.name}")
+    return found
+
+
+def _layer_of(module: str, layers: dict):
+    candidates = [name for name in layers if module == name or module.startswith(name + ".")]
+    return layers[max(candidates, key=len)] if candidates else None
+
+
+MODULES = sorted(PACKAGE.rglob("*.py"))
+
+
+def test_every_module_has_a_layer():
+    layers = _layers()
+    assert layers, "docs/architecture.md has no layer table"
+    missing = [_module_name(p) for p in MODULES if _layer_of(_module_name(p), layers) is None]
+    assert not missing, f"modules in no layer of docs/architecture.md: {missing}"
+
+
+def test_no_module_imports_a_higher_layer():
+    layers = _layers()
+    upward = []
+    for path in MODULES:
+        module = _module_name(path)
+        own = _layer_of(module, layers)
+        for target in _imports(path, top_level_only=False):
+            theirs = _layer_of(target, layers)
+            if theirs is not None and theirs > own:
+                upward.append(f"{module} (layer {own}) imports {target} (layer {theirs})")
+    assert not upward, "\n".join(upward)
+
+
+def test_no_import_cycle_at_import_time():
+    graph = {_module_name(p): _imports(p, top_level_only=True) for p in MODULES}
+    state = {}
+
+    def visit(node, stack):
+        state[node] = "open"
+        for target in sorted(graph.get(node, ())):
+            if target not in graph:
+                continue
+            if state.get(target) == "open":
+                cycle = stack[stack.index(target):] + [target]
+                pytest.fail("import cycle: " + " -> ".join(cycle))
+            if target not in state:
+                visit(target, stack + [target])
+        state[node] = "done"
+
+    for node in graph:
+        if node not in state:
+            visit(node, [node])
+
+
+def test_the_checker_counts_lazy_and_relative_imports_but_cycles_only_at_import_time():
+    source = "import hydrosize.lti\nfrom . import zpk\ndef f():\n    from hydrosize.cli import app\n"
+    everywhere = _imports_of(source, "hydrosize.lti.probe", False, top_level_only=False)
+    assert {"hydrosize.lti", "hydrosize.lti.zpk", "hydrosize.cli"} <= everywhere
+    assert "hydrosize.cli" not in _imports_of(source, "hydrosize.lti.probe", False, top_level_only=True)
+    assert _layer_of("hydrosize.cli", _layers()) > _layer_of("hydrosize.lti.zpk", _layers())
+
+
+def test_every_stage_has_a_command_a_readme_row_and_a_user_guide():
+    from typer.main import get_command
+
+    from hydrosize.cli import app
+
+    commands = get_command(app).commands
+    readme = README.read_text()
+    for stage in STAGES:
+        assert stage.name in commands, f"no command for stage {stage.name}"
+        assert commands[stage.name].help.startswith(stage.help.split(";")[0])
+        assert re.search(rf"^\| `hydrosize {stage.name} SPEC", readme, re.M), f"README has no row for {stage.name}"
+        assert (ROOT / stage.docs).is_file(), stage.docs
+        assert f"({stage.docs})" in readme, f"README does not link {stage.docs}"
+
+
+def test_the_readme_command_table_lists_exactly_the_commands():
+    from typer.main import get_command
+
+    from hydrosize.cli import app
+
+    rows = set(re.findall(r"^\| `hydrosize ([\w-]+)", README.read_text(), re.M))
+    assert rows == set(get_command(app).commands)
+
+
+def test_the_readme_layout_names_every_package_and_top_level_module():
+    layout = README.read_text().split("## Layout", 1)[1]
+    names = {p.name for p in PACKAGE.iterdir() if (p.is_dir() and (p / "__init__.py").is_file())
+             or (p.suffix == ".py" and p.name not in ("__init__.py", "__main__.py"))}
+    missing = sorted(n for n in names if f"hydrosize/{n}" not in layout)
+    assert not missing, f"README's Layout omits {missing}"
+
+
+def test_every_docs_page_is_linked_from_the_readme():
+    readme = README.read_text()
+    missing = [p.name for p in (ROOT / "docs").glob("*.md") if f"(docs/{p.name})" not in readme]
+    assert not missing, f"README's documentation list omits {missing}"
