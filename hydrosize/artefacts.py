@@ -150,19 +150,21 @@ def read_spec(f):
             raise UserError(format_validation_error(error, source)) from None
 
 
-def contents(path, ignore_attrs=PROVENANCE_ONLY) -> dict:
+def contents(path, ignore_attrs=PROVENANCE_ONLY, timings: bool = True) -> dict:
     """Every attribute and dataset of an artefact, flattened to ``{"/group/name": value}``.
 
     Two artefacts hold the same thing when their contents are equal
     (:func:`same_contents`); attributes named in ``ignore_attrs`` are left out
-    (by default when and by which version it was made).
+    (by default when and by which version it was made), and with
+    ``timings=False`` also the wall times (attributes ending ``wall_time_s``),
+    which measure the machine, not the result.
     """
     out = {}
 
     def visit(name, obj):
         prefix = "/" + name if name else ""
         for key, value in obj.attrs.items():
-            if key not in ignore_attrs:
+            if key not in ignore_attrs and (timings or not key.endswith("wall_time_s")):
                 out[f"{prefix}@{key}"] = value
         if isinstance(obj, h5py.Dataset):
             out[prefix] = obj[()]
@@ -173,9 +175,9 @@ def contents(path, ignore_attrs=PROVENANCE_ONLY) -> dict:
     return out
 
 
-def same_contents(path_a, path_b, ignore_attrs=PROVENANCE_ONLY) -> list:
-    """The keys at which two artefacts differ (empty: the same contents)."""
-    a, b = contents(path_a, ignore_attrs), contents(path_b, ignore_attrs)
+def same_contents(path_a, path_b, ignore_attrs=PROVENANCE_ONLY, timings: bool = True) -> list:
+    """The keys at which two artefacts differ (empty: the same contents); see :func:`contents`."""
+    a, b = contents(path_a, ignore_attrs, timings), contents(path_b, ignore_attrs, timings)
     differ = sorted(set(a) ^ set(b))
     for key in sorted(set(a) & set(b)):
         x, y = np.asarray(a[key]), np.asarray(b[key])

@@ -1,9 +1,13 @@
 """The pipeline reruns only what changed: a second run does nothing, and
 editing one section reruns the stages that read it and those after."""
+import copy
+
 import h5py
+import pytest
 from typer.testing import CliRunner
 
 from hydrosize.cli import app
+from hydrosize.specs import LoadedCase
 
 runner = CliRunner()
 
@@ -98,3 +102,73 @@ def test_report_summarises_every_stage_that_ran(tmp_path):
     empty.write_text(f"circuit: {{configuration: 1}}\noutput: {{directory: {tmp_path / 'none'}}}\n")
     result = runner.invoke(app, ["report", str(empty)])
     assert result.exit_code == 2 and "no artefacts to report on" in result.output
+
+
+def _circuit_mutations(spec):
+    """Every numeric field of the circuit, each changed within its allowed range: (path, spec)."""
+    from pydantic import BaseModel, ValidationError
+
+    from hydrosize.specs import CaseSpec
+
+    def leaves(model, prefix):
+        for name in type(model).model_fields:
+            value = getattr(model, name)
+            if isinstance(value, BaseModel):
+                yield from leaves(value, prefix + [name])
+            elif isinstance(value, (int, float)) and not isinstance(value, bool) and name != "configuration":
+                yield prefix + [name], value
+
+    base = spec.model_dump(mode="json")
+    for path, value in leaves(spec.circuit, ["circuit"]):
+        for candidate in (value * 1.05, value * 0.95, value + 1.0, 0.5):
+            data = copy.deepcopy(base)
+            node = data
+            for part in path[:-1]:
+                node = node[part]
+            node[path[-1]] = type(value)(candidate) if isinstance(value, int) else candidate
+            if node[path[-1]] == value:
+                continue
+            try:
+                yield ".".join(path), CaseSpec.model_validate(data)
+                break
+            except ValidationError:
+                continue
+        else:
+            raise AssertionError(f"no valid change of {'.'.join(path)}")
+
+
+@pytest.mark.parametrize("with_optimize", [True, False], ids=["with-optimize", "without-optimize"])
+def test_editing_any_circuit_field_reruns_every_stage_that_simulates(tmp_path, with_optimize):
+    from hydrosize.pipeline import run_pipeline, staleness
+    from hydrosize.specs import load_case
+
+    spec = tmp_path / "tiny.yaml"
+    out = tmp_path / "runs"
+    text = CASE.format(out=out, evals=4, reference=0.03, amplitude=2.68, qft_gain=300)
+    if not with_optimize:
+        text = text.split("optimize:")[0] + "identify:" + text.split("identify:")[1]
+    spec.write_text(text)
+    case = load_case(spec)
+    assert (case.spec.optimize is not None) == with_optimize
+    chosen = run_pipeline(case)
+    assert [o.action for o in chosen.outcomes] == ["ran"] * len(chosen.outcomes)
+    stages = {STAGE.name: STAGE for STAGE in _pipeline_stages()}
+    assert all(staleness(case, stages[o.stage], out)[0] for o in chosen.outcomes)
+    mutations = list(_circuit_mutations(case.spec))
+    assert len(mutations) > 40
+    for path, mutated in mutations:
+        edited = LoadedCase(mutated, case.path)
+        for outcome in chosen.outcomes:
+            stage = stages[outcome.stage]
+            up_to_date = staleness(edited, stage, out)[0]
+            assert up_to_date == (not stage.simulates), f"{path}: {stage.name} up to date: {up_to_date}"
+    # One edit for real: every stage that simulates reruns (and the QFT design after
+    # the identification it reads).
+    path, mutated = mutations[0]
+    rerun = run_pipeline(LoadedCase(mutated, case.path))
+    assert all(o.action == "ran" for o in rerun.outcomes if stages[o.stage].simulates), path
+
+
+def _pipeline_stages():
+    from hydrosize.stages import PIPELINE
+    return PIPELINE
