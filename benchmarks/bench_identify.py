@@ -17,7 +17,7 @@ sys.path.insert(0, str(ROOT))
 import yaml  # noqa: E402
 
 from hydrosize.executors import available_cores  # noqa: E402
-from hydrosize.identify.pipeline import identify  # noqa: E402
+from hydrosize.identify import identify  # noqa: E402
 from hydrosize.simulation import simulate  # noqa: E402
 from hydrosize.specs import load_case  # noqa: E402
 

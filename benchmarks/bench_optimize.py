@@ -21,8 +21,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from hydrosize.optimize import minimize  # noqa: E402
-from hydrosize.optimize.sizing import ValveSizingProblem, size_valves  # noqa: E402
+from hydrosize.optimize import ValveSizingProblem, minimize, size_valves  # noqa: E402
 from hydrosize.specs import load_case  # noqa: E402
 
 

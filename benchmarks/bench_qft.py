@@ -18,8 +18,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from hydrosize.qft import design_qft  # noqa: E402
 from hydrosize.qft.bounds import compute_bounds  # noqa: E402
-from hydrosize.qft.design import run_qft  # noqa: E402
 from hydrosize.qft.family import family_from_list  # noqa: E402
 from hydrosize.qft.requirements import Requirement, Tracking, Weight  # noqa: E402
 from hydrosize.qft.templates import compute_template  # noqa: E402
@@ -53,7 +53,7 @@ def bounds_benchmark():
 def main():
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
           f"numpy {np.__version__}; load average {os.getloadavg()[0]:.1f}")
-    run_qft(load_case(ROOT / "configs" / "qft_table62_published.yaml").spec.qft)   # warm caches (numba, imports)
+    design_qft(load_case(ROOT / "configs" / "qft_table62_published.yaml"))   # warm caches (numba, imports)
     seconds, tracking_s = bounds_benchmark()
     print(f"bounds, 10 frequencies x 360 phases x 1000 plants (|T| <= 1.2, |S| <= 2): {seconds:.3f} s (target < 2 s)")
     print(f"bounds with the exact pairwise tracking bound, 64-plant template: {tracking_s:.3f} s")
@@ -61,10 +61,10 @@ def main():
     for name in ("qft_table61_auto", "qft_table62_auto"):
         case = load_case(ROOT / "configs" / f"{name}.yaml")
         start = time.perf_counter()
-        result = run_qft(case.spec.qft, case.base_dir)
+        result = design_qft(case)
         whole = time.perf_counter() - start
         m = result.analysis.metrics
-        print(f"| {name} | {result.auto.wall_time_s:.1f} | {result.auto.rounds} | {whole:.1f} | "
+        print(f"| {name} | {result.search.wall_time_s:.1f} | {result.search.rounds} | {whole:.1f} | "
               f"{m.hf_gain_db:.1f} | {m.crossover_rad_s:.3g} | {result.analysis.all_specs_met} |")
         print(f"   C = {result.controller.describe()}; F = {result.prefilter.describe()}; "
               f"sampling breaks: {', '.join(result.sampled.broken) or 'nothing'}")

@@ -15,7 +15,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from hydrosize.optimize.sizing import size_valves  # noqa: E402
+from hydrosize.optimize import size_valves  # noqa: E402
 from hydrosize.specs import load_case  # noqa: E402
 
 THESIS = {"pocv 2": 144.53, "pocv 4": 113.3, "pocv 10": 88.86, "cbv 4": 100.1}

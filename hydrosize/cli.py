@@ -22,8 +22,9 @@ from hydrosize import __version__
 from hydrosize.errors import UserError
 from hydrosize.stages import BY_NAME, STAGES, Stage, section_of
 
+# Markdown help: a docstring's paragraphs are reflowed, not broken where the source breaks them.
 app = typer.Typer(
-    add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+    add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, rich_markup_mode="markdown",
     help="Design pump-controlled single-rod hydraulic actuators from YAML case specs.")
 
 
@@ -177,6 +178,11 @@ def run_stage_command(stage: Stage, spec: Path, out: Optional[Path] = None, plot
         raise typer.Exit(code=1)
 
 
+PIPELINE_HELP = ("Run the chain " + " -> ".join(s.name for s in STAGES if s.in_pipeline) + " on one case into "
+                 "`runs/<case>/`, skipping every stage whose spec sections and input artefacts are unchanged; each "
+                 "stage takes the artefacts of the ones before it.")
+
+
 def _input_option(name: str) -> str:
     return "input_" + name.replace("-", "_")
 
@@ -189,7 +195,7 @@ def _stage_command(stage: Stage):
         P("spec", P.POSITIONAL_OR_KEYWORD, annotation=Path,
           default=typer.Argument(..., help=f"Case spec (YAML){section}.")),
         P("out", P.KEYWORD_ONLY, annotation=Optional[Path],
-          default=typer.Option(None, "--out", help=f"Artefact path; default runs/<case>/{stage.artefact}.")),
+          default=typer.Option(None, "--out", help=f"Artefact path; default `runs/<case>/{stage.artefact}`.")),
         P("plot", P.KEYWORD_ONLY, annotation=bool,
           default=typer.Option(False, "--plot", help="Also write the figures (PNG) beside the artefact.")),
         P("workers", P.KEYWORD_ONLY, annotation=Optional[int],
@@ -210,25 +216,27 @@ def _stage_command(stage: Stage):
         run_stage_command(stage, spec, inputs={k: v for k, v in inputs.items() if v is not None}, **options)
 
     command.__signature__ = inspect.Signature(parameters)
+    command.__doc__ = stage.help
     command.__name__ = stage.name.replace("-", "_")
     return command
 
 
 for _stage in STAGES:
-    app.command(name=_stage.name, help=_stage.help)(_stage_command(_stage))
+    app.command(name=_stage.name)(_stage_command(_stage))
 
 
-@app.command(help="Run one stage over a grid of spec values in parallel: an artefact per point, summary.csv and "
-                  "summary.h5. A failed point is recorded and the rest complete; the exit code is then 1.")
+@app.command()
 def sweep(
     spec: Path = typer.Argument(..., help="Base case spec (YAML)."),
     over: list[str] = typer.Option(..., "--over", help="section.field=v1,v2,... (repeat for a grid)."),
     stage: str = typer.Option("simulate", "--stage", help="What each point runs: " + ", ".join(BY_NAME) + "."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Folder; default runs/<spec stem>/sweep-<stage>."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Folder; default `runs/<case>/sweep-<stage>`."),
     workers: int = typer.Option(-1, "--workers", help="Local worker processes (-1: every core)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address, tcp://host:port."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress display."),
 ):
+    """Run one stage over a grid of spec values in parallel: an artefact per point, summary.csv and
+    summary.h5. A failed point is recorded and the rest complete; the exit code is then 1."""
     from hydrosize.executors import make_executor
     from hydrosize.sweep import SweepAxis, grid, run_sweep
 
@@ -269,8 +277,7 @@ def _floats(text: str, option: str) -> list:
     return values
 
 
-@app.command(name="operating-map", help="Map where the open-loop circuit oscillates over load x velocity, one map "
-                                        "per spec (the POCV switching regions of section 6.3).")
+@app.command(name="operating-map")
 def operating_map_command(
     specs: list[Path] = typer.Argument(..., help="One case spec per circuit to map (e.g. a pocv and a cbv case)."),
     loads: str = typer.Option("0,41,122,245,368", "--loads", help="Attached masses, kg."),
@@ -281,6 +288,8 @@ def operating_map_command(
     workers: int = typer.Option(-1, "--workers", help="Worker processes (-1: every core)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address, tcp://host:port."),
 ):
+    """Map where the open-loop circuit oscillates over load x velocity, one map per spec
+    (the POCV switching regions of section 6.3)."""
     from hydrosize.executors import make_executor
     from hydrosize.opmap import map_operating_points
 
@@ -309,15 +318,14 @@ def operating_map_command(
         typer.echo(line)
 
 
-@app.command(help="Run the chain " + " -> ".join(s.name for s in STAGES if s.in_pipeline) + " on one case into "
-                  "runs/<case>/, skipping every stage whose spec sections and input artefacts are unchanged; each "
-                  "stage takes the artefacts of the ones before it.")
+@app.command(help=PIPELINE_HELP)
 def pipeline(
     spec: Path = typer.Argument(..., help="Case spec (YAML) with the sections of the stages to run."),
     stages: Optional[str] = typer.Option(None, "--stages", help="Comma-separated subset, e.g. optimize,closed-loop."),
     force: bool = typer.Option(False, "--force", help="Rerun every stage, even those up to date."),
     plot: bool = typer.Option(False, "--plot", help="Write each stage's figures beside its artefact."),
 ):
+    """The chain on one case, rerun incrementally (help: PIPELINE_HELP, built from the registry)."""
     from hydrosize.pipeline import run_pipeline
 
     try:
@@ -334,8 +342,9 @@ def pipeline(
     typer.echo(f"{case.name}: {len(result.ran)} stage(s) ran, {len(result.outcomes) - len(result.ran)} up to date")
 
 
-@app.command(help="Write runs/<case>/report.md: every stage's key numbers and figures.")
+@app.command()
 def report(spec: Path = typer.Argument(..., help="Case spec (YAML) whose artefacts to report on.")):
+    """Write `runs/<case>/report.md`: every stage's key numbers and figures."""
     from hydrosize.report import write_report
 
     try:
@@ -346,8 +355,9 @@ def report(spec: Path = typer.Argument(..., help="Case spec (YAML) whose artefac
     typer.echo(f"wrote {path}")
 
 
-@app.command(help="Check a spec and print it resolved, with every default filled in.")
+@app.command()
 def validate(spec: Path = typer.Argument(..., help="Case spec (YAML).")):
+    """Check a spec and print it resolved, with every default filled in."""
     try:
         case = _load(spec)
     except UserError as error:
@@ -361,8 +371,9 @@ def validate(spec: Path = typer.Argument(..., help="Case spec (YAML).")):
     typer.echo(yaml.safe_dump(data, sort_keys=False), nl=False)
 
 
-@app.command(help="Print the JSON schema of the case spec (for editors' YAML completion).")
+@app.command()
 def schema():
+    """Print the JSON schema of the case spec (for editors' YAML completion)."""
     from hydrosize.specs import case_json_schema
 
     json.dump(case_json_schema(), sys.stdout, indent=2)

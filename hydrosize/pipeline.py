@@ -40,14 +40,18 @@ def file_sha256(path) -> str:
 
 
 def recorded(path):
-    """The ``(sections_sha256, inputs)`` an artefact recorded, or None."""
+    """The ``(sections_sha256, inputs)`` an artefact recorded, or None (no such
+    file, not stamped, incomplete, or of an artefact schema this hydrosize does not read)."""
     import h5py
+
+    from hydrosize.artefacts import ARTEFACT_SCHEMA_VERSION
     path = Path(path)
     if not path.is_file():
         return None
     try:
         with h5py.File(path, "r") as f:
-            if "pipeline_sections_sha256" not in f.attrs or f.attrs.get("incomplete", False):
+            if ("pipeline_sections_sha256" not in f.attrs or f.attrs.get("incomplete", False)
+                    or f.attrs.get("schema_version") != ARTEFACT_SCHEMA_VERSION):
                 return None
             return str(f.attrs["pipeline_sections_sha256"]), json.loads(str(f.attrs["pipeline_inputs"]))
     except OSError:

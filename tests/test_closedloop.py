@@ -1,19 +1,25 @@
 """The closed loop: filters and their discretisation against scipy, the
 controller step's saturation and anti-windup, step metrics on known
-responses, the loop on the circuit, and the CLI."""
+responses, the loop on the circuit, the sampled controller a qft.h5 stores
+and the optimised circuit an optimize.h5 gives, the result's artefact,
+figure and reports, and the CLI."""
+import dataclasses
+
 import h5py
 import numpy as np
 import pytest
+from matplotlib.figure import Figure
 from scipy import signal
 from typer.testing import CliRunner
 
-from conftest import CONFIGS
+from hydrosize.artefacts import same_contents
 from hydrosize.cli import app
-from hydrosize.lti import Zpk, discretise
+from hydrosize.closedloop import ClosedLoopResult, run_closed_loop
 from hydrosize.closedloop.kernel import controller_step, sos_step
 from hydrosize.closedloop.metrics import step_metrics
-from hydrosize.closedloop.run import run_closed_loop
-from hydrosize.specs import CaseSpec
+from hydrosize.errors import SpecError, UserError
+from hydrosize.lti import Zpk, discretise
+from hydrosize.specs import CaseSpec, LoadedCase
 
 runner = CliRunner()
 C2 = {"gain": 50528, "zeros_rad_s": [23.66, 8.6], "poles_rad_s": [1944, 44.72]}
@@ -46,7 +52,7 @@ def test_anti_windup_keeps_the_state_where_the_limit_is():
     assert results[False] > 5.0  # the integrator wound up: 300 * 0.01 * 2 s = 6 V
 
 
-def test_dead_zone_compensation_and_saturation():
+def test_dead_band_compensation_and_saturation():
     sos = np.array([[2.0, 0, 0, 1.0, 0, 0]])  # a pure gain of 2
     state, scratch = np.zeros((1, 2)), np.zeros((1, 2))
     assert controller_step(sos, state, scratch, 0.5, 2.0, 10.0, 1.82, True) == (pytest.approx(2.82), False)
@@ -133,3 +139,115 @@ def test_bad_closed_loop_sections_exit_2(tmp_path, section, message):
     assert not (tmp_path / "o.h5").exists()
 
 
+# A small sampled QFT design: a given PI on two first-order plants, sampled
+# at 1 kHz by Tustin prewarped at 1000 rad/s, unlike the closed-loop section's plain Tustin.
+QFT = {"family": {"kind": "list", "plants": [{"num": [0.043], "den": [0.032, 1]}, {"num": [0.03], "den": [0.03, 1]}]},
+       "controller": {"mode": "given", **PI}, "prefilter": {"mode": "given", "gain": 1.0},
+       "analysis": {"points": 100}, "discretise": {"sample_time_s": 0.001, "prewarp_frequency_rad_s": 1000.0}}
+
+
+@pytest.fixture(scope="module")
+def qft_h5(tmp_path_factory):
+    from hydrosize.qft import design_qft
+    spec = CaseSpec.model_validate({"circuit": {"configuration": 2}, "qft": QFT})
+    return design_qft(spec).write(tmp_path_factory.mktemp("qft") / "qft.h5")
+
+
+def _loop_case(**section):
+    return CaseSpec.model_validate({"circuit": {"configuration": 2}, "closed_loop": {
+        "loads_kg": [0], "references_m_s": [0.03], "duration_s": 0.4, "workers": 1, **section}})
+
+
+@pytest.fixture(scope="module")
+def short_loop():
+    """Two loads (not in alphabetical order), one step, run on a bare CaseSpec."""
+    return run_closed_loop(_case(loads_kg=[41, 245], references_m_s=[0.03], duration_s=0.5))
+
+
+def test_the_run_carries_its_spec_from_a_bare_spec_and_from_a_loaded_case(short_loop, tmp_path):
+    assert short_loop.spec.closed_loop.loads_kg == [41, 245]
+    case = LoadedCase(_loop_case(controller=PI), tmp_path / "case.yaml")
+    calls = []
+    result = run_closed_loop(case, progress=lambda done, total, detail: calls.append((done, total, detail)))
+    assert result.spec == case.spec and result.sampled.source == "spec"
+    assert calls[0][0] == 0 and calls[-1] == (1, 1, "0kg_+0.03m_s")
+
+
+def test_the_artefact_reads_back_into_the_same_result_and_writes_the_same_file(short_loop, tmp_path):
+    # One run marked diverged: its metrics are absent and the table holds NaN there.
+    diverged = dataclasses.replace(short_loop.runs[1], status="diverged", metrics={}, message="diverged at t = 0.3 s")
+    result = dataclasses.replace(short_loop, runs=[short_loop.runs[0], diverged])
+    first = result.write(tmp_path / "a" / "closed_loop.h5")
+    back = ClosedLoopResult.read(first)
+    assert type(back) is ClosedLoopResult
+    assert same_contents(first, back.write(tmp_path / "b" / "closed_loop.h5")) == []
+    assert [r.name for r in back.runs] == [r.name for r in result.runs]  # run order, not alphabetical
+    metrics = result.runs[0].metrics
+    assert back.runs[0].metrics.keys() == metrics.keys() and back.runs[1].metrics == {}
+    assert all(np.array_equal(back.runs[0].metrics[k], v, equal_nan=True) for k, v in metrics.items())
+    assert np.array_equal(back.sampled.controller_discrete.sos, result.sampled.controller_discrete.sos)
+    assert back.sampled.controller == result.sampled.controller and back.spec == result.spec
+    assert back.summary() == result.summary() and back.report_lines() == result.report_lines()
+    assert back.failures() == result.failures() == ["245kg_+0.03m_s: diverged at t = 0.3 s", "1 of 2 runs diverged"]
+    assert back.metrics()["diverged"] == 1.0 and back.metrics()["runs"] == 2.0
+    for name in back.figure_names():
+        assert isinstance(back.plot(name), Figure)
+    assert [p.name for p in back.save_figures(first)] == ["closed_loop.png"]
+
+
+def test_summary_and_report_have_a_row_per_run(short_loop):
+    lines = short_loop.summary()
+    settled = sum(1 for r in short_loop.runs if np.isfinite(r.metrics["settling_time_s"]))
+    assert lines[0] == f"{settled} of 2 runs settled" and len(lines) == 2 + 2
+    assert lines[1].split()[:3] == ["load", "ref", "m/s"]
+    assert short_loop.failures() == []
+    report = short_loop.report_lines()
+    assert report[0].startswith("| run | status | rise_time_s") and len(report) == 2 + 2
+    assert report[3].startswith("| 245kg_+0.03m_s | ok | ")
+    assert set(short_loop.metrics()) == {"runs", "diverged", "worst_settling_time_s", "worst_overshoot_pct",
+                                         "worst_steady_state_error_m_s", "all_inside_envelope"}
+
+
+def test_a_case_without_a_closed_loop_section_is_a_spec_error():
+    with pytest.raises(SpecError, match="no closed_loop section; closed-loop needs one"):
+        run_closed_loop(CaseSpec.model_validate({"circuit": {"configuration": 2}}))
+
+
+def test_the_loop_runs_the_sampled_controller_the_qft_h5_stores(qft_h5, tmp_path):
+    result = run_closed_loop(_loop_case(), inputs={"qft-design": qft_h5})
+    path = result.write(tmp_path / "closed_loop.h5")
+    with h5py.File(path) as loop, h5py.File(qft_h5) as design:
+        for name in ("controller", "prefilter"):
+            assert np.array_equal(loop[f"{name}/sos"][()], design[f"{name}/discrete/sos"][()]), name
+        assert loop.attrs["controller_source"] == str(qft_h5)
+        stored = loop["controller/sos"][()]
+    # Not the section's own sampling of the same C(s): the design's.
+    assert not np.allclose(stored, discretise(Zpk.from_form(**PI), 1e-3).sos)
+    assert result.runs[0].status == "ok"
+
+
+def test_a_qft_h5_sampled_at_another_rate_is_refused_naming_both(qft_h5):
+    with pytest.raises(UserError, match=r"sample_rate_hz: 500 Hz, but .*qft.h5 holds a controller designed and "
+                                        r"analysed at 1000 Hz"):
+        run_closed_loop(_loop_case(sample_rate_hz=500), inputs={"qft-design": qft_h5})
+
+
+@pytest.mark.parametrize("section", [{"controller": PI}, {"qft_artefact": "other/qft.h5"}])
+def test_a_controller_in_the_section_and_a_qft_input_is_refused(qft_h5, section):
+    with pytest.raises(UserError, match="both give the loop's C and F; give one or the other"):
+        run_closed_loop(_loop_case(**section), inputs={"qft-design": qft_h5})
+
+
+def test_the_runs_use_the_optimised_circuit_of_an_optimize_h5(tmp_path):
+    from hydrosize.optimize import size_valves
+    # The baseline pilot ratio, 3, is outside the range: the optimised circuit differs from it.
+    sizing = CaseSpec.model_validate({
+        "circuit": {"configuration": 1}, "signal": {"kind": "step", "amplitude_v": 2.0, "start_s": 0.05,
+                                                    "duration_s": 0.3},
+        "optimize": {"parameters": {"pocv_a.pilot_ratio": [4, 6]}, "max_evals": 4, "workers": 1}})
+    sized = size_valves(sizing)
+    optimize_h5 = sized.write(tmp_path / "optimize.h5")
+    case = sizing.model_copy(update={"closed_loop": _loop_case(controller=PI).closed_loop})
+    result = run_closed_loop(case, inputs={"optimize": optimize_h5})
+    assert result.spec.circuit == sized.optimised_spec.circuit != sizing.circuit
+    assert result.spec.closed_loop == case.closed_loop

@@ -5,7 +5,7 @@ settles faster than extension; configuration 1 degrades while extending
 under load (the POCV switching regions)."""
 import pytest
 
-from hydrosize.closedloop.run import run_closed_loop
+from hydrosize.closedloop import run_closed_loop
 from hydrosize.pipeline import run_pipeline
 from hydrosize.specs import LoadedCase, parse_yaml_text, CaseSpec
 
@@ -43,7 +43,7 @@ def _closed_loop(configuration, tmp_path):
     case = LoadedCase(spec, tmp_path / f"thesis_{configuration}.yaml")
     result = run_pipeline(case, ["identify", "qft-design"])
     assert result.ran == ["identify", "qft-design"]
-    loop = run_closed_loop(case, workers=2, qft_path=tmp_path / "qft.h5")
+    loop = run_closed_loop(case, workers=2, inputs={"qft-design": tmp_path / "qft.h5"})
     return {(run.load_kg, run.reference_step_m_s): run.metrics for run in loop.runs if run.status == "ok"}
 
 

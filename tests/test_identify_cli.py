@@ -7,10 +7,9 @@ import yaml
 from scipy import signal as sps
 from typer.testing import CliRunner
 
-from hydrosize.artefacts import read_family
 from hydrosize.cli import app
 from hydrosize.identify.experiments import ExperimentRecord, write_record_csv
-from hydrosize.identify.pipeline import identify_records
+from hydrosize.identify import identify_records, read_family
 from hydrosize.sim.signals import chirp
 from hydrosize.specs import CaseSpec, IdentifyChirp
 
@@ -62,7 +61,8 @@ def test_csv_gives_the_same_family_as_in_memory(rig):
     folder, recs, spec, _ = rig
     settings = CaseSpec.model_validate(yaml.safe_load(spec.read_text())).identify
     in_memory = identify_records(recs, settings).family
-    plants, names = read_family(folder / "out" / "identify.h5")
+    family = read_family(folder / "out" / "identify.h5")
+    plants, names = family.transfer_functions(), family.case_names
     assert names == in_memory.case_names == list(PLANTS)
     for plant, num, den in zip(plants, in_memory.num, in_memory.den):
         np.testing.assert_allclose(np.squeeze(plant.num[0][0]), num, rtol=1e-5)
@@ -107,7 +107,7 @@ def test_hdf5_records_are_read_too(tmp_path):
     spec.write_text(text)
     code, out = invoke("identify", spec, "--quiet", "--out", tmp_path / "h.h5")
     assert code == 0, out
-    plants, names = read_family(tmp_path / "h.h5")
+    plants = read_family(tmp_path / "h.h5").transfer_functions()
     np.testing.assert_allclose(np.squeeze(plants[0].num[0][0]), PLANTS["rig_a"][0], rtol=0.05)
 
 

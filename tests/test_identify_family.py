@@ -6,7 +6,7 @@ from hydrosize.identify.experiments import ExperimentRecord
 from hydrosize.identify.family import build_family
 from hydrosize.lti import coefficient_labels
 from hydrosize.identify.fit import TransferFunctionFit
-from hydrosize.identify.pipeline import identify_record
+from hydrosize.identify import identify_record
 from hydrosize.specs import IdentifySpec
 
 

@@ -8,8 +8,8 @@ import pytest
 from typer.testing import CliRunner
 
 from conftest import CONFIGS
-from hydrosize.artefacts import read_family
 from hydrosize.cli import app
+from hydrosize.identify import read_family
 from hydrosize.identify.experiments import plan
 from hydrosize.specs import load_case
 
@@ -55,7 +55,8 @@ def test_reduced_grid_end_to_end_on_the_model(tmp_path, name, plot):
             # The DC gain is near the pump's flow gain over the piston area (0.033 m/s/V).
             num, den = g["num"][()], g["den"][()]
             assert 0.02 < abs(np.polyval(num, 1j) / np.polyval(den, 1j)) < 0.06
-    plants, names = read_family(out)
+    family = read_family(out)
+    plants, names = family.transfer_functions(), family.case_names
     assert len(plants) == len(names) >= 1
     if plot:
         pngs = sorted(p.name for p in tmp_path.glob("*.png"))

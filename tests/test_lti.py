@@ -1,7 +1,6 @@
 """The LTI floor: the thesis's two transfer-function forms, factoring
 polynomials, conversions to python-control, and the one discretiser against
 scipy and the continuous response."""
-import control
 import numpy as np
 import pytest
 from scipy import signal

@@ -1,13 +1,17 @@
 """The operating map: steady points hold their reference, oscillating
-points are the ones whose simulations oscillate, and the CLI writes it."""
+points are the ones whose simulations oscillate, the maps' artefact reads
+back and draws, and the CLI writes it."""
 import h5py
 import numpy as np
 import pytest
+from matplotlib.figure import Figure
 from typer.testing import CliRunner
 
 from conftest import CONFIGS
+from hydrosize.artefacts import same_contents
 from hydrosize.cli import app
-from hydrosize.opmap import operating_map, point_spec
+from hydrosize.errors import UserError
+from hydrosize.opmap import OperatingMaps, map_operating_points, operating_map, point_spec
 from hydrosize.simulation import simulate
 from hydrosize.specs import load_case
 
@@ -63,3 +67,40 @@ def test_operating_map_bad_options_exit_2(tmp_path, args, message):
     result = runner.invoke(app, ["operating-map", str(CONFIGS / "pocv_high_load.yaml"), *args, "--out", str(out)])
     assert result.exit_code == 2 and message in result.output, result.output
     assert not out.exists()
+
+
+@pytest.fixture(scope="module")
+def two_maps():
+    # The second circuit's name sorts first: the artefact keeps the given order.
+    pocv = load_case(CONFIGS / "pocv_high_load.yaml")
+    return map_operating_points([pocv, pocv.spec.model_copy(update={"name": "a_copy"})], [0.0], [-0.03, 0.03],
+                                settle_s=0.3, hold_s=0.5)
+
+
+def test_maps_carry_their_specs_and_summarise_where_they_oscillate(two_maps):
+    assert [m.name for m in two_maps.maps] == ["pocv_high_load", "a_copy"]
+    assert two_maps.maps[1].spec.name == "a_copy" and two_maps.maps[0].spec.circuit.configuration == 1
+    assert two_maps.summary()[0].startswith("pocv_high_load (configuration 1): oscillates at ")
+    assert len(two_maps.summary()) == 2
+
+
+def test_the_maps_artefact_reads_back_and_writes_the_same_file(two_maps, tmp_path):
+    first = two_maps.write(tmp_path / "a" / "operating_map.h5")
+    back = OperatingMaps.read(first)
+    assert type(back) is OperatingMaps
+    assert same_contents(first, back.write(tmp_path / "b" / "operating_map.h5")) == []
+    assert [m.name for m in back.maps] == ["pocv_high_load", "a_copy"]
+    assert [m.spec for m in back.maps] == [m.spec for m in two_maps.maps]
+    assert np.array_equal(back.maps[0].oscillation_m_s, two_maps.maps[0].oscillation_m_s, equal_nan=True)
+    assert back.summary() == two_maps.summary()
+    with h5py.File(first) as f:
+        assert f.attrs["spec_yaml"].count("---\n") == 1  # one YAML document per circuit
+    for name in back.figure_names():
+        assert isinstance(back.plot(name), Figure)
+    assert [p.name for p in back.save_figures(first)] == ["operating_map.png"]
+
+
+def test_two_circuits_of_one_name_are_refused():
+    case = load_case(CONFIGS / "pocv_high_load.yaml")
+    with pytest.raises(UserError, match="two circuits are called 'pocv_high_load'"):
+        map_operating_points([case, case], [0.0], [0.03])

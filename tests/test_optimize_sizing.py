@@ -1,6 +1,6 @@
-"""Valve sizing on the nonlinear model: the thesis's trends, the artefact,
-the optimised spec, bad optimize sections, and interrupt/resume from the CLI."""
-import os
+"""Valve sizing on the nonlinear model: the thesis's trends, the result's
+shape (spec, round trip, figures, hand-on of the circuit), the artefact, the
+optimised spec, bad optimize sections, and interrupt/resume from the CLI."""
 import signal
 import subprocess
 import sys
@@ -9,13 +9,17 @@ import time
 import h5py
 import numpy as np
 import pytest
+from matplotlib.figure import Figure
 from typer.testing import CliRunner
 
 from conftest import CONFIGS, ROOT
+from hydrosize.artefacts import same_contents
 from hydrosize.cli import app
-from hydrosize.optimize.sizing import ValveSizingProblem, size_valves
-from hydrosize.simulation import simulate
-from hydrosize.specs import load_case
+from hydrosize.errors import SpecError, UserError
+from hydrosize.optimize import (ValveSizingProblem, ValveSizingResult, resumable_run, size_valves,
+                                with_optimised_circuit)
+from hydrosize.optimize.evaluator import request_stop
+from hydrosize.specs import CaseSpec, LoadedCase, load_case
 
 runner = CliRunner()
 
@@ -86,6 +90,136 @@ optimize:
   pso: {{swarm_size: 12, max_iter: {iterations}, patience: 1000}}
   mnm: {{max_restarts: 3}}
 """
+
+
+# The smallest search that still has a local run and moves off the baseline.
+SHORT_BUDGET = 6
+
+
+@pytest.fixture(scope="module")
+def short_case(tmp_path_factory):
+    path = tmp_path_factory.mktemp("short") / "short.yaml"
+    path.write_text(SHORT.format(method="mnm", iterations=10))
+    case = load_case(path)
+    case.spec.optimize.max_evals = SHORT_BUDGET
+    return case
+
+
+@pytest.fixture(scope="module")
+def short_run(short_case):
+    calls = []
+    sized = size_valves(short_case, progress=lambda *args: calls.append(args))
+    return sized, calls
+
+
+def test_size_valves_runs_a_loaded_case_or_a_bare_spec_and_the_result_carries_its_spec(short_case, short_run):
+    sized, calls = short_run
+    assert isinstance(sized, ValveSizingResult) and sized.spec == short_case.spec
+    assert sized.optimised_spec.name == "short_optimised" and not sized.incomplete
+    bare = size_valves(short_case.spec.model_copy(update={"name": None}))
+    assert bare.spec.name is None and bare.optimised_spec.name == "case_optimised"
+    assert np.array_equal(bare.result.history_f, sized.result.history_f)
+    # One progress arity: (done, total, detail); the first call, done == 0, announces the search.
+    assert calls[0] == (0, SHORT_BUDGET, f"optimizing 2 parameters of short by mnm from a baseline RMS jerk "
+                                         f"of {sized.baseline_objective:.5g} m/s^3")
+    assert all(total == SHORT_BUDGET and detail.startswith("best ") and "stage 1" in detail
+               for _, total, detail in calls[1:])
+    assert [done for done, _, _ in calls[1:]] == sorted({done for done, _, _ in calls[1:]})
+    assert calls[-1][0] == sized.result.nfev == SHORT_BUDGET
+
+
+def test_the_result_reads_back_as_the_same_artefact_and_writes_optimised_yaml_first(tmp_path, short_run):
+    sized, _ = short_run
+    first = sized.write(tmp_path / "a" / "optimize.h5")
+    back = ValveSizingResult.read(first)
+    assert type(back) is ValveSizingResult
+    second = back.write(tmp_path / "b" / "optimize.h5")
+    assert same_contents(first, second) == []
+    assert back.spec == sized.spec and back.optimised_spec == sized.optimised_spec
+    assert back.summary() == sized.summary() and back.metrics() == sized.metrics()
+    assert back.report_lines() == sized.report_lines()
+    assert np.array_equal(back.optimised_simulation.jerk, sized.optimised_simulation.jerk)
+    assert back.optimised_simulation.spec == sized.optimised_simulation.spec
+    for folder in ("a", "b"):
+        written = (tmp_path / folder / "optimised.yaml").read_text()
+        assert written.startswith(f"# Optimised by hydrosize optimize (mnm, {SHORT_BUDGET} evaluations)\n")
+        assert load_case(tmp_path / folder / "optimised.yaml").spec == sized.optimised_spec
+
+
+def test_the_result_summarises_reports_and_plots_itself(tmp_path, short_run):
+    sized, _ = short_run
+    r = sized.result
+    assert sized.summary()[0] == (f"mnm: RMS jerk {sized.baseline_objective:.5g} -> {r.fun:.5g} m/s^3 "
+                                  f"(ratio {sized.improvement_ratio:.3f}) after {SHORT_BUDGET} evaluations "
+                                  f"in {r.wall_time_s:.1f} s; {r.message}")
+    assert sized.summary()[1:] == [f"  {name} = {value:.6g}" for name, value in sized.best_parameters.items()]
+    assert sized.failures() == []
+    assert sized.metrics() == {"baseline_rms_jerk_m_s3": sized.baseline_objective, "best_rms_jerk_m_s3": r.fun,
+                               "ratio": sized.improvement_ratio, "nfev": SHORT_BUDGET}
+    lines = sized.report_lines()
+    assert lines[0].startswith("- mnm: RMS jerk ") and "(**incomplete**)" not in lines[0]
+    assert lines[2:4] == ["| parameter | baseline | optimised |", "|---|---|---|"]
+    assert lines[4] == f"| `pocv_a.pilot_ratio` | 3 | {r.x[0]:.4g} |"
+    assert sized.figure_names() == ["history", "before_after"]
+    for name in sized.figure_names():
+        assert isinstance(sized.plot(name), Figure)
+    saved = sized.save_figures(tmp_path / "optimize.h5")
+    assert [p.name for p in saved] == ["optimize_history.png", "optimize_before_after.png"]
+
+
+def test_a_missing_optimize_section_is_a_spec_error_naming_it(tmp_path):
+    spec = CaseSpec.model_validate({"circuit": {"configuration": 1}})
+    with pytest.raises(SpecError, match="no optimize section; optimize needs one"):
+        size_valves(spec)
+    with pytest.raises(SpecError, match=r"plain\.yaml: no optimize section"):
+        size_valves(LoadedCase(spec, tmp_path / "plain.yaml"))
+
+
+def test_an_interrupted_run_writes_no_optimised_yaml_reads_back_and_resumes_to_the_same_end(
+        tmp_path, short_case, short_run):
+    def stop_at_once(done, total, detail):
+        if done == 0:
+            request_stop()
+
+    cut = size_valves(short_case, progress=stop_at_once)
+    assert cut.incomplete and cut.result.nfev == 0
+    assert "rerun with --resume" in cut.failures()[0]
+    path = cut.write(tmp_path / "cut" / "optimize.h5")
+    assert not (tmp_path / "cut" / "optimised.yaml").exists()
+    back = ValveSizingResult.read(path)
+    assert same_contents(path, back.write(tmp_path / "again" / "optimize.h5")) == []
+    assert "(**incomplete**)" in back.report_lines()[0]
+    for name in back.figure_names():
+        assert isinstance(back.plot(name), Figure)
+    with pytest.raises(UserError, match="interrupted; finish it first"):
+        with_optimised_circuit(short_case, path)
+    # Only optimize.workers may differ from the stored spec.
+    more_workers = short_case.spec.model_copy(deep=True)
+    more_workers.optimize.workers = 2
+    previous = resumable_run(path, more_workers)
+    assert previous.incomplete
+    other_budget = short_case.spec.model_copy(deep=True)
+    other_budget.optimize.max_evals = SHORT_BUDGET + 1
+    with pytest.raises(UserError, match="different spec"):
+        resumable_run(path, other_budget)
+    resumed = size_valves(short_case, resume=previous)
+    whole, _ = short_run
+    assert np.array_equal(resumed.result.history_f, whole.result.history_f)
+    assert np.array_equal(resumed.result.x, whole.result.x)
+    with pytest.raises(UserError, match="complete; nothing to resume"):
+        resumable_run(whole.write(tmp_path / "whole" / "optimize.h5"), short_case.spec)
+
+
+def test_with_optimised_circuit_hands_the_circuit_on_and_keeps_the_rest_of_the_case(tmp_path, short_case,
+                                                                                     short_run):
+    sized, _ = short_run
+    path = sized.write(tmp_path / "optimize.h5")
+    optimised = with_optimised_circuit(short_case, path)
+    assert isinstance(optimised, LoadedCase) and optimised.path == short_case.path
+    assert optimised.spec.circuit == sized.optimised_spec.circuit != short_case.spec.circuit
+    assert optimised.spec.model_copy(update={"circuit": short_case.spec.circuit}) == short_case.spec
+    with pytest.raises(UserError, match="artefact not found"):
+        with_optimised_circuit(short_case, tmp_path / "missing.h5")
 
 
 def test_optimize_writes_the_artefact_and_an_optimised_spec_that_simulate_accepts(tmp_path):

@@ -9,7 +9,7 @@ from typer.testing import CliRunner
 
 from conftest import CONFIGS
 from hydrosize.cli import app
-from hydrosize.qft.artefact import read_qft
+from hydrosize.qft import QftResult
 
 runner = CliRunner()
 
@@ -75,6 +75,16 @@ def test_shipped_configs_write_a_self_describing_artefact(runs, name):
         assert spec.to_yaml() == f.attrs["spec_yaml"]
 
 
+@pytest.mark.parametrize("name", ["qft_table61_published", "qft_table62_auto"])
+def test_a_written_design_reads_back_and_writes_the_same_artefact(runs, name, tmp_path):
+    from hydrosize.artefacts import same_contents
+    code, text, path = runs[name]
+    assert code == 0, text
+    back = QftResult.read(path)
+    assert same_contents(path, back.write(tmp_path / "again.h5")) == []
+    assert back.summary()[0] in text
+
+
 def test_plot_writes_the_thesis_figures(runs):
     code, text, path = runs["qft_table61_published"]
     assert code == 0, text
@@ -116,17 +126,17 @@ def independent_check(config, controller, prefilter, levels=4):
 def test_automatic_designs_meet_every_spec_at_a_fraction_of_the_published_gain(runs, family):
     code, text, path = runs[f"qft_table{family}_auto"]
     assert code == 0, text
-    auto = read_qft(path)
-    published = read_qft(runs[f"qft_table{family}_published"][2])
-    assert auto.all_specs_met, auto.table
+    auto = QftResult.read(path)
+    published = QftResult.read(runs[f"qft_table{family}_published"][2])
+    assert auto.analysis.all_specs_met, auto.analysis.table()
     for spec in ("closed_loop_stability", "robust_stability", "tracking"):
-        assert auto.table[spec]["met"], spec
+        assert auto.analysis.row(spec).met, spec
     peak, track, pole = independent_check(CONFIGS / f"qft_table{family}_auto.yaml", auto.controller, auto.prefilter)
     assert peak <= 1.6 and track >= 0 and pole < 0, (peak, track, pole)
     # The cost of feedback: at least 20 dB below C1 and 30 dB below C2.
     needed = 20.0 if family == "61" else 30.0
     assert published.controller.hf_gain_db - auto.controller.hf_gain_db >= needed
-    assert auto.metrics["crossover_rad_s"] < published.metrics["crossover_rad_s"]
+    assert auto.analysis.metrics.crossover_rad_s < published.analysis.metrics.crossover_rad_s
 
 
 def test_printed_thesis_tracking_spec_is_rejected_naming_the_frequency(tmp_path):

@@ -1,46 +1,61 @@
-"""The QFT library from a notebook: families from an identify.h5 (written
-here), from data and from lists; controllers in the thesis's forms with
-complex pairs; C and F as control.TransferFunction; discretisation."""
+"""The QFT library from a notebook: the stage on a bare spec and on a loaded
+case, families from an identify.h5 (written here), from data and from lists;
+controllers in the thesis's forms with complex pairs; C and F as
+control.TransferFunction; discretisation; the result written, read back
+(the same artefact) and plotted."""
 import control
 import h5py
 import numpy as np
 import pytest
 import yaml
+from matplotlib.figure import Figure
 
 from conftest import CONFIGS
-from hydrosize.artefacts import provenance
-from hydrosize.errors import UserError
-from hydrosize.qft.artefact import read_identified_family
-from hydrosize.qft.design import run_qft
-from hydrosize.lti import discretise
+from hydrosize.artefacts import provenance, same_contents
+from hydrosize.errors import SpecError, UserError
+from hydrosize.lti import Zpk, discretise
+from hydrosize.qft import QftResult, design_qft
+from hydrosize.qft.design import build_families
 from hydrosize.qft.discretise import analyse_sampled
 from hydrosize.qft.family import family_from_frd, family_from_list
 from hydrosize.qft.requirements import Requirement, Weight
+from hydrosize.specs import CaseSpec, LoadedCase
 from hydrosize.specs.qft import QftSpec
-from hydrosize.lti import Zpk
 
 PLANTS = [([0.2, 0.5], [1.0, 5.0, 10.0]), ([0.3, 1.0], [1.0, 8.0, 30.0]), ([0.15, 0.05], [1.0, 4.0, 1.0])]
+GIVEN = {"mode": "given", "gain": 20.0, "zeros_rad_s": [2.0], "poles_rad_s": [200.0], "integrators": 1}
+
+
+def case_spec(qft: dict) -> CaseSpec:
+    """A QFT case: the circuit's defaults and the given ``qft`` section."""
+    return CaseSpec.model_validate({"circuit": {"configuration": 1}, "qft": qft})
 
 
 def write_identify(path, flagged=()):
+    """An identification artefact's family/ group as ``hydrosize identify`` writes it."""
+    names = [f"case_{i:02d}" for i in range(len(PLANTS))]
     with h5py.File(path, "w") as f:
         f.attrs.update(provenance("identification", "circuit: {configuration: 1}\n"))
         family = f.create_group("family")
         family.attrs["nominal"] = "case_01"
-        for i, (num, den) in enumerate(PLANTS):
-            g = family.create_group(f"case_{i:02d}")
-            g.create_dataset("num", data=num).attrs["units"] = "m/s/V"
-            g.create_dataset("den", data=den).attrs["units"] = "-"
-            g.attrs["flagged"] = i in flagged
+        family.create_dataset("case_names", data=np.array(names, dtype=h5py.string_dtype()))
+        family.create_dataset("num", data=[n for n, _ in PLANTS]).attrs["units"] = "m/s/V * s^k"
+        family.create_dataset("den", data=[d for _, d in PLANTS]).attrs["units"] = "s^k"
+        family.create_dataset("flagged_cases", data=np.array([names[i] for i in flagged], dtype=h5py.string_dtype()))
+        family.create_dataset("excluded_cases", data=np.array([], dtype=h5py.string_dtype()))
+        for i in flagged:
+            f.create_dataset(f"cases/{names[i]}/flags", data=np.array(["coherence"], dtype=h5py.string_dtype()))
     return path
 
 
 def test_family_from_identify_h5_reads_every_unflagged_case(tmp_path):
-    family = read_identified_family(write_identify(tmp_path / "identify.h5", flagged=(2,)))
-    assert family.size == 2 and family.nominal_index == 1
-    w = np.array([0.5, 3.0])
-    expected = np.array([np.polyval(n, 1j * w) / np.polyval(d, 1j * w) for n, d in PLANTS[:2]])
-    assert np.allclose(family.response(w), expected)
+    write_identify(tmp_path / "identify.h5", flagged=(2,))
+    design, analysis = build_families(QftSpec.model_validate({"family_from": "identify.h5"}), tmp_path)
+    for family in (design, analysis):
+        assert family.size == 2 and family.nominal_index == 1
+        w = np.array([0.5, 3.0])
+        expected = np.array([np.polyval(n, 1j * w) / np.polyval(d, 1j * w) for n, d in PLANTS[:2]])
+        assert np.allclose(family.response(w), expected)
 
 
 def test_family_from_wrong_artefact_kind_is_a_user_error(tmp_path):
@@ -48,21 +63,52 @@ def test_family_from_wrong_artefact_kind_is_a_user_error(tmp_path):
     with h5py.File(path, "w") as f:
         f.attrs.update(provenance("simulation", ""))
     with pytest.raises(UserError, match="expected a 'identification' artefact"):
-        read_identified_family(path)
+        build_families(QftSpec.model_validate({"family_from": "sim.h5"}), tmp_path)
+
+
+def identify_qft(**changes):
+    return {"family_from": "identify.h5", "controller": GIVEN, "prefilter": {"mode": "given", "gain": 1.0},
+            "analysis": {"points": 200}, **changes}
+
+
+def closed_loop_stable(plants):
+    poles = [np.roots(np.polyadd(np.polymul([1 / 200, 1, 0], d), np.polymul([10.0, 20.0], n))).real.max()
+             for n, d in plants]
+    return all(p < 0 for p in poles)
 
 
 def test_qft_design_from_identify_h5_via_family_from(tmp_path):
     write_identify(tmp_path / "identify.h5")
-    qft = QftSpec.model_validate({
-        "family_from": "identify.h5",
-        "controller": {"mode": "given", "gain": 20.0, "zeros_rad_s": [2.0], "poles_rad_s": [200.0], "integrators": 1},
-        "prefilter": {"mode": "given", "gain": 1.0},
-        "analysis": {"points": 200}})
-    result = run_qft(qft, tmp_path)
+    result = design_qft(LoadedCase(case_spec(identify_qft()), tmp_path / "case.yaml"))
     assert result.analysis.plants == 3
-    poles = [np.roots(np.polyadd(np.polymul([1 / 200, 1, 0], d), np.polymul([10.0, 20.0], n))).real.max()
-             for n, d in PLANTS]
-    assert result.analysis.row("closed_loop_stability").met == all(p < 0 for p in poles)
+    assert result.analysis.row("closed_loop_stability").met == closed_loop_stable(PLANTS)
+
+
+def test_identify_input_replaces_the_inline_family(tmp_path):
+    # The pipeline hands the stage its own identify.h5: that family, not the section's.
+    path = write_identify(tmp_path / "elsewhere.h5", flagged=(0,))
+    qft = identify_qft(family={"kind": "list", "plants": [{"num": [1.0], "den": [1.0, 1.0]}]})
+    qft.pop("family_from")
+    result = design_qft(case_spec(qft), inputs={"identify": path})
+    assert result.analysis.plants == 2
+    assert result.analysis_family.case_names == ["case_01", "case_02"]
+    assert result.analysis.row("closed_loop_stability").met == closed_loop_stable(PLANTS[1:])
+    assert result.spec.qft.family is not None          # the spec as given; the artefact records the input
+
+
+def test_the_stage_runs_on_a_bare_spec_and_on_a_loaded_case(tmp_path):
+    spec = case_spec(frd_spec(GIVEN))
+    calls = []
+    bare = design_qft(spec, progress=lambda done, total, detail: calls.append((done, total)))
+    loaded = design_qft(LoadedCase(spec, tmp_path / "case.yaml"))
+    assert bare.spec == spec and loaded.spec == spec
+    assert calls == [(0, 4), (1, 4), (2, 4), (3, 4), (4, 4)]     # announced, then each step
+    assert bare.analysis.row("robust_stability").worst_margin == loaded.analysis.row("robust_stability").worst_margin
+
+
+def test_a_spec_without_a_qft_section_is_a_spec_error_naming_it():
+    with pytest.raises(SpecError, match="no qft section; qft-design needs one"):
+        design_qft(CaseSpec.model_validate({"circuit": {"configuration": 1}}))
 
 
 def test_frequency_response_data_family_interpolates_and_skips_poles():
@@ -94,11 +140,20 @@ def test_controller_forms_and_complex_pairs():
     assert np.allclose(roots.response(w), direct)
 
 
-def test_library_result_exposes_c_and_f_as_transfer_functions():
+def small_published(discretise=None):
+    """Table 6.2's family with C2/F2, a sparse analysis set; sampled as asked."""
     data = yaml.safe_load((CONFIGS / "qft_table62_published.yaml").read_text())["qft"]
-    data.pop("discretise")
     data["family"].update(analysis_edge_points=1, analysis_grid_points=1)
-    result = run_qft(QftSpec.model_validate(data))
+    data["analysis"] = {"points": 200, "step_points": 101}
+    if discretise is None:
+        data.pop("discretise")
+    else:
+        data["discretise"] = discretise
+    return data
+
+
+def test_library_result_exposes_c_and_f_as_transfer_functions():
+    result = design_qft(case_spec(small_published()))
     assert isinstance(result.controller_tf, control.TransferFunction)
     assert isinstance(result.prefilter_tf, control.TransferFunction)
     w = np.array([1.0, 10.0])
@@ -144,11 +199,10 @@ def frd_spec(controller):
 
 
 def test_frd_family_through_the_spec_matches_the_rational_family():
-    given = {"mode": "given", "gain": 20.0, "zeros_rad_s": [2.0], "poles_rad_s": [200.0], "integrators": 1}
-    from_data = run_qft(QftSpec.model_validate(frd_spec(given)))
-    rational = run_qft(QftSpec.model_validate({
+    from_data = design_qft(case_spec(frd_spec(GIVEN)))
+    rational = design_qft(case_spec({
         "family": {"kind": "list", "plants": [{"num": n, "den": d} for n, d in PLANTS]},
-        "specs": {"robust_stability": {"max": 1.6}}, "controller": given,
+        "specs": {"robust_stability": {"max": 1.6}}, "controller": GIVEN,
         "prefilter": {"mode": "given", "gain": 1.0},
         "analysis": {"points": 200, "frequency_min_rad_s": 0.01, "frequency_max_rad_s": 1e4}}))
     a, b = from_data.analysis.row("robust_stability"), rational.analysis.row("robust_stability")
@@ -158,4 +212,52 @@ def test_frd_family_through_the_spec_matches_the_rational_family():
 
 def test_frd_family_refuses_the_pole_based_search():
     with pytest.raises(UserError, match="frd family needs a given controller"):
-        run_qft(QftSpec.model_validate(frd_spec({"mode": "auto"})))
+        design_qft(case_spec(frd_spec({"mode": "auto"})))
+
+
+def small_search():
+    """Table 6.2's family with a short automatic search and an automatic prefilter, sampled by ZOH."""
+    data = small_published({"sample_time_s": 0.002, "method": "zoh"})
+    data["family"].update(edge_points=0, grid_points=1)
+    data["controller"] = {"mode": "auto", "integrators": 1, "real_zeros": 1, "real_poles": 1, "generations": 10,
+                          "restarts": 1, "max_rounds": 2}
+    data["prefilter"] = {"mode": "auto"}
+    return data
+
+
+@pytest.fixture(scope="module", params=["given_tustin", "search_zoh", "frd", "identified"])
+def designed(request, tmp_path_factory):
+    folder = tmp_path_factory.mktemp(request.param)
+    if request.param == "identified":
+        return design_qft(case_spec(small_published()), inputs={"identify": write_identify(folder / "identify.h5")})
+    qft = {"given_tustin": lambda: small_published({"sample_time_s": 0.001, "method": "tustin"}),
+           "search_zoh": small_search, "frd": lambda: frd_spec(GIVEN)}[request.param]()
+    return design_qft(case_spec(qft))
+
+
+def test_read_back_is_the_same_result_and_writes_the_same_artefact(designed, tmp_path):
+    first = designed.write(tmp_path / "first.h5")
+    back = QftResult.read(first)
+    assert type(back) is QftResult and back.spec == designed.spec
+    assert same_contents(first, back.write(tmp_path / "second.h5")) == []
+    assert back.summary() == designed.summary()
+    assert back.metrics() == pytest.approx(designed.metrics(), rel=0, abs=0, nan_ok=True)
+    assert back.report_lines() == designed.report_lines()
+    assert back.controller == designed.controller and back.prefilter == designed.prefilter
+    assert (back.search is None) == (designed.search is None)
+    assert [r.spec for r in back.analysis.rows] == [r.spec for r in designed.analysis.rows]
+    if designed.controller_discrete is not None:
+        w = np.geomspace(0.1, 1000, 7)
+        for stored, made in ((back.controller_discrete, designed.controller_discrete),
+                             (back.prefilter_discrete, designed.prefilter_discrete)):
+            assert stored.method == made.method and stored.sample_time_s == made.sample_time_s
+            assert np.array_equal(stored.response(w), made.response(w))
+        assert back.sampled.broken == designed.sampled.broken
+
+
+def test_every_figure_draws_in_memory_and_after_reading_back(designed, tmp_path):
+    back = QftResult.read(designed.write(tmp_path / "qft.h5"))
+    assert designed.figure_names() == ["templates", "tracking_time", "bounds", "loop", "closed_loop"]
+    for result in (designed, back):
+        for name in result.figure_names():
+            assert isinstance(result.plot(name), Figure), name

@@ -7,9 +7,10 @@ import pytest
 
 from conftest import CONFIGS
 from hydrosize.qft.analysis import analyse
-from hydrosize.qft.design import analysis_grid, build_requirements, run_qft
+from hydrosize.qft import design_qft
+from hydrosize.qft.design import analysis_grid, build_requirements
 from hydrosize.qft.family import family_from_list
-from hydrosize.specs import load_case
+from hydrosize.specs import LoadedCase, load_case
 
 CASES = {"qft_table61_published": "configuration_1", "qft_table62_published": "configuration_2"}
 
@@ -51,7 +52,8 @@ def brute_force(qft, num, den, w):
 def published(request):
     case = load_case(CONFIGS / f"{request.param}.yaml")
     qft = case.spec.qft.model_copy(update={"discretise": None})    # the CLI tests cover sampling
-    return request.param, qft, run_qft(qft, case.base_dir)
+    spec = case.spec.model_copy(update={"qft": qft})
+    return request.param, qft, design_qft(LoadedCase(spec, case.path))
 
 
 def test_given_designs_are_the_thesis_equations(published):

@@ -83,3 +83,21 @@ def test_no_stage_module_switches_the_matplotlib_backend():
             "print(matplotlib.get_backend())")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "svg"
+
+
+def test_an_artefact_of_another_schema_is_refused_by_its_reader_and_stale_to_the_pipeline(spec_file, tmp_path):
+    import h5py
+
+    from hydrosize.errors import UserError
+    from hydrosize.pipeline import recorded, stamp
+    from hydrosize.stages import BY_NAME
+
+    spec = CaseSpec.model_validate(parse_yaml_text(CASE, "shape"))
+    stage = BY_NAME["simulate"]
+    path = stage.run_function()(spec).write(tmp_path / stage.artefact, stamp("abc", {}))
+    assert recorded(path) == ("abc", {})
+    with h5py.File(path, "a") as f:
+        f.attrs["schema_version"] = 1
+    with pytest.raises(UserError, match="schema_version 1 is not supported .* run its stage again"):
+        stage.result_type().read(path)
+    assert recorded(path) is None

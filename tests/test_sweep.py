@@ -108,7 +108,7 @@ def test_a_bad_stage_or_scheduler_is_refused(base, tmp_path):
     code, text = invoke("sweep", base.path, "--over", LOADS, "--stage", "qft", "--out", tmp_path / "s")
     assert code == 2 and "--stage 'qft'" in text
     code, text = invoke("sweep", base.path, "--over", LOADS, "--stage", "optimize", "--out", tmp_path / "s")
-    assert code == 2 and "needs an optimize section" in text
+    assert code == 2 and "no optimize section" in text
 
 
 def test_a_closed_loop_sweep_writes_each_points_artefact(tmp_path):

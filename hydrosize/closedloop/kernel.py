@@ -25,7 +25,7 @@ def sos_step(sos, state, x):
 
 
 @njit(cache=True)
-def controller_step(sos, state, scratch, error, feedthrough, saturation_v, dead_zone_compensation_v,
+def controller_step(sos, state, scratch, error, feedthrough, saturation_v, dead_band_compensation_v,
                     anti_windup):
     """One controller sample: the pump command and whether it saturated.
 
@@ -40,9 +40,9 @@ def controller_step(sos, state, scratch, error, feedthrough, saturation_v, dead_
     u_c = sos_step(sos, scratch, error)
     u = u_c
     if u_c > 0.0:
-        u += dead_zone_compensation_v
+        u += dead_band_compensation_v
     elif u_c < 0.0:
-        u -= dead_zone_compensation_v
+        u -= dead_band_compensation_v
     clipped = min(max(u, -saturation_v), saturation_v)
     is_saturated = clipped != u
     if anti_windup and is_saturated:
@@ -56,7 +56,7 @@ def controller_step(sos, state, scratch, error, feedthrough, saturation_v, dead_
 
 @njit(cache=True)
 def closed_loop(y0, p, reference, sos_controller, sos_prefilter, step_s, steps_per_sample,
-                saturation_v, dead_zone_compensation_v, anti_windup, method, rtol):
+                saturation_v, dead_band_compensation_v, anti_windup, method, rtol):
     """Run the sampled loop for ``reference.size`` samples.
 
     Parameters
@@ -75,7 +75,7 @@ def closed_loop(y0, p, reference, sos_controller, sos_prefilter, step_s, steps_p
         Steps per controller sample.
     saturation_v : float
         The pump command is clipped to ``±saturation_v``, V.
-    dead_zone_compensation_v : float
+    dead_band_compensation_v : float
         Added as ``sign(u) * value`` to every non-zero controller output, V.
     anti_windup : bool
         Hanus's conditioning (see :func:`controller_step`).
@@ -121,7 +121,7 @@ def closed_loop(y0, p, reference, sos_controller, sos_prefilter, step_s, steps_p
         r = sos_step(sos_prefilter, zf, reference[k])
         e = r - y[L.V]
         clipped, is_saturated = controller_step(sos_controller, zc, zc_trial, e, feedthrough,
-                                                saturation_v, dead_zone_compensation_v, anti_windup)
+                                                saturation_v, dead_band_compensation_v, anti_windup)
         circuit_rhs(y, clipped, p, dydt, aux)
         for i in range(n):
             states[k, i] = y[i]

@@ -147,7 +147,7 @@ class ClosedLoopResult(StageResult):
         def worst(key):
             values = [abs(r.metrics[key]) for r in ok if np.isfinite(r.metrics[key])]
             return float(max(values)) if values and len(values) == len(ok) else float("nan")
-        return {"runs": float(len(self.runs)), "diverged": float(len(self.runs) - len(ok)),
+        return {"runs": len(self.runs), "diverged": len(self.runs) - len(ok),
                 "worst_settling_time_s": worst("settling_time_s"), "worst_overshoot_pct": worst("overshoot_pct"),
                 "worst_steady_state_error_m_s": worst("steady_state_error_m_s"),
                 "all_inside_envelope": float(all(r.metrics.get("inside_envelope", False) for r in ok)

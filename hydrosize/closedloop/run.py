@@ -45,7 +45,8 @@ def _run_one(task):
     reference = np.where(t >= settings["step_time_s"], reference_m_s, 0.0)
     status, rows, bad, states, aux, filtered, error, command, saturated = closed_loop(
         y0, params, reference, sos_c, sos_f, settings["step_s"], settings["steps_per_sample"],
-        settings["saturation_v"], settings["dead_zone_v"], settings["anti_windup"], METHODS[spec.method], spec.rtol or 0.0)
+        settings["saturation_v"], settings["dead_band_v"], settings["anti_windup"], METHODS[spec.method],
+        spec.rtol or 0.0)
     message = ""
     if status != STATUS_OK:
         message = (f"diverged at t = {rows / rate:.4g} s in state {STATE_NAMES[bad]} "
@@ -106,7 +107,7 @@ def sampled_controller(section, base_dir=None, qft_path=None) -> SampledControll
         named = [key for key in ("controller", "prefilter", "qft_artefact") if getattr(section, key) is not None]
         if named:
             raise UserError(f"closed_loop.{named[0]} and the qft-design artefact {qft_path} (--qft, or the "
-                            f"pipeline's qft.h5) both give the controller; give one or the other")
+                            f"pipeline's qft.h5) both give the loop's C and F; give one or the other")
         path = Path(qft_path)
     else:
         path = Path(section.qft_artefact)
@@ -170,13 +171,13 @@ def run_closed_loop(case, *, workers=None, progress=None, inputs=None, executor=
     section = spec.closed_loop
     sampled = sampled_controller(section, case.base_dir, inputs.get("qft-design"))
     sample_s = 1.0 / section.sample_rate_hz
-    dead_zone = section.dead_zone_compensation_v
-    if dead_zone is None:
-        dead_zone = spec.circuit.pump.input_dead_band_v
+    dead_band = section.dead_band_compensation_v
+    if dead_band is None:
+        dead_band = spec.circuit.pump.input_dead_band_v
     settings = {"sample_rate_hz": section.sample_rate_hz, "duration_s": section.duration_s,
                 "step_time_s": section.step_time_s, "step_s": spec.step_s,
                 "steps_per_sample": int(round(sample_s / spec.step_s)), "saturation_v": section.saturation_v,
-                "dead_zone_v": float(dead_zone), "anti_windup": section.anti_windup}
+                "dead_band_v": float(dead_band), "anti_windup": section.anti_windup}
     sos_c, sos_f = sampled.controller_discrete.sos, sampled.prefilter_discrete.sos
     tasks = [(spec, load, reference, sos_c, sos_f, settings)
              for load in section.loads_kg for reference in section.references_m_s]
@@ -185,6 +186,10 @@ def run_closed_loop(case, *, workers=None, progress=None, inputs=None, executor=
     started = time.perf_counter()
     runs = []
     try:
+        if progress is not None:
+            progress(0, len(tasks), f"closed loop of {case.name}: {len(section.loads_kg)} loads x "
+                                    f"{len(section.references_m_s)} reference steps on {executor.workers} "
+                                    f"worker(s), C and F from {sampled.source}")
         # Batches of one run per worker let the progress display move; without one, one batch.
         batch = max(1, executor.workers) if progress is not None else len(tasks)
         for first in range(0, len(tasks), batch):

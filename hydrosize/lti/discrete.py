@@ -88,7 +88,7 @@ def discretise(system: Zpk, sample_time_s: float, method: str = "tustin",
     Examples
     --------
     >>> d = discretise(Zpk(1.0, poles_rad_s=(10.0,)), 1e-3)
-    >>> round(abs(d.response([1e-3])[0]), 6)
+    >>> round(float(abs(d.response([1e-3])[0])), 6)
     1.0
     """
     from scipy import signal

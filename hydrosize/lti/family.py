@@ -28,6 +28,7 @@ def coefficient_ranges(num, den) -> dict:
 
 
 def pad_left(rows: Sequence[Sequence[float]]) -> np.ndarray:
+    """Rows of different lengths as one array, each right-aligned (leading zeros: the same polynomial)."""
     width = max(len(r) for r in rows)
     out = np.zeros((len(rows), width))
     for i, r in enumerate(rows):

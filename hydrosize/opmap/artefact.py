@@ -9,13 +9,9 @@ case name) with attributes ``configuration``, ``oscillation_fraction`` and
 """
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
-from pydantic import ValidationError
 
-from hydrosize.artefacts import put_dataset, text, texts
-from hydrosize.errors import UserError
+from hydrosize.artefacts import put_dataset, spec_from_yaml, text, texts
 from hydrosize.opmap.result import OperatingMap, OperatingMaps
 
 METHOD = ("open loop: constant command u = v_ref A / k_pmp from rest (A_a extending, A_b retracting); "
@@ -40,15 +36,7 @@ def fill_operating_maps(f, result: OperatingMaps):
 
 
 def _group_spec(group):
-    from hydrosize.specs import CaseSpec, SpecDeprecationWarning, format_validation_error, parse_yaml_text
-
-    source = f"{group.file.filename} ({group.name}/spec_yaml)"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", SpecDeprecationWarning)
-        try:
-            return CaseSpec.model_validate(parse_yaml_text(text(group.attrs["spec_yaml"]), source))
-        except ValidationError as error:
-            raise UserError(format_validation_error(error, source)) from None
+    return spec_from_yaml(text(group.attrs["spec_yaml"]), f"{group.file.filename} ({group.name}/spec_yaml)")
 
 
 def read_operating_maps(f) -> OperatingMaps:

@@ -48,7 +48,8 @@ class OperatingMap:
 
     def summary(self) -> str:
         """``<name> (configuration c): oscillates at <points>``."""
-        cells = [f"{self.loads_kg[i]:g} kg at {self.velocities_m_s[j]:+g} m/s" for i, j in zip(*np.nonzero(self.oscillates))]
+        cells = [f"{self.loads_kg[i]:g} kg at {self.velocities_m_s[j]:+g} m/s"
+                 for i, j in zip(*np.nonzero(self.oscillates))]
         return (f"{self.name} (configuration {self.configuration}): oscillates at "
                 + (", ".join(cells) if cells else "no point of the grid"))
 

@@ -12,14 +12,12 @@ diverged).
 from __future__ import annotations
 
 import numpy as np
-from pydantic import ValidationError
 
-from hydrosize.artefacts import put_dataset, text, texts
-from hydrosize.errors import UserError
+from hydrosize.artefacts import put_dataset, read_spec, text, texts
 from hydrosize.optimize.core import OptimizeResult, RunRecord
 from hydrosize.simulation import SimulationResult
 from hydrosize.simulation.artefact import read_series, write_series
-from hydrosize.specs import CaseSpec, format_validation_error, parse_yaml_text
+from hydrosize.specs import CaseSpec
 
 PER_PARAMETER = "per parameter (see names)"
 SIMULATION_GROUPS = ("baseline", "optimised")
@@ -99,11 +97,7 @@ def read_optimised_spec(f) -> CaseSpec:
     UserError
         The stored spec no longer validates.
     """
-    source = f"{f.filename} (optimised_spec_yaml)"
-    try:
-        return CaseSpec.model_validate(parse_yaml_text(text(f.attrs["optimised_spec_yaml"]), source))
-    except ValidationError as error:
-        raise UserError(format_validation_error(error, source)) from None
+    return read_spec(f, "optimised_spec_yaml")
 
 
 def read_simulations(f, problem, baseline_x, best_x) -> tuple:

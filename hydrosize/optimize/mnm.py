@@ -34,7 +34,7 @@ import itertools
 
 import numpy as np
 
-from hydrosize.optimize.evaluator import Evaluator, StopOptimisation
+from hydrosize.optimize.evaluator import Evaluator
 
 MAX_DIMENSIONS = 16  # 2^n projections a restart: 65 536 at n = 16
 

@@ -8,7 +8,8 @@ from typing import Optional
 import numpy as np
 
 from hydrosize.artefacts import StageResult, atomic_path
-from hydrosize.optimize import artefact
+from hydrosize.optimize.artefact import (fill_optimization, read_optimised_spec, read_optimize_result,
+                                         read_simulations)
 from hydrosize.optimize.core import OptimizeResult
 from hydrosize.optimize.problem import ValveSizingProblem
 from hydrosize.simulation import SimulationResult
@@ -126,23 +127,23 @@ class ValveSizingResult(StageResult):
         return ["history", "before_after"]
 
     def _figure(self, name):
-        from hydrosize.optimize import plots
-        return plots.history_figure(self) if name == "history" else plots.before_after_figure(self)
+        from hydrosize.optimize.plots import before_after_figure, history_figure  # matplotlib only when drawing
+        return history_figure(self) if name == "history" else before_after_figure(self)
 
     def _fill(self, f):
-        artefact.fill_optimization(f, self)
+        fill_optimization(f, self)
 
     @classmethod
     def _from_file(cls, f, spec):
         problem = ValveSizingProblem(spec)
-        result = artefact.read_optimize_result(f)
+        result = read_optimize_result(f)
         baseline_x = np.asarray(f["parameters/baseline"])
-        baseline_simulation, optimised_simulation = artefact.read_simulations(
+        baseline_simulation, optimised_simulation = read_simulations(
             f, problem, baseline_x, optimised_x(result, baseline_x))
         return cls(spec=spec, problem=problem, result=result, baseline_x=baseline_x,
                    baseline_objective=float(f.attrs["baseline_objective"]),
                    baseline_simulation=baseline_simulation, optimised_simulation=optimised_simulation,
-                   optimised_spec=artefact.read_optimised_spec(f))
+                   optimised_spec=read_optimised_spec(f))
 
 
 def optimised_x(result: OptimizeResult, baseline_x) -> np.ndarray:

@@ -1,12 +1,17 @@
-"""Quantitative feedback theory (QFT): robust velocity controllers for a plant family.
+"""``qft-design``: robust velocity controllers for a plant family by
+quantitative feedback theory (QFT): :func:`design_qft` runs a case's ``qft``
+section, :class:`QftResult` is what it found (artefact ``qft.h5``, figures
+6.14-6.20).
 
-The pipeline of ``hydrosize qft-design`` as small, pure functions:
-:mod:`~hydrosize.qft.family` (the uncertain plant set), :mod:`~hydrosize.qft.zpk`
-(controllers and prefilters in the thesis's ``(s/z+1)`` form),
-:mod:`~hydrosize.qft.requirements` (closed-loop specs),
+The steps, as small pure functions: :mod:`~hydrosize.qft.family` (the
+uncertain plant set), :mod:`~hydrosize.qft.requirements` (closed-loop specs),
 :mod:`~hydrosize.qft.templates`, :mod:`~hydrosize.qft.bounds` (exact Nichols
 bounds), :mod:`~hydrosize.qft.loopshaping` (automatic controller search),
 :mod:`~hydrosize.qft.prefilter`, :mod:`~hydrosize.qft.analysis`,
-:mod:`~hydrosize.qft.discretise`; :mod:`~hydrosize.qft.design` runs them from a
-case spec's ``qft`` section.
+:mod:`~hydrosize.qft.discretise` (the sampled loop); :mod:`~hydrosize.qft.design`
+composes them from the spec. Transfer functions are :class:`hydrosize.lti.Zpk`.
 """
+from hydrosize.qft.result import QftResult, SearchSummary
+from hydrosize.qft.run import design_qft
+
+__all__ = ["QftResult", "SearchSummary", "design_qft"]

@@ -8,14 +8,13 @@ responses of T_L and T_U.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Optional, Sequence
 
 import numpy as np
 
-from hydrosize.lti import PlantFamily
+from hydrosize.lti import PlantFamily, Zpk
 from hydrosize.qft.requirements import Requirement, Tracking
-from hydrosize.lti import Zpk
 
 
 def _db(x):

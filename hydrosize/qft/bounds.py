@@ -11,7 +11,7 @@ vectorised over frequencies x phases x plants.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Optional, Sequence
 
 import numba

@@ -1,86 +1,33 @@
-"""Run a QFT design from a case spec's ``qft`` section: family, templates,
-bounds, controller, prefilter, analysis and (optionally) the sampled loop."""
+"""A QFT design from a case spec's ``qft`` section and its plant families:
+templates, bounds, controller, prefilter, analysis and (optionally) the
+sampled loop. :func:`hydrosize.qft.run.design_qft` is the stage's entry."""
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
 import numpy as np
 
 from hydrosize.errors import UserError
-from hydrosize.qft.analysis import Analysis, analyse
-from hydrosize.qft.bounds import BoundSet, DEFAULT_PHASE_DEG, compute_bounds
-from hydrosize.qft.discretise import SampledAnalysis, analyse_sampled
-from hydrosize.lti import DiscreteFilter, PlantFamily, Zpk, discretise
-from hydrosize.qft.family import (IntervalStructure, family_from_frd, family_from_list,
-                                  sample_intervals)
-from hydrosize.qft.loopshaping import AutoDesign, ControllerStructure, auto_design, bound_margins_db
-from hydrosize.qft.prefilter import PrefilterDesign, design_prefilter, prefilter_window
+from hydrosize.lti import PlantFamily, Zpk, discretise
+from hydrosize.qft.analysis import analyse
+from hydrosize.qft.bounds import compute_bounds
+from hydrosize.qft.discretise import analyse_sampled
+from hydrosize.qft.family import IntervalStructure, family_from_frd, family_from_list, sample_intervals
+from hydrosize.qft.loopshaping import ControllerStructure, auto_design, bound_margins_db
+from hydrosize.qft.prefilter import design_prefilter, prefilter_window
 from hydrosize.qft.requirements import Requirement, Tracking, Weight
-from hydrosize.specs.qft import (FrdFamilySpec, GivenControllerSpec, IntervalFamilySpec, ListFamilySpec,
-                                MagnitudeSpec, QftSpec)
-from hydrosize.qft.templates import Template, compute_template, default_design_frequencies
-
-
-@dataclass
-class QftResult:
-    """Everything ``qft-design`` computed.
-
-    Attributes
-    ----------
-    design_family, analysis_family : PlantFamily
-    requirements : list of Requirement
-    tracking : Tracking or None
-    template : Template
-        At the final design frequencies.
-    bounds : BoundSet
-        On the phase grid.
-    controller, prefilter : Zpk
-    auto : AutoDesign or None
-    prefilter_design : PrefilterDesign or None
-    bound_margins_db : dict of str -> ndarray
-        Each spec's margin from its bound at the design frequencies.
-    analysis : Analysis
-    controller_discrete, prefilter_discrete : DiscreteFilter or None
-    sampled : SampledAnalysis or None
-    wall_time_s : float
-    """
-
-    design_family: PlantFamily
-    analysis_family: PlantFamily
-    requirements: list
-    tracking: Optional[Tracking]
-    template: Template
-    bounds: BoundSet
-    controller: Zpk
-    prefilter: Zpk
-    auto: Optional[AutoDesign]
-    prefilter_design: Optional[PrefilterDesign]
-    bound_margins_db: dict
-    analysis: Analysis
-    controller_discrete: Optional[DiscreteFilter]
-    prefilter_discrete: Optional[DiscreteFilter]
-    sampled: Optional[SampledAnalysis]
-    wall_time_s: float
-
-    @property
-    def controller_tf(self):
-        """C(s) as a ``control.TransferFunction``."""
-        return self.controller.to_tf()
-
-    @property
-    def prefilter_tf(self):
-        """F(s) as a ``control.TransferFunction``."""
-        return self.prefilter.to_tf()
+from hydrosize.qft.result import QftResult, SearchSummary
+from hydrosize.qft.templates import compute_template, default_design_frequencies
+from hydrosize.specs.qft import GivenControllerSpec, IntervalFamilySpec, ListFamilySpec, MagnitudeSpec, QftSpec
 
 
 def _interval(c):
     return (float(c), float(c)) if not isinstance(c, (tuple, list)) else (float(c[0]), float(c[1]))
 
 
-def build_families(qft: QftSpec, base_dir: Path) -> tuple[PlantFamily, PlantFamily]:
+def build_families(qft: QftSpec, base_dir: Path, family_path=None) -> tuple[PlantFamily, PlantFamily]:
     """The design and analysis plant sets of a ``qft`` section.
 
     Parameters
@@ -88,16 +35,28 @@ def build_families(qft: QftSpec, base_dir: Path) -> tuple[PlantFamily, PlantFami
     qft : QftSpec
     base_dir : Path
         Folder of the spec (``family_from`` is relative to it).
+    family_path : path-like, optional
+        An ``identify.h5`` whose family replaces the section's ``family`` and
+        ``family_from`` (the pipeline's own identification).
 
     Returns
     -------
     (PlantFamily, PlantFamily)
         Design set and (denser, for intervals) analysis set.
-    """
-    if qft.family_from is not None:
-        from hydrosize.qft.artefact import read_identified_family
 
-        family = read_identified_family(base_dir / qft.family_from)
+    Raises
+    ------
+    UserError
+        The identification artefact cannot be read or holds no unflagged plant.
+    """
+    if family_path is None and qft.family_from is not None:
+        family_path = Path(base_dir) / qft.family_from
+    if family_path is not None:
+        from hydrosize.identify import read_family
+
+        family = read_family(family_path, skip_flagged=True)
+        if family.size == 0:
+            raise UserError(f"{family_path}: the identified family has no unflagged plant for qft-design")
         return family, family
     spec = qft.family
     if isinstance(spec, IntervalFamilySpec):
@@ -168,15 +127,36 @@ def analysis_grid(qft: QftSpec, family: PlantFamily) -> np.ndarray:
     return np.unique(np.concatenate([grid, np.geomspace(band[0], band[1], 100)]))
 
 
-def run_qft(qft: QftSpec, base_dir: Path = Path(".")) -> QftResult:
-    """Design (or analyse) a QFT controller and prefilter from a ``qft`` section.
+def _check(qft: QftSpec, design_family: PlantFamily, design_frequency_rad_s):
+    """What the spec's validation cannot see: the family's reach, and a prewarp against the sample rate."""
+    try:
+        design_family.response(design_frequency_rad_s)
+    except ValueError as exc:
+        raise UserError(f"qft.family: {exc}") from None
+    if not isinstance(qft.controller, GivenControllerSpec) and not design_family.is_rational:
+        raise UserError("qft.controller: the automatic search checks nominal stability from poles; "
+                        "an frd family needs a given controller")
+    d = qft.discretise
+    prewarp = None if d is None else d.prewarp_frequency_rad_s
+    if prewarp is not None and prewarp >= np.pi / d.sample_time_s:
+        raise UserError(f"qft.discretise.prewarp_frequency_rad_s: {prewarp:g} rad/s is not below "
+                        f"Nyquist ({np.pi / d.sample_time_s:g} rad/s)")
+
+
+def design_and_analyse(spec, design_family: PlantFamily, analysis_family: PlantFamily,
+                       progress=None) -> QftResult:
+    """Design (or analyse) a QFT controller and prefilter for the given families.
 
     Parameters
     ----------
-    qft : QftSpec
-        The validated section.
-    base_dir : Path
-        The spec's folder, for ``family_from``.
+    spec : CaseSpec
+        The resolved case spec; its ``qft`` section says what to do.
+    design_family, analysis_family : PlantFamily
+        The template's plants and the (denser) plants the analysis checks.
+    progress : callable, optional
+        ``progress(done, total, detail)``: once with ``done == 0`` announcing
+        the work, then after each step (controller, bounds, prefilter,
+        analysis, sampled analysis).
 
     Returns
     -------
@@ -185,67 +165,67 @@ def run_qft(qft: QftSpec, base_dir: Path = Path(".")) -> QftResult:
     Raises
     ------
     UserError
-        The family file cannot be read, or an FRD family does not cover the frequencies needed.
+        An frd family does not cover the frequencies needed, an automatic
+        search on an frd family, or a prewarp frequency not below Nyquist.
     """
+    qft = spec.qft
+    steps = 5 if qft.discretise is not None else 4
+    report = progress or (lambda done, total, detail: None)
     start = time.perf_counter()
-    design_family, dense_family = build_families(qft, base_dir)
     requirements, tracking = build_requirements(qft)
     freqs = design_frequencies(qft, design_family)
-    grid = analysis_grid(qft, dense_family)
-    try:
-        design_family.response(freqs)
-    except ValueError as exc:
-        raise UserError(f"qft.family: {exc}") from None
-    auto = None
-    if isinstance(qft.controller, GivenControllerSpec):
+    grid = analysis_grid(qft, analysis_family)
+    given = isinstance(qft.controller, GivenControllerSpec)
+    _check(qft, design_family, freqs)
+    doing = "analysing the given controller" if given else "designing"
+    report(0, steps, f"qft-design: {doing} on {design_family.size} design plants at {freqs.size} frequencies, "
+                     f"checked on {analysis_family.size} plants")
+    search = None
+    if given:
         controller = qft.controller.to_zpk()
     else:
-        if not design_family.is_rational:
-            raise UserError("qft.controller: the automatic search checks nominal stability from poles; "
-                            "an frd family needs a given controller")
         c = qft.controller
         structure = ControllerStructure(c.integrators, c.real_zeros, c.real_poles, c.complex_zero_pairs,
                                         c.complex_pole_pairs)
-        auto = auto_design(design_family, freqs, requirements, tracking, structure, check_family=dense_family,
+        auto = auto_design(design_family, freqs, requirements, tracking, structure, check_family=analysis_family,
                            check_frequency_rad_s=grid, corner_range_rad_s=c.corner_range_rad_s,
                            margin_db=c.margin_db, tracking_slack_fraction=c.tracking_slack_fraction,
                            max_rounds=c.max_rounds, seed=c.seed, maxiter=c.generations,
                            restarts=c.restarts)
         controller = auto.controller
         freqs = auto.design_frequency_rad_s
+        search = SearchSummary(auto.rounds, auto.converged, auto.wall_time_s, auto.added_plants)
+    report(1, steps, "controller")
     template = compute_template(design_family, freqs)
     phase = np.arange(-360.0, 1e-9, qft.phase_step_deg)
-    bounds = compute_bounds(template, requirements, tracking, phase_deg=phase,
-                            tracking_slack_fraction=0.0)
+    bounds = compute_bounds(template, requirements, tracking, phase_deg=phase, tracking_slack_fraction=0.0)
     margins = bound_margins_db(controller, template, requirements, tracking)
-    prefilter_design = None
+    report(2, steps, "bounds")
     if isinstance(qft.prefilter, GivenControllerSpec):
         prefilter = qft.prefilter.to_zpk()
     elif tracking is None:
         prefilter = Zpk(1.0)
     else:
         band = grid[tracking.applies(grid)]
-        loops = controller.response(band)[None, :] * dense_family.response(band)
+        loops = controller.response(band)[None, :] * analysis_family.response(band)
         window = prefilter_window(tracking, band, loops / (1 + loops))
         p = qft.prefilter
-        prefilter_design = design_prefilter(window, p.real_zeros, p.real_poles, p.corner_range_rad_s)
-        prefilter = prefilter_design.prefilter
+        prefilter = design_prefilter(window, p.real_zeros, p.real_poles, p.corner_range_rad_s).prefilter
+    report(3, steps, "prefilter")
     time_s = np.linspace(0.0, qft.analysis.step_duration_s, qft.analysis.step_points)
-    analysis = analyse(controller, prefilter, dense_family, requirements, tracking, grid, time_s)
+    analysis = analyse(controller, prefilter, analysis_family, requirements, tracking, grid, time_s)
+    report(4, steps, "analysis")
     c_d = f_d = sampled = None
     if qft.discretise is not None:
         d = qft.discretise
-        nyquist = np.pi / d.sample_time_s
         prewarp = d.prewarp_frequency_rad_s
         if d.method == "tustin" and prewarp is None:
+            # The loop matters most at crossover; below Nyquist with room to spare.
             crossover = analysis.metrics.crossover_rad_s
-            prewarp = float(min(crossover, 0.5 * nyquist)) if np.isfinite(crossover) else None
-        if prewarp is not None and prewarp >= nyquist:
-            raise UserError(f"qft.discretise.prewarp_frequency_rad_s: {prewarp:g} rad/s is not below "
-                            f"Nyquist ({nyquist:g} rad/s)")
+            prewarp = float(min(crossover, 0.5 * np.pi / d.sample_time_s)) if np.isfinite(crossover) else None
         c_d = discretise(controller, d.sample_time_s, d.method, prewarp)
         f_d = discretise(prefilter, d.sample_time_s, d.method, prewarp)
-        sampled = analyse_sampled(c_d, f_d, dense_family, requirements, tracking, grid, analysis.rows)
-    return QftResult(design_family, dense_family, requirements, tracking, template, bounds, controller,
-                     prefilter, auto, prefilter_design, margins, analysis, c_d, f_d, sampled,
-                     time.perf_counter() - start)
+        sampled = analyse_sampled(c_d, f_d, analysis_family, requirements, tracking, grid, analysis.rows)
+        report(5, steps, "sampled analysis")
+    return QftResult(spec, analysis_family, requirements, tracking, template, bounds, controller, prefilter,
+                     search, margins, analysis, c_d, f_d, sampled, time.perf_counter() - start)

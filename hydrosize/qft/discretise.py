@@ -3,16 +3,14 @@
 converter holds the command)."""
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Optional, Sequence
 
 import numpy as np
 
+from hydrosize.lti import DiscreteFilter, PlantFamily
 from hydrosize.qft.analysis import TableRow, spec_margins
-from hydrosize.lti import PlantFamily
 from hydrosize.qft.requirements import Requirement, Tracking
-from hydrosize.lti import DiscreteFilter
 
 
 def _zoh_plants(family: PlantFamily, sample_time_s: float):

@@ -12,18 +12,17 @@ the search is repeated (cutting planes) until the check passes.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Optional, Sequence
 
 import numpy as np
 from scipy import optimize
 
+from hydrosize.lti import PlantFamily, Zpk
 from hydrosize.qft.analysis import max_real_pole, spec_margins
-from hydrosize.qft.bounds import MarginEvaluator, compute_bounds, tracking_points
-from hydrosize.lti import PlantFamily
+from hydrosize.qft.bounds import MarginEvaluator, compute_bounds
 from hydrosize.qft.requirements import Requirement, Tracking
 from hydrosize.qft.templates import Template, compute_template
-from hydrosize.lti import Zpk
 
 
 @dataclass(frozen=True)

@@ -51,6 +51,10 @@ class SearchSummary:
 class QftResult(StageResult):
     """Everything ``qft-design`` found.
 
+    It has no :meth:`failures`: a design or an analysis that misses a spec is
+    a finding, not a failure (the published designs are analysed to show what
+    they miss); the table and ``analysis.all_specs_met`` say it.
+
     Attributes
     ----------
     spec : CaseSpec
@@ -124,12 +128,6 @@ class QftResult(StageResult):
                          f"({self.controller_discrete.method}): all specs met: {self.sampled.all_specs_met}; "
                          f"sampling breaks: {broken}")
         return lines
-
-    def failures(self) -> list:
-        """None: a design or an analysis that misses a spec is a finding, not a
-        failure (the published designs are analysed to show what they miss); the
-        table and ``all_specs_met`` say it."""
-        return []
 
     def metrics(self) -> dict:
         """Key numbers: all_specs_met (1 or 0), hf_gain_db (dB), crossover_rad_s

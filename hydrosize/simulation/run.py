@@ -19,7 +19,7 @@ from hydrosize.sim import metrics, signals
 from hydrosize.sim.integrate import (METHODS, STATUS_NO_CONVERGENCE, STATUS_NOT_FINITE, STATUS_OK,
                                      STATUS_PRESSURE_HIGH, integrate)
 from hydrosize.simulation.result import SimulationResult
-from hydrosize.specs import CaseSpec, LoadedCase, as_loaded_case
+from hydrosize.specs import LoadedCase, as_loaded_case
 
 # Valve opening areas saved per configuration: name -> aux index.
 VALVES = {

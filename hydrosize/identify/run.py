@@ -1,50 +1,23 @@
 """``identify``: experiments -> frequency responses -> fits -> checks -> family.
 
 >>> from hydrosize import load_case
->>> from hydrosize.identify.pipeline import identify
+>>> from hydrosize.identify import identify
 >>> result = identify(load_case("configs/pocv_high_load.yaml"))   # doctest: +SKIP
 >>> result.family.transfer_functions()                             # doctest: +SKIP
 """
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
 
-from hydrosize.errors import UserError
 from hydrosize.identify.experiments import ExperimentRecord, plan, read_measured, run_planned
 from hydrosize.identify.family import build_family
-from hydrosize.lti import PlantFamily
 from hydrosize.identify.fit import TimeDomainCheck, TransferFunctionFit, fit_transfer_function, time_domain_check
-from hydrosize.identify.frf import FrequencyResponse, estimate_frf, log_grid
-
-
-@dataclass
-class CaseIdentification:
-    """One case: its record, frequency response, fit, time-domain check and flags."""
-
-    record: ExperimentRecord
-    frf: Optional[FrequencyResponse] = None
-    fit: Optional[TransferFunctionFit] = None
-    check: Optional[TimeDomainCheck] = None
-    flags: list = field(default_factory=list)
-
-    @property
-    def name(self) -> str:
-        """The case name."""
-        return self.record.name
-
-
-@dataclass
-class IdentificationResult:
-    """Every case and the family built from them."""
-
-    cases: list
-    family: PlantFamily
-    source: str = "model"
-    wall_time_s: float = float("nan")
+from hydrosize.identify.frf import estimate_frf, log_grid
+from hydrosize.identify.result import CaseIdentification, IdentificationResult
+from hydrosize.specs import as_loaded_case
 
 
 def case_flags(fit: TransferFunctionFit, check: TimeDomainCheck, settings) -> list[str]:
@@ -75,26 +48,24 @@ def case_flags(fit: TransferFunctionFit, check: TimeDomainCheck, settings) -> li
     return reasons
 
 
-def identify_record(record: ExperimentRecord, settings, record_s: Optional[float] = None) -> CaseIdentification:
+def identify_record(record: ExperimentRecord, settings) -> CaseIdentification:
     """Frequency response, fit, time-domain check and flags of one record.
 
     Parameters
     ----------
     record : ExperimentRecord
     settings : IdentifySpec
-    record_s : float, optional
-        Record length for the default window lengths; default the record's.
 
     Returns
     -------
     CaseIdentification
+        Only the flag where the experiment failed.
     """
     if record.error:
         return CaseIdentification(record, flags=[f"experiment failed: {record.error}"])
     omega = log_grid(*settings.grid_rad_s())
-    windows = settings.window_lengths_s
-    frf = estimate_frf(record.t_s, record.u_v, record.v_m_s, omega, windows, settings.overlap, settings.detrend,
-                       source=record.name)
+    frf = estimate_frf(record.t_s, record.u_v, record.v_m_s, omega, settings.window_lengths_s, settings.overlap,
+                       settings.detrend, source=record.name)
     fit = fit_transfer_function(frf, settings.numerator_order, settings.denominator_order, settings.band_rad_s,
                                 settings.coherence_min, settings.fit_delay, settings.max_delay_s,
                                 settings.max_cramer_rao_percent, settings.max_insensitivity_percent)
@@ -102,58 +73,87 @@ def identify_record(record: ExperimentRecord, settings, record_s: Optional[float
     return CaseIdentification(record, frf, fit, check, case_flags(fit, check, settings))
 
 
-def identify_records(records, settings) -> IdentificationResult:
+def identify_records(records, settings, progress=None) -> IdentificationResult:
     """Identify given records (measured, or simulated earlier) and build the family.
 
     Parameters
     ----------
     records : sequence of ExperimentRecord
     settings : IdentifySpec
+    progress : callable, optional
+        ``progress(done, total, case name)`` as records are identified.
 
     Returns
     -------
     IdentificationResult
+        Without a spec (:func:`identify` sets it).
     """
     started = time.perf_counter()
-    cases = [identify_record(r, settings) for r in records]
-    family = build_family([c.name for c in cases], [c.fit for c in cases], [c.flags for c in cases],
-                          settings.exclude_flagged, settings.numerator_order, settings.denominator_order)
+    cases = []
+    for record in records:
+        cases.append(identify_record(record, settings))
+        if progress is not None:
+            progress(len(cases), len(records), record.name)
     source = "measured" if records and all(r.source != "model" for r in records) else "model"
-    return IdentificationResult(cases, family, source, time.perf_counter() - started)
+    return IdentificationResult(cases, _family(cases, settings), source, time.perf_counter() - started)
 
 
-def identify(case, workers: Optional[int] = None, progress=None) -> IdentificationResult:
-    """Run a case spec's identification: the model grid, or its measured records.
+def identify(case, *, workers: Optional[int] = None, progress=None, inputs=None) -> IdentificationResult:
+    """Run a case's identification: the model grid, or its measured records.
 
     Parameters
     ----------
-    case : LoadedCase
-        A spec with an ``identify`` section.
+    case : LoadedCase or CaseSpec
+        A spec with an ``identify`` section (a :class:`LoadedCase` also gives
+        the folder that relative record paths are taken from; a bare spec
+        takes them from the working folder).
     workers : int, optional
-        Processes for the experiments (-1: every core); default the spec's.
+        Processes for the model's experiments (-1: every core); default the spec's.
     progress : callable, optional
-        ``progress(done, total, name)`` as experiments finish.
+        ``progress(0, total, what)`` first, then ``progress(done, total, case name)``
+        as experiments finish.
+    inputs : dict, optional
+        ``{"optimize": path}``: an ``optimize.h5`` whose optimised circuit the
+        experiments run on.
 
     Returns
     -------
     IdentificationResult
+        With ``spec`` the resolved spec that ran (the optimised circuit where given).
 
     Raises
     ------
+    SpecError
+        No ``identify`` section.
     UserError
-        No ``identify`` section, or a measured record that cannot be used.
+        A measured record that cannot be used, or an optimize artefact that
+        cannot be read.
     """
     started = time.perf_counter()
-    spec = case.spec
+    loaded = as_loaded_case(case)
+    loaded.section("identify", "identify", "docs/identify.md")
+    title = f"identifying {loaded.name}"
+    if inputs and "optimize" in inputs:
+        from hydrosize.optimize import with_optimised_circuit
+        loaded = with_optimised_circuit(loaded, inputs["optimize"])
+        title += f" on the optimised circuit of {inputs['optimize']}"
+    spec = loaded.spec
     settings = spec.identify
-    if settings is None:
-        raise UserError(f"{case.path or case.name}: no identify section; add one (see docs/identify.md)")
     if settings.measured is not None:
-        result = identify_records(read_measured(settings.measured, case.base_dir), settings)
+        records = read_measured(settings.measured, loaded.base_dir)
+        if progress is not None:
+            progress(0, len(records), f"identifying {loaded.name}: {len(records)} measured records")
+        result = identify_records(records, settings, progress)
     else:
-        result = _identify_on_model(spec, settings.workers if workers is None else workers, progress)
+        result = _identify_on_model(spec, settings.workers if workers is None else workers, progress, title)
+    result.spec = spec
     result.wall_time_s = time.perf_counter() - started
     return result
+
+
+def _family(cases, settings):
+    return build_family([c.name for c in cases], [c.fit for c in cases], [c.flags for c in cases],
+                        settings.exclude_flagged, settings.numerator_order, settings.denominator_order)
 
 
 def _simulate_and_identify(item) -> CaseIdentification:
@@ -162,7 +162,7 @@ def _simulate_and_identify(item) -> CaseIdentification:
     return identify_record(run_planned(planned), settings)
 
 
-def _identify_on_model(spec, workers, progress) -> IdentificationResult:
+def _identify_on_model(spec, workers, progress, title) -> IdentificationResult:
     from hydrosize.executors import make_executor
 
     settings = spec.identify
@@ -170,14 +170,16 @@ def _identify_on_model(spec, workers, progress) -> IdentificationResult:
     executor = make_executor(workers)
     cases = []
     try:
-        # Batches of one per worker, so that the progress display moves.
-        for start in range(0, len(planned), executor.workers):
-            batch = planned[start:start + executor.workers]
+        if progress is not None:
+            progress(0, len(planned), f"{title}: {len(planned)} chirp experiments on the model on "
+                                      f"{executor.workers} worker(s)")
+        # Batches of one per worker let the progress display move; without one, one batch.
+        size = executor.workers if progress is not None else len(planned)
+        for start in range(0, len(planned), size):
+            batch = planned[start:start + size]
             cases += executor.map(_simulate_and_identify, [(p, settings) for p in batch])
             if progress is not None:
                 progress(len(cases), len(planned), batch[-1].name)
     finally:
         executor.close()
-    family = build_family([c.name for c in cases], [c.fit for c in cases], [c.flags for c in cases],
-                          settings.exclude_flagged, settings.numerator_order, settings.denominator_order)
-    return IdentificationResult(cases, family, "model")
+    return IdentificationResult(cases, _family(cases, settings), "model")

@@ -1,0 +1,52 @@
+"""The ``qft-design`` stage: a case's ``qft`` section designed (or analysed)
+on its plant family.
+
+>>> from hydrosize import load_case
+>>> from hydrosize.qft import design_qft
+>>> result = design_qft(load_case("configs/qft_table61_published.yaml"))   # doctest: +SKIP
+>>> result.analysis.row("robust_stability").met                          # doctest: +SKIP
+True
+"""
+from __future__ import annotations
+
+from hydrosize.qft.design import build_families, design_and_analyse
+from hydrosize.qft.result import QftResult
+from hydrosize.specs import as_loaded_case
+
+
+def design_qft(case, *, workers=None, progress=None, inputs=None) -> QftResult:
+    """Design or analyse a QFT controller and prefilter for a case.
+
+    Parameters
+    ----------
+    case : LoadedCase or CaseSpec
+        The validated spec (a :class:`~hydrosize.specs.LoadedCase` also gives
+        the folder ``qft.family_from`` is relative to; for a bare spec, the
+        working folder).
+    workers : int, optional
+        Accepted for the shape every stage shares; the design runs in one process.
+    progress : callable, optional
+        ``progress(done, total, detail)``: once with ``done == 0`` announcing
+        the work, then after each step of the design.
+    inputs : dict of str -> path, optional
+        ``inputs["identify"]``: an ``identify.h5`` whose unflagged plants are the
+        family, replacing the section's ``family``/``family_from``.
+
+    Returns
+    -------
+    QftResult
+        With ``spec`` the case's resolved spec.
+
+    Raises
+    ------
+    SpecError
+        The spec has no ``qft`` section.
+    UserError
+        The family's artefact cannot be read, an frd family does not cover the
+        frequencies needed or cannot take the automatic search, or a prewarp
+        frequency is not below Nyquist.
+    """
+    loaded = as_loaded_case(case)
+    qft = loaded.section("qft", "qft-design", "docs/qft.md")
+    design_family, analysis_family = build_families(qft, loaded.base_dir, (inputs or {}).get("identify"))
+    return design_and_analyse(loaded.spec, design_family, analysis_family, progress)
