@@ -188,3 +188,71 @@ def test_the_cached_command_grid_is_the_sampled_signal_and_cannot_be_poisoned(tm
     assert command_grid(csv_spec.signal, 1e-3)[0][-1] == pytest.approx(1.0)
     csv.write_text("t,u\n0,0\n1,2\n")
     assert command_grid(csv_spec.signal, 1e-3)[0][-1] == pytest.approx(2.0)
+
+
+OLD_SYNTAX = """
+circuit: {configuration: 1}
+closed_loop:
+  controller: {gain: 300, zeros_rad_s: [10], integrators: 1, form: time_constant}
+  prefilter: {gain: 0.047594, zeros_rad_s: [44.66, 47.82], poles_rad_s: [7.495, 13.56], form: zpk}
+  tracking_upper: {gain: 1, complex_poles: [[5.477, 1.0]]}
+  dead_zone_compensation_v: 1.82
+qft:
+  family: {kind: list, plants: [{num: [1], den: [1, 1]}]}
+  controller: {mode: given, form: normalised, gain: 5, zeros_rad_s: [2], integrators: 1}
+  prefilter: {mode: given, form: roots, gain: 1}
+"""
+
+NEW_SYNTAX = """
+circuit: {configuration: 1}
+closed_loop:
+  controller: {gain: 300, zeros_rad_s: [10], integrators: 1}
+  prefilter: {form: roots, gain: 0.047594, zeros_rad_s: [44.66, 47.82], poles_rad_s: [7.495, 13.56]}
+  tracking_upper: {gain: 1, complex_poles: [{wn_rad_s: 5.477, zeta: 1.0}]}
+  dead_band_compensation_v: 1.82
+qft:
+  family: {kind: list, plants: [{num: [1], den: [1, 1]}]}
+  controller: {mode: given, gain: 5, zeros_rad_s: [2], integrators: 1}
+  prefilter: {mode: given, form: roots, gain: 1}
+"""
+
+
+def test_old_spec_keys_still_load_to_the_same_spec_with_one_warning_each(tmp_path):
+    from typer.testing import CliRunner
+
+    from hydrosize.cli import app
+    from hydrosize.specs import SpecDeprecationWarning, load_case
+
+    old, new = tmp_path / "old.yaml", tmp_path / "new.yaml"
+    old.write_text(OLD_SYNTAX)
+    new.write_text(NEW_SYNTAX)
+    with pytest.warns(SpecDeprecationWarning) as caught:
+        loaded = load_case(old)
+    messages = sorted(str(w.message) for w in caught)
+    assert len(messages) == 4 and all(m.startswith(f"{old}: ") for m in messages)
+    assert any("form: zpk is deprecated; write form: roots" in m for m in messages)
+    assert any("form: normalised is deprecated; write form: time_constant" in m for m in messages)
+    assert any("complex_poles as [wn, zeta] lists is deprecated" in m for m in messages)
+    assert any("dead_band_compensation_v" in m for m in messages)
+    assert loaded.spec == load_case(new).spec
+    result = CliRunner().invoke(app, ["validate", str(old)])
+    assert result.exit_code == 0 and result.output.count("warning: ") == 4, result.output
+    assert "Traceback" not in result.output
+
+
+def test_one_transfer_function_syntax_gives_the_same_zpk_in_every_form():
+    import numpy as np
+
+    from hydrosize.specs import TransferFunctionSpec
+
+    w = np.geomspace(0.1, 100, 7)
+    roots = TransferFunctionSpec(form="roots", gain=2.0, zeros_rad_s=[4.0], poles_rad_s=[8.0])
+    time_constant = TransferFunctionSpec(gain=1.0, zeros_rad_s=[4.0], poles_rad_s=[8.0])
+    polynomial = TransferFunctionSpec(num=[2.0, 8.0], den=[1.0, 8.0])
+    for spec in (roots, time_constant, polynomial):
+        assert np.allclose(spec.to_zpk().response(w), 2 * (1j * w + 4) / (1j * w + 8))
+        assert np.allclose(spec.magnitude(w), np.abs(2 * (1j * w + 4) / (1j * w + 8)))
+    with pytest.raises(ValueError, match="either num and den, or gain"):
+        TransferFunctionSpec(num=[1.0], den=[1.0, 1.0], gain=1.0)
+    with pytest.raises(ValueError, match="gain is needed"):
+        TransferFunctionSpec(zeros_rad_s=[1.0])
