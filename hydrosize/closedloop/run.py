@@ -1,10 +1,14 @@
 """Run a case's ``closed_loop`` section: every reference step at every load,
 in parallel, with step-response metrics (layer 2).
 
->>> from hydrosize.specs import load_case
->>> from hydrosize.closedloop import run_closed_loop
->>> result = run_closed_loop(load_case("configs/cbv_closed_loop.yaml"))   # doctest: +SKIP
->>> result.table()[0]["settling_time_s"]                                  # doctest: +SKIP
+The thesis's C2/F2 retracting at 245 kg (the shipped case runs 20 steps):
+
+>>> from hydrosize import load_case, run_closed_loop
+>>> case = load_case("configs/cbv_closed_loop.yaml")
+>>> case.spec.closed_loop.loads_kg, case.spec.closed_loop.references_m_s = [245], [-0.03]
+>>> result = run_closed_loop(case, workers=1)
+>>> [(run.name, run.status) for run in result.runs]
+[('245kg_-0.03m_s', 'ok')]
 """
 from __future__ import annotations
 

@@ -1,9 +1,16 @@
 """``identify``: experiments -> frequency responses -> fits -> checks -> family.
 
+One 20 s chirp at 0 kg on configuration 1 (the thesis's grid is 13 of 70 s):
+
 >>> from hydrosize import load_case
 >>> from hydrosize.identify import identify
->>> result = identify(load_case("configs/pocv_high_load.yaml"))   # doctest: +SKIP
->>> result.family.transfer_functions()                             # doctest: +SKIP
+>>> from hydrosize.specs import IdentifySpec
+>>> case = load_case("configs/pocv_high_load.yaml")
+>>> case.spec.identify = IdentifySpec(loads_kg=[0], amplitudes_v=[2.68], asymmetric=None, workers=1,
+...                                   chirp={"duration_s": 20, "omega_min_rad_s": 1.0})
+>>> result = identify(case)
+>>> [c.name for c in result.cases], result.family.size
+(['m0kg_u2.68V'], 1)
 """
 from __future__ import annotations
 

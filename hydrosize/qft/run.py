@@ -3,8 +3,8 @@ on its plant family.
 
 >>> from hydrosize import load_case
 >>> from hydrosize.qft import design_qft
->>> result = design_qft(load_case("configs/qft_table61_published.yaml"))   # doctest: +SKIP
->>> result.analysis.row("robust_stability").met                          # doctest: +SKIP
+>>> result = design_qft(load_case("configs/qft_table61_published.yaml"))
+>>> result.analysis.row("robust_stability").met
 True
 """
 from __future__ import annotations
