@@ -286,6 +286,8 @@ class StageResult(ABC):
     def plot(self, name=None):
         """One of :meth:`figure_names` (default the first) as a matplotlib ``Figure``."""
         names = self.figure_names()
+        if not names:
+            raise ValueError(f"this {type(self).__name__} has nothing to draw")
         name = names[0] if name is None else name
         if name not in names:
             raise ValueError(f"figure {name!r}: one of {', '.join(map(repr, names))}")

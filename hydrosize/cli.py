@@ -198,11 +198,12 @@ def _stage_command(stage: Stage):
           default=typer.Option(None, "--out", help=f"Artefact path; default `runs/<case>/{stage.artefact}`.")),
         P("plot", P.KEYWORD_ONLY, annotation=bool,
           default=typer.Option(False, "--plot", help="Also write the figures (PNG) beside the artefact.")),
-        P("workers", P.KEYWORD_ONLY, annotation=Optional[int],
-          default=typer.Option(None, "--workers", help="Worker processes (-1: every core); default the spec's.")),
         P("quiet", P.KEYWORD_ONLY, annotation=bool,
           default=typer.Option(False, "--quiet", help="No progress display.")),
     ]
+    if stage.parallel:
+        parameters.append(P("workers", P.KEYWORD_ONLY, annotation=Optional[int], default=typer.Option(
+            None, "--workers", help="Worker processes (-1: every core); default the spec's.")))
     for upstream in stage.inputs:
         names = [f"--{upstream}"] + (["--qft"] if upstream == "qft-design" else [])
         parameters.append(P(_input_option(upstream), P.KEYWORD_ONLY, annotation=Optional[Path], default=typer.Option(
@@ -340,6 +341,10 @@ def pipeline(
         typer.echo("interrupted; the stages that finished are kept", err=True)
         raise typer.Exit(code=130)
     typer.echo(f"{case.name}: {len(result.ran)} stage(s) ran, {len(result.outcomes) - len(result.ran)} up to date")
+    for line in result.failures:
+        typer.echo(line, err=True)
+    if result.failures:
+        raise typer.Exit(code=1)
 
 
 @app.command()

@@ -75,10 +75,12 @@ class StageOutcome:
 
 @dataclass
 class PipelineResult:
-    """What a pipeline run did, stage by stage."""
+    """What a pipeline run did, stage by stage, and what failed in part
+    (a stage's ``failures()``, e.g. diverged closed-loop runs)."""
 
     case: str
     outcomes: list = field(default_factory=list)
+    failures: list = field(default_factory=list)
 
     @property
     def ran(self) -> list:
@@ -115,17 +117,48 @@ def stage_inputs(case: LoadedCase, stage: Stage, folder: Path) -> dict:
     from hydrosize.stages import BY_NAME
 
     inputs = {}
+    section = getattr(case.spec, stage.section) if stage.section else None
     for name in stage.inputs:
         upstream = BY_NAME[name]
         path = folder / upstream.artefact
-        if getattr(case.spec, upstream.section) is not None and path.is_file():
+        # The stage's own section may name its own instead (a closed loop's given controller).
+        own = any(getattr(section, key, None) is not None for key in stage.own_inputs.get(name, ()))
+        if getattr(case.spec, upstream.section) is not None and path.is_file() and not own:
             inputs[name] = path
     return inputs
 
 
+# Spec keys that name a file a stage reads (relative to the spec's folder).
+FILE_KEYS = ("path", "family_from", "qft_artefact")
+
+
+def referenced_files(case: LoadedCase, sections) -> list:
+    """The files the named sections point to (a CSV command, rig records, an
+    identify.h5 or qft.h5 given by path), resolved against the spec's folder."""
+    found = []
+
+    def walk(node):
+        if isinstance(node, dict):
+            for key, value in node.items():
+                if key in FILE_KEYS and isinstance(value, str):
+                    found.append(Path(value) if Path(value).is_absolute() else case.base_dir / value)
+                else:
+                    walk(value)
+        elif isinstance(node, list):
+            for item in node:
+                walk(item)
+
+    data = case.spec.model_dump(mode="json")
+    for name in sections:
+        walk(data.get(name))
+    return found
+
+
 def staleness(case: LoadedCase, stage: Stage, folder: Path):
-    """``(up_to_date, sections_hash, input hashes)`` of one stage as the folder stands."""
+    """``(up_to_date, sections_hash, input hashes)`` of one stage as the folder stands:
+    the upstream artefacts it takes and every file its sections name are hashed."""
     inputs = {name: file_sha256(path) for name, path in stage_inputs(case, stage, folder).items()}
+    inputs.update({str(path): file_sha256(path) for path in referenced_files(case, stage.reads) if path.is_file()})
     sections_hash = sections_sha256(case.spec, stage.reads)
     up_to_date = recorded(folder / stage.artefact) == (sections_hash, inputs)
     return up_to_date, sections_hash, inputs
@@ -155,7 +188,8 @@ def run_pipeline(case: LoadedCase, stages=None, force: bool = False, report=None
     Raises
     ------
     KeyboardInterrupt
-        A stage was interrupted; the stages that finished are kept.
+        A stage was interrupted; the stages that finished are kept, and an
+        interrupted optimisation is saved as incomplete.
     """
     folder = case.output_dir()
     chosen = chosen_stages(case, stages)
@@ -168,12 +202,13 @@ def run_pipeline(case: LoadedCase, stages=None, force: bool = False, report=None
             outcome = StageOutcome(stage.name, "skipped", artefact, "up to date")
         else:
             stage_result = stage.run_function()(case, inputs=stage_inputs(case, stage, folder))
-            if getattr(stage_result, "incomplete", False):
-                raise KeyboardInterrupt
             stage_result.write(artefact, stamp(sections_hash, input_hashes))
+            if stage_result.incomplete:  # saved, never up to date; the chain stops here
+                raise KeyboardInterrupt
             if plot:
                 stage_result.save_figures(artefact)
             outcome = StageOutcome(stage.name, "ran", artefact, stage_result.summary()[0])
+            result.failures += [f"{stage.name}: {line}" for line in stage_result.failures()]
         result.outcomes.append(outcome)
         if report is not None:
             report(outcome)

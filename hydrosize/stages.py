@@ -14,7 +14,7 @@ them, the command line where an option names one).
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 # The sections a simulation of the case reads.
 CIRCUIT_SECTIONS = ("circuit", "load", "initial", "solver", "metrics")
@@ -54,6 +54,11 @@ class Stage:
     stop : str or None
         ``module:function()`` that asks a running stage to finish the work in
         hand and return what it has (Ctrl-C, SIGTERM); None: it stops at once.
+    own_inputs : dict
+        Upstream stage -> the fields of this stage's section that give their
+        own instead: where one is set, the pipeline does not pass that input.
+    parallel : bool
+        Its work spreads over worker processes (``--workers``).
     """
 
     name: str
@@ -70,6 +75,8 @@ class Stage:
     in_pipeline: bool = True
     resume: str | None = None
     stop: str | None = None
+    own_inputs: dict = field(default_factory=dict)
+    parallel: bool = True
 
     def run_function(self):
         """The stage's run function."""
@@ -95,7 +102,8 @@ STAGES = (
     Stage(name="simulate", section=None, runner="hydrosize.simulation:simulate",
           result="hydrosize.simulation:SimulationResult", artefact="sim.h5", kind="simulation", inputs=(),
           reads=CIRCUIT_SECTIONS + ("signal",), docs="docs/simulate.md", title="Simulation",
-          help="Simulate a case on the nonlinear circuit and write a simulation artefact.", in_pipeline=False),
+          help="Simulate a case on the nonlinear circuit and write a simulation artefact.", in_pipeline=False,
+          parallel=False),
     Stage(name="optimize", section="optimize", runner="hydrosize.optimize:size_valves",
           result="hydrosize.optimize:ValveSizingResult", artefact="optimize.h5", kind="optimization", inputs=(),
           reads=CIRCUIT_SECTIONS + ("signal", "optimize"), docs="docs/optimize.md", title="Valve sizing (optimize)",
@@ -110,31 +118,33 @@ STAGES = (
                "with coherence, transfer-function fits, time-domain checks."),
     Stage(name="qft-design", section="qft", runner="hydrosize.qft:design_qft", result="hydrosize.qft:QftResult",
           artefact="qft.h5", kind="qft_design", inputs=("identify",), reads=("qft",), docs="docs/qft.md",
-          title="QFT design", help="Design or analyse a QFT controller and prefilter for a plant family."),
+          title="QFT design", help="Design or analyse a QFT controller and prefilter for a plant family.",
+          parallel=False),
     Stage(name="closed-loop", section="closed_loop", runner="hydrosize.closedloop:run_closed_loop",
           result="hydrosize.closedloop:ClosedLoopResult", artefact="closed_loop.h5", kind="closed_loop",
           inputs=("optimize", "qft-design"), reads=CIRCUIT_SECTIONS + ("closed_loop",), docs="docs/closed-loop.md",
           title="Closed loop",
           help="Run the sampled controller and prefilter on the nonlinear circuit: every reference step at every "
-               "load, with step-response metrics."),
+               "load, with step-response metrics.",
+          own_inputs={"qft-design": ("controller", "prefilter", "qft_artefact")}),
 )
 
 BY_NAME = {stage.name: stage for stage in STAGES}
 PIPELINE = tuple(stage for stage in STAGES if stage.in_pipeline)
 
 
-def stage(name: str) -> Stage:
+def stage(name: str, option: str = "stage") -> Stage:
     """The stage called ``name``.
 
     Raises
     ------
     UserError
-        No stage has that name; the message lists them.
+        No stage has that name; the message names the ``option`` it came from and lists the stages.
     """
     from hydrosize.errors import UserError
 
     if name not in BY_NAME:
-        raise UserError(f"unknown stage {name!r}; stages: {', '.join(BY_NAME)}")
+        raise UserError(f"{option} {name!r}: one of {', '.join(BY_NAME)}")
     return BY_NAME[name]
 
 

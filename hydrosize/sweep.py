@@ -30,7 +30,7 @@ import numpy as np
 
 from hydrosize.errors import SpecError, UserError
 from hydrosize.specs import CaseSpec, LoadedCase, format_validation_error, parse_yaml_text
-from hydrosize.stages import STAGES, stage as registered_stage
+from hydrosize.stages import stage as registered_stage
 
 
 @dataclass
@@ -199,9 +199,7 @@ def run_sweep(case, axes, stage: str, out_dir, executor=None, progress=None) -> 
     """
     from hydrosize.executors import SerialExecutor
 
-    if stage not in [s.name for s in STAGES]:
-        raise UserError(f"--stage {stage!r}: one of {', '.join(s.name for s in STAGES)}")
-    chosen = registered_stage(stage)
+    chosen = registered_stage(stage, "--stage")
     if chosen.section is not None:
         case.section(chosen.section, stage, chosen.docs)
     points = grid(case.spec, axes, case.name)
@@ -215,8 +213,11 @@ def run_sweep(case, axes, stage: str, out_dir, executor=None, progress=None) -> 
     for done, (point, (status, payload, wall)) in enumerate(zip(points, results), start=1):
         if status == "ok":
             path = payload.write(out_dir / point.name / chosen.artefact)
-            outcomes.append(PointOutcome(point.name, point.overrides, "ok", payload.metrics(),
-                                         wall_time_s=wall, artefact=str(path)))
+            # A result that failed in part (diverged closed-loop runs) is kept, and the point fails.
+            failures = payload.failures()
+            outcomes.append(PointOutcome(point.name, point.overrides, "failed" if failures else "ok",
+                                         payload.metrics(), error="; ".join(failures), wall_time_s=wall,
+                                         artefact=str(path)))
         else:
             outcomes.append(PointOutcome(point.name, point.overrides, "failed", error=payload, wall_time_s=wall))
         if progress is not None:

@@ -101,3 +101,19 @@ def test_tustin_without_prewarp_is_the_plain_bilinear_map():
                        / np.polyval(den, np.exp(1j * np.array([1.0, 100.0]) * 1e-3)), rtol=1e-9)
     with pytest.raises(ValueError, match="tustin or zoh"):
         discretise(g, 1e-3, "matched")
+
+
+def test_an_overdamped_pair_is_two_real_roots():
+    # zeta > 1: s^2 + 2*2*10 s + 100 has roots -10(2 -+ sqrt 3), not a double root.
+    g = Zpk(1.0, complex_poles=((10.0, 2.0),))
+    _, poles, k = g.roots_and_gain()
+    assert np.allclose(np.sort(poles), np.sort(np.roots([1.0, 40.0, 100.0]))) and k == pytest.approx(100.0)
+    d = discretise(g, 1e-3)
+    assert abs(d.response([1e-4])[0]) == pytest.approx(1.0, rel=1e-6)
+    t = np.linspace(0, 5, 200)
+    assert g.step(t)[-1] == pytest.approx(1.0, rel=1e-3)
+
+
+def test_a_prewarp_at_or_above_nyquist_is_refused():
+    with pytest.raises(ValueError, match="not below Nyquist"):
+        discretise(Zpk.from_form(**PI), 1e-3, "tustin", 3200.0)

@@ -172,3 +172,36 @@ def test_editing_any_circuit_field_reruns_every_stage_that_simulates(tmp_path, w
 def _pipeline_stages():
     from hydrosize.stages import PIPELINE
     return PIPELINE
+
+
+def test_a_closed_loop_with_its_own_controller_is_not_given_the_pipelines_design(tmp_path):
+    spec = tmp_path / "tiny.yaml"
+    out = tmp_path / "runs"
+    text = CASE.format(out=out, evals=4, reference=0.03, amplitude=2.68, qft_gain=300)
+    text = text.split("optimize:")[0] + "identify:" + text.split("identify:")[1]
+    spec.write_text(text.replace("closed_loop:\n", "closed_loop:\n  controller: {gain: 150, zeros_rad_s: [10], "
+                                                  "integrators: 1}\n"))
+    assert _run(spec) == {"identify": "ran", "qft-design": "ran", "closed-loop": "ran"}
+    with h5py.File(out / "closed_loop.h5") as f:
+        assert f.attrs["controller_source"] == "spec"
+
+
+def test_every_file_a_section_names_is_hashed_into_the_staleness(tmp_path):
+    from hydrosize.pipeline import referenced_files, staleness
+    from hydrosize.specs import load_case
+    from hydrosize.stages import BY_NAME
+
+    record = tmp_path / "command.csv"
+    record.write_text("t,u\n0,0\n0.2,1\n0.5,1\n")
+    spec = tmp_path / "csv.yaml"
+    spec.write_text(f"circuit: {{configuration: 1}}\nsignal: {{kind: csv, path: command.csv}}\n"
+                    f"output: {{directory: {tmp_path / 'runs'}}}\n"
+                    "optimize: {parameters: {pocv_a.pilot_ratio: [1, 5]}, max_evals: 3, workers: 1}\n")
+    case = load_case(spec)
+    stage = BY_NAME["optimize"]
+    assert referenced_files(case, stage.reads) == [record]
+    assert _run(spec) == {"optimize": "ran"}
+    assert staleness(case, stage, tmp_path / "runs")[0]
+    record.write_text("t,u\n0,0\n0.2,2\n0.5,2\n")  # the rig record changed, the spec did not
+    assert not staleness(case, stage, tmp_path / "runs")[0]
+    assert _run(spec) == {"optimize": "ran"}

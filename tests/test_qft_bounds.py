@@ -7,7 +7,7 @@ import pytest
 
 from hydrosize.qft.bounds import compute_bounds, merge_intervals, quadratic_forbidden
 from hydrosize.qft.family import IntervalStructure, family_from_list, sample_intervals
-from hydrosize.qft.requirements import Requirement, Tracking, Weight, check_tracking_feasible
+from hydrosize.qft.requirements import Requirement, Tracking, Weight
 from hydrosize.qft.templates import compute_template
 
 FREQUENCIES = np.array([0.5, 2.0, 5.0, 10.0, 50.0])
@@ -114,7 +114,7 @@ def test_tracking_bound_keeps_the_spread_of_the_template_points():
     w = np.array([0.5, 2.0, 5.0])
     template = compute_template(family, w)
     tracking = Tracking((1.0,), (1 / 4.0, 1.0), (1.0,), (1 / 100.0, 2 * 0.8 / 10.0, 1.0), 0.1, 10.0)
-    assert check_tracking_feasible(tracking) is None
+    assert np.all(tracking.spread_db(np.geomspace(0.1, 10.0, 400)) >= 0)  # feasible: T_U above T_L
     bounds = compute_bounds(template, [], tracking, phase_deg=PHASES).per_spec["tracking"]
     delta = tracking.spread_db(w)
     gains_db = np.arange(-20.0, 80.0, 0.05)

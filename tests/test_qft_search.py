@@ -5,7 +5,7 @@ import numpy as np
 from hydrosize.qft.bounds import MarginEvaluator, compute_bounds
 from hydrosize.qft.family import family_from_list
 from hydrosize.qft.loopshaping import ControllerStructure, auto_design
-from hydrosize.qft.requirements import Requirement, Tracking, Weight, check_tracking_feasible
+from hydrosize.qft.requirements import Requirement, Tracking, Weight
 from hydrosize.qft.templates import compute_template
 from hydrosize.lti import Zpk
 
@@ -24,7 +24,7 @@ SPECS = [Requirement("robust_stability", Weight(1.2)),
          Requirement("effort", Weight(300.0)),
          Requirement("input_disturbance", Weight(0.05), 0.0, 2.0)]
 TRACKING = Tracking((1.0,), (1 / 4.0, 1.0), (1.0,), (1 / 100.0, 2 * 0.8 / 10.0, 1.0), 0.1, 10.0)
-assert check_tracking_feasible(TRACKING) is None
+assert np.all(TRACKING.spread_db(np.geomspace(0.1, 10.0, 400)) >= 0)  # feasible: T_U above T_L
 
 
 def test_compiled_penalty_agrees_with_the_exact_merged_bounds():

@@ -256,3 +256,17 @@ def test_one_transfer_function_syntax_gives_the_same_zpk_in_every_form():
         TransferFunctionSpec(num=[1.0], den=[1.0, 1.0], gain=1.0)
     with pytest.raises(ValueError, match="gain is needed"):
         TransferFunctionSpec(zeros_rad_s=[1.0])
+
+
+@pytest.mark.parametrize("section, message", [
+    ("controller: {num: [1, 0], den: [1, 10]}", "zero at the origin"),
+    ("prewarp_rad_s: 5000", "prewarp_rad_s: 5000 rad/s must be below the Nyquist"),
+])
+def test_a_closed_loop_filter_that_cannot_run_is_refused_in_the_spec(tmp_path, section, message):
+    from hydrosize.errors import SpecError
+    from hydrosize.specs import load_case
+
+    path = tmp_path / "bad.yaml"
+    path.write_text(f"circuit: {{configuration: 1}}\nclosed_loop:\n  {section}\n")
+    with pytest.raises(SpecError, match=message):
+        load_case(path)

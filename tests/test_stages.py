@@ -60,7 +60,8 @@ def test_library_and_command_line_write_the_same_artefact_which_reads_back(stage
     library = result.write(tmp_path / "library" / stage.artefact)
 
     command = tmp_path / "cli" / stage.artefact
-    invoked = runner.invoke(app, [stage.name, str(spec_file), "--out", str(command), "--quiet", "--workers", "1"])
+    options = ["--workers", "1"] if stage.parallel else []
+    invoked = runner.invoke(app, [stage.name, str(spec_file), "--out", str(command), "--quiet", *options])
     assert invoked.exit_code == 0, invoked.output
     assert same_contents(library, command, timings=False) == []
 

@@ -1,5 +1,5 @@
 """Run a case's ``closed_loop`` section: every reference step at every load,
-in parallel, with step-response metrics (layer 2).
+in parallel, with step-response metrics.
 
 The thesis's C2/F2 retracting at 245 kg (the shipped case runs 20 steps):
 

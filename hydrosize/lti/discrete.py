@@ -94,6 +94,9 @@ def discretise(system: Zpk, sample_time_s: float, method: str = "tustin",
     from scipy import signal
 
     zeros, poles, k = system.roots_and_gain()
+    if prewarp_frequency_rad_s and prewarp_frequency_rad_s * sample_time_s >= math.pi:
+        raise ValueError(f"prewarp frequency {prewarp_frequency_rad_s:g} rad/s is not below Nyquist "
+                         f"({math.pi / sample_time_s:g} rad/s)")
     if method == "tustin":
         fs = 1.0 / sample_time_s
         if prewarp_frequency_rad_s:

@@ -146,16 +146,6 @@ class PlantFamily:
         out_phase = np.array([np.interp(xq, x, row) for row in phase])
         return 10 ** (out_mag / 20) * np.exp(1j * out_phase)
 
-    def subset(self, index) -> "PlantFamily":
-        """The plants at ``index`` (the nominal is kept as plant 0 if it is dropped)."""
-        index = np.asarray(index, dtype=int)
-        if self.nominal_index not in index:
-            index = np.concatenate([[self.nominal_index], index])
-        nominal = int(np.flatnonzero(index == self.nominal_index)[0])
-        pick = (lambda a: None if a is None else a[index])
-        return PlantFamily(pick(self.num), pick(self.den), nominal, self.origin[index],
-                           self.frd_frequency_rad_s, pick(self.frd_response), self._names(index))
-
     def take(self, index) -> "PlantFamily":
         """Only the plants at ``index`` (the first becomes the nominal)."""
         index = np.atleast_1d(np.asarray(index, dtype=int))

@@ -22,7 +22,11 @@ FORMS = ("time_constant", "roots")
 
 
 def _pair_roots(omega_n: float, zeta: float) -> list:
-    root = -zeta * omega_n + 1j * omega_n * np.sqrt(complex(1.0 - zeta ** 2))
+    """The two roots of ``s^2 + 2 zeta wn s + wn^2``: a conjugate pair, or two real roots (|zeta| >= 1)."""
+    if abs(zeta) >= 1.0:
+        spread = omega_n * np.sqrt(zeta ** 2 - 1.0)
+        return [-zeta * omega_n + spread, -zeta * omega_n - spread]
+    root = -zeta * omega_n + 1j * omega_n * np.sqrt(1.0 - zeta ** 2)
     return [root, np.conj(root)]
 
 

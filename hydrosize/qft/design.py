@@ -54,9 +54,7 @@ def build_families(qft: QftSpec, base_dir: Path, family_path=None) -> tuple[Plan
     if family_path is not None:
         from hydrosize.identify import read_family
 
-        family = read_family(family_path, skip_flagged=True)
-        if family.size == 0:
-            raise UserError(f"{family_path}: the identified family has no unflagged plant for qft-design")
+        family = read_family(family_path, skip_flagged=True)  # raises if no unflagged plant is left
         return family, family
     spec = qft.family
     if isinstance(spec, IntervalFamilySpec):

@@ -15,7 +15,7 @@ import numpy as np
 
 from hydrosize.artefacts import StageResult
 
-if TYPE_CHECKING:  # the numerics load on use: reading the registry must not import numba
+if TYPE_CHECKING:  # for the annotations only
     from hydrosize.lti import DiscreteFilter, PlantFamily, Zpk
     from hydrosize.qft.analysis import Analysis
     from hydrosize.qft.bounds import BoundSet

@@ -1,6 +1,7 @@
 """The ``closed_loop`` section: the sampled controller on the nonlinear circuit (sections 6.3, 6.6)."""
 from __future__ import annotations
 
+import math
 import warnings
 from typing import Annotated, Literal, Optional
 
@@ -72,6 +73,10 @@ class ClosedLoopSpec(Section):
             raise ValueError("closed_loop: give either qft_artefact or controller/prefilter, not both")
         if any(r == 0 for r in self.references_m_s):
             raise ValueError("closed_loop.references_m_s: every reference step must be non-zero")
+        nyquist_rad_s = math.pi * self.sample_rate_hz
+        if self.prewarp_rad_s is not None and self.prewarp_rad_s >= nyquist_rad_s:
+            raise ValueError(f"closed_loop.prewarp_rad_s: {self.prewarp_rad_s:g} rad/s must be below the Nyquist "
+                             f"frequency of sample_rate_hz, {nyquist_rad_s:g} rad/s")
         if self.step_time_s >= self.duration_s:
             raise ValueError("closed_loop.step_time_s must come before the end of the run (duration_s)")
         return self

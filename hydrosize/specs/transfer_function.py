@@ -121,11 +121,14 @@ class TransferFunctionSpec(Section):
 
 
 def _check_proper(spec: TransferFunctionSpec) -> TransferFunctionSpec:
+    """A filter that can run: proper, and factorable into the normalised form (no zero at s = 0)."""
     if spec.relative_degree < 0:
         raise ValueError(f"improper: {-spec.relative_degree} more zeros than poles; a realisable filter "
                          f"has no more zeros than poles")
+    spec.to_zpk()  # a ValueError names what the form cannot hold
     return spec
 
 
 ProperTransferFunctionSpec = Annotated[TransferFunctionSpec, AfterValidator(_check_proper)]
-"""A transfer function with no more zeros than poles (controllers, prefilters, tracking bounds)."""
+"""A transfer function that can run as a filter (controllers, prefilters, tracking bounds): no more
+zeros than poles, none at the origin. A weight may have either (a plain :class:`TransferFunctionSpec`)."""
