@@ -119,7 +119,7 @@ def test_closed_loop_cli_writes_the_artefact_and_figure(tmp_path):
             assert "units" in run[name].attrs, name
         assert run.attrs["direction"] == "retraction" and "settling_time_s" in run.attrs
         assert f["metrics/settling_time_s"].shape == (4,)
-        assert f["controller/sos"].shape[1] == 6
+        assert f["controller/discrete/sos"].shape[1] == 6
 
 
 @pytest.mark.parametrize("section, message", [
@@ -218,9 +218,9 @@ def test_the_loop_runs_the_sampled_controller_the_qft_h5_stores(qft_h5, tmp_path
     path = result.write(tmp_path / "closed_loop.h5")
     with h5py.File(path) as loop, h5py.File(qft_h5) as design:
         for name in ("controller", "prefilter"):
-            assert np.array_equal(loop[f"{name}/sos"][()], design[f"{name}/discrete/sos"][()]), name
+            assert np.array_equal(loop[f"{name}/discrete/sos"][()], design[f"{name}/discrete/sos"][()]), name
         assert loop.attrs["controller_source"] == str(qft_h5)
-        stored = loop["controller/sos"][()]
+        stored = loop["controller/discrete/sos"][()]
     # Not the section's own sampling of the same C(s): the design's.
     assert not np.allclose(stored, discretise(Zpk.from_form(**PI), 1e-3).sos)
     assert result.runs[0].status == "ok"

@@ -66,7 +66,7 @@ def test_a_second_run_does_nothing_and_edits_rerun_only_what_depends_on_them(tmp
         assert f"pilot_ratio: {best}" in f.attrs["spec_yaml"]
     # The closed loop runs the pipeline's qft.h5 design.
     with h5py.File(out / "closed_loop.h5") as f:
-        assert f["controller"].attrs["gain"] == 300 and f["controller"].attrs["integrators"] == 1
+        assert f["controller/gain"][()] == 300 and f["controller"].attrs["integrators"] == 1
     write(reference=-0.03)  # the closed_loop section only
     assert _run(spec) == {**nothing, "closed-loop": "ran"}
     write(reference=-0.03, qft_gain=250)  # the qft section: the design and the loop after it

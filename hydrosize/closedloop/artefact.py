@@ -12,48 +12,16 @@ attributes, in run order. ``metrics/``: one dataset per metric, one row per run.
 """
 from __future__ import annotations
 
-import h5py
 import numpy as np
 
-from hydrosize.artefacts import put_dataset, text
+from hydrosize.artefacts import put_dataset, put_texts, put_transfer_function, read_transfer_function, text
 from hydrosize.closedloop.result import ClosedLoopResult, ClosedLoopRun, SampledController
-from hydrosize.lti import DiscreteFilter, Zpk
 
 RUN_SERIES = {"t": "s", "reference": "m/s", "filtered_reference": "m/s", "v": "m/s", "x": "m", "error": "m/s",
               "command": "V", "saturated": "1", "p_A": "Pa", "p_B": "Pa", "jerk": "m/s^3",
               "lower": "m/s", "upper": "m/s"}
 # Run attributes that are not metrics.
 RUN_ATTRS = ("load_kg", "reference_m_s", "direction", "status", "message")
-ZPK_FORM = "gain prod(s/z+1) prod(s^2/wn^2+2 zeta s/wn+1) / (s^i prod(s/p+1) ...)"
-
-
-def write_filter(group, system: Zpk, discrete: DiscreteFilter):
-    """A continuous system and its sampled second-order sections into ``group``."""
-    group.attrs["gain"] = system.gain
-    group.attrs["integrators"] = system.integrators
-    group.attrs["form"] = ZPK_FORM
-    for key in ("zeros_rad_s", "poles_rad_s"):
-        put_dataset(group, key, np.array(getattr(system, key), float), "rad/s")
-    for key in ("complex_zeros", "complex_poles"):
-        put_dataset(group, key, np.array(getattr(system, key), float).reshape(-1, 2), "[rad/s, 1]: omega_n, zeta")
-    prewarp = discrete.prewarp_frequency_rad_s
-    put_dataset(group, "sos", discrete.sos, "scipy second-order sections at sample_rate_hz",
-                sample_time_s=discrete.sample_time_s, method=discrete.method,
-                prewarp_frequency_rad_s=np.nan if prewarp is None else prewarp)
-
-
-def read_filter(group):
-    """The ``(Zpk, DiscreteFilter)`` a group written by :func:`write_filter` holds."""
-    system = Zpk(float(group.attrs["gain"]), tuple(map(float, group["zeros_rad_s"][()])),
-                 tuple(map(float, group["poles_rad_s"][()])),
-                 tuple(tuple(map(float, pair)) for pair in group["complex_zeros"][()]),
-                 tuple(tuple(map(float, pair)) for pair in group["complex_poles"][()]),
-                 int(group.attrs["integrators"]))
-    sos = group["sos"]
-    prewarp = float(sos.attrs["prewarp_frequency_rad_s"])
-    discrete = DiscreteFilter.from_sos(sos[()], float(sos.attrs["sample_time_s"]), text(sos.attrs["method"]),
-                                       None if np.isnan(prewarp) else prewarp)
-    return system, discrete
 
 
 def write_run(group, run: ClosedLoopRun):
@@ -86,9 +54,9 @@ def write_metrics_table(group, table):
     for column in sorted({k for row in table for k in row}):
         values = [row.get(column, np.nan) for row in table]
         if all(isinstance(v, str) for v in values):
-            group.create_dataset(column, data=np.array(values, dtype=h5py.string_dtype()))
-        else:
-            group.create_dataset(column, data=np.array([float(v) for v in values]))
+            put_texts(group, column, values)
+        else:  # the column's name carries its unit (rise_time_s, overshoot_pct, ...)
+            put_dataset(group, column, np.array([float(v) for v in values]), "as the column's name says")
 
 
 def fill_closed_loop(f, result: ClosedLoopResult):
@@ -97,8 +65,8 @@ def fill_closed_loop(f, result: ClosedLoopResult):
     f.attrs["sample_rate_hz"] = result.sample_rate_hz
     f.attrs["wall_time_s"] = result.wall_time_s
     f.attrs["controller_source"] = sampled.source
-    write_filter(f.create_group("controller"), sampled.controller, sampled.controller_discrete)
-    write_filter(f.create_group("prefilter"), sampled.prefilter, sampled.prefilter_discrete)
+    put_transfer_function(f.create_group("controller"), sampled.controller, sampled.controller_discrete)
+    put_transfer_function(f.create_group("prefilter"), sampled.prefilter, sampled.prefilter_discrete)
     # Groups list alphabetically unless told otherwise: keep the runs in run order.
     runs = f.create_group("runs", track_order=True)
     for run in result.runs:
@@ -108,8 +76,8 @@ def fill_closed_loop(f, result: ClosedLoopResult):
 
 def read_closed_loop(f, spec) -> ClosedLoopResult:
     """Read ``closed_loop.h5`` (opened and checked) back."""
-    controller, controller_discrete = read_filter(f["controller"])
-    prefilter, prefilter_discrete = read_filter(f["prefilter"])
+    controller, controller_discrete = read_transfer_function(f["controller"])
+    prefilter, prefilter_discrete = read_transfer_function(f["prefilter"])
     sampled = SampledController(controller, prefilter, controller_discrete, prefilter_discrete,
                                 text(f.attrs["controller_source"]))
     return ClosedLoopResult(runs=[read_run(g) for g in f["runs"].values()], sampled=sampled,

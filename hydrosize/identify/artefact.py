@@ -12,10 +12,9 @@ cramer_rao, insensitivity, insensitive}``; the check ``tic``,
 """
 from __future__ import annotations
 
-import h5py
 import numpy as np
 
-from hydrosize.artefacts import open_artefact, put_dataset, text, texts
+from hydrosize.artefacts import open_artefact, put_dataset, put_texts, text, texts
 from hydrosize.errors import UserError
 from hydrosize.identify.experiments import ExperimentRecord
 from hydrosize.identify.fit import TimeDomainCheck, TransferFunctionFit
@@ -25,11 +24,6 @@ from hydrosize.lti import PlantFamily
 
 # Record settings a measured file may not give: stored as NaN, read back as None.
 OPTIONAL_SETTINGS = ("attached_mass_kg", "amplitude_v", "negative_amplitude_v")
-
-
-def put_texts(group, name, values):
-    """A string dataset (no units: it holds names or reasons)."""
-    return group.create_dataset(name, data=np.array([str(v) for v in values], dtype=h5py.string_dtype()))
 
 
 def write_case(group, case: CaseIdentification):

@@ -15,8 +15,8 @@ from dataclasses import fields
 
 import numpy as np
 
-from hydrosize.artefacts import put_dataset, text, texts
-from hydrosize.lti import DiscreteFilter, PlantFamily, Zpk
+from hydrosize.artefacts import put_dataset, put_transfer_function, read_transfer_function, text, texts
+from hydrosize.lti import PlantFamily
 from hydrosize.qft.analysis import Analysis, LoopMetrics, SpecMargin, TableRow
 from hydrosize.qft.bounds import Bound, BoundSet
 from hydrosize.qft.discretise import SampledAnalysis
@@ -34,51 +34,6 @@ def _put(group, name, data, units, **attrs):
 
 def _floats(dataset) -> np.ndarray:
     return np.asarray(dataset[()])
-
-
-# --------------------------------------------------------------------------- transfer functions
-def _write_zpk(group, zpk: Zpk, discrete=None):
-    num, den = zpk.num_den()
-    _put(group, "gain", zpk.gain, "-", description="gain of s^integrators G(s) at s -> 0 (normalised form)")
-    _put(group, "zeros_rad_s", np.asarray(zpk.zeros_rad_s, dtype=float), "rad/s", description="real zeros of (s/z+1)")
-    _put(group, "poles_rad_s", np.asarray(zpk.poles_rad_s, dtype=float), "rad/s", description="real poles of (s/p+1)")
-    _put(group, "complex_zeros", np.asarray(zpk.complex_zeros, dtype=float).reshape(-1, 2), "rad/s, -",
-         description="rows wn, zeta")
-    _put(group, "complex_poles", np.asarray(zpk.complex_poles, dtype=float).reshape(-1, 2), "rad/s, -",
-         description="rows wn, zeta")
-    _put(group, "num", num, "-", description="numerator in s, highest power first")
-    _put(group, "den", den, "-", description="denominator in s, highest power first")
-    group.attrs["integrators"] = zpk.integrators
-    group.attrs["hf_gain_db"] = zpk.hf_gain_db
-    group.attrs["relative_degree"] = zpk.relative_degree
-    group.attrs["formula"] = zpk.describe()
-    if discrete is not None:
-        d = group.create_group("discrete")
-        _put(d, "num", discrete.num, "-", description="numerator in z, highest power first")
-        _put(d, "den", discrete.den, "-", description="denominator in z, highest power first")
-        _put(d, "sos", discrete.sos, "-", description="second-order sections b0 b1 b2 a0 a1 a2")
-        d.attrs["sample_time_s"] = discrete.sample_time_s
-        d.attrs["method"] = discrete.method
-        prewarp = discrete.prewarp_frequency_rad_s
-        d.attrs["prewarp_frequency_rad_s"] = np.nan if prewarp is None else prewarp
-        d.attrs["nyquist_gain_db"] = discrete.nyquist_gain_db
-
-
-def _read_zpk(group) -> Zpk:
-    return Zpk(float(group["gain"][()]), tuple(float(z) for z in group["zeros_rad_s"][()]),
-               tuple(float(p) for p in group["poles_rad_s"][()]),
-               tuple((float(w), float(z)) for w, z in group["complex_zeros"][()]),
-               tuple((float(w), float(z)) for w, z in group["complex_poles"][()]),
-               int(group.attrs["integrators"]))
-
-
-def _read_discrete(group):
-    if "discrete" not in group:
-        return None
-    d = group["discrete"]
-    prewarp = float(d.attrs["prewarp_frequency_rad_s"])
-    return DiscreteFilter.from_sos(d["sos"][()], float(d.attrs["sample_time_s"]), text(d.attrs["method"]),
-                                   None if np.isnan(prewarp) else prewarp)
 
 
 # --------------------------------------------------------------------------- tables and margins
@@ -186,8 +141,8 @@ def fill_qft(f, result: QftResult):
     for name, m in result.bound_margins_db.items():
         _put(mg, name, m, "dB")
 
-    _write_zpk(f.create_group("controller"), result.controller, result.controller_discrete)
-    _write_zpk(f.create_group("prefilter"), result.prefilter, result.prefilter_discrete)
+    put_transfer_function(f.create_group("controller"), result.controller, result.controller_discrete)
+    put_transfer_function(f.create_group("prefilter"), result.prefilter, result.prefilter_discrete)
     if result.search is not None:
         cg = f["controller"]
         cg.attrs["search_rounds"] = result.search.rounds
@@ -279,6 +234,8 @@ def read_qft_group(f, spec) -> QftResult:
         sampled = SampledAnalysis(sampled_rows, _read_margins(sg, sampled_w, sampled_rows), sampled_w,
                                   _floats(sg["max_pole_magnitude"]), broken.split(", ") if broken else [])
 
-    return QftResult(spec, _read_family(an), requirements, tracking, template, bounds, _read_zpk(cg),
-                     _read_zpk(f["prefilter"]), search, margins_db, analysis, _read_discrete(cg),
-                     _read_discrete(f["prefilter"]), sampled, float(f.attrs["wall_time_s"]))
+    controller, controller_discrete = read_transfer_function(cg)
+    prefilter, prefilter_discrete = read_transfer_function(f["prefilter"])
+    return QftResult(spec, _read_family(an), requirements, tracking, template, bounds, controller, prefilter,
+                     search, margins_db, analysis, controller_discrete, prefilter_discrete, sampled,
+                     float(f.attrs["wall_time_s"]))
