@@ -104,6 +104,12 @@ STAGES = (
           reads=CIRCUIT_SECTIONS + ("signal",), docs="docs/simulate.md", title="Simulation",
           help="Simulate a case on the nonlinear circuit and write a simulation artefact.", in_pipeline=False,
           parallel=False),
+    Stage(name="calibrate", section="calibrate", runner="hydrosize.calibrate:calibrate",
+          result="hydrosize.calibrate:CalibrationResult", artefact="calibrate.h5", kind="calibration", inputs=(),
+          reads=CIRCUIT_SECTIONS + ("calibrate",), docs="docs/calibrate.md", title="Calibration",
+          help="Calibrate the circuit: fit unknown physical parameters to rig records by weighted least squares, "
+               "with 95 % intervals, correlations and identifiability flags; writes calibrate.h5 and "
+               "calibrated.yaml.", in_pipeline=False),
     Stage(name="optimize", section="optimize", runner="hydrosize.optimize:size_valves",
           result="hydrosize.optimize:ValveSizingResult", artefact="optimize.h5", kind="optimization", inputs=(),
           reads=CIRCUIT_SECTIONS + ("signal", "optimize"), docs="docs/optimize.md", title="Valve sizing (optimize)",

@@ -14,12 +14,18 @@ from hydrosize.stages import STAGES
 
 runner = CliRunner()
 
-# Every section, tiny budgets, no file the spec points to: each stage runs on its own.
+# Every section, tiny budgets; calibrate's one record is written by the fixture
+# (an absolute path: the library call takes a bare CaseSpec).
 CASE = """
 name: shape
 circuit: {configuration: 1}
 load: {attached_mass_kg: 245}
 signal: {kind: step, amplitude_v: 2.0, start_s: 0.05, duration_s: 0.5}
+calibrate:
+  parameters: {pump.time_constant_s: [0.01, 0.3]}
+  records: [{path: RECORD, load_kg: 245, channels: {v: {noise: 0.002}}}]
+  max_nfev: 2
+  workers: 1
 optimize:
   parameters: {pocv_a.pilot_ratio: [1, 5]}
   max_evals: 4
@@ -46,15 +52,29 @@ closed_loop:
 
 
 @pytest.fixture(scope="module")
-def spec_file(tmp_path_factory):
+def case_text(tmp_path_factory):
+    """CASE with its calibrate record: the case's own step response, 1 s at 200 Hz."""
+    from hydrosize.calibrate.records import write_record_csv
+    from hydrosize.simulation import simulate
+
+    folder = tmp_path_factory.mktemp("record")
+    spec = CaseSpec.model_validate({"circuit": {"configuration": 1}, "solver": {"output_rate_hz": 200},
+                                    "signal": {"kind": "step", "amplitude_v": 2.0, "start_s": 0.05, "duration_s": 1}})
+    run = simulate(spec)
+    record = write_record_csv(folder / "record.csv", run.t, run.u, {"v": run.v})
+    return CASE.replace("RECORD", str(record))
+
+
+@pytest.fixture(scope="module")
+def spec_file(tmp_path_factory, case_text):
     path = tmp_path_factory.mktemp("shape") / "shape.yaml"
-    path.write_text(CASE)
+    path.write_text(case_text)
     return path
 
 
 @pytest.mark.parametrize("stage", STAGES, ids=[s.name for s in STAGES])
-def test_library_and_command_line_write_the_same_artefact_which_reads_back(stage, spec_file, tmp_path):
-    spec = CaseSpec.model_validate(parse_yaml_text(CASE, "shape"))
+def test_library_and_command_line_write_the_same_artefact_which_reads_back(stage, spec_file, case_text, tmp_path):
+    spec = CaseSpec.model_validate(parse_yaml_text(case_text, "shape"))
     result = stage.run_function()(spec)
     assert result.spec == spec
     library = result.write(tmp_path / "library" / stage.artefact)
@@ -86,14 +106,15 @@ def test_no_stage_module_switches_the_matplotlib_backend():
     assert out.strip() == "svg"
 
 
-def test_an_artefact_of_another_schema_is_refused_by_its_reader_and_stale_to_the_pipeline(spec_file, tmp_path):
+def test_an_artefact_of_another_schema_is_refused_by_its_reader_and_stale_to_the_pipeline(spec_file, case_text,
+                                                                                           tmp_path):
     import h5py
 
     from hydrosize.errors import UserError
     from hydrosize.pipeline import recorded, stamp
     from hydrosize.stages import BY_NAME
 
-    spec = CaseSpec.model_validate(parse_yaml_text(CASE, "shape"))
+    spec = CaseSpec.model_validate(parse_yaml_text(case_text, "shape"))
     stage = BY_NAME["simulate"]
     path = stage.run_function()(spec).write(tmp_path / stage.artefact, stamp("abc", {}))
     assert recorded(path) == ("abc", {})

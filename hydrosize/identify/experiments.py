@@ -157,6 +157,52 @@ def _read_hdf5_columns(path: Path, wanted: list[str], group: str) -> dict:
         return {c: np.asarray(g[c], dtype=float).ravel() for c in wanted}
 
 
+def read_columns(path, columns, hdf5_group="/", base_dir=None) -> tuple:
+    """Read and check named columns of a measured record (CSV or HDF5 by extension).
+
+    Parameters
+    ----------
+    path : path-like
+        ``.csv`` with a header row, or ``.h5``/``.hdf5`` with one dataset per column.
+    columns : list of str
+        The columns wanted, time (s) first.
+    hdf5_group : str
+        HDF5 group holding the datasets.
+    base_dir : path-like, optional
+        Folder for a relative ``path``.
+
+    Returns
+    -------
+    (Path, dict)
+        The file read and ``{column: ndarray}``.
+
+    Raises
+    ------
+    UserError
+        Naming the file and the problem: not found, missing columns, NaN or
+        missing values (with the data row), time not strictly increasing
+        (with the data row).
+    """
+    path = _resolve(path, base_dir)
+    if not path.is_file():
+        raise UserError(f"{path}: measured record not found")
+    wanted = list(dict.fromkeys(columns))
+    if path.suffix.lower() in (".h5", ".hdf5"):
+        data = _read_hdf5_columns(path, wanted, hdf5_group)
+    else:
+        data = _read_csv_columns(path, wanted)
+    for column in wanted:
+        bad = ~np.isfinite(data[column])
+        if bad.any():
+            raise UserError(f"{path}: column {column!r} has NaN or missing values (first at data row "
+                            f"{int(np.argmax(bad)) + 1})")
+    steps = np.diff(data[wanted[0]])
+    if np.any(steps <= 0):
+        raise UserError(f"{path}: time column {wanted[0]!r} is not strictly increasing (at data row "
+                        f"{int(np.argmax(steps <= 0)) + 2})")
+    return path, data
+
+
 def read_record(path, time_column="t", input_column="u", output_column="v", hdf5_group="/",
                 base_dir=None, name=None) -> ExperimentRecord:
     """Read and check one measured record (CSV or HDF5 by extension).
@@ -187,26 +233,10 @@ def read_record(path, time_column="t", input_column="u", output_column="v", hdf5
     """
     from hydrosize.identify.frf import uniform_record
 
-    path = _resolve(path, base_dir)
-    if not path.is_file():
-        raise UserError(f"{path}: measured record not found")
-    wanted = [time_column, input_column, output_column]
-    if path.suffix.lower() in (".h5", ".hdf5"):
-        columns = _read_hdf5_columns(path, wanted, hdf5_group)
-    else:
-        columns = _read_csv_columns(path, wanted)
-    for column in wanted:
-        bad = ~np.isfinite(columns[column])
-        if bad.any():
-            raise UserError(f"{path}: column {column!r} has NaN or missing values (first at data row "
-                            f"{int(np.argmax(bad)) + 1})")
-    t = columns[time_column]
-    steps = np.diff(t)
-    if np.any(steps <= 0):
-        raise UserError(f"{path}: time column {time_column!r} is not strictly increasing (at data row "
-                        f"{int(np.argmax(steps <= 0)) + 2})")
-    uniform_record(t, columns[input_column], columns[output_column], source=str(path))
-    return ExperimentRecord(name or path.stem, t, columns[input_column], columns[output_column], source=str(path))
+    path, columns = read_columns(path, [time_column, input_column, output_column], hdf5_group, base_dir)
+    uniform_record(columns[time_column], columns[input_column], columns[output_column], source=str(path))
+    return ExperimentRecord(name or path.stem, columns[time_column], columns[input_column], columns[output_column],
+                            source=str(path))
 
 
 def read_measured(measured, base_dir=None) -> list[ExperimentRecord]:

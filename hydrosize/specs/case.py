@@ -8,6 +8,7 @@ import yaml
 from pydantic import Field, model_validator
 
 from hydrosize.specs.base import Section
+from hydrosize.specs.calibrate import CalibrateSpec
 from hydrosize.specs.circuit import CircuitSpec, InitialSpec, LoadSpec
 from hydrosize.specs.closed_loop import ClosedLoopSpec
 from hydrosize.specs.identify import IdentifySpec
@@ -33,6 +34,7 @@ class CaseSpec(Section):
     solver: SolverSpec = Field(default_factory=SolverSpec)
     metrics: MetricsSpec = Field(default_factory=MetricsSpec)
     output: OutputSpec = Field(default_factory=OutputSpec)
+    calibrate: Optional[CalibrateSpec] = Field(None, description="Circuit parameters fitted to rig records (hydrosize calibrate, docs/calibrate.md).")
     optimize: Optional[OptimizeSpec] = Field(None, description="Valve sizing by RMS-jerk minimisation (hydrosize optimize).")
     identify: Optional[IdentifySpec] = Field(None, description="Chirp identification of the plant family (hydrosize identify).")
     qft: Optional[QftSpec] = Field(None, description="QFT controller design (hydrosize qft-design, docs/qft.md).")
@@ -80,6 +82,8 @@ class CaseSpec(Section):
         nyquist = 0.5 * self.solver.output_rate_hz
         if self.metrics.jerk_filter == "butterworth" and self.metrics.jerk_cutoff_hz >= nyquist:
             raise ValueError(f"metrics.jerk_cutoff_hz must be below half of solver.output_rate_hz ({nyquist:g} Hz)")
+        if self.calibrate is not None:
+            self.calibrate.check(self.circuit)
         if self.optimize is not None:
             self.optimize.free_parameters(self.circuit)
         if self.closed_loop is not None:

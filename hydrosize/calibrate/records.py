@@ -1,0 +1,126 @@
+"""The rig records of a ``calibrate`` section, read and checked (on identify's
+reader, :func:`hydrosize.identify.experiments.read_columns`)."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hydrosize.errors import UserError
+from hydrosize.identify.experiments import read_columns
+from hydrosize.specs.calibrate import COMMAND_LIMIT_V
+
+# Fewer samples than this cannot carry a fit of several parameters.
+MIN_SAMPLES = 16
+
+
+@dataclass
+class Record:
+    """One rig record ready to fit.
+
+    Attributes
+    ----------
+    name : str
+        Record name (default the file stem).
+    source : str
+        The file read.
+    load_kg : float
+        Attached mass, kg.
+    initial_position_m : float
+        Piston position at the start, m from mid-stroke.
+    t_s : ndarray
+        Time from the record's first sample, s.
+    u_v : ndarray
+        Pump command, V.
+    measured : dict
+        Channel (``x``, ``v``, ``p_A``, ``p_B``) -> measured samples (m, m/s, Pa).
+    scales : dict
+        Channel -> factor of its residual (1/noise or the weight), per channel unit.
+    """
+
+    name: str
+    source: str
+    load_kg: float
+    initial_position_m: float
+    t_s: np.ndarray
+    u_v: np.ndarray
+    measured: dict = field(default_factory=dict)
+    scales: dict = field(default_factory=dict)
+
+    @property
+    def channels(self) -> list:
+        """The measured channels, in section order."""
+        return list(self.measured)
+
+    @property
+    def size(self) -> int:
+        """Residuals the record contributes: samples times channels."""
+        return self.t_s.size * len(self.measured)
+
+
+def read_record(item, base_dir=None, default_position_m: float = 0.0) -> Record:
+    """Read and check one record of the section.
+
+    Parameters
+    ----------
+    item : CalibrateRecord
+        The record's entry in ``calibrate.records``.
+    base_dir : path-like, optional
+        Folder for a relative path.
+    default_position_m : float
+        Start position when the record neither gives one nor measures x, m.
+
+    Raises
+    ------
+    UserError
+        Naming the file and the problem: not found, a missing column, NaN or
+        non-increasing time (with the data row), too few samples, a command
+        beyond +/-10 V (with the data row).
+    """
+    names = {channel: spec.column or channel for channel, spec in item.channels.items()}
+    path, data = read_columns(item.path, [item.time_column, item.input_column, *names.values()],
+                              item.hdf5_group, base_dir)
+    t = data[item.time_column]
+    if t.size < MIN_SAMPLES:
+        raise UserError(f"{path}: need at least {MIN_SAMPLES} samples, got {t.size}")
+    u = data[item.input_column]
+    beyond = np.abs(u) > COMMAND_LIMIT_V
+    if beyond.any():
+        row = int(np.argmax(beyond))
+        raise UserError(f"{path}: command column {item.input_column!r} is {u[row]:g} V at data row {row + 1}, "
+                        f"beyond the pump's +/-{COMMAND_LIMIT_V:g} V")
+    measured = {channel: data[column] for channel, column in names.items()}
+    if item.initial_position_m is not None:
+        position = item.initial_position_m
+    else:
+        position = float(measured["x"][0]) if "x" in measured else default_position_m
+    return Record(name=item.name or path.stem, source=str(path), load_kg=item.load_kg,
+                  initial_position_m=position, t_s=t - t[0], u_v=u, measured=measured,
+                  scales={channel: spec.scale for channel, spec in item.channels.items()})
+
+
+def read_records(settings, base_dir=None, default_position_m: float = 0.0) -> list:
+    """Every record of a ``calibrate`` section, in order (see :func:`read_record`).
+
+    Raises
+    ------
+    UserError
+        A bad file, or two records with the same name.
+    """
+    records = [read_record(item, base_dir, default_position_m) for item in settings.records]
+    names = [record.name for record in records]
+    duplicated = sorted({n for n in names if names.count(n) > 1})
+    if duplicated:
+        raise UserError(f"calibrate.records: two records named {duplicated[0]!r}; give them distinct names")
+    return records
+
+
+def write_record_csv(path, t_s, u_v, channels: dict):
+    """Write a record as CSV with columns ``t, u`` and the channels (for the rig's
+    exchange, tests and benchmarks); return its path."""
+    from pathlib import Path
+
+    path = Path(path)
+    data = np.column_stack([t_s, u_v, *channels.values()])
+    np.savetxt(path, data, delimiter=",", header=",".join(["t", "u", *channels]), comments="", fmt="%.10g")
+    return path

@@ -1,0 +1,211 @@
+"""The result of ``calibrate``: the estimates with their statistics and flags,
+every record measured against simulated, and the calibrated case, with its spec."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from hydrosize.artefacts import StageResult, atomic_path
+from hydrosize.calibrate.fit import channel_metrics
+from hydrosize.calibrate.records import Record
+from hydrosize.specs import CaseSpec
+
+
+@dataclass(eq=False)
+class RecordFit:
+    """One record and the simulation at the estimate.
+
+    Attributes
+    ----------
+    record : Record
+        What was measured.
+    simulated : dict
+        Channel -> simulated samples at the record's times (m, m/s, Pa).
+    """
+
+    record: Record
+    simulated: dict
+
+    def residual(self, channel: str) -> np.ndarray:
+        """Simulated minus measured, in the channel's unit."""
+        return self.simulated[channel] - self.record.measured[channel]
+
+    def metrics(self) -> dict:
+        """Channel -> ``{nrmse, tic, lag1}`` (see :func:`hydrosize.calibrate.fit.channel_metrics`)."""
+        return {channel: channel_metrics(self.record.measured[channel], self.simulated[channel])
+                for channel in self.record.channels}
+
+
+@dataclass(eq=False)
+class CalibrationResult(StageResult):
+    """A calibration: estimates of circuit parameters from rig records.
+
+    Attributes
+    ----------
+    spec : CaseSpec
+        The resolved case spec that ran.
+    names : tuple of str
+        The fitted parameters (dotted circuit paths).
+    scales : tuple of str
+        ``log`` or ``linear``: each parameter's fit space.
+    lower, upper, start, estimate : ndarray
+        Bounds, the case's values and the estimates, each parameter's unit.
+    ties : dict
+        Tied path -> the fitted path whose value it takes.
+    start_cost, cost : float
+        Half the sum of squared weighted residuals at the start and the estimate, -.
+    improved : bool
+        The fit did better than the start.
+    nfev, simulations : int
+        Residual evaluations of the search (least_squares' count) and
+        simulator runs in all (the Jacobians', the start's and the final ones included).
+    wall_time_s : float
+        Of the fit, s.
+    message : str
+        least_squares' reason to stop, for the best start.
+    start_points, start_estimates : ndarray
+        (starts, p): where each start began and ended.
+    start_costs : ndarray
+        Each start's final cost.
+    s2 : float
+        Residual variance of the weighted residuals (about 1 when the noise levels are right).
+    dof : int
+        n - p.
+    std, interval_low, interval_high : ndarray
+        Standard deviation and 95 % interval of each estimate (inf/NaN: not seen).
+    covariance, correlation : ndarray
+        (p, p): in the parameters' units, and -1 to 1.
+    flags : tuple of str
+        Why each estimate is not identifiable ("" where it is).
+    records : list of RecordFit
+        Each record measured and simulated at the estimate.
+    calibrated_spec : CaseSpec
+        The case with the estimates in its circuit, named ``<case>_calibrated``.
+    """
+
+    KIND = "calibration"
+
+    spec: CaseSpec
+    names: tuple
+    scales: tuple
+    lower: np.ndarray
+    upper: np.ndarray
+    ties: dict
+    start: np.ndarray
+    estimate: np.ndarray
+    start_cost: float
+    cost: float
+    improved: bool
+    nfev: int
+    simulations: int
+    wall_time_s: float
+    message: str
+    start_points: np.ndarray
+    start_estimates: np.ndarray
+    start_costs: np.ndarray
+    s2: float
+    dof: int
+    std: np.ndarray
+    interval_low: np.ndarray
+    interval_high: np.ndarray
+    covariance: np.ndarray
+    correlation: np.ndarray
+    flags: tuple
+    records: list
+    calibrated_spec: CaseSpec
+
+    @property
+    def estimates(self) -> dict:
+        """The estimates by parameter, ties included (each parameter's unit)."""
+        values = dict(zip(self.names, map(float, self.estimate)))
+        return {**values, **{tie: values[target] for tie, target in self.ties.items()}}
+
+    @property
+    def flagged(self) -> dict:
+        """Parameter -> why it is not identifiable from these records (only those flagged)."""
+        return {name: reason for name, reason in zip(self.names, self.flags) if reason}
+
+    def write(self, path, extra_attrs=None) -> Path:
+        """Write ``calibrated.yaml`` beside ``path``, then the artefact, atomically.
+
+        Parameters
+        ----------
+        path : path-like
+            The artefact (``runs/<case>/calibrate.h5``).
+        extra_attrs : dict, optional
+            More root attributes (the pipeline's hashes).
+
+        Returns
+        -------
+        Path
+            The artefact's.
+        """
+        path = Path(path)
+        # calibrated.yaml first: a calibrate.h5 must never stand beside a missing or old one.
+        with atomic_path(path.with_name("calibrated.yaml")) as tmp:
+            note = "" if self.improved else "; it did not improve on the start, so these are the start values"
+            tmp.write_text(f"# Calibrated by hydrosize calibrate ({len(self.names)} parameters, "
+                           f"{len(self.records)} records, cost {self.start_cost:.6g} -> {self.cost:.6g}{note})\n"
+                           + self.calibrated_spec.to_yaml())
+        return super().write(path, extra_attrs)
+
+    def summary(self) -> list:
+        """Console lines: the cost before and after, each estimate with its interval
+        and flags, each record's fit."""
+        lines = [f"calibrated {len(self.names)} parameters on {len(self.records)} records: cost "
+                 f"{self.start_cost:.5g} -> {self.cost:.5g} (s^2 {self.s2:.3g}) after {self.nfev} evaluations, "
+                 f"{self.simulations} simulations in {self.wall_time_s:.1f} s; {self.message}"]
+        for k, name in enumerate(self.names):
+            interval = (f"[{self.interval_low[k]:.4g}, {self.interval_high[k]:.4g}]"
+                        if np.isfinite(self.interval_low[k]) else "[not seen]")
+            line = f"  {name} = {self.estimate[k]:.5g} {interval} (start {self.start[k]:.4g})"
+            lines.append(line + (f"  NOT IDENTIFIABLE: {self.flags[k]}" if self.flags[k] else ""))
+        lines += [f"  {tie} = {target}" for tie, target in self.ties.items()]
+        for fit in self.records:
+            lines.append(f"  record {fit.record.name}: " + ", ".join(
+                f"{channel} NRMSE {m['nrmse']:.3g} TIC {m['tic']:.3g} lag-1 {m['lag1']:+.2f}"
+                for channel, m in fit.metrics().items()))
+        return lines
+
+    def failures(self) -> list:
+        """The line saying the fit did not improve on its start (the command exits 1); none otherwise."""
+        if self.improved:
+            return []
+        return [f"the fit did not improve on its start (cost {self.start_cost:.6g} -> {self.cost:.6g} after "
+                f"{self.nfev} evaluations; {self.message}): calibrated.yaml holds the start values; raise "
+                f"calibrate.max_nfev, add starts, or check the records"]
+
+    def metrics(self) -> dict:
+        """The sweep's numbers: costs, s^2, evaluations, flagged count and the estimates by path."""
+        return {"start_cost": self.start_cost, "cost": self.cost, "s2": self.s2, "nfev": self.nfev,
+                "simulations": self.simulations, "flagged": len(self.flagged), **self.estimates}
+
+    def report_lines(self) -> list:
+        """The report's Markdown: the cost line, then a table of the estimates."""
+        lines = [f"- {self.summary()[0]}", "", "| parameter | start | estimate | 95 % interval | flag |",
+                 "|---|---|---|---|---|"]
+        for k, name in enumerate(self.names):
+            lines.append(f"| `{name}` | {self.start[k]:.4g} | {self.estimate[k]:.4g} | "
+                         f"{self.interval_low[k]:.4g} – {self.interval_high[k]:.4g} | {self.flags[k]} |")
+        return lines
+
+    def figure_names(self) -> list:
+        """``records`` (measured vs simulated, residuals), ``parameters`` (estimates,
+        intervals in the bounds), ``correlation``."""
+        return ["records", "parameters", "correlation"]
+
+    def _figure(self, name):
+        from hydrosize.calibrate import plots  # matplotlib only when drawing
+        return {"records": plots.records_figure, "parameters": plots.parameters_figure,
+                "correlation": plots.correlation_figure}[name](self)
+
+    def _fill(self, f):
+        from hydrosize.calibrate.artefact import fill_calibration
+        fill_calibration(f, self)
+
+    @classmethod
+    def _from_file(cls, f, spec):
+        from hydrosize.calibrate.artefact import read_calibration
+        return cls(spec=spec, **read_calibration(f))

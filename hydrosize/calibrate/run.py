@@ -1,0 +1,172 @@
+"""Run a case's ``calibrate`` section (:func:`calibrate`) and hand the calibrated
+circuit to other stages (:func:`with_calibrated_circuit`).
+
+>>> from hydrosize.specs import load_case
+>>> from hydrosize.calibrate import calibrate
+>>> result = calibrate(load_case("rig.yaml"))     # doctest: +SKIP
+>>> result.estimates                               # doctest: +SKIP
+"""
+from __future__ import annotations
+
+import time
+from typing import Optional
+
+import numpy as np
+from pydantic import ValidationError
+
+from hydrosize.artefacts import open_artefact, read_spec
+from hydrosize.calibrate.fit import (IMPROVEMENT, FitSpace, best_of_starts, flags, central_jacobian,
+                                     latin_hypercube, statistics)
+from hydrosize.calibrate.model import RecordModel
+from hydrosize.calibrate.records import read_records
+from hydrosize.calibrate.result import CalibrationResult, RecordFit
+from hydrosize.errors import SpecError, UserError
+from hydrosize.executors import make_executor
+from hydrosize.specs import CaseSpec, LoadedCase, as_loaded_case, format_validation_error
+from hydrosize.specs.calibrate import circuit_value
+
+
+def calibrate(case, *, workers: Optional[int] = None, progress=None, inputs=None) -> CalibrationResult:
+    """Fit the circuit's parameters named in ``calibrate`` to the rig records.
+
+    Parameters
+    ----------
+    case : LoadedCase or CaseSpec
+        A case with a ``calibrate`` section (a :class:`LoadedCase` also gives
+        the folder that relative record paths are taken from).
+    workers : int, optional
+        Processes simulating the records (-1: every core); default the
+        section's ``workers``. The result does not depend on it.
+    progress : callable, optional
+        ``progress(done, total, detail)``: first ``(0, total, announcement)``
+        once the start is evaluated, then after each residual evaluation
+        (``done`` evaluations of ``total = starts * max_nfev``, the best cost).
+    inputs : dict, optional
+        Upstream artefacts by stage name; calibrate has no upstream stage.
+
+    Returns
+    -------
+    CalibrationResult
+        With ``improved`` False (and a failure line) when no start did better
+        than the case's own values.
+
+    Raises
+    ------
+    SpecError
+        The case has no ``calibrate`` section.
+    UserError
+        A record that cannot be read or used, or a start whose simulation diverges.
+    """
+    case = as_loaded_case(case)
+    settings = case.section("calibrate", "calibrate", "docs/calibrate.md")
+    spec = case.spec
+    free = settings.free_parameters(spec.circuit)
+    ties = settings.ties(spec.circuit)
+    names = tuple(free)
+    space = FitSpace(names, np.array([b[0] for b in free.values()]), np.array([b[1] for b in free.values()]),
+                     np.array([b[2] == "log" for b in free.values()]))
+    records = read_records(settings, case.base_dir, spec.initial.position_m)
+    start = np.array([circuit_value(spec.circuit, name) for name in names])
+    starts = np.vstack([space.to_unit(start), latin_hypercube(settings.starts - 1, len(names), settings.seed)])
+    executor = make_executor(settings.workers if workers is None else workers)
+    started = time.perf_counter()
+    try:
+        model = RecordModel(spec, records, space, ties, executor)
+        first = model.simulate_many(starts[:1])[0]
+        diverged = [item for item in first if isinstance(item, str)]
+        if diverged:
+            raise UserError(f"calibrate: the case's own circuit (the fit's start) diverges on a record: "
+                            f"{diverged[0]}")
+        r_start = model.residuals_of(first)
+        start_cost = 0.5 * float(r_start @ r_start)
+        fun, jac, counter = _objective(model, progress, settings.starts * settings.max_nfev)
+        if progress is not None:
+            progress(0, settings.starts * settings.max_nfev,
+                     f"calibrating {len(names)} parameters on {len(records)} records ({model.size} residuals) "
+                     f"from a start cost of {start_cost:.5g}")
+        best, runs = best_of_starts(fun, jac, starts, settings.max_nfev)
+        z = np.asarray(best.x)
+        outputs = model.simulate_many([z])[0]
+        r = model.residuals_of(outputs)
+        J = central_jacobian(model.residuals_many, z)
+    finally:
+        executor.close()
+    wall = time.perf_counter() - started
+    stats = statistics(J, r, z, space)
+    has_pressure = any(channel in record.measured for record in records for channel in ("p_A", "p_B"))
+    reasons = flags(space, z, stats, settings.max_relative_interval, settings.max_correlation, has_pressure,
+                    len({record.load_kg for record in records}))
+    estimate = space.from_unit(z)
+    cost = 0.5 * float(r @ r)
+    calibrated = _calibrated_spec(spec, model.values_with_ties(estimate), case.name)
+    fits = [RecordFit(record=record, simulated=output) for record, output in zip(records, outputs)]
+    return CalibrationResult(
+        spec=spec, names=names, scales=tuple("log" if log else "linear" for log in space.log),
+        lower=space.lower, upper=space.upper, ties=ties, start=start, estimate=estimate,
+        start_cost=start_cost, cost=cost, improved=bool(cost < start_cost * (1 - IMPROVEMENT)),
+        nfev=counter["nfev"], simulations=model.simulations, wall_time_s=wall, message=str(best.message),
+        start_points=space.from_unit(starts), start_estimates=np.array([space.from_unit(run.x) for run in runs]),
+        start_costs=np.array([run.cost for run in runs]), s2=stats.s2, dof=stats.dof, std=stats.std,
+        interval_low=stats.interval_low, interval_high=stats.interval_high, covariance=stats.covariance,
+        correlation=stats.correlation, flags=tuple(reasons), records=fits, calibrated_spec=calibrated)
+
+
+def _objective(model: RecordModel, progress, total: int):
+    """``fun(z)``, ``jac(z)`` for least_squares and the evaluation count."""
+    counter = {"nfev": 0, "best": np.inf}
+
+    def fun(z):
+        r = model.residuals_many([z])[0]
+        counter["nfev"] += 1
+        counter["best"] = min(counter["best"], 0.5 * float(r @ r))
+        if progress is not None:
+            progress(counter["nfev"], total, f"cost {counter['best']:.5g}")
+        return r
+
+    def jac(z):
+        return central_jacobian(model.residuals_many, z)
+
+    return fun, jac, counter
+
+
+def _calibrated_spec(spec: CaseSpec, values: dict, name: str) -> CaseSpec:
+    """The case with the estimates (and ties) in its circuit, named ``<case>_calibrated``."""
+    from hydrosize.calibrate.model import circuit_at
+
+    data = spec.model_copy(update={"circuit": circuit_at(spec.circuit, values), "name": f"{name}_calibrated"})
+    return CaseSpec.model_validate(data.model_dump())
+
+
+def with_calibrated_circuit(case, calibrate_h5) -> LoadedCase:
+    """The case with the circuit a calibration estimated.
+
+    Parameters
+    ----------
+    case : LoadedCase or CaseSpec
+        The case; its other sections are kept.
+    calibrate_h5 : path-like
+        A ``calibrate.h5`` whose fit improved on its start.
+
+    Returns
+    -------
+    LoadedCase
+        The same ``path`` as ``case`` (relative paths resolve as before).
+
+    Raises
+    ------
+    UserError
+        No such artefact, another kind, a fit that did not improve on its
+        start, or a circuit the rest of the case does not validate with.
+    """
+    case = as_loaded_case(case)
+    with open_artefact(calibrate_h5, CalibrationResult.KIND) as f:
+        if not f.attrs["improved"]:
+            raise UserError(f"{calibrate_h5}: the fit it holds did not improve on its start; "
+                            f"its circuit is no calibration")
+        circuit = read_spec(f, "calibrated_spec_yaml").circuit
+    source = f"{case.path or case.name} with the calibrated circuit of {calibrate_h5}"
+    try:
+        spec = CaseSpec.model_validate({**case.spec.model_dump(), "circuit": circuit.model_dump()})
+    except ValidationError as error:
+        raise SpecError(format_validation_error(error, source)) from None
+    return LoadedCase(spec, case.path)

@@ -1,0 +1,166 @@
+"""The ``calibrate`` section: the circuit's unknown physical parameters fitted
+to rig records by weighted nonlinear least squares (docs/calibrate.md)."""
+from __future__ import annotations
+
+from typing import Literal, Optional, Union
+
+from pydantic import Field, model_validator
+
+from hydrosize.specs.base import Section, WorkerCount
+from hydrosize.specs.optimize import _circuit_field, _physical_range
+
+# The channels a record may carry: the simulated series they are compared with.
+CHANNELS = ("x", "v", "p_A", "p_B")
+# A tie is written ``same_as <other path>``.
+TIE_PREFIX = "same_as "
+# The command a pump takes, V (the signals' range).
+COMMAND_LIMIT_V = 10.0
+
+
+class CalibrateBounds(Section):
+    """A fitted parameter with its scale: ``{bounds: [lower, upper], scale: log|linear}``."""
+
+    bounds: tuple[float, float] = Field(description="Lower and upper bound, in the parameter's unit.")
+    scale: Optional[Literal["log", "linear"]] = Field(
+        None, description="Fit space: log (default for strictly positive bounds) or linear.")
+
+
+class ChannelSpec(Section):
+    """How a measured channel weighs in the fit: its noise level or a weight (one of the two)."""
+
+    noise: Optional[float] = Field(None, gt=0, description="Sensor noise, standard deviation in the channel's unit (m, m/s, Pa); the residual is divided by it.")
+    weight: Optional[float] = Field(None, gt=0, description="Weight per channel unit (the residual is multiplied by it), when the noise is not known.")
+    column: Optional[str] = Field(None, description="Column (CSV) or dataset (HDF5) holding the channel; default the channel's name.")
+
+    @model_validator(mode="after")
+    def _one_of(self):
+        if (self.noise is None) == (self.weight is None):
+            raise ValueError("give the channel either noise or weight (one of the two)")
+        return self
+
+    @property
+    def scale(self) -> float:
+        """Factor of the channel's residual: 1/noise or the weight, per channel unit."""
+        return 1.0 / self.noise if self.noise is not None else float(self.weight)
+
+
+class CalibrateRecord(Section):
+    """One rig record: a CSV or HDF5 file with time, the command and measured channels."""
+
+    path: str = Field(description="CSV (header row of column names) or HDF5 (.h5/.hdf5) file, relative to the spec's folder.")
+    name: Optional[str] = Field(None, description="Record name; default the file stem.")
+    load_kg: float = Field(ge=0, le=1e5, description="Attached mass during the record, kg.")
+    initial_position_m: Optional[float] = Field(
+        None, description="Piston position at the record's start, m from mid-stroke; default the first x sample "
+                          "if the record measures x, else the case's initial.position_m.")
+    channels: dict[Literal["x", "v", "p_A", "p_B"], ChannelSpec] = Field(
+        min_length=1, description="Measured channels fitted (x m, v m/s, p_A/p_B Pa), each with noise or weight.")
+    time_column: str = Field("t", description="Column or dataset of time, s.")
+    input_column: str = Field("u", description="Column or dataset of the pump command, V; it drives the simulation.")
+    hdf5_group: str = Field("/", description="HDF5 group holding the datasets.")
+
+
+class CalibrateSpec(Section):
+    """Circuit parameters estimated from rig records, with intervals, correlations and flags."""
+
+    parameters: dict[str, Union[tuple[float, float], CalibrateBounds, str]] = Field(
+        min_length=1,
+        description="Dotted circuit paths to fit: [lower, upper] (log scale for positive bounds), "
+                    "{bounds: [lower, upper], scale: log|linear}, or 'same_as <other path>' (a tie).")
+    records: list[CalibrateRecord] = Field(min_length=1, description="The rig records fitted together.")
+    max_nfev: int = Field(100, ge=1, le=100_000, description="Residual evaluations per start at most (the Jacobian's not counted).")
+    starts: int = Field(1, ge=1, le=1000, description="Starts: the case's circuit values, then starts - 1 points of a seeded Latin hypercube in the fit space.")
+    seed: int = Field(0, ge=0, description="Seed of the Latin hypercube.")
+    max_relative_interval: float = Field(1.0, gt=0, description="Flag a parameter whose 95 % interval is wider than this times its estimate.")
+    max_correlation: float = Field(0.95, gt=0, lt=1, description="Flag two parameters whose estimates correlate above this in magnitude.")
+    workers: WorkerCount = Field(-1, description="Worker processes for the records' simulations; -1: every core. The result does not depend on it.")
+
+    @model_validator(mode="after")
+    def _distinct_names(self):
+        names = [record.name for record in self.records if record.name is not None]
+        duplicated = sorted({n for n in names if names.count(n) > 1})
+        if duplicated:
+            raise ValueError(f"calibrate.records: two records named {duplicated[0]!r}; give them distinct names")
+        return self
+
+    def free_parameters(self, circuit) -> dict:
+        """The fitted parameters of ``circuit``: ``{path: (lower, upper, scale)}``, checked.
+
+        Raises
+        ------
+        ValueError
+            An unknown or non-numeric path, reversed bounds, bounds outside the
+            field's physical range, a start value outside its bounds, or a tie
+            to a path that is not itself fitted with bounds; the message names
+            the field.
+        """
+        free = {}
+        for name, item in self.parameters.items():
+            if isinstance(item, str):
+                continue
+            where = f"calibrate.parameters.{name}"
+            info = self._field(circuit, name)
+            bounds, scale = (item.bounds, item.scale) if isinstance(item, CalibrateBounds) else (item, None)
+            lower, upper = float(bounds[0]), float(bounds[1])
+            if not lower < upper:
+                raise ValueError(f"{where}: lower bound {lower:g} must be below upper bound {upper:g}")
+            low_ok, high_ok, allowed = _physical_range(info)
+            if not (low_ok(lower) and high_ok(upper)):
+                raise ValueError(f"{where}: bounds [{lower:g}, {upper:g}] leave the physical range {allowed}")
+            if scale is None:
+                scale = "log" if lower > 0 else "linear"
+            elif scale == "log" and lower <= 0:
+                raise ValueError(f"{where}: a log scale needs a positive lower bound (got {lower:g})")
+            start = circuit_value(circuit, name)
+            if not lower <= start <= upper:
+                raise ValueError(f"{where}: the circuit's value {start:g} (the fit's start) lies outside the "
+                                 f"bounds [{lower:g}, {upper:g}]")
+            free[name] = (lower, upper, scale)
+        return free
+
+    def ties(self, circuit) -> dict:
+        """The tied parameters: ``{path: the fitted path it takes its value from}``, checked.
+
+        Raises
+        ------
+        ValueError
+            Not written ``same_as <path>``, an unknown path, or a target that
+            is not fitted with bounds in this section.
+        """
+        ties = {}
+        for name, item in self.parameters.items():
+            if not isinstance(item, str):
+                continue
+            where = f"calibrate.parameters.{name}"
+            if not item.startswith(TIE_PREFIX):
+                raise ValueError(f"{where}: write [lower, upper], {{bounds: [lower, upper], scale: log}} or "
+                                 f"'same_as <other path>' (got {item!r})")
+            self._field(circuit, name)
+            target = item[len(TIE_PREFIX):].strip()
+            bounded = [n for n, v in self.parameters.items() if not isinstance(v, str)]
+            if target not in bounded:
+                raise ValueError(f"{where}: tied to {target!r}, which is not a parameter fitted with bounds "
+                                 f"here (fitted: {', '.join(bounded) or 'none'})")
+            ties[name] = target
+        return ties
+
+    def check(self, circuit):
+        """Every check of :meth:`free_parameters` and :meth:`ties` on ``circuit``."""
+        self.free_parameters(circuit)
+        self.ties(circuit)
+
+    @staticmethod
+    def _field(circuit, name):
+        info = _circuit_field(circuit, name)
+        if info is None:
+            raise ValueError(f"calibrate.parameters.{name}: not a numeric parameter of configuration "
+                             f"{circuit.configuration}'s circuit (write section.field, e.g. pump.time_constant_s)")
+        return info
+
+
+def circuit_value(circuit, name: str) -> float:
+    """The value of the dotted circuit parameter ``name`` (``pump.time_constant_s``)."""
+    model = circuit
+    for part in name.split("."):
+        model = getattr(model, part)
+    return float(model)
