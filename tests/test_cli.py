@@ -103,6 +103,12 @@ BAD_INPUTS = {
     "not a mapping": ("- just\n- a list\n", ["YAML mapping"]),
     "missing CSV": ("circuit: {configuration: 1}\nsignal: {kind: csv, path: nothere.csv}\n",
                     ["signal.path", "nothere.csv", "not found"]),
+    "NaN": ("circuit: {configuration: 1}\ninitial: {position_m: .nan}\n",
+            ["initial.position_m", "finite number"]),
+    "NaN in a list": ("circuit: {configuration: 1}\nsignal: {kind: multistep, levels: [0, .nan, 1]}\n",
+                      ["signal.levels[1]", "finite number"]),
+    "infinite gain": ("circuit: {configuration: 1}\nclosed_loop: {controller: {gain: .inf}}\n",
+                      ["closed_loop.controller.gain", "finite number"]),
     "diverged run": ("circuit: {configuration: 2}\nsolver: {method: rk4, step_s: 1.0e-3}\n",
                      ["diverged at t =", "state", "step_s"]),
 }

@@ -5,9 +5,10 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 
 
 class Section(BaseModel):
-    """A spec section: unknown keys are rejected and assignments validated."""
+    """A spec section: unknown keys are rejected, assignments validated, and
+    no number may be NaN or infinite (a NaN gain would run and report NaN metrics)."""
 
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
 
 
 class SpecDeprecationWarning(FutureWarning):
