@@ -316,7 +316,7 @@ def channel_metrics(measured, simulated) -> dict:
         ``lag1`` (lag-1 autocorrelation of the error: near 0 for white
         residuals, near 1 for a model error the noise does not explain).
     """
-    from hydrosize.identify.fit import theil_inequality
+    from hydrosize.sim.metrics import theil_inequality
 
     measured, simulated = np.asarray(measured, dtype=float), np.asarray(simulated, dtype=float)
     error = simulated - measured

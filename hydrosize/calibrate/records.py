@@ -1,5 +1,5 @@
-"""The rig records of a ``calibrate`` section, read and checked (on identify's
-reader, :func:`hydrosize.identify.experiments.read_columns`)."""
+"""The rig records of a ``calibrate`` section, read and checked (on the shared
+reader, :func:`hydrosize.records.read_columns`)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hydrosize.errors import UserError
-from hydrosize.identify.experiments import read_columns
+from hydrosize.records import read_columns
 from hydrosize.specs.calibrate import COMMAND_LIMIT_V
 
 # Fewer samples than this cannot carry a fit of several parameters.

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hydrosize.identify.frf import FrequencyResponse
+from hydrosize.sim.metrics import theil_inequality
 
 BOX_DECADES_FACTOR = 1e3
 PHASE_WEIGHT = 0.01745  # W_p: 1 deg of phase error costs as much as 0.132 dB of magnitude error
@@ -303,12 +304,6 @@ class TimeDomainCheck:
     y: np.ndarray
     y_hat: np.ndarray
     tic: float
-
-
-def theil_inequality(y, y_hat) -> float:
-    """TIC = rms(y - y_hat) / (rms y + rms y_hat); 0 is a perfect match, 1 no match."""
-    rms = lambda a: float(np.sqrt(np.mean(np.square(a))))  # noqa: E731
-    return rms(y - y_hat) / max(rms(y) + rms(y_hat), 1e-300)
 
 
 def time_domain_check(fit: TransferFunctionFit, t_s, u, y) -> TimeDomainCheck:

@@ -58,3 +58,9 @@ def quadrants(v_m_s, load_n, hydraulic_force_n, rest_velocity_m_s):
     quadrant = np.where(extending, np.where(resistive, 1, 2), np.where(resistive, 3, 4))
     quadrant[np.abs(v) < rest_velocity_m_s] = 0
     return quadrant.astype(np.int8)
+
+
+def theil_inequality(y, y_hat) -> float:
+    """TIC = rms(y - y_hat) / (rms y + rms y_hat); 0 is a perfect match, 1 no match."""
+    rms = lambda a: float(np.sqrt(np.mean(np.square(a))))  # noqa: E731
+    return rms(y - y_hat) / max(rms(y) + rms(y_hat), 1e-300)

@@ -1,0 +1,108 @@
+"""Measured records: named columns of a CSV or HDF5 file, checked (time
+finite and strictly increasing, no missing values), for every stage that
+reads rig data (identify's measured records, calibrate's records)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from hydrosize.errors import UserError
+
+
+def _resolve(path, base_dir) -> Path:
+    path = Path(path)
+    if not path.is_absolute() and base_dir is not None:
+        path = Path(base_dir) / path
+    return path
+
+
+def _read_csv_columns(path: Path, wanted: list[str]) -> dict:
+    import csv
+
+    with open(path, encoding="utf-8", newline="") as handle:
+        reader = csv.reader(handle)
+        try:
+            header = [h.strip() for h in next(reader)]
+        except StopIteration:
+            raise UserError(f"{path}: the file is empty") from None
+        missing = [c for c in wanted if c not in header]
+        if missing:
+            raise UserError(f"{path}: missing column(s) {', '.join(repr(c) for c in missing)} "
+                            f"(found: {', '.join(header)})")
+        index = [header.index(c) for c in wanted]
+        rows = []
+        for line_number, row in enumerate(reader, start=2):
+            if not row or all(not cell.strip() for cell in row):
+                continue
+            try:
+                rows.append([float(row[i]) if row[i].strip() else np.nan for i in index])
+            except (ValueError, IndexError):
+                raise UserError(f"{path}: line {line_number} is not numeric in columns "
+                                f"{', '.join(wanted)}") from None
+    data = np.array(rows, dtype=float).reshape(-1, len(wanted))
+    return {c: data[:, k] for k, c in enumerate(wanted)}
+
+
+def _read_hdf5_columns(path: Path, wanted: list[str], group: str) -> dict:
+    import h5py
+
+    try:
+        f = h5py.File(path, "r")
+    except OSError:
+        raise UserError(f"{path}: not an HDF5 file") from None
+    with f:
+        if group not in f:
+            raise UserError(f"{path}: no group {group!r}")
+        g = f[group]
+        missing = [c for c in wanted if c not in g]
+        if missing:
+            raise UserError(f"{path}: missing dataset(s) {', '.join(repr(c) for c in missing)} in {group!r} "
+                            f"(found: {', '.join(g)})")
+        return {c: np.asarray(g[c], dtype=float).ravel() for c in wanted}
+
+
+def read_columns(path, columns, hdf5_group="/", base_dir=None) -> tuple:
+    """Read and check named columns of a measured record (CSV or HDF5 by extension).
+
+    Parameters
+    ----------
+    path : path-like
+        ``.csv`` with a header row, or ``.h5``/``.hdf5`` with one dataset per column.
+    columns : list of str
+        The columns wanted, time (s) first.
+    hdf5_group : str
+        HDF5 group holding the datasets.
+    base_dir : path-like, optional
+        Folder for a relative ``path``.
+
+    Returns
+    -------
+    (Path, dict)
+        The file read and ``{column: ndarray}``.
+
+    Raises
+    ------
+    UserError
+        Naming the file and the problem: not found, missing columns, NaN or
+        missing values (with the data row), time not strictly increasing
+        (with the data row).
+    """
+    path = _resolve(path, base_dir)
+    if not path.is_file():
+        raise UserError(f"{path}: measured record not found")
+    wanted = list(dict.fromkeys(columns))
+    if path.suffix.lower() in (".h5", ".hdf5"):
+        data = _read_hdf5_columns(path, wanted, hdf5_group)
+    else:
+        data = _read_csv_columns(path, wanted)
+    for column in wanted:
+        bad = ~np.isfinite(data[column])
+        if bad.any():
+            raise UserError(f"{path}: column {column!r} has NaN or missing values (first at data row "
+                            f"{int(np.argmax(bad)) + 1})")
+    steps = np.diff(data[wanted[0]])
+    if np.any(steps <= 0):
+        raise UserError(f"{path}: time column {wanted[0]!r} is not strictly increasing (at data row "
+                        f"{int(np.argmax(steps <= 0)) + 2})")
+    return path, data
