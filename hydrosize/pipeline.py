@@ -1,9 +1,9 @@
 """The whole chain on one case, rerun incrementally.
 
-The stages of :data:`hydrosize.stages.PIPELINE` (``optimize → identify →
-qft-design → closed-loop``), every artefact in ``runs/<case>/``. A stage
-takes the artefacts of the upstream stages it names (its ``inputs``) that
-the case has sections for: identification and the closed loop run on the
+The stages of :data:`hydrosize.stages.PIPELINE` (``calibrate → optimize →
+identify → qft-design → closed-loop``), every artefact in ``runs/<case>/``. A
+stage takes the artefacts of the upstream stages it names (its ``inputs``)
+that the case has sections for: the later stages run on the calibrated and
 optimised circuit, the QFT design on the identified family, the closed loop
 on the QFT design. Each stage's artefact records the SHA-256 of the spec
 sections it reads and of its inputs' files (root attributes

@@ -109,16 +109,17 @@ STAGES = (
           reads=CIRCUIT_SECTIONS + ("calibrate",), docs="docs/calibrate.md", title="Calibration",
           help="Calibrate the circuit: fit unknown physical parameters to rig records by weighted least squares, "
                "with 95 % intervals, correlations and identifiability flags; writes calibrate.h5 and "
-               "calibrated.yaml.", in_pipeline=False),
+               "calibrated.yaml."),
     Stage(name="optimize", section="optimize", runner="hydrosize.optimize:size_valves",
-          result="hydrosize.optimize:ValveSizingResult", artefact="optimize.h5", kind="optimization", inputs=(),
+          result="hydrosize.optimize:ValveSizingResult", artefact="optimize.h5", kind="optimization",
+          inputs=("calibrate",),
           reads=CIRCUIT_SECTIONS + ("signal", "optimize"), docs="docs/optimize.md", title="Valve sizing (optimize)",
           help="Size the valves: minimise RMS jerk over free circuit parameters by MNM, PSO or CMA-ES; writes "
                "optimize.h5 and optimised.yaml. Ctrl-C or SIGTERM saves the best so far; --resume carries on.",
           resume="hydrosize.optimize:resumable_run", stop="hydrosize.optimize.evaluator:request_stop"),
     Stage(name="identify", section="identify", runner="hydrosize.identify:identify",
           result="hydrosize.identify:IdentificationResult", artefact="identify.h5", kind="identification",
-          inputs=("optimize",), reads=CIRCUIT_SECTIONS + ("identify",), docs="docs/identify.md",
+          inputs=("calibrate", "optimize"), reads=CIRCUIT_SECTIONS + ("identify",), docs="docs/identify.md",
           title="Identification",
           help="Identify the plant family: chirp experiments (model grid or rig records), frequency responses "
                "with coherence, transfer-function fits, time-domain checks."),
@@ -128,7 +129,8 @@ STAGES = (
           parallel=False),
     Stage(name="closed-loop", section="closed_loop", runner="hydrosize.closedloop:run_closed_loop",
           result="hydrosize.closedloop:ClosedLoopResult", artefact="closed_loop.h5", kind="closed_loop",
-          inputs=("optimize", "qft-design"), reads=CIRCUIT_SECTIONS + ("closed_loop",), docs="docs/closed-loop.md",
+          inputs=("calibrate", "optimize", "qft-design"), reads=CIRCUIT_SECTIONS + ("closed_loop",),
+          docs="docs/closed-loop.md",
           title="Closed loop",
           help="Run the sampled controller and prefilter on the nonlinear circuit: every reference step at every "
                "load, with step-response metrics.",

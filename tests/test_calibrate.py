@@ -212,3 +212,33 @@ def test_the_library_takes_a_loaded_case_with_relative_record_paths(rig, tmp_pat
     assert result.records[0].record.source == str(folder / "record0.csv")
     with pytest.raises(UserError, match="record0.csv: measured record not found"):
         calibrate(LoadedCase(spec, tmp_path / "rig.yaml"))
+
+
+def test_the_pipeline_runs_calibrate_first_and_later_stages_on_the_calibrated_circuit(tmp_path):
+    import h5py
+    import yaml
+
+    from hydrosize.pipeline import run_pipeline
+    from hydrosize.specs import load_case
+
+    # One record of a rig whose pump lags 0.12 s; the case starts from the shipped 0.03 s.
+    (path,) = _write_records(tmp_path, {"pump": {"time_constant_s": 0.12}}, {"v": 2e-3},
+                             records=[(245.0, {"kind": "multistep"})])
+    spec = tmp_path / "rig.yaml"
+    spec.write_text(yaml.safe_dump({
+        "name": "rig", "circuit": {"configuration": 1}, "output": {"directory": str(tmp_path / "runs")},
+        "calibrate": {"parameters": {"pump.time_constant_s": [0.005, 1.0]}, "max_nfev": 20, "workers": 1,
+                      "records": [{"path": path, "load_kg": 245, "channels": {"v": {"noise": 2e-3}}}]},
+        "identify": {"loads_kg": [0], "amplitudes_v": [2.68], "asymmetric": None, "workers": 1,
+                     "chirp": {"duration_s": 20, "omega_min_rad_s": 1.0}}}))
+    case = load_case(spec)
+    first = run_pipeline(case)
+    assert [(o.stage, o.action) for o in first.outcomes] == [("calibrate", "ran"), ("identify", "ran")]
+    result = CalibrationResult.read(tmp_path / "runs" / "calibrate.h5")
+    calibrated = result.estimates["pump.time_constant_s"]
+    # The wiring, not the fit's quality (a single multistep leaves valleys in the pump lag: docs/calibrate.md).
+    assert result.improved and calibrated != 0.03
+    with h5py.File(tmp_path / "runs" / "identify.h5") as f:
+        ran_on = yaml.safe_load(f.attrs["spec_yaml"])["circuit"]["pump"]["time_constant_s"]
+    assert ran_on == calibrated
+    assert [o.action for o in run_pipeline(case).outcomes] == ["skipped", "skipped"]

@@ -144,8 +144,8 @@ def run_closed_loop(case, *, workers=None, progress=None, inputs=None, executor=
         ``progress(done, total, detail)``: runs done, runs in all, the last
         run's name; called after each batch of one run per worker.
     inputs : dict of str to path-like, optional
-        ``"optimize"``: an ``optimize.h5`` whose optimised circuit the runs
-        use; ``"qft-design"``: a ``qft.h5`` whose C and F they run, where the
+        ``"calibrate"``, ``"optimize"``: a ``calibrate.h5``, an ``optimize.h5``
+        whose circuit the runs use (the optimised one last); ``"qft-design"``: a ``qft.h5`` whose C and F they run, where the
         section names no controller of its own.
     executor : executor, optional
         Use this executor (e.g. a Dask one) instead of local processes.
@@ -168,9 +168,9 @@ def run_closed_loop(case, *, workers=None, progress=None, inputs=None, executor=
     case = as_loaded_case(case)
     inputs = inputs or {}
     case.section("closed_loop", "closed-loop", "docs/closed-loop.md")
-    if inputs.get("optimize") is not None:
-        from hydrosize.optimize import with_optimised_circuit
-        case = with_optimised_circuit(case, inputs["optimize"])
+    if inputs:
+        from hydrosize.optimize import with_upstream_circuit
+        case = with_upstream_circuit(case, inputs)
     spec = case.spec
     section = spec.closed_loop
     sampled = sampled_controller(section, case.base_dir, inputs.get("qft-design"))

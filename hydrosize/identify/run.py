@@ -120,8 +120,8 @@ def identify(case, *, workers: Optional[int] = None, progress=None, inputs=None)
         ``progress(0, total, what)`` first, then ``progress(done, total, case name)``
         as experiments finish.
     inputs : dict, optional
-        ``{"optimize": path}``: an ``optimize.h5`` whose optimised circuit the
-        experiments run on.
+        ``{"calibrate": path, "optimize": path}``: the circuit of a
+        ``calibrate.h5``, then of an ``optimize.h5``, that the experiments run on.
 
     Returns
     -------
@@ -140,10 +140,11 @@ def identify(case, *, workers: Optional[int] = None, progress=None, inputs=None)
     loaded = as_loaded_case(case)
     loaded.section("identify", "identify", "docs/identify.md")
     title = f"identifying {loaded.name}"
-    if inputs and "optimize" in inputs:
-        from hydrosize.optimize import with_optimised_circuit
-        loaded = with_optimised_circuit(loaded, inputs["optimize"])
-        title += f" on the optimised circuit of {inputs['optimize']}"
+    if inputs:
+        from hydrosize.optimize import with_upstream_circuit
+        loaded = with_upstream_circuit(loaded, inputs)
+        title += "".join(f" on the {kind} circuit of {inputs[name]}" for name, kind in
+                         (("calibrate", "calibrated"), ("optimize", "optimised")) if inputs.get(name) is not None)
     spec = loaded.spec
     settings = spec.identify
     if settings.measured is not None:

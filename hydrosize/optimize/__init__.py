@@ -9,7 +9,7 @@ True
 from hydrosize.optimize.core import METHODS, OptimizeResult, RunRecord, minimize
 from hydrosize.optimize.problem import ValveSizingProblem
 from hydrosize.optimize.result import ValveSizingResult
-from hydrosize.optimize.run import resumable_run, size_valves, with_optimised_circuit
+from hydrosize.optimize.run import resumable_run, size_valves, with_optimised_circuit, with_upstream_circuit
 
 __all__ = ["METHODS", "OptimizeResult", "RunRecord", "ValveSizingProblem", "ValveSizingResult", "minimize",
-           "resumable_run", "size_valves", "with_optimised_circuit"]
+           "resumable_run", "size_valves", "with_optimised_circuit", "with_upstream_circuit"]

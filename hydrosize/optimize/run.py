@@ -41,7 +41,8 @@ def size_valves(case, *, workers: Optional[int] = None, progress=None, inputs=No
         ``done == 0``, once the baseline is evaluated (its RMS jerk in the
         detail); then after every batch (the best objective and the stage).
     inputs : dict, optional
-        Upstream artefacts by stage name; optimize has no upstream stage.
+        ``{"calibrate": path}``: a ``calibrate.h5`` whose calibrated circuit
+        the search starts from and simulates.
     resume : OptimizeResult, optional
         An interrupted run of the same case (:func:`resumable_run`): its
         evaluations are replayed, not recomputed.
@@ -58,7 +59,7 @@ def size_valves(case, *, workers: Optional[int] = None, progress=None, inputs=No
     SpecError
         The case has no ``optimize`` section.
     """
-    case = as_loaded_case(case)
+    case = with_upstream_circuit(case, inputs)
     settings = case.section("optimize", "optimize", "docs/optimize.md")
     spec = case.spec
     problem = ValveSizingProblem(spec, case.base_dir)
@@ -142,6 +143,32 @@ def resumable_run(path, spec: CaseSpec) -> OptimizeResult:
     if not previous.incomplete:
         raise UserError(f"{path}: the run it holds is complete; nothing to resume")
     return previous
+
+
+def with_upstream_circuit(case, inputs=None) -> LoadedCase:
+    """The case on the circuit its upstream artefacts give: the calibrated one
+    (``inputs["calibrate"]``), then the optimised one (``inputs["optimize"]``,
+    which holds the circuit it was sized on, calibrated or not).
+
+    Parameters
+    ----------
+    case : LoadedCase or CaseSpec
+    inputs : dict of str -> path-like, optional
+        A stage's inputs; other keys are left to the stage.
+
+    Returns
+    -------
+    LoadedCase
+    """
+    from hydrosize.calibrate import with_calibrated_circuit
+
+    case = as_loaded_case(case)
+    inputs = inputs or {}
+    if inputs.get("calibrate") is not None:
+        case = with_calibrated_circuit(case, inputs["calibrate"])
+    if inputs.get("optimize") is not None:
+        case = with_optimised_circuit(case, inputs["optimize"])
+    return case
 
 
 def with_optimised_circuit(case, optimize_h5) -> LoadedCase:
