@@ -109,6 +109,10 @@ BAD_INPUTS = {
                       ["signal.levels[1]", "finite number"]),
     "infinite gain": ("circuit: {configuration: 1}\nclosed_loop: {controller: {gain: .inf}}\n",
                       ["closed_loop.controller.gain", "finite number"]),
+    "true as a number": ("circuit: {configuration: 1}\nload: {attached_mass_kg: true}\n",
+                         ["load", "attached_mass_kg", "true/false is not a number"]),
+    "a key twice": ("circuit: {configuration: 1}\nload:\n  attached_mass_kg: 10\n  attached_mass_kg: 20\n",
+                    ["not valid YAML at line 4", "'attached_mass_kg' is given twice (lines 3 and 4)"]),
     "diverged run": ("circuit: {configuration: 2}\nsolver: {method: rk4, step_s: 1.0e-3}\n",
                      ["diverged at t =", "state", "step_s"]),
 }

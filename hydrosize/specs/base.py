@@ -1,14 +1,35 @@
 """The base of every spec section, and the small types the sections share."""
+import typing
 from typing import Annotated
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
+
+
+def _numeric(annotation) -> bool:
+    """True for a number field (float, int, optional or in a list), not a bool one."""
+    if annotation in (float, int):
+        return True
+    args = typing.get_args(annotation)
+    return bool(args) and bool not in args and any(_numeric(a) for a in args)
 
 
 class Section(BaseModel):
-    """A spec section: unknown keys are rejected, assignments validated, and
-    no number may be NaN or infinite (a NaN gain would run and report NaN metrics)."""
+    """A spec section: unknown keys are rejected, assignments validated, no
+    number may be NaN or infinite (a NaN gain would run and report NaN
+    metrics), and ``true``/``false`` is no number (YAML would make it 1 or 0)."""
 
     model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_bool_numbers(cls, data):
+        if isinstance(data, dict):
+            for name, value in data.items():
+                field = cls.model_fields.get(name)
+                values = value if isinstance(value, list) else [value]
+                if field is not None and _numeric(field.annotation) and any(isinstance(v, bool) for v in values):
+                    raise ValueError(f"{name}: true/false is not a number (got {value!r})")
+        return data
 
 
 class SpecDeprecationWarning(FutureWarning):

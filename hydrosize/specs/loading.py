@@ -17,7 +17,20 @@ from hydrosize.specs.signal import ChirpSignal, CsvSignal, MultistepSignal, Squa
 
 class _Loader(yaml.SafeLoader):
     """PyYAML's safe loader, reading ``1e5`` as a float as an engineer means it
-    (YAML 1.1 only takes ``1.0e+5``)."""
+    (YAML 1.1 only takes ``1.0e+5``), and refusing a key given twice in one
+    mapping (PyYAML keeps the last one without a word)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    f"while reading the mapping at line {seen[key] + 1}", node.start_mark,
+                    f"key {key!r} is given twice (lines {seen[key] + 1} and {key_node.start_mark.line + 1})",
+                    key_node.start_mark)
+            seen[key] = key_node.start_mark.line
+        return super().construct_mapping(node, deep=deep)
 
 
 _Loader.add_implicit_resolver(
