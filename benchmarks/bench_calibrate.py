@@ -22,7 +22,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
 from hydrosize.calibrate import calibrate  # noqa: E402
-from hydrosize.calibrate.model import circuit_at  # noqa: E402
+from hydrosize.specs.circuit import circuit_with_values  # noqa: E402
 from test_calibrate import FIVE, HIDDEN, HIDDEN_VALUES, NOISE, _case, _write_records  # noqa: E402
 
 TARGET_S = 300.0
@@ -57,7 +57,7 @@ def main():
                 others = {n: v for n, v in HIDDEN_VALUES.items() if n not in parameters}
                 if "lines.volume_a_m3" in others:
                     others["lines.volume_b_m3"] = others["lines.volume_a_m3"]
-                fit = calibrate(case.model_copy(update={"circuit": circuit_at(case.circuit, others)}))
+                fit = calibrate(case.model_copy(update={"circuit": circuit_with_values(case.circuit, others)}))
                 covered.append(_covered(fit))
                 errors.append([fit.estimate[k] / HIDDEN_VALUES[n] - 1 for k, n in enumerate(fit.names)])
             rate = np.mean(covered, axis=0)

@@ -313,7 +313,9 @@ class StageResult(ABC):
         return [f"- {line}" for line in self.summary()]
 
     def write(self, path, extra_attrs=None) -> Path:
-        """Write this result's artefact atomically and return its path.
+        """Write this result's artefact atomically and return its path; the
+        :meth:`handed_on_spec` (if any) goes beside it first, so a stamped
+        artefact never stands beside a missing or old one.
 
         Parameters
         ----------
@@ -321,7 +323,18 @@ class StageResult(ABC):
         extra_attrs : dict, optional
             More root attributes (the pipeline's hashes).
         """
+        path = Path(path)
+        handed_on = self.handed_on_spec()
+        if handed_on is not None:
+            name, header, spec = handed_on
+            with atomic_path(path.with_name(name)) as tmp:
+                tmp.write_text(f"# {header}\n" + spec.to_yaml())
         return write_artefact(path, self.KIND, self._spec_yaml(), self._fill, extra_attrs)
+
+    def handed_on_spec(self):
+        """``(file name, header line, CaseSpec)`` of a case spec this stage hands on
+        beside its artefact (``optimised.yaml``, ``calibrated.yaml``), or None."""
+        return None
 
     @classmethod
     def read(cls, path):

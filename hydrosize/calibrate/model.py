@@ -3,14 +3,13 @@
 channels at the record's sample times, and the weighted residuals."""
 from __future__ import annotations
 
-import copy
-
 import numpy as np
 
 from hydrosize.circuits import layout as L
 from hydrosize.circuits.parameters import initial_state, parameter_vector
 from hydrosize.errors import SimulationDiverged, UserError
 from hydrosize.simulation import run_kernel
+from hydrosize.specs.circuit import circuit_with_values
 
 # Where each channel sits in the simulated state.
 STATE_INDEX = {"x": L.X, "v": L.V, "p_A": L.P_A, "p_B": L.P_B}
@@ -31,18 +30,6 @@ def simulate_task(task):
         return str(error)
     grid = np.arange(states.shape[0]) * step_s
     return {channel: np.interp(t_s, grid, states[:, STATE_INDEX[channel]]) for channel in channels}
-
-
-def circuit_at(circuit, values: dict):
-    """``circuit`` with the dotted parameters of ``values`` set (validated)."""
-    data = copy.deepcopy(circuit.model_dump())
-    for name, value in values.items():
-        *path, leaf = name.split(".")
-        node = data
-        for part in path:
-            node = node[part]
-        node[leaf] = float(value)
-    return type(circuit).model_validate(data)
 
 
 class RecordModel:
@@ -101,7 +88,7 @@ class RecordModel:
 
     def circuit(self, x):
         """The circuit spec at ``x``."""
-        return circuit_at(self.spec.circuit, self.values_with_ties(x))
+        return circuit_with_values(self.spec.circuit, self.values_with_ties(x))
 
     def _tasks(self, z):
         circuit = self.circuit(self.space.from_unit(z))

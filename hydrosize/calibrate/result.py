@@ -3,11 +3,10 @@ every record measured against simulated, and the calibrated case, with its spec.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-from hydrosize.artefacts import StageResult, atomic_path
+from hydrosize.artefacts import StageResult
 from hydrosize.calibrate.fit import channel_metrics
 from hydrosize.calibrate.records import Record
 from hydrosize.specs import CaseSpec
@@ -127,29 +126,12 @@ class CalibrationResult(StageResult):
         """Parameter -> why it is not identifiable from these records (only those flagged)."""
         return {name: reason for name, reason in zip(self.names, self.flags) if reason}
 
-    def write(self, path, extra_attrs=None) -> Path:
-        """Write ``calibrated.yaml`` beside ``path``, then the artefact, atomically.
-
-        Parameters
-        ----------
-        path : path-like
-            The artefact (``runs/<case>/calibrate.h5``).
-        extra_attrs : dict, optional
-            More root attributes (the pipeline's hashes).
-
-        Returns
-        -------
-        Path
-            The artefact's.
-        """
-        path = Path(path)
-        # calibrated.yaml first: a calibrate.h5 must never stand beside a missing or old one.
-        with atomic_path(path.with_name("calibrated.yaml")) as tmp:
-            note = "" if self.improved else "; it did not improve on the start, so these are the start values"
-            tmp.write_text(f"# Calibrated by hydrosize calibrate ({len(self.names)} parameters, "
-                           f"{len(self.records)} records, cost {self.start_cost:.6g} -> {self.cost:.6g}{note})\n"
-                           + self.calibrated_spec.to_yaml())
-        return super().write(path, extra_attrs)
+    def handed_on_spec(self):
+        """``calibrated.yaml``: the case with the estimates (the start values where the fit did not improve)."""
+        note = "" if self.improved else "; it did not improve on the start, so these are the start values"
+        return ("calibrated.yaml", f"Calibrated by hydrosize calibrate ({len(self.names)} parameters, "
+                f"{len(self.records)} records, cost {self.start_cost:.6g} -> {self.cost:.6g}{note})",
+                self.calibrated_spec)
 
     def summary(self) -> list:
         """Console lines: the cost before and after, each estimate with its interval

@@ -12,7 +12,6 @@ import time
 from typing import Optional
 
 import numpy as np
-from pydantic import ValidationError
 
 from hydrosize.artefacts import open_artefact, read_spec
 from hydrosize.calibrate.fit import (IMPROVEMENT, FitSpace, best_of_starts, flags, central_jacobian,
@@ -20,9 +19,9 @@ from hydrosize.calibrate.fit import (IMPROVEMENT, FitSpace, best_of_starts, flag
 from hydrosize.calibrate.model import RecordModel
 from hydrosize.calibrate.records import read_records
 from hydrosize.calibrate.result import CalibrationResult, RecordFit
-from hydrosize.errors import SpecError, UserError
+from hydrosize.errors import UserError
 from hydrosize.executors import make_executor
-from hydrosize.specs import CaseSpec, LoadedCase, as_loaded_case, format_validation_error
+from hydrosize.specs import CaseSpec, LoadedCase, as_loaded_case
 from hydrosize.specs.calibrate import circuit_value
 
 
@@ -131,9 +130,10 @@ def _objective(model: RecordModel, progress, total: int):
 
 def _calibrated_spec(spec: CaseSpec, values: dict, name: str) -> CaseSpec:
     """The case with the estimates (and ties) in its circuit, named ``<case>_calibrated``."""
-    from hydrosize.calibrate.model import circuit_at
+    from hydrosize.specs.circuit import circuit_with_values
 
-    data = spec.model_copy(update={"circuit": circuit_at(spec.circuit, values), "name": f"{name}_calibrated"})
+    data = spec.model_copy(update={"circuit": circuit_with_values(spec.circuit, values),
+                                   "name": f"{name}_calibrated"})
     return CaseSpec.model_validate(data.model_dump())
 
 
@@ -164,9 +164,4 @@ def with_calibrated_circuit(case, calibrate_h5) -> LoadedCase:
             raise UserError(f"{calibrate_h5}: the fit it holds did not improve on its start; "
                             f"its circuit is no calibration")
         circuit = read_spec(f, "calibrated_spec_yaml").circuit
-    source = f"{case.path or case.name} with the calibrated circuit of {calibrate_h5}"
-    try:
-        spec = CaseSpec.model_validate({**case.spec.model_dump(), "circuit": circuit.model_dump()})
-    except ValidationError as error:
-        raise SpecError(format_validation_error(error, source)) from None
-    return LoadedCase(spec, case.path)
+    return case.with_circuit(circuit, f"{case.path or case.name} with the calibrated circuit of {calibrate_h5}")

@@ -9,7 +9,6 @@ nonlinear model as a function of its free circuit parameters.
 """
 from __future__ import annotations
 
-import copy
 from typing import Optional
 
 import numpy as np
@@ -17,6 +16,7 @@ import numpy as np
 from hydrosize.errors import SimulationDiverged
 from hydrosize.simulation import SimulationResult, simulate
 from hydrosize.specs import CaseSpec, LoadedCase
+from hydrosize.specs.circuit import circuit_with_values
 
 
 class ValveSizingProblem:
@@ -65,14 +65,7 @@ class ValveSizingProblem:
 
     def circuit_at(self, x):
         """The circuit spec with the free parameters set to ``x``."""
-        data = copy.deepcopy(self._circuit_data)
-        for name, value in zip(self.names, x):
-            *path, leaf = name.split(".")
-            node = data
-            for part in path:
-                node = node[part]
-            node[leaf] = float(value)
-        return type(self.spec.circuit).model_validate(data)
+        return circuit_with_values(self.spec.circuit, dict(zip(self.names, x)), self._circuit_data)
 
     def case_at(self, x, mass_kg: Optional[float] = None) -> CaseSpec:
         """The case at ``x`` and one of the objective's loads (default the first)."""

@@ -2,12 +2,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Optional
 
 import numpy as np
 
-from hydrosize.artefacts import StageResult, atomic_path
+from hydrosize.artefacts import StageResult
 from hydrosize.optimize.artefact import (fill_optimization, read_optimised_spec, read_optimize_result,
                                          read_simulations)
 from hydrosize.optimize.core import OptimizeResult
@@ -64,31 +63,13 @@ class ValveSizingResult(StageResult):
         """Best objective over the baseline's (below 1: smoother)."""
         return self.result.fun / self.baseline_objective
 
-    def write(self, path, extra_attrs=None) -> Path:
-        """Write ``optimised.yaml`` beside ``path``, then the artefact, atomically.
-
-        An interrupted run writes the artefact alone: its best point so far
-        is no design to hand on.
-
-        Parameters
-        ----------
-        path : path-like
-            The artefact (``runs/<case>/optimize.h5``).
-        extra_attrs : dict, optional
-            More root attributes (the pipeline's hashes).
-
-        Returns
-        -------
-        Path
-            The artefact's.
-        """
-        path = Path(path)
-        if not self.incomplete:
-            # optimised.yaml first: a stamped optimize.h5 must never stand beside a missing or old one.
-            with atomic_path(path.with_name("optimised.yaml")) as tmp:
-                tmp.write_text(f"# Optimised by hydrosize optimize ({self.result.method}, "
-                               f"{self.result.nfev} evaluations)\n" + self.optimised_spec.to_yaml())
-        return super().write(path, extra_attrs)
+    def handed_on_spec(self):
+        """``optimised.yaml``: the case with the optimised circuit; none for an
+        interrupted run, whose best point so far is no design to hand on."""
+        if self.incomplete:
+            return None
+        return ("optimised.yaml", f"Optimised by hydrosize optimize ({self.result.method}, "
+                f"{self.result.nfev} evaluations)", self.optimised_spec)
 
     def summary(self) -> list:
         """Console lines: the objective before and after, then the best point."""

@@ -12,15 +12,14 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Optional
 
-from pydantic import ValidationError
 
 from hydrosize.artefacts import open_artefact, text
-from hydrosize.errors import SimulationDiverged, SpecError, UserError
+from hydrosize.errors import SimulationDiverged, UserError
 from hydrosize.optimize.artefact import read_optimised_spec, read_optimize_result
 from hydrosize.optimize.core import OptimizeResult, minimize
 from hydrosize.optimize.problem import ValveSizingProblem
 from hydrosize.optimize.result import ValveSizingResult, optimised_x
-from hydrosize.specs import CaseSpec, LoadedCase, as_loaded_case, format_validation_error, parse_yaml_text
+from hydrosize.specs import CaseSpec, LoadedCase, as_loaded_case, parse_yaml_text
 
 
 def size_valves(case, *, workers: Optional[int] = None, progress=None, inputs=None,
@@ -198,9 +197,4 @@ def with_optimised_circuit(case, optimize_h5) -> LoadedCase:
             raise UserError(f"{optimize_h5}: the run it holds was interrupted; finish it first "
                             f"(hydrosize optimize --resume)")
         circuit = read_optimised_spec(f).circuit
-    source = f"{case.path or case.name} with the optimised circuit of {optimize_h5}"
-    try:
-        spec = CaseSpec.model_validate({**case.spec.model_dump(), "circuit": circuit.model_dump()})
-    except ValidationError as error:
-        raise SpecError(format_validation_error(error, source)) from None
-    return LoadedCase(spec, case.path)
+    return case.with_circuit(circuit, f"{case.path or case.name} with the optimised circuit of {optimize_h5}")

@@ -187,6 +187,20 @@ class LoadedCase:
             raise SpecError(f"{where}: no {name} section; {stage} needs one (see {docs_page})")
         return value
 
+    def with_circuit(self, circuit, source: str) -> "LoadedCase":
+        """This case (same file, same other sections) on another circuit.
+
+        Raises
+        ------
+        SpecError
+            The rest of the case does not validate with that circuit; the message names ``source``.
+        """
+        try:
+            spec = CaseSpec.model_validate({**self.spec.model_dump(), "circuit": circuit.model_dump()})
+        except ValidationError as error:
+            raise SpecError(format_validation_error(error, source)) from None
+        return LoadedCase(spec, self.path)
+
     def output_dir(self) -> Path:
         if self.spec.output.directory:
             return Path(self.spec.output.directory)
