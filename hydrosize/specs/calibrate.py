@@ -7,7 +7,7 @@ from typing import Literal, Optional, Union
 from pydantic import Field, model_validator
 
 from hydrosize.specs.base import Section, WorkerCount
-from hydrosize.specs.optimize import _circuit_field, _physical_range
+from hydrosize.specs.optimize import _circuit_field, checked_bounds
 
 # The channels a record may carry: the simulated series they are compared with.
 CHANNELS = ("x", "v", "p_A", "p_B")
@@ -101,12 +101,7 @@ class CalibrateSpec(Section):
             where = f"calibrate.parameters.{name}"
             info = self._field(circuit, name)
             bounds, scale = (item.bounds, item.scale) if isinstance(item, CalibrateBounds) else (item, None)
-            lower, upper = float(bounds[0]), float(bounds[1])
-            if not lower < upper:
-                raise ValueError(f"{where}: lower bound {lower:g} must be below upper bound {upper:g}")
-            low_ok, high_ok, allowed = _physical_range(info)
-            if not (low_ok(lower) and high_ok(upper)):
-                raise ValueError(f"{where}: bounds [{lower:g}, {upper:g}] leave the physical range {allowed}")
+            lower, upper = checked_bounds(where, bounds, info)
             if scale is None:
                 scale = "log" if lower > 0 else "linear"
             elif scale == "log" and lower <= 0:

@@ -109,13 +109,7 @@ class OptimizeSpec(Section):
                 if name not in table:
                     raise ValueError(f"{where}: Table 5.1 gives no bounds for it; give them as [lower, upper]")
                 bounds = table[name]
-            lower, upper = float(bounds[0]), float(bounds[1])
-            if not lower < upper:
-                raise ValueError(f"{where}: lower bound {lower:g} must be below upper bound {upper:g}")
-            low_ok, high_ok, allowed = _physical_range(info)
-            if not (low_ok(lower) and high_ok(upper)):
-                raise ValueError(f"{where}: bounds [{lower:g}, {upper:g}] leave the physical range {allowed}")
-            resolved[name] = (lower, upper)
+            resolved[name] = checked_bounds(where, bounds, info)
         return resolved
 
 
@@ -131,6 +125,18 @@ def _circuit_field(circuit, name):
     if info is None or info.annotation not in (float, int):
         return None
     return info
+
+
+def checked_bounds(where: str, bounds, info) -> tuple[float, float]:
+    """``(lower, upper)`` of a free parameter's search box, checked: ordered,
+    and inside the physical range of its field ``info``; ValueError naming ``where`` otherwise."""
+    lower, upper = float(bounds[0]), float(bounds[1])
+    if not lower < upper:
+        raise ValueError(f"{where}: lower bound {lower:g} must be below upper bound {upper:g}")
+    low_ok, high_ok, allowed = _physical_range(info)
+    if not (low_ok(lower) and high_ok(upper)):
+        raise ValueError(f"{where}: bounds [{lower:g}, {upper:g}] leave the physical range {allowed}")
+    return lower, upper
 
 
 def _physical_range(info):
