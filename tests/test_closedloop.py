@@ -124,6 +124,7 @@ def test_closed_loop_cli_writes_the_artefact_and_figure(tmp_path):
 
 @pytest.mark.parametrize("section, message", [
     ("loads_kg: [0]", "closed_loop: no controller; give closed_loop.controller or closed_loop.qft_artefact"),
+    ("controller: {gain: 1}\n  loads_kg: [0, 245, 0]", "closed_loop.loads_kg: [0.0, 245.0, 0.0] repeats a value"),
     ("controller: {gain: 1}\n  qft_artefact: qft.h5", "give either qft_artefact or controller/prefilter"),
     ("qft_artefact: missing/qft.h5", "qft.h5: artefact not found"),
     ("controller: {gain: 1, zeros_rad_s: [1, 2], poles_rad_s: [3]}", "improper: 1 more zeros than poles"),

@@ -71,6 +71,11 @@ class ClosedLoopSpec(Section):
     def _checks(self):
         if self.qft_artefact is not None and (self.controller is not None or self.prefilter is not None):
             raise ValueError("closed_loop: give either qft_artefact or controller/prefilter, not both")
+        for name in ("loads_kg", "references_m_s"):
+            values = getattr(self, name)
+            if len(set(values)) < len(values):
+                # Each (load, reference) is one run and one group of closed_loop.h5.
+                raise ValueError(f"closed_loop.{name}: {values} repeats a value; give each once")
         if any(r == 0 for r in self.references_m_s):
             raise ValueError("closed_loop.references_m_s: every reference step must be non-zero")
         nyquist_rad_s = math.pi * self.sample_rate_hz
