@@ -1,12 +1,11 @@
-"""Wall time and simulator runs of calibrate on the synthetic rig of
-tests/test_calibrate.py (three records: chirps at 0 and 245 kg and a multistep,
-200 Hz, four noisy channels; five parameters, pump lag, tied line volumes,
-leakage, viscous friction, bulk modulus), and a Monte Carlo over noise seeds of
-how often the 95 % intervals hold the hidden values (five parameters, and the
-two-parameter fit of pump lag and viscous friction with the other three at
-their hidden values, a well-posed fit).
+"""Wall time and simulator runs of calibrate on the synthetic rigs of
+tests/test_calibrate.py (per configuration three records: chirps at 0 and
+245 kg and a multistep, 200 Hz, four noisy channels; five parameters: pump lag,
+tied line volumes, leakage, viscous friction, bulk modulus; started from the
+shipped defaults), and a Monte Carlo over noise seeds of how often each
+unflagged parameter lies within 10 % and inside its own 95 % interval.
 
-Run: .venv/bin/python benchmarks/bench_calibrate.py [--workers N] [--seeds N]
+Run: .venv/bin/python benchmarks/bench_calibrate.py [--workers N] [--seeds N] [--configurations 1 2]
 Results go in docs/benchmarks.md ("calibrate").
 """
 import argparse
@@ -22,48 +21,44 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
 from hydrosize.calibrate import calibrate  # noqa: E402
-from hydrosize.specs.circuit import circuit_with_values  # noqa: E402
-from test_calibrate import FIVE, HIDDEN, HIDDEN_VALUES, NOISE, _case, _write_records  # noqa: E402
+from test_calibrate import FIT, FIVE, HIDDEN, HIDDEN_VALUES, NOISE, _case, _write_records  # noqa: E402
 
 TARGET_S = 300.0
-TWO = {"pump.time_constant_s": FIVE["pump.time_constant_s"],
-       "friction.viscous_n_s_per_m": FIVE["friction.viscous_n_s_per_m"]}
-
-
-def _covered(result) -> list:
-    return [bool(result.interval_low[k] <= HIDDEN_VALUES[name] <= result.interval_high[k])
-            for k, name in enumerate(result.names)]
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--workers", type=int, default=2, help="worker processes")
     parser.add_argument("--seeds", type=int, default=8, help="noise seeds of the Monte Carlo")
-    parser.add_argument("--max-nfev", type=int, default=60, help="residual evaluations per start")
+    parser.add_argument("--configurations", type=int, nargs="+", default=[1, 2])
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as folder:
-        paths = _write_records(Path(folder), HIDDEN, NOISE, seed=1)
-        started = time.perf_counter()
-        result = calibrate(_case(paths, FIVE, max_nfev=args.max_nfev, workers=args.workers))
-        wall = time.perf_counter() - started
-        print(f"five parameters, three records, {args.workers} workers: {wall:.1f} s, {result.nfev} evaluations, "
-              f"{result.simulations} simulations; target {TARGET_S:.0f} s: {'met' if wall < TARGET_S else 'missed'}")
-        print("\n".join(result.summary()))
-        for label, parameters in (("five", FIVE), ("two", TWO)):
-            covered, errors = [], []
-            for seed in range(args.seeds):
-                paths = _write_records(Path(folder), HIDDEN, NOISE, seed=100 + seed)
-                case = _case(paths, parameters, max_nfev=args.max_nfev, workers=args.workers)
-                others = {n: v for n, v in HIDDEN_VALUES.items() if n not in parameters}
-                if "lines.volume_a_m3" in others:
-                    others["lines.volume_b_m3"] = others["lines.volume_a_m3"]
-                fit = calibrate(case.model_copy(update={"circuit": circuit_with_values(case.circuit, others)}))
-                covered.append(_covered(fit))
-                errors.append([fit.estimate[k] / HIDDEN_VALUES[n] - 1 for k, n in enumerate(fit.names)])
-            rate = np.mean(covered, axis=0)
-            worst = np.max(np.abs(errors), axis=0)
-            print(f"Monte Carlo, {label} parameters, {args.seeds} seeds: coverage of the 95 % intervals "
-                  + ", ".join(f"{n} {r:.0%} (worst error {w:.1%})" for n, r, w in zip(fit.names, rate, worst)))
+        for configuration in args.configurations:
+            rows = []
+            for seed in range(1, args.seeds + 1):
+                paths = _write_records(Path(folder), HIDDEN, NOISE, seed=seed, configuration=configuration)
+                started = time.perf_counter()
+                fit = calibrate(_case(paths, FIVE, configuration=configuration, **{**FIT, "workers": args.workers}))
+                wall = time.perf_counter() - started
+                error = np.array([fit.estimate[k] / HIDDEN_VALUES[n] - 1 for k, n in enumerate(fit.names)])
+                covered = np.array([fit.interval_low[k] <= HIDDEN_VALUES[n] <= fit.interval_high[k]
+                                    for k, n in enumerate(fit.names)])
+                flagged = np.array([bool(f) for f in fit.flags])
+                rows.append((wall, fit.nfev, fit.simulations, fit.s2, error, covered, flagged))
+                print(f"configuration {configuration} seed {seed}: {wall:.1f} s, {fit.nfev} evaluations, "
+                      f"{fit.simulations} simulations, s2 {fit.s2:.3f}; "
+                      + ", ".join(f"{n} {e:+.2%}{' in' if c else ' OUT'}{' flagged' if f else ''}"
+                                  for n, e, c, f in zip(fit.names, error, covered, flagged)), flush=True)
+            walls = [r[0] for r in rows]
+            print(f"configuration {configuration}: wall {np.median(walls):.1f} s median, {max(walls):.1f} s worst "
+                  f"(target {TARGET_S:.0f} s), {np.median([r[2] for r in rows]):.0f} simulations median")
+            for k, name in enumerate(fit.names):
+                unflagged = [r for r in rows if not r[6][k]]
+                covered = np.mean([r[5][k] for r in unflagged]) if unflagged else float("nan")
+                within = np.mean([abs(r[4][k]) < 0.10 for r in unflagged]) if unflagged else float("nan")
+                print(f"  {name}: flagged {len(rows) - len(unflagged)}/{len(rows)}; unflagged: inside its 95 % "
+                      f"interval {covered:.0%}, within 10 % {within:.0%}, worst error "
+                      f"{max((abs(r[4][k]) for r in unflagged), default=float('nan')):.2%}")
 
 
 if __name__ == "__main__":

@@ -58,7 +58,10 @@ def fill_calibration(f, result):
 def _write_record(group, fit: RecordFit):
     record = fit.record
     group.attrs.update({"name": record.name, "source": record.source, "load_kg": record.load_kg,
-                        "initial_position_m": record.initial_position_m})
+                        "initial_position_m": record.initial_position_m,
+                        "position_given": bool(record.position_given)})
+    put_dataset(group, "exclude_s", np.array(record.exclude_s, dtype=float).reshape(-1, 2), "s",
+                description="time windows left out of the fit (start, end)")
     put_dataset(group, "t", record.t_s, "s", compress=True, description="from the record's first sample")
     put_dataset(group, "u", record.u_v, "V", compress=True)
     put_texts(group, "channels", record.channels)
@@ -101,5 +104,7 @@ def _read_record(group) -> RecordFit:
                     load_kg=float(group.attrs["load_kg"]), initial_position_m=float(group.attrs["initial_position_m"]),
                     t_s=np.asarray(group["t"]), u_v=np.asarray(group["u"]),
                     measured={c: np.asarray(group["measured"][c]) for c in channels},
-                    scales={c: float(s) for c, s in zip(channels, scales)})
+                    scales={c: float(s) for c, s in zip(channels, scales)},
+                    position_given=bool(group.attrs["position_given"]),
+                    exclude_s=[tuple(map(float, window)) for window in np.asarray(group["exclude_s"])])
     return RecordFit(record=record, simulated={c: np.asarray(group["simulated"][c]) for c in channels})

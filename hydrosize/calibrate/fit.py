@@ -184,7 +184,7 @@ class Statistics:
     sensitive: np.ndarray
 
 
-def statistics(jacobian, residuals, z, space: FitSpace, confidence: float = 0.95) -> Statistics:
+def statistics(jacobian, residuals, z, space: FitSpace, confidence: float = 0.95, nuisance: int = 0) -> Statistics:
     """Covariance, intervals and correlations of the estimate at ``z``.
 
     Parameters
@@ -197,7 +197,9 @@ def statistics(jacobian, residuals, z, space: FitSpace, confidence: float = 0.95
         The estimate in the unit box.
     space : FitSpace
     confidence : float
-        Of the intervals (Student's t with n - p degrees of freedom).
+        Of the intervals (Student's t with n - p - nuisance degrees of freedom).
+    nuisance : int
+        Constants already removed from the residuals (each costs a degree of freedom).
 
     Returns
     -------
@@ -207,7 +209,7 @@ def statistics(jacobian, residuals, z, space: FitSpace, confidence: float = 0.95
 
     J = np.asarray(jacobian, dtype=float)
     n, p = J.shape
-    dof = max(n - p, 1)
+    dof = max(n - p - nuisance, 1)
     s2 = float(residuals @ residuals) / dof
     norms = np.linalg.norm(J, axis=0)
     sensitive = norms > INSENSITIVE * max(norms.max(), np.finfo(float).tiny)

@@ -1,7 +1,31 @@
 """The records simulated at a parameter vector: the circuit with the fitted
 (and tied) values, each record's own load, start and command, the simulated
-channels at the record's sample times, and the weighted residuals."""
+channels at the record's sample times, and the weighted residuals.
+
+The residuals compare the channels *band-limited* (``bandwidth_hz``): both the
+measured and the simulated series pass the same zero-phase Butterworth
+low-pass, and the residual keeps every ``k``-th sample, ``k`` the lag at which
+filtered white noise decorrelates (so the kept residuals are close to white
+again), each divided by the filter's noise gain (so ``s^2`` stays about 1 for
+the noise levels given). Why: the circuit's valves limit-cycle at 30-90 Hz in
+some lobes, and no model follows such a cycle's phase over dozens of periods;
+sample by sample, a 1 % change of the oil's stiffness turns a matched cycle
+into an unmatched one and the cost over the line volume or the bulk modulus
+becomes a needle on a plateau. Below the cycle, its mean and envelope remain
+and the cost is smooth.
+
+A record that does not give ``initial_position_m`` starts at its first x
+sample, which carries the sensor's noise; its x residual is then compared up to
+a constant (its mean is removed, one degree of freedom), the least-squares
+estimate of the start position's error. Past each excluded window x is compared
+up to a new constant too: a limit cycle moves the piston by an amount no model
+reproduces, and without it that shift would be fitted by the leakage and the
+friction.
+"""
 from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
@@ -16,6 +40,106 @@ STATE_INDEX = {"x": L.X, "v": L.V, "p_A": L.P_A, "p_B": L.P_B}
 # Each residual of a simulation that diverged (weighted units): far above any
 # fit, so the trust region shrinks away from it.
 DIVERGED_RESIDUAL = 1e3
+# Order of the Butterworth low-pass of the band-limited comparison (applied
+# forwards and backwards, so its magnitude is squared and its phase zero).
+FILTER_ORDER = 4
+# Keep one residual in k, k the first lag where the filtered noise's
+# autocorrelation falls below this.
+DECORRELATED = 0.05
+# Sampling intervals of a band-limited record may differ from their median by this fraction.
+UNIFORM_SAMPLING = 0.01
+
+
+@dataclass(frozen=True)
+class BandLimit:
+    """The band-limited comparison of one record's channels.
+
+    Attributes
+    ----------
+    sos : ndarray or None
+        Second-order sections of the low-pass (None: every sample compared as it is).
+    keep : ndarray
+        Indices of the samples compared.
+    noise_gain : float
+        Standard deviation of filtered unit white noise (1 without a filter).
+    segment : ndarray of int
+        Per compared sample, how many excluded windows lie before it (x is
+        compared up to a constant in each segment past the first).
+    """
+
+    sos: Optional[np.ndarray]
+    keep: np.ndarray
+    noise_gain: float
+    segment: np.ndarray
+
+    def __call__(self, samples) -> np.ndarray:
+        """The compared samples of a series, divided by the noise gain."""
+        from scipy.signal import sosfiltfilt
+
+        samples = np.asarray(samples, dtype=float)
+        if self.sos is not None:
+            samples = sosfiltfilt(self.sos, samples)
+        return samples[self.keep] / self.noise_gain
+
+
+def band_limit(record, bandwidth_hz) -> BandLimit:
+    """The comparison of ``record`` at ``bandwidth_hz`` (None: every sample).
+
+    Raises
+    ------
+    UserError
+        A bandwidth at or above the record's Nyquist frequency, or a record not
+        uniformly sampled (naming the data row), which a filter needs.
+    """
+    n = record.t_s.size
+    if bandwidth_hz is None:
+        keep, segment = _outside(record, np.arange(n), 0.0)
+        return BandLimit(None, keep, 1.0, segment)
+    from scipy.signal import butter, sosfiltfilt
+
+    dt = np.diff(record.t_s)
+    step = float(np.median(dt))
+    uneven = np.abs(dt - step) > UNIFORM_SAMPLING * step
+    if uneven.any():
+        row = int(np.argmax(uneven)) + 2
+        raise UserError(f"{record.source}: sampling interval {dt[row - 2]:g} s at data row {row} differs from "
+                        f"the record's {step:g} s; a band-limited fit needs uniform sampling (resample the "
+                        f"record, or set calibrate.bandwidth_hz: null to compare every sample)")
+    nyquist = 0.5 / step
+    if bandwidth_hz >= nyquist:
+        raise UserError(f"{record.source}: calibrate.bandwidth_hz {bandwidth_hz:g} Hz is at or above the record's "
+                        f"Nyquist frequency {nyquist:g} Hz; give a lower bandwidth or null")
+    sos = butter(FILTER_ORDER, bandwidth_hz / nyquist, output="sos")
+    span = int(np.ceil(20 * nyquist / bandwidth_hz))  # the impulse response has died out by then
+    impulse = np.zeros(2 * span + 1)
+    impulse[span] = 1.0
+    h = sosfiltfilt(sos, impulse)
+    autocorrelation = np.correlate(h, h, "full")[h.size - 1:]
+    autocorrelation /= autocorrelation[0]
+    k = max(1, int(np.argmax(np.abs(autocorrelation) < DECORRELATED)))
+    keep, segment = _outside(record, np.arange(0, n, k), 2.0 / bandwidth_hz)
+    return BandLimit(sos, keep, float(np.sqrt(h @ h)), segment)
+
+
+def _outside(record, indices, widen_s: float) -> tuple:
+    """The ``indices`` of samples outside the record's excluded windows, each widened by
+    ``widen_s``, and for each the number of windows before it.
+
+    Raises
+    ------
+    UserError
+        The windows leave fewer than two samples.
+    """
+    t = record.t_s[indices]
+    inside = np.zeros(t.size, dtype=bool)
+    for start, end in record.exclude_s:
+        inside |= (t >= start - widen_s) & (t <= end + widen_s)
+    if (~inside).sum() < 2:
+        raise UserError(f"{record.source}: calibrate exclude_s leaves fewer than two samples of the record "
+                        f"to compare")
+    segment = np.array([sum(1 for start, _ in record.exclude_s if start - widen_s <= time) for time in t[~inside]],
+                       dtype=int)
+    return indices[~inside], segment
 
 
 def simulate_task(task):
@@ -48,14 +172,18 @@ class RecordModel:
     executor
         From :func:`hydrosize.executors.make_executor`: the records (and the
         Jacobian's points) are simulated in one batch through it.
+    bandwidth_hz : float, optional
+        Compare the channels below this frequency (see the module); None: every sample.
+    free_x_offset : sequence of bool, optional
+        Per record: compare x up to a constant (the record starts at a noisy x sample).
 
     Raises
     ------
     UserError
-        A record starts outside the stroke.
+        A record starts outside the stroke, or cannot be band-limited.
     """
 
-    def __init__(self, spec, records, space, ties, executor):
+    def __init__(self, spec, records, space, ties, executor, bandwidth_hz=None, free_x_offset=None):
         self.spec, self.records, self.space, self.ties = spec, records, space, dict(ties)
         self.executor = executor
         self.step_s = spec.step_s
@@ -70,15 +198,26 @@ class RecordModel:
             n_steps = max(1, int(np.ceil(record.t_s[-1] / self.step_s - 1e-9)))
             # The command on the step grid, linearly interpolated as a CSV signal is.
             self._grids.append((np.interp(np.arange(n_steps + 1) * self.step_s, record.t_s, record.u_v), n_steps))
-        self.weights = np.concatenate([np.full(record.t_s.size, record.scales[channel])
-                                       for record in records for channel in record.channels])
-        self.measured = np.concatenate([record.measured[channel] for record in records
-                                        for channel in record.channels])
+        self.bands = [band_limit(record, bandwidth_hz) for record in records]
+        self.free_x_offset = (list(free_x_offset) if free_x_offset is not None else [False] * len(records))
+        # The compared measurement, weighted, in the order of the residual vector.
+        self._measured = [{channel: record.scales[channel] * band(record.measured[channel])
+                           for channel in record.channels} for record, band in zip(records, self.bands)]
+        self.size = sum(band.keep.size * len(record.channels) for record, band in zip(records, self.bands))
+
+    def _x_segments(self, index) -> list:
+        """The groups of record ``index``'s compared x samples that are each compared up to a constant."""
+        record, band = self.records[index], self.bands[index]
+        if "x" not in record.channels:
+            return []
+        first = 0 if self.free_x_offset[index] else 1
+        return [np.flatnonzero(band.segment == k) for k in range(first, int(band.segment.max(initial=0)) + 1)
+                if np.any(band.segment == k)]
 
     @property
-    def size(self) -> int:
-        """Residuals in all."""
-        return self.measured.size
+    def offsets(self) -> int:
+        """Constants removed from the residuals (x compared up to a constant per segment, see the module)."""
+        return sum(len(self._x_segments(i)) for i in range(len(self.records)))
 
     def values_with_ties(self, x) -> dict:
         """The fitted values ``x`` (each parameter's unit) and the tied ones, by path."""
@@ -117,9 +256,16 @@ class RecordModel:
         a diverged simulation scores :data:`DIVERGED_RESIDUAL` on every residual."""
         if any(isinstance(item, str) for item in outputs):
             return np.full(self.size, DIVERGED_RESIDUAL)
-        simulated = np.concatenate([item[channel] for item, record in zip(outputs, self.records)
-                                    for channel in record.channels])
-        return self.weights * (simulated - self.measured)
+        parts = []
+        for index, (item, record, band, measured) in enumerate(zip(outputs, self.records, self.bands,
+                                                                   self._measured)):
+            for channel in record.channels:
+                r = record.scales[channel] * band(item[channel]) - measured[channel]
+                if channel == "x":
+                    for group in self._x_segments(index):
+                        r[group] -= r[group].mean()
+                parts.append(r)
+        return np.concatenate(parts)
 
     def residuals_many(self, points) -> np.ndarray:
         """Weighted residuals at each point, shape (k, n) (see :meth:`residuals_of`)."""

@@ -12,6 +12,8 @@ from hydrosize.specs.calibrate import COMMAND_LIMIT_V
 
 # Fewer samples than this cannot carry a fit of several parameters.
 MIN_SAMPLES = 16
+# The start position is the mean of x over at most this much of the record's rest, s.
+REST_S = 1.0
 
 
 @dataclass
@@ -36,6 +38,10 @@ class Record:
         Channel (``x``, ``v``, ``p_A``, ``p_B``) -> measured samples (m, m/s, Pa).
     scales : dict
         Channel -> factor of its residual (1/noise or the weight), per channel unit.
+    position_given : bool
+        The section gave ``initial_position_m`` (else the first x sample, or the case's).
+    exclude_s : list of (float, float)
+        Time windows left out of the fit, s.
     """
 
     name: str
@@ -46,6 +52,8 @@ class Record:
     u_v: np.ndarray
     measured: dict = field(default_factory=dict)
     scales: dict = field(default_factory=dict)
+    position_given: bool = False
+    exclude_s: list = field(default_factory=list)
 
     @property
     def channels(self) -> list:
@@ -93,10 +101,31 @@ def read_record(item, base_dir=None, default_position_m: float = 0.0) -> Record:
     if item.initial_position_m is not None:
         position = item.initial_position_m
     else:
-        position = float(measured["x"][0]) if "x" in measured else default_position_m
+        position = rest_position(t, u, measured["x"]) if "x" in measured else default_position_m
     return Record(name=item.name or path.stem, source=str(path), load_kg=item.load_kg,
                   initial_position_m=position, t_s=t - t[0], u_v=u, measured=measured,
-                  scales={channel: spec.scale for channel, spec in item.channels.items()})
+                  scales={channel: spec.scale for channel, spec in item.channels.items()},
+                  position_given=item.initial_position_m is not None,
+                  exclude_s=[tuple(map(float, window)) for window in item.exclude_s])
+
+
+def rest_position(t_s, u_v, x_m) -> float:
+    """The start position a record's x samples give: their mean while the command keeps its
+    first value (the piston still at rest), over at most :data:`REST_S`; the first sample when
+    the command moves at once.
+
+    One noisy sample is a poor start: the circuit's valves switch at positions and pressures
+    that a start some tens of micrometres off moves by a whole step.
+
+    >>> import numpy as np
+    >>> t = np.arange(6) * 0.1
+    >>> rest_position(t, np.array([0, 0, 0, 1, 1, 1.0]), np.array([1, 3, 2, 9, 9, 9.0]))
+    2.0
+    """
+    moved = np.flatnonzero(u_v != u_v[0])
+    end = moved[0] if moved.size else u_v.size
+    end = max(1, min(end, int(np.searchsorted(t_s, t_s[0] + REST_S))))
+    return float(np.mean(x_m[:end]))
 
 
 def read_records(settings, base_dir=None, default_position_m: float = 0.0) -> list:

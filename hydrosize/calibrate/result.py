@@ -32,8 +32,13 @@ class RecordFit:
         return self.simulated[channel] - self.record.measured[channel]
 
     def metrics(self) -> dict:
-        """Channel -> ``{nrmse, tic, lag1}`` (see :func:`hydrosize.calibrate.fit.channel_metrics`)."""
-        return {channel: channel_metrics(self.record.measured[channel], self.simulated[channel])
+        """Channel -> ``{nrmse, tic, lag1}`` over the samples outside the excluded windows (see
+        :func:`hydrosize.calibrate.fit.channel_metrics`)."""
+        t = self.record.t_s
+        kept = np.ones(t.size, dtype=bool)
+        for start, end in self.record.exclude_s:
+            kept &= ~((t >= start) & (t <= end))
+        return {channel: channel_metrics(self.record.measured[channel][kept], self.simulated[channel][kept])
                 for channel in self.record.channels}
 
 

@@ -70,7 +70,8 @@ def calibrate(case, *, workers: Optional[int] = None, progress=None, inputs=None
     executor = make_executor(settings.workers if workers is None else workers)
     started = time.perf_counter()
     try:
-        model = RecordModel(spec, records, space, ties, executor)
+        model = RecordModel(spec, records, space, ties, executor, settings.bandwidth_hz,
+                            [not record.position_given for record in records])
         first = model.simulate_many(starts[:1])[0]
         diverged = [item for item in first if isinstance(item, str)]
         if diverged:
@@ -91,7 +92,7 @@ def calibrate(case, *, workers: Optional[int] = None, progress=None, inputs=None
     finally:
         executor.close()
     wall = time.perf_counter() - started
-    stats = statistics(J, r, z, space)
+    stats = statistics(J, r, z, space, nuisance=model.offsets)
     has_pressure = any(channel in record.measured for record in records for channel in ("p_A", "p_B"))
     reasons = flags(space, z, stats, settings.max_relative_interval, settings.max_correlation, has_pressure,
                     len({record.load_kg for record in records}))

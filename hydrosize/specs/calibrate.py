@@ -51,13 +51,28 @@ class CalibrateRecord(Section):
     name: Optional[str] = Field(None, description="Record name; default the file stem.")
     load_kg: float = Field(ge=0, le=1e5, description="Attached mass during the record, kg.")
     initial_position_m: Optional[float] = Field(
-        None, description="Piston position at the record's start, m from mid-stroke; default the first x sample "
-                          "if the record measures x, else the case's initial.position_m.")
+        None, description="Piston position at the record's start, m from mid-stroke; default, if the record measures x, "
+                          "the mean of x while the command keeps its first value (at most 1 s; else the first "
+                          "sample), with x compared up to a constant; else the case's initial.position_m.")
     channels: dict[Literal["x", "v", "p_A", "p_B"], ChannelSpec] = Field(
         min_length=1, description="Measured channels fitted (x m, v m/s, p_A/p_B Pa), each with noise or weight.")
+    exclude_s: list[tuple[float, float]] = Field(
+        default_factory=list,
+        description="Time windows [start, end] (s from the record's first sample) left out of the fit, e.g. where "
+                    "a valve limit-cycles (see docs/calibrate.md); with a band limit each is widened by the "
+                    "filter's response time, 2/bandwidth_hz, on either side.")
     time_column: str = Field("t", description="Column or dataset of time, s.")
     input_column: str = Field("u", description="Column or dataset of the pump command, V; it drives the simulation.")
     hdf5_group: str = Field("/", description="HDF5 group holding the datasets.")
+
+
+    @model_validator(mode="after")
+    def _windows(self):
+        for start, end in self.exclude_s:
+            if not 0 <= start < end:
+                raise ValueError(f"exclude_s: window [{start:g}, {end:g}] must have 0 <= start < end (s from the "
+                                 f"record's first sample)")
+        return self
 
 
 class CalibrateSpec(Section):
@@ -68,6 +83,10 @@ class CalibrateSpec(Section):
         description="Dotted circuit paths to fit: [lower, upper] (log scale for positive bounds), "
                     "{bounds: [lower, upper], scale: log|linear}, or 'same_as <other path>' (a tie).")
     records: list[CalibrateRecord] = Field(min_length=1, description="The rig records fitted together.")
+    bandwidth_hz: Optional[float] = Field(
+        5.0, gt=0, description="Compare the channels below this frequency, Hz (zero-phase low-pass of measured and "
+                               "simulated alike, then one sample per noise correlation time): a valve's limit cycle "
+                               "above it is compared by its mean, not its phase. null: every sample as it is.")
     max_nfev: int = Field(100, ge=1, le=100_000, description="Residual evaluations per start at most (the Jacobian's not counted).")
     starts: int = Field(1, ge=1, le=1000, description="Starts: the case's circuit values, then starts - 1 points of a seeded Latin hypercube in the fit space.")
     seed: int = Field(0, ge=0, description="Seed of the Latin hypercube.")
