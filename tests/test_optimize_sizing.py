@@ -92,8 +92,8 @@ optimize:
 """
 
 
-# The smallest search that still has a local run and moves off the baseline.
-SHORT_BUDGET = 6
+# The smallest search that still has a local run and beats the baseline (its 8th evaluation does).
+SHORT_BUDGET = 8
 
 
 @pytest.fixture(scope="module")
@@ -149,17 +149,19 @@ def test_the_result_reads_back_as_the_same_artefact_and_writes_optimised_yaml_fi
 def test_the_result_summarises_reports_and_plots_itself(tmp_path, short_run):
     sized, _ = short_run
     r = sized.result
-    assert sized.summary()[0] == (f"mnm: RMS jerk {sized.baseline_objective:.5g} -> {r.fun:.5g} m/s^3 "
-                                  f"(ratio {sized.improvement_ratio:.3f}) after {SHORT_BUDGET} evaluations "
+    assert sized.summary()[0] == (f"mnm: RMS jerk {sized.baseline_objective:.5g} -> {sized.best_objective:.5g} "
+                                  f"m/s^3 (ratio {sized.improvement_ratio:.3f}) after {SHORT_BUDGET} evaluations "
                                   f"in {r.wall_time_s:.1f} s; {r.message}")
-    assert sized.summary()[1:] == [f"  {name} = {value:.6g}" for name, value in sized.best_parameters.items()]
+    assert sized.summary()[-2:] == [f"  {name} = {value:.6g}" for name, value in sized.best_parameters.items()]
+    assert sized.best_objective == min(r.fun, sized.baseline_objective)
     assert sized.failures() == []
-    assert sized.metrics() == {"baseline_rms_jerk_m_s3": sized.baseline_objective, "best_rms_jerk_m_s3": r.fun,
+    assert sized.metrics() == {"baseline_rms_jerk_m_s3": sized.baseline_objective,
+                               "best_rms_jerk_m_s3": sized.best_objective,
                                "ratio": sized.improvement_ratio, "nfev": SHORT_BUDGET}
     lines = sized.report_lines()
     assert lines[0].startswith("- mnm: RMS jerk ") and "(**incomplete**)" not in lines[0]
     assert lines[2:4] == ["| parameter | baseline | optimised |", "|---|---|---|"]
-    assert lines[4] == f"| `pocv_a.pilot_ratio` | 3 | {r.x[0]:.4g} |"
+    assert lines[4] == f"| `pocv_a.pilot_ratio` | 3 | {sized.best_x[0]:.4g} |"
     assert sized.figure_names() == ["history", "before_after"]
     for name in sized.figure_names():
         assert isinstance(sized.plot(name), Figure)
@@ -336,3 +338,35 @@ def test_resume_refuses_a_changed_spec_or_a_complete_run(tmp_path):
     assert code == 2 and "different spec" in text
     code, text = invoke("optimize", spec, "--out", tmp_path / "missing.h5", "--resume")
     assert code == 2 and "artefact not found" in text
+
+
+def test_a_search_that_cannot_beat_the_baseline_keeps_it(tmp_path):
+    # Three evaluations of MNM's first simplex, around the box's centroid: all worse than the case's
+    # own values (57.2 m/s^3 against 66.3 at best on this case).
+    path = tmp_path / "short.yaml"
+    path.write_text(SHORT.format(method="mnm", iterations=10).replace("  workers: 1", "  workers: 1\n  max_evals: 3"))
+    case = load_case(path)
+    sized = size_valves(case)
+    assert sized.result.fun > sized.baseline_objective and sized.kept_baseline
+    assert np.array_equal(sized.best_x, sized.baseline_x) and sized.improvement_ratio == 1.0
+    assert sized.optimised_spec.circuit == case.spec.circuit
+    assert "no candidate beat the baseline" in "\n".join(sized.summary())
+    out = tmp_path / "runs" / "optimize.h5"
+    code, output = invoke("optimize", path, "--out", out, "--quiet")
+    assert code == 0 and "no candidate beat the baseline" in output
+    written = load_case(tmp_path / "runs" / "optimised.yaml").spec
+    assert written.circuit == case.spec.circuit
+    with h5py.File(out) as f:
+        assert f.attrs["kept_baseline"] and f.attrs["optimised_objective"] == sized.baseline_objective
+        assert np.array_equal(f["parameters/optimised"][()], sized.baseline_x)
+    back = ValveSizingResult.read(out)
+    assert back.kept_baseline and back.summary() == sized.summary()
+
+
+def test_a_baseline_outside_the_box_is_no_candidate():
+    from hydrosize.optimize.core import OptimizeResult
+    from hydrosize.optimize.result import optimised_x
+    searched = OptimizeResult(x=np.array([4.5]), fun=80.0, nfev=4, nit=1, success=True, message="", method="mnm")
+    # Lower than the search's best, but outside [4, 6]: the box is a constraint.
+    assert optimised_x(searched, [3.0], 50.0, np.array([4.0]), np.array([6.0])) == 4.5
+    assert optimised_x(searched, [5.0], 50.0, np.array([4.0]), np.array([6.0])) == 5.0

@@ -28,6 +28,7 @@ def fill_optimization(f, sized):
     result, problem = sized.result, sized.problem
     f.attrs.update({
         "best_objective": result.fun, "baseline_objective": sized.baseline_objective,
+        "optimised_objective": sized.best_objective, "kept_baseline": bool(sized.kept_baseline),
         "objective_units": "m/s^3", "objective": "weighted mean RMS jerk over the loads",
         "nfev": result.nfev, "ncalls": result.ncalls, "nit": result.nit,
         "wall_time_s": result.wall_time_s, "method": result.method, "message": result.message,
@@ -36,7 +37,7 @@ def fill_optimization(f, sized):
     })
     parameters = f.create_group("parameters")
     put_dataset(parameters, "names", np.array(problem.names), "1")
-    for key, values in (("best", result.x), ("baseline", sized.baseline_x),
+    for key, values in (("best", result.x), ("optimised", sized.best_x), ("baseline", sized.baseline_x),
                         ("lower", problem.lower), ("upper", problem.upper)):
         put_dataset(parameters, key, values, PER_PARAMETER)
     put_dataset(parameters, "load_masses_kg", problem.masses_kg, "kg")

@@ -49,9 +49,30 @@ class ValveSizingResult(StageResult):
     optimised_spec: CaseSpec
 
     @property
+    def baseline_in_bounds(self) -> bool:
+        """The baseline lies in the search's box (only then is it a candidate: the box is a constraint)."""
+        return bool(np.all((self.baseline_x >= self.problem.lower) & (self.baseline_x <= self.problem.upper)))
+
+    @property
+    def kept_baseline(self) -> bool:
+        """True when the baseline lies in the box and no candidate the search
+        evaluated beat it: the optimised circuit is then the baseline's."""
+        return self.baseline_in_bounds and not self.result.fun < self.baseline_objective
+
+    @property
+    def best_x(self) -> np.ndarray:
+        """The optimised circuit's free parameters: the search's best, or the baseline if it is better."""
+        return np.asarray(self.baseline_x) if self.kept_baseline else optimised_x(self.result, self.baseline_x)
+
+    @property
+    def best_objective(self) -> float:
+        """The objective at :attr:`best_x`, m/s^3 (never above the baseline's)."""
+        return self.baseline_objective if self.kept_baseline else self.result.fun
+
+    @property
     def best_parameters(self) -> dict:
-        """The best point found, by parameter name (units per parameter)."""
-        return dict(zip(self.problem.names, map(float, self.result.x)))
+        """The optimised circuit's free parameters by name (units per parameter)."""
+        return dict(zip(self.problem.names, map(float, self.best_x)))
 
     @property
     def incomplete(self) -> bool:
@@ -60,8 +81,8 @@ class ValveSizingResult(StageResult):
 
     @property
     def improvement_ratio(self) -> float:
-        """Best objective over the baseline's (below 1: smoother)."""
-        return self.result.fun / self.baseline_objective
+        """Best objective over the baseline's (below 1: smoother; 1 when the baseline is kept)."""
+        return self.best_objective / self.baseline_objective
 
     def handed_on_spec(self):
         """``optimised.yaml``: the case with the optimised circuit; none for an
@@ -74,9 +95,11 @@ class ValveSizingResult(StageResult):
     def summary(self) -> list:
         """Console lines: the objective before and after, then the best point."""
         r = self.result
-        return ([f"{r.method}: RMS jerk {self.baseline_objective:.5g} -> {r.fun:.5g} m/s^3 "
+        kept = ([f"  no candidate beat the baseline (the search's best: {r.fun:.5g} m/s^3); the baseline is "
+                 f"kept as the optimised circuit"] if self.kept_baseline else [])
+        return ([f"{r.method}: RMS jerk {self.baseline_objective:.5g} -> {self.best_objective:.5g} m/s^3 "
                  f"(ratio {self.improvement_ratio:.3f}) after {r.nfev} evaluations in {r.wall_time_s:.1f} s; "
-                 f"{r.message}"]
+                 f"{r.message}"] + kept
                 + [f"  {name} = {value:.6g}" for name, value in self.best_parameters.items()])
 
     def failures(self) -> list:
@@ -90,18 +113,20 @@ class ValveSizingResult(StageResult):
 
     def metrics(self) -> dict:
         """The sweep's numbers: RMS jerk before and after (m/s^3), their ratio, evaluations."""
-        return {"baseline_rms_jerk_m_s3": self.baseline_objective, "best_rms_jerk_m_s3": self.result.fun,
+        return {"baseline_rms_jerk_m_s3": self.baseline_objective, "best_rms_jerk_m_s3": self.best_objective,
                 "ratio": self.improvement_ratio, "nfev": self.result.nfev}
 
     def report_lines(self) -> list:
         """The report's Markdown: the objective before and after, then a table of the parameters."""
         r = self.result
-        lines = [f"- {r.method}: RMS jerk {self.baseline_objective:.4g} → {r.fun:.4g} m/s³ "
+        lines = [f"- {r.method}: RMS jerk {self.baseline_objective:.4g} → {self.best_objective:.4g} m/s³ "
                  f"(ratio {self.improvement_ratio:.3f}), {r.nfev} evaluations in {r.wall_time_s:.0f} s; {r.message}"
-                 + (" (**incomplete**)" if r.incomplete else ""),
+                 + (" (**incomplete**)" if r.incomplete else "")
+                 + (f"; no candidate beat the baseline (best {r.fun:.4g}), so it is kept" if self.kept_baseline
+                    else ""),
                  "", "| parameter | baseline | optimised |", "|---|---|---|"]
         return lines + [f"| `{name}` | {b:.4g} | {x:.4g} |"
-                        for name, b, x in zip(self.problem.names, self.baseline_x, self.result.x)]
+                        for name, b, x in zip(self.problem.names, self.baseline_x, self.best_x)]
 
     def figure_names(self) -> list:
         """``history`` (figures 5.3-5.4) and ``before_after`` (figures 5.5-5.16)."""
@@ -120,14 +145,21 @@ class ValveSizingResult(StageResult):
         result = read_optimize_result(f)
         baseline_x = np.asarray(f["parameters/baseline"])
         baseline_simulation, optimised_simulation = read_simulations(
-            f, problem, baseline_x, optimised_x(result, baseline_x))
+            f, problem, baseline_x, np.asarray(f["parameters/optimised"]) if "optimised" in f["parameters"]
+            else optimised_x(result, baseline_x))
         return cls(spec=spec, problem=problem, result=result, baseline_x=baseline_x,
                    baseline_objective=float(f.attrs["baseline_objective"]),
                    baseline_simulation=baseline_simulation, optimised_simulation=optimised_simulation,
                    optimised_spec=read_optimised_spec(f))
 
 
-def optimised_x(result: OptimizeResult, baseline_x) -> np.ndarray:
-    """The point the optimised circuit takes: the best evaluated, or the
-    baseline when no evaluation was finite (every circuit tried diverged)."""
-    return result.x if np.isfinite(result.fun) else np.asarray(baseline_x)
+def optimised_x(result: OptimizeResult, baseline_x, baseline_objective: float = float("inf"),
+                lower=None, upper=None) -> np.ndarray:
+    """The point the optimised circuit takes: the best evaluated if it beats
+    the baseline's objective, else the baseline (also when no evaluation was
+    finite: every circuit tried diverged). With ``lower``/``upper``, a
+    baseline outside that box is no candidate (the box is a constraint)."""
+    baseline_x = np.asarray(baseline_x)
+    if lower is not None and not np.all((baseline_x >= lower) & (baseline_x <= upper)):
+        baseline_objective = float("inf")
+    return np.asarray(result.x) if result.fun < baseline_objective else baseline_x

@@ -77,7 +77,7 @@ def size_valves(case, *, workers: Optional[int] = None, progress=None, inputs=No
                       max_evals=settings.max_evals, workers=settings.workers if workers is None else workers,
                       target=settings.target_rms_jerk_m_s3, resume=resume, progress=report,
                       **_method_options(settings, len(problem.names)))
-    best = optimised_x(result, baseline_x)
+    best = optimised_x(result, baseline_x, baseline_objective, problem.lower, problem.upper)
     optimised_spec = spec.model_copy(update={"circuit": problem.circuit_at(best), "name": f"{case.name}_optimised"})
     return ValveSizingResult(
         spec=spec, problem=problem, result=result, baseline_x=baseline_x, baseline_objective=baseline_objective,
