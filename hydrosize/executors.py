@@ -36,11 +36,41 @@ class SerialExecutor:
         """Nothing to release."""
 
 
-def _ignore_interrupts():
+# A worker still running this long after its pool was shut down is terminated, s.
+SHUTDOWN_TIMEOUT_S = 10.0
+# prctl's option asking the kernel to signal a process when its parent dies (linux/prctl.h).
+PR_SET_PDEATHSIG = 1
+
+
+def _worker_init():
     # Ctrl-C reaches the whole process group; only the parent decides what
     # an interrupt means (save and stop), so the workers ignore it.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    # A parent killed outright (kill -9) cannot shut its pool down: have the
+    # kernel end the workers with it, so none lives on holding the caller's pipes.
+    try:
+        import ctypes
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError):  # not Linux: the pool's own shutdown is all there is
+        pass
+
+
+def ensure_picklable(function, what: str = "the function"):
+    """Raise a clear ValueError if ``function`` cannot be sent to worker processes.
+
+    A lambda or a function defined inside another cannot be pickled; sent to a
+    process pool, it fails inside the pool's feeder thread, which can leave the
+    pool hanging at shutdown.
+    """
+    import pickle
+
+    try:
+        pickle.dumps(function)
+    except Exception as error:  # pickle raises several kinds (PicklingError, AttributeError, TypeError)
+        raise ValueError(f"{what} cannot be sent to worker processes ({type(error).__name__}: {error}); define "
+                         f"it at module level (not a lambda or a function inside another), or use workers=1") \
+            from None
 
 
 class ProcessExecutor:
@@ -55,16 +85,26 @@ class ProcessExecutor:
         items = list(items)
         if len(items) <= 1:
             return [function(item) for item in items]
+        ensure_picklable(function)
         if self._pool is None:
-            self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_ignore_interrupts)
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_worker_init)
         chunk = max(1, len(items) // (4 * self.workers))
         return list(self._pool.map(function, items, chunksize=chunk))
 
     def close(self):
-        """Shut the pool down."""
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
+        """Shut the pool down; a worker still busy after :data:`SHUTDOWN_TIMEOUT_S` is terminated."""
+        if self._pool is None:
+            return
+        pool, self._pool = self._pool, None
+        processes = list((getattr(pool, "_processes", None) or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            process.join(SHUTDOWN_TIMEOUT_S)
+            if process.is_alive():
+                process.terminate()
+                process.join(1.0)
+            if process.is_alive():
+                process.kill()
 
 
 class DaskExecutor:

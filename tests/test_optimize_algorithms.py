@@ -216,3 +216,75 @@ def test_unknown_method_and_zero_budget_are_refused():
         minimize(rosenbrock, [(0, 1)] * 2, method="bfgs")
     with pytest.raises(ValueError, match="max_evals"):
         minimize(rosenbrock, [(0, 1)] * 2, max_evals=0)
+
+
+def test_cmaes_seeds_are_its_own_distinct_seeds_give_distinct_runs_and_numpys_generator_is_untouched():
+    kwargs = dict(method="cmaes", max_evals=300)
+    np.random.seed(123)
+    expected = np.random.random(3)
+    np.random.seed(123)
+    runs = {seed: minimize(hartmann3, [(0, 1)] * 3, seed=seed, **kwargs).history_f for seed in (3, -3, 4)}
+    assert np.array_equal(np.random.random(3), expected)  # the caller's global stream carries on as if untouched
+    assert not np.array_equal(runs[3], runs[-3]) and not np.array_equal(runs[3], runs[4])
+    assert np.array_equal(minimize(hartmann3, [(0, 1)] * 3, seed=-3, **kwargs).history_f, runs[-3])
+
+
+def test_an_objective_workers_cannot_take_is_refused_before_any_evaluation_and_leaves_no_worker():
+    import multiprocessing
+
+    calls = []
+
+    def local(x):  # a function inside another: not picklable
+        calls.append(x)
+        return float(np.sum(x ** 2))
+
+    for fun in (lambda x: float(np.sum(x ** 2)), local):
+        with pytest.raises(ValueError, match="cannot be sent to worker processes .* define it at module level"):
+            minimize(fun, [(-1, 1)] * 2, workers=2, max_evals=50)
+    assert calls == [] and multiprocessing.active_children() == []
+    # In this process the same objective is fine.
+    assert minimize(local, [(-1, 1)] * 2, workers=1, max_evals=50).fun < 0.1
+
+
+ORPHAN_SCRIPT = """
+import sys, time
+sys.path.insert(0, {folder!r})
+from slow_objective import slow
+from hydrosize.optimize import minimize
+minimize(slow, [(-1, 1)] * 2, method="pso", seed=1, workers=2, max_evals=100000)
+"""
+
+
+def test_workers_die_with_a_parent_killed_outright(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    (tmp_path / "slow_objective.py").write_text(
+        "import time\nimport numpy as np\n\ndef slow(x):\n    time.sleep(0.05)\n    return float(np.sum(x ** 2))\n")
+    script = tmp_path / "run.py"
+    script.write_text(ORPHAN_SCRIPT.format(folder=str(tmp_path)))
+    parent = subprocess.Popen([sys.executable, str(script)])
+
+    def children():
+        out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(parent.pid)], capture_output=True, text=True)
+        return [int(pid) for pid in out.stdout.split()]
+
+    deadline = time.time() + 60
+    while len(children()) < 2 and time.time() < deadline:
+        time.sleep(0.2)
+    workers = children()
+    assert len(workers) >= 2, "the pool did not start"
+    parent.send_signal(signal.SIGKILL)
+    parent.wait()
+    deadline = time.time() + 10
+    alive = workers
+    while alive and time.time() < deadline:
+        time.sleep(0.2)
+        alive = [pid for pid in workers if os.path.exists(f"/proc/{pid}") and
+                 "Z" not in open(f"/proc/{pid}/stat").read().split()[2]]
+    for pid in alive:  # leave the machine clean even when the test fails
+        os.kill(pid, signal.SIGKILL)
+    assert alive == [], "workers outlived their parent"

@@ -16,6 +16,17 @@ import numpy as np
 from hydrosize.optimize.evaluator import Evaluator
 
 
+def cma_seed(seed: int) -> int:
+    """``cma``'s seed for ``seed``: distinct for distinct seeds in -2^31..2^31 - 2, never 0
+    (which ``cma`` takes as "draw one").
+
+    >>> cma_seed(0), cma_seed(3), cma_seed(-3)
+    (1, 4, 4294967293)
+    """
+    seed = int(seed)
+    return seed % 2**31 + 1 if seed >= 0 else 2**32 - 1 - (-seed - 1) % 2**31
+
+
 def cmaes(evaluator: Evaluator, *, seed=None, sigma0=0.25, restarts=9, bipop=True, max_iter=None):
     """Run BIPOP-CMA-ES on ``evaluator``'s box from its centre.
 
@@ -24,7 +35,7 @@ def cmaes(evaluator: Evaluator, *, seed=None, sigma0=0.25, restarts=9, bipop=Tru
     evaluator : Evaluator
         The bounded, counted objective.
     seed : int, optional
-        Seed (``seed + 1`` goes to ``cma``, whose 0 means "draw one");
+        Seed (:func:`cma_seed` maps it to ``cma``'s, whose 0 means "draw one");
         None lets ``cma`` draw one.
     sigma0 : float
         Initial step size as a fraction of the box.
@@ -51,12 +62,17 @@ def cmaes(evaluator: Evaluator, *, seed=None, sigma0=0.25, restarts=9, bipop=Tru
 
     options = {"bounds": [0.0, 1.0], "verbose": -9}
     if seed is not None:
-        options["seed"] = abs(int(seed)) + 1
+        options["seed"] = cma_seed(seed)
     if max_iter:
         options["maxiter"] = max_iter
     evaluator.begin_run(lower + 0.5 * width, "cma-es")
-    _, es = cma.fmin2(None, np.full(lower.size, 0.5), sigma0, options=options, restarts=restarts, bipop=bipop,
-                      parallel_objective=batch)
+    # cma draws from (and seeds) NumPy's global generator: give the caller's back as it was.
+    state = np.random.get_state()
+    try:
+        _, es = cma.fmin2(None, np.full(lower.size, 0.5), sigma0, options=options, restarts=restarts,
+                          bipop=bipop, parallel_objective=batch)
+    finally:
+        np.random.set_state(state)
     best = np.asarray(es.result.xbest if es.result.xbest is not None else np.full(lower.size, 0.5))
     evaluator.end_run(lower + np.clip(best, 0, 1) * width, es.result.fbest, es.result.iterations)
     return "CMA-ES stopped: " + ", ".join(f"{k}" for k in es.stop()) if es.stop() else "CMA-ES finished"

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hydrosize.executors import make_executor
+from hydrosize.executors import ensure_picklable, make_executor
 from hydrosize.optimize.evaluator import Evaluator, StopOptimisation, clear_stop
 from hydrosize.optimize.cmaes import cmaes
 from hydrosize.optimize.mnm import mnm
@@ -92,8 +92,10 @@ def minimize(fun, bounds, method="mnm", seed=None, max_evals=None, workers=1, ca
     Parameters
     ----------
     fun : callable
-        ``fun(x) -> float`` with ``x`` of shape ``(n,)``; must be picklable
-        when ``workers > 1``. A NaN or infinite value ranks last.
+        ``fun(x) -> float`` with ``x`` of shape ``(n,)``. A NaN or infinite
+        value ranks last. With ``workers > 1`` it must be picklable (defined at
+        module level: not a lambda); one that is not is a ValueError before
+        any evaluation.
     bounds : sequence of (lower, upper) pairs, or scipy.optimize.Bounds
         The box; no evaluation ever falls outside it.
     method : {"mnm", "pso", "cmaes"}
@@ -101,7 +103,9 @@ def minimize(fun, bounds, method="mnm", seed=None, max_evals=None, workers=1, ca
         :func:`hydrosize.optimize.pso.pso` (seeded) or
         :func:`hydrosize.optimize.cmaes.cmaes` (BIPOP-CMA-ES, seeded).
     seed : int, optional
-        Seed of PSO's and CMA-ES's generators (MNM uses no randomness).
+        Seed of PSO's and CMA-ES's generators (MNM uses no randomness);
+        distinct seeds give distinct runs, and the caller's NumPy global
+        generator is left as it was.
     max_evals : int, optional
         Evaluation budget.
     workers : int
@@ -145,6 +149,12 @@ def minimize(fun, bounds, method="mnm", seed=None, max_evals=None, workers=1, ca
     if resume is not None:
         replay = {np.asarray(x, float).tobytes(): float(f) for x, f in zip(resume.history_x, resume.history_f)}
     executor = make_executor(workers)
+    if executor.workers > 1 and not vectorized:
+        try:
+            ensure_picklable(fun, "the objective")
+        except ValueError:
+            executor.close()
+            raise
     evaluator = Evaluator(fun, lower, upper, executor, vectorized=vectorized, max_evals=max_evals,
                           target=target, callback=callback, replay=replay, progress=progress)
     started = time.perf_counter()
