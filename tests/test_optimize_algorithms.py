@@ -288,3 +288,29 @@ def test_workers_die_with_a_parent_killed_outright(tmp_path):
     for pid in alive:  # leave the machine clean even when the test fails
         os.kill(pid, signal.SIGKILL)
     assert alive == [], "workers outlived their parent"
+
+
+def styblinski_tang(x):
+    return float(0.5 * np.sum(x ** 4 - 16 * x ** 2 + 5 * x))
+
+
+ST_MIN_4D = -39.16616570377142 * 4
+
+
+def test_mnm_restarts_cover_the_box_once_they_revisit_a_minimum_and_the_seed_drives_them():
+    # Styblinski-Tang's minima are mirror images: the thesis's projections cycle between two of them.
+    box = [(-5, 5)] * 4
+    thesis = [minimize(styblinski_tang, box, seed=s, max_evals=10_000, restarts="thesis") for s in (0, 1)]
+    assert np.array_equal(thesis[0].history_f, thesis[1].history_f)  # deterministic: the seed plays no part
+    assert thesis[0].fun > ST_MIN_4D + 10  # stuck at -142.53
+    runs = [minimize(styblinski_tang, box, seed=s, max_evals=10_000) for s in (0, 1, 2)]
+    for run in runs:
+        assert run.fun < ST_MIN_4D + 1e-4 * abs(ST_MIN_4D)
+        assert run.nfev == 10_000 and "budget" in run.message  # the search uses its whole budget
+    assert not np.array_equal(runs[0].history_f, runs[1].history_f)
+
+
+def test_pso_under_a_budget_ends_in_its_polish():
+    result = minimize(hartmann3, [(0, 1)] * 3, method="pso", seed=4, max_evals=600)
+    assert [run.kind for run in result.runs] == ["swarm", "polish"]
+    assert result.runs[1].nfev > 0 and result.nfev == 600

@@ -99,11 +99,12 @@ def minimize(fun, bounds, method="mnm", seed=None, max_evals=None, workers=1, ca
     bounds : sequence of (lower, upper) pairs, or scipy.optimize.Bounds
         The box; no evaluation ever falls outside it.
     method : {"mnm", "pso", "cmaes"}
-        :func:`hydrosize.optimize.mnm.mnm` (deterministic),
+        :func:`hydrosize.optimize.mnm.mnm` (seeded covering restarts; its
+        ``restarts="thesis"`` rule is deterministic),
         :func:`hydrosize.optimize.pso.pso` (seeded) or
         :func:`hydrosize.optimize.cmaes.cmaes` (BIPOP-CMA-ES, seeded).
     seed : int, optional
-        Seed of PSO's and CMA-ES's generators (MNM uses no randomness);
+        Seed of MNM's covering restarts (None: 0) and of PSO's and CMA-ES's generators;
         distinct seeds give distinct runs, and the caller's NumPy global
         generator is left as it was.
     max_evals : int, optional
@@ -124,7 +125,7 @@ def minimize(fun, bounds, method="mnm", seed=None, max_evals=None, workers=1, ca
     progress : callable, optional
         ``progress(nfev, f_best, stage_index)`` after every batch.
     **options
-        Method settings: MNM ``beta_b``, ``max_restarts``, ``xatol``,
+        Method settings: MNM ``restarts``, ``beta_b``, ``max_restarts``, ``xatol``,
         ``fatol``, ``max_local_evals``, ``adaptive``; PSO ``swarm_size``,
         ``max_iter``, ``informants``, ``patience``, ``ftol``, ``polish``;
         CMA-ES ``sigma0``, ``restarts``, ``bipop``, ``max_iter``.
@@ -161,7 +162,7 @@ def minimize(fun, bounds, method="mnm", seed=None, max_evals=None, workers=1, ca
     incomplete, success = False, True
     try:
         if method == "mnm":
-            message = mnm(evaluator, **options)
+            message = mnm(evaluator, seed=seed, **options)
         elif method == "pso":
             message = pso(evaluator, seed=seed, **options)
         else:

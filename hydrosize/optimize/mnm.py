@@ -27,6 +27,17 @@ equations as printed, read as follows (see ``docs/optimize.md``):
    runs in all, the first included; the thesis used 15), when the budget is
    spent, or when every projected point is already in the memory. The
    result is the best point evaluated.
+
+That is ``restarts="thesis"``, kept to reproduce chapter 5. On a function
+with symmetric minima its restarts cycle: the projection of one minimum
+starts a run that ends in its mirror image, whose projection leads back
+(Styblinski–Tang in 4-D was never solved, at 2 000 or at 19 430
+evaluations). The default, ``restarts="global"``, keeps rule 4 while the
+local runs find new minima; once a run ends at a minimum already found (or
+every projection has been a start), the next start is the point of a seeded
+candidate set farthest from every start and minimum so far (maximin in the
+box scaled to the unit cube), so the restarts cover the box; it runs until
+the budget, the target or ``max_restarts`` stops it.
 """
 from __future__ import annotations
 
@@ -156,18 +167,44 @@ def nelder_mead_bounded(evaluator: Evaluator, simplex, values=None, *, xatol=1e-
     return simplex[0].copy(), float(f[0]), nit
 
 
-def mnm(evaluator: Evaluator, *, beta_b=4.0, max_restarts=15, xatol=1e-8, fatol=1e-10,
-        max_local_evals=None, adaptive=False):
+# Two local minima closer than this (per coordinate, fraction of the box width) are the same.
+SAME_MINIMUM = 1e-3
+# Candidates drawn for each covering restart (times the dimension).
+COVER_CANDIDATES = 64
+# Local runs of the thesis's rule, or of the global one without a budget (the thesis used 15).
+DEFAULT_RESTARTS = 15
+RESTART_RULES = ("global", "thesis")
+
+
+def covering_point(rng, visited, lower, upper, n_candidates: int) -> np.ndarray:
+    """Of ``n_candidates`` uniform points of the box, the one farthest from every row of
+    ``visited`` (maximin distance in the box scaled to the unit cube)."""
+    width = upper - lower
+    candidates = rng.random((n_candidates, lower.size))
+    seen = (np.asarray(visited, dtype=float) - lower) / width
+    distance = np.min(np.linalg.norm(candidates[:, None, :] - seen[None, :, :], axis=2), axis=1)
+    return lower + candidates[int(np.argmax(distance))] * width
+
+
+def mnm(evaluator: Evaluator, *, seed=None, restarts="global", beta_b=4.0, max_restarts=None, xatol=1e-8,
+        fatol=1e-10, max_local_evals=None, adaptive=False):
     """Run MNM on ``evaluator``'s box; stop as the module docstring says.
 
     Parameters
     ----------
     evaluator : Evaluator
         The bounded, counted objective.
+    seed : int, optional
+        Seed of the covering restarts (``restarts="global"``); None is 0, so a
+        run is reproducible by default. The thesis's rule uses no randomness.
+    restarts : {"global", "thesis"}
+        How the next start is chosen (module docstring).
     beta_b : float
         Simplex-size coefficient beta_B of eq. 5.10: edges are the box width over it.
-    max_restarts : int
-        Local runs in all, the first from the centroid included.
+    max_restarts : int, optional
+        Local runs in all, the first from the centroid included. Default
+        :data:`DEFAULT_RESTARTS` for the thesis's rule or without a budget;
+        none (until the budget is spent) for the global rule with one.
     xatol, fatol, max_local_evals, adaptive
         Each local run's stopping rule and coefficients (:func:`nelder_mead_bounded`).
 
@@ -176,34 +213,47 @@ def mnm(evaluator: Evaluator, *, beta_b=4.0, max_restarts=15, xatol=1e-8, fatol=
     message : str
         Why MNM stopped.
     """
+    if restarts not in RESTART_RULES:
+        raise ValueError(f"restarts must be one of {', '.join(RESTART_RULES)} (got {restarts!r})")
     lower, upper = evaluator.lower, evaluator.upper
     n = lower.size
     if n > MAX_DIMENSIONS:
         raise ValueError(f"MNM projects onto 2^n box vertices; n = {n} exceeds {MAX_DIMENSIONS}")
+    if max_restarts is None:
+        unlimited = restarts == "global" and evaluator.max_evals is not None
+        max_restarts = None if unlimited else DEFAULT_RESTARTS
+    rng = np.random.default_rng(0 if seed is None else seed)
     centre = 0.5 * (lower + upper)
-    tolerance = 1e-12 * (upper - lower)
-    memory = []
+    width = upper - lower
+    tolerance = 1e-12 * width
+    memory, minima = [], []
     start = centre.copy()
-    for run in range(max_restarts):
+    run = 0
+    while True:
         evaluator.begin_run(start, "nelder-mead")
         memory.append(start)
         simplex = initial_simplex(start, lower, upper, beta_b, first_run=run == 0)
         x0, f0, nit = nelder_mead_bounded(evaluator, simplex, xatol=xatol, fatol=fatol,
                                           max_local_evals=max_local_evals, adaptive=adaptive)
         evaluator.end_run(x0, f0, nit)
-        if run == max_restarts - 1:
+        run += 1
+        if max_restarts is not None and run >= max_restarts:
             return f"restart limit of {max_restarts} local runs reached"
-        projected = project_onto_vertices(x0, lower, upper)
-        # The projections belong to the run they start.
-        evaluator.begin_run(x0, "projection")
-        values = evaluator.batch(projected)
-        best = int(np.argmin(values))
-        evaluator.end_run(projected[best], values[best], 0)
+        revisited = any(np.all(np.abs(x0 - m) <= SAME_MINIMUM * width) for m in minima)
+        minima.append(x0)
         start = None
-        for k in np.argsort(values, kind="stable"):
-            if not any(np.all(np.abs(projected[k] - m) <= tolerance) for m in memory):
-                start = projected[k]
-                break
+        if restarts == "thesis" or not revisited:
+            projected = project_onto_vertices(x0, lower, upper)
+            # The projections belong to the run they start.
+            evaluator.begin_run(x0, "projection")
+            values = evaluator.batch(projected)
+            best = int(np.argmin(values))
+            evaluator.end_run(projected[best], values[best], 0)
+            for k in np.argsort(values, kind="stable"):
+                if not any(np.all(np.abs(projected[k] - m) <= tolerance) for m in memory):
+                    start = projected[k]
+                    break
         if start is None:
-            return "every projected point is already a starting point"
-    return "restart limit reached"
+            if restarts == "thesis":
+                return "every projected point is already a starting point"
+            start = covering_point(rng, memory + minima, lower, upper, COVER_CANDIDATES * n)

@@ -15,7 +15,11 @@ every random number comes from one ``numpy`` generator seeded from
 ``seed``, so a seed fixes the run whatever the number of workers.
 Optionally (``polish``) the best point is refined by the bounded
 Nelder–Mead of :mod:`hydrosize.optimize.mnm`, as scipy's
-``differential_evolution`` polishes.
+``differential_evolution`` polishes. Under an evaluation budget the swarm
+stops early enough to leave :data:`POLISH_SHARE` of it to the polish, so a
+budget always ends in a polished best (otherwise the budget stops the swarm
+first and the polish never runs: Hartmann-6 and Levy-5 were solved 0 times
+in 10 at 2 000 evaluations).
 """
 from __future__ import annotations
 
@@ -25,6 +29,9 @@ import numpy as np
 
 from hydrosize.optimize.evaluator import Evaluator
 from hydrosize.optimize.mnm import nelder_mead_bounded
+
+# Under a budget, the share of it kept for the polish.
+POLISH_SHARE = 0.2
 
 
 def _informants(rng, size, k):
@@ -56,7 +63,8 @@ def pso(evaluator: Evaluator, *, seed=None, swarm_size=40, max_iter=1000, inform
     ftol : float
         Improvement that counts, in objective units.
     polish : bool
-        Refine the swarm's best by a bounded Nelder–Mead at the end.
+        Refine the swarm's best by a bounded Nelder–Mead at the end (under a
+        budget, with :data:`POLISH_SHARE` of it kept for that).
     polish_xatol, polish_fatol : float
         Stopping rule of the polish (:func:`nelder_mead_bounded`).
 
@@ -83,7 +91,13 @@ def pso(evaluator: Evaluator, *, seed=None, swarm_size=40, max_iter=1000, inform
     stale = 0
     message = f"iteration limit of {max_iter} reached"
     nit = 0
+    reserve = int(np.ceil(POLISH_SHARE * evaluator.max_evals)) if polish and evaluator.max_evals else 0
     for nit in range(1, max_iter + 1):
+        if reserve and evaluator.max_evals - evaluator.nfev - swarm_size < reserve:
+            message = (f"swarm stopped after {evaluator.nfev} evaluations to leave {reserve} of the budget "
+                       f"to its polish")
+            nit -= 1
+            break
         # Best informant of every particle.
         scores = np.where(links, best_f[None, :], np.inf)
         local = best_p[np.argmin(scores, axis=1)]
