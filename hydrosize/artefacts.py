@@ -34,20 +34,88 @@ ARTEFACT_SCHEMA_VERSION = 2
 PROVENANCE_ONLY = ("created_utc", "hydrosize_version")
 
 
+def _temp_prefix(path: Path, pid: int) -> str:
+    return f".{path.name}.{pid}."
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process: alive
+        return True
+    return True
+
+
+def remove_stray_temporaries(path) -> list:
+    """Remove the temporary files that writers of ``path`` killed outright
+    (``kill -9``, a power cut) left beside it; return what was removed.
+
+    A temporary's name carries its writer's process id
+    (``.NAME.<pid>.XXXX.tmp``): only those whose writer is gone are removed, so
+    a concurrent writer's file is left alone.
+    """
+    path = Path(path)
+    removed = []
+    if not path.parent.is_dir():
+        return removed
+    for stray in path.parent.glob(f".{path.name}.*.tmp"):
+        pid = stray.name[len(path.name) + 2:].split(".", 1)[0]
+        if pid.isdigit() and not _process_alive(int(pid)):
+            stray.unlink(missing_ok=True)
+            removed.append(stray)
+    return removed
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 @contextmanager
 def atomic_path(path):
     """Yield a temporary path beside ``path``; move it onto ``path`` only if
-    the block finishes, so an interrupted write never leaves a half file."""
+    the block finishes, so an interrupted write never leaves a half file.
+
+    The file gets the mode a plain ``open`` would give it (0666 less the
+    umask; a temporary file alone would be 0600), and the temporaries of
+    earlier writers of ``path`` that were killed outright are removed first.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    handle, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    remove_stray_temporaries(path)
+    handle, tmp = tempfile.mkstemp(prefix=_temp_prefix(path, os.getpid()), suffix=".tmp", dir=path.parent)
     os.close(handle)
     try:
         yield Path(tmp)
+        os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def file_sha256(path) -> str:
+    """SHA-256 of a file's bytes."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def handed_on_matches(path) -> bool:
+    """True if the artefact ``path`` hands on no spec, or the spec file beside it is
+    the one it was written with (same SHA-256); False if that file is missing,
+    edited, or from another run (a write killed between the two files)."""
+    with h5py.File(path, "r") as f:
+        name, expected = f.attrs.get("handed_on_file"), f.attrs.get("handed_on_sha256")
+    if name is None:
+        return True
+    beside = Path(path).with_name(str(name))
+    return beside.is_file() and file_sha256(beside) == str(expected)
 
 
 def provenance(kind: str, spec_yaml: str) -> dict:
@@ -324,12 +392,28 @@ class StageResult(ABC):
             More root attributes (the pipeline's hashes).
         """
         path = Path(path)
+        attrs = dict(extra_attrs or {})
+        written = self.write_handed_on(path)
+        if written is not None:
+            attrs.update(handed_on_file=written.name, handed_on_sha256=file_sha256(written))
+        return write_artefact(path, self.KIND, self._spec_yaml(), self._fill, attrs)
+
+    def write_handed_on(self, path):
+        """Write the :meth:`handed_on_spec` beside the artefact ``path`` (atomically);
+        return its path, or None when this result hands on no spec.
+
+        The artefact records the file's SHA-256 (root attributes
+        ``handed_on_file``, ``handed_on_sha256``), so the pair can be checked:
+        see :func:`handed_on_matches`.
+        """
         handed_on = self.handed_on_spec()
-        if handed_on is not None:
-            name, header, spec = handed_on
-            with atomic_path(path.with_name(name)) as tmp:
-                tmp.write_text(f"# {header}\n" + spec.to_yaml())
-        return write_artefact(path, self.KIND, self._spec_yaml(), self._fill, extra_attrs)
+        if handed_on is None:
+            return None
+        name, header, spec = handed_on
+        target = Path(path).with_name(name)
+        with atomic_path(target) as tmp:
+            tmp.write_text(f"# {header}\n" + spec.to_yaml())
+        return target
 
     def handed_on_spec(self):
         """``(file name, header line, CaseSpec)`` of a case spec this stage hands on

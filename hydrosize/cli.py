@@ -59,13 +59,19 @@ def _fail(error: Exception):
 
 
 def _check_workers(workers: Optional[int]):
-    """--workers: None (the spec's), a positive number of processes, or -1."""
+    """--workers: None (the spec's), a positive number of processes, or -1; a
+    number above the cap is said once (the run uses the cap)."""
+    from hydrosize.executors import MAX_WORKERS_VARIABLE, max_workers
     from hydrosize.specs import check_workers
     if workers is not None:
         try:
             check_workers(workers)
         except ValueError as error:
             raise UserError(f"--{error}") from None
+        cap = max_workers()
+        if workers > cap:
+            typer.echo(f"note: --workers {workers} is more than the {cap} this machine runs at once; using {cap} "
+                       f"({MAX_WORKERS_VARIABLE} raises the cap)", err=True)
 
 
 def _load(spec: Path, stage: Optional[Stage] = None):

@@ -23,6 +23,31 @@ def available_cores() -> int:
         return os.cpu_count() or 1
 
 
+# Environment variable that raises (or lowers) the cap on local worker processes.
+MAX_WORKERS_VARIABLE = "HYDROSIZE_MAX_WORKERS"
+
+
+def max_workers() -> int:
+    """The most local worker processes a pool starts: the cores this process may
+    use, or the value of ``HYDROSIZE_MAX_WORKERS``.
+
+    More processes than cores only share them, and each holds a simulator's
+    memory (``--workers 100000`` once exhausted the machine's).
+
+    Raises
+    ------
+    UserError
+        ``HYDROSIZE_MAX_WORKERS`` is not a positive integer.
+    """
+    value = os.environ.get(MAX_WORKERS_VARIABLE)
+    if value is None:
+        return available_cores()
+    if not value.strip().isdigit() or int(value) < 1:
+        from hydrosize.errors import UserError
+        raise UserError(f"{MAX_WORKERS_VARIABLE}={value!r}: give a positive number of worker processes")
+    return int(value)
+
+
 class SerialExecutor:
     """Evaluate in this process, one item after another."""
 
@@ -144,8 +169,9 @@ def make_executor(workers: int = 1, scheduler=None):
     Parameters
     ----------
     workers : int
-        1 evaluates in this process; more starts a local process pool;
-        -1 means every core. Ignored when ``scheduler`` is given.
+        1 evaluates in this process; more starts a local process pool (at
+        most :func:`max_workers`: the cores, unless ``HYDROSIZE_MAX_WORKERS``
+        says otherwise); -1 means every core. Ignored when ``scheduler`` is given.
     scheduler : str or distributed cluster, optional
         A Dask scheduler address (``tcp://host:port``) or cluster object.
 
@@ -159,4 +185,5 @@ def make_executor(workers: int = 1, scheduler=None):
         workers = available_cores()
     if workers < 1:
         raise ValueError("workers must be a positive number of processes, or -1 for every core")
+    workers = min(workers, max_workers())  # the results do not depend on it
     return SerialExecutor() if workers == 1 else ProcessExecutor(workers)

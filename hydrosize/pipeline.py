@@ -10,6 +10,14 @@ sections it reads and of its inputs' files (root attributes
 ``pipeline_sections_sha256`` and ``pipeline_inputs``). A stage whose
 recorded hashes match is skipped, so a second run does nothing and editing
 one section reruns only the stages that read it and the ones after them.
+
+The pipeline trusts no file it did not check. It keeps the SHA-256 of every
+artefact it writes in ``runs/<case>/pipeline_ledger.json``: an artefact
+edited, truncated or corrupted since (or written by someone else) is not up
+to date, and its stage reruns. A spec a stage hands on beside its artefact
+(``optimised.yaml``, ``calibrated.yaml``) is checked against the hash its
+artefact records; missing, edited or left from another run, it is rewritten
+from the artefact (which holds that spec).
 """
 from __future__ import annotations
 
@@ -18,6 +26,7 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from hydrosize.artefacts import atomic_path, file_sha256, handed_on_matches
 from hydrosize.errors import UserError
 from hydrosize.specs import CaseSpec, LoadedCase
 from hydrosize.stages import PIPELINE, Stage
@@ -30,13 +39,6 @@ def sections_sha256(spec: CaseSpec, sections) -> str:
     return hashlib.sha256(json.dumps(chosen, sort_keys=True).encode()).hexdigest()
 
 
-def file_sha256(path) -> str:
-    """SHA-256 of a file's bytes."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def recorded(path):
@@ -154,14 +156,49 @@ def referenced_files(case: LoadedCase, sections) -> list:
     return found
 
 
+# The pipeline's record of what it wrote: artefact file name -> SHA-256.
+LEDGER = "pipeline_ledger.json"
+
+
+def ledger(folder: Path) -> dict:
+    """The artefacts the pipeline wrote in ``folder`` and their SHA-256 (empty if none or unreadable)."""
+    try:
+        data = json.loads((Path(folder) / LEDGER).read_text())
+    except (OSError, ValueError):
+        return {}
+    return data.get("artefacts", {}) if isinstance(data, dict) else {}
+
+
+def enter_in_ledger(folder: Path, artefact: Path):
+    """Record ``artefact``'s SHA-256 in the folder's ledger (atomically)."""
+    entries = ledger(folder)
+    entries[Path(artefact).name] = file_sha256(artefact)
+    with atomic_path(Path(folder) / LEDGER) as tmp:
+        tmp.write_text(json.dumps({"artefacts": entries}, indent=1, sort_keys=True) + "\n")
+
+
+def as_written(folder: Path, artefact: Path) -> bool:
+    """The artefact is the one the pipeline wrote (its ledger hash matches)."""
+    artefact = Path(artefact)
+    return artefact.is_file() and ledger(folder).get(artefact.name) == file_sha256(artefact)
+
+
 def staleness(case: LoadedCase, stage: Stage, folder: Path):
     """``(up_to_date, sections_hash, input hashes)`` of one stage as the folder stands:
-    the upstream artefacts it takes and every file its sections name are hashed."""
+    the upstream artefacts it takes and every file its sections name are hashed,
+    and the stage's own artefact must be the one the pipeline wrote."""
     inputs = {name: file_sha256(path) for name, path in stage_inputs(case, stage, folder).items()}
     inputs.update({str(path): file_sha256(path) for path in referenced_files(case, stage.reads) if path.is_file()})
     sections_hash = sections_sha256(case.spec, stage.reads)
-    up_to_date = recorded(folder / stage.artefact) == (sections_hash, inputs)
+    artefact = folder / stage.artefact
+    up_to_date = recorded(artefact) == (sections_hash, inputs) and as_written(folder, artefact)
     return up_to_date, sections_hash, inputs
+
+
+def _stale_detail(folder: Path, artefact: Path) -> str:
+    if artefact.is_file() and recorded(artefact) is not None and not as_written(folder, artefact):
+        return f"{artefact.name} changed since the pipeline wrote it (or it was not the pipeline's); rerun"
+    return ""
 
 
 def run_pipeline(case: LoadedCase, stages=None, force: bool = False, report=None, plot: bool = False) -> PipelineResult:
@@ -199,15 +236,22 @@ def run_pipeline(case: LoadedCase, stages=None, force: bool = False, report=None
         artefact = folder / stage.artefact
         up_to_date, sections_hash, input_hashes = staleness(case, stage, folder)
         if up_to_date and not force:
-            outcome = StageOutcome(stage.name, "skipped", artefact, "up to date")
+            detail = "up to date"
+            if not handed_on_matches(artefact):
+                written = stage.result_type().read(artefact).write_handed_on(artefact)
+                detail += f"; {written.name} was missing, edited or from another run: rewritten from {artefact.name}"
+            outcome = StageOutcome(stage.name, "skipped", artefact, detail)
         else:
+            why = _stale_detail(folder, artefact)
             stage_result = stage.run_function()(case, inputs=stage_inputs(case, stage, folder))
             stage_result.write(artefact, stamp(sections_hash, input_hashes))
             if stage_result.incomplete:  # saved, never up to date; the chain stops here
                 raise KeyboardInterrupt
+            enter_in_ledger(folder, artefact)
             if plot:
                 stage_result.save_figures(artefact)
-            outcome = StageOutcome(stage.name, "ran", artefact, stage_result.summary()[0])
+            outcome = StageOutcome(stage.name, "ran", artefact,
+                                   stage_result.summary()[0] + (f" ({why})" if why else ""))
             result.failures += [f"{stage.name}: {line}" for line in stage_result.failures()]
         result.outcomes.append(outcome)
         if report is not None:

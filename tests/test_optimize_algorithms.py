@@ -266,7 +266,7 @@ def test_workers_die_with_a_parent_killed_outright(tmp_path):
         "import time\nimport numpy as np\n\ndef slow(x):\n    time.sleep(0.05)\n    return float(np.sum(x ** 2))\n")
     script = tmp_path / "run.py"
     script.write_text(ORPHAN_SCRIPT.format(folder=str(tmp_path)))
-    parent = subprocess.Popen([sys.executable, str(script)])
+    parent = subprocess.Popen([sys.executable, str(script)], env={**os.environ, "HYDROSIZE_MAX_WORKERS": "2"})
 
     def children():
         out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(parent.pid)], capture_output=True, text=True)
@@ -314,3 +314,21 @@ def test_pso_under_a_budget_ends_in_its_polish():
     result = minimize(hartmann3, [(0, 1)] * 3, method="pso", seed=4, max_evals=600)
     assert [run.kind for run in result.runs] == ["swarm", "polish"]
     assert result.runs[1].nfev > 0 and result.nfev == 600
+
+
+def test_workers_are_capped_at_the_cores_unless_the_variable_says_otherwise(monkeypatch):
+    from hydrosize.errors import UserError
+    from hydrosize.executors import available_cores, make_executor, max_workers
+
+    monkeypatch.delenv("HYDROSIZE_MAX_WORKERS", raising=False)
+    assert max_workers() == available_cores()
+    executor = make_executor(100_000)
+    assert executor.workers == available_cores()  # not 100 000 processes
+    executor.close()
+    monkeypatch.setenv("HYDROSIZE_MAX_WORKERS", "3")
+    executor = make_executor(8)
+    assert executor.workers == 3
+    executor.close()
+    monkeypatch.setenv("HYDROSIZE_MAX_WORKERS", "lots")
+    with pytest.raises(UserError, match="HYDROSIZE_MAX_WORKERS='lots': give a positive number"):
+        make_executor(2)

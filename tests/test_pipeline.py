@@ -205,3 +205,59 @@ def test_every_file_a_section_names_is_hashed_into_the_staleness(tmp_path):
     record.write_text("t,u\n0,0\n0.2,2\n0.5,2\n")  # the rig record changed, the spec did not
     assert not staleness(case, stage, tmp_path / "runs")[0]
     assert _run(spec) == {"optimize": "ran"}
+
+
+def _pipeline_outcomes(spec):
+    result = runner.invoke(app, ["pipeline", str(spec)])
+    assert result.exit_code == 0, result.output
+    return result.output
+
+
+def test_the_pipeline_checks_the_files_it_uses(tmp_path):
+    # Issue 17: a deleted or edited optimised.yaml, an edited or corrupted artefact are noticed.
+    spec = tmp_path / "tiny.yaml"
+    out = tmp_path / "runs"
+    spec.write_text(CASE.format(out=out, evals=6, reference=0.03, amplitude=2.68, qft_gain=300))
+    _run(spec)
+    handed_on = (out / "optimised.yaml").read_text()
+    (out / "optimised.yaml").unlink()
+    output = _pipeline_outcomes(spec)
+    assert "optimised.yaml was missing, edited or from another run: rewritten from optimize.h5" in output
+    assert (out / "optimised.yaml").read_text() == handed_on
+    (out / "optimised.yaml").write_text(handed_on + "# edited by hand\n")
+    assert "rewritten from optimize.h5" in _pipeline_outcomes(spec)
+    assert (out / "optimised.yaml").read_text() == handed_on
+    assert _run(spec) == {s: "skipped" for s in ("optimize", "identify", "qft-design", "closed-loop")}
+    # An in-place edit of an artefact: its stage reruns, and so does every stage after it.
+    with h5py.File(out / "identify.h5", "r+") as f:
+        f.attrs["edited_by_hand"] = 1
+    assert _run(spec) == {"optimize": "skipped", "identify": "ran", "qft-design": "ran", "closed-loop": "ran"}
+    # A corrupted one (bytes flipped in the middle; its attributes still read): rerun.
+    data = bytearray((out / "identify.h5").read_bytes())
+    middle = len(data) // 2
+    data[middle:middle + 64] = bytes(b ^ 0xFF for b in data[middle:middle + 64])
+    (out / "identify.h5").write_bytes(bytes(data))
+    assert _run(spec)["identify"] == "ran"
+
+
+def test_stray_temporaries_of_a_killed_writer_are_removed_and_artefacts_honour_the_umask(tmp_path):
+    import os
+    import subprocess
+
+    from hydrosize.artefacts import atomic_path
+
+    target = tmp_path / "optimize.h5"
+    dead = subprocess.Popen(["true"])  # a writer that is gone
+    dead.wait()
+    stray = tmp_path / f".optimize.h5.{dead.pid}.abcd.tmp"
+    stray.write_bytes(b"half a file")
+    alive = tmp_path / f".optimize.h5.{os.getpid()}.efgh.tmp"  # a concurrent writer's: left alone
+    alive.write_bytes(b"being written")
+    old = os.umask(0o027)
+    try:
+        with atomic_path(target) as tmp:
+            tmp.write_bytes(b"artefact")
+    finally:
+        os.umask(old)
+    assert not stray.exists() and alive.exists()
+    assert target.read_bytes() == b"artefact" and (target.stat().st_mode & 0o777) == 0o640
