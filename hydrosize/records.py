@@ -99,8 +99,10 @@ def read_columns(path, columns, hdf5_group="/", base_dir=None) -> tuple:
     for column in wanted:
         bad = ~np.isfinite(data[column])
         if bad.any():
-            raise UserError(f"{path}: column {column!r} has NaN or missing values (first at data row "
-                            f"{int(np.argmax(bad)) + 1})")
+            row = int(np.argmax(bad))
+            what = "an infinite value" if np.isinf(data[column][row]) else "a NaN or missing value"
+            raise UserError(f"{path}: column {column!r} has {what} at data row {row + 1}; every value must be "
+                            f"a finite number")
     steps = np.diff(data[wanted[0]])
     if np.any(steps <= 0):
         raise UserError(f"{path}: time column {wanted[0]!r} is not strictly increasing (at data row "

@@ -150,3 +150,44 @@ def test_spec_without_identify_section_and_missing_file(tmp_path):
     bad.write_text("circuit: {configuration: 1}\nidentify: {band_rad_s: [7.5, 0.37]}\n")
     code, out = invoke("identify", bad)
     assert code == 2 and "band_rad_s" in out
+
+
+def test_a_record_cut_before_its_chirp_covered_the_band_is_flagged_and_kept_out_of_the_family(tmp_path):
+    # Issue 16: cut at 35 s the chirp has reached 2.6 rad/s of 0.37-7.5; the windows' leakage keeps the
+    # coherence near 1 above that, and the fit of those points was b1 +207 %, a1 +140 %, unflagged.
+    whole = records()[0]
+    keep = whole.t_s <= 35.0
+    cut = ExperimentRecord("cut", whole.t_s[keep], whole.u_v[keep], whole.v_m_s[keep], source="cut.csv")
+    settings = CaseSpec.model_validate(yaml.safe_load(write_spec(tmp_path, ["cut.csv"]).read_text())).identify
+    result = identify_records([records()[1], cut], settings)
+    flags = dict(zip([c.name for c in result.cases], [c.flags for c in result.cases]))
+    assert flags["rig_b"] == []
+    assert any(f.startswith("band not excited: the input covered 0.37") and "of the band 0.37-7.5 rad/s" in f
+               for f in flags["cut"]), flags["cut"]
+    assert result.family.case_names == ["rig_b"]
+    # The fit itself leaves out what the input did not excite.
+    fitted = {c.name: c.fit for c in result.cases}["cut"]
+    assert fitted.omega_rad_s.max() < 3.2
+
+
+def test_a_record_in_milliseconds_stops_with_exit_2_and_says_so(tmp_path):
+    r = records()[0]
+    write_record_csv(tmp_path / "ms.csv", ExperimentRecord("ms", r.t_s * 1000, r.u_v, r.v_m_s, source="ms.csv"))
+    code, text = invoke("identify", write_spec(tmp_path, ["ms.csv"]), "--quiet")
+    assert code == 2 and "Traceback" not in text
+    assert "sampled every 5 s" in text and "Is its time column in milliseconds?" in text
+    assert not (tmp_path / "out" / "identify.h5").exists()
+
+
+def test_an_infinite_value_and_an_uneven_step_are_named_with_their_row(tmp_path):
+    r = records()[0]
+    v = r.v_m_s.copy()
+    v[7] = np.inf
+    write_record_csv(tmp_path / "inf.csv", ExperimentRecord("inf", r.t_s, r.u_v, v, source="inf.csv"))
+    code, text = invoke("identify", write_spec(tmp_path, ["inf.csv"]), "--quiet")
+    assert code == 2 and "column 'v' has an infinite value at data row 8" in text
+    t = r.t_s.copy()
+    t[100:] += 0.002
+    write_record_csv(tmp_path / "uneven.csv", ExperimentRecord("uneven", t, r.u_v, r.v_m_s, source="uneven.csv"))
+    code, text = invoke("identify", write_spec(tmp_path, ["uneven.csv"]), "--quiet")
+    assert code == 2 and "the step before sample 100 is 0.007 s, the record's is 0.005 s" in text

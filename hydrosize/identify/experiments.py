@@ -142,6 +142,36 @@ def read_record(path, time_column="t", input_column="u", output_column="v", hdf5
                             source=str(path))
 
 
+def check_covers_band(record: ExperimentRecord, band_rad_s) -> None:
+    """Refuse a record whose sampling cannot carry the fit band.
+
+    Its Nyquist frequency must be at least twice the band's top and it must
+    last two periods of the band's bottom. A record whose time column is in
+    milliseconds fails the first (a 200 Hz record then looks sampled every
+    5 s), and the message says so.
+
+    Raises
+    ------
+    UserError
+        Naming the record, its sampling and the band.
+    """
+    import math
+
+    t = np.asarray(record.t_s, dtype=float)
+    dt_s = float(np.median(np.diff(t)))
+    duration_s = float(t[-1] - t[0])
+    low, high = band_rad_s
+    nyquist_rad_s = math.pi / dt_s
+    if nyquist_rad_s < 2 * high:
+        hint = (" Is its time column in milliseconds? identify needs seconds."
+                if math.pi / (1e-3 * dt_s) >= 2 * high else "")
+        raise UserError(f"{record.source}: sampled every {dt_s:.6g} s, its Nyquist frequency "
+                        f"{nyquist_rad_s:.3g} rad/s is below twice the fit band's top ({high:g} rad/s).{hint}")
+    if duration_s < 2 * (2 * math.pi / low):
+        raise UserError(f"{record.source}: lasts {duration_s:.6g} s, less than two periods of the fit band's "
+                        f"bottom ({low:g} rad/s: {4 * math.pi / low:.3g} s)")
+
+
 def read_measured(measured, base_dir=None) -> list[ExperimentRecord]:
     """Read every record of an ``identify.measured`` section, in file order.
 

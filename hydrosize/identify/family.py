@@ -8,6 +8,10 @@ import numpy as np
 
 from hydrosize.lti import PlantFamily
 
+# Flags that keep a case out of the family whatever ``exclude_flagged`` says: its
+# fit does not stand for the band the family is used over.
+EXCLUDING_FLAGS = ("band not excited",)
+
 
 def build_family(names, fits, flags, exclude_flagged=False, numerator_order=1, denominator_order=2) -> PlantFamily:
     """Collect the fitted cases into a family.
@@ -21,8 +25,8 @@ def build_family(names, fits, flags, exclude_flagged=False, numerator_order=1, d
     flags : sequence of list of str
         Each case's flag reasons (empty: not flagged).
     exclude_flagged : bool
-        Leave flagged cases out of the members. Cases without a usable fit
-        are always left out.
+        Leave flagged cases out of the members. Cases without a usable fit,
+        and those with a flag of :data:`EXCLUDING_FLAGS`, are always left out.
     numerator_order, denominator_order : int
         Orders, for the shape of an empty family.
 
@@ -34,7 +38,7 @@ def build_family(names, fits, flags, exclude_flagged=False, numerator_order=1, d
     flagged = {name: list(reasons) for name, reasons in zip(names, flags) if reasons}
     for name, fit, reasons in zip(names, fits, flags):
         usable = fit is not None and np.all(np.isfinite(fit.num)) and np.all(np.isfinite(fit.den))
-        if not usable or (exclude_flagged and reasons):
+        if not usable or (exclude_flagged and reasons) or any(r.startswith(EXCLUDING_FLAGS) for r in reasons):
             excluded.append(name)
             continue
         members.append(name)

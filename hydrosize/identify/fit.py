@@ -175,11 +175,29 @@ def _residuals(p, m, n, omega, H, weight):
     return np.concatenate([scale * magnitude, scale * np.sqrt(PHASE_WEIGHT) * phase])
 
 
+# A frequency where the input's spectrum is below this fraction of its peak in the band
+# (-20 dB) was not excited: it is left out whatever the coherence says. A chirp cut at
+# 35 s (it had reached 2.6 rad/s of a 0.37-7.5 rad/s sweep) kept a coherence of 1 up to
+# 7.5 rad/s from the windows' leakage, and its fit was off by +207 % in b1.
+EXCITED_FRACTION = 1e-2
+
+
+def excited(frf: FrequencyResponse, band_rad_s=(0.37, 7.5)) -> np.ndarray:
+    """Mask of the grid points the input excited: G_uu at least :data:`EXCITED_FRACTION`
+    of its peak inside the band."""
+    w = frf.omega_rad_s
+    in_band = (w >= band_rad_s[0]) & (w <= band_rad_s[1]) & np.isfinite(frf.G_uu)
+    if not in_band.any():
+        return np.zeros(w.size, dtype=bool)
+    return np.nan_to_num(frf.G_uu, nan=0.0) >= EXCITED_FRACTION * np.max(frf.G_uu[in_band])
+
+
 def fit_points(frf: FrequencyResponse, band_rad_s=(0.37, 7.5), coherence_min=0.6):
-    """Mask of the grid points the fit uses: inside the band, coherence at or above the threshold."""
+    """Mask of the grid points the fit uses: inside the band, excited by the input
+    (:func:`excited`), coherence at or above the threshold."""
     w = frf.omega_rad_s
     return (w >= band_rad_s[0]) & (w <= band_rad_s[1]) & (frf.coherence >= coherence_min) & np.isfinite(frf.H) \
-        & (np.abs(frf.H) > 0)
+        & (np.abs(frf.H) > 0) & excited(frf, band_rad_s)
 
 
 def fit_transfer_function(frf: FrequencyResponse, numerator_order=1, denominator_order=2, band_rad_s=(0.37, 7.5),

@@ -107,8 +107,11 @@ def uniform_record(t_s, u, y, source: str = "record"):
     if np.any(steps <= 0):
         raise UserError(f"{source}: time is not strictly increasing (at sample {int(np.argmax(steps <= 0)) + 1})")
     dt = float(np.median(steps))
-    if np.max(np.abs(steps - dt)) > 0.01 * dt:
-        raise UserError(f"{source}: time is not uniformly sampled (steps {steps.min():.6g}-{steps.max():.6g} s)")
+    uneven = np.abs(steps - dt) > 0.01 * dt
+    if uneven.any():
+        k = int(np.argmax(uneven))
+        raise UserError(f"{source}: time is not uniformly sampled: the step before sample {k + 1} is "
+                        f"{steps[k]:.6g} s, the record's is {dt:.6g} s (1 % allowed)")
     return dt, u, y
 
 

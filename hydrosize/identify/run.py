@@ -19,15 +19,21 @@ from typing import Optional
 
 import numpy as np
 
-from hydrosize.identify.experiments import ExperimentRecord, plan, read_measured, run_planned
+from hydrosize.identify.experiments import ExperimentRecord, check_covers_band, plan, read_measured, run_planned
 from hydrosize.identify.family import build_family
-from hydrosize.identify.fit import TimeDomainCheck, TransferFunctionFit, fit_transfer_function, time_domain_check
+from hydrosize.identify.fit import (TimeDomainCheck, TransferFunctionFit, excited, fit_transfer_function,
+                                    time_domain_check)
 from hydrosize.identify.frf import estimate_frf, log_grid
 from hydrosize.identify.result import CaseIdentification, IdentificationResult
 from hydrosize.specs import as_loaded_case
 
 
-def case_flags(fit: TransferFunctionFit, check: TimeDomainCheck, settings) -> list[str]:
+# A case whose input excited less than this share of the band (of its log-spaced grid points,
+# so of its decades) is flagged: a family member must stand for the whole band it is used over.
+MIN_EXCITED_SHARE = 0.75
+
+
+def case_flags(fit: TransferFunctionFit, check: TimeDomainCheck, settings, frf=None) -> list[str]:
     """Why a case's fit should not be trusted, as readable reasons (empty: none).
 
     Parameters
@@ -35,13 +41,25 @@ def case_flags(fit: TransferFunctionFit, check: TimeDomainCheck, settings) -> li
     fit : TransferFunctionFit
     check : TimeDomainCheck
     settings : IdentifySpec
-        Thresholds ``min_band_points``, ``max_cost``, ``max_tic``.
+        Thresholds ``min_band_points``, ``max_cost``, ``max_tic``, and the band.
+    frf : FrequencyResponse, optional
+        The estimate: a case whose input excited less than
+        :data:`MIN_EXCITED_SHARE` of the band is flagged, naming the band covered.
 
     Returns
     -------
     list of str
     """
     reasons = []
+    if frf is not None:
+        w = frf.omega_rad_s
+        low, high = settings.band_rad_s
+        in_band = (w >= low) & (w <= high)
+        hit = in_band & excited(frf, settings.band_rad_s)
+        if in_band.any() and hit.sum() < MIN_EXCITED_SHARE * in_band.sum():
+            covered = f"{w[hit].min():.3g}-{w[hit].max():.3g} rad/s" if hit.any() else "none"
+            reasons.append(f"band not excited: the input covered {covered} of the band {low:g}-{high:g} rad/s "
+                           f"(its spectrum is 20 dB below its peak elsewhere); a longer or wider chirp would")
     if fit.n_points < settings.min_band_points:
         reasons.append(f"low coherence: {fit.n_points} points of the band reach gamma^2 >= "
                        f"{settings.coherence_min:g} (need {settings.min_band_points})")
@@ -77,7 +95,7 @@ def identify_record(record: ExperimentRecord, settings) -> CaseIdentification:
                                 settings.coherence_min, settings.fit_delay, settings.max_delay_s,
                                 settings.max_cramer_rao_percent, settings.max_insensitivity_percent)
     check = time_domain_check(fit, record.t_s, record.u_v, record.v_m_s)
-    return CaseIdentification(record, frf, fit, check, case_flags(fit, check, settings))
+    return CaseIdentification(record, frf, fit, check, case_flags(fit, check, settings, frf))
 
 
 def identify_records(records, settings, progress=None) -> IdentificationResult:
@@ -149,6 +167,8 @@ def identify(case, *, workers: Optional[int] = None, progress=None, inputs=None)
     settings = spec.identify
     if settings.measured is not None:
         records = read_measured(settings.measured, loaded.base_dir)
+        for record in records:
+            check_covers_band(record, settings.band_rad_s)
         if progress is not None:
             progress(0, len(records), f"identifying {loaded.name}: {len(records)} measured records")
         result = identify_records(records, settings, progress)
