@@ -79,6 +79,12 @@ class IdentificationResult(StageResult):
             if c.flags:
                 text += f"  FLAGGED: {'; '.join(c.flags)}"
             lines.append(text)
+            if c.fit.n_points:
+                band = f"{c.fit.omega_rad_s.min():.3g}-{c.fit.omega_rad_s.max():.3g} rad/s"
+                lines.append("    " + ", ".join(f"{name} {value:.4g} +/- {bound:.2g}"
+                                                for name, value, bound in zip(c.fit.names, c.fit.values,
+                                                                              c.fit.cramer_rao))
+                             + f" (Cramer-Rao bounds); coherent band {band}")
         lines += [f"  {name}: {low:.5g} .. {high:.5g}" for name, (low, high) in self.family.ranges.items()]
         return lines
 
