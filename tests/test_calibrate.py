@@ -163,7 +163,7 @@ GOOD_ROWS = [f"{0.01 * i:.2f},1.0,0.0" for i in range(20)]
 
 
 @pytest.mark.parametrize("rows, header, message", [
-    (["nan,1.0,0.0"] + GOOD_ROWS[1:], "t,u,v", "column 't' has NaN .* data row 1"),
+    (["nan,1.0,0.0"] + GOOD_ROWS[1:], "t,u,v", "column 't' has a NaN or missing value at data row 1"),
     (GOOD_ROWS[:5] + ["0.02,1.0,0.0"] + GOOD_ROWS[6:], "t,u,v", "not strictly increasing .* data row 6"),
     (GOOD_ROWS, "t,u,vel", "missing column.*'v'"),
     (GOOD_ROWS[:3] + ["0.03,12.5,0.0"] + GOOD_ROWS[4:], "t,u,v", "12.5 V at data row 4, beyond"),

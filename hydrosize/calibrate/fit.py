@@ -34,6 +34,12 @@ INSENSITIVE = 1e-9
 # spans of 1e-5..1e-4. Spans of 1e-3 came closest to the hidden values on the
 # synthetic rig of tests/test_calibrate.py (1e-2 and 3e-3 stalled further away).
 JACOBIAN_STEP = 1e-3
+# Half-span of the Jacobian the statistics use. At 1e-3 the difference quotients
+# also see the small jumps of the valves' mode switches, and on configuration 2's
+# synthetic rig the 95 % interval of the bulk modulus held the hidden value in 14
+# of 20 noise seeds; at 1e-2 (the secant over the cost's trend) in 8 of 9 where
+# 1e-3 held it in 4 of those 9 (benchmarks/bench_calibrate.py, docs/benchmarks.md).
+STATISTICS_STEP = 1e-2
 # An estimate this close to a bound (in the unit box) sits on it.
 AT_BOUND = 1e-4
 # The fit improved on the start when its cost fell by more than this fraction.

@@ -14,8 +14,8 @@ from typing import Optional
 import numpy as np
 
 from hydrosize.artefacts import open_artefact, read_spec
-from hydrosize.calibrate.fit import (IMPROVEMENT, FitSpace, best_of_starts, flags, central_jacobian,
-                                     latin_hypercube, statistics)
+from hydrosize.calibrate.fit import (IMPROVEMENT, STATISTICS_STEP, FitSpace, best_of_starts, central_jacobian,
+                                     flags, latin_hypercube, statistics)
 from hydrosize.calibrate.model import RecordModel
 from hydrosize.calibrate.records import read_records
 from hydrosize.calibrate.result import CalibrationResult, RecordFit
@@ -88,7 +88,7 @@ def calibrate(case, *, workers: Optional[int] = None, progress=None, inputs=None
         z = np.asarray(best.x)
         outputs = model.simulate_many([z])[0]
         r = model.residuals_of(outputs)
-        J = central_jacobian(model.residuals_many, z)
+        J = central_jacobian(model.residuals_many, z, STATISTICS_STEP)
     finally:
         executor.close()
     wall = time.perf_counter() - started
