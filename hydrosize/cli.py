@@ -143,6 +143,22 @@ def _write(result, path: Path) -> Path:
         raise UserError(f"{path}: cannot write the artefact ({error.strerror or error})") from None
 
 
+def _output_option(case, out: Optional[Path]) -> str:
+    """What set the output path, for a message: the option, the spec's field, or the default."""
+    if out:
+        return "--out"
+    return "output.directory" if case.spec.output.directory else "output folder"
+
+
+def _preflight(case, stage_names, path: Path, option: str, folder: bool = False):
+    """Refuse, before any work, an output path that cannot be written and runs that cannot fit in memory."""
+    from hydrosize import preflight
+
+    preflight.check_output_path(path, option, folder=folder)
+    for name in stage_names:
+        preflight.check_memory(case, name)
+
+
 def run_stage_command(stage: Stage, spec: Path, out: Optional[Path] = None, plot: bool = False,
                       workers: Optional[int] = None, quiet: bool = False, resume: bool = False,
                       inputs: Optional[dict] = None):
@@ -152,6 +168,7 @@ def run_stage_command(stage: Stage, spec: Path, out: Optional[Path] = None, plot
         case = _load(spec, stage)
         _check_workers(workers)
         path = Path(out) if out else case.output_dir() / stage.artefact
+        _preflight(case, [stage.name], path, _output_option(case, out))
         extra = {}
         if resume:
             from hydrosize.stages import attribute
@@ -253,10 +270,11 @@ def sweep(
         axes = [SweepAxis.parse(text) for text in over]
         grid(case.spec, axes, case.name)  # every point validates before anything runs
         _check_workers(workers)
+        folder = out or case.output_dir() / f"sweep-{stage}"
+        _preflight(case, [], folder, _output_option(case, out), folder=True)
         executor = make_executor(workers, scheduler)
     except UserError as error:
         _fail(error)
-    folder = out or case.output_dir() / f"sweep-{stage}"
     try:
         result = run_sweep(case, axes, stage, folder, executor, progress)
     except UserError as error:
@@ -307,6 +325,7 @@ def operating_map_command(
         if any(m < 0 for m in masses) or any(v == 0 for v in speeds):
             raise UserError("--loads must be >= 0 kg and --velocities non-zero")
         _check_workers(workers)
+        _preflight(None, [], out, "--out")
         executor = make_executor(workers, scheduler)
     except UserError as error:
         _fail(error)
@@ -333,11 +352,13 @@ def pipeline(
     plot: bool = typer.Option(False, "--plot", help="Write each stage's figures beside its artefact."),
 ):
     """The chain on one case, rerun incrementally (help: PIPELINE_HELP, built from the registry)."""
-    from hydrosize.pipeline import run_pipeline
+    from hydrosize.pipeline import chosen_stages, run_pipeline
 
     try:
         case = _load(spec)
         chosen = [s.strip() for s in stages.split(",") if s.strip()] if stages else None
+        _preflight(case, [s.name for s in chosen_stages(case, chosen)], case.output_dir(),
+                   _output_option(case, None), folder=True)
         with _soft_stop(*STAGES):
             result = run_pipeline(case, chosen, force, plot=plot,
                                   report=lambda o: typer.echo(f"{o.stage:12s} {o.action:8s} {o.artefact}  {o.detail}"))

@@ -32,6 +32,16 @@ class Section(BaseModel):
         return data
 
 
+def unfit_for_a_path(text: str) -> bool:
+    """True if ``text`` cannot be part of a file path: a control character (NUL ends a path
+    in the operating system) or a lone surrogate (no file system can encode it)."""
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        return True
+    return any(ord(c) < 32 or ord(c) == 127 for c in text)
+
+
 class SpecDeprecationWarning(FutureWarning):
     """An old spec key or value, still accepted for one release; the message says what to write instead."""
 

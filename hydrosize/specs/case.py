@@ -2,30 +2,44 @@
 from __future__ import annotations
 
 import math
-from typing import Literal, Optional
+from typing import Annotated, Literal, Optional
 
 import yaml
-from pydantic import Field, model_validator
+from pydantic import AfterValidator, Field, model_validator
 
-from hydrosize.specs.base import Section
+from hydrosize.specs.base import Section, unfit_for_a_path
 from hydrosize.specs.calibrate import CalibrateSpec
 from hydrosize.specs.circuit import CircuitSpec, InitialSpec, LoadSpec
 from hydrosize.specs.closed_loop import ClosedLoopSpec
 from hydrosize.specs.identify import IdentifySpec
 from hydrosize.specs.optimize import OptimizeSpec
 from hydrosize.specs.qft import QftSpec
-from hydrosize.specs.signal import MultistepSignal, SignalSpec
+from hydrosize.specs.signal import MultistepSignal, SignalSpec, check_rates
 from hydrosize.specs.solver import (DEFAULT_METHOD, DEFAULT_RTOL, DEFAULT_STEP_S, SUBSTEPPING_METHODS,
                                     MetricsSpec, OutputSpec, SolverSpec)
 
 SCHEMA_VERSION = 1
 
 
+def check_case_name(name: str) -> str:
+    """A case name: one folder name under ``runs/``, so no path separator, no ``.`` or ``..``
+    (each would put the artefacts elsewhere) and nothing a path cannot hold (NUL ends one)."""
+    if name in ("", ".", "..") or "/" in name or "\\" in name or unfit_for_a_path(name):
+        raise ValueError("not a folder name under runs/: give letters, digits and punctuation, "
+                         "no '/' or '\\', no control characters, not '.' or '..'")
+    return name
+
+
+CaseName = Annotated[str, AfterValidator(check_case_name)]
+
+
 class CaseSpec(Section):
     """One case: a circuit, its load, a command signal and how to simulate it."""
 
     schema_version: Literal[1] = Field(SCHEMA_VERSION, description="Version of this spec format.")
-    name: Optional[str] = Field(None, description="Case name; default the file stem.")
+    name: Optional[CaseName] = Field(
+        None, description="Case name, the folder of its artefacts under runs/: letters, digits and "
+                          "punctuation, no path separator, not . or ..; default the file stem.")
     description: Optional[str] = Field(None, description="Free text.")
     circuit: CircuitSpec
     load: LoadSpec = Field(default_factory=LoadSpec)
@@ -79,6 +93,9 @@ class CaseSpec(Section):
         half = 0.5 * self.circuit.actuator.stroke_m
         if abs(self.initial.position_m) > half:
             raise ValueError(f"initial.position_m must lie within the stroke, |x| <= {half:g} m")
+        check_rates(self.signal, "signal", self.solver.output_rate_hz)
+        if self.identify is not None and self.identify.measured is None:
+            check_rates(self.identify.chirp, "identify.chirp", self.solver.output_rate_hz)
         nyquist = 0.5 * self.solver.output_rate_hz
         if self.metrics.jerk_filter == "butterworth" and self.metrics.jerk_cutoff_hz >= nyquist:
             raise ValueError(f"metrics.jerk_cutoff_hz must be below half of solver.output_rate_hz ({nyquist:g} Hz)")

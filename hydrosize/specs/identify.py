@@ -1,7 +1,7 @@
 """The ``identify`` section: chirp experiments and the plant family (chapter 6)."""
 from __future__ import annotations
 
-from typing import Literal, Optional
+from typing import Annotated, Literal, Optional
 
 from pydantic import Field, model_validator
 
@@ -49,7 +49,9 @@ class MeasuredSpec(Section):
 class IdentifySpec(Section):
     """Chirp experiments, frequency responses, transfer-function fits and the plant family (chapter 6)."""
 
-    loads_kg: list[float] = Field([0.0, 122.0, 245.0, 368.0], min_length=1, description="Attached masses of the grid, kg (thesis).")
+    loads_kg: list[Annotated[float, Field(ge=0, le=1e5)]] = Field(
+        [0.0, 122.0, 245.0, 368.0], min_length=1,
+        description="Attached masses of the grid, kg (thesis); each in [0, 1e5] as load.attached_mass_kg.")
     amplitudes_v: list[float] = Field([1.18, 2.68, 4.18], min_length=1, description="Symmetric chirp amplitudes of the grid, V (thesis).")
     asymmetric: Optional[AsymmetricChirp] = Field(
         default_factory=AsymmetricChirp, description="The extra asymmetric chirp; null to leave it out.")
@@ -94,8 +96,6 @@ class IdentifySpec(Section):
             raise ValueError("identify.window_lengths_s: a window cannot be longer than the chirp's duration_s")
         if any(a <= 0 or a > 10 for a in self.amplitudes_v):
             raise ValueError("identify.amplitudes_v: each amplitude must lie in (0, 10] V")
-        if any(m < 0 for m in self.loads_kg):
-            raise ValueError("identify.loads_kg: masses must not be negative")
         return self
 
     def grid_rad_s(self):

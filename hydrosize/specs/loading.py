@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import re
+import types
+import typing
 import warnings
 from pathlib import Path
 from typing import Optional
@@ -12,13 +14,37 @@ from pydantic import BaseModel, ValidationError
 from hydrosize.errors import SpecError
 from hydrosize.specs.base import SpecDeprecationWarning
 from hydrosize.specs.case import CaseSpec
-from hydrosize.specs.circuit import CbvCircuitSpec, PocvCircuitSpec
-from hydrosize.specs.signal import ChirpSignal, CsvSignal, MultistepSignal, SquareSignal, StepSignal
+
+# Limits on a spec file, far above any real case (the shipped ones are a few kB and
+# nest 7 levels): a 44 MB spec once parsed for 240 s in 4 GB, and PyYAML's composer
+# recurses once per level, so 600 levels end in a RecursionError.
+MAX_SPEC_BYTES = 2_000_000
+MAX_SPEC_NESTING = 32
+# Aliases can make a short file expand to any size (a "billion laughs"); counted after expansion.
+MAX_SPEC_VALUES = 1_000_000
+
+
+class _Refused(yaml.MarkedYAMLError):
+    """Valid YAML, but beyond what a spec may hold (too deep, too many values)."""
+
 
 class _Loader(yaml.SafeLoader):
     """PyYAML's safe loader, reading ``1e5`` as a float as an engineer means it
-    (YAML 1.1 only takes ``1.0e+5``), and refusing a key given twice in one
-    mapping (PyYAML keeps the last one without a word)."""
+    (YAML 1.1 only takes ``1.0e+5``), refusing a key given twice in one
+    mapping (PyYAML keeps the last one without a word), and refusing nesting
+    deeper than :data:`MAX_SPEC_NESTING` before its recursion runs out."""
+
+    _depth = 0
+
+    def compose_node(self, parent, index):
+        self._depth += 1
+        try:
+            if self._depth > MAX_SPEC_NESTING:
+                raise _Refused(problem=f"nested deeper than {MAX_SPEC_NESTING} levels, the most a spec may "
+                                       "(the shipped cases nest 7)", problem_mark=self.peek_event().start_mark)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
 
     def construct_mapping(self, node, deep=False):
         seen = {}
@@ -40,78 +66,194 @@ _Loader.add_implicit_resolver(
 )
 
 
+def _unwrap(annotation):
+    """The type under ``Annotated[...]`` and ``Optional[...]`` wrappers."""
+    while True:
+        if typing.get_origin(annotation) is typing.Annotated:
+            annotation = typing.get_args(annotation)[0]
+        elif _union_members(annotation) is not None and len(_union_members(annotation)) == 1:
+            annotation = _union_members(annotation)[0]
+        else:
+            return annotation
+
+
+def _union_members(annotation):
+    """The members of a union other than ``None``; None if ``annotation`` is no union."""
+    if typing.get_origin(annotation) not in (typing.Union, types.UnionType):
+        return None
+    return [a for a in typing.get_args(annotation) if a is not type(None)]
+
+
+def _is_model(annotation) -> bool:
+    return isinstance(annotation, type) and issubclass(annotation, BaseModel)
+
+
+def _tags(model) -> set:
+    """The values of a model's ``Literal`` fields (a discriminated union's tags: kind, mode, configuration)."""
+    return {value for field in model.model_fields.values()
+            if typing.get_origin(field.annotation) is typing.Literal for value in typing.get_args(field.annotation)}
+
+
+def _names_member(member, part) -> bool:
+    """True if ``part`` of an error's location is pydantic's tag or label of union member ``member``."""
+    member = _unwrap(member)
+    if _is_model(member):
+        return part == member.__name__ or part in _tags(member)
+    if not isinstance(part, str):
+        return False
+    origin = typing.get_origin(member) or member
+    return part.split("[")[0] == getattr(origin, "__name__", None) or part == str(member)
+
+
+def _walk(loc):
+    """The parts of an error's location the user wrote, and the type found at its end.
+
+    Pydantic puts a union's tag (``chirp``, ``given``, 1) or member label (``float``,
+    ``tuple[float, float]``, a class name) in the location; they are no key of the
+    YAML, so they are dropped, and the member they name is followed.
+    """
+    shown, annotation = [], CaseSpec
+    for part in loc:
+        annotation = _unwrap(annotation)
+        members = _union_members(annotation)
+        if members is not None:
+            member = next((m for m in members if _names_member(m, part)), None)
+            if member is not None or isinstance(part, str):
+                annotation = member
+                continue
+        shown.append(part)
+        annotation = _child(annotation, part)
+    return shown, _unwrap(annotation)
+
+
+def _child(annotation, part):
+    """The type of item ``part`` (a field name, list index or mapping key) of ``annotation``."""
+    origin, args = typing.get_origin(annotation), typing.get_args(annotation)
+    if _is_model(annotation) and isinstance(part, str) and part in annotation.model_fields:
+        return annotation.model_fields[part].annotation
+    if origin is list and args:
+        return args[0]
+    if origin is tuple and args and isinstance(part, int):
+        return args[0] if args[-1] is Ellipsis else (args[part] if part < len(args) else None)
+    if origin is dict and len(args) == 2:
+        return args[1]
+    return None
+
+
 def _format_location(loc) -> str:
-    # Discriminated unions put the tag (1, 2, 'chirp', ...) in the path; drop it.
-    parts = []
-    for i, part in enumerate(loc):
-        if isinstance(part, int) and i > 0 and loc[i - 1] in ("circuit",):
-            continue
-        if isinstance(part, str) and i > 0 and loc[i - 1] == "signal" and part in {
-                "step", "square", "multistep", "chirp", "csv"}:
-            continue
-        parts.append(f"[{part}]" if isinstance(part, int) else part)
+    parts = [f"[{part}]" if isinstance(part, int) else str(part) for part in _walk(loc)[0]]
     return ".".join(parts).replace(".[", "[") or "(top level)"
 
 
 def _allowed_keys(loc) -> list[str]:
     """Field names allowed at the mapping that holds ``loc[-1]``."""
-    model = CaseSpec
-    for part in loc[:-1]:
-        field = model.model_fields.get(part) if isinstance(part, str) else None
-        if field is None:
-            if part in (1, 2):
-                model = PocvCircuitSpec if part == 1 else CbvCircuitSpec
-                continue
-            tags = {"step": StepSignal, "square": SquareSignal, "multistep": MultistepSignal,
-                    "chirp": ChirpSignal, "csv": CsvSignal}
-            if part in tags:
-                model = tags[part]
-                continue
-            return []
-        annotation = field.annotation
-        if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-            model = annotation
-        else:
-            model = None
-            for candidate in getattr(annotation, "__args__", ()):
-                if isinstance(candidate, type) and issubclass(candidate, BaseModel):
-                    model = candidate
-            if model is None:
-                return []
-    return list(model.model_fields)
+    annotation = _walk(loc[:-1])[1]
+    return list(annotation.model_fields) if _is_model(annotation) else []
+
+
+def _allowed_tags(loc) -> list:
+    """The tags of the discriminated union at ``loc`` (``step``, ``square``, ...)."""
+    members = _union_members(_walk(loc)[1]) or []
+    return [tag for m in members if _is_model(_unwrap(m)) for tag in sorted(_tags(_unwrap(m)), key=str)]
+
+
+def _message(item) -> str:
+    """What is wrong, in the user's words: no pydantic error type or class name."""
+    kind = item["type"]
+    if kind == "extra_forbidden":
+        return "unknown key; allowed here: " + ", ".join(_allowed_keys(item["loc"]))
+    if kind == "missing":
+        return "required field is missing"
+    if kind in ("model_type", "model_attributes_type", "dict_type", "is_instance_of"):
+        return "Input should be a mapping of its fields (key: value)"
+    if kind == "tuple_type":
+        return "Input should be a pair [low, high]"
+    if kind == "union_tag_not_found":
+        key = item.get("ctx", {}).get("discriminator", "").strip("'")
+        return f"{key} is missing; one of " + ", ".join(str(t) for t in _allowed_tags(item["loc"]))
+    return item["msg"].removeprefix("Value error, ")
+
+
+def _shown_input(item) -> str:
+    got = item.get("input")
+    if item["type"] in ("extra_forbidden", "missing") or isinstance(got, (dict, list)) or got is None:
+        return ""
+    text = repr(got)
+    # One line however long the value (a repr never holds a newline).
+    return f" (got {text[:60]}...)" if len(text) > 60 else f" (got {text})"
 
 
 def format_validation_error(error: ValidationError, source: str) -> str:
-    """One readable line per problem, naming the field path and what is allowed."""
-    lines = []
+    """One readable line per problem, naming the field path and what is allowed.
+
+    A value that fails every member of a union (a coefficient that is neither a
+    number nor an interval) is one problem, its messages joined.
+    """
+    problems = {}
     for item in error.errors():
-        loc = item["loc"]
-        where = _format_location(loc)
-        if item["type"] == "extra_forbidden":
-            allowed = ", ".join(_allowed_keys(loc))
-            lines.append(f"{where}: unknown key; allowed here: {allowed}")
-        elif item["type"] == "missing":
-            lines.append(f"{where}: required field is missing")
-        else:
-            message = item["msg"].removeprefix("Value error, ")
-            got = item.get("input")
-            shown = "" if isinstance(got, (dict, list)) or got is None else f" (got {got!r})"
-            # Whole-spec checks name their own fields.
-            lines.append(f"{message}{shown}" if not loc else f"{where}: {message}{shown}")
+        where = _format_location(item["loc"]) if item["loc"] else ""
+        messages, _ = problems.setdefault(where, ([], _shown_input(item)))
+        message = _message(item)
+        if message not in messages:
+            messages.append(message)
+    lines = []
+    for where, (messages, shown) in problems.items():
+        message = messages[0] + "".join(", or " + m.removeprefix("Input should be ") for m in messages[1:])
+        # Whole-spec and section checks name their own fields.
+        named = not where or message.startswith(where)
+        lines.append(f"{message}{shown}" if named else f"{where}: {message}{shown}")
+    if len(lines) == 1:
+        return f"{source}: invalid spec: {lines[0]}"
     return f"{source}: invalid spec\n  " + "\n  ".join(lines)
 
 
+def _check_expanded(data, source: str):
+    """Refuse data that aliases make deeper than :data:`MAX_SPEC_NESTING` or larger
+    than :data:`MAX_SPEC_VALUES` values (each alias counted as often as it is used)."""
+    count, stack = 0, [(data, 1)]
+    while stack:
+        value, depth = stack.pop()
+        count += 1
+        if count > MAX_SPEC_VALUES or depth > MAX_SPEC_NESTING:
+            limit = (f"more than {MAX_SPEC_VALUES:,} values" if count > MAX_SPEC_VALUES
+                     else f"nesting deeper than {MAX_SPEC_NESTING} levels")
+            raise SpecError(f"{source}: its aliases (*name) expand it to {limit}, beyond what a spec may hold")
+        children = value.values() if isinstance(value, dict) else value if isinstance(value, list) else ()
+        stack.extend((child, depth + 1) for child in children)
+
+
 def parse_yaml_text(text: str, source: str) -> dict:
-    """Parse YAML text into a mapping, raising :class:`SpecError` if it is not one."""
+    """Parse YAML text into a mapping, raising :class:`SpecError` if it is not one
+    (or is nested or aliased beyond the limits a spec may reach)."""
     try:
         data = yaml.load(text, Loader=_Loader)
+    except _Refused as exc:
+        mark = exc.problem_mark
+        raise SpecError(f"{source}: line {mark.line + 1}: {exc.problem}") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        raise SpecError(f"{source}: not valid YAML{where}: {getattr(exc, 'problem', exc)}") from None
+        problem = " ".join(str(getattr(exc, "problem", None) or exc).split())
+        raise SpecError(f"{source}: not valid YAML{where}: {problem}") from None
     if not isinstance(data, dict):
         raise SpecError(f"{source}: a spec must be a YAML mapping of sections (circuit, load, signal, ...)")
+    _check_expanded(data, source)
     return data
+
+
+def _read_spec_text(path: Path) -> str:
+    """The text of a spec file no larger than :data:`MAX_SPEC_BYTES`."""
+    if not path.is_file():
+        raise SpecError(f"{path}: spec file not found")
+    try:
+        size = path.stat().st_size
+        if size > MAX_SPEC_BYTES:
+            raise SpecError(f"{path}: {size:,} bytes; a spec file may hold at most {MAX_SPEC_BYTES:,} "
+                            f"({MAX_SPEC_BYTES / 1e6:g} MB; large tables belong in the files a spec names, "
+                            "e.g. qft.family_from)")
+        return path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SpecError(f"{path}: cannot read spec file ({exc})") from None
 
 
 def load_case(path) -> "LoadedCase":
@@ -120,17 +262,12 @@ def load_case(path) -> "LoadedCase":
     Raises
     ------
     SpecError
-        The file is missing, is not YAML, or does not validate; the message
-        names the file, the field and what is allowed.
+        The file is missing, larger than :data:`MAX_SPEC_BYTES`, is not YAML
+        (or nests deeper than :data:`MAX_SPEC_NESTING`), or does not validate;
+        the message names the file, the field and what is allowed.
     """
     path = Path(path)
-    if not path.is_file():
-        raise SpecError(f"{path}: spec file not found")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SpecError(f"{path}: cannot read spec file ({exc})") from None
-    data = parse_yaml_text(text, str(path))
+    data = parse_yaml_text(_read_spec_text(path), str(path))
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", SpecDeprecationWarning)
         try:

@@ -1,11 +1,16 @@
 """The ``signal`` section: the pump command of a run."""
 from __future__ import annotations
 
+import math
 from typing import Annotated, Literal, Optional, Union
 
 from pydantic import Field, field_validator, model_validator
 
 from hydrosize.specs.base import Section
+
+# The rate the chirp's noise is drawn at (hydrosize.sim.signals draws it there, independent of the
+# solver step); its low-pass at omega_max must lie below this rate's Nyquist frequency.
+CHIRP_NOISE_RATE_HZ = 200.0
 
 
 class _SignalCommon(Section):
@@ -102,3 +107,35 @@ SignalSpec = Annotated[Union[StepSignal, SquareSignal, MultistepSignal, ChirpSig
                        Field(discriminator="kind")]
 
 
+def check_rates(signal, where: str, output_rate_hz: float):
+    """Refuse a command the saved series cannot show: a chirp above the Nyquist
+    frequency of ``output_rate_hz`` (or, with noise, of the noise's own rate), a
+    square wave shorter than two output samples.
+
+    Parameters
+    ----------
+    signal : signal spec
+        ``signal`` or ``identify.chirp``.
+    where : str
+        Its place in the spec (``signal``), for the message.
+    output_rate_hz : float
+        ``solver.output_rate_hz``; the integration step is never longer than its period.
+
+    Raises
+    ------
+    ValueError
+        Naming the field and the range allowed.
+    """
+    if isinstance(signal, ChirpSignal):
+        limit_rad_s = math.pi * output_rate_hz
+        reason = "pi x solver.output_rate_hz, the Nyquist frequency of the saved series"
+        if signal.noise_fraction > 0 and math.pi * CHIRP_NOISE_RATE_HZ < limit_rad_s:
+            limit_rad_s = math.pi * CHIRP_NOISE_RATE_HZ
+            reason = (f"pi x the {CHIRP_NOISE_RATE_HZ:g} Hz its noise is drawn at; with noise_fraction: 0, "
+                      f"up to {math.pi * output_rate_hz:.4g} rad/s")
+        if signal.omega_max_rad_s >= limit_rad_s:
+            raise ValueError(f"{where}.omega_max_rad_s: {signal.omega_max_rad_s:g} rad/s must be below "
+                             f"{limit_rad_s:.4g} rad/s ({reason})")
+    if isinstance(signal, SquareSignal) and signal.period_s < 2.0 / output_rate_hz:
+        raise ValueError(f"{where}.period_s: {signal.period_s:g} s must be at least two samples of "
+                         f"solver.output_rate_hz, {2.0 / output_rate_hz:g} s")

@@ -3,9 +3,9 @@ from __future__ import annotations
 
 from typing import Literal, Optional
 
-from pydantic import Field
+from pydantic import Field, field_validator
 
-from hydrosize.specs.base import Section
+from hydrosize.specs.base import Section, unfit_for_a_path
 
 # Defaults per configuration, measured on the shipped cases (docs/benchmarks.md):
 # steps are the largest that pass the convergence test of tests/test_integrator.py.
@@ -57,5 +57,13 @@ class OutputSpec(Section):
 
     directory: Optional[str] = Field(
         None, description="Folder for the artefacts; default runs/<spec file stem>, relative to the working folder.")
+
+    @field_validator("directory")
+    @classmethod
+    def _a_path(cls, directory):
+        # A NUL cannot reach the file system; other control characters are a pasting slip.
+        if directory is not None and unfit_for_a_path(directory):
+            raise ValueError("a folder path holds no control characters (such as NUL)")
+        return directory
 
 
