@@ -196,9 +196,11 @@ def staleness(case: LoadedCase, stage: Stage, folder: Path):
 
 
 def _stale_detail(folder: Path, artefact: Path) -> str:
-    if artefact.is_file() and recorded(artefact) is not None and not as_written(folder, artefact):
-        return f"{artefact.name} changed since the pipeline wrote it (or it was not the pipeline's); rerun"
-    return ""
+    if not artefact.is_file() or recorded(artefact) is None or as_written(folder, artefact):
+        return ""
+    if artefact.name not in ledger(folder):
+        return f"{artefact.name} is not in the pipeline's ledger ({LEDGER}); rerun"
+    return f"{artefact.name} changed since the pipeline wrote it; rerun"
 
 
 def run_pipeline(case: LoadedCase, stages=None, force: bool = False, report=None, plot: bool = False) -> PipelineResult:
