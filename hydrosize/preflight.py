@@ -156,6 +156,8 @@ def planned_runs(case, stage_name: str) -> list:
         A CSV command cannot be read (the message names it).
     """
     spec = case.spec
+    if spec.circuit is None:  # nothing simulates (the stage that needs a circuit says so)
+        return []
     solver = ("solver.step_s", spec.solver.output_rate_hz, "solver.output_rate_hz")
     if stage_name in ("simulate", "optimize"):
         duration = signals.duration_s(spec.signal, case.base_dir)

@@ -1,5 +1,6 @@
 """The command line: the artefact it writes, and every bad-input path
 (exit 2, one message naming the field or file, no traceback, no file)."""
+import re
 import json
 import subprocess
 import sys
@@ -95,7 +96,7 @@ BAD_INPUTS = {
     "out of range": ("circuit: {configuration: 2, cbv_a: {screw_turns: 7}}\n",
                      ["circuit.cbv_a.screw_turns", "less than or equal to 5"]),
     "bad configuration": ("circuit: {configuration: 3}\n", ["circuit", "1, 2"]),
-    "missing circuit": ("load: {attached_mass_kg: 10}\n", ["circuit", "required"]),
+    "missing circuit": ("load: {attached_mass_kg: 10}\n", ["no circuit section", "simulate needs one"]),
     "bad signal kind": ("circuit: {configuration: 1}\nsignal: {kind: sine}\n", ["signal", "chirp"]),
     "step does not divide output": ("circuit: {configuration: 1}\nsolver: {step_s: 3.0e-4}\n",
                                     ["solver", "whole number of steps"]),
@@ -163,3 +164,21 @@ def test_validate_shows_the_solver_defaults_in_force(tmp_path, name, method, ste
     resolved = tmp_path / "resolved.yaml"
     resolved.write_text(text)
     assert invoke("validate", resolved)[0] == 0  # the resolved spec is itself a valid spec
+
+
+def test_a_spec_without_a_circuit_is_refused_only_by_what_simulates(tmp_path):
+    from hydrosize.specs import CaseSpec
+
+    # A pure QFT problem and a rig identification simulate nothing: no circuit needed.
+    qft_only = CaseSpec.model_validate({"qft": {"family": {"kind": "list", "plants": [
+        {"num": [1.0], "den": [1.0, 1.0]}]}, "controller": {"mode": "given", "gain": 1.0},
+        "prefilter": {"mode": "given", "gain": 1.0}}})
+    assert qft_only.circuit is None
+    measured = CaseSpec.model_validate({"identify": {"measured": {"files": [{"path": "rig.csv"}]}}})
+    assert measured.circuit is None
+    for sections, named in (({"optimize": {"parameters": {"pocv_a.pilot_ratio": [1, 5]}}}, "the optimize section"),
+                            ({"identify": {"loads_kg": [0]}}, "the identify (on the model"),
+                            ({"closed_loop": {"loads_kg": [0], "references_m_s": [0.03]}, "optimize": {}},
+                             "the optimize, closed_loop sections simulate")):
+        with pytest.raises(ValueError, match=rf"circuit: missing; {re.escape(named)}"):
+            CaseSpec.model_validate(sections)

@@ -150,6 +150,8 @@ def map_operating_points(cases, loads_kg=DEFAULT_LOADS_KG, velocities_m_s=DEFAUL
         Two cases of the same name, or a grid :func:`operating_map` refuses.
     """
     cases = [as_loaded_case(case) for case in cases]
+    for case in cases:
+        case.section("circuit", "operating-map", "docs/sweep.md")
     names = [case.name for case in cases]
     repeated = sorted({name for name in names if names.count(name) > 1})
     if repeated:

@@ -102,7 +102,9 @@ def simulate(case, *, workers=None, progress=None, inputs=None, base_dir=None) -
     """
     if isinstance(case, LoadedCase):
         base_dir = case.base_dir
-    spec = as_loaded_case(case).spec
+    loaded = as_loaded_case(case)
+    loaded.section("circuit", "simulate", "docs/simulate.md")
+    spec = loaded.spec
     params = parameter_vector(spec.circuit, spec.load)
     y0 = initial_state(spec.circuit, spec.load, spec.initial)
     u_grid, n_steps = command_grid(spec.signal, spec.step_s, base_dir)

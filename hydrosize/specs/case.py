@@ -41,7 +41,9 @@ class CaseSpec(Section):
         None, description="Case name, the folder of its artefacts under runs/: letters, digits and "
                           "punctuation, no path separator, not . or ..; default the file stem.")
     description: Optional[str] = Field(None, description="Free text.")
-    circuit: CircuitSpec
+    circuit: Optional[CircuitSpec] = Field(
+        None, description="The circuit. Every stage that simulates needs it (simulate, calibrate, optimize, identify "
+                          "on the model, closed-loop, operating-map); a spec with only identify.measured or qft need not give it.")
     load: LoadSpec = Field(default_factory=LoadSpec)
     initial: InitialSpec = Field(default_factory=InitialSpec)
     signal: SignalSpec = Field(default_factory=lambda: MultistepSignal(kind="multistep"))
@@ -55,23 +57,28 @@ class CaseSpec(Section):
     closed_loop: Optional[ClosedLoopSpec] = Field(None, description="The controller on the nonlinear circuit (hydrosize closed-loop).")
 
     @property
+    def configuration(self) -> int:
+        """The circuit's configuration (1 where the spec gives no circuit: the solver's defaults then)."""
+        return self.circuit.configuration if self.circuit is not None else 1
+
+    @property
     def method(self) -> str:
         """The integration method in force (the solver's, or the configuration's default)."""
-        return self.solver.method or DEFAULT_METHOD[self.circuit.configuration]
+        return self.solver.method or DEFAULT_METHOD[self.configuration]
 
     @property
     def rtol(self) -> Optional[float]:
         """The substepping method's tolerance in force (the solver's, or the default; None for rk4)."""
         if self.method not in SUBSTEPPING_METHODS:
             return None
-        return self.solver.rtol or DEFAULT_RTOL[self.method][self.circuit.configuration]
+        return self.solver.rtol or DEFAULT_RTOL[self.method][self.configuration]
 
     @property
     def step_s(self) -> float:
         """The integration step in force, s (the solver's, or the method's default for the configuration)."""
         if self.solver.step_s:
             return self.solver.step_s
-        default = DEFAULT_STEP_S[self.method][self.circuit.configuration]
+        default = DEFAULT_STEP_S[self.method][self.configuration]
         if self.method in SUBSTEPPING_METHODS:
             # A whole number of steps per output sample, none longer than the default.
             period = 1.0 / self.solver.output_rate_hz
@@ -90,6 +97,17 @@ class CaseSpec(Section):
             raise ValueError(
                 f"solver: 1/output_rate_hz must be a whole number of steps of {self.step_s:g} s "
                 f"(now {ratio:.6g})")
+        if self.circuit is None:
+            simulating = [name for name, present in (
+                ("calibrate", self.calibrate is not None), ("optimize", self.optimize is not None),
+                ("identify (on the model; identify.measured needs none)",
+                 self.identify is not None and self.identify.measured is None),
+                ("closed_loop", self.closed_loop is not None)) if present]
+            if simulating:
+                raise ValueError(f"circuit: missing; the {', '.join(simulating)} section"
+                                 f"{'s simulate' if len(simulating) > 1 else ' simulates'} the circuit and "
+                                 f"need{'' if len(simulating) > 1 else 's'} it")
+            return self
         half = 0.5 * self.circuit.actuator.stroke_m
         if abs(self.initial.position_m) > half:
             raise ValueError(f"initial.position_m must lie within the stroke, |x| <= {half:g} m")
