@@ -387,11 +387,32 @@ def report(spec: Path = typer.Argument(..., help="Case spec (YAML) whose artefac
     typer.echo(f"wrote {path}")
 
 
+def _check_named_files(case):
+    """The data files a spec names must be there: a CSV command (read, as a run would),
+    rig records of calibrate and identify.measured. (An identify.h5 or qft.h5 it names may
+    be made by the pipeline first, so those are checked when a stage reads them.)"""
+    from hydrosize.sim import signals
+
+    spec = case.spec
+    if spec.signal.kind == "csv":
+        signals.duration_s(spec.signal, case.base_dir)
+    named = []
+    if spec.calibrate is not None:
+        named += [(f"calibrate.records[{i}].path", r.path) for i, r in enumerate(spec.calibrate.records)]
+    if spec.identify is not None and spec.identify.measured is not None:
+        named += [(f"identify.measured.files[{i}].path", f.path) for i, f in enumerate(spec.identify.measured.files)]
+    for field, value in named:
+        path = Path(value) if Path(value).is_absolute() else case.base_dir / value
+        if not path.is_file():
+            raise UserError(f"{case.path}: {field}: {path}: file not found")
+
+
 @app.command()
 def validate(spec: Path = typer.Argument(..., help="Case spec (YAML).")):
     """Check a spec and print it resolved, with every default filled in."""
     try:
         case = _load(spec)
+        _check_named_files(case)
     except UserError as error:
         _fail(error)
     import yaml

@@ -182,3 +182,14 @@ def test_a_spec_without_a_circuit_is_refused_only_by_what_simulates(tmp_path):
                              "the optimize, closed_loop sections simulate")):
         with pytest.raises(ValueError, match=rf"circuit: missing; {re.escape(named)}"):
             CaseSpec.model_validate(sections)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("circuit: {configuration: 1}\nsignal: {kind: csv, path: nothere.csv}\n", "nothere.csv not found"),
+    ("identify: {measured: {files: [{path: rig.csv}]}}\n", "identify.measured.files[0].path: "),
+])
+def test_validate_checks_the_data_files_a_spec_names(tmp_path, text, message):
+    spec = tmp_path / "case.yaml"
+    spec.write_text(text)
+    result = runner.invoke(app, ["validate", str(spec)])
+    assert result.exit_code == 2 and message in result.output and "Traceback" not in result.output
