@@ -158,6 +158,14 @@ def test_printed_thesis_tracking_spec_is_rejected_naming_the_frequency(tmp_path)
     (lambda q: q["family"].update(numerator=[[0.5, 0.1], 1]), "low > high"),
     (lambda q: q.update(controller={"mode": "auto", "real_zeros": 4, "real_poles": 1, "integrators": 0}), "improper"),
     (lambda q: q.update(family_from="missing.h5", family=None) or q.pop("family"), "artefact not found"),
+    # Issue 15: a zero denominator was a traceback, an improper plant was called stable, T_U = T_L wrote
+    # a degenerate design with exit 0.
+    (lambda q: q.update(family={"kind": "list", "plants": [{"num": [1.0], "den": [0.0, 0.0]}]}),
+     "den: the leading coefficient must not be zero"),
+    (lambda q: q.update(family={"kind": "list", "plants": [{"num": [1.0, 2.0, 3.0], "den": [1.0, 1.0]}]}),
+     "improper: numerator degree 2 above the denominator's 1"),
+    (lambda q: q["specs"]["tracking"].update(upper=q["specs"]["tracking"]["lower"]),
+     "T_U and T_L are 0 dB apart at"),
 ])
 def test_bad_qft_input_exits_2_with_one_message_and_no_file(tmp_path, change, message):
     data = yaml.safe_load((CONFIGS / "qft_table61_published.yaml").read_text())
@@ -184,3 +192,26 @@ def test_default_output_is_runs_spec_stem_qft_h5(tmp_path, monkeypatch):
     code, text = invoke("qft-design", spec)
     assert code == 0, text
     assert (tmp_path / "runs" / "mine" / "qft.h5").is_file()
+
+
+NOT_CONVERGING = """
+name: nc
+qft:
+  family: {kind: list, plants: [{num: [1.0], den: [1.0, 1.0, 0.0]}, {num: [10.0], den: [1.0, 10.0, 0.0]}]}
+  specs:
+    robust_stability: {max: 1.05}
+    sensitivity: {max: 0.05, frequency_max_rad_s: 50}
+  controller: {mode: auto, integrators: 0, real_zeros: 1, real_poles: 1, max_rounds: 1, generations: 10}
+  prefilter: {mode: given, gain: 1.0}
+"""
+
+
+def test_an_automatic_search_that_does_not_converge_says_so_and_exits_1(tmp_path):
+    # Issue 15: it exited 0 and said nothing (search_converged=false only inside the file).
+    spec = tmp_path / "nc.yaml"
+    spec.write_text(NOT_CONVERGING)
+    out = tmp_path / "qft.h5"
+    code, text = invoke("qft-design", spec, "--out", out, "--quiet")
+    assert code == 1 and "the automatic search did not converge in 1 rounds" in text
+    with h5py.File(out) as f:
+        assert not f["controller"].attrs["search_converged"]

@@ -129,6 +129,14 @@ class QftResult(StageResult):
                          f"sampling breaks: {broken}")
         return lines
 
+    def failures(self) -> list:
+        """The automatic search that did not converge (the command exits 1); none otherwise."""
+        if self.search is None or self.search.converged:
+            return []
+        return [f"qft-design: the automatic search did not converge in {self.search.rounds} rounds: its "
+                f"controller fails the dense check on the analysis family (the table above says where); "
+                f"relax the specs, allow more controller poles and zeros, or check the family"]
+
     def metrics(self) -> dict:
         """Key numbers: all_specs_met (1 or 0), hf_gain_db (dB), crossover_rad_s
         (rad/s) and phase_margin_deg (deg) of the nominal loop."""

@@ -62,6 +62,19 @@ class PlantTfSpec(Section):
     num: list[float] = Field(min_length=1, description="Numerator coefficients, highest power first.")
     den: list[float] = Field(min_length=1, description="Denominator coefficients, highest power first.")
 
+    @model_validator(mode="after")
+    def _a_plant(self):
+        if self.den[0] == 0:
+            raise ValueError("den: the leading coefficient must not be zero (drop leading zeros; "
+                             "an all-zero denominator is no plant)")
+        if not any(self.num):
+            raise ValueError("num: every coefficient is zero (a plant that passes nothing)")
+        num = np.trim_zeros(np.asarray(self.num, dtype=float), "f")
+        if num.size > len(self.den):
+            raise ValueError(f"improper: numerator degree {num.size - 1} above the denominator's "
+                             f"{len(self.den) - 1}; a physical plant has no more zeros than poles")
+        return self
+
 
 class ListFamilySpec(Section):
     """A family given as a list of transfer functions."""
@@ -125,6 +138,11 @@ class MagnitudeSpec(Section):
         return self
 
 
+# T_U and T_L closer than this anywhere in the band leave no room for the family's spread:
+# the bounds degenerate (T_U = T_L once wrote a design of nothing, exit 0).
+MIN_TRACKING_SPREAD_DB = 0.01
+
+
 class TrackingSpec(Section):
     """Tracking: |T_L(jw)| <= |F T(jw)| <= |T_U(jw)| over the band."""
 
@@ -145,6 +163,13 @@ class TrackingSpec(Section):
             raise ValueError(
                 f"infeasible: |T_U| = {upper_db[k]:.3g} dB is below |T_L| = {lower_db[k]:.3g} dB "
                 f"at {w[k]:.4g} rad/s (are lower and upper swapped? see docs/qft.md)")
+        spread = upper_db - lower_db
+        k = int(np.argmin(spread))
+        if spread[k] < MIN_TRACKING_SPREAD_DB:
+            raise ValueError(
+                f"T_U and T_L are {spread[k]:.3g} dB apart at {w[k]:.4g} rad/s: the family's spread in "
+                f"|T| must fit between them, so they must differ by at least {MIN_TRACKING_SPREAD_DB:g} dB "
+                f"across the band (Tables 6.1/6.2's bounds: 0.09 dB at 0.37 rad/s)")
         return self
 
 
