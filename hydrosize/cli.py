@@ -119,21 +119,50 @@ def _soft_stop(*stages: Stage):
     from hydrosize.stages import attribute
 
     hooks = [attribute(s.stop) for s in stages if s.stop is not None]
+    received = []
     if not hooks:
-        yield
+        yield received
         return
 
     def handler(signum, frame):
+        received.append(signum)
         for request_stop in hooks:
             request_stop()
         signal.signal(signal.SIGINT, signal.default_int_handler)
 
     previous = {number: signal.signal(number, handler) for number in (signal.SIGINT, signal.SIGTERM)}
     try:
-        yield
+        yield received
     finally:
         for number, old in previous.items():
             signal.signal(number, old)
+
+
+@contextmanager
+def _signals_held():
+    """Hold Ctrl-C and SIGTERM while files are written: the signals that come are
+    recorded (yielded) and acted on after, so an artefact is never cut off half-way
+    (a SIGTERM during optimize's final write once lost the finished search)."""
+    received = []
+
+    def hold(signum, frame):
+        received.append(signum)
+
+    previous = {number: signal.signal(number, hold) for number in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield received
+    finally:
+        for number, old in previous.items():
+            signal.signal(number, old)
+
+
+def _exit_if_signalled(received, path):
+    """After a complete write: a signal that came during the run's last part or the write
+    ends the command with 128 + its number, saying the artefact is whole."""
+    if received:
+        name = signal.Signals(received[0]).name
+        typer.echo(f"stopped by {name} after the run had finished; {path} was written completely", err=True)
+        raise typer.Exit(code=128 + received[0])
 
 
 def _write(result, path: Path) -> Path:
@@ -173,10 +202,13 @@ def run_stage_command(stage: Stage, spec: Path, out: Optional[Path] = None, plot
         if resume:
             from hydrosize.stages import attribute
             extra["resume"] = attribute(stage.resume)(path, case.spec)
-        with _soft_stop(stage):
+        with _soft_stop(stage) as received:
             result = stage.run_function()(case, workers=workers, progress=progress, inputs=inputs or None, **extra)
         progress.close()
-        _write(result, path)
+        with _signals_held() as held:
+            _write(result, path)
+        # A stop asked for once the search had finished (its final simulations) ends the command too.
+        signalled = [] if result.incomplete else received + held
     except UserError as error:
         progress.close()
         _fail(error)
@@ -185,6 +217,7 @@ def run_stage_command(stage: Stage, spec: Path, out: Optional[Path] = None, plot
         typer.echo("interrupted before any result; nothing written", err=True)
         raise typer.Exit(code=130)
     typer.echo(f"wrote {path}")
+    _exit_if_signalled(signalled, path)
     if result.incomplete:
         for line in result.failures():
             typer.echo(line, err=True)

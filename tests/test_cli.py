@@ -193,3 +193,22 @@ def test_validate_checks_the_data_files_a_spec_names(tmp_path, text, message):
     spec.write_text(text)
     result = runner.invoke(app, ["validate", str(spec)])
     assert result.exit_code == 2 and message in result.output and "Traceback" not in result.output
+
+
+def test_signals_during_a_write_are_held_and_end_the_command_after_it():
+    import os
+    import signal
+
+    import typer
+
+    from hydrosize.cli import _exit_if_signalled, _signals_held
+
+    before = signal.getsignal(signal.SIGTERM)
+    with _signals_held() as received:
+        os.kill(os.getpid(), signal.SIGTERM)  # without the hold this would end the test run
+        assert received == [signal.SIGTERM]
+    assert signal.getsignal(signal.SIGTERM) is before
+    with pytest.raises(typer.Exit) as stopped:
+        _exit_if_signalled(received, "runs/x/optimize.h5")
+    assert stopped.value.exit_code == 143
+    _exit_if_signalled([], "runs/x/optimize.h5")  # nothing came: nothing happens
