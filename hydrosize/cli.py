@@ -130,9 +130,16 @@ def _soft_stop(*stages: Stage):
             request_stop()
         signal.signal(signal.SIGINT, signal.default_int_handler)
 
+    with _handling(handler):
+        yield received
+
+
+@contextmanager
+def _handling(handler):
+    """``handler`` for Ctrl-C and SIGTERM inside the block; the previous handlers after it."""
     previous = {number: signal.signal(number, handler) for number in (signal.SIGINT, signal.SIGTERM)}
     try:
-        yield received
+        yield
     finally:
         for number, old in previous.items():
             signal.signal(number, old)
@@ -144,16 +151,8 @@ def _signals_held():
     recorded (yielded) and acted on after, so an artefact is never cut off half-way
     (a SIGTERM during optimize's final write once lost the finished search)."""
     received = []
-
-    def hold(signum, frame):
-        received.append(signum)
-
-    previous = {number: signal.signal(number, hold) for number in (signal.SIGINT, signal.SIGTERM)}
-    try:
+    with _handling(lambda signum, frame: received.append(signum)):
         yield received
-    finally:
-        for number, old in previous.items():
-            signal.signal(number, old)
 
 
 def _exit_if_signalled(received, path):
