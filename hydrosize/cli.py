@@ -391,8 +391,8 @@ def pipeline(
         chosen = [s.strip() for s in stages.split(",") if s.strip()] if stages else None
         _preflight(case, [s.name for s in chosen_stages(case, chosen)], case.output_dir(),
                    _output_option(case, None), folder=True)
-        with _soft_stop(*STAGES):
-            result = run_pipeline(case, chosen, force, plot=plot,
+        with _soft_stop(*STAGES) as received:
+            result = run_pipeline(case, chosen, force, plot=plot, stop_requested=lambda: bool(received),
                                   report=lambda o: typer.echo(f"{o.stage:12s} {o.action:8s} {o.artefact}  {o.detail}"))
     except UserError as error:
         _fail(error)

@@ -203,7 +203,8 @@ def _stale_detail(folder: Path, artefact: Path) -> str:
     return f"{artefact.name} changed since the pipeline wrote it; rerun"
 
 
-def run_pipeline(case: LoadedCase, stages=None, force: bool = False, report=None, plot: bool = False) -> PipelineResult:
+def run_pipeline(case: LoadedCase, stages=None, force: bool = False, report=None, plot: bool = False,
+                 stop_requested=None) -> PipelineResult:
     """Run the stages the case has sections for, skipping the up-to-date ones.
 
     Parameters
@@ -219,6 +220,10 @@ def run_pipeline(case: LoadedCase, stages=None, force: bool = False, report=None
         ``report(StageOutcome)`` as each stage finishes or is skipped.
     plot : bool
         Write each stage's figures beside its artefact (stages that run).
+    stop_requested : callable, optional
+        ``stop_requested() -> bool``, asked after each stage: True stops the
+        chain there (a Ctrl-C or SIGTERM that came while a stage that cannot
+        stop softly was running), as an interrupt.
 
     Returns
     -------
@@ -258,4 +263,6 @@ def run_pipeline(case: LoadedCase, stages=None, force: bool = False, report=None
         result.outcomes.append(outcome)
         if report is not None:
             report(outcome)
+        if stop_requested is not None and stop_requested():
+            raise KeyboardInterrupt
     return result

@@ -261,3 +261,17 @@ def test_stray_temporaries_of_a_killed_writer_are_removed_and_artefacts_honour_t
         os.umask(old)
     assert not stray.exists() and alive.exists()
     assert target.read_bytes() == b"artefact" and (target.stat().st_mode & 0o777) == 0o640
+
+
+def test_a_stop_asked_for_during_a_stage_ends_the_chain_after_it(tmp_path):
+    from hydrosize.pipeline import run_pipeline
+    from hydrosize.specs import load_case
+
+    spec = tmp_path / "tiny.yaml"
+    spec.write_text(CASE.format(out=tmp_path / "runs", evals=6, reference=0.03, amplitude=2.68, qft_gain=300))
+    done = []
+    with pytest.raises(KeyboardInterrupt):
+        run_pipeline(load_case(spec), report=done.append, stop_requested=lambda: len(done) >= 2)
+    # The two stages that ran are kept; nothing after them started.
+    assert [o.stage for o in done] == ["optimize", "identify"]
+    assert (tmp_path / "runs" / "identify.h5").is_file() and not (tmp_path / "runs" / "qft.h5").exists()
