@@ -261,3 +261,19 @@ def test_every_figure_draws_in_memory_and_after_reading_back(designed, tmp_path)
     for result in (designed, back):
         for name in result.figure_names():
             assert isinstance(result.plot(name), Figure), name
+
+
+def test_the_templates_figure_draws_each_template_whole_with_its_nominal_in_the_nichols_window(designed):
+    # Issue 15: a stored template a turn away was drawn 360 deg off, detached from the others.
+    import copy
+    shifted = copy.deepcopy(designed)
+    shifted.template.phase_deg[:] = shifted.template.phase_deg - 360.0  # the same templates, a turn away
+    figure = shifted.plot("templates")
+    ax = figure.axes[0]
+    points = [line for line in ax.lines if line.get_marker() == "."]
+    nominals = [line for line in ax.lines if line.get_marker() == "+"]
+    assert points and len(points) == len(nominals)
+    for cloud, nominal in zip(points, nominals):
+        phase = np.asarray(cloud.get_xdata())
+        assert -360 < float(np.asarray(nominal.get_xdata())[0]) <= 0
+        assert np.ptp(phase) < 360  # one template, in one piece

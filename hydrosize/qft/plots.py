@@ -20,6 +20,17 @@ def _wrap(phase_deg):
     return np.where(phase_deg > 0, phase_deg - 360, phase_deg)
 
 
+def into_nichols_window(phase_deg, reference_deg) -> np.ndarray:
+    """``phase_deg`` shifted by the whole turns that bring ``reference_deg`` into (-360, 0]:
+    a template moves as one, so it is never drawn detached from its own points.
+
+    >>> into_nichols_window(np.array([-375.0, -365.0, -350.0]), -365.0).tolist()
+    [-15.0, -5.0, 10.0]
+    """
+    turns = np.ceil(np.asarray(reference_deg, dtype=float) / 360.0)
+    return np.asarray(phase_deg, dtype=float) - 360.0 * turns
+
+
 def _draw_bounds(ax, bound, colours, label=True):
     phase = bound.phase_deg[0]
     for k, w in enumerate(bound.frequency_rad_s):
@@ -41,8 +52,10 @@ def templates_figure(result) -> Figure:
     ax = ax[0, 0]
     nominal = template.nominal_index
     for j, k in enumerate(shown):
-        ax.plot(template.phase_deg[k], template.magnitude_db[k], ".", ms=3, color=colours(j), label=f"{w[k]:.3g} rad/s")
-        ax.plot(template.phase_deg[k, nominal], template.magnitude_db[k, nominal], "k+", ms=8)
+        # The stored phases may sit a turn away (Table 6.1's at 0.37 rad/s was drawn 360 deg off, detached).
+        phase = into_nichols_window(template.phase_deg[k], template.phase_deg[k, nominal])
+        ax.plot(phase, template.magnitude_db[k], ".", ms=3, color=colours(j), label=f"{w[k]:.3g} rad/s")
+        ax.plot(phase[nominal], template.magnitude_db[k, nominal], "k+", ms=8)
     ax.set(xlabel="phase (deg)", ylabel="magnitude (dB)", title="Plant templates (+ nominal), cf. figure 6.14")
     ax.legend(fontsize=7, ncol=2)
     ax.grid(alpha=0.3)
