@@ -277,3 +277,21 @@ def test_the_templates_figure_draws_each_template_whole_with_its_nominal_in_the_
         phase = np.asarray(cloud.get_xdata())
         assert -360 < float(np.asarray(nominal.get_xdata())[0]) <= 0
         assert np.ptp(phase) < 360  # one template, in one piece
+
+
+def test_an_unstable_loop_meets_no_frequency_domain_spec():
+    # Issue 15: an unstable given loop showed robust stability (and tracking) as met.
+    from hydrosize.qft import design_qft
+    from hydrosize.specs import CaseSpec
+
+    # 1/(s+1)^3 under a gain of 10 (its gain margin is 8): the closed loop is unstable, while |T| stays
+    # below the loose robust-stability bound of 100 at every frequency.
+    spec = CaseSpec.model_validate({"qft": {
+        "family": {"kind": "list", "plants": [{"num": [1.0], "den": [1.0, 3.0, 3.0, 1.0]}]},
+        "specs": {"robust_stability": {"max": 100.0}},
+        "controller": {"mode": "given", "gain": 10.0}, "prefilter": {"mode": "given", "gain": 1.0}}})
+    analysis = design_qft(spec).analysis
+    assert not analysis.row("closed_loop_stability").met
+    rs = analysis.row("robust_stability")
+    assert rs.worst_margin > 0 and not rs.met and not analysis.all_specs_met
+    assert "is unstable: no frequency-domain spec holds" in analysis.table()

@@ -267,6 +267,10 @@ class Analysis:
             tag = ("yes" if r.met else "NO") + ("" if r.required else "*")
             lines.append(f"{r.spec:<24}{tag:<6}{r.worst_margin:>11.4g} {r.margin_units:<4} {where:>14}  {r.worst_plant}")
         lines.append("(* informational: not part of all_specs_met)")
+        stability = [r for r in self.rows if r.spec == "closed_loop_stability"]
+        if stability and not stability[0].met:
+            lines.append(f"(the closed loop with plant {stability[0].worst_plant} is unstable: no frequency-domain "
+                         f"spec holds, whatever its margin)")
         return "\n".join(lines)
 
 
@@ -379,9 +383,15 @@ def analyse(controller: Zpk, prefilter: Zpk, family: PlantFamily, requirements: 
                              "1/s", worst_plant=worst))
     else:
         poles = np.full(family.size, np.nan)
+    # |T|, |S|, the tracking spread say nothing about a loop that is unstable: with one
+    # unstable closed loop no frequency-domain spec is met (an unstable given loop once
+    # showed robust stability and tracking as met).
+    unstable = np.flatnonzero(~(poles < 0)) if family.is_rational else np.zeros(0, dtype=int)
     for m in margins:
         value, where, plant = m.worst
-        rows.append(TableRow(m.name, True, bool(value >= 0), value, "dB", where, worst_plant=plant))
+        met = bool(value >= 0) and unstable.size == 0
+        rows.append(TableRow(m.name, True, met, value, "dB", where,
+                             worst_plant=plant if unstable.size == 0 or value < 0 else int(unstable[0])))
     L = G[None, :] * P
     T = L / (1 + L)
     closed_db = _db(F[None, :] * T)
