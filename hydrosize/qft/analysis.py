@@ -413,9 +413,10 @@ def analyse(controller: Zpk, prefilter: Zpk, family: PlantFamily, requirements: 
         gm_n_db = float(20 * np.log10(gm_n)) if np.isfinite(gm_n) and gm_n > 0 else np.inf
     else:
         gm_n_db, pm_n = float(gm[nominal]), float(pm[nominal])
+    crossed = crossover[np.isfinite(crossover)]  # a loop below 0 dB everywhere has no crossover
     metrics = LoopMetrics(
         crossover_rad_s=float(crossover[nominal]),
-        crossover_range_rad_s=(float(np.nanmin(crossover)), float(np.nanmax(crossover))),
+        crossover_range_rad_s=(float(crossed.min()), float(crossed.max())) if crossed.size else (np.nan, np.nan),
         gain_margin_db=gm_n_db, phase_margin_deg=float(pm_n),
         worst_gain_margin_db=float(np.min(gm)), worst_phase_margin_deg=float(np.min(pm)),
         robust_stability_peak_db=float(_db(T).max()), hf_gain_db=controller.hf_gain_db,
