@@ -295,3 +295,23 @@ def test_an_unstable_loop_meets_no_frequency_domain_spec():
     rs = analysis.row("robust_stability")
     assert rs.worst_margin > 0 and not rs.met and not analysis.all_specs_met
     assert "is unstable: no frequency-domain spec holds" in analysis.table()
+
+
+def test_the_headline_is_the_verdict_on_the_controller_that_runs():
+    # Issue 15: "all specs met" was the continuous design's while the sampled one asked for broke a spec.
+    from hydrosize.qft import design_qft
+    from hydrosize.specs import CaseSpec
+
+    qft = {"family": {"kind": "list", "plants": [{"num": [2.0], "den": [1.0, 1.0]}, {"num": [4.0], "den": [1.0, 2.0]}]},
+           "specs": {"robust_stability": {"max": 1.3}},
+           "controller": {"mode": "given", "gain": 5.0}, "prefilter": {"mode": "given", "gain": 1.0}}
+    continuous = design_qft(CaseSpec.model_validate({"qft": qft}))
+    assert continuous.all_specs_met and continuous.summary()[0].startswith("all specs met: True; ")
+    # Sampled far too slowly for a 10-20 rad/s loop: the sampled loop breaks what the continuous one meets.
+    sampled = design_qft(CaseSpec.model_validate({"qft": {**qft, "discretise": {"sample_time_s": 0.2,
+                                                                               "method": "tustin"}}}))
+    assert sampled.analysis.all_specs_met and not sampled.sampled.all_specs_met
+    assert not sampled.all_specs_met and sampled.metrics()["all_specs_met"] == 0.0
+    assert sampled.summary()[0].startswith("all specs met: False (the controller that runs, sampled every 0.2 s: "
+                                           "sampling breaks ")
+    assert "; continuous: True)" in sampled.summary()[0]

@@ -113,7 +113,7 @@ class QftResult(StageResult):
         """Console lines: the verdict (the headline), C(s), F(s), the pass/fail
         table, the bound margins, the loop's numbers and the sampled verdict."""
         a, m = self.analysis, self.analysis.metrics
-        lines = [f"all specs met: {a.all_specs_met}; high-frequency gain {m.hf_gain_db:.1f} dB, "
+        lines = [f"{self.verdict()}; high-frequency gain {m.hf_gain_db:.1f} dB, "
                  f"crossover {m.crossover_rad_s:.3g} rad/s ({self.wall_time_s:.3g} s)",
                  f"C(s) = {self.controller.describe()}",
                  f"F(s) = {self.prefilter.describe()}"]
@@ -129,6 +129,20 @@ class QftResult(StageResult):
                          f"sampling breaks: {broken}")
         return lines
 
+    @property
+    def all_specs_met(self) -> bool:
+        """Every spec met by the controller that runs: the sampled one when a
+        discretisation was asked for, else the continuous one."""
+        return self.sampled.all_specs_met if self.sampled is not None else self.analysis.all_specs_met
+
+    def verdict(self) -> str:
+        """The headline: ``all specs met: ...`` for the controller that runs, naming it when it is sampled."""
+        if self.sampled is None:
+            return f"all specs met: {self.analysis.all_specs_met}"
+        broken = f": sampling breaks {', '.join(self.sampled.broken)}" if self.sampled.broken else ""
+        return (f"all specs met: {self.sampled.all_specs_met} (the controller that runs, sampled every "
+                f"{self.controller_discrete.sample_time_s:g} s{broken}; continuous: {self.analysis.all_specs_met})")
+
     def failures(self) -> list:
         """The automatic search that did not converge (the command exits 1); none otherwise."""
         if self.search is None or self.search.converged:
@@ -138,16 +152,18 @@ class QftResult(StageResult):
                 f"relax the specs, allow more controller poles and zeros, or check the family"]
 
     def metrics(self) -> dict:
-        """Key numbers: all_specs_met (1 or 0), hf_gain_db (dB), crossover_rad_s
-        (rad/s) and phase_margin_deg (deg) of the nominal loop."""
+        """Key numbers: all_specs_met (1 or 0: the controller that runs, see
+        :attr:`all_specs_met`), continuous_specs_met, hf_gain_db (dB),
+        crossover_rad_s (rad/s) and phase_margin_deg (deg) of the nominal loop."""
         m = self.analysis.metrics
-        return {"all_specs_met": float(self.analysis.all_specs_met), "hf_gain_db": m.hf_gain_db,
-                "crossover_rad_s": m.crossover_rad_s, "phase_margin_deg": m.phase_margin_deg}
+        return {"all_specs_met": float(self.all_specs_met), "continuous_specs_met": float(self.analysis.all_specs_met),
+                "hf_gain_db": m.hf_gain_db, "crossover_rad_s": m.crossover_rad_s,
+                "phase_margin_deg": m.phase_margin_deg}
 
     def report_lines(self) -> list:
         """The case report's Markdown lines for this stage."""
         a, m = self.analysis, self.analysis.metrics
-        return [f"- all specs met: **{a.all_specs_met}**; high-frequency gain {m.hf_gain_db:.1f} dB; "
+        return [f"- **{self.verdict()}**; high-frequency gain {m.hf_gain_db:.1f} dB; "
                 f"crossover {m.crossover_rad_s:.3g} rad/s; phase margin {m.phase_margin_deg:.1f}°; "
                 f"robust-stability peak {m.robust_stability_peak_db:.2f} dB over {a.plants} plants"]
 
