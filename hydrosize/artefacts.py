@@ -14,6 +14,7 @@ from __future__ import annotations
 import hashlib
 from abc import ABC, abstractmethod
 import os
+import socket
 import tempfile
 from contextlib import contextmanager
 from datetime import datetime, timezone
@@ -35,7 +36,9 @@ PROVENANCE_ONLY = ("created_utc", "hydrosize_version")
 
 
 def _temp_prefix(path: Path, pid: int) -> str:
-    return f".{path.name}.{pid}."
+    # The host as well as the process: a folder shared between machines (NFS, containers on one
+    # volume) sees other hosts' process ids, which say nothing here.
+    return f".{path.name}.{pid}@{socket.gethostname()}."
 
 
 def _process_alive(pid: int) -> bool:
@@ -52,17 +55,20 @@ def remove_stray_temporaries(path) -> list:
     """Remove the temporary files that writers of ``path`` killed outright
     (``kill -9``, a power cut) left beside it; return what was removed.
 
-    A temporary's name carries its writer's process id
-    (``.NAME.<pid>.XXXX.tmp``): only those whose writer is gone are removed, so
-    a concurrent writer's file is left alone.
+    A temporary's name carries its writer's process id and host
+    (``.NAME.<pid>@<host>.XXXX.tmp``): only this host's whose writer is gone are
+    removed, so a concurrent writer's file (here or on another host) is left alone.
     """
+    import glob
+
     path = Path(path)
     removed = []
     if not path.parent.is_dir():
         return removed
-    for stray in path.parent.glob(f".{path.name}.*.tmp"):
-        pid = stray.name[len(path.name) + 2:].split(".", 1)[0]
-        if pid.isdigit() and not _process_alive(int(pid)):
+    host = socket.gethostname()
+    for stray in path.parent.glob(f".{glob.escape(path.name)}.*.tmp"):
+        writer, _, rest = stray.name[len(path.name) + 2:].partition("@")
+        if writer.isdigit() and rest.startswith(f"{host}.") and not _process_alive(int(writer)):
             stray.unlink(missing_ok=True)
             removed.append(stray)
     return removed

@@ -74,11 +74,14 @@ def _worker_init():
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     # A parent killed outright (kill -9) cannot shut its pool down: have the
     # kernel end the workers with it, so none lives on holding the caller's pipes.
+    parent = os.getppid()
     try:
         import ctypes
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
     except (OSError, AttributeError):  # not Linux: the pool's own shutdown is all there is
         pass
+    if os.getppid() != parent:  # the parent died before the request was in place
+        os._exit(1)
 
 
 def ensure_picklable(function, what: str = "the function"):

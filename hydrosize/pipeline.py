@@ -166,7 +166,8 @@ def ledger(folder: Path) -> dict:
         data = json.loads((Path(folder) / LEDGER).read_text())
     except (OSError, ValueError):
         return {}
-    return data.get("artefacts", {}) if isinstance(data, dict) else {}
+    entries = data.get("artefacts") if isinstance(data, dict) else None
+    return dict(entries) if isinstance(entries, dict) else {}
 
 
 def enter_in_ledger(folder: Path, artefact: Path):

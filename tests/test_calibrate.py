@@ -329,3 +329,18 @@ def test_a_window_must_run_forwards():
         CaseSpec.model_validate({"circuit": {"configuration": 1}, "calibrate": {
             "parameters": {"pump.time_constant_s": [0.01, 1.0]},
             "records": [{"path": "r.csv", "load_kg": 0, "exclude_s": [[5, 4]], "channels": {"v": {"noise": 1e-3}}}]}})
+
+
+def test_a_held_command_is_no_rest_and_a_low_bandwidth_is_cheap():
+    import time
+
+    from hydrosize.calibrate.model import band_limit
+    from hydrosize.calibrate.records import rest_position
+    t = np.arange(400) / 200.0
+    # A step already applied at the first sample: the piston moves, so the start is the first sample.
+    assert rest_position(t, np.full(t.size, 2.0), 0.05 * t + 0.01) == pytest.approx(0.01)
+    started = time.perf_counter()
+    band = band_limit(_record(np.arange(20_000) / 1000.0), 0.05)  # 20 s at 1 kHz, a 0.05 Hz band
+    assert time.perf_counter() - started < 5.0 and band.keep.size >= 1
+    with pytest.raises(UserError, match="too short for calibrate.bandwidth_hz"):
+        band_limit(_record(np.arange(80) / 1000.0), 5.0)

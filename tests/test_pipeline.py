@@ -242,6 +242,7 @@ def test_the_pipeline_checks_the_files_it_uses(tmp_path):
 
 def test_stray_temporaries_of_a_killed_writer_are_removed_and_artefacts_honour_the_umask(tmp_path):
     import os
+    import socket
     import subprocess
 
     from hydrosize.artefacts import atomic_path
@@ -249,17 +250,20 @@ def test_stray_temporaries_of_a_killed_writer_are_removed_and_artefacts_honour_t
     target = tmp_path / "optimize.h5"
     dead = subprocess.Popen(["true"])  # a writer that is gone
     dead.wait()
-    stray = tmp_path / f".optimize.h5.{dead.pid}.abcd.tmp"
+    host = socket.gethostname()
+    stray = tmp_path / f".optimize.h5.{dead.pid}@{host}.abcd.tmp"
     stray.write_bytes(b"half a file")
-    alive = tmp_path / f".optimize.h5.{os.getpid()}.efgh.tmp"  # a concurrent writer's: left alone
+    alive = tmp_path / f".optimize.h5.{os.getpid()}@{host}.efgh.tmp"  # a concurrent writer's: left alone
     alive.write_bytes(b"being written")
+    elsewhere = tmp_path / f".optimize.h5.{dead.pid}@not-{host}.ijkl.tmp"  # another host's: its pids mean nothing
+    elsewhere.write_bytes(b"being written there")
     old = os.umask(0o027)
     try:
         with atomic_path(target) as tmp:
             tmp.write_bytes(b"artefact")
     finally:
         os.umask(old)
-    assert not stray.exists() and alive.exists()
+    assert not stray.exists() and alive.exists() and elsewhere.exists()
     assert target.read_bytes() == b"artefact" and (target.stat().st_mode & 0o777) == 0o640
 
 

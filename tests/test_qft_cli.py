@@ -61,7 +61,11 @@ def test_shipped_configs_write_a_self_describing_artefact(runs, name):
             assert key in f["controller"] and key in f["prefilter"], key
         for ds in all_datasets(f):
             assert "units" in ds.attrs, ds.name
-        assert f["analysis"].attrs["all_specs_met"] == f.attrs["all_specs_met"]
+        assert f["analysis"].attrs["all_specs_met"] == f.attrs["continuous_specs_met"]
+        # The root verdict is the controller that runs: the sampled one where the config samples.
+        runs = f["analysis/sampled"].attrs["all_specs_met"] if "sampled" in f["analysis"] else f.attrs[
+            "continuous_specs_met"]
+        assert f.attrs["all_specs_met"] == runs
         k, j = f["bounds/composite/low_db"].shape[:2]
         assert k == f["design_frequency_rad_s"].shape[0] and j == f["bounds/phase_deg"].shape[0]
         # The stored discrete controller's sections give the response of its num/den.

@@ -109,12 +109,15 @@ def band_limit(record, bandwidth_hz) -> BandLimit:
     if bandwidth_hz >= nyquist:
         raise UserError(f"{record.source}: calibrate.bandwidth_hz {bandwidth_hz:g} Hz is at or above the record's "
                         f"Nyquist frequency {nyquist:g} Hz; give a lower bandwidth or null")
+    from scipy.signal import fftconvolve
+
     sos = butter(FILTER_ORDER, bandwidth_hz / nyquist, output="sos")
-    span = int(np.ceil(20 * nyquist / bandwidth_hz))  # the impulse response has died out by then
+    # The impulse response has died out after this many samples; no lag beyond the record is used.
+    span = min(int(np.ceil(20 * nyquist / bandwidth_hz)), n)
     impulse = np.zeros(2 * span + 1)
     impulse[span] = 1.0
     h = sosfiltfilt(sos, impulse)
-    autocorrelation = np.correlate(h, h, "full")[h.size - 1:]
+    autocorrelation = fftconvolve(h, h[::-1])[h.size - 1:]  # O(n log n): a low bandwidth makes h long
     autocorrelation /= autocorrelation[0]
     k = max(1, int(np.argmax(np.abs(autocorrelation) < DECORRELATED)))
     keep, segment = _outside(record, np.arange(0, n, k), 2.0 / bandwidth_hz)
@@ -135,6 +138,9 @@ def _outside(record, indices, widen_s: float) -> tuple:
     for start, end in record.exclude_s:
         inside |= (t >= start - widen_s) & (t <= end + widen_s)
     if (~inside).sum() < 2:
+        if not record.exclude_s:
+            raise UserError(f"{record.source}: too short for calibrate.bandwidth_hz: fewer than two samples "
+                            f"remain one noise correlation time apart; give a higher bandwidth_hz, or null")
         raise UserError(f"{record.source}: calibrate exclude_s leaves fewer than two samples of the record "
                         f"to compare")
     segment = np.array([sum(1 for start, _ in record.exclude_s if start - widen_s <= time) for time in t[~inside]],

@@ -123,7 +123,9 @@ def rest_position(t_s, u_v, x_m) -> float:
     2.0
     """
     moved = np.flatnonzero(u_v != u_v[0])
-    end = moved[0] if moved.size else u_v.size
+    if not moved.size:  # a command held from the start need not be a rest (a step already applied)
+        return float(x_m[0])
+    end = moved[0]
     end = max(1, min(end, int(np.searchsorted(t_s, t_s[0] + REST_S))))
     return float(np.mean(x_m[:end]))
 

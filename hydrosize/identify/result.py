@@ -92,6 +92,9 @@ class IdentificationResult(StageResult):
         """An empty family (no case gave a usable fit): nothing for ``qft-design``."""
         if self.family.case_names:
             return []
+        if any(c.fit is not None and c.fit.n_points for c in self.cases):
+            return [f"identify: every one of the {len(self.cases)} cases was kept out of the family by its flags "
+                    "(see them above); the family is empty"]
         return [f"identify: none of the {len(self.cases)} cases gave a usable fit; the family is empty "
                 "(see the flags above)"]
 

@@ -17,14 +17,15 @@ from hydrosize.optimize.evaluator import Evaluator
 
 
 def cma_seed(seed: int) -> int:
-    """``cma``'s seed for ``seed``: distinct for distinct seeds in -2^31..2^31 - 2, never 0
-    (which ``cma`` takes as "draw one").
+    """``cma``'s seed for ``seed``: distinct for distinct seeds in -(2^31 - 128)..2^31 - 1,
+    never 0 (which ``cma`` takes as "draw one"), and with room below 2^32 for the one
+    ``cma`` adds at each restart.
 
     >>> cma_seed(0), cma_seed(3), cma_seed(-3)
-    (1, 4, 4294967293)
+    (1, 4, 2147483714)
     """
     seed = int(seed)
-    return seed % 2**31 + 1 if seed >= 0 else 2**32 - 1 - (-seed - 1) % 2**31
+    return seed % 2**31 + 1 if seed >= 0 else 2**31 + 64 + (-seed - 1) % (2**31 - 128)
 
 
 def cmaes(evaluator: Evaluator, *, seed=None, sigma0=0.25, restarts=9, bipop=True, max_iter=None):

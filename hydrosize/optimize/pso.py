@@ -138,7 +138,10 @@ def pso(evaluator: Evaluator, *, seed=None, swarm_size=40, max_iter=1000, inform
         simplex[1:] += np.diag(np.where(start > centre_box, -steps, steps))
         simplex = np.clip(simplex, lower, upper)
         evaluator.begin_run(start, "polish")
-        xp, fp, it = nelder_mead_bounded(evaluator, simplex, xatol=polish_xatol, fatol=polish_fatol)
+        # Under a budget the polish may use all that is left (its default cap is 200 n).
+        left = evaluator.max_evals - evaluator.nfev if evaluator.max_evals else None
+        xp, fp, it = nelder_mead_bounded(evaluator, simplex, xatol=polish_xatol, fatol=polish_fatol,
+                                         max_local_evals=left)
         evaluator.end_run(xp, fp, it)
         message += "; polished by bounded Nelder-Mead"
     return message

@@ -390,8 +390,7 @@ def analyse(controller: Zpk, prefilter: Zpk, family: PlantFamily, requirements: 
     for m in margins:
         value, where, plant = m.worst
         met = bool(value >= 0) and unstable.size == 0
-        rows.append(TableRow(m.name, True, met, value, "dB", where,
-                             worst_plant=plant if unstable.size == 0 or value < 0 else int(unstable[0])))
+        rows.append(TableRow(m.name, True, met, value, "dB", where, worst_plant=plant))
     L = G[None, :] * P
     T = L / (1 + L)
     closed_db = _db(F[None, :] * T)

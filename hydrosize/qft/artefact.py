@@ -1,7 +1,8 @@
 """The ``qft.h5`` layout (``kind="qft_design"``), written from a
 :class:`~hydrosize.qft.result.QftResult` and read back into one.
 
-Root attributes ``all_specs_met``, ``wall_time_s``; groups ``specs/`` (each
+Root attributes ``all_specs_met`` (the controller that runs: the sampled one when a
+discretisation was asked for), ``continuous_specs_met``, ``wall_time_s``; groups ``specs/`` (each
 spec's bound on the analysis grid), ``templates/``, ``bounds/``,
 ``controller/`` and ``prefilter/`` (each with ``discrete/`` when sampled),
 ``analysis/`` (the table, margins, envelopes, ``sampled/``, and ``family/``,
@@ -104,7 +105,8 @@ def fill_qft(f, result: QftResult):
     """The whole ``qft.h5`` layout of ``result`` into an open file."""
     a = result.analysis
     w = a.frequency_rad_s
-    f.attrs["all_specs_met"] = a.all_specs_met
+    f.attrs["all_specs_met"] = result.all_specs_met  # the controller that runs (sampled if asked)
+    f.attrs["continuous_specs_met"] = a.all_specs_met
     f.attrs["wall_time_s"] = result.wall_time_s
     specs = f.create_group("specs")
     _put(specs, "frequency_rad_s", w, "rad/s")

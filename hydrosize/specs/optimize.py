@@ -72,7 +72,7 @@ class OptimizeSpec(Section):
         "mnm", description="mnm: globalised bounded Nelder-Mead with deterministic restarts (the thesis's); "
                            "pso: particle swarm; cmaes: BIPOP-CMA-ES (fastest on the 10-parameter problem, "
                            "docs/benchmarks.md).")
-    seed: int = Field(0, ge=0, description="Seed of PSO's and CMA-ES's generators (MNM is deterministic).")
+    seed: int = Field(0, ge=0, description="Seed of MNM's covering restarts and of PSO's and CMA-ES's generators (MNM's thesis rule uses none).")
     max_evals: Optional[int] = Field(None, ge=1, le=10_000_000, description="Evaluation budget (simulations per load count once).")
     target_rms_jerk_m_s3: Optional[float] = Field(None, ge=0, description="Stop once the objective reaches this, m/s^3.")
     workers: WorkerCount = Field(-1, description="Worker processes; -1: every core. The result does not depend on it.")
