@@ -56,7 +56,7 @@ def remove_stray_temporaries(path) -> list:
     (``kill -9``, a power cut) left beside it; return what was removed.
 
     A temporary's name carries its writer's process id and host
-    (``.NAME.<pid>@<host>.XXXX.tmp``): only this host's whose writer is gone are
+    (``.NAME.<pid>@<host>.<random>.tmp``): only this host's whose writer is gone are
     removed, so a concurrent writer's file (here or on another host) is left alone.
     """
     import glob
