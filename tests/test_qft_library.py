@@ -315,3 +315,20 @@ def test_the_headline_is_the_verdict_on_the_controller_that_runs():
     assert sampled.summary()[0].startswith("all specs met: False (the controller that runs, sampled every 0.2 s: "
                                            "sampling breaks ")
     assert "; continuous: True)" in sampled.summary()[0]
+
+
+def test_an_unstable_sampled_loop_meets_no_frequency_domain_spec_either():
+    from hydrosize.qft import design_qft
+    from hydrosize.specs import CaseSpec
+
+    # 2/(s+1) under a gain of 5, sampled every 0.5 s: the ZOH loop's pole is at z = -3.3.
+    spec = CaseSpec.model_validate({"qft": {
+        "family": {"kind": "list", "plants": [{"num": [2.0], "den": [1.0, 1.0]}]},
+        "specs": {"robust_stability": {"max": 100.0}},
+        "controller": {"mode": "given", "gain": 5.0}, "prefilter": {"mode": "given", "gain": 1.0},
+        "discretise": {"sample_time_s": 0.5, "method": "tustin"}}})
+    result = design_qft(spec)
+    assert result.analysis.all_specs_met
+    rows = {r.spec: r for r in result.sampled.rows}
+    assert not rows["closed_loop_stability"].met and not rows["robust_stability"].met
+    assert set(result.sampled.broken) == {"closed_loop_stability", "robust_stability"}

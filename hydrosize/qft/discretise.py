@@ -94,11 +94,13 @@ def analyse_sampled(controller: DiscreteFilter, prefilter: DiscreteFilter, famil
         radius[i] = np.abs(np.roots(np.trim_zeros(char, "f"))).max()
     worst = int(np.argmax(radius))
     # Expressed like the continuous row: -ln|z|/T_s is the decay rate, 1/s.
-    rows = [TableRow("closed_loop_stability", True, bool(np.all(radius < 1)),
-                     float(-np.log(radius[worst]) / ts), "1/s", worst_plant=worst)]
+    stable = bool(np.all(radius < 1))
+    rows = [TableRow("closed_loop_stability", True, stable, float(-np.log(radius[worst]) / ts), "1/s",
+                     worst_plant=worst)]
     for m in margins:
         value, where, plant = m.worst
-        rows.append(TableRow(m.name, True, bool(value >= 0), value, "dB", where, worst_plant=plant))
+        # As in the continuous analysis: no frequency-domain spec holds on an unstable loop.
+        rows.append(TableRow(m.name, True, bool(value >= 0) and stable, value, "dB", where, worst_plant=plant))
     met_before = {r.spec for r in continuous_rows if r.met}
     broken = [r.spec for r in rows if not r.met and r.spec in met_before]
     return SampledAnalysis(rows, margins, w, radius, broken)
