@@ -7,7 +7,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 DEMO_SPEC ?= configs/demo.yaml
 
-.PHONY: install demo test bench bench-optimize pipeline clean
+.PHONY: install demo test bench bench-optimize pipeline thesis-rig clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -35,6 +35,10 @@ bench: $(STAMP)
 
 bench-optimize: $(STAMP)
 	$(BIN)/python benchmarks/bench_optimize.py
+
+# The stated search that calibrated the default parameter set, then the thesis's findings on it (~5 min).
+thesis-rig: $(STAMP)
+	$(BIN)/python -m hydrosize.thesis_rig configs/thesis_rig/search.yaml
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache

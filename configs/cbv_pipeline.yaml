@@ -2,8 +2,8 @@
 # (make pipeline CASE=configs/cbv_pipeline.yaml, about a minute):
 # - optimize: the CBV pilot ratios by MNM, 60 evaluations;
 # - identify: the thesis grid (0/122/245/368 kg x 1.18/2.68/4.18 V and the
-#   asymmetric chirp) on the optimised circuit, fitted with a first-order model
-#   (our plant is first order in the band: the pump lag, docs/identify.md);
+#   asymmetric chirp) on the optimised circuit, fitted with the thesis's TF1/TF2
+#   (b1 s + b0)/(s^2 + a1 s + a0) over 0.37-7.5 rad/s;
 # - qft-design: an automatic design for that family, with the thesis's robust
 #   stability and tracking specs and a sensitivity bound that gives the loop
 #   its bandwidth;
@@ -23,19 +23,23 @@ optimize:
     cbv_b.pilot_ratio: [0.5, 10]
   max_evals: 60
 identify:
-  numerator_order: 0
-  denominator_order: 1
-  band_rad_s: [0.37, 18]
+  numerator_order: 1
+  denominator_order: 2
+  band_rad_s: [0.37, 7.5]
 qft:
   # The pipeline replaces this with its own runs/cbv_pipeline/identify.h5.
   family_from: ../runs/cbv_pipeline/identify.h5
   specs:
     robust_stability: {max: 1.6}
     sensitivity: {max: 0.3, frequency_max_rad_s: 3}
+    # The calibrated plants have a slow pole-zero pair below the band (leakage against the
+    # arm's load): without this the step creeps the last 2-3 % for seconds.
+    output_disturbance: {max: 0.05, frequency_max_rad_s: 0.2}
     tracking:
       upper: {num: [1], den: [0.0333333333333, 0.365, 1]}
       lower: {gain: 1, poles_rad_s: [15, 3, 4, 5, 60, 20000]}
       band_rad_s: [0.37, 7.5]
+  design_frequencies_rad_s: [0.05, 0.1, 0.2, 0.37, 0.75, 1.5, 3, 5, 7.5]
   controller: {mode: auto, integrators: 1, real_zeros: 2, real_poles: 2}
   prefilter: {mode: auto, real_zeros: 1, real_poles: 2}
   discretise: {sample_time_s: 0.001, method: tustin}

@@ -31,6 +31,9 @@ HIDDEN = {"pump": {"time_constant_s": 0.12, "leakage_m3_s_per_pa": 3e-12},
           "friction": {"viscous_n_s_per_m": 3000.0}, "fluid": {"bulk_modulus_pa": 0.9e9}}
 HIDDEN_VALUES = {"pump.time_constant_s": 0.12, "lines.volume_a_m3": 2.5e-4, "pump.leakage_m3_s_per_pa": 3e-12,
                  "friction.viscous_n_s_per_m": 3000.0, "fluid.bulk_modulus_pa": 0.9e9}
+# The synthetic rigs and their fits stand on the first guesses (the hidden values are measured
+# against them, and benchmarks/bench_calibrate.py's coverage was measured there).
+RIG_PARAMETER_SET = "first_guess_2025"
 NOISE = {"x": 5e-5, "v": 2e-3, "p_A": 2e4, "p_B": 2e4}
 CHIRP = {"kind": "chirp", "amplitude_v": 3.0, "duration_s": 16, "omega_min_rad_s": 1.0, "omega_max_rad_s": 40.0,
          "noise_fraction": 0.0}
@@ -46,7 +49,8 @@ def _write_records(folder, circuit, noise, seed=1, records=RECORDS, configuratio
     rng = np.random.default_rng(seed)
     paths = []
     for index, (mass, signal) in enumerate(records):
-        spec = CaseSpec.model_validate({"circuit": {"configuration": configuration, **circuit},
+        spec = CaseSpec.model_validate({"parameter_set": RIG_PARAMETER_SET,
+                                        "circuit": {"configuration": configuration, **circuit},
                                         "load": {"attached_mass_kg": mass},
                                         "signal": signal, "solver": {"output_rate_hz": 200}})
         run = simulate(spec)
@@ -60,7 +64,8 @@ def _case(paths, parameters, channels=NOISE, configuration=1, **fit):
     records = [{"path": p, "load_kg": m, "initial_position_m": 0.0, "exclude_s": windows.get(index, []),
                 "channels": {c: {"noise": n} for c, n in channels.items()}}
                for index, (p, (m, _)) in enumerate(zip(paths, RECORDS))]
-    return CaseSpec.model_validate({"name": "rig", "circuit": {"configuration": configuration}, "calibrate": {
+    return CaseSpec.model_validate({"name": "rig", "parameter_set": RIG_PARAMETER_SET,
+                                    "circuit": {"configuration": configuration}, "calibrate": {
         "parameters": parameters, "records": records, "workers": 1, **fit}})
 
 
@@ -188,7 +193,7 @@ def test_a_bad_record_is_one_clear_message_and_the_command_writes_nothing(tmp_pa
     ({"pump.time_constant_s": [1.0, 0.01]}, "pump.time_constant_s: lower bound 1 must be below upper bound 0.01"),
     ({"pump.time_constant_s": [0.01, 1.0], "lines.volume_b_m3": "same_as lines.volume_c_m3"},
      "lines.volume_b_m3: tied to 'lines.volume_c_m3', which is not a parameter fitted"),
-    ({"pump.time_constant_s": [0.05, 1.0]}, "the circuit's value 0.03 .* outside the bounds"),
+    ({"pump.time_constant_s": [0.4, 1.0]}, "the circuit's value 0.3 .* outside the bounds"),
     ({"pump.time_constant_s": [0.01, 20.0]}, "leave the physical range"),
     ({"pump.time_constant_s": {"bounds": [-1, 1], "scale": "log"}}, "leave the physical range|log scale"),
 ], ids=["unknown-path", "reversed-bounds", "tie-to-unknown", "start-outside", "outside-physical", "log-negative"])

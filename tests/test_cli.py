@@ -114,7 +114,8 @@ BAD_INPUTS = {
                          ["load", "attached_mass_kg", "true/false is not a number"]),
     "a key twice": ("circuit: {configuration: 1}\nload:\n  attached_mass_kg: 10\n  attached_mass_kg: 20\n",
                     ["not valid YAML at line 4", "'attached_mass_kg' is given twice (lines 3 and 4)"]),
-    "diverged run": ("circuit: {configuration: 2}\nsolver: {method: rk4, step_s: 1.0e-3}\n",
+    "diverged run": ("circuit: {configuration: 2, lines: {volume_a_m3: 1.3e-4, volume_b_m3: 1.3e-4}}\n"
+                     "solver: {method: rk4, step_s: 1.0e-3}\n",
                      ["diverged at t =", "state", "step_s"]),
 }
 

@@ -109,6 +109,7 @@ def test_a_failed_run_reports_when_and_in_which_state(method, reason):
 def test_a_command_jump_between_steps_is_seen_by_the_next_step(method):
     # The closed loop holds its command over a sample (ZOH); the derivative a
     # substepping method carries from the last step must not lag the jump.
+    from hydrosize.circuits import layout as L
     from hydrosize.sim.integrate import METHODS as CODES, step_once, workspace
     spec = make_spec(1, 245.0)
     params = parameter_vector(spec.circuit, spec.load)
@@ -122,7 +123,9 @@ def test_a_command_jump_between_steps_is_seen_by_the_next_step(method):
     fresh = before_jump.copy()
     assert step_once(fresh, 1e-3, 2.0, 2.0, 2.0, params, code, workspace(fresh, 2.0, params, code, 1e-6))
     np.testing.assert_allclose(carried, fresh, rtol=1e-6, atol=1e-9)
-    assert carried[4] > before_jump[4] + 1e-6  # the pump flow rose within the step
+    # The pump flow rose within the step, by about k_pmp u dt / tau_p.
+    rise = params[L.PUMP_GAIN] * 2.0 * 1e-3 * params[L.INV_PUMP_TAU]
+    assert carried[4] > before_jump[4] + 0.5 * rise
 
 
 @pytest.mark.parametrize("name", ["pocv_high_load", "cbv_high_load"])

@@ -13,7 +13,7 @@ from hydrosize.cli import app
 from hydrosize.errors import UserError
 from hydrosize.opmap import OperatingMaps, map_operating_points, operating_map, point_spec
 from hydrosize.simulation import simulate
-from hydrosize.specs import load_case
+from hydrosize.specs import CaseSpec, load_case
 
 runner = CliRunner()
 
@@ -24,20 +24,37 @@ def cbv_map():
                          settle_s=1.0, hold_s=1.5)
 
 
+def _first_guess_cbv_spec():
+    """The CBV circuit on the first guesses (parameter set first_guess_2025), which chatters."""
+    data = load_case(CONFIGS / "cbv_high_load.yaml").spec.model_dump(exclude={"circuit", "load"})
+    data.update(parameter_set="first_guess_2025", circuit={"configuration": 2}, load={"attached_mass_kg": 245})
+    return CaseSpec.model_validate(data)
+
+
+@pytest.fixture(scope="module")
+def chattering_map():
+    return operating_map(_first_guess_cbv_spec(), [41.0], [-0.03, 0.015], settle_s=1.0, hold_s=1.5)
+
+
 def test_steady_points_hold_the_reference_velocity(cbv_map):
     steady = ~cbv_map.oscillates
     assert steady.sum() >= 3
     reference = np.broadcast_to(cbv_map.velocities_m_s, cbv_map.mean_velocity_m_s.shape)
-    # Mass balance: the pump's flow sets the speed, up to leakage and compressibility.
-    assert np.allclose(cbv_map.mean_velocity_m_s[steady], reference[steady], rtol=0.05)
+    # Mass balance: the pump's flow sets the speed, less the cross-port leakage, which
+    # the CBVs' holding pressure (3.9-4.7 MPa cracking) makes up to a tenth of it.
+    ratio = cbv_map.mean_velocity_m_s[steady] / reference[steady]
+    assert np.all((ratio > 0.88) & (ratio < 1.0)), ratio
     assert np.all(cbv_map.oscillation_m_s[steady] < 0.05 * np.abs(reference[steady]))
 
 
-def test_flagged_points_are_the_ones_whose_velocity_oscillates(cbv_map):
-    assert cbv_map.oscillates.any(), "the baseline CBV circuit chatters at low extension speed"
-    spec = load_case(CONFIGS / "cbv_high_load.yaml").spec
-    for i, j in zip(*np.nonzero(cbv_map.oscillates)):
-        r = simulate(point_spec(spec, cbv_map.loads_kg[i], cbv_map.velocities_m_s[j], 1.0, 1.5))
+def test_flagged_points_are_the_ones_whose_velocity_oscillates(cbv_map, chattering_map):
+    # The calibrated circuit holds every point (section 5.4.2: its baseline is near optimal);
+    # on the first guesses it chatters at low extension speed.
+    assert not cbv_map.oscillates.any()
+    assert chattering_map.oscillates.any(), "the first-guess CBV circuit chatters at low extension speed"
+    spec = _first_guess_cbv_spec()
+    for i, j in zip(*np.nonzero(chattering_map.oscillates)):
+        r = simulate(point_spec(spec, chattering_map.loads_kg[i], chattering_map.velocities_m_s[j], 1.0, 1.5))
         window = r.t >= 1.2
         v = r.v[window] - r.v[window].mean()
         crossings = np.count_nonzero(np.diff(np.sign(v)) != 0) / (r.t[window][-1] - r.t[window][0]) / 2

@@ -67,7 +67,9 @@ def test_configuration_2_four_parameter_search_does_not_raise_rms_jerk():
     assert sized.problem.names == ("cbv_a.pilot_ratio", "cbv_b.pilot_ratio", "cbv_a.screw_turns",
                                    "cbv_b.screw_turns")
     assert np.allclose(sized.baseline_x, [1.0, 1.0, 2.0, 1.5])
-    assert sized.result.fun <= sized.baseline_objective
+    # Never a design worse than the baseline: a search that finds nothing better keeps it.
+    assert sized.best_objective <= sized.baseline_objective
+    assert sized.kept_baseline == (sized.result.fun > sized.baseline_objective)
 
 
 def test_weighted_loads_average_the_rms_jerk():
@@ -303,7 +305,7 @@ def _read(path):
 def test_an_interrupted_run_saves_the_best_so_far_and_resumes_to_the_same_answer(tmp_path, stop):
     # The uninterrupted run takes about 5 s; the signal comes 1.5 s into the search.
     spec = tmp_path / "short.yaml"
-    spec.write_text(SHORT.format(method="pso", iterations=150))
+    spec.write_text(SHORT.format(method="pso", iterations=600))
     whole = tmp_path / "whole" / "optimize.h5"
     code, text = invoke("optimize", spec, "--out", whole, "--quiet", "--workers", "2")
     assert code == 0, text

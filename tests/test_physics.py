@@ -6,32 +6,56 @@ from conftest import make_spec, run
 from hydrosize.simulation import simulate
 
 
+def _compression_flow(spec, r, side):
+    """Flow that compresses the oil on the pump's delivery ``side`` ('A' extending, 'B'
+    retracting), m^3/s: ``V/K dp/dt`` over the chamber and, in configuration 2, the
+    pump-side node (configuration 1's line volume belongs to its chamber)."""
+    c = spec.circuit
+    a, dead, line = ((c.actuator.cap_area_m2, c.actuator.dead_volume_a_m3, c.lines.volume_a_m3) if side == "A"
+                     else (c.actuator.rod_side_area_m2, c.actuator.dead_volume_b_m3, c.lines.volume_b_m3))
+    stroke = a * (0.5 * c.actuator.stroke_m + (r.x if side == "A" else -r.x))
+    chamber = r.p_A if side == "A" else r.p_B
+    node = r.p_a if side == "A" else r.p_b
+    k = c.fluid.bulk_modulus_pa
+    if c.configuration == 1:
+        return (dead + line + stroke) / k * np.gradient(chamber, r.t)
+    return (dead + stroke) / k * np.gradient(chamber, r.t) + line / k * np.gradient(node, r.t)
+
+
 @pytest.mark.parametrize("configuration", [1, 2])
 def test_steady_extension_velocity_is_pump_flow_over_cap_area(configuration):
-    # Mass balance: at a constant command, v = k_pmp u / A_a. The pump's
-    # cross-port leakage and the compression of the rising load pressure
-    # cost about 1 %; the net port flow balances A_a v to 0.5 %.
+    # Mass balance at a constant command, once the pump's lag has settled (five time
+    # constants): the port flow, k_pmp u less the cross-port leakage C_leak (p_a - p_b),
+    # fills A_a v and compresses the oil as the load pressure rises (V/K dp/dt).
     spec = make_spec(configuration, 245.0,
-                     signal={"kind": "step", "amplitude_v": 2.0, "start_s": 0.05, "duration_s": 2.5})
+                     signal={"kind": "step", "amplitude_v": 2.0, "start_s": 0.05, "duration_s": 2.8})
     r = simulate(spec)
     a_cap = spec.circuit.actuator.cap_area_m2
-    expected = spec.circuit.pump.flow_gain_m3_s_per_v * 2.0 / a_cap
-    steady = r.t > 2.0
-    assert np.all(np.abs(r.v[steady] / expected - 1) < 0.02), (r.v[steady].min(), expected)
-    assert np.allclose(a_cap * r.v[steady], r.Q_pump[steady], rtol=5e-3)
+    pump = spec.circuit.pump
+    steady = r.t > 2.3
+    assert 0.05 + 7 * pump.time_constant_s < 2.3  # the lag's residue below 0.1 %
+    port = pump.flow_gain_m3_s_per_v * 2.0 - pump.leakage_m3_s_per_pa * (r.p_a - r.p_b)
+    assert np.allclose(r.Q_pump[steady], port[steady], rtol=1e-3)
+    compression = _compression_flow(spec, r, "A")
+    assert np.allclose(a_cap * r.v[steady] + compression[steady], r.Q_pump[steady], rtol=1e-3)
+    # The speed is the pump's flow over the cap area, less a few per cent.
+    assert np.all(np.abs(r.v[steady] * a_cap / (pump.flow_gain_m3_s_per_v * 2.0) - 1) < 0.05)
 
 
 @pytest.mark.parametrize("configuration", [1, 2])
 def test_steady_retraction_velocity_is_pump_flow_over_rod_area(configuration):
     spec = make_spec(configuration, 245.0,
-                     signal={"kind": "step", "amplitude_v": -2.0, "start_s": 0.05, "duration_s": 2.5})
+                     signal={"kind": "step", "amplitude_v": -2.0, "start_s": 0.05, "duration_s": 2.8})
     r = simulate(spec)
     a_rod = spec.circuit.actuator.rod_side_area_m2
-    expected = -spec.circuit.pump.flow_gain_m3_s_per_v * 2.0 / a_rod
-    steady = r.t > 2.0
-    # Retracting from the centre raises the load pressure, so leakage costs more here.
-    assert np.all(np.abs(r.v[steady] / expected - 1) < 0.03), (r.v[steady].max(), expected)
-    assert np.allclose(a_rod * r.v[steady], r.Q_pump[steady], rtol=5e-3)
+    pump = spec.circuit.pump
+    steady = r.t > 2.3
+    port = -pump.flow_gain_m3_s_per_v * 2.0 - pump.leakage_m3_s_per_pa * (r.p_a - r.p_b)
+    assert np.allclose(r.Q_pump[steady], port[steady], rtol=1e-3)
+    # The port flow into the rod side fills A_b v and compresses the oil there.
+    compression = _compression_flow(spec, r, "B")
+    assert np.allclose(a_rod * r.v[steady] - compression[steady], r.Q_pump[steady], rtol=1e-3)
+    assert np.all(np.abs(r.v[steady] * a_rod / (-pump.flow_gain_m3_s_per_v * 2.0) - 1) < 0.05)
 
 
 def test_differential_flow_comes_from_and_returns_to_charge():

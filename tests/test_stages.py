@@ -22,7 +22,7 @@ circuit: {configuration: 1}
 load: {attached_mass_kg: 245}
 signal: {kind: step, amplitude_v: 2.0, start_s: 0.05, duration_s: 0.5}
 calibrate:
-  parameters: {pump.time_constant_s: [0.01, 0.3]}
+  parameters: {pump.time_constant_s: [0.01, 1.0]}
   records: [{path: RECORD, load_kg: 245, channels: {v: {noise: 0.002}}}]
   max_nfev: 2
   workers: 1

@@ -147,6 +147,19 @@ def dead_band(u_v, width_v):
 
 
 @njit(cache=True)
+def pump_displacement_flow(u_v, flow_gain_m3_s_per_v, dead_band_v, max_flow_m3_s):
+    """Flow the swash plate is commanded to, m^3/s: ``k_pmp`` times the
+    dead-banded command, saturated at the full displacement ``D omega``
+    (a swash plate cannot tilt past its stop; ``max_flow_m3_s = inf``: no limit)."""
+    flow = flow_gain_m3_s_per_v * dead_band(u_v, dead_band_v)
+    if flow > max_flow_m3_s:
+        return max_flow_m3_s
+    if flow < -max_flow_m3_s:
+        return -max_flow_m3_s
+    return flow
+
+
+@njit(cache=True)
 def relief_area(p_pa, setting_pa, override_pa, max_area_m2):
     """Pressure-relief valve area, m^2: opens linearly over ``override`` above ``setting``.
 

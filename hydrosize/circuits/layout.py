@@ -67,18 +67,19 @@ RELIEF_OVERRIDE = 59
 RELIEF_AMAX = 60
 PRESSURE_LIMIT_HIGH = 61  # divergence guard, Pa
 PRESSURE_LIMIT_LOW = 62
+PUMP_MAX_FLOW = 63        # displacement limit D*omega, m^3/s (inf: none)
 # Derived constants, filled by parameters.derive_constants from the entries
 # above (call it again after editing any of those in place): they move
 # divisions and square roots out of the right-hand side.
-SQRT_2_OVER_DENSITY = 63      # sqrt(2 / rho), m^1.5/kg^0.5
-ORIFICE_TRANSITION_SQ = 64    # dp_tr^2, Pa^2
-HALF_STROKE = 65              # stroke / 2, m
-INV_PUMP_TAU = 66             # 1 / tau_p, 1/s
-INV_MASS = 67                 # 1 / m, 1/kg
-INV_CAVITATION_KNEE = 68      # 1 / knee, 1/Pa
-INV_LINE_VOLUME_A = 69        # 1 / V_03, 1/m^3
-INV_LINE_VOLUME_B = 70        # 1 / V_04, 1/m^3
-N_PARAMS = 71
+SQRT_2_OVER_DENSITY = 64     # sqrt(2 / rho), m^1.5/kg^0.5
+ORIFICE_TRANSITION_SQ = 65   # dp_tr^2, Pa^2
+HALF_STROKE = 66             # stroke / 2, m
+INV_PUMP_TAU = 67            # 1 / tau_p, 1/s
+INV_MASS = 68                # 1 / m, 1/kg
+INV_CAVITATION_KNEE = 69     # 1 / knee, 1/Pa
+INV_LINE_VOLUME_A = 70       # 1 / V_03, 1/m^3
+INV_LINE_VOLUME_B = 71       # 1 / V_04, 1/m^3
+N_PARAMS = 72
 
 # --- auxiliary outputs, computed alongside the derivative ----------------------
 ACCELERATION = 0

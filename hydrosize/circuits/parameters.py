@@ -39,6 +39,7 @@ def parameter_vector(circuit, load) -> np.ndarray:
     p[L.PUMP_TAU] = circuit.pump.time_constant_s
     p[L.PUMP_DEAD_BAND] = circuit.pump.input_dead_band_v
     p[L.PUMP_LEAKAGE] = circuit.pump.leakage_m3_s_per_pa
+    p[L.PUMP_MAX_FLOW] = circuit.pump.max_flow_m3_s
     p[L.LINE_VISCOUS] = circuit.lines.viscous_coefficient_pa_s_per_m3
     p[L.LINE_DRAG] = circuit.lines.drag_coefficient_pa_s2_per_m6
     p[L.LINE_VOLUME_A] = circuit.lines.volume_a_m3
@@ -51,7 +52,7 @@ def parameter_vector(circuit, load) -> np.ndarray:
     p[L.FRICTION_STRIBECK] = fr.stribeck_coefficient_s_per_m
     p[L.FRICTION_REG_VELOCITY] = fr.regularisation_velocity_m_s
     p[L.LOAD_LAW] = LOAD_LAWS[load.law]
-    p[L.LOAD_STIFFNESS] = load.coefficient_n_per_kg_m * load.attached_mass_kg
+    p[L.LOAD_STIFFNESS] = load.position_stiffness_n_per_m
     p[L.LOAD_CENTRE] = load.centre_position_m
     p[L.LOAD_FORCE] = load.force_n
     p[L.END_STOP_STIFFNESS] = circuit.end_stops.stiffness_n_per_m
@@ -119,7 +120,7 @@ def initial_state(circuit, load, initial) -> np.ndarray:
         a_cap = circuit.actuator.cap_area_m2
         a_rod = circuit.actuator.rod_side_area_m2
         force = load_force(initial.position_m, LOAD_LAWS[load.law],
-                           load.coefficient_n_per_kg_m * load.attached_mass_kg,
+                           load.position_stiffness_n_per_m,
                            load.centre_position_m, load.force_n)
         if force >= pc * (a_cap - a_rod):
             y[L.P_A] = (force + pc * a_rod) / a_cap

@@ -15,9 +15,9 @@ from numba import njit
 
 from hydrosize.circuits import layout as L
 from hydrosize.circuits.components import (
-    clipped_linear_area, dead_band, effective_bulk_modulus, end_stop_force,
+    clipped_linear_area, effective_bulk_modulus, end_stop_force,
     friction_force, line_pressure_drop, load_force, orifice_flow,
-    pocv_area, pocv_effective_pressure, relief_area,
+    pocv_area, pocv_effective_pressure, pump_displacement_flow, relief_area,
 )
 
 
@@ -89,14 +89,15 @@ def circuit_rhs(y, u_v, p, dydt, aux, with_aux=True):
     a_cap = p[L.CAP_AREA]
     a_rod = p[L.ROD_AREA]
 
-    # Pump (eq. 6.7 lag) with cross-port leakage between its two nodes.
+    # Pump (eq. 6.7 lag, its displacement limited) with cross-port leakage between its two nodes.
     if config2:
         p_node_a = y[L.P_NA]
         p_node_b = y[L.P_NB]
     else:
         p_node_a = p_cap
         p_node_b = p_rod
-    dq_pump = (p[L.PUMP_GAIN] * dead_band(u_v, p[L.PUMP_DEAD_BAND]) - q_pump) * p[L.INV_PUMP_TAU]
+    q_command = pump_displacement_flow(u_v, p[L.PUMP_GAIN], p[L.PUMP_DEAD_BAND], p[L.PUMP_MAX_FLOW])
+    dq_pump = (q_command - q_pump) * p[L.INV_PUMP_TAU]
     q_port = q_pump - p[L.PUMP_LEAKAGE] * (p_node_a - p_node_b)
 
     # POCVs and relief valves sit on the pump-side nodes, piloted crosswise.

@@ -64,3 +64,31 @@ def theil_inequality(y, y_hat) -> float:
     """TIC = rms(y - y_hat) / (rms y + rms y_hat); 0 is a perfect match, 1 no match."""
     rms = lambda a: float(np.sqrt(np.mean(np.square(a))))  # noqa: E731
     return rms(y - y_hat) / max(rms(y) + rms(y_hat), 1e-300)
+
+
+def oscillation_cycles(t_s, v_m_s, u_v, direction, min_frequency_hz=5.0, threshold_m_s=2e-3) -> int:
+    """Velocity oscillations while the command moves one way: the count the
+    thesis gives for its zoomed velocity plots (section 5.5.1: "17 to 10").
+
+    Counts the peaks above ``threshold_m_s`` of the velocity high-passed at
+    ``min_frequency_hz`` (zero-phase, second order: the command's own ramps
+    are slower), at samples where ``sign(u) == direction`` (-1 retraction,
+    +1 extension).
+    """
+    from scipy import signal as sps
+
+    t = np.asarray(t_s, dtype=float)
+    v = np.asarray(v_m_s, dtype=float)
+    if v.size < 16:
+        return 0
+    rate = 1.0 / (t[1] - t[0])
+    high = sps.sosfiltfilt(sps.butter(2, min_frequency_hz, btype="high", fs=rate, output="sos"), v)
+    peaks, _ = sps.find_peaks(high, height=threshold_m_s)
+    return int(np.sum(np.sign(np.asarray(u_v)[peaks]) == direction))
+
+
+def overlap_time_s(t_s, area_a_m2, area_b_m2) -> float:
+    """Time both valves of a pair are open together, s (Fig. 5.9's 'area overlapping')."""
+    t = np.asarray(t_s, dtype=float)
+    both = (np.asarray(area_a_m2) > 0) & (np.asarray(area_b_m2) > 0)
+    return float(np.sum(both) * (t[1] - t[0])) if t.size > 1 else 0.0

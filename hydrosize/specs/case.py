@@ -7,6 +7,7 @@ from typing import Annotated, Literal, Optional
 import yaml
 from pydantic import AfterValidator, Field, model_validator
 
+from hydrosize.specs.parameter_sets import DEFAULT_PARAMETER_SET, PARAMETER_SETS, apply_parameter_set
 from hydrosize.specs.base import Section, unfit_for_a_path
 from hydrosize.specs.calibrate import CalibrateSpec
 from hydrosize.specs.circuit import CircuitSpec, InitialSpec, LoadSpec
@@ -41,6 +42,11 @@ class CaseSpec(Section):
         None, description="Case name, the folder of its artefacts under runs/: letters, digits and "
                           "punctuation, no path separator, not . or ..; default the file stem.")
     description: Optional[str] = Field(None, description="Free text.")
+    parameter_set: Literal[tuple(PARAMETER_SETS)] = Field(
+        DEFAULT_PARAMETER_SET,
+        description="The values the thesis never prints (pump lag, line volumes, leakage, arm weight, ...), "
+                    "as a named set (hydrosize/specs/parameter_sets.py, docs/model.md); the spec's own "
+                    "values win over the set's.")
     circuit: Optional[CircuitSpec] = Field(
         None, description="The circuit. Every stage that simulates needs it (simulate, calibrate, optimize, identify "
                           "on the model, closed-loop, operating-map); a spec with only identify.measured or qft need not give it.")
@@ -89,6 +95,11 @@ class CaseSpec(Section):
     def record_every(self) -> int:
         """Steps per output sample."""
         return int(round(1.0 / (self.solver.output_rate_hz * self.step_s)))
+
+    @model_validator(mode="before")
+    @classmethod
+    def _fill_parameter_set(cls, data):
+        return apply_parameter_set(data) if isinstance(data, dict) else data
 
     @model_validator(mode="after")
     def _cross_checks(self):

@@ -1,14 +1,16 @@
 """The ``circuit`` section (configuration 1 or 2 and all its parameters), ``load`` and ``initial``.
 
 Defaults are the thesis's rig (Table 4.2, section 5.2, the constants list)
-or, where the thesis is silent, the documented choices of ``docs/model.md``.
+or, where the thesis is silent, the default parameter set's values
+(``hydrosize/specs/parameter_sets.py``) and the documented choices of ``docs/model.md``.
 """
 from __future__ import annotations
 
-from typing import Annotated, Literal, Union
+from typing import Annotated, Literal, Optional, Union
 
 from pydantic import Field, model_validator
 
+from hydrosize.specs.parameter_sets import default_value
 from hydrosize.specs.base import Section
 
 
@@ -42,16 +44,32 @@ class PumpSpec(Section):
     """Variable-displacement pump behind a first-order lag (eq. 6.7)."""
 
     flow_gain_m3_s_per_v: float = Field(105e-6, gt=0, le=1e-2, description="k_pmp, pump flow per volt, m^3/s/V (Table 4.2).")
-    time_constant_s: float = Field(0.03, gt=0, le=10, description="Swash-plate lag tau_p, s (not given in the thesis; docs/model.md).")
+    time_constant_s: float = Field(default_value("circuit.pump.time_constant_s"), gt=0, le=10,
+                                   description="Swash-plate lag tau_p, s (not given in the thesis: the parameter set's).")
     input_dead_band_v: float = Field(0.0, ge=0, le=10, description="Dead band before the pump, V (experiments: 1.82 V; 0 = off).")
-    leakage_m3_s_per_pa: float = Field(1e-12, ge=0, le=1e-9, description="Cross-port internal leakage, m^3/s/Pa (docs/model.md).")
+    leakage_m3_s_per_pa: float = Field(default_value("circuit.pump.leakage_m3_s_per_pa"), ge=0, le=1e-9,
+                                       description="Cross-port internal leakage, m^3/s/Pa (the parameter set's).")
+    displacement_m3_per_rev: Optional[float] = Field(
+        default_value("circuit.pump.displacement_m3_per_rev"), gt=0, le=1e-2,
+        description="Full displacement D, m^3/rev (Table 4.1: 28 cm^3/rev); with shaft_speed_rpm it caps "
+                    "the commanded flow at D*omega. null: no limit.")
+    shaft_speed_rpm: float = Field(1775.0, gt=0, le=1e5, description="Shaft speed, rpm (Table 4.1: 1775 rpm induction motor).")
+
+    @property
+    def max_flow_m3_s(self) -> float:
+        """The displacement limit D*omega, m^3/s (inf without a displacement)."""
+        if self.displacement_m3_per_rev is None:
+            return float("inf")
+        return self.displacement_m3_per_rev * self.shaft_speed_rpm / 60.0
 
 
 class LinesSpec(Section):
     """Pump-to-actuator lines (eq. 3.11, eqs. 3.15-3.16)."""
 
-    volume_a_m3: float = Field(1.3e-4, gt=0, le=0.1, description="Line volume pump port a to actuator side A (V_03), m^3: 1 m of 1/2 in hose.")
-    volume_b_m3: float = Field(1.3e-4, gt=0, le=0.1, description="Line volume pump port b to actuator side B (V_04), m^3.")
+    volume_a_m3: float = Field(default_value("circuit.lines.volume_a_m3"), gt=0, le=0.1,
+                               description="Line volume pump port a to actuator side A (V_03), m^3 (the parameter set's).")
+    volume_b_m3: float = Field(default_value("circuit.lines.volume_b_m3"), gt=0, le=0.1,
+                               description="Line volume pump port b to actuator side B (V_04), m^3 (the parameter set's).")
     viscous_coefficient_pa_s_per_m3: float = Field(8.6e7, ge=0, le=1e12, description="C_Tv of eq. 3.11, Pa s/m^3 (Hagen-Poiseuille, 2 m of 1/2 in hose).")
     drag_coefficient_pa_s2_per_m6: float = Field(5.3e10, ge=0, le=1e15, description="C_Tl of eq. 3.11, Pa s^2/m^6 (two fittings).")
 
@@ -179,9 +197,19 @@ class LoadSpec(Section):
     attached_mass_kg: float = Field(245.0, ge=0, le=1e5, description="Attached mass M, kg (thesis: 0-368).")
     law: Literal["position_spring", "constant", "none"] = Field(
         "position_spring",
-        description="position_spring: F_L = c_m M (x - x_c), the swinging arm (Table 4.2); "
+        description="position_spring: F_L = c_m (M + arm_mass_kg)(x - x_c), the swinging arm (Table 4.2); "
                     "constant: F_L = force_n; none: F_L = 0.")
     coefficient_n_per_kg_m: float = Field(95.3, ge=0, le=1e6, description="c_m, N/(kg m) (Table 4.2).")
+    arm_mass_kg: float = Field(
+        default_value("load.arm_mass_kg"), ge=0, le=1e5,
+        description="Mass of the arm itself swinging with the attached mass, counted in the position load "
+                    "F_L = c_m (M + arm_mass_kg)(x - x_c), kg (the parameter set's; Table 4.2 read literally counts the "
+                    "attached mass only: 0).")
+
+    @property
+    def position_stiffness_n_per_m(self) -> float:
+        """c_m (M + arm mass), N/m: the slope of law 'position_spring'."""
+        return self.coefficient_n_per_kg_m * (self.attached_mass_kg + self.arm_mass_kg)
     centre_position_m: float = Field(0.0, description="x_c, position where the arm hangs vertically, m from mid-stroke.")
     force_n: float = Field(0.0, ge=-1e7, le=1e7, description="Load for law 'constant', N.")
 

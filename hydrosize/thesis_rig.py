@@ -1,0 +1,325 @@
+"""The thesis rig: its findings checked on the model, and the stated search
+that calibrated the default parameter set (``configs/thesis_rig/``).
+
+Each finding is a function of a parameter set (and optional overrides) that
+runs the model as the thesis ran the rig and returns a :class:`Finding`:
+what the thesis reports, what the model gives, and whether they agree.
+:func:`search` runs the stages of ``configs/thesis_rig/search.yaml`` in turn;
+``make thesis-rig`` reruns it and compares its choice with the shipped set.
+
+>>> from hydrosize.thesis_rig import pump_flow_limit
+>>> pump_flow_limit().reproduced
+True
+"""
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+import yaml
+
+from hydrosize.specs.parameter_sets import DEFAULT_PARAMETER_SET, PARAMETER_SETS
+from hydrosize.sim.metrics import oscillation_cycles, overlap_time_s
+
+# Table 5.2's high-load set and Fig. 5.6's pilot ratios (configuration 1, 245 kg).
+TABLE_5_2_HIGH_LOAD = {
+    "pocv_a.pilot_ratio": 4.6, "pocv_b.pilot_ratio": 4.2,
+    "pocv_a.cracking_pressure_pa": 0.39e5, "pocv_b.cracking_pressure_pa": 0.31e5,
+    "pocv_a.full_open_pressure_pa": 9.32e5, "pocv_b.full_open_pressure_pa": 5.69e5,
+    "pocv_a.max_area_m2": 0.31e-4, "pocv_b.max_area_m2": 0.27e-4,
+    "pocv_a.area_gain_m2_per_pa": 3.42e-10, "pocv_b.area_gain_m2_per_pa": 3.35e-10}
+FIGURE_5_6_PILOT_RATIOS = {"pocv_a.pilot_ratio": 4.99, "pocv_b.pilot_ratio": 3.65}
+# Tables 6.1/6.2: b1 of the identified 1/2 families.
+TABLE_B1_RANGE = {1: (0.11748, 0.41138), 2: (0.010828, 0.137649)}
+IDENTIFY_LOADS_KG = (0, 122, 245, 368)
+IDENTIFY_AMPLITUDES_V = (1.18, 2.68, 4.18)
+SLOW_POLE_RAD_S = 15.0
+# A fitted pole this close (relative) to a fitted zero cancels it: not a pole the band sees.
+CANCELLING_RELATIVE_DISTANCE = 0.1
+
+
+@dataclass
+class Finding:
+    """One thesis finding on the model."""
+
+    name: str
+    thesis: str
+    model: str
+    reproduced: bool
+    values: dict = field(default_factory=dict)
+
+    def line(self) -> str:
+        return f"{'yes' if self.reproduced else 'NO '}  {self.name}: thesis {self.thesis}; model {self.model}"
+
+
+def case(configuration: int, mass_kg: float, parameter_set: str = DEFAULT_PARAMETER_SET,
+         overrides: Optional[dict] = None, signal: Optional[dict] = None, **sections):
+    """The case spec of the rig: ``configuration`` at ``mass_kg``, the multistep
+    command unless ``signal`` says otherwise; ``overrides`` maps dotted paths
+    from the spec's root (``circuit.pump.time_constant_s``) to values."""
+    from hydrosize.specs.case import CaseSpec
+
+    data = {"parameter_set": parameter_set, "circuit": {"configuration": configuration},
+            "load": {"attached_mass_kg": float(mass_kg)},
+            "signal": signal or {"kind": "multistep"}, **sections}
+    for path, value in (overrides or {}).items():
+        node = data
+        *parents, leaf = path.split(".")
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = value
+    return CaseSpec.model_validate(data)
+
+
+def _circuit(values: dict) -> dict:
+    return {f"circuit.{k}": v for k, v in values.items()}
+
+
+def _simulate(*args, **kwargs):
+    from hydrosize.simulation.run import simulate
+
+    return simulate(case(*args, **kwargs))
+
+
+def _cycles(result, direction=-1) -> int:
+    return oscillation_cycles(result.t, result.v, result.u, direction)
+
+
+def cbv_baseline_near_optimal(parameter_set=DEFAULT_PARAMETER_SET, overrides=None, max_evals=400,
+                              workers=2) -> Finding:
+    """Section 5.4.2: configuration 2's baseline is near optimal at 245 kg (MNM returns 2.01/1.53)."""
+    from hydrosize.optimize import size_valves
+
+    spec = case(2, 245, parameter_set, overrides, optimize={"method": "mnm", "max_evals": max_evals})
+    sized = size_valves(spec, workers=workers)
+    ratio = sized.best_objective / sized.baseline_objective
+    x = {k.split(".")[0] + "." + k.split(".")[1][:5]: round(v, 2) for k, v in sized.best_parameters.items()}
+    return Finding("cbv_baseline_near_optimal", "4-parameter MNM returns 2.01/1.53 turns, pilot ratios 1: "
+                   "within a few % of the baseline",
+                   f"RMS jerk {sized.baseline_objective:.3g} -> {sized.best_objective:.3g} m/s^3 "
+                   f"(ratio {ratio:.2f}) in {max_evals} evaluations, at {x}",
+                   ratio >= 0.9, {"baseline": sized.baseline_objective, "best": sized.best_objective,
+                                  "ratio": ratio, "best_parameters": sized.best_parameters})
+
+
+def cbv_retraction_cycles(parameter_set=DEFAULT_PARAMETER_SET, overrides=None, max_cycles=15) -> Finding:
+    """Configuration 2's baseline at 245 kg: retraction oscillations (Fig. 5.13: a smooth retraction)."""
+    r = _simulate(2, 245, parameter_set, overrides)
+    n = _cycles(r)
+    return Finding("cbv_retraction_cycles", "baseline retracts without a limit cycle (Fig. 5.13)",
+                   f"{n} retraction oscillations, RMS jerk {r.rms_jerk:.3g} m/s^3", n <= max_cycles,
+                   {"cycles": n, "rms_jerk": r.rms_jerk})
+
+
+def pocv_pilot_ratio_cycles(parameter_set=DEFAULT_PARAMETER_SET, overrides=None) -> Finding:
+    """Section 5.5.1, Fig. 5.6: pilot ratios 4.99/3.65 cut the retraction oscillations at 245 kg from 17 to 10."""
+    before = _simulate(1, 245, parameter_set, overrides)
+    after = _simulate(1, 245, parameter_set, {**(overrides or {}), **_circuit(FIGURE_5_6_PILOT_RATIOS)})
+    n0, n1 = _cycles(before), _cycles(after)
+    return Finding("pocv_pilot_ratio_cycles", "17 -> 10 retraction oscillations (-41 %)",
+                   f"{n0} -> {n1} ({(n1 - n0) / max(n0, 1):+.0%})", n1 <= 0.75 * n0,
+                   {"before": n0, "after": n1})
+
+
+def pocv_table52_overlap(parameter_set=DEFAULT_PARAMETER_SET, overrides=None) -> Finding:
+    """Fig. 5.9: Table 5.2's high-load set removes the POCVs' area overlap and the undesirable regions."""
+    before = _simulate(1, 245, parameter_set, overrides)
+    after = _simulate(1, 245, parameter_set, {**(overrides or {}), **_circuit(TABLE_5_2_HIGH_LOAD)})
+    overlap = [overlap_time_s(r.t, r.valves["pocv_a"], r.valves["pocv_b"]) for r in (before, after)]
+    cycles = [_cycles(r) for r in (before, after)]
+    return Finding("pocv_table52_overlap", "no area overlap and no undesirable regions left (Fig. 5.9)",
+                   f"overlap {overlap[0]:.2f} -> {overlap[1]:.2f} s, retraction oscillations "
+                   f"{cycles[0]} -> {cycles[1]}, RMS jerk {before.rms_jerk:.3g} -> {after.rms_jerk:.3g} m/s^3",
+                   overlap[1] < 0.01 and cycles[1] == 0,
+                   {"overlap_s": overlap, "cycles": cycles, "rms_jerk": [before.rms_jerk, after.rms_jerk]})
+
+
+def pocv_low_load_vibration(parameter_set=DEFAULT_PARAMETER_SET, overrides=None) -> Finding:
+    """Sections 5.5 and 6.4: configuration 1 at low load vibrates retracting (RMS jerk ~80-110, simulated)."""
+    runs = {m: _simulate(1, m, parameter_set, overrides) for m in (0, 41)}
+    cycles = {m: _cycles(r) for m, r in runs.items()}
+    jerk = {m: r.rms_jerk for m, r in runs.items()}
+    return Finding("pocv_low_load_vibration", "vibration while retracting at 0 kg; RMS jerk ~80-110 at low load "
+                   "against ~145-190 at 245 kg",
+                   ", ".join(f"{m} kg: {cycles[m]} retraction oscillations, RMS jerk {jerk[m]:.3g}" for m in runs),
+                   all(n > 0 for n in cycles.values()), {"cycles": cycles, "rms_jerk": jerk})
+
+
+def pocv_zero_load_drift(parameter_set=DEFAULT_PARAMETER_SET, overrides=None) -> Finding:
+    """Section 6.2.1, Fig. 6.7: at 0 kg the bias force drives configuration 1 towards extension as the chirp's
+    frequency rises (at high frequency it cannot retract)."""
+    r = _simulate(1, 0, parameter_set, overrides, signal={"kind": "chirp", "amplitude_v": 1.18})
+    late = r.t >= 0.5 * r.t[-1]
+    drift_m = float(r.x[-1] - r.x[np.argmax(late)])
+    v_late = r.v[late]
+    retracting = float(np.mean(v_late < -1e-3))
+    return Finding("pocv_zero_load_drift", "displacement drifts towards extension; at high frequency no retraction",
+                   f"drift {drift_m * 1e3:+.0f} mm over the second half; retracting {retracting:.0%} of it",
+                   drift_m > 0 and retracting < 0.05, {"drift_m": drift_m, "retracting_share": retracting})
+
+
+def fitted_poles(num, den) -> np.ndarray:
+    """Poles of a fit that a zero does not cancel (within :data:`CANCELLING_RELATIVE_DISTANCE`)."""
+    poles = np.roots(den)
+    zeros = np.roots(num) if len(num) > 1 else np.array([])
+    keep = [p for p in poles if not any(abs(p - z) <= CANCELLING_RELATIVE_DISTANCE * abs(p) for z in zeros)]
+    return np.array(keep)
+
+
+def identified_family(configuration: int, parameter_set=DEFAULT_PARAMETER_SET, overrides=None,
+                      workers=2) -> Finding:
+    """Tables 6.1/6.2: every identified pole slower than 14.4 rad/s; b1 within the table's range."""
+    from hydrosize.identify import identify
+
+    spec = case(configuration, 245, parameter_set, overrides,
+                identify={"loads_kg": list(IDENTIFY_LOADS_KG), "amplitudes_v": list(IDENTIFY_AMPLITUDES_V),
+                          "asymmetric": None, "workers": workers})
+    result = identify(spec)
+    low, high = TABLE_B1_RANGE[configuration]
+    b1, fast, missing = [], [], []
+    for item in result.cases:
+        if item.fit is None:
+            missing.append(item.name)
+            continue
+        b1.append(item.fit.num[0] if len(item.fit.num) > 1 else 0.0)
+        poles = fitted_poles(item.fit.num, item.fit.den)
+        if poles.size and np.max(np.abs(poles)) >= SLOW_POLE_RAD_S:
+            fast.append(item.name)
+    b1 = np.array(b1)
+    inside = bool(b1.size) and bool(np.all((b1 >= low / 2) & (b1 <= 2 * high)))
+    return Finding(f"identified_family_{configuration}",
+                   f"Table 6.{configuration}: poles slower than 14.4 rad/s, b1 {low:.3g}-{high:.3g}",
+                   f"{len(b1)} fits, b1 {b1.min() if b1.size else float('nan'):.3g}-"
+                   f"{b1.max() if b1.size else float('nan'):.3g}, fast poles in {fast or 'none'}"
+                   + (f", no fit for {missing}" if missing else ""),
+                   inside and not fast and not missing,
+                   {"b1": b1.tolist(), "fast": fast, "missing": missing})
+
+
+def pump_flow_limit(parameter_set=DEFAULT_PARAMETER_SET, overrides=None) -> Finding:
+    """Table 4.1: 28 cm^3/rev at 1775 rpm bounds the pump's flow at D*omega."""
+    spec = case(1, 0, parameter_set, overrides)
+    pump = spec.circuit.pump
+    demanded = pump.flow_gain_m3_s_per_v * 10.0
+    return Finding("pump_flow_limit", "28 cm^3/rev at 1775 rpm: at most 8.28e-4 m^3/s",
+                   f"10 V asks {demanded:.3g} m^3/s, the limit is {pump.max_flow_m3_s:.3g} m^3/s",
+                   pump.max_flow_m3_s <= 28e-6 * 1775 / 60 * (1 + 1e-9), {"max_flow_m3_s": pump.max_flow_m3_s})
+
+
+FINDINGS = {
+    "cbv_baseline_near_optimal": cbv_baseline_near_optimal,
+    "cbv_retraction_cycles": cbv_retraction_cycles,
+    "pocv_pilot_ratio_cycles": pocv_pilot_ratio_cycles,
+    "pocv_table52_overlap": pocv_table52_overlap,
+    "pocv_low_load_vibration": pocv_low_load_vibration,
+    "pocv_zero_load_drift": pocv_zero_load_drift,
+    "identified_family_1": lambda s=DEFAULT_PARAMETER_SET, o=None: identified_family(1, s, o),
+    "identified_family_2": lambda s=DEFAULT_PARAMETER_SET, o=None: identified_family(2, s, o),
+    "pump_flow_limit": pump_flow_limit,
+}
+
+
+# --- the stated search ------------------------------------------------------------------------
+
+def _score(finding: str, parameter_set: str, overrides: dict) -> tuple:
+    """(passes, badness) of one candidate for a stage's finding."""
+    if finding == "cbv_retraction_cycles":
+        f = cbv_retraction_cycles(parameter_set, overrides)
+        return f.reproduced, f.values["cycles"], f
+    if finding == "identified_families":
+        fits = [identified_family(c, parameter_set, overrides) for c in (1, 2)]
+        bad = sum(len(f.values["fast"]) + len(f.values["missing"]) for f in fits)
+        for c, f in zip((1, 2), fits):
+            low, high = TABLE_B1_RANGE[c]
+            b1 = np.array(f.values["b1"])
+            bad += int(np.sum((b1 < low / 2) | (b1 > 2 * high)))
+        return all(f.reproduced for f in fits), bad, fits
+    if finding == "pocv_low_load_vibration":
+        f = pocv_low_load_vibration(parameter_set, overrides)
+        return f.reproduced, -min(f.values["cycles"].values()), f
+    raise ValueError(f"search: unknown finding {finding!r}")
+
+
+@dataclass
+class StageOutcome:
+    name: str
+    chosen: dict
+    rows: list
+
+
+def search(path="configs/thesis_rig/search.yaml", progress=print) -> tuple[dict, list]:
+    """Run the stages of ``path``; return the chosen values (dotted paths) and each stage's outcome.
+
+    A stage's candidates are its grid's points in the order written (the
+    file lists each parameter from the most to the least plausible value);
+    it chooses the first candidate whose finding passes, or the one with the
+    least badness when none does. The values chosen so far are held in later
+    stages; ``sweeps`` repeats the whole sequence.
+    """
+    spec = yaml.safe_load(Path(path).read_text())
+    start = spec["start"]
+    chosen = {}
+    outcomes = []
+    for sweep in range(int(spec.get("sweeps", 1))):
+        for stage in spec["stages"]:
+            names = list(stage["grid"])
+            tied = stage.get("tied", {})
+            rows = []
+            best = None
+            for values in itertools.product(*(stage["grid"][n] for n in names)):
+                candidate = dict(zip(names, values))
+                candidate.update({t: candidate[s] for t, s in tied.items()})
+                passes, badness, _ = _score(stage["finding"], start, {**chosen, **candidate})
+                rows.append((candidate, passes, badness))
+                progress(f"  sweep {sweep + 1} {stage['name']}: {candidate} -> "
+                         f"{'passes' if passes else 'fails'} ({badness})")
+                if passes:
+                    best = candidate
+                    break
+            if best is None:
+                best = min(rows, key=lambda row: row[2])[0]
+            chosen.update(best)
+            outcomes.append(StageOutcome(stage["name"], best, rows))
+    return chosen, outcomes
+
+
+def shipped_differences(chosen: dict, parameter_set=DEFAULT_PARAMETER_SET) -> list[str]:
+    """Where the search's choice differs from the shipped set (empty: it reproduces it)."""
+    shipped = PARAMETER_SETS[parameter_set].values
+    out = []
+    for path, value in chosen.items():
+        have = shipped[path].value if path in shipped else None
+        if have is None or not np.isclose(float(value), float(have), rtol=1e-9):
+            out.append(f"{path}: search {value:g}, shipped {have}")
+    return out
+
+
+def main(argv=None) -> int:
+    """``python -m hydrosize.thesis_rig [search.yaml] [--findings-only]``: rerun the search, compare, check findings."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m hydrosize.thesis_rig")
+    parser.add_argument("search", nargs="?", default="configs/thesis_rig/search.yaml")
+    parser.add_argument("--findings-only", action="store_true")
+    args = parser.parse_args(argv)
+    status = 0
+    if not args.findings_only:
+        chosen, _ = search(args.search)
+        differences = shipped_differences(chosen)
+        print("search chose: " + ", ".join(f"{k} = {v:g}" for k, v in chosen.items()))
+        if differences:
+            status = 1
+            print("differs from the shipped set " + DEFAULT_PARAMETER_SET + ": " + "; ".join(differences))
+        else:
+            print(f"reproduces the shipped set {DEFAULT_PARAMETER_SET}")
+    print(f"thesis findings on {DEFAULT_PARAMETER_SET}:")
+    for name, check in FINDINGS.items():
+        print("  " + check().line(), flush=True)
+    return status
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

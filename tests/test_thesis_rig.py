@@ -1,0 +1,122 @@
+"""The thesis rig calibrated: one test per finding of issue 14's table.
+
+Each asserts the direction or range the thesis reports, or, where the
+calibrated model still cannot reproduce it, what the model does (the
+measured reason is in docs/model.md, "Calibration").
+"""
+import numpy as np
+import pytest
+
+from hydrosize import thesis_rig as rig
+from hydrosize.circuits.components import pump_displacement_flow
+from hydrosize.specs.parameter_sets import DEFAULT_PARAMETER_SET, PARAMETER_SETS, apply_parameter_set
+from hydrosize.specs.case import CaseSpec
+
+
+def test_configuration_2s_baseline_is_near_optimal_and_was_not_before_calibration():
+    # Section 5.4.2: the 4-parameter MNM returns the baseline (2.01/1.53).
+    found = rig.cbv_baseline_near_optimal(max_evals=150)
+    assert found.values["ratio"] >= 0.9, found.line()
+    assert rig.cbv_retraction_cycles().reproduced
+    # The first guesses limit-cycle through every retraction lobe.
+    before = rig.cbv_retraction_cycles("first_guess_2025")
+    assert before.values["cycles"] > 50, before.line()
+
+
+def test_figure_5_6s_pilot_ratios_reduce_the_retraction_oscillations_but_by_less_than_the_thesis():
+    found = rig.pocv_pilot_ratio_cycles()
+    before, after = found.values["before"], found.values["after"]
+    # The direction holds; the size does not (thesis 17 -> 10, -41 %): docs/model.md.
+    assert after < before
+    assert after > 0.75 * before, found.line()
+
+
+def test_table_5_2s_set_halves_the_pocv_overlap_and_leaves_some_oscillation():
+    found = rig.pocv_table52_overlap()
+    overlap, cycles, jerk = found.values["overlap_s"], found.values["cycles"], found.values["rms_jerk"]
+    assert overlap[1] < 0.6 * overlap[0]
+    assert cycles[1] < cycles[0] and jerk[1] < 0.8 * jerk[0]
+    assert cycles[1] > 0, "Fig. 5.9 reproduced: update docs/model.md and this test"
+
+
+def test_configuration_1_vibrates_retracting_at_low_load_because_of_the_arms_weight():
+    found = rig.pocv_low_load_vibration()
+    assert found.reproduced and min(found.values["cycles"].values()) > 20, found.line()
+    without_arm = rig.pocv_low_load_vibration(overrides={"load.arm_mass_kg": 0.0})
+    assert without_arm.values["cycles"][0] == 0, without_arm.line()
+
+
+def test_configuration_1_at_zero_load_drifts_towards_extension_as_the_chirp_speeds_up():
+    found = rig.pocv_zero_load_drift()
+    assert found.values["drift_m"] > 0.01, found.line()
+    # It still retracts part of the time (the thesis: not at all at high frequency).
+    assert 0.05 < found.values["retracting_share"] < 0.5
+
+
+@pytest.mark.parametrize("configuration", [1, 2])
+def test_the_identified_family_matches_tables_6_1_and_6_2(configuration):
+    found = rig.identified_family(configuration)
+    low, high = rig.TABLE_B1_RANGE[configuration]
+    b1 = np.array(found.values["b1"])
+    assert b1.size == 12 and not found.values["fast"], found.line()
+    assert np.all(b1 >= low / 2) and np.all(b1 <= 2 * high), found.line()
+
+
+@pytest.mark.parametrize("flow_limit", [pump_displacement_flow, pump_displacement_flow.py_func])
+def test_the_pump_flow_saturates_at_its_displacement(flow_limit):
+    limit = 28e-6 * 1775 / 60
+    assert flow_limit(10.0, 105e-6, 0.0, limit) == limit
+    assert flow_limit(-10.0, 105e-6, 0.0, limit) == -limit
+    assert flow_limit(2.0, 105e-6, 0.5, limit) == pytest.approx(105e-6 * 1.5)
+    assert flow_limit(10.0, 105e-6, 0.0, np.inf) == pytest.approx(105e-5)
+
+
+def test_a_full_command_runs_the_piston_at_the_displacement_limit():
+    from hydrosize.simulation.run import simulate
+
+    # A resisting load, so the pump drives the piston (at 0 kg the bias force p_c (A_a - A_b)
+    # would pull it ahead of the pump, the cap side drawing on the charge line).
+    spec = rig.case(1, 0, overrides={"circuit.pump.time_constant_s": 0.02, "load.law": "constant",
+                                     "load.force_n": 5000.0},
+                    signal={"kind": "square", "amplitude_v": 10.0, "period_s": 1.6, "start_s": 0.1,
+                            "duration_s": 0.9})
+    r = simulate(spec)
+    limit = spec.circuit.pump.max_flow_m3_s
+    steady = (r.t > 0.4) & (r.t < 0.85)
+    assert rig.pump_flow_limit().reproduced
+    # Q_pump is the port flow: the displacement flow less the cross-port leakage.
+    leakage = spec.circuit.pump.leakage_m3_s_per_pa * (r.p_A - r.p_B)
+    assert np.allclose(r.Q_pump[steady], limit - leakage[steady], rtol=1e-4)
+    # That flow over the cap area is the piston's speed.
+    assert np.mean(r.v[steady]) == pytest.approx(np.mean(r.Q_pump[steady]) / spec.circuit.actuator.cap_area_m2,
+                                                 rel=0.01)
+
+
+def test_a_parameter_set_fills_what_the_spec_leaves_out_and_the_spec_wins():
+    old = PARAMETER_SETS["first_guess_2025"].values
+    spec = CaseSpec.model_validate({"parameter_set": "first_guess_2025",
+                                    "circuit": {"configuration": 2, "pump": {"time_constant_s": 0.5}}})
+    assert spec.circuit.pump.time_constant_s == 0.5
+    assert spec.circuit.lines.volume_a_m3 == old["circuit.lines.volume_a_m3"].value
+    assert spec.load.arm_mass_kg == 0.0 and spec.circuit.pump.max_flow_m3_s == np.inf
+    # The default set is what an unqualified spec gets: its values are the field defaults.
+    plain = CaseSpec.model_validate({"circuit": {"configuration": 1}})
+    assert plain.parameter_set == DEFAULT_PARAMETER_SET
+    for path, item in PARAMETER_SETS[DEFAULT_PARAMETER_SET].values.items():
+        node = plain
+        for part in path.split("."):
+            node = getattr(node, part)
+        assert node == item.value, path
+    # Every set names the same parameters, each with its evidence.
+    names = {frozenset(s.values) for s in PARAMETER_SETS.values()}
+    assert len(names) == 1
+    assert all(v.evidence for s in PARAMETER_SETS.values() for v in s.values.values())
+    # A resolved spec validates to itself.
+    again = CaseSpec.model_validate(spec.model_dump())
+    assert again == spec
+    assert apply_parameter_set({"parameter_set": "nonsense"}) == {"parameter_set": "nonsense"}
+
+
+def test_an_unknown_parameter_set_is_one_clear_message():
+    with pytest.raises(ValueError, match="parameter_set"):
+        CaseSpec.model_validate({"parameter_set": "thesis", "circuit": {"configuration": 1}})
