@@ -25,6 +25,7 @@ def search(config, parameters, budget=None):
     case = load_case(ROOT / "configs" / config)
     case.spec.optimize.parameters = parameters
     case.spec.optimize.max_evals = budget
+    case.spec.optimize.mnm.restarts = "thesis"  # the thesis's 15 restarts, as its searches ran
     started = time.perf_counter()
     sized = size_valves(case, workers=2)
     return sized, time.perf_counter() - started
@@ -49,9 +50,12 @@ def main():
     for label, (config, parameters, budget) in runs.items():
         sized, wall = search(config, parameters, budget)
         r = sized.result
-        rows[label] = {"baseline": sized.baseline_objective, "best": r.fun, "ratio": sized.improvement_ratio,
+        # The design written: the search's best, or the baseline where the search found nothing better.
+        rows[label] = {"baseline": sized.baseline_objective, "best": sized.best_objective,
+                       "search_best": r.fun, "kept_baseline": sized.kept_baseline, "ratio": sized.improvement_ratio,
                        "nfev": r.nfev, "wall_s": wall, "message": r.message, "x": sized.best_parameters}
-        print(f"{label}: {sized.baseline_objective:.4g} -> {r.fun:.4g} ({sized.improvement_ratio:.3f}), "
+        print(f"{label}: {sized.baseline_objective:.4g} -> {sized.best_objective:.4g} ({sized.improvement_ratio:.3f}"
+              f"{'; baseline kept, the search reached ' + format(r.fun, '.4g') if sized.kept_baseline else ''}), "
               f"{r.nfev} evaluations, {wall:.0f} s; {r.message}", flush=True)
     print("\n| search | baseline (m/s³) | ours (m/s³) | ratio | evaluations | wall (s) | thesis (m/s³) |")
     print("|---|---|---|---|---|---|---|")

@@ -30,3 +30,38 @@ def __getattr__(name):
 
         return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'hydrosize' has no attribute {name!r}")
+
+
+# numba's on-disk cache (``cache=True``) is keyed on each jitted function's own file, not on what it
+# inlines: after an edit of the parameter layout or the right-hand side, an unchanged integrator
+# module would load machine code that reads the old indices. So the cache is dropped whenever any
+# kernel source changes (a hash of them all, kept beside the cache).
+_KERNEL_SOURCES = ("circuits/layout.py", "circuits/components.py", "circuits/rhs.py", "sim/integrate.py",
+                   "sim/implicit.py", "sim/rkc.py", "closedloop/kernel.py", "qft/bounds.py")
+
+
+def _drop_stale_kernel_cache(root=None):
+    import hashlib
+    from pathlib import Path
+
+    root = Path(root) if root is not None else Path(__file__).resolve().parent
+    digest = hashlib.sha256()
+    for name in _KERNEL_SOURCES:
+        try:
+            digest.update((root / name).read_bytes())
+        except OSError:
+            return
+    marker = root / "__pycache__" / "numba-kernel-sources.sha256"
+    try:
+        if marker.is_file() and marker.read_text() == digest.hexdigest():
+            return
+        for folder in {(root / name).parent / "__pycache__" for name in _KERNEL_SOURCES}:
+            for stale in [*folder.glob("*.nbi"), *folder.glob("*.nbc")]:
+                stale.unlink(missing_ok=True)
+        marker.parent.mkdir(exist_ok=True)
+        marker.write_text(digest.hexdigest())
+    except OSError:  # a read-only install: numba keeps its cache elsewhere then
+        pass
+
+
+_drop_stale_kernel_cache()

@@ -96,7 +96,7 @@ def cbv_baseline_near_optimal(parameter_set=DEFAULT_PARAMETER_SET, overrides=Non
     spec = case(2, 245, parameter_set, overrides, optimize={"method": "mnm", "max_evals": max_evals})
     sized = size_valves(spec, workers=workers)
     ratio = sized.best_objective / sized.baseline_objective
-    x = {k.split(".")[0] + "." + k.split(".")[1][:5]: round(v, 2) for k, v in sized.best_parameters.items()}
+    x = ", ".join(f"{name} {value:.3g}" for name, value in sized.best_parameters.items())
     return Finding("cbv_baseline_near_optimal", "4-parameter MNM returns 2.01/1.53 turns, pilot ratios 1: "
                    "within a few % of the baseline",
                    f"RMS jerk {sized.baseline_objective:.3g} -> {sized.best_objective:.3g} m/s^3 "
@@ -225,7 +225,7 @@ FINDINGS = {
 # --- the stated search ------------------------------------------------------------------------
 
 def _score(finding: str, parameter_set: str, overrides: dict) -> tuple:
-    """(passes, badness) of one candidate for a stage's finding."""
+    """(passes, badness, the finding or findings) of one candidate for a stage's finding."""
     if finding == "cbv_retraction_cycles":
         f = cbv_retraction_cycles(parameter_set, overrides)
         return f.reproduced, f.values["cycles"], f
@@ -245,6 +245,8 @@ def _score(finding: str, parameter_set: str, overrides: dict) -> tuple:
 
 @dataclass
 class StageOutcome:
+    """One stage of one sweep: the values it chose and every candidate's (values, passes, badness)."""
+
     name: str
     chosen: dict
     rows: list

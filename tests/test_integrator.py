@@ -1,6 +1,8 @@
 """The fixed-step integrators (RKC, TR-BDF2 and RK4): convergence as the step
 halves, agreement with scipy's stiff reference solvers, and the plain-Python
 path. Every test runs for every method."""
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -204,3 +206,28 @@ def test_the_sample_between_double_steps_is_exact_for_a_cubic():
     out = np.empty(2)
     hermite_midpoint(value(t0), slope(t0), value(t0 + h), slope(t0 + h), h, out)
     np.testing.assert_allclose(out, value(t0 + 0.5 * h), rtol=0, atol=1e-14)
+
+
+def test_an_edited_kernel_source_drops_numbas_cache(tmp_path):
+    # numba keys its cache on a function's own file: an integrator would otherwise keep
+    # machine code that reads an edited layout's old indices.
+    import shutil
+
+    import hydrosize
+
+    root = Path(hydrosize.__file__).parent
+    for name in hydrosize._KERNEL_SOURCES:
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(root / name, tmp_path / name)
+    cached = tmp_path / "sim" / "__pycache__" / "integrate.run-1.py311.nbi"
+    cached.parent.mkdir()
+    cached.write_bytes(b"old")
+    hydrosize._drop_stale_kernel_cache(tmp_path)  # no record of the sources: drop
+    assert not cached.exists()
+    cached.write_bytes(b"new")
+    hydrosize._drop_stale_kernel_cache(tmp_path)  # unchanged sources: keep
+    assert cached.exists()
+    with open(tmp_path / "circuits" / "layout.py", "a") as f:
+        f.write("N_PARAMS = 73\n")
+    hydrosize._drop_stale_kernel_cache(tmp_path)
+    assert not cached.exists()

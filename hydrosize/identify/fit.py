@@ -202,7 +202,7 @@ def fit_points(frf: FrequencyResponse, band_rad_s=(0.37, 7.5), coherence_min=0.6
 
 def fit_transfer_function(frf: FrequencyResponse, numerator_order=1, denominator_order=2, band_rad_s=(0.37, 7.5),
                           coherence_min=0.6, fit_delay=False, max_delay_s=0.5, max_cramer_rao_percent=20.0,
-                          max_insensitivity_percent=10.0) -> TransferFunctionFit:
+                          max_insensitivity_percent=10.0, minimum_phase=True) -> TransferFunctionFit:
     """Fit a transfer function to a frequency response by minimising CIFER's J.
 
     Parameters
@@ -222,6 +222,11 @@ def fit_transfer_function(frf: FrequencyResponse, numerator_order=1, denominator
     max_cramer_rao_percent, max_insensitivity_percent : float
         A coefficient whose bound exceeds either threshold is marked
         insensitive (not determined by the data in the band).
+    minimum_phase : bool
+        Keep the numerator's coefficients of one sign (the linear starts'
+        leading one): no zero in the right half-plane up to second order
+        (necessary only above it). A pole and a zero below the band that
+        nearly cancel otherwise come back with the zero across the axis.
 
     Returns
     -------
@@ -258,10 +263,20 @@ def fit_transfer_function(frf: FrequencyResponse, numerator_order=1, denominator
     # Denominator coefficients stay non-negative: necessary for a stable plant
     # (sufficient up to second order); the velocity response of the actuator is stable.
     lower[m + 1:] = 0.0
+    sign = 1.0
+    if minimum_phase:
+        # The linear starts' leading numerator coefficient gives the gain's sign.
+        sign = 1.0 if rational[0][0] >= 0 else -1.0
+        if sign > 0:
+            lower[:m + 1] = 0.0
+        else:
+            upper[:m + 1] = 0.0
     starts = []
     for p0 in rational:
         flipped = p0.copy()  # the same start with physical signs
         flipped[m + 1:] = np.abs(flipped[m + 1:])
+        if minimum_phase:
+            flipped[:m + 1] = sign * np.abs(flipped[:m + 1])
         starts += [p0, flipped]
     if fit_delay:
         lower, upper = np.append(lower, 0.0), np.append(upper, max_delay_s)

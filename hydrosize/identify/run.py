@@ -93,7 +93,8 @@ def identify_record(record: ExperimentRecord, settings) -> CaseIdentification:
                        settings.detrend, source=record.name)
     fit = fit_transfer_function(frf, settings.numerator_order, settings.denominator_order, settings.band_rad_s,
                                 settings.coherence_min, settings.fit_delay, settings.max_delay_s,
-                                settings.max_cramer_rao_percent, settings.max_insensitivity_percent)
+                                settings.max_cramer_rao_percent, settings.max_insensitivity_percent,
+                                settings.minimum_phase)
     check = time_domain_check(fit, record.t_s, record.u_v, record.v_m_s)
     return CaseIdentification(record, frf, fit, check, case_flags(fit, check, settings, frf))
 

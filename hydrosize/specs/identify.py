@@ -69,6 +69,10 @@ class IdentifySpec(Section):
     coherence_min: float = Field(0.6, ge=0, lt=1, description="Points of the band with lower coherence are left out of the fit (thesis 0.6).")
     numerator_order: int = Field(1, ge=0, le=6, description="Numerator order (TF1/TF2: 1).")
     denominator_order: int = Field(2, ge=1, le=8, description="Denominator order (TF1/TF2: 2); its leading coefficient is 1.")
+    minimum_phase: bool = Field(
+        True, description="Numerator coefficients of one sign: no right-half-plane zero up to second order (the "
+                          "actuator's velocity response has none; a pole-zero pair below the band otherwise comes "
+                          "back with its zero across the axis).")
     fit_delay: bool = Field(False, description="Also fit a pure delay e^(-s tau).")
     max_delay_s: float = Field(0.5, gt=0, le=10, description="Upper bound of the fitted delay, s.")
     max_cost: float = Field(100.0, gt=0, description="Flag a case whose cost J exceeds this (CIFER: <= 100 acceptable).")
