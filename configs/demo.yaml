@@ -41,7 +41,7 @@ qft:
       band_rad_s: [0.37, 7.5]
   design_frequencies_rad_s: [0.05, 0.1, 0.2, 0.37, 0.75, 1.5, 3, 5, 7.5]
   controller: {mode: auto, integrators: 1, real_zeros: 2, real_poles: 2}
-  prefilter: {mode: auto, real_zeros: 1, real_poles: 2}
+  prefilter: {mode: auto, real_zeros: 2, real_poles: 3}
   discretise: {sample_time_s: 0.001, method: tustin}
 closed_loop:
   # No controller here: the pipeline passes its runs/demo/qft.h5.

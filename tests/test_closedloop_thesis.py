@@ -36,7 +36,7 @@ qft:
       band_rad_s: [0.37, 7.5]
   design_frequencies_rad_s: [0.05, 0.1, 0.2, 0.37, 0.75, 1.5, 3, 5, 7.5]
   controller: {{mode: auto, integrators: 1, real_zeros: 2, real_poles: 2}}
-  prefilter: {{mode: auto, real_zeros: 1, real_poles: 2}}
+  prefilter: {{mode: auto, real_zeros: 2, real_poles: 3}}
 closed_loop:
   references_m_s: [0.03, -0.03]
   duration_s: 6

@@ -332,3 +332,38 @@ def test_an_unstable_sampled_loop_meets_no_frequency_domain_spec_either():
     rows = {r.spec: r for r in result.sampled.rows}
     assert not rows["closed_loop_stability"].met and not rows["robust_stability"].met
     assert set(result.sampled.broken) == {"closed_loop_stability", "robust_stability"}
+
+
+def test_the_automatic_prefilter_holds_the_bounds_dc_gain_and_searches_it_otherwise():
+    from hydrosize.qft.prefilter import PrefilterWindow, design_prefilter
+
+    # A window centred 0.5 dB above unity: a free gain goes there; a held one stays at 1 and says
+    # how far outside it is.
+    w = np.geomspace(0.37, 7.5, 40)
+    window = PrefilterWindow(w, np.full(w.size, 0.4), np.full(w.size, 0.6))
+    free = design_prefilter(window, 0, 0)
+    assert 20 * np.log10(free.prefilter.gain) == pytest.approx(0.5, abs=1e-3) and free.worst_margin_db > 0
+    held = design_prefilter(window, 0, 0, dc_gain=1.0)
+    assert held.prefilter.gain == 1.0 and held.worst_margin_db == pytest.approx(-0.4)
+    # A lead pair lifts the band while F(0) stays 1.
+    lifted = design_prefilter(window, 1, 1, dc_gain=1.0, corner_range_rad_s=(1e-3, 1e3))
+    assert lifted.prefilter.gain == 1.0 and lifted.worst_margin_db > 0
+
+
+def test_an_automatic_design_tracks_with_unit_dc_gain_under_the_thesis_bounds(tmp_path):
+    # The thesis's T_L and T_U are both 1 at DC: an integrating controller then needs F(0) = 1,
+    # or every step settles off its reference.
+    spec = {"qft": {"family": {"kind": "list", "plants": [{"num": [0.14, 0.1], "den": [1, 4, 3]},
+                                                           {"num": [0.14, 0.3], "den": [1, 5, 8]}]},
+                    "specs": {"robust_stability": {"max": 1.6},
+                              "tracking": {"upper": {"num": [1], "den": [0.0333333333333, 0.365, 1]},
+                                           "lower": {"gain": 1, "poles_rad_s": [15, 3, 4, 5, 60, 20000]}}},
+                    "controller": {"mode": "given", "gain": 100, "zeros_rad_s": [1.0], "poles_rad_s": [20, 20],
+                                   "integrators": 1},
+                    "prefilter": {"mode": "auto", "real_zeros": 2, "real_poles": 3},
+                    "analysis": {"points": 200, "step_points": 201}}}
+    result = design_qft(CaseSpec.model_validate(spec))
+    assert result.prefilter.gain == 1.0
+    unheld = design_qft(CaseSpec.model_validate(
+        {**spec, "qft": {**spec["qft"], "prefilter": {**spec["qft"]["prefilter"], "match_dc_gain": False}}}))
+    assert unheld.prefilter.gain != 1.0

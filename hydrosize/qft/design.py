@@ -208,7 +208,15 @@ def design_and_analyse(spec, design_family: PlantFamily, analysis_family: PlantF
         loops = controller.response(band)[None, :] * analysis_family.response(band)
         window = prefilter_window(tracking, band, loops / (1 + loops))
         p = qft.prefilter
-        prefilter = design_prefilter(window, p.real_zeros, p.real_poles, p.corner_range_rad_s).prefilter
+        dc_gain = None
+        if p.match_dc_gain:
+            # The bounds' DC gains; equal ones fix F(0) (zero steady-state error with an integrator).
+            with np.errstate(divide="ignore", invalid="ignore"):
+                low, high = (float(g(np.array([0.0]))[0]) for g in (tracking.lower, tracking.upper))
+            if np.isfinite(low) and low > 0 and abs(high - low) <= 1e-9 * low:
+                dc_gain = low
+        prefilter = design_prefilter(window, p.real_zeros, p.real_poles, p.corner_range_rad_s,
+                                     dc_gain=dc_gain).prefilter
     report(3, steps, "prefilter")
     time_s = np.linspace(0.0, qft.analysis.step_duration_s, qft.analysis.step_points)
     analysis = analyse(controller, prefilter, analysis_family, requirements, tracking, grid, time_s)

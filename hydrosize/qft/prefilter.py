@@ -17,6 +17,10 @@ from hydrosize.qft.requirements import Tracking
 from hydrosize.lti import Zpk
 
 
+# Further seeds of the prefilter search when the first leaves F outside the window.
+RETRIES_WHEN_OUTSIDE = 3
+
+
 def _db(x):
     return 20 * np.log10(np.abs(x))
 
@@ -80,7 +84,7 @@ class PrefilterDesign:
 
 
 def design_prefilter(window: PrefilterWindow, zeros: int = 1, poles: int = 2,
-                     corner_range_rad_s=(1e-2, 1e4), seed: int = 0) -> PrefilterDesign:
+                     corner_range_rad_s=(1e-2, 1e4), seed: int = 0, dc_gain=None) -> PrefilterDesign:
     """Search F = g prod(s/z+1)/prod(s/p+1) to sit inside the window.
 
     Parameters
@@ -92,6 +96,9 @@ def design_prefilter(window: PrefilterWindow, zeros: int = 1, poles: int = 2,
         Range of the corners.
     seed : int
         Seed of the global search.
+    dc_gain : float, optional
+        Hold F(0) = g at this value (the corners alone are searched); None
+        searches g too.
 
     Returns
     -------
@@ -102,9 +109,15 @@ def design_prefilter(window: PrefilterWindow, zeros: int = 1, poles: int = 2,
     lo, hi = np.log10(corner_range_rad_s)
     centre = 0.5 * (window.upper_db + window.lower_db)
     gain_box = (float(np.min(centre)) / 20 - 2, float(np.max(centre)) / 20 + 2)
-    box = [gain_box] + [(lo, hi)] * (zeros + poles)
+    box = ([] if dc_gain is not None else [gain_box]) + [(lo, hi)] * (zeros + poles)
+    if not box:  # nothing to search: F is the constant dc_gain
+        f = Zpk(float(dc_gain))
+        f_db = _db(f.response(w))
+        return PrefilterDesign(f, window, float(np.min(np.minimum(window.upper_db - f_db, f_db - window.lower_db))))
 
     def make(x):
+        if dc_gain is not None:
+            x = np.concatenate([[np.log10(dc_gain)], x])
         return Zpk(float(10 ** x[0]), tuple(sorted(10 ** x[1:1 + zeros])), tuple(sorted(10 ** x[1 + zeros:])))
 
     def score(x):
@@ -112,11 +125,20 @@ def design_prefilter(window: PrefilterWindow, zeros: int = 1, poles: int = 2,
         margin = np.minimum(window.upper_db - f_db, f_db - window.lower_db)
         return -float(np.min(margin / half))
 
-    result = optimize.differential_evolution(score, box, seed=seed, maxiter=200, popsize=15, tol=1e-10,
-                                             polish=False, init="sobol")
-    local = optimize.minimize(score, result.x, method="Nelder-Mead", bounds=box,
-                              options={"xatol": 1e-8, "fatol": 1e-10, "maxfev": 4000})
-    f = make(local.x if local.fun <= result.fun else result.x)
+    best = None
+    # The window can be a narrow valley (a lead pair just below the band when F(0) is held): a
+    # search that misses it is retried from other seeds, deterministically, up to four in all.
+    for attempt in range(RETRIES_WHEN_OUTSIDE + 1):
+        result = optimize.differential_evolution(score, box, seed=seed + attempt, maxiter=200, popsize=15,
+                                                 tol=1e-10, polish=False, init="sobol")
+        local = optimize.minimize(score, result.x, method="Nelder-Mead", bounds=box,
+                                  options={"xatol": 1e-8, "fatol": 1e-10, "maxfev": 4000})
+        x = local.x if local.fun <= result.fun else result.x
+        if best is None or score(x) < score(best):
+            best = x
+        if score(best) <= 0:  # inside the window everywhere
+            break
+    f = make(best)
     f_db = _db(f.response(w))
     worst = float(np.min(np.minimum(window.upper_db - f_db, f_db - window.lower_db)))
     return PrefilterDesign(f, window, worst)
