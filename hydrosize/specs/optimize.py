@@ -70,7 +70,7 @@ class OptimizeSpec(Section):
     signal: Optional[SignalSpec] = Field(None, description="Command of every evaluation; default the case's signal.")
     method: Literal["mnm", "pso", "cmaes"] = Field(
         "mnm", description="mnm: globalised bounded Nelder-Mead with deterministic restarts (the thesis's); "
-                           "pso: particle swarm; cmaes: BIPOP-CMA-ES (fastest on the 10-parameter problem, "
+                           "pso: particle swarm; cmaes: BIPOP-CMA-ES (fastest on the first guesses' 10-parameter problem, "
                            "docs/benchmarks.md).")
     seed: int = Field(0, ge=0, description="Seed of MNM's covering restarts and of PSO's and CMA-ES's generators (MNM's thesis rule uses none).")
     max_evals: Optional[int] = Field(None, ge=1, le=10_000_000, description="Evaluation budget (simulations per load count once).")
