@@ -36,7 +36,7 @@ bench: $(STAMP)
 bench-optimize: $(STAMP)
 	$(BIN)/python benchmarks/bench_optimize.py
 
-# The stated search that calibrated the default parameter set, then the thesis's findings on it (~5 min).
+# The stated search that calibrated the default parameter set, then the thesis's findings on it (~2 min).
 thesis-rig: $(STAMP)
 	$(BIN)/python -m hydrosize.thesis_rig configs/thesis_rig/search.yaml
 

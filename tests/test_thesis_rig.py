@@ -120,3 +120,24 @@ def test_a_parameter_set_fills_what_the_spec_leaves_out_and_the_spec_wins():
 def test_an_unknown_parameter_set_is_one_clear_message():
     with pytest.raises(ValueError, match="parameter_set"):
         CaseSpec.model_validate({"parameter_set": "thesis", "circuit": {"configuration": 1}})
+
+
+def test_a_search_stage_takes_the_first_candidate_that_passes_and_says_where_it_differs(tmp_path):
+    search = tmp_path / "search.yaml"
+    search.write_text("""
+start: first_guess_2025
+stages:
+  - name: line volumes
+    finding: cbv_retraction_cycles
+    grid:
+      circuit.lines.volume_a_m3: [1.3e-4, 1.0e-3, 2.0e-3]
+    tied: {circuit.lines.volume_b_m3: circuit.lines.volume_a_m3}
+""")
+    seen = []
+    chosen, outcomes = rig.search(search, progress=seen.append)
+    # 1.3e-4 m^3 limit-cycles, 1e-3 does not; 2e-3 is never tried.
+    assert chosen == {"circuit.lines.volume_a_m3": 1.0e-3, "circuit.lines.volume_b_m3": 1.0e-3}
+    assert [row[1] for row in outcomes[0].rows] == [False, True] and len(seen) == 2
+    assert rig.shipped_differences(chosen) == []
+    assert rig.shipped_differences({"circuit.pump.time_constant_s": 0.1}) == [
+        "circuit.pump.time_constant_s: search 0.1, shipped 0.3"]
