@@ -55,12 +55,21 @@ def _drop_stale_kernel_cache(root=None):
     try:
         if marker.is_file() and marker.read_text() == digest.hexdigest():
             return
-        for folder in {(root / name).parent / "__pycache__" for name in _KERNEL_SOURCES}:
-            for stale in [*folder.glob("*.nbi"), *folder.glob("*.nbc")]:
-                stale.unlink(missing_ok=True)
+        stale = [path for name in _KERNEL_SOURCES for pattern in ("*.nbi", "*.nbc")
+                 for path in ((root / name).parent / "__pycache__").glob(pattern)]
+        import os
+
+        elsewhere = os.environ.get("NUMBA_CACHE_DIR")
+        if elsewhere:  # numba's cache kept apart: its folders name the source path
+            stale += [path for pattern in ("*.nbi", "*.nbc") for path in Path(elsewhere).rglob(pattern)
+                      if "hydrosize" in str(path.parent)]
+        for path in stale:
+            path.unlink(missing_ok=True)
         marker.parent.mkdir(exist_ok=True)
-        marker.write_text(digest.hexdigest())
-    except OSError:  # a read-only install: numba keeps its cache elsewhere then
+        partial = marker.with_name(f"{marker.name}.{os.getpid()}.tmp")
+        partial.write_text(digest.hexdigest())
+        os.replace(partial, marker)  # a concurrent reader sees the old record or the new, never half
+    except OSError:  # a read-only install: numba's user-wide cache is used then, and not checked
         pass
 
 

@@ -140,6 +140,11 @@ def grid(case_spec: CaseSpec, axes, case_name: str = "case") -> list:
         An axis names no field of the spec, or a point does not validate
         (the message names the point and the field); nothing has run.
     """
+    if any(axis.path == "parameter_set" for axis in axes):
+        # A point starts from the resolved spec, every value explicit: another set would change its
+        # label and none of its values.
+        raise UserError("--over parameter_set: a parameter set cannot be an axis (the points start from the "
+                        "resolved spec, whose values are all given); run one sweep per set, each spec naming it")
     base = case_spec.model_dump(mode="json")
     points = []
     for combination in itertools.product(*[axis.values for axis in axes]):

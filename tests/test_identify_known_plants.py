@@ -77,3 +77,29 @@ def test_delay_is_recovered_when_asked_for():
     assert with_delay.cost < without.cost
     np.testing.assert_allclose(with_delay.num, num, rtol=0.05)
     np.testing.assert_allclose(with_delay.den, den, rtol=0.05)
+
+
+def _delayed(y, delay_s, t=T_S):
+    return np.interp(t - delay_s, t, y, left=0.0)
+
+
+@pytest.mark.parametrize("num, den, delay_s", [([1.0], [1, 3, 2], 0.0), ([1.0], [1, 3, 2], 0.002),
+                                                ([0.14, 0.3], [1, 4, 3], 0.0), ([0.14, 0.1], [1, 3.5, 0.2], 0.0)],
+                         ids=["b1-zero", "b1-zero-delayed", "lead", "slow-pair"])
+def test_a_minimum_phase_fit_is_as_good_as_a_free_one_on_minimum_phase_data(num, den, delay_s):
+    # The sign box must not cost a plant whose leading numerator coefficient is ~0 (its linear
+    # start may come out either sign), nor one with a small unmodelled delay.
+    frf = estimate_frf(T_S, U_V, _delayed(noisy_response(num, den), delay_s), OMEGA)
+    held = fit_transfer_function(frf, minimum_phase=True)
+    free = fit_transfer_function(frf, minimum_phase=False)
+    assert held.cost <= 2 * free.cost + 1.0 and held.cost < 5.0, (held.cost, free.cost)
+    assert np.all(held.num >= 0) or np.all(held.num <= 0)
+    assert "not minimum phase" not in held.message
+
+
+def test_data_that_are_not_minimum_phase_keep_the_free_fit_and_say_so():
+    # A zero at +10 rad/s: no sign-held numerator fits it.
+    frf = estimate_frf(T_S, U_V, noisy_response([-0.1, 1.0], [1, 3, 2]), OMEGA)
+    fit = fit_transfer_function(frf, minimum_phase=True)
+    assert "not minimum phase" in fit.message and fit.cost < 5.0
+    assert np.any(np.real(np.roots(fit.num)) > 0)

@@ -67,9 +67,10 @@ def test_configuration_2_four_parameter_search_does_not_raise_rms_jerk():
     assert sized.problem.names == ("cbv_a.pilot_ratio", "cbv_b.pilot_ratio", "cbv_a.screw_turns",
                                    "cbv_b.screw_turns")
     assert np.allclose(sized.baseline_x, [1.0, 1.0, 2.0, 1.5])
-    # Never a design worse than the baseline: a search that finds nothing better keeps it.
+    # Never a design worse than the baseline: a search that finds nothing better keeps it, and
+    # what is reported is what the written circuit scores when simulated again.
     assert sized.best_objective <= sized.baseline_objective
-    assert sized.kept_baseline == (sized.result.fun > sized.baseline_objective)
+    assert sized.problem(sized.best_x) == pytest.approx(sized.best_objective, rel=1e-12)
 
 
 def test_weighted_loads_average_the_rms_jerk():

@@ -363,7 +363,8 @@ def test_an_automatic_design_tracks_with_unit_dc_gain_under_the_thesis_bounds(tm
                     "prefilter": {"mode": "auto", "real_zeros": 2, "real_poles": 3},
                     "analysis": {"points": 200, "step_points": 201}}}
     result = design_qft(CaseSpec.model_validate(spec))
-    assert result.prefilter.gain == 1.0
-    unheld = design_qft(CaseSpec.model_validate(
-        {**spec, "qft": {**spec["qft"], "prefilter": {**spec["qft"]["prefilter"], "match_dc_gain": False}}}))
-    assert unheld.prefilter.gain != 1.0
+    # The step's final value F(0) T_i(0), from the responses at a vanishing frequency: 1 for every plant.
+    w = np.array([1e-9])
+    loops = result.controller.response(w)[None, :] * result.analysis_family.response(w)
+    final = result.prefilter.response(w)[0] * loops[:, 0] / (1 + loops[:, 0])
+    assert np.allclose(np.abs(final), 1.0, atol=1e-6), final

@@ -24,6 +24,7 @@ def test_configuration_2s_baseline_is_near_optimal_and_was_not_before_calibratio
 
 
 def test_figure_5_6s_pilot_ratios_reduce_the_retraction_oscillations_but_by_less_than_the_thesis():
+    # A characterisation test: the model does not reproduce this finding, and the test pins what it does.
     found = rig.pocv_pilot_ratio_cycles()
     before, after = found.values["before"], found.values["after"]
     # The direction holds; the size does not (thesis 17 -> 10, -41 %): docs/model.md.
@@ -32,6 +33,7 @@ def test_figure_5_6s_pilot_ratios_reduce_the_retraction_oscillations_but_by_less
 
 
 def test_table_5_2s_set_halves_the_pocv_overlap_and_leaves_some_oscillation():
+    # A characterisation test, as above (docs/model.md, "What it does not reproduce").
     found = rig.pocv_table52_overlap()
     overlap, cycles, jerk = found.values["overlap_s"], found.values["cycles"], found.values["rms_jerk"]
     assert overlap[1] < 0.6 * overlap[0]
@@ -141,3 +143,20 @@ stages:
     assert rig.shipped_differences(chosen) == []
     assert rig.shipped_differences({"circuit.pump.time_constant_s": 0.1}) == [
         "circuit.pump.time_constant_s: search 0.1, shipped 0.3"]
+
+
+def test_a_parameter_set_applies_to_sections_given_as_objects_and_cannot_be_relabelled():
+    from hydrosize.errors import UserError
+    from hydrosize.specs.circuit import LoadSpec, PocvCircuitSpec, PumpSpec
+    from hydrosize.sweep import SweepAxis, grid
+
+    spec = CaseSpec(parameter_set="first_guess_2025", load=LoadSpec(),
+                    circuit=PocvCircuitSpec(configuration=1, pump=PumpSpec(time_constant_s=0.5)))
+    # What was set on the objects stays; what was left to the defaults follows the chosen set.
+    assert spec.circuit.pump.time_constant_s == 0.5
+    assert spec.circuit.lines.volume_a_m3 == 1.3e-4 and spec.load.arm_mass_kg == 0.0
+    assert spec.circuit.pump.max_flow_m3_s == np.inf
+    with pytest.raises(ValueError, match="frozen"):
+        spec.parameter_set = "thesis_rig_2026"
+    with pytest.raises(UserError, match="parameter_set"):
+        grid(spec, [SweepAxis.parse("parameter_set=first_guess_2025,thesis_rig_2026")])

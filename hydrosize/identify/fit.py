@@ -23,6 +23,9 @@ from hydrosize.identify.frf import FrequencyResponse
 from hydrosize.sim.metrics import theil_inequality
 
 BOX_DECADES_FACTOR = 1e3
+# The minimum-phase fit is kept while its J is within this factor (plus the slack) of the free fit's.
+MINIMUM_PHASE_COST_RATIO = 2.0
+MINIMUM_PHASE_COST_SLACK = 1.0
 PHASE_WEIGHT = 0.01745  # W_p: 1 deg of phase error costs as much as 0.132 dB of magnitude error
 
 
@@ -223,10 +226,12 @@ def fit_transfer_function(frf: FrequencyResponse, numerator_order=1, denominator
         A coefficient whose bound exceeds either threshold is marked
         insensitive (not determined by the data in the band).
     minimum_phase : bool
-        Keep the numerator's coefficients of one sign (the linear starts'
-        leading one): no zero in the right half-plane up to second order
-        (necessary only above it). A pole and a zero below the band that
-        nearly cancel otherwise come back with the zero across the axis.
+        Prefer a fit whose numerator coefficients share one sign (either):
+        no zero in the right half-plane up to second order (necessary only
+        above it). A pole and a zero below the band that nearly cancel
+        otherwise come back with the zero across the axis. The free fit is
+        kept, and its ``message`` says so, where it is much better
+        (:data:`MINIMUM_PHASE_COST_RATIO`): data that are not minimum phase.
 
     Returns
     -------
@@ -263,20 +268,10 @@ def fit_transfer_function(frf: FrequencyResponse, numerator_order=1, denominator
     # Denominator coefficients stay non-negative: necessary for a stable plant
     # (sufficient up to second order); the velocity response of the actuator is stable.
     lower[m + 1:] = 0.0
-    sign = 1.0
-    if minimum_phase:
-        # The linear starts' leading numerator coefficient gives the gain's sign.
-        sign = 1.0 if rational[0][0] >= 0 else -1.0
-        if sign > 0:
-            lower[:m + 1] = 0.0
-        else:
-            upper[:m + 1] = 0.0
     starts = []
     for p0 in rational:
         flipped = p0.copy()  # the same start with physical signs
         flipped[m + 1:] = np.abs(flipped[m + 1:])
-        if minimum_phase:
-            flipped[:m + 1] = sign * np.abs(flipped[:m + 1])
         starts += [p0, flipped]
     if fit_delay:
         lower, upper = np.append(lower, 0.0), np.append(upper, max_delay_s)
@@ -287,13 +282,42 @@ def fit_transfer_function(frf: FrequencyResponse, numerator_order=1, denominator
             extra = np.unwrap(np.angle(H / model_response(num0, den0, 0.0, omega)))
             tau0.append(float(np.clip(-np.polyfit(omega, extra, 1)[0], 0.0, max_delay_s)))
         starts = [np.append(p0, tau0[i // 2]) for i, p0 in enumerate(starts)]
-    best = None
-    for p0 in starts:
-        p0 = np.clip(p0, lower + 1e-9 * (upper - lower), upper - 1e-9 * (upper - lower))
-        result = least_squares(_residuals, p0, args=(m, n, omega, H, weight), bounds=(lower, upper),
-                               method="trf", x_scale="jac", xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=2000)
-        if best is None or result.cost < best.cost:
-            best = result
+
+    def refine(starts, lower, upper):
+        best = None
+        for p0 in starts:
+            p0 = np.clip(p0, lower + 1e-9 * (upper - lower), upper - 1e-9 * (upper - lower))
+            result = least_squares(_residuals, p0, args=(m, n, omega, H, weight), bounds=(lower, upper),
+                                   method="trf", x_scale="jac", xtol=1e-12, ftol=1e-12, gtol=1e-12,
+                                   max_nfev=2000)
+            if best is None or result.cost < best.cost:
+                best = result
+        return best
+
+    best = refine(starts, lower, upper)
+    note = ""
+    signs_held = False
+    if minimum_phase:
+        # Both signs of the gain, the numerator's coefficients all of that sign (the linear
+        # start's leading coefficient can have either sign when it is near zero).
+        constrained = []
+        for sign in (1.0, -1.0):
+            lo, hi = lower.copy(), upper.copy()
+            if sign > 0:
+                lo[:m + 1] = 0.0
+            else:
+                hi[:m + 1] = 0.0
+            signed = [np.concatenate([sign * np.abs(p0[:m + 1]), p0[m + 1:]]) for p0 in starts]
+            constrained.append((refine(signed, lo, hi), lo, hi))
+        mp, mp_lower, mp_upper = min(constrained, key=lambda item: item[0].cost)
+        # Keep the minimum-phase fit unless the data plainly are not minimum phase (a delay
+        # left out, a zero across the axis inside the band).
+        if 2 * mp.cost <= MINIMUM_PHASE_COST_RATIO * 2 * best.cost + MINIMUM_PHASE_COST_SLACK:
+            best, lower, upper = mp, mp_lower, mp_upper
+            signs_held = True
+        else:
+            note = (f"; not minimum phase in the band (J {2 * mp.cost:.3g} with the numerator's signs held, "
+                    f"{2 * best.cost:.3g} free): the free fit is kept")
     p = best.x
     residual = best.fun
     cost = float(residual @ residual)
@@ -307,6 +331,9 @@ def fit_transfer_function(frf: FrequencyResponse, numerator_order=1, denominator
     insensitivity = 1.0 / np.sqrt(np.maximum(np.diag(hessian), 1e-300))
     magnitude = np.maximum(np.abs(p), 1e-300)
     on_edge = np.isclose(np.abs(p), np.abs(upper), rtol=1e-3) & np.isfinite(upper)
+    if signs_held:
+        # A numerator coefficient pinned at zero by the minimum-phase box is the box's value, not the data's.
+        on_edge[:m + 1] |= np.abs(p[:m + 1]) <= 1e-9 * np.max(size)
     on_edge[m + 1 + n:] = False  # a delay at zero is an answer, not a failure
     insensitive = (100 * cramer_rao / magnitude > max_cramer_rao_percent) | \
                   (100 * insensitivity / magnitude > max_insensitivity_percent) | on_edge
@@ -314,7 +341,7 @@ def fit_transfer_function(frf: FrequencyResponse, numerator_order=1, denominator
     return TransferFunctionFit(num=num, den=den, delay_s=float(delay), cost=cost, names=names, values=p.copy(),
                                cramer_rao=cramer_rao, insensitivity=insensitivity, insensitive=insensitive,
                                omega_rad_s=omega, n_points=int(omega.size), success=bool(best.success),
-                               message=str(best.message), band_rad_s=tuple(band_rad_s))
+                               message=str(best.message) + note, band_rad_s=tuple(band_rad_s))
 
 
 @dataclass

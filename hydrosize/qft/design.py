@@ -209,11 +209,12 @@ def design_and_analyse(spec, design_family: PlantFamily, analysis_family: PlantF
         window = prefilter_window(tracking, band, loops / (1 + loops))
         p = qft.prefilter
         dc_gain = None
-        if p.match_dc_gain:
-            # The bounds' DC gains; equal ones fix F(0) (zero steady-state error with an integrator).
+        if p.match_dc_gain and controller.integrators >= 1:
+            # With integral action every plant's T(0) is 1, so F(0) is the steady-state ratio: hold it
+            # at the bounds' DC gain where they share one.
             with np.errstate(divide="ignore", invalid="ignore"):
                 low, high = (float(g(np.array([0.0]))[0]) for g in (tracking.lower, tracking.upper))
-            if np.isfinite(low) and low > 0 and abs(high - low) <= 1e-9 * low:
+            if np.isfinite(low) and low > 0 and abs(high - low) <= 1e-6 * low:
                 dc_gain = low
         prefilter = design_prefilter(window, p.real_zeros, p.real_poles, p.corner_range_rad_s,
                                      dc_gain=dc_gain).prefilter

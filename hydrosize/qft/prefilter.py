@@ -117,7 +117,7 @@ def design_prefilter(window: PrefilterWindow, zeros: int = 1, poles: int = 2,
 
     def make(x):
         if dc_gain is not None:
-            x = np.concatenate([[np.log10(dc_gain)], x])
+            return Zpk(float(dc_gain), tuple(sorted(10 ** x[:zeros])), tuple(sorted(10 ** x[zeros:])))
         return Zpk(float(10 ** x[0]), tuple(sorted(10 ** x[1:1 + zeros])), tuple(sorted(10 ** x[1 + zeros:])))
 
     def score(x):

@@ -43,7 +43,7 @@ class CaseSpec(Section):
                           "punctuation, no path separator, not . or ..; default the file stem.")
     description: Optional[str] = Field(None, description="Free text.")
     parameter_set: Literal[tuple(PARAMETER_SETS)] = Field(
-        DEFAULT_PARAMETER_SET,
+        DEFAULT_PARAMETER_SET, frozen=True,
         description="The values the thesis never prints (pump lag, line volumes, leakage, arm weight, ...), "
                     "as a named set (hydrosize/specs/parameter_sets.py, docs/model.md); the spec's own "
                     "values win over the set's.")

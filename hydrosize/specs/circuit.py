@@ -203,15 +203,15 @@ class LoadSpec(Section):
     arm_mass_kg: float = Field(
         default_value("load.arm_mass_kg"), ge=0, le=1e5,
         description="Mass of the arm itself swinging with the attached mass, counted in the position load "
-                    "F_L = c_m (M + arm_mass_kg)(x - x_c), kg (the parameter set's; Table 4.2 read literally counts the "
-                    "attached mass only: 0).")
+                    "F_L = c_m (M + arm_mass_kg)(x - x_c), kg (the parameter set's: 80, the rig's M_eq; it does "
+                    "not follow actuator.equivalent_mass_kg. Table 4.2 read literally counts the attached mass only: 0).")
+    centre_position_m: float = Field(0.0, description="x_c, position where the arm hangs vertically, m from mid-stroke.")
+    force_n: float = Field(0.0, ge=-1e7, le=1e7, description="Load for law 'constant', N.")
 
     @property
     def position_stiffness_n_per_m(self) -> float:
         """c_m (M + arm mass), N/m: the slope of law 'position_spring'."""
         return self.coefficient_n_per_kg_m * (self.attached_mass_kg + self.arm_mass_kg)
-    centre_position_m: float = Field(0.0, description="x_c, position where the arm hangs vertically, m from mid-stroke.")
-    force_n: float = Field(0.0, ge=-1e7, le=1e7, description="Load for law 'constant', N.")
 
 
 class InitialSpec(Section):

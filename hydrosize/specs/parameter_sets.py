@@ -90,16 +90,23 @@ def default_value(path: str):
     return PARAMETER_SETS[DEFAULT_PARAMETER_SET].values[path].value
 
 
+def _as_given(value):
+    """A validated section as the mapping of what was set on it; anything else as it is."""
+    dump = getattr(value, "model_dump", None)
+    return dump(exclude_unset=True) if callable(dump) else value
+
+
 def apply_parameter_set(data: dict) -> dict:
     """``data`` (a raw case spec) with its parameter set's values filled in where it gives none.
 
-    Sections given as validated objects rather than mappings are left as they are
-    (they already hold their values); an unknown set name is left for the field to report.
+    A section given as a validated object counts by the fields that were set on it
+    (``model_dump(exclude_unset=True)``): its defaults are the default set's, not the
+    chosen one's. An unknown set name is left for the field to report.
     """
     chosen = PARAMETER_SETS.get(data.get("parameter_set", DEFAULT_PARAMETER_SET))
     if chosen is None:
         return data
-    data = dict(data)
+    data = {key: _as_given(value) for key, value in data.items()}
     for path, item in chosen.values.items():
         section, *middle, leaf = path.split(".")
         if section == "load" and data.get("load") is None:

@@ -236,10 +236,10 @@ class AutoPrefilterSpec(Section):
     real_poles: int = Field(2, ge=0, le=4, description="Real poles.")
     corner_range_rad_s: tuple[float, float] = Field((1e-2, 1e4), description="Range of the corners, rad/s.")
     match_dc_gain: bool = Field(
-        True, description="Hold F(0) at the tracking bounds' common DC gain |T_L(0)| = |T_U(0)| (1 for the "
-                          "thesis's): with an integrating controller every plant's T(0) is 1, so any other F(0) "
-                          "is a steady-state error the band cannot see. Where the bounds' DC gains differ, or "
-                          "false, the gain is searched with the corners.")
+        True, description="With an integrating controller, hold F(0) at the tracking bounds' common DC gain "
+                          "|T_L(0)| = |T_U(0)| (1 for the thesis's): every plant's T(0) is then 1, so any other "
+                          "F(0) is a steady-state error the band cannot see. Without integral action, where the "
+                          "bounds' DC gains differ, or false, the gain is searched with the corners.")
 
     @model_validator(mode="after")
     def _proper(self):
