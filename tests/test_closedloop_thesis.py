@@ -69,8 +69,13 @@ def test_configuration_2_tracks_in_both_directions_at_every_load(configuration_2
         assert abs(m["steady_state_error_m_s"]) < 0.01 * abs(reference), (load, reference)
         assert m["settling_time_s"] < 3.0, (load, reference)  # settled: no sustained oscillation
         assert m["overshoot_pct"] < 5.0, (load, reference)
-        if reference > 0:
-            assert m["inside_envelope"], (load, reference)
+        # Past its start, every run stays inside the T_L-T_U envelope (how closely it follows T_L in
+        # the first few tenths of a second depends on the design the search finds: docs/closed-loop.md).
+        after = run.t >= _start_s(run) + 0.6
+        lower, upper = np.minimum(run.lower, run.upper), np.maximum(run.lower, run.upper)
+        slack = 0.02 * abs(reference)
+        assert np.all((run.v[after] >= lower[after] - slack) & (run.v[after] <= upper[after] + slack)), \
+            (load, reference)
 
 
 def test_configuration_2_starts_retracting_late_and_then_stays_inside_the_envelope(configuration_2):

@@ -90,40 +90,46 @@ def default_value(path: str):
     return PARAMETER_SETS[DEFAULT_PARAMETER_SET].values[path].value
 
 
-def _as_given(value):
-    """A validated section as the mapping of what was set on it; anything else as it is."""
-    dump = getattr(value, "model_dump", None)
-    return dump(exclude_unset=True) if callable(dump) else value
-
-
 def apply_parameter_set(data: dict) -> dict:
     """``data`` (a raw case spec) with its parameter set's values filled in where it gives none.
 
     A section given as a validated object counts by the fields that were set on it
-    (``model_dump(exclude_unset=True)``): its defaults are the default set's, not the
-    chosen one's. An unknown set name is left for the field to report.
+    (``model_dump(exclude_unset=True)``; its defaults are the default set's, not the
+    chosen one's) and comes back as an object of its own type, so a spec being
+    validated on assignment keeps objects where it had them. An unknown set name
+    is left for the field to report.
     """
     chosen = PARAMETER_SETS.get(data.get("parameter_set", DEFAULT_PARAMETER_SET))
     if chosen is None:
         return data
-    data = {key: _as_given(value) for key, value in data.items()}
+    data = dict(data)
+    by_section = {}
     for path, item in chosen.values.items():
-        section, *middle, leaf = path.split(".")
-        if section == "load" and data.get("load") is None:
-            data["load"] = {}
-        node = data.get(section)
-        if not isinstance(node, dict):
+        section, *rest = path.split(".")
+        by_section.setdefault(section, []).append((rest, item.value))
+    for section, values in by_section.items():
+        given = data.get(section)
+        if given is None and section != "load":  # no circuit: nothing to fill
             continue
-        node = data[section] = dict(node)
-        for part in middle:
-            child = node.get(part)
-            if child is None:
-                child = {}
-            elif not isinstance(child, dict):
-                node = None
-                break
-            node[part] = dict(child)
-            node = node[part]
-        if node is not None and leaf not in node:
-            node[leaf] = item.value
+        model_type = None if given is None or isinstance(given, dict) else type(given)
+        mapping = {} if given is None else (given if model_type is None else given.model_dump(exclude_unset=True))
+        filled = _filled(mapping, values)
+        data[section] = filled if model_type is None else model_type.model_validate(filled)
     return data
+
+
+def _filled(mapping: dict, values) -> dict:
+    """``mapping`` (copied along each path) with ``values`` [(path parts, value)] set where absent."""
+    out = dict(mapping)
+    for parts, value in values:
+        node = out
+        for part in parts[:-1]:
+            child = node.get(part)
+            if child is not None and not isinstance(child, dict):
+                node = None  # a section given as something else: validation reports it
+                break
+            node[part] = dict(child or {})
+            node = node[part]
+        if node is not None and parts[-1] not in node:
+            node[parts[-1]] = value
+    return out
