@@ -111,6 +111,8 @@ def apply_parameter_set(data: dict) -> dict:
         given = data.get(section)
         if given is None and section != "load":  # no circuit: nothing to fill
             continue
+        if given is not None and not isinstance(given, dict) and not hasattr(given, "model_dump"):
+            continue  # neither a mapping nor a section: validation names it
         model_type = None if given is None or isinstance(given, dict) else type(given)
         mapping = {} if given is None else (given if model_type is None else given.model_dump(exclude_unset=True))
         filled = _filled(mapping, values)
