@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from hydrosize.qft.bounds import compute_bounds, merge_intervals, quadratic_forbidden
-from hydrosize.qft.family import IntervalStructure, family_from_list, sample_intervals
+from hydrosize.lti import UncertainPlant
+from hydrosize.qft.family import family_from_list
 from hydrosize.qft.requirements import Requirement, Tracking, Weight
 from hydrosize.qft.templates import compute_template
 
@@ -132,8 +133,8 @@ def test_tracking_bound_keeps_the_spread_of_the_template_points():
 
 
 def test_interval_family_samples_vertices_edges_and_interior():
-    structure = IntervalStructure([(1, 2), (3, 3)], [(1, 1), (4, 5), (6, 8)])
-    family = sample_intervals(structure, edge_points=2, grid_points=2)
+    family = UncertainPlant.from_intervals([(1, 2), (3, 3)], [(1, 1), (4, 5), (6, 8)]).sample(edge_points=2,
+                                                                                             grid_points=2)
     p = 3                                      # three uncertain coefficients
     # The default nominal (every low end) is a vertex: it moves to plant 0, not added twice.
     assert family.size == 2 ** p + p * 2 ** (p - 1) * 2 + 2 ** p

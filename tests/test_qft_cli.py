@@ -137,8 +137,9 @@ def test_automatic_designs_meet_every_spec_at_a_fraction_of_the_published_gain(r
         assert auto.analysis.row(spec).met, spec
     peak, track, pole = independent_check(CONFIGS / f"qft_table{family}_auto.yaml", auto.controller, auto.prefilter)
     assert peak <= 1.6 and track >= 0 and pole < 0, (peak, track, pole)
-    # The cost of feedback: at least 20 dB below C1 and 30 dB below C2.
-    needed = 20.0 if family == "61" else 30.0
+    # The cost of feedback: at least 15 dB below C1 and 25 dB below C2, for a design that holds
+    # sampled at 1 kHz over the whole box (the published ones break stability when sampled).
+    needed = 15.0 if family == "61" else 25.0
     assert published.controller.hf_gain_db - auto.controller.hf_gain_db >= needed
     assert auto.analysis.metrics.crossover_rad_s < published.analysis.metrics.crossover_rad_s
 

@@ -257,7 +257,8 @@ def test_read_back_is_the_same_result_and_writes_the_same_artefact(designed, tmp
 
 def test_every_figure_draws_in_memory_and_after_reading_back(designed, tmp_path):
     back = QftResult.read(designed.write(tmp_path / "qft.h5"))
-    assert designed.figure_names() == ["templates", "tracking_time", "bounds", "loop", "closed_loop"]
+    assert designed.figure_names() == ["templates", "tracking_time", "bounds", "loop", "closed_loop", "nichols",
+                                       "sensitivity"]
     for result in (designed, back):
         for name in result.figure_names():
             assert isinstance(result.plot(name), Figure), name
@@ -306,7 +307,8 @@ def test_the_headline_is_the_verdict_on_the_controller_that_runs():
            "specs": {"robust_stability": {"max": 1.3}},
            "controller": {"mode": "given", "gain": 5.0}, "prefilter": {"mode": "given", "gain": 1.0}}
     continuous = design_qft(CaseSpec.model_validate({"qft": qft}))
-    assert continuous.all_specs_met and continuous.summary()[0].startswith("all specs met: True; ")
+    assert continuous.all_specs_met and continuous.summary()[0].startswith(
+        "all specs met: True (on the 2 plants of the family, not a parameter box); ")
     # Sampled far too slowly for a 10-20 rad/s loop: the sampled loop breaks what the continuous one meets.
     sampled = design_qft(CaseSpec.model_validate({"qft": {**qft, "discretise": {"sample_time_s": 0.2,
                                                                                "method": "tustin"}}}))
@@ -314,7 +316,7 @@ def test_the_headline_is_the_verdict_on_the_controller_that_runs():
     assert not sampled.all_specs_met and sampled.metrics()["all_specs_met"] == 0.0
     assert sampled.summary()[0].startswith("all specs met: False (the controller that runs, sampled every 0.2 s: "
                                            "sampling breaks ")
-    assert "; continuous: True)" in sampled.summary()[0]
+    assert "; continuous: True, on the 2 plants of the family" in sampled.summary()[0]
 
 
 def test_an_unstable_sampled_loop_meets_no_frequency_domain_spec_either():

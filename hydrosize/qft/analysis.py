@@ -165,6 +165,14 @@ class TableRow:
     worst_time_s : float
         nan unless the step envelope.
     worst_plant : int
+        Index in the analysis plant set (-1 where the worst plant came from the box, below).
+    worst_parameters : tuple of float
+        The worst plant's parameters where the row is a worst case over a parameter
+        box (empty for a verdict on samples).
+    method : str
+        How the worst case was found: ``samples`` (a verdict on the plants checked),
+        ``edges (exact)``, ``edge theorem (exact)``, ``vertex hull (mapping theorem)``,
+        ``search`` or ``search (not proven)``.
     """
 
     spec: str
@@ -175,6 +183,8 @@ class TableRow:
     worst_frequency_rad_s: float = np.nan
     worst_time_s: float = np.nan
     worst_plant: int = -1
+    worst_parameters: tuple = ()
+    method: str = "samples"
 
 
 @dataclass
@@ -233,6 +243,10 @@ class Analysis:
     max_real_pole : ndarray, shape (n,)
         1/s.
     plants : int
+        Plants in the sampled set (the step responses, the sampled rows).
+    parameter_names : tuple of str
+        The box's parameters where the frequency and stability rows are a worst
+        case over a parameter box (empty: a verdict on the samples).
     """
 
     rows: list
@@ -248,6 +262,18 @@ class Analysis:
     step_upper: np.ndarray
     max_real_pole: np.ndarray
     plants: int
+    parameter_names: tuple = ()
+
+    @property
+    def over_box(self) -> bool:
+        """True if the rows hold for the whole parameter box, not only the plants sampled."""
+        return bool(self.parameter_names)
+
+    def describe_plant(self, row: TableRow) -> str:
+        """The worst plant of a row: its parameters (box) or its index in the plant set."""
+        if row.worst_parameters:
+            return ", ".join(f"{n}={v:.5g}" for n, v in zip(self.parameter_names, row.worst_parameters))
+        return f"plant {row.worst_plant}" if row.worst_plant >= 0 else "-"
 
     @property
     def all_specs_met(self) -> bool:
@@ -267,10 +293,15 @@ class Analysis:
             tag = ("yes" if r.met else "NO") + ("" if r.required else "*")
             lines.append(f"{r.spec:<24}{tag:<6}{r.worst_margin:>11.4g} {r.margin_units:<4} {where:>14}  {r.worst_plant}")
         lines.append("(* informational: not part of all_specs_met)")
+        if self.over_box:
+            lines.append("worst cases over the whole parameter box (plant -1: found in the box):")
+            for r in self.rows:
+                if r.worst_parameters:
+                    lines.append(f"  {r.spec}: {self.describe_plant(r)} [{r.method}]")
         stability = [r for r in self.rows if r.spec == "closed_loop_stability"]
         if stability and not stability[0].met:
-            lines.append(f"(the closed loop with plant {stability[0].worst_plant} is unstable: no frequency-domain "
-                         f"spec holds, whatever its margin)")
+            lines.append(f"(the closed loop with {self.describe_plant(stability[0])} is unstable: no "
+                         f"frequency-domain spec holds, whatever its margin)")
         return "\n".join(lines)
 
 
@@ -349,8 +380,9 @@ def family_step_responses(controller: Zpk, prefilter: Zpk, family: PlantFamily, 
 
 
 def analyse(controller: Zpk, prefilter: Zpk, family: PlantFamily, requirements: Sequence[Requirement],
-            tracking: Optional[Tracking], frequency_rad_s, time_s) -> Analysis:
-    """Check a continuous controller and prefilter on every plant of ``family``.
+            tracking: Optional[Tracking], frequency_rad_s, time_s, box=None) -> Analysis:
+    """Check a continuous controller and prefilter on every plant of ``family``,
+    or, given the parameter ``box`` the family was sampled from, over the whole box.
 
     Parameters
     ----------
@@ -363,6 +395,10 @@ def analyse(controller: Zpk, prefilter: Zpk, family: PlantFamily, requirements: 
         Dense frequency grid, rad/s.
     time_s : ndarray
         Times of the step responses, s.
+    box : UncertainPlant, optional
+        With it, the stability and frequency rows are the worst case over the
+        whole box (:func:`hydrosize.qft.certify.certify`); the step envelope
+        stays on the plants of ``family``.
 
     Returns
     -------
@@ -394,6 +430,13 @@ def analyse(controller: Zpk, prefilter: Zpk, family: PlantFamily, requirements: 
     L = G[None, :] * P
     T = L / (1 + L)
     closed_db = _db(F[None, :] * T)
+    closed_min_db, closed_max_db = closed_db.min(axis=0), closed_db.max(axis=0)
+    names = ()
+    if box is not None:
+        rows, margins, envelope = _rows_over_box(controller, prefilter, box, requirements, tracking, w)
+        names = box.names
+        if envelope is not None:
+            closed_min_db, closed_max_db = envelope
     t = np.asarray(time_s, dtype=float)
     step = np.zeros((family.size, t.size))
     step_lo = step_hi = np.zeros(t.size)
@@ -420,5 +463,27 @@ def analyse(controller: Zpk, prefilter: Zpk, family: PlantFamily, requirements: 
         worst_gain_margin_db=float(np.min(gm)), worst_phase_margin_deg=float(np.min(pm)),
         robust_stability_peak_db=float(_db(T).max()), hf_gain_db=controller.hf_gain_db,
         relative_degree=controller.relative_degree)
-    return Analysis(rows, margins, metrics, w, closed_db.min(axis=0), closed_db.max(axis=0), t, step.min(axis=0),
-                    step.max(axis=0), step_lo, step_hi, poles, family.size)
+    return Analysis(rows, margins, metrics, w, closed_min_db, closed_max_db, t, step.min(axis=0),
+                    step.max(axis=0), step_lo, step_hi, poles, family.size, names)
+
+
+def _rows_over_box(controller, prefilter, box, requirements, tracking, w, controller_response=None):
+    """Stability and frequency rows as the worst case over the box, their margins, and the |F T| envelope."""
+    from hydrosize.qft.certify import certify
+
+    cert = certify(controller, box, requirements, tracking, w, prefilter=prefilter,
+                   controller_response=controller_response)
+    st = cert.stability
+    rows = [TableRow("closed_loop_stability", True, st.stable, st.margin_per_s, "1/s",
+                     worst_parameters=tuple(map(float, st.worst_parameters)), method=st.method)]
+    margins = []
+    for spec in cert.specs:
+        met = bool(spec.margin_db_refined >= 0) and st.stable
+        rows.append(TableRow(spec.name, True, met, spec.margin_db_refined, "dB", spec.frequency_rad_s_refined,
+                             worst_parameters=tuple(map(float, spec.parameters_refined)), method=cert.method))
+        margins.append(SpecMargin(spec.name, w, spec.margin_db, np.full(w.size, -1)))
+    envelope = None
+    if cert.tracking_high_db is not None:
+        f_db = _db(prefilter.response(w))
+        envelope = (f_db + cert.tracking_low_db, f_db + cert.tracking_high_db)
+    return rows, margins, envelope

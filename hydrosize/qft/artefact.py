@@ -47,7 +47,13 @@ def _write_table(group, rows):
     _put(t, "margin_units", np.array([r.margin_units for r in rows]), "-")
     _put(t, "worst_frequency_rad_s", np.array([r.worst_frequency_rad_s for r in rows], dtype=float), "rad/s")
     _put(t, "worst_time_s", np.array([r.worst_time_s for r in rows], dtype=float), "s")
-    _put(t, "worst_plant", np.array([r.worst_plant for r in rows], dtype=int), "-")
+    _put(t, "worst_plant", np.array([r.worst_plant for r in rows], dtype=int), "-",
+         description="index in the analysis plant set; -1: the worst plant came from the box (worst_parameters)")
+    _put(t, "method", np.array([r.method for r in rows]), "-", description="how the worst case was found")
+    width = max((len(r.worst_parameters) for r in rows), default=0)
+    _put(t, "worst_parameters", np.array([list(r.worst_parameters) + [np.nan] * (width - len(r.worst_parameters))
+                                          for r in rows], dtype=float).reshape(len(rows), width),
+         "parameter units", description="the worst plant's parameters (the analysis's parameter_names)")
 
 
 def _read_table(group) -> list:
@@ -55,9 +61,12 @@ def _read_table(group) -> list:
     columns = {name: t[name][()] for name in ("required", "met", "worst_margin", "worst_frequency_rad_s",
                                               "worst_time_s", "worst_plant")}
     units = texts(t["margin_units"])
+    methods = texts(t["method"])
+    parameters = _floats(t["worst_parameters"])
     return [TableRow(spec, bool(columns["required"][i]), bool(columns["met"][i]), float(columns["worst_margin"][i]),
                      units[i], float(columns["worst_frequency_rad_s"][i]), float(columns["worst_time_s"][i]),
-                     int(columns["worst_plant"][i]))
+                     int(columns["worst_plant"][i]), tuple(float(v) for v in parameters[i] if np.isfinite(v)),
+                     methods[i])
             for i, spec in enumerate(texts(t["spec"]))]
 
 
@@ -151,10 +160,14 @@ def fill_qft(f, result: QftResult):
         cg.attrs["search_converged"] = result.search.converged
         cg.attrs["search_wall_time_s"] = result.search.wall_time_s
         cg.attrs["search_added_plants"] = result.search.added_plants
+        _put(cg, "search_starts_hf_gain_db", np.asarray(result.search.starts_hf_gain_db, dtype=float), "dB",
+             description="each start's high-frequency gain after its first global search")
 
     an = f.create_group("analysis")
     an.attrs["all_specs_met"] = a.all_specs_met
     an.attrs["plants"] = a.plants
+    _put(an, "parameter_names", np.array(a.parameter_names, dtype=str), "-",
+         description="the box's parameters where the rows are a worst case over it (empty: on the plants)")
     for key, value in vars(a.metrics).items():
         an.attrs[key] = np.asarray(value, dtype=float)
     _write_table(an, a.rows)
@@ -209,7 +222,8 @@ def read_qft_group(f, spec) -> QftResult:
     search = None
     if "search_rounds" in cg.attrs:
         search = SearchSummary(int(cg.attrs["search_rounds"]), bool(cg.attrs["search_converged"]),
-                               float(cg.attrs["search_wall_time_s"]), int(cg.attrs["search_added_plants"]))
+                               float(cg.attrs["search_wall_time_s"]), int(cg.attrs["search_added_plants"]),
+                               tuple(float(v) for v in _floats(cg["search_starts_hf_gain_db"])))
 
     an = f["analysis"]
     w = _floats(an["frequency_rad_s"])
@@ -225,7 +239,7 @@ def read_qft_group(f, spec) -> QftResult:
         relative_degree=int(metric["relative_degree"]))
     analysis = Analysis(rows, _read_margins(an, w, rows), metrics, w, *(_floats(an[name]) for name in (
         "closed_loop_min_db", "closed_loop_max_db", "time_s", "step_min", "step_max", "step_lower", "step_upper",
-        "max_real_pole")), int(an.attrs["plants"]))
+        "max_real_pole")), int(an.attrs["plants"]), tuple(texts(an["parameter_names"])))
 
     sampled = None
     if "sampled" in an:

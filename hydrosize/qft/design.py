@@ -14,17 +14,24 @@ from hydrosize.lti import PlantFamily, Zpk, discretise
 from hydrosize.qft.analysis import analyse
 from hydrosize.qft.bounds import compute_bounds
 from hydrosize.qft.discretise import analyse_sampled
-from hydrosize.qft.family import IntervalStructure, family_from_frd, family_from_list, sample_intervals
-from hydrosize.qft.loopshaping import ControllerStructure, auto_design, bound_margins_db
+from hydrosize.qft.family import family_from_frd, family_from_list
+from hydrosize.qft.loopshaping import ControllerStructure, Sampling, auto_design, bound_margins_db
 from hydrosize.qft.prefilter import design_prefilter, prefilter_window
 from hydrosize.qft.requirements import Requirement, Tracking, Weight
 from hydrosize.qft.result import QftResult, SearchSummary
 from hydrosize.qft.templates import compute_template, default_design_frequencies
-from hydrosize.specs.qft import GivenControllerSpec, IntervalFamilySpec, ListFamilySpec, MagnitudeSpec, QftSpec
+from hydrosize.specs.qft import (GivenControllerSpec, IntervalFamilySpec, ListFamilySpec, MagnitudeSpec,
+                                 ParametricFamilySpec, QftSpec)
 
 
-def _interval(c):
-    return (float(c), float(c)) if not isinstance(c, (tuple, list)) else (float(c[0]), float(c[1]))
+def build_box(qft: QftSpec, family_path=None):
+    """The parameter box of an interval or parametric ``family`` (None for a list, an frd
+    family or an identified one: their verdicts are on their plants)."""
+    if family_path is not None or qft.family_from is not None:
+        return None
+    if isinstance(qft.family, (IntervalFamilySpec, ParametricFamilySpec)):
+        return qft.family.uncertain_plant()
+    return None
 
 
 def build_families(qft: QftSpec, base_dir: Path, family_path=None) -> tuple[PlantFamily, PlantFamily]:
@@ -57,12 +64,10 @@ def build_families(qft: QftSpec, base_dir: Path, family_path=None) -> tuple[Plan
         family = read_family(family_path, skip_flagged=True)  # raises if no unflagged plant is left
         return family, family
     spec = qft.family
-    if isinstance(spec, IntervalFamilySpec):
-        structure = IntervalStructure([_interval(c) for c in spec.numerator],
-                                      [_interval(c) for c in spec.denominator])
-        design = sample_intervals(structure, spec.edge_points, spec.grid_points, spec.nominal)
-        dense = sample_intervals(structure, spec.analysis_edge_points, spec.analysis_grid_points, spec.nominal)
-        return design, dense
+    if isinstance(spec, (IntervalFamilySpec, ParametricFamilySpec)):
+        box = spec.uncertain_plant()
+        return (box.sample(spec.edge_points, spec.grid_points),
+                box.sample(spec.analysis_edge_points, spec.analysis_grid_points))
     if isinstance(spec, ListFamilySpec):
         family = family_from_list([p.num for p in spec.plants], [p.den for p in spec.plants], spec.nominal_index)
         return family, family
@@ -141,8 +146,34 @@ def _check(qft: QftSpec, design_family: PlantFamily, design_frequency_rad_s):
                         f"Nyquist ({np.pi / d.sample_time_s:g} rad/s)")
 
 
+def default_integrators(qft: QftSpec, family: PlantFamily, box=None) -> int:
+    """The controller's integrators when the spec leaves them out: a type-1 loop where
+    the tracking bounds ask for zero steady-state error (T_L(0) = T_U(0) = 1), none
+    otherwise, less the poles at the origin every plant already has."""
+    if qft.controller.integrators is not None:
+        return qft.controller.integrators
+    if box is not None:
+        _, den = box.coefficients(box.vertices())
+    else:
+        den = family.den
+    plant_type = 0
+    for k in range(den.shape[1] - 1, -1, -1):
+        if np.all(den[:, k] == 0):
+            plant_type += 1
+        else:
+            break
+    wanted = 0
+    t = qft.specs.tracking
+    if t is not None:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            low, high = (float(m.magnitude(np.array([0.0]))[0]) for m in (t.lower, t.upper))
+        if np.isfinite(low) and abs(low - 1) <= 1e-6 and abs(high - 1) <= 1e-6:
+            wanted = 1
+    return max(wanted - plant_type, 0)
+
+
 def design_and_analyse(spec, design_family: PlantFamily, analysis_family: PlantFamily,
-                       progress=None) -> QftResult:
+                       progress=None, box=None, workers: int = 1) -> QftResult:
     """Design (or analyse) a QFT controller and prefilter for the given families.
 
     Parameters
@@ -155,6 +186,11 @@ def design_and_analyse(spec, design_family: PlantFamily, analysis_family: PlantF
         ``progress(done, total, detail)``: once with ``done == 0`` announcing
         the work, then after each step (controller, bounds, prefilter,
         analysis, sampled analysis).
+    box : UncertainPlant, optional
+        The parameter box the families were sampled from: the analysis (and the
+        automatic design's check) is then the worst case over all of it.
+    workers : int
+        Processes for the automatic design's starts.
 
     Returns
     -------
@@ -183,16 +219,26 @@ def design_and_analyse(spec, design_family: PlantFamily, analysis_family: PlantF
         controller = qft.controller.to_zpk()
     else:
         c = qft.controller
-        structure = ControllerStructure(c.integrators, c.real_zeros, c.real_poles, c.complex_zero_pairs,
+        integrators = default_integrators(qft, design_family, box)
+        if c.real_zeros + 2 * c.complex_zero_pairs > integrators + c.real_poles + 2 * c.complex_pole_pairs:
+            raise UserError(f"qft.controller: {c.real_zeros + 2 * c.complex_zero_pairs} zeros but "
+                            f"{integrators + c.real_poles + 2 * c.complex_pole_pairs} poles with {integrators} "
+                            f"integrators (the plant's type and the tracking spec's): give more poles")
+        structure = ControllerStructure(integrators, c.real_zeros, c.real_poles, c.complex_zero_pairs,
                                         c.complex_pole_pairs)
+        # A Tustin controller: the search shapes the sampled loop itself (warped C, the hold).
+        d = qft.discretise
+        sampling = (Sampling(d.sample_time_s, d.prewarp_frequency_rad_s)
+                    if d is not None and d.method == "tustin" else None)
         auto = auto_design(design_family, freqs, requirements, tracking, structure, check_family=analysis_family,
                            check_frequency_rad_s=grid, corner_range_rad_s=c.corner_range_rad_s,
                            margin_db=c.margin_db, tracking_slack_fraction=c.tracking_slack_fraction,
                            max_rounds=c.max_rounds, seed=c.seed, maxiter=c.generations,
-                           restarts=c.restarts)
+                           restarts=c.restarts, box=box, sampling=sampling, workers=workers)
         controller = auto.controller
         freqs = auto.design_frequency_rad_s
-        search = SearchSummary(auto.rounds, auto.converged, auto.wall_time_s, auto.added_plants)
+        search = SearchSummary(auto.rounds, auto.converged, auto.wall_time_s, auto.added_plants,
+                               tuple(auto.starts))
     report(1, steps, "controller")
     template = compute_template(design_family, freqs)
     phase = np.arange(-360.0, 1e-9, qft.phase_step_deg)
@@ -205,8 +251,16 @@ def design_and_analyse(spec, design_family: PlantFamily, analysis_family: PlantF
         prefilter = Zpk(1.0)
     else:
         band = grid[tracking.applies(grid)]
-        loops = controller.response(band)[None, :] * analysis_family.response(band)
-        window = prefilter_window(tracking, band, loops / (1 + loops))
+        if box is not None:
+            # The window from the largest and smallest |T| over the whole box (phase plays no part).
+            from hydrosize.qft.certify import BoxEvaluator
+
+            ext = BoxEvaluator(box).extremes("tracking", band, controller.response(band))
+            closed = 10 ** (np.vstack([ext.high_db, ext.low_db]) / 20)
+        else:
+            loops = controller.response(band)[None, :] * analysis_family.response(band)
+            closed = loops / (1 + loops)
+        window = prefilter_window(tracking, band, closed)
         p = qft.prefilter
         dc_gain = None
         if p.match_dc_gain and controller.integrators >= 1:
@@ -220,13 +274,13 @@ def design_and_analyse(spec, design_family: PlantFamily, analysis_family: PlantF
                                      dc_gain=dc_gain).prefilter
     report(3, steps, "prefilter")
     time_s = np.linspace(0.0, qft.analysis.step_duration_s, qft.analysis.step_points)
-    analysis = analyse(controller, prefilter, analysis_family, requirements, tracking, grid, time_s)
+    analysis = analyse(controller, prefilter, analysis_family, requirements, tracking, grid, time_s, box=box)
     report(4, steps, "analysis")
     c_d = f_d = sampled = None
     if qft.discretise is not None:
         d = qft.discretise
         prewarp = d.prewarp_frequency_rad_s
-        if d.method == "tustin" and prewarp is None:
+        if d.method == "tustin" and prewarp is None and given:
             # The loop matters most at crossover; below Nyquist with room to spare.
             crossover = analysis.metrics.crossover_rad_s
             prewarp = float(min(crossover, 0.5 * np.pi / d.sample_time_s)) if np.isfinite(crossover) else None

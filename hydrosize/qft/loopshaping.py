@@ -15,12 +15,13 @@ import time
 from dataclasses import dataclass
 from typing import Optional, Sequence
 
+import numba
 import numpy as np
 from scipy import optimize
 
 from hydrosize.lti import PlantFamily, Zpk
 from hydrosize.qft.analysis import max_real_pole, spec_margins
-from hydrosize.qft.bounds import MarginEvaluator, compute_bounds
+from hydrosize.qft.bounds import MarginEvaluator, compute_bounds, tracking_points
 from hydrosize.qft.requirements import Requirement, Tracking
 from hydrosize.qft.templates import Template, compute_template
 
@@ -112,6 +113,9 @@ class AutoDesign:
     wall_time_s : float
     converged : bool
         The dense check passed.
+    starts : list of float
+        Every start's high-frequency gain (dB) from its first global search (the
+        spread over starts); the cutting planes then refine the best of them.
     """
 
     controller: Zpk
@@ -122,6 +126,112 @@ class AutoDesign:
     rounds: int
     wall_time_s: float
     converged: bool
+    starts: list = None
+
+
+@numba.njit(cache=True)
+def _forbid(A, B, C, shift, widen, lo, hi, count):
+    """Append the forbidden log10 m intervals of A m^2 + B m + C > 0, moved by ``shift`` and
+    widened by ``widen`` on each side; return the new count."""
+    scale = abs(A) + abs(B) + abs(C)
+    big = 1e300
+    if abs(A) <= 1e-13 * scale:
+        if B > 0:
+            r = -C / B
+            lo[count] = np.log10(r) - shift - widen if r > 0 else -big
+            hi[count] = big
+            return count + 1
+        if B < 0:
+            r = -C / B
+            if r > 0:
+                lo[count], hi[count] = -big, np.log10(r) - shift + widen
+                return count + 1
+            return count
+        if C > 0:
+            lo[count], hi[count] = -big, big
+            return count + 1
+        return count
+    disc = B * B - 4.0 * A * C
+    if disc <= 0.0:
+        if A > 0:
+            lo[count], hi[count] = -big, big
+            return count + 1
+        return count
+    sq = np.sqrt(disc)
+    q = -0.5 * (B + sq) if B >= 0 else -0.5 * (B - sq)
+    ra = q / A
+    rb = C / q if q != 0 else ra
+    r1, r2 = min(ra, rb), max(ra, rb)
+    if A > 0:
+        if r1 > 0:
+            lo[count], hi[count] = -big, np.log10(r1) - shift + widen
+            count += 1
+        lo[count] = (np.log10(r2) - shift - widen) if r2 > 0 else -big
+        hi[count] = big
+        return count + 1
+    if r2 > 0:
+        lo[count] = (np.log10(r1) - shift - widen) if r1 > 0 else -big
+        hi[count] = np.log10(r2) - shift + widen
+        return count + 1
+    return count
+
+
+@numba.njit(cache=True)
+def _allowed_gains(r, theta, m1, phase, kinds, w2, on, delta2, tracking_on, pairs, widen, gaps):
+    """The first ``gaps`` allowed log10 gains: starts of the gaps between the forbidden
+    intervals of every spec, plant (pair, for tracking) and frequency; +inf past the last."""
+    K, n = r.shape
+    size = 2 * (kinds.size * K * n + K * pairs.shape[0]) + 1
+    lo = np.empty(size)
+    hi = np.empty(size)
+    count = 0
+    cosines = np.empty(n)
+    for k in range(K):
+        shift = np.log10(m1[k])
+        for i in range(n):
+            cosines[i] = np.cos(phase[k] + theta[k, i])
+        for s in range(kinds.size):
+            if not on[s, k]:
+                continue
+            for i in range(n):
+                c = cosines[i]
+                ww = w2[s, k, i]
+                ri = r[k, i]
+                if kinds[s] == 0:      # |L/(1+L)| <= W
+                    count = _forbid((1 - ww) * ri * ri, -2 * ww * ri * c, -ww, shift, widen, lo, hi, count)
+                else:                  # |1/(1+L)| <= W
+                    count = _forbid(-ww * ri * ri, -2 * ww * ri * c, 1 - ww, shift, widen, lo, hi, count)
+        if tracking_on[k]:
+            d2 = delta2[k]
+            for p in range(pairs.shape[0]):
+                i, j = pairs[p, 0], pairs[p, 1]
+                ri, rj = r[k, i], r[k, j]
+                ci, cj = cosines[i], cosines[j]
+                # r_i^2 |1 + L_j|^2 <= delta^2 r_j^2 |1 + L_i|^2 (bounds._tracking_intervals)
+                count = _forbid(ri * ri * rj * rj * (1 - d2), 2 * ri * rj * (ri * cj - d2 * rj * ci),
+                                ri * ri - d2 * rj * rj, shift, widen, lo, hi, count)
+    out = np.full(gaps, np.inf)
+    x = -1e299                # above the -1e300 that opens an interval unbounded below
+    for g in range(gaps):
+        # Push x past every interval that holds it (a fixed point: no sort).
+        moved = True
+        while moved:
+            moved = False
+            for t in range(count):
+                if lo[t] < x < hi[t]:
+                    x = hi[t]
+                    moved = True
+        if x >= 1e299:
+            break
+        out[g] = x
+        nxt = 1e300
+        for t in range(count):
+            if x < lo[t] < nxt:
+                nxt = lo[t]
+        if nxt >= 1e299:
+            break
+        x = nxt + 1e-12
+    return out
 
 
 def _penalty(margins: dict, required_db: float) -> float:
@@ -132,13 +242,297 @@ def _penalty(margins: dict, required_db: float) -> float:
     return total
 
 
+class _GainSearch:
+    """The search's cost for one design template: for a shape (unit-gain controller)
+    the least gain whose nominal loop clears every bound by ``margin_db`` and is
+    nominally stable, returned as the controller's high-frequency gain (dB).
+
+    Eliminating the gain exactly (it moves |L_0| and not its phase, so each
+    bound forbids intervals of it) leaves the global search the corners only.
+    """
+
+    def __init__(self, template: Template, requirements, tracking, structure: ControllerStructure,
+                 num_p0, den_p0, margin_db: float, tracking_slack_fraction: float,
+                 sampling: Optional[Sampling] = None):
+        evaluator = MarginEvaluator(template, requirements, tracking, tracking_slack_fraction)
+        self.structure = structure
+        w = template.frequency_rad_s
+        self.s = 1j * (w if sampling is None else sampling.warped(w))
+        self.p0 = template.nominal
+        self.r, self.theta = evaluator.r, evaluator.theta
+        self.kinds, self.w2, self.on = evaluator._kinds, evaluator._w2, evaluator._on
+        self.tracking_on = evaluator._tracking_on
+        self.delta2 = 10 ** (np.maximum(evaluator._delta_db, 0.0) / 10)
+        n = self.r.shape[1]
+        if tracking is not None:
+            # The extremes of |T_i| lie on the template's outer hulls in practice; a pair the
+            # hulls miss is found by the dense check and cut in.
+            keep = np.unique(np.concatenate(tracking_points(template, layers=2, all_below=24)))
+            self.pairs = np.array([(i, j) for i in keep for j in keep if i != j], dtype=np.int64).reshape(-1, 2)
+        else:
+            self.pairs = np.zeros((0, 2), dtype=np.int64)
+        self.widen = margin_db / 20.0
+        self.num_p0, self.den_p0 = num_p0, den_p0
+        del n
+
+    def gain(self, x_corners):
+        """(log10 gain, cost): the least feasible stable gain for these corners."""
+        g = self.structure.controller(np.r_[0.0, x_corners])
+        num_g, den_g = g.num_den()
+        loop = np.polyval(num_g, self.s) / np.polyval(den_g, self.s) * self.p0
+        gaps = _allowed_gains(self.r, self.theta, np.abs(loop), np.angle(loop), self.kinds, self.w2, self.on,
+                              self.delta2, self.tracking_on, self.pairs, self.widen, 4)
+        base = np.polyadd(np.convolve(den_g, self.den_p0), np.zeros(1))
+        top = np.convolve(num_g, self.num_p0)
+        for x in gaps[np.isfinite(gaps)]:
+            x = max(float(x), -3.0) + 1e-9
+            char = np.polyadd(base, 10 ** x * top)
+            if np.roots(np.trim_zeros(char, "f")).real.max() < 0:
+                return x, g.hf_gain_db + 20 * x
+        return 12.0, 1e4 + g.hf_gain_db
+
+    def cost(self, x_corners) -> float:
+        """The high-frequency gain (dB) at the least feasible gain."""
+        return self.gain(x_corners)[1]
+
+
+# The search box of the corners is widened by this many decades and clipped back: the
+# clipped margin gives a corner resting on its range's end (a zero pushed out of the
+# band, Table 6.1's best design) a real chance in the global search.
+CLIP_MARGIN_DECADES = 1.0
+
+
+def _global_search(search: "_GainSearch", box, seed, maxiter, x0=None):
+    """Differential evolution over the clipped-wide box, then Nelder-Mead: (cost, corners)."""
+    box = np.asarray(box, dtype=float)
+    wide = [(lo - CLIP_MARGIN_DECADES, hi + CLIP_MARGIN_DECADES) if hi - lo > 2 else (lo, hi) for lo, hi in box]
+    clipped = (lambda x: search.cost(np.clip(x, box[:, 0], box[:, 1])))
+    found = optimize.differential_evolution(clipped, wide, seed=seed, popsize=15, tol=1e-4, maxiter=maxiter,
+                                            polish=False, init="sobol", x0=x0)
+    starts = [np.clip(found.x, box[:, 0], box[:, 1])] + ([np.asarray(x0)] if x0 is not None else [])
+    best = None
+    for x in starts:
+        x = optimize.minimize(search.cost, x, method="Nelder-Mead", bounds=box,
+                              options={"xatol": 1e-7, "fatol": 1e-7, "maxiter": 2000, "maxfev": 2000}).x
+        value = search.cost(x)
+        if best is None or value < best[0]:
+            best = (value, np.asarray(x))
+    return best
+
+
+@dataclass(frozen=True)
+class Sampling:
+    """A controller that runs sampled: Tustin (bilinear) C(z) and a zero-order hold.
+
+    Below Nyquist, the Tustin controller's response is the continuous one at the
+    warped frequency ``c tan(w T/2)`` (c = 2/T, or w_p/tan(w_p T/2) prewarped at
+    w_p), and the hold multiplies the plant by e^{-jwT/2} sin(wT/2)/(wT/2) (its
+    fundamental; the plants' aliases above Nyquist are left out). The automatic
+    design shapes this loop, so the controller that runs is the one designed.
+
+    Attributes
+    ----------
+    sample_time_s : float
+    prewarp_rad_s : float or None
+    """
+
+    sample_time_s: float
+    prewarp_rad_s: Optional[float] = None
+
+    @property
+    def nyquist_rad_s(self) -> float:
+        """pi/T, rad/s."""
+        return np.pi / self.sample_time_s
+
+    def warped(self, frequency_rad_s) -> np.ndarray:
+        """The continuous frequency at which C(s) gives C(z) at each w, rad/s."""
+        half = 0.5 * self.sample_time_s
+        c = 1 / half if self.prewarp_rad_s is None else self.prewarp_rad_s / np.tan(self.prewarp_rad_s * half)
+        return c * np.tan(np.asarray(frequency_rad_s, dtype=float) * half)
+
+    def hold(self, frequency_rad_s) -> np.ndarray:
+        """The zero-order hold's factor on the plant at each w."""
+        x = 0.5 * np.asarray(frequency_rad_s, dtype=float) * self.sample_time_s
+        return np.exp(-1j * x) * np.sinc(x / np.pi)
+
+    def controller_response(self, controller: Zpk):
+        """``w -> C(z = e^{jwT})`` times the hold: the loop's controller factor."""
+        return lambda w: controller.response(self.warped(w)) * self.hold(w)
+
+    def plant_response(self, family: PlantFamily, frequency_rad_s) -> np.ndarray:
+        """Each plant's exact zero-order-hold equivalent at z = e^{jwT}, shape (n, m)
+        (aliases included: a plant of relative degree one still has a fifth of its
+        gain folded back at half Nyquist)."""
+        from hydrosize.qft.discretise import _zoh_plants
+
+        z = np.exp(1j * np.asarray(frequency_rad_s, dtype=float) * self.sample_time_s)
+        return np.array([np.polyval(n, z) / np.polyval(d, z) for n, d in _zoh_plants(family, self.sample_time_s)])
+
+
+def _template(family, freqs, sampling: Optional[Sampling]):
+    if sampling is None:
+        return compute_template(family, freqs)
+    return Template(np.asarray(freqs, dtype=float), sampling.plant_response(family, freqs).T.copy(),
+                    family.nominal_index, family.origin)
+
+
+@dataclass
+class _Problem:
+    """What every start of the automatic design shares (sent once to each worker)."""
+
+    family: PlantFamily
+    freqs: np.ndarray
+    requirements: list
+    tracking: Optional[Tracking]
+    structure: ControllerStructure
+    check: "_Checker"
+    corner_range_rad_s: tuple
+    margin_db: float
+    tracking_slack_fraction: float
+    max_rounds: int
+    maxiter: int
+    sampling: Optional[Sampling]
+    verbose: bool
+
+    def search(self, family, freqs) -> "_GainSearch":
+        num_p0 = np.trim_zeros(self.family.num[self.family.nominal_index], "f")
+        den_p0 = self.family.den[self.family.nominal_index]
+        return _GainSearch(_template(family, freqs, self.sampling), self.requirements, self.tracking,
+                           self.structure, num_p0, den_p0, self.margin_db, self.tracking_slack_fraction,
+                           self.sampling)
+
+    @property
+    def box(self):
+        return self.structure.search_box(self.corner_range_rad_s)[1:]
+
+    def first(self, seed: int):
+        """One start's global search on the initial design set: (hf gain dB, corners)."""
+        return _global_search(self.search(self.family, self.freqs), self.box, seed, self.maxiter)
+
+    def refine(self, job) -> AutoDesign:
+        """Cutting planes from one start: check, add the worst plants and frequencies, search again."""
+        x, seed = job
+        start = time.perf_counter()
+        freqs, design_family, converged = self.freqs, self.family, False
+        for rounds in range(1, self.max_rounds + 1):
+            search = self.search(design_family, freqs)
+            if rounds > 1:
+                x = _global_search(search, self.box, seed + rounds, max(self.maxiter // 3, 10), x0=x)[1]
+            log_gain, cost = search.gain(x)
+            g = self.structure.controller(np.r_[log_gain, x])
+            failing, plants, more = self.check(g)
+            if self.verbose:
+                print(f"round {rounds}: {g.hf_gain_db:.2f} dB (cost {cost:.4g}), {g.describe()}, {freqs.size} "
+                      f"frequencies, {design_family.size} plants, failing: {', '.join(failing) or 'none'}")
+            if not failing:
+                converged = True
+                break
+            freqs = np.unique(np.concatenate([freqs, more]))
+            if plants is not None and plants.size:
+                design_family = design_family.merged(plants)
+        final = bound_margins_db(g, compute_template(design_family, freqs), self.requirements, self.tracking,
+                                 self.tracking_slack_fraction)
+        return AutoDesign(g, self.structure, freqs, design_family.size - self.family.size, final, rounds,
+                          time.perf_counter() - start, converged)
+
+
+class _Checker:
+    """The dense check of the cutting planes: the worst case over the box (``box``) or
+    over the sampled ``check_family``; returns (failing specs, plants to add, frequencies to add)."""
+
+    def __init__(self, requirements, tracking, check_family, check_w, box, sampling, tracking_slack_fraction):
+        self.requirements, self.tracking = requirements, tracking
+        if sampling is not None:
+            check_w = check_w[check_w < sampling.nyquist_rad_s * (1 - 1e-6)]
+        self.check_family, self.check_w, self.box = check_family, check_w, box
+        self.sampling = sampling
+        self.slack = tracking_slack_fraction * 0.5
+        # Sampled: the samples' exact hold equivalents beside the box's worst case (its hold is the fundamental only).
+        self.check_p = (check_family.response(check_w) if sampling is None
+                        else sampling.plant_response(check_family, check_w))
+
+    def __call__(self, g: Zpk):
+        failing, plants, freqs = self._samples(g) if (self.box is None or self.sampling is not None) else ([], None,
+                                                                                                         np.zeros(0))
+        if self.box is None:
+            return failing, plants, freqs
+        more_failing, more_plants, more_freqs = self._box(g)
+        if plants is not None and more_plants is not None:
+            plants = plants.merged(more_plants)
+        return (sorted(set(failing) | set(more_failing)), plants if plants is not None else more_plants,
+                np.concatenate([freqs, more_freqs]))
+
+    def _box(self, g: Zpk):
+        w = self.check_w
+        from hydrosize.qft.certify import certify
+
+        respond = None if self.sampling is None else self.sampling.controller_response(g)
+        cert = certify(g, self.box, self.requirements, self.tracking, w, controller_response=respond,
+                       tracking_slack_fraction=self.slack)
+        failing, points, freqs = [], [], []
+        for spec in cert.specs:
+            if spec.margin_db_refined >= 0:
+                continue
+            failing.append(spec.name)
+            points.append(spec.parameters_refined)
+            freqs.append(spec.frequency_rad_s_refined)
+            m = np.where(np.isnan(spec.margin_db), np.inf, spec.margin_db)
+            interior = np.r_[True, m[1:] <= m[:-1]] & np.r_[m[:-1] <= m[1:], True]
+            for k in np.flatnonzero(interior & (m < 0))[:4]:
+                points.append(spec.worst_parameters[k])
+                freqs.append(w[k])
+        if not cert.stability.stable:
+            failing.append("closed_loop_stability")
+            points.append(cert.stability.worst_parameters)
+        plants = self.box.family(np.array(points), ["worst case"] * len(points)) if points else None
+        return failing, plants, np.array(freqs)
+
+    def _samples(self, g: Zpk):
+        w = self.check_w
+        respond = g.response if self.sampling is None else (lambda x: g.response(self.sampling.warped(x)))
+        margins = spec_margins(w, self.check_p, respond(w), self.requirements,
+                               self.tracking, tracking_slack_fraction=self.slack)
+        stable = max_real_pole(g, self.check_family) < 0
+        failing = [m.name for m in margins if m.worst[0] < 0] + ([] if np.all(stable) else ["closed_loop_stability"])
+        index, freqs = [], []
+        for spec in margins:
+            # Cut at every local minimum of a failing margin (not just the worst one).
+            m = np.where(np.isnan(spec.margin_db), np.inf, spec.margin_db)
+            interior = np.r_[True, m[1:] <= m[:-1]] & np.r_[m[:-1] <= m[1:], True]
+            for k in np.flatnonzero(interior & (m < 0))[:4]:
+                freqs.append(spec.frequency_rad_s[k])
+                index.append(spec.worst_plant[k])
+        if not np.all(stable):
+            index.append(int(np.flatnonzero(~stable)[0]))
+        plants = self.check_family.take(index) if index else None
+        return failing, plants, np.array(freqs, dtype=float)
+
+
+def _first(job):
+    problem, seed = job
+    return problem.first(seed)
+
+
+def _refine(job):
+    problem, x, seed = job
+    return problem.refine((x, seed))
+
+
 def auto_design(family: PlantFamily, design_frequency_rad_s, requirements: Sequence[Requirement],
                 tracking: Optional[Tracking] = None, structure: ControllerStructure = ControllerStructure(),
                 check_family: Optional[PlantFamily] = None, check_frequency_rad_s=None,
                 corner_range_rad_s=(1e-3, 1e5), margin_db: float = 0.2, tracking_slack_fraction: float = 0.15,
-                max_rounds: int = 6, seed: int = 0, maxiter: int = 150, restarts: int = 3,
-                verbose: bool = False) -> AutoDesign:
+                max_rounds: int = 6, seed: int = 0, maxiter: int = 150, restarts: int = 8, box=None,
+                sampling: Optional[Sampling] = None, workers: int = 1, verbose: bool = False) -> AutoDesign:
     """Search ``structure`` for the least high-frequency gain meeting every bound.
+
+    Each start: a global search over the corners (differential evolution, the
+    gain eliminated exactly, see :class:`_GainSearch`) polished by
+    Nelder-Mead; then the dense check (the worst case over ``box`` when given,
+    else the sampled ``check_family``); the worst plants and frequencies it
+    finds join the design set and the search repeats (cutting planes) until the
+    check passes. ``restarts`` starts from different seeds; the lowest gain
+    among those that passed wins.
 
     Parameters
     ----------
@@ -150,7 +544,7 @@ def auto_design(family: PlantFamily, design_frequency_rad_s, requirements: Seque
     tracking : Tracking, optional
     structure : ControllerStructure
     check_family : PlantFamily, optional
-        The denser plant set of the dense check (default ``family``).
+        The denser plant set of the sampled check (default ``family``).
     check_frequency_rad_s : array_like, optional
         Dense check grid (default 400 log-spaced points around the design set).
     corner_range_rad_s : (float, float)
@@ -160,98 +554,57 @@ def auto_design(family: PlantFamily, design_frequency_rad_s, requirements: Seque
     tracking_slack_fraction : float
         Fraction of the tracking spread (dB) left to the prefilter.
     max_rounds : int
-        Cutting-plane rounds.
+        Cutting-plane rounds of each start.
     seed : int
-        Seed of the global search.
+        Seed of the first start (start i uses ``seed + 7919 i``).
     maxiter : int
-        Generations of the global search in the first round.
+        Generations of the global search in the first round (later rounds: a third).
     restarts : int
-        Independent global searches (seeds) in the first round.
+        Independent starts.
+    box : UncertainPlant, optional
+        The parameter box: the check is then the worst case over all of it.
+    sampling : Sampling, optional
+        The controller will run sampled: the search and the check shape the
+        sampled loop (design and check frequencies below Nyquist only).
+    workers : int
+        Processes for the starts.
     verbose : bool
         Print one line per round.
 
     Returns
     -------
     AutoDesign
+        The best start, with every start's gain and verdict in ``starts``.
     """
+    from hydrosize.executors import make_executor
+
     start = time.perf_counter()
     check_family = check_family or family
     freqs = np.sort(np.asarray(design_frequency_rad_s, dtype=float))
     if check_frequency_rad_s is None:
         check_frequency_rad_s = np.geomspace(freqs.min() / 10, freqs.max() * 10, 400)
-    check_w = np.asarray(check_frequency_rad_s, dtype=float)
-    check_p = check_family.response(check_w)
-    num_p0 = np.trim_zeros(family.num[family.nominal_index], "f")
-    den_p0 = family.den[family.nominal_index]
-    design_family = family
-    box = structure.search_box(corner_range_rad_s)
-    best_x = None
-    rounds = 0
-    converged = False
-    template = None
-    for rounds in range(1, max_rounds + 1):
-        template = compute_template(design_family, freqs)
-        evaluator = MarginEvaluator(template, requirements, tracking, tracking_slack_fraction)
-        s_k = 1j * template.frequency_rad_s
-        p0 = template.nominal
-
-        def cost(x):
-            g = structure.controller(x)
-            num_g, den_g = g.num_den()
-            loop = np.polyval(num_g, s_k) / np.polyval(den_g, s_k) * p0
-            m = evaluator.fast_margins(loop)
-            penalty = _penalty(m, margin_db)
-            if penalty > 10.0:
-                # Far from feasible: skip the pole check.
-                return g.hf_gain_db + 100.0 * penalty + 1e3
-            char = np.polyadd(np.convolve(den_g, den_p0), np.convolve(num_g, num_p0))
-            unstable = np.roots(char).real.max()
-            stab = 0.0 if unstable < 0 else 1e3 + 1e3 * np.log1p(unstable)
-            return g.hf_gain_db + 100.0 * penalty + stab
-
-        # Every round searches globally again (the cuts can make the last optimum
-        # infeasible far from any nearby fix), seeded with the last optimum; the
-        # first round restarts from several seeds; the last optimum is also
-        # polished locally; the cheapest candidate wins.
-        starts = []
-        for restart in range(restarts if best_x is None else 1):
-            result = optimize.differential_evolution(cost, box, seed=seed + 1000 * restart + rounds, popsize=15,
-                                                     tol=1e-3, maxiter=maxiter if best_x is None else maxiter // 3,
-                                                     polish=False, init="sobol", x0=best_x)
-            starts.append(result.x)
-        if best_x is not None:
-            starts.append(best_x)
-        candidates = []
-        for x in starts:
-            for _ in range(2):
-                x = optimize.minimize(cost, x, method="Nelder-Mead", bounds=box,
-                                      options={"xatol": 1e-6, "fatol": 1e-6, "maxiter": 3000, "maxfev": 3000}).x
-            candidates.append((cost(x), tuple(x)))
-        best_x = np.array(min(candidates)[1])
-        g = structure.controller(best_x)
-        if verbose:
-            print(f"round {rounds}: cost {cost(best_x):.4g}, {g.describe()}, {len(freqs)} frequencies, "
-                  f"{design_family.size} plants")
-        margins = spec_margins(check_w, check_p, g.response(check_w), requirements, tracking,
-                               tracking_slack_fraction=tracking_slack_fraction * 0.5)
-        worst = [(m.worst, m.name) for m in margins]
-        stable = max_real_pole(g, check_family) < 0
-        failing = [(w, name) for w, name in worst if w[0] < 0]
-        if not failing and np.all(stable):
-            converged = True
-            break
-        for spec in margins:
-            # Cut at every local minimum of a failing margin (not just the worst one).
-            m = np.where(np.isnan(spec.margin_db), np.inf, spec.margin_db)
-            interior = np.r_[True, m[1:] <= m[:-1]] & np.r_[m[:-1] <= m[1:], True]
-            for k in np.flatnonzero(interior & (m < 0))[:4]:
-                freqs = np.unique(np.append(freqs, spec.frequency_rad_s[k]))
-                design_family = design_family.merged(check_family.take([spec.worst_plant[k]]))
-        if not np.all(stable):
-            bad = int(np.flatnonzero(~stable)[0])
-            design_family = design_family.merged(check_family.take([bad]))
-    g = structure.controller(best_x)
-    final = bound_margins_db(g, compute_template(design_family, freqs), requirements, tracking,
-                             tracking_slack_fraction)
-    return AutoDesign(g, structure, freqs, design_family.size - family.size, final, rounds,
-                      time.perf_counter() - start, converged)
+    if sampling is not None:
+        freqs = freqs[freqs < sampling.nyquist_rad_s * 0.98]
+    check = _Checker(requirements, tracking, check_family, np.asarray(check_frequency_rad_s, dtype=float), box,
+                     sampling, tracking_slack_fraction)
+    problem = _Problem(family, freqs, list(requirements), tracking, structure, check, tuple(corner_range_rad_s),
+                       margin_db, tracking_slack_fraction, max_rounds, maxiter, sampling, verbose)
+    seeds = [seed + 7919 * i for i in range(restarts)]
+    executor = make_executor(min(workers, restarts))
+    try:
+        firsts = executor.map(_first, [(problem, s) for s in seeds])
+        # Cutting planes from the best start and from the best of another basin (> 0.5 dB apart).
+        order = np.argsort([f[0] for f in firsts])
+        chosen = [int(order[0])]
+        for i in order[1:]:
+            if firsts[i][0] > firsts[chosen[0]][0] + 0.5 and firsts[i][0] < 1e4:
+                chosen.append(int(i))
+                break
+        results = executor.map(_refine, [(problem, firsts[i][1], seeds[i]) for i in chosen])
+    finally:
+        executor.close()
+    passed = [r for r in results if r.converged]
+    best = min(passed or results, key=lambda r: r.controller.hf_gain_db)
+    best.starts = [float(f[0]) for f in firsts]
+    best.wall_time_s = time.perf_counter() - start
+    return best

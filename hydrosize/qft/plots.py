@@ -1,14 +1,29 @@
-"""Figures of a QFT design (thesis figures 6.14-6.20), drawn from a
-:class:`~hydrosize.qft.result.QftResult` as matplotlib Figures."""
+"""Figures of a QFT design (thesis figures 6.14-6.20, and the Nichols chart and
+|S|, |T| figures a QFT practitioner expects), drawn from a
+:class:`~hydrosize.qft.result.QftResult` as matplotlib Figures.
+
+Lines that a test (or a reader) needs to find carry a ``gid``: ``bound:<k>:<g>:<low|high>``
+(the composite bound at design frequency k, interval g), ``m_contour:<M>``,
+``nominal_loop``, ``design_frequency:<k>``, ``design_frequencies:<with|without>``,
+``T_plant:<i>``, ``S_plant:<i>``, ``T_spec:<j>:<name>``, ``S_spec:<j>:<name>``.
+"""
 from __future__ import annotations
 
 import numpy as np
 from matplotlib import colormaps
 from matplotlib.figure import Figure
 
+#: Closed-loop magnitudes |T| (dB) of the M-contours every Nichols chart shows, besides the spec's.
+STANDARD_M_CONTOURS_DB = (1.0, 3.0, 6.0, 12.0)
+#: Points of the dense frequency grid of the nominal loop drawn on the Nichols chart.
+NICHOLS_LOOP_POINTS = 800
+#: Kinds of spec drawn against |T| and against |S| in the sensitivity figure.
+T_SPEC_KINDS = ("robust_stability",)
+S_SPEC_KINDS = ("sensitivity", "output_disturbance")
 
-def _axes(rows=1, cols=1, size=(8, 5)):
-    fig = Figure(figsize=size)
+
+def _axes(rows=1, cols=1, size=(8, 5), layout=None):
+    fig = Figure(figsize=size, layout=layout)
     return fig, fig.subplots(rows, cols, squeeze=False)
 
 
@@ -16,8 +31,9 @@ def _colours(count):
     return colormaps["viridis"].resampled(max(count, 2))
 
 
-def _wrap(phase_deg):
-    return np.where(phase_deg > 0, phase_deg - 360, phase_deg)
+def _db(x):
+    with np.errstate(divide="ignore"):
+        return 20 * np.log10(np.abs(x))
 
 
 def into_nichols_window(phase_deg, reference_deg) -> np.ndarray:
@@ -31,14 +47,131 @@ def into_nichols_window(phase_deg, reference_deg) -> np.ndarray:
     return np.asarray(phase_deg, dtype=float) - 360.0 * turns
 
 
+def wrap_phase_deg(phase_deg) -> np.ndarray:
+    """Each phase (deg) shifted by whole turns into the Nichols window (-360, 0].
+
+    The wrapped value of a point does not depend on how its curve was
+    unwrapped, so a line and its markers wrapped here always agree.
+
+    >>> wrap_phase_deg(np.array([10.0, 0.0, -360.0, -370.0, -720.0])).tolist()
+    [-350.0, 0.0, 0.0, -10.0, 0.0]
+    """
+    return into_nichols_window(phase_deg, phase_deg)
+
+
+def broken_at_wraps(phase_deg, magnitude_db) -> tuple[np.ndarray, np.ndarray]:
+    """A Nichols curve in the window with a nan inserted wherever it wraps.
+
+    Parameters
+    ----------
+    phase_deg : array_like, shape (m,)
+        The curve's phase in any turn, deg (consecutive points closer than 180 deg).
+    magnitude_db : array_like, shape (m,)
+        Its magnitude, dB.
+
+    Returns
+    -------
+    phase_deg, magnitude_db : ndarray, shape (m + breaks,)
+        Phases in (-360, 0], with (nan, nan) between two points where the
+        wrapped curve jumps a turn, so no line is drawn across the chart.
+    """
+    phase = wrap_phase_deg(phase_deg)
+    magnitude = np.asarray(magnitude_db, dtype=float)
+    jumps = np.flatnonzero(np.abs(np.diff(phase)) > 180.0) + 1
+    return np.insert(phase, jumps, np.nan), np.insert(magnitude, jumps, np.nan)
+
+
+def m_contour(closed_loop_magnitude, points: int = 721) -> tuple[np.ndarray, np.ndarray]:
+    """The M-contour |L/(1+L)| = M on the Nichols plane.
+
+    In the L plane it is the circle of centre -M^2/(M^2-1) and radius
+    M/|M^2-1| (parametrised here, so every point is on it exactly); for
+    M > 1 it is a closed curve around the critical point (-180 deg, 0 dB).
+
+    Parameters
+    ----------
+    closed_loop_magnitude : float
+        M, linear, not 1 (|T| = 1 is the straight line Re L = -1/2).
+    points : int
+        Points along the circle (first and last the same).
+
+    Returns
+    -------
+    phase_deg, magnitude_db : ndarray
+        Open-loop phase in (-360, 0] (deg) and magnitude 20 log10 |L| (dB),
+        nan-broken where a contour for M < 1 wraps the window.
+    """
+    m = float(closed_loop_magnitude)
+    if m <= 0 or m == 1:
+        raise ValueError(f"an M-contour needs M > 0 and M != 1, not {m}")
+    centre = -m * m / (m * m - 1)
+    radius = m / abs(m * m - 1)
+    loop = centre + radius * np.exp(1j * np.linspace(0.0, 2 * np.pi, points))
+    # Measured from -180 deg: the M > 1 circle lies in the left half plane, so this phase is continuous.
+    phase = -180.0 + np.degrees(np.angle(-loop))
+    return broken_at_wraps(phase, _db(loop))
+
+
 def _draw_bounds(ax, bound, colours, label=True):
-    phase = bound.phase_deg[0]
+    """Both edges of every forbidden interval of ``bound`` at each design frequency, one colour each."""
     for k, w in enumerate(bound.frequency_rad_s):
+        labelled = not label
         for g in range(bound.low_db.shape[-1]):
-            for side, edge in enumerate((bound.low_db[k, :, g], bound.high_db[k, :, g])):
+            for side, edge in (("low", bound.low_db[k, :, g]), ("high", bound.high_db[k, :, g])):
                 y = np.where(np.isfinite(edge), edge, np.nan)
-                ax.plot(phase, y, color=colours(k), lw=1,
-                        label=f"{w:.3g} rad/s" if (label and g == 0 and side == 1) else None)
+                if np.isnan(y).all():  # an unused interval slot or a one-sided edge at +-inf
+                    continue
+                ax.plot(bound.phase_deg[k], y, color=colours(k), lw=1, gid=f"bound:{k}:{g}:{side}",
+                        label=None if labelled else f"{w:.3g} rad/s")
+                labelled = True
+
+
+def nichols_frequency_rad_s(result) -> np.ndarray:
+    """The dense grid (rad/s) of the nominal loop on the Nichols chart: the analysis grid's span, log-spaced."""
+    grid = result.analysis.frequency_rad_s
+    return np.geomspace(grid[0], grid[-1], NICHOLS_LOOP_POINTS)
+
+
+def nominal_loop(result, frequency_rad_s, with_controller: bool) -> np.ndarray:
+    """The nominal plant's response P_0(jw), times C(jw) when ``with_controller``.
+
+    Parameters
+    ----------
+    result : QftResult
+    frequency_rad_s : array_like
+        rad/s.
+    with_controller : bool
+        L_0 = C P_0 (True) or P_0 alone (False).
+
+    Returns
+    -------
+    ndarray of complex
+    """
+    family = result.analysis_family
+    w = np.asarray(frequency_rad_s, dtype=float)
+    p0 = family.response(w)[family.nominal_index]
+    return p0 * result.controller.response(w) if with_controller else p0
+
+
+def _draw_nominal_loop(ax, result, with_controller: bool, colours=None):
+    """The nominal loop on a dense grid and its points at the design frequencies (one colour each
+    when ``colours`` is given, else red); returns the design points' magnitudes, dB."""
+    loop = nominal_loop(result, nichols_frequency_rad_s(result), with_controller)
+    phase, magnitude = broken_at_wraps(np.degrees(np.unwrap(np.angle(loop))), _db(loop))
+    ax.plot(phase, magnitude, "k-", lw=1.2, gid="nominal_loop", label="L_0 = C P_0" if with_controller else "P_0")
+    at = result.template.frequency_rad_s
+    # The template's nominal is the plant the bounds are relative to (the analysis family's nominal too).
+    design = result.template.nominal * (result.controller.response(at) if with_controller else 1.0)
+    design_phase, design_db = wrap_phase_deg(np.degrees(np.angle(design))), _db(design)
+    if colours is None:
+        ax.plot(design_phase, design_db, "ro", ms=4, label="design frequencies",
+                gid=f"design_frequencies:{'with' if with_controller else 'without'}")
+    else:
+        for k, w in enumerate(at):
+            # The legend names each frequency here: every design frequency has a point, not always a bound.
+            ax.plot(design_phase[k], design_db[k], "o", ms=6, color=colours(k), mec="k", mew=0.6,
+                    gid=f"design_frequency:{k}", label=f"{w:.3g} rad/s")
+    return design_db
 
 
 def templates_figure(result) -> Figure:
@@ -93,23 +226,139 @@ def loop_figure(result) -> Figure:
     """The nominal loop against the bounds without and with the controller (figures 6.17-6.18)."""
     composite = result.bounds.composite
     colours = _colours(composite.frequency_rad_s.size)
-    grid = result.analysis.frequency_rad_s
-    w = np.geomspace(grid[0], grid[-1], 600)
-    family = result.analysis_family
-    p0 = family.response(w)[family.nominal_index]
-    at = result.template.frequency_rad_s
     fig, axes = _axes(1, 2, size=(14, 6))
-    panels = ((axes[0, 0], p0, result.template.nominal, "without controller (P_0), cf. figure 6.17"),
-              (axes[0, 1], p0 * result.controller.response(w), result.template.nominal * result.controller.response(at),
-               "with the controller (L_0), cf. figure 6.18"))
-    for ax, loop, at_design, title in panels:
+    # Which panel carries C is said, not read from its title ("with" is also in "without").
+    panels = ((axes[0, 0], False, "without controller (P_0), cf. figure 6.17"),
+              (axes[0, 1], True, "with the controller (L_0), cf. figure 6.18"))
+    for ax, with_controller, title in panels:
         _draw_bounds(ax, composite, colours, label=False)
-        ax.plot(_wrap(np.degrees(np.unwrap(np.angle(loop)))) % -360, 20 * np.log10(np.abs(loop)), "k.", ms=2)
-        ax.plot(np.degrees(np.angle(at_design)) % -360, 20 * np.log10(np.abs(at_design)), "ro", ms=4,
-                label="design frequencies")
+        _draw_nominal_loop(ax, result, with_controller)
         ax.set(xlabel="phase (deg)", ylabel="magnitude (dB)", xlim=(-360, 0), title=f"Nominal loop {title}")
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
+    return fig
+
+
+def _robust_stability_contours(result) -> list:
+    """(M linear, label) of the robust-stability spec's |T| bounds: a constant weight's value,
+    or the tightest value of a frequency-dependent one over the design frequencies."""
+    out = []
+    w = result.template.frequency_rad_s
+    for req in result.requirements:
+        if req.kind != "robust_stability":
+            continue
+        on = req.applies(w)
+        if req.weight.constant is not None:
+            m, how = float(req.weight.constant), ""
+        elif on.any():
+            m, how = float(req.weight.magnitude(w[on]).min()), ", tightest"
+        else:
+            continue
+        if m != 1.0:
+            out.append((m, f"|T| = {m:.3g} ({20 * np.log10(m):.2f} dB{how}): robust stability"))
+    return out
+
+
+def nichols_figure(result) -> Figure:
+    """The Nichols chart of the design: M-contours, the composite bounds at each design frequency
+    and the nominal loop L_0 = C P_0 with its design-frequency points in the bounds' colours."""
+    composite = result.bounds.composite
+    colours = _colours(composite.frequency_rad_s.size)
+    # Constrained layout: the legend (one entry per design frequency) sits beside the chart, not on it.
+    fig, ax = _axes(size=(13, 8), layout="constrained")
+    ax = ax[0, 0]
+    spec_contours = _robust_stability_contours(result)
+    contour_db = []
+    for m_db in STANDARD_M_CONTOURS_DB:
+        phase, magnitude = m_contour(10 ** (m_db / 20))
+        ax.plot(phase, magnitude, color="0.55", lw=0.8, ls=":", gid=f"m_contour:{10 ** (m_db / 20):.12g}")
+        top = np.nanargmax(magnitude)
+        ax.annotate(f"{m_db:g} dB", (phase[top], magnitude[top]), fontsize=6, color="0.4", ha="center",
+                    va="bottom")
+        contour_db.append(magnitude)
+    for m, label in spec_contours:
+        phase, magnitude = m_contour(m)
+        # Dashed and above the bounds: at high frequency the robust-stability bound is this contour.
+        ax.plot(phase, magnitude, "r--", lw=1.8, zorder=4, gid=f"m_contour:{m:.12g}", label=label)
+        contour_db.append(magnitude)
+    ax.plot(-180.0, 0.0, "k+", ms=10, mew=1.5)
+    _draw_bounds(ax, composite, colours, label=False)
+    design_db = _draw_nominal_loop(ax, result, True, colours)
+    # The view holds the bounds, the contours and the loop at the design frequencies; the dense loop
+    # runs on beyond them (to hundreds of dB below) and is clipped rather than squeezing the chart.
+    finite = np.concatenate([x[np.isfinite(x)].ravel() for x in
+                             (composite.low_db, composite.high_db, design_db, *contour_db)])
+    low, high = finite.min(), finite.max()
+    pad = 0.08 * (high - low) + 3.0
+    ax.set(xlabel="open-loop phase (deg)", ylabel="open-loop magnitude (dB)", xlim=(-360, 0),
+           ylim=(low - pad, high + pad), xticks=np.arange(-360, 1, 45),
+           title="Nichols chart: M-contours, composite bounds and L_0 at the design frequencies")
+    ax.legend(fontsize=7, ncol=1 + composite.frequency_rad_s.size // 24, loc="upper left",
+              bbox_to_anchor=(1.01, 1.0), title="bounds and L_0 at", title_fontsize=7)
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def family_closed_loops(result) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """|T_i| and |S_i| of every analysis plant with the controller, on the analysis grid.
+
+    Parameters
+    ----------
+    result : QftResult
+
+    Returns
+    -------
+    frequency_rad_s : ndarray, shape (m,)
+        The analysis grid, rad/s.
+    complementary_db, sensitivity_db : ndarray, shape (n, m)
+        20 log10 |L_i/(1+L_i)| and 20 log10 |1/(1+L_i)|, dB, L_i = C P_i.
+    """
+    w = result.analysis.frequency_rad_s
+    loops = result.controller.response(w)[None, :] * result.analysis_family.response(w)
+    return w, _db(loops / (1 + loops)), _db(1 / (1 + loops))
+
+
+def _draw_family(ax, w, values_db, nominal, prefix, name):
+    """One thin line per plant, the nominal's bold on top."""
+    others = [i for i in range(values_db.shape[0]) if i != nominal]
+    for i in others:
+        ax.semilogx(w, values_db[i], color="0.6", lw=0.4, alpha=0.6, gid=f"{prefix}_plant:{i}",
+                    label=f"{name} over the {values_db.shape[0]} plants" if i == others[0] else None)
+    ax.semilogx(w, values_db[nominal], "k-", lw=1.2, gid=f"{prefix}_plant:{nominal}", label=f"nominal {name}")
+
+
+def _draw_specs(ax, result, w, kinds, prefix) -> list:
+    """The specs of ``kinds`` as bold lines over the frequencies where each applies; their values, dB."""
+    drawn = []
+    for j, req in enumerate(result.requirements):
+        on = req.applies(w)
+        if req.kind in kinds and on.any():
+            weight_db = _db(req.weight.magnitude(w[on]))
+            ax.semilogx(w[on], weight_db, lw=2.5, color=("r", "b", "m")[len(drawn) % 3],
+                        gid=f"{prefix}_spec:{j}:{req.name}", label=f"{req.name.replace('_', ' ')} bound")
+            drawn.append(weight_db)
+    return drawn
+
+
+def sensitivity_figure(result) -> Figure:
+    """|T_i| and |S_i| over the analysis family against the robust-stability and sensitivity specs."""
+    w, t_db, s_db = family_closed_loops(result)
+    nominal = result.analysis_family.nominal_index
+    fig, axes = _axes(1, 2, size=(14, 5))
+    for ax, values_db, prefix, name, kinds in ((axes[0, 0], t_db, "T", "|T|", T_SPEC_KINDS),
+                                               (axes[0, 1], s_db, "S", "|S|", S_SPEC_KINDS)):
+        _draw_family(ax, w, values_db, nominal, prefix, name)
+        drawn = _draw_specs(ax, result, w, kinds, prefix)
+        # Far below the peak the roll-off says nothing about a spec; keep the peak region and the specs in view.
+        specs_db = np.concatenate(drawn) if drawn else np.zeros(0)
+        specs_db = specs_db[np.isfinite(specs_db)]
+        peak = float(np.max(np.append(specs_db, np.nanmax(values_db))))
+        bottom = float(np.min(np.append(specs_db, max(float(np.nanmin(values_db)), peak - 80.0))))
+        unbounded = "" if drawn else f" (no {name} spec)"
+        ax.set(xlabel="frequency (rad/s)", ylabel=f"{name} (dB)", ylim=(bottom - 3, peak + 6),
+               title=f"{name} = |{'L/(1+L)' if prefix == 'T' else '1/(1+L)'}| over the family{unbounded}")
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3, which="both")
     return fig
 
 
@@ -144,4 +393,5 @@ def closed_loop_figure(result) -> Figure:
 
 # Figure name (file suffix beside the artefact) -> how it is drawn.
 FIGURES = {"templates": templates_figure, "tracking_time": tracking_time_figure, "bounds": bounds_figure,
-           "loop": loop_figure, "closed_loop": closed_loop_figure}
+           "loop": loop_figure, "closed_loop": closed_loop_figure, "nichols": nichols_figure,
+           "sensitivity": sensitivity_figure}

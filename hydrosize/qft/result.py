@@ -39,12 +39,16 @@ class SearchSummary:
         Time of the search, s.
     added_plants : int
         Plants the cuts added to the design template.
+    starts_hf_gain_db : tuple of float
+        Each start's high-frequency gain after its first global search, dB (the
+        spread over starts; the best goes on to the cutting planes).
     """
 
     rounds: int
     converged: bool
     wall_time_s: float
     added_plants: int
+    starts_hf_gain_db: tuple = ()
 
 
 @dataclass(eq=False)
@@ -135,21 +139,47 @@ class QftResult(StageResult):
         discretisation was asked for, else the continuous one."""
         return self.sampled.all_specs_met if self.sampled is not None else self.analysis.all_specs_met
 
+    def _scope(self) -> str:
+        a = self.analysis
+        if a.over_box:
+            methods = sorted({r.method for r in a.rows if r.worst_parameters})
+            return f"worst case over the whole parameter box: {', '.join(methods)}"
+        return f"on the {a.plants} plants of the family, not a parameter box"
+
+    def _worst_failing(self) -> str:
+        a = self.analysis
+        failing = [r for r in a.rows if r.required and not r.met]
+        if not failing:
+            return ""
+        r = min(failing, key=lambda r: r.worst_margin if r.margin_units == "dB" else -np.inf)
+        where = f" at {r.worst_frequency_rad_s:.4g} rad/s" if np.isfinite(r.worst_frequency_rad_s) else ""
+        return f"; worst: {r.spec} {r.worst_margin:.4g} {r.margin_units}{where} with {a.describe_plant(r)}"
+
     def verdict(self) -> str:
-        """The headline: ``all specs met: ...`` for the controller that runs, naming it when it is sampled."""
+        """The headline: ``all specs met: ...`` for the controller that runs (naming it when it is
+        sampled), how far the verdict reaches (the whole parameter box, or the plants), and the
+        worst failing spec with its plant."""
+        continuous = f"{self._scope()}{self._worst_failing()}"
         if self.sampled is None:
-            return f"all specs met: {self.analysis.all_specs_met}"
+            return f"all specs met: {self.analysis.all_specs_met} ({continuous})"
         broken = f": sampling breaks {', '.join(self.sampled.broken)}" if self.sampled.broken else ""
         return (f"all specs met: {self.sampled.all_specs_met} (the controller that runs, sampled every "
-                f"{self.controller_discrete.sample_time_s:g} s{broken}; continuous: {self.analysis.all_specs_met})")
+                f"{self.controller_discrete.sample_time_s:g} s{broken}, checked on the {self.analysis.plants} "
+                f"plants; continuous: {self.analysis.all_specs_met}, {continuous})")
 
     def failures(self) -> list:
-        """The automatic search that did not converge (the command exits 1); none otherwise."""
-        if self.search is None or self.search.converged:
-            return []
-        return [f"qft-design: the automatic search did not converge in {self.search.rounds} rounds: its "
-                f"controller fails the dense check on the analysis family (the table above says where); "
-                f"relax the specs, allow more controller poles and zeros, or check the family"]
+        """What makes the command exit 1: an automatic search that did not converge, or
+        an automatic design whose controller that runs misses a spec (a given design
+        that misses one is a finding, exit 0)."""
+        out = []
+        if self.search is not None and not self.search.converged:
+            out.append(f"qft-design: the automatic search did not converge in {self.search.rounds} rounds: its "
+                       f"controller fails the dense check (the table above says where); relax the specs, allow "
+                       f"more controller poles and zeros, or check the family")
+        elif self.search is not None and not self.all_specs_met:
+            out.append(f"qft-design: the automatic design misses a spec on the controller that runs "
+                       f"({self.verdict()}); the artefact says so (all_specs_met = false)")
+        return out
 
     def metrics(self) -> dict:
         """Key numbers: all_specs_met (1 or 0: the controller that runs, see
@@ -168,8 +198,9 @@ class QftResult(StageResult):
                 f"robust-stability peak {m.robust_stability_peak_db:.2f} dB over {a.plants} plants"]
 
     def figure_names(self) -> list:
-        """templates (figure 6.14), tracking_time (6.15), bounds (6.16), loop
-        (6.17-6.18) and closed_loop (6.19-6.20)."""
+        """templates (figure 6.14), tracking_time (6.15), bounds (6.16), loop (6.17-6.18),
+        closed_loop (6.19-6.20), nichols (M-contours, bounds, L_0) and sensitivity (|T|, |S|
+        over the family against their specs)."""
         from hydrosize.qft.plots import FIGURES
         return list(FIGURES)
 

@@ -9,7 +9,7 @@ True
 """
 from __future__ import annotations
 
-from hydrosize.qft.design import build_families, design_and_analyse
+from hydrosize.qft.design import build_box, build_families, design_and_analyse
 from hydrosize.qft.result import QftResult
 from hydrosize.specs import as_loaded_case
 
@@ -24,7 +24,8 @@ def design_qft(case, *, workers=None, progress=None, inputs=None) -> QftResult:
         the folder ``qft.family_from`` is relative to; for a bare spec, the
         working folder).
     workers : int, optional
-        Accepted for the shape every stage shares; the design runs in one process.
+        Processes for the automatic design's starts (default: as many as the
+        starts and the cores allow; the result does not depend on it).
     progress : callable, optional
         ``progress(done, total, detail)``: once with ``done == 0`` announcing
         the work, then after each step of the design.
@@ -48,5 +49,10 @@ def design_qft(case, *, workers=None, progress=None, inputs=None) -> QftResult:
     """
     loaded = as_loaded_case(case)
     qft = loaded.section("qft", "qft-design", "docs/qft.md")
-    design_family, analysis_family = build_families(qft, loaded.base_dir, (inputs or {}).get("identify"))
-    return design_and_analyse(loaded.spec, design_family, analysis_family, progress)
+    from hydrosize.executors import max_workers
+
+    identified = (inputs or {}).get("identify")
+    design_family, analysis_family = build_families(qft, loaded.base_dir, identified)
+    box = build_box(qft, identified)
+    workers = max_workers() if workers is None else (max_workers() if workers == -1 else workers)
+    return design_and_analyse(loaded.spec, design_family, analysis_family, progress, box=box, workers=workers)

@@ -13,6 +13,7 @@ from typing import Annotated, Literal, Optional, Union
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
+from hydrosize.lti.uncertain import ExpressionError, UncertainPlant
 from hydrosize.specs.base import Section
 from hydrosize.specs.transfer_function import (ProperTransferFunctionSpec, TransferFunctionSpec,
                                                   _check_proper)
@@ -53,7 +54,56 @@ class IntervalFamilySpec(Section):
             for v, lo, hi in zip(self.nominal, lows, highs):
                 if not lo <= v <= hi:
                     raise ValueError(f"nominal coefficient {v:g} outside its interval [{lo:g}, {hi:g}]")
+        self.uncertain_plant().check()
         return self
+
+    def uncertain_plant(self) -> UncertainPlant:
+        """The box: each free coefficient a parameter (``b1, b0, a1, a0`` for 1/2)."""
+        return UncertainPlant.from_intervals(self.numerator, self.denominator, self.nominal)
+
+
+class ParametricFamilySpec(Section):
+    """Named parameters with intervals, and each coefficient an expression of them
+    (``k*a``): the family P(s) = k a/(s(s + a)) that coefficient intervals cannot write."""
+
+    kind: Literal["parametric"]
+    parameters: dict[str, tuple[float, float]] = Field(min_length=1, max_length=12, description="Each parameter's [low, high].")
+    numerator: list[Union[float, str]] = Field(min_length=1, max_length=12, description="Numerator coefficients, highest power first: numbers or expressions of the parameters (+ - * / **, parentheses).")
+    denominator: list[Union[float, str]] = Field(min_length=1, max_length=12, description="Denominator coefficients, highest power first: numbers or expressions.")
+    nominal: Optional[dict[str, float]] = Field(None, description="The nominal plant's parameters; default each one's low end.")
+    edge_points: int = Field(1, ge=0, le=20, description="Design template: points inside each edge of the parameter box.")
+    grid_points: int = Field(2, ge=0, le=10, description="Design template: interior grid points per parameter.")
+    analysis_edge_points: int = Field(3, ge=0, le=40, description="Analysis plant set (the step responses, the sampled analysis): points inside each edge.")
+    analysis_grid_points: int = Field(4, ge=0, le=12, description="Analysis plant set: interior grid points per parameter.")
+
+    @model_validator(mode="after")
+    def _plant(self):
+        for name, (lo, hi) in self.parameters.items():
+            if not name.isidentifier():
+                raise ValueError(f"parameters: {name!r} is not a name (letters, digits, _)")
+            if hi < lo:
+                raise ValueError(f"parameters.{name}: [{lo:g}, {hi:g}] has low > high")
+        if self.nominal is not None:
+            unknown = sorted(set(self.nominal) - set(self.parameters))
+            missing = sorted(set(self.parameters) - set(self.nominal))
+            if unknown or missing:
+                raise ValueError(f"nominal: needs exactly the parameters {', '.join(self.parameters)}"
+                                 + (f" (unknown: {', '.join(unknown)})" if unknown else "")
+                                 + (f" (missing: {', '.join(missing)})" if missing else ""))
+            for name, v in self.nominal.items():
+                lo, hi = self.parameters[name]
+                if not lo <= v <= hi:
+                    raise ValueError(f"nominal.{name}: {v:g} outside [{lo:g}, {hi:g}]")
+        try:
+            plant = self.uncertain_plant()
+        except ExpressionError as exc:
+            raise ValueError(f"expression {exc}") from None
+        plant.check()
+        return self
+
+    def uncertain_plant(self) -> UncertainPlant:
+        """The box and the coefficient expressions."""
+        return UncertainPlant.from_expressions(self.parameters, self.numerator, self.denominator, self.nominal)
 
 
 class PlantTfSpec(Section):
@@ -118,7 +168,8 @@ class FrdFamilySpec(Section):
         return self
 
 
-FamilySpec = Annotated[Union[IntervalFamilySpec, ListFamilySpec, FrdFamilySpec], Field(discriminator="kind")]
+FamilySpec = Annotated[Union[IntervalFamilySpec, ParametricFamilySpec, ListFamilySpec, FrdFamilySpec],
+                       Field(discriminator="kind")]
 
 
 class MagnitudeSpec(Section):
@@ -201,7 +252,7 @@ class AutoControllerSpec(Section):
     """Automatic loop shaping: the structure searched and the search settings."""
 
     mode: Literal["auto"]
-    integrators: int = Field(1, ge=0, le=2, description="Poles at the origin.")
+    integrators: Optional[int] = Field(None, ge=0, le=2, description="Poles at the origin; default from the plant and the tracking spec: enough for a type-1 loop where T_L(0) = T_U(0) (zero steady-state error), none otherwise, less the plant's own poles at the origin.")
     real_zeros: int = Field(2, ge=0, le=4, description="Real zeros searched.")
     real_poles: int = Field(2, ge=0, le=4, description="Real poles searched.")
     complex_zero_pairs: int = Field(0, ge=0, le=2, description="Complex zero pairs searched.")
@@ -211,14 +262,14 @@ class AutoControllerSpec(Section):
     tracking_slack_fraction: float = Field(0.15, ge=0, lt=1, description="Fraction of the tracking spread (dB) left to the prefilter.")
     max_rounds: int = Field(8, ge=1, le=30, description="Cutting-plane rounds (search, dense check, add the worst frequency and plant).")
     generations: int = Field(150, ge=10, le=5000, description="Generations of the first global search (later rounds: a third).")
-    restarts: int = Field(3, ge=1, le=20, description="Independent global searches (seeds) in the first round.")
+    restarts: int = Field(8, ge=1, le=64, description="Independent starts of the global search (run in parallel on the cores); the best goes on to the cutting planes, with the best of another basin.")
     seed: int = Field(0, ge=0, description="Seed of the global search.")
 
     @model_validator(mode="after")
     def _proper(self):
-        poles = self.integrators + self.real_poles + 2 * self.complex_pole_pairs
+        poles = (self.integrators or 0) + self.real_poles + 2 * self.complex_pole_pairs
         zeros = self.real_zeros + 2 * self.complex_zero_pairs
-        if zeros > poles:
+        if zeros > poles and self.integrators is not None:
             raise ValueError(f"improper controller: {zeros} zeros but {poles} poles")
         if not 0 < self.corner_range_rad_s[0] < self.corner_range_rad_s[1]:
             raise ValueError("corner_range_rad_s must be [low, high] with 0 < low < high")
