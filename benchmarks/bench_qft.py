@@ -3,9 +3,12 @@
 and the exact pairwise tracking bound on a 64-plant template), and the
 automatic design of each thesis family (search with its cutting-plane
 rounds, and the whole run with prefilter, analysis and sampled analysis).
+With ``--seeds N``: each automatic design (shipped, sampled at 1 kHz, and the
+same without ``discretise``) from N seeds, with the spread of the gains and
+whether every one is certified (the worst case over the whole box).
 
-Run: .venv/bin/python benchmarks/bench_qft.py
-Results go in docs/benchmarks.md.
+Run: .venv/bin/python benchmarks/bench_qft.py [--seeds 10]
+Results go in docs/benchmarks.md and docs/qft.md.
 """
 import os
 import platform
@@ -50,7 +53,37 @@ def bounds_benchmark():
     return seconds, tracking_s
 
 
+def seeds_benchmark(count: int):
+    """Ten (``count``) seeds of each automatic design: gain, verdict, wall time."""
+    import yaml
+
+    from hydrosize.specs import CaseSpec
+
+    print("| design | seeds | HF gain (dB): best, worst, spread | all certified and met | wall (s): median, max |")
+    print("|---|---|---|---|---|")
+    for name in ("qft_table61_auto", "qft_table62_auto"):
+        for sampled in (True, False):
+            data = yaml.safe_load((ROOT / "configs" / f"{name}.yaml").read_text())
+            if not sampled:
+                data["qft"].pop("discretise")
+            gains, met, walls = [], [], []
+            for seed in range(count):
+                data["qft"]["controller"]["seed"] = seed
+                start = time.perf_counter()
+                result = design_qft(CaseSpec.model_validate(data))
+                walls.append(time.perf_counter() - start)
+                gains.append(result.controller.hf_gain_db)
+                met.append(result.all_specs_met and result.analysis.over_box and result.search.converged)
+            label = f"{name} ({'sampled 1 kHz' if sampled else 'continuous'})"
+            print(f"| {label} | {count} | {min(gains):.2f}, {max(gains):.2f}, {max(gains) - min(gains):.2f} | "
+                  f"{sum(met)}/{count} | {np.median(walls):.1f}, {max(walls):.1f} |", flush=True)
+
+
 def main():
+    if "--seeds" in sys.argv:
+        print(f"machine: {platform.machine()}, {os.cpu_count()} cores; load average {os.getloadavg()[0]:.1f}")
+        seeds_benchmark(int(sys.argv[sys.argv.index("--seeds") + 1]))
+        return
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
           f"numpy {np.__version__}; load average {os.getloadavg()[0]:.1f}")
     design_qft(load_case(ROOT / "configs" / "qft_table62_published.yaml"))   # warm caches (numba, imports)

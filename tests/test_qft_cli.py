@@ -171,6 +171,16 @@ def test_printed_thesis_tracking_spec_is_rejected_naming_the_frequency(tmp_path)
      "improper: numerator degree 2 above the denominator's 1"),
     (lambda q: q["specs"]["tracking"].update(upper=q["specs"]["tracking"]["lower"]),
      "T_U and T_L are 0 dB apart at"),
+    # Issue 15: a NaN interval bound was taken as a fixed coefficient ("all specs met: True", exit 0).
+    (lambda q: q["family"].update(numerator=[[float("nan"), 0.41138], [0.0014723, 1.2564]]), "qft.family"),
+    (lambda q: q["family"].update(denominator=[1, [3.56, float("inf")], [0.3638, 47.45]]), "qft.family"),
+    # A leading coefficient whose interval holds zero: the plant's order drops inside the box.
+    (lambda q: q["family"].update(denominator=[[-1, 1], [3.56, 14.39], [0.3638, 47.45]]),
+     "leading denominator coefficient"),
+    (lambda q: q.update(family={"kind": "parametric", "parameters": {"k": [1, 10]}, "numerator": ["k*b"],
+                                "denominator": [1, 1]}), "unknown parameter 'b'"),
+    (lambda q: q.update(family={"kind": "parametric", "parameters": {"k": [1, 10]}, "numerator": ["open('x')"],
+                                "denominator": [1, 1]}), "only numbers, parameter names"),
 ])
 def test_bad_qft_input_exits_2_with_one_message_and_no_file(tmp_path, change, message):
     data = yaml.safe_load((CONFIGS / "qft_table61_published.yaml").read_text())
@@ -179,6 +189,8 @@ def test_bad_qft_input_exits_2_with_one_message_and_no_file(tmp_path, change, me
     code, text = invoke("qft-design", write(tmp_path, data), "--out", out)
     assert code == 2, text
     assert text.startswith("error: ") and message in text, text
+    # One message (the runner shows it on both of its streams).
+    assert "Warning" not in text and "Traceback" not in text and len(set(text.strip().splitlines())) == 1, text
     assert not out.exists()
 
 

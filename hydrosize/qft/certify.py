@@ -309,9 +309,11 @@ def certify(controller: Zpk, plant: UncertainPlant, requirements: Sequence[Requi
 
     Parameters
     ----------
-    controller : Zpk
+    controller : Zpk or None
         C(s): its polynomials decide stability; its response the margins unless
-        ``controller_response`` is given.
+        ``controller_response`` is given. None: no stability verdict (a sampled
+        controller, whose stability the sampled plants' poles decide), and
+        ``controller_response`` is needed.
     plant : UncertainPlant
     requirements : sequence of Requirement
     tracking : Tracking, optional
@@ -368,8 +370,9 @@ def certify(controller: Zpk, plant: UncertainPlant, requirements: Sequence[Requi
                 best = _search_plant(name, best, evaluator, requirements, tracking, respond, f_at,
                                      tracking_slack_fraction, logw)
         specs.append(WorstCase(name, w, margin, at, best[0], best[1], np.asarray(best[2], dtype=float)))
-    return Certificate(EXACT if evaluator.exact else SEARCH, specs, robust_stability(controller, plant),
-                       t_hi, t_lo, plant.names)
+    stability = (robust_stability(controller, plant) if controller is not None
+                 else StabilityVerdict(True, False, "not checked", np.nan, plant.nominal))
+    return Certificate(EXACT if evaluator.exact else SEARCH, specs, stability, t_hi, t_lo, plant.names)
 
 
 def _search_plant(name, best, evaluator, requirements, tracking, respond, f_at, slack, logw):

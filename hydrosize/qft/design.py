@@ -286,7 +286,7 @@ def design_and_analyse(spec, design_family: PlantFamily, analysis_family: PlantF
             prewarp = float(min(crossover, 0.5 * np.pi / d.sample_time_s)) if np.isfinite(crossover) else None
         c_d = discretise(controller, d.sample_time_s, d.method, prewarp)
         f_d = discretise(prefilter, d.sample_time_s, d.method, prewarp)
-        sampled = analyse_sampled(c_d, f_d, analysis_family, requirements, tracking, grid, analysis.rows)
+        sampled = analyse_sampled(c_d, f_d, analysis_family, requirements, tracking, grid, analysis.rows, box=box)
         report(5, steps, "sampled analysis")
     return QftResult(spec, analysis_family, requirements, tracking, template, bounds, controller, prefilter,
                      search, margins, analysis, c_d, f_d, sampled, time.perf_counter() - start)

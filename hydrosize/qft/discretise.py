@@ -62,8 +62,14 @@ class SampledAnalysis:
 
 def analyse_sampled(controller: DiscreteFilter, prefilter: DiscreteFilter, family: PlantFamily,
                     requirements: Sequence[Requirement], tracking: Optional[Tracking], frequency_rad_s,
-                    continuous_rows: Sequence[TableRow] = ()) -> SampledAnalysis:
+                    continuous_rows: Sequence[TableRow] = (), box=None) -> SampledAnalysis:
     """Repeat the stability and frequency checks with C(z), F(z) and ZOH plants.
+
+    Stability is checked from the poles of the sampled plants' closed loops. Each
+    frequency row is the worse of the sampled plants' (exact hold equivalents) and,
+    given the parameter ``box``, the worst case over the whole box with the hold's
+    fundamental (C(e^{jwT}) e^{-jwT/2} sinc(wT/2) on P(jw); the aliases above
+    Nyquist, which the samples carry, are left out there).
 
     Parameters
     ----------
@@ -76,6 +82,8 @@ def analyse_sampled(controller: DiscreteFilter, prefilter: DiscreteFilter, famil
         Dense grid; only frequencies below Nyquist are used.
     continuous_rows : sequence of TableRow
         The continuous analysis, to name what sampling breaks.
+    box : UncertainPlant, optional
+        The parameter box the family was sampled from.
 
     Returns
     -------
@@ -97,10 +105,25 @@ def analyse_sampled(controller: DiscreteFilter, prefilter: DiscreteFilter, famil
     stable = bool(np.all(radius < 1))
     rows = [TableRow("closed_loop_stability", True, stable, float(-np.log(radius[worst]) / ts), "1/s",
                      worst_plant=worst)]
+    over_box = {}
+    if box is not None:
+        from hydrosize.qft.certify import certify
+
+        def respond(v):        # C(e^{jvT}) and the hold's fundamental
+            return controller.response(v) * np.exp(-0.5j * v * ts) * np.sinc(0.5 * v * ts / np.pi)
+
+        cert = certify(None, box, requirements, tracking, w, prefilter=prefilter, controller_response=respond)
+        over_box = {spec.name: spec for spec in cert.specs}
     for m in margins:
         value, where, plant = m.worst
+        parameters, method = (), "samples"
+        spec = over_box.get(m.name)
+        if spec is not None and spec.margin_db_refined < value:
+            value, where, plant = spec.margin_db_refined, spec.frequency_rad_s_refined, -1
+            parameters, method = tuple(map(float, spec.parameters_refined)), "edges (exact; the hold's fundamental)"
         # As in the continuous analysis: no frequency-domain spec holds on an unstable loop.
-        rows.append(TableRow(m.name, True, bool(value >= 0) and stable, value, "dB", where, worst_plant=plant))
+        rows.append(TableRow(m.name, True, bool(value >= 0) and stable, value, "dB", where, worst_plant=plant,
+                             worst_parameters=parameters, method=method))
     met_before = {r.spec for r in continuous_rows if r.met}
     broken = [r.spec for r in rows if not r.met and r.spec in met_before]
     return SampledAnalysis(rows, margins, w, radius, broken)

@@ -164,8 +164,15 @@ class QftResult(StageResult):
             return f"all specs met: {self.analysis.all_specs_met} ({continuous})"
         broken = f": sampling breaks {', '.join(self.sampled.broken)}" if self.sampled.broken else ""
         return (f"all specs met: {self.sampled.all_specs_met} (the controller that runs, sampled every "
-                f"{self.controller_discrete.sample_time_s:g} s{broken}, checked on the {self.analysis.plants} "
-                f"plants; continuous: {self.analysis.all_specs_met}, {continuous})")
+                f"{self.controller_discrete.sample_time_s:g} s{broken}, {self._sampled_scope()}; continuous: "
+                f"{self.analysis.all_specs_met}, {continuous})")
+
+    def _sampled_scope(self) -> str:
+        n = self.analysis.plants
+        if self.analysis.over_box:
+            return (f"stability on the {n} plants, the frequency specs also over the whole box with the "
+                    f"hold's fundamental")
+        return f"checked on the {n} plants"
 
     def failures(self) -> list:
         """What makes the command exit 1: an automatic search that did not converge, or
