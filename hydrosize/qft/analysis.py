@@ -348,7 +348,9 @@ def family_step_responses(controller: Zpk, prefilter: Zpk, family: PlantFamily, 
     -------
     ndarray, shape (n, t)
     """
-    from scipy import linalg, signal
+    from scipy import signal
+
+    from hydrosize.qft.discretise import expm_stack
 
     t = np.asarray(time_s, dtype=float)
     dt = t[1] - t[0]
@@ -369,7 +371,7 @@ def family_step_responses(controller: Zpk, prefilter: Zpk, family: PlantFamily, 
         # Augmented exponential gives both e^{A dt} and the integral of e^{A s} B.
         aug[i, :k, :k], aug[i, :k, order] = a * dt, b[:, 0] * dt
         Cm[i, :k], Dm[i] = c[0], d[0, 0]
-    e = linalg.expm(aug)                       # one stacked call for every plant
+    e = expm_stack(aug)                        # every plant's at once
     Ad, Bd = e[:, :order, :order], e[:, :order, order]
     x = np.zeros((n, order))
     y = np.zeros((n, t.size))

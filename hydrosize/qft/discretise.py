@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Optional, Sequence
 
+import numba
 import numpy as np
 
 from hydrosize.lti import DiscreteFilter, PlantFamily
@@ -13,9 +14,39 @@ from hydrosize.qft.analysis import TableRow, spec_margins
 from hydrosize.qft.requirements import Requirement, Tracking
 
 
+@numba.njit(cache=True)
+def expm_stack(a):
+    """e^{A} for a stack of small matrices (n, k, k): scaling and squaring with a
+    degree-16 Taylor polynomial (scaled norm below 1/2: error below 1e-20), each
+    matrix on its own (scipy's stacked expm took 4 ms per 3 x 3 matrix here)."""
+    n, k = a.shape[0], a.shape[1]
+    out = np.empty_like(a)
+    for i in range(n):
+        norm = 0.0
+        for c in range(k):
+            col = 0.0
+            for r in range(k):
+                col += abs(a[i, r, c])
+            norm = max(norm, col)
+        squarings = 0
+        while norm > 0.5:
+            norm *= 0.5
+            squarings += 1
+        m = a[i] / (2.0 ** squarings)
+        term = np.eye(k)
+        total = np.eye(k)
+        for order in range(1, 17):
+            term = term @ m / order
+            total += term
+        for _ in range(squarings):
+            total = total @ total
+        out[i] = total
+    return out
+
+
 def _zoh_plants(family: PlantFamily, sample_time_s: float):
     """ZOH equivalents of every plant: one stacked matrix exponential, then back to num/den."""
-    from scipy import linalg, signal
+    from scipy import signal
 
     systems = [signal.tf2ss(np.trim_zeros(num, "f"), den) for num, den in zip(family.num, family.den)]
     order = max(a.shape[0] for a, *_ in systems)
@@ -23,7 +54,7 @@ def _zoh_plants(family: PlantFamily, sample_time_s: float):
     for i, (a, b, _, _) in enumerate(systems):
         k = a.shape[0]
         aug[i, :k, :k], aug[i, :k, order] = a * sample_time_s, b[:, 0] * sample_time_s
-    e = linalg.expm(aug)
+    e = expm_stack(aug)
     out = []
     for i, (a, b, c, d) in enumerate(systems):
         k = a.shape[0]

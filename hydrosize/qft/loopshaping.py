@@ -277,9 +277,21 @@ class _GainSearch:
 
     def gain(self, x_corners):
         """(log10 gain, cost): the least feasible stable gain for these corners."""
-        g = self.structure.controller(np.r_[0.0, x_corners])
-        num_g, den_g = g.num_den()
-        loop = np.polyval(num_g, self.s) / np.polyval(den_g, self.s) * self.p0
+        st = self.structure
+        if st.complex_zero_pairs or st.complex_pole_pairs:
+            g = st.controller(np.r_[0.0, x_corners])
+            num_g, den_g = g.num_den()
+            loop = np.polyval(num_g, self.s) / np.polyval(den_g, self.s) * self.p0
+            hf_db = g.hf_gain_db
+        else:
+            # Real corners only (the usual structure): from the factors, without building a Zpk.
+            zeros = 10.0 ** np.asarray(x_corners[:st.real_zeros], dtype=float)
+            poles = 10.0 ** np.asarray(x_corners[st.real_zeros:st.real_zeros + st.real_poles], dtype=float)
+            loop = (np.prod(1 + self.s[:, None] / zeros, axis=1) / np.prod(1 + self.s[:, None] / poles, axis=1)
+                    / self.s ** st.integrators * self.p0)
+            hf_db = float(20 * (np.sum(np.log10(poles)) - np.sum(np.log10(zeros))))
+            num_g = np.poly(-zeros) / np.prod(zeros)
+            den_g = np.concatenate([np.poly(-poles) / np.prod(poles), np.zeros(st.integrators)])
         gaps = _allowed_gains(self.r, self.theta, np.abs(loop), np.angle(loop), self.kinds, self.w2, self.on,
                               self.delta2, self.tracking_on, self.pairs, self.widen, 4)
         base = np.polyadd(np.convolve(den_g, self.den_p0), np.zeros(1))
@@ -288,8 +300,8 @@ class _GainSearch:
             x = max(float(x), -3.0) + 1e-9
             char = np.polyadd(base, 10 ** x * top)
             if np.roots(np.trim_zeros(char, "f")).real.max() < 0:
-                return x, g.hf_gain_db + 20 * x
-        return 12.0, 1e4 + g.hf_gain_db
+                return x, hf_db + 20 * x
+        return 12.0, 1e4 + hf_db
 
     def cost(self, x_corners) -> float:
         """The high-frequency gain (dB) at the least feasible gain."""
@@ -302,14 +314,25 @@ class _GainSearch:
 CLIP_MARGIN_DECADES = 1.0
 
 
-def _global_search(search: "_GainSearch", box, seed, maxiter, x0=None):
-    """Differential evolution over the clipped-wide box, then Nelder-Mead: (cost, corners)."""
+def _global_search(search: "_GainSearch", box, seed, maxiter, x0=None, pinned=()):
+    """Differential evolution over the clipped-wide box (the ``pinned`` corners held at
+    their values), then Nelder-Mead over every corner: (cost, corners)."""
     box = np.asarray(box, dtype=float)
-    wide = [(lo - CLIP_MARGIN_DECADES, hi + CLIP_MARGIN_DECADES) if hi - lo > 2 else (lo, hi) for lo, hi in box]
-    clipped = (lambda x: search.cost(np.clip(x, box[:, 0], box[:, 1])))
-    found = optimize.differential_evolution(clipped, wide, seed=seed, popsize=15, tol=1e-4, maxiter=maxiter,
-                                            polish=False, init="sobol", x0=x0)
-    starts = [np.clip(found.x, box[:, 0], box[:, 1])] + ([np.asarray(x0)] if x0 is not None else [])
+    fixed = dict(pinned)
+    free = [i for i in range(len(box)) if i not in fixed]
+
+    def full(y):
+        x = np.empty(len(box))
+        x[free] = y
+        for i, v in fixed.items():
+            x[i] = v
+        return np.clip(x, box[:, 0], box[:, 1])
+
+    wide = [(lo - CLIP_MARGIN_DECADES, hi + CLIP_MARGIN_DECADES) if hi - lo > 2 else (lo, hi) for lo, hi in box[free]]
+    found = optimize.differential_evolution(lambda y: search.cost(full(y)), wide, seed=seed, popsize=15, tol=1e-4,
+                                            maxiter=maxiter, polish=False, init="sobol",
+                                            x0=None if x0 is None else np.asarray(x0)[free])
+    starts = [full(found.x)] + ([np.asarray(x0)] if x0 is not None else [])
     best = None
     for x in starts:
         x = optimize.minimize(search.cost, x, method="Nelder-Mead", bounds=box,
@@ -318,6 +341,23 @@ def _global_search(search: "_GainSearch", box, seed, maxiter, x0=None):
         if best is None or value < best[0]:
             best = (value, np.asarray(x))
     return best
+
+
+def limiting_cases(structure: "ControllerStructure", box) -> list:
+    """The corners each start pins, cycling through the structure's limiting cases: none;
+    a real zero at the top of its range (pushed out of the loop's band: Table 6.1's best
+    design); a real pole at the bottom (a near second integrator: Table 6.1's other
+    basin); none again. A global search finds a narrow basin on a range's end rarely; a start
+    that pins it searches the rest of the corners in fewer dimensions."""
+    cases = [()]
+    zero, pole = 0, structure.real_zeros
+    if structure.real_zeros:
+        cases.append(((zero, box[zero][1]),))
+    if structure.real_poles:
+        cases.append(((pole, box[pole][0]),))
+    if len(cases) > 1:
+        cases.append(())                          # free searches find the interior basins
+    return cases
 
 
 @dataclass(frozen=True)
@@ -405,19 +445,24 @@ class _Problem:
     def box(self):
         return self.structure.search_box(self.corner_range_rad_s)[1:]
 
-    def first(self, seed: int):
+    def first(self, seed: int, pinned=()):
         """One start's global search on the initial design set: (hf gain dB, corners)."""
-        return _global_search(self.search(self.family, self.freqs), self.box, seed, self.maxiter)
+        return _global_search(self.search(self.family, self.freqs), self.box, seed, self.maxiter, pinned=pinned)
 
     def refine(self, job) -> AutoDesign:
-        """Cutting planes from one start: check, add the worst plants and frequencies, search again."""
-        x, seed = job
+        """Cutting planes from one start: check, add the worst plants and frequencies, search
+        again (holding the start's pinned corners, then polishing every corner)."""
+        x, seed, pinned = job
         start = time.perf_counter()
         freqs, design_family, converged = self.freqs, self.family, False
         for rounds in range(1, self.max_rounds + 1):
             search = self.search(design_family, freqs)
             if rounds > 1:
-                x = _global_search(search, self.box, seed + rounds, max(self.maxiter // 3, 10), x0=x)[1]
+                # Free and (where the start pinned corners) pinned again: the cuts can move the
+                # optimum off the range's end, or keep it there.
+                found = [_global_search(search, self.box, seed + rounds, max(self.maxiter // 3, 10), x0=x,
+                                        pinned=p) for p in ({(), tuple(pinned)})]
+                x = min(found, key=lambda f: f[0])[1]
             log_gain, cost = search.gain(x)
             g = self.structure.controller(np.r_[log_gain, x])
             failing, plants, more = self.check(g)
@@ -509,13 +554,13 @@ class _Checker:
 
 
 def _first(job):
-    problem, seed = job
-    return problem.first(seed)
+    problem, seed, pinned = job
+    return problem.first(seed, pinned)
 
 
 def _refine(job):
-    problem, x, seed = job
-    return problem.refine((x, seed))
+    problem, x, seed, pinned = job
+    return problem.refine((x, seed, pinned))
 
 
 def auto_design(family: PlantFamily, design_frequency_rad_s, requirements: Sequence[Requirement],
@@ -560,7 +605,7 @@ def auto_design(family: PlantFamily, design_frequency_rad_s, requirements: Seque
     maxiter : int
         Generations of the global search in the first round (later rounds: a third).
     restarts : int
-        Independent starts.
+        Independent starts; they cycle through :func:`limiting_cases`.
     box : UncertainPlant, optional
         The parameter box: the check is then the worst case over all of it.
     sampling : Sampling, optional
@@ -592,7 +637,8 @@ def auto_design(family: PlantFamily, design_frequency_rad_s, requirements: Seque
     seeds = [seed + 7919 * i for i in range(restarts)]
     executor = make_executor(min(workers, restarts))
     try:
-        firsts = executor.map(_first, [(problem, s) for s in seeds])
+        cases = limiting_cases(structure, problem.box)
+        firsts = executor.map(_first, [(problem, s, cases[i % len(cases)]) for i, s in enumerate(seeds)])
         # Cutting planes from the best start and from the best of another basin (> 0.5 dB apart).
         order = np.argsort([f[0] for f in firsts])
         chosen = [int(order[0])]
@@ -600,7 +646,7 @@ def auto_design(family: PlantFamily, design_frequency_rad_s, requirements: Seque
             if firsts[i][0] > firsts[chosen[0]][0] + 0.5 and firsts[i][0] < 1e4:
                 chosen.append(int(i))
                 break
-        results = executor.map(_refine, [(problem, firsts[i][1], seeds[i]) for i in chosen])
+        results = executor.map(_refine, [(problem, firsts[i][1], seeds[i], cases[i % len(cases)]) for i in chosen])
     finally:
         executor.close()
     passed = [r for r in results if r.converged]
