@@ -182,3 +182,22 @@ def test_the_continuous_table_designs_are_certified_below_their_targets(name, ce
     assert result.all_specs_met and result.analysis.over_box and result.search.converged
     assert result.controller.hf_gain_db <= ceiling_db
     assert {r.method for r in result.analysis.rows if r.worst_parameters} == {"edges (exact)", "edge theorem (exact)"}
+
+
+def test_the_artefact_stores_the_worst_plant_of_every_spec_at_every_frequency(tmp_path):
+    from hydrosize.qft import QftResult, design_qft
+    from hydrosize.specs import load_case
+    result = design_qft(load_case(CONFIGS / "qft_table61_published.yaml"))
+    result.write(tmp_path / "qft.h5")
+    again = QftResult.read(tmp_path / "qft.h5")
+    assert again.analysis.parameter_names == ("b1", "b0", "a1", "a0")
+    margin = next(m for m in again.analysis.margins if m.name == "robust_stability")
+    w = margin.frequency_rad_s
+    rows = np.flatnonzero(np.isfinite(margin.margin_db))[::40]
+    N, D = TABLE61.polynomials_at(margin.worst_parameters[rows], 1j * w[rows])
+    L = again.controller.response(w[rows]) * np.diag(N) / np.diag(D)
+    # Each stored plant reaches the stored margin at its frequency.
+    assert np.allclose(20 * np.log10(1.6) - 20 * np.log10(np.abs(L / (1 + L))), margin.margin_db[rows], atol=1e-9)
+    row = again.analysis.row("tracking")
+    assert not row.met and row.method == "edges (exact)" and len(row.worst_parameters) == 4
+    assert "worst: tracking -4.385 dB at 7.5 rad/s with b1=0.11748" in again.verdict()

@@ -33,13 +33,17 @@ class SpecMargin:
     margin_db : ndarray, shape (m,)
         Worst margin over the plants at each frequency (nan outside the spec's range).
     worst_plant : ndarray of int, shape (m,)
-        The plant that sets it (-1 outside the range).
+        The plant that sets it (-1 outside the range, or where it came from a box).
+    worst_parameters : ndarray, shape (m, p), optional
+        For a worst case over a parameter box: the parameters of the plant that
+        sets the margin at each frequency.
     """
 
     name: str
     frequency_rad_s: np.ndarray
     margin_db: np.ndarray
     worst_plant: np.ndarray
+    worst_parameters: Optional[np.ndarray] = None
 
     @property
     def worst(self) -> tuple[float, float, int]:
@@ -483,7 +487,7 @@ def _rows_over_box(controller, prefilter, box, requirements, tracking, w, contro
         met = bool(spec.margin_db_refined >= 0) and st.stable
         rows.append(TableRow(spec.name, True, met, spec.margin_db_refined, "dB", spec.frequency_rad_s_refined,
                              worst_parameters=tuple(map(float, spec.parameters_refined)), method=cert.method))
-        margins.append(SpecMargin(spec.name, w, spec.margin_db, np.full(w.size, -1)))
+        margins.append(SpecMargin(spec.name, w, spec.margin_db, np.full(w.size, -1), spec.worst_parameters))
     envelope = None
     if cert.tracking_high_db is not None:
         f_db = _db(prefilter.response(w))

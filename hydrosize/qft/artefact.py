@@ -75,12 +75,16 @@ def _write_margins(group, margins):
     for m in margins:
         _put(md, m.name, m.margin_db, "dB")
         _put(md, f"{m.name}_worst_plant", m.worst_plant, "-")
+        if m.worst_parameters is not None:
+            _put(md, f"{m.name}_worst_parameters", m.worst_parameters, "parameter units",
+                 description="rows: frequencies; columns: the analysis's parameter_names")
 
 
 def _read_margins(group, frequency_rad_s, rows) -> list:
     # In the table's order (the order the specs were checked in).
     md = group["margin_db"]
-    return [SpecMargin(r.spec, frequency_rad_s, _floats(md[r.spec]), _floats(md[f"{r.spec}_worst_plant"]))
+    return [SpecMargin(r.spec, frequency_rad_s, _floats(md[r.spec]), _floats(md[f"{r.spec}_worst_plant"]),
+                       _floats(md[f"{r.spec}_worst_parameters"]) if f"{r.spec}_worst_parameters" in md else None)
             for r in rows if r.spec in md]
 
 
