@@ -5,7 +5,16 @@ The library API (``load_case`` and the stages' run functions and results:
 ``hydrosize.identify.identify``) is imported lazily so the command line starts fast for
 ``--version``, ``validate`` and ``schema``.
 """
-from importlib.metadata import PackageNotFoundError, version as _version
+# The command line's Ctrl-C and SIGTERM handler goes in first, before the imports
+# (importlib.metadata's alone take 35 ms): a signal during start-up is then
+# acted on like any other, not a KeyboardInterrupt traceback from inside an import.
+# A library import leaves the process's handlers alone (hydrosize.interrupts).
+import hydrosize.interrupts as _interrupts
+
+if _interrupts.launched_as_the_command():
+    _interrupts.install()
+
+from importlib.metadata import PackageNotFoundError, version as _version  # noqa: E402
 
 try:
     __version__ = _version("hydrosize")

@@ -6,20 +6,21 @@ the same shape, and the orchestrators: ``sweep``, ``operating-map``,
 """
 from __future__ import annotations
 
+import functools
 import inspect
 import json
-import signal
 import sys
 import time
 import warnings
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
 from typing import Optional
 
 import typer
 
-from hydrosize import __version__
+from hydrosize import __version__, interrupts
 from hydrosize.errors import UserError
+from hydrosize.interrupts import Interrupted, signal_name
 from hydrosize.stages import BY_NAME, STAGES, Stage, section_of
 
 # Markdown help: a docstring's paragraphs are reflowed, not broken where the source breaks them.
@@ -47,10 +48,43 @@ _default_showwarning = warnings.showwarning
 
 
 @app.callback()
-def main(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
-                                      help="Print the version and exit.")):
+def main(ctx: typer.Context, version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                                         help="Print the version and exit.")):
     """hydrosize: simulate, size, identify and control hydraulic actuators."""
     warnings.showwarning = _show_deprecation
+    # The console script installed the signal handler as its first act (hydrosize/__init__.py);
+    # a command run in-process (a test) gets it for the command.
+    ctx.with_resource(interrupts.command())
+
+
+def _interruptible(command):
+    """A command's Ctrl-C and SIGTERM: an interrupt no part of the command
+    caught ends it with one line and 128 + the signal's number, and a command
+    that finished with a signal pending (one that came where nothing checks)
+    does too, not with success."""
+    @functools.wraps(command)
+    def wrapper(*args, **kwargs):
+        try:
+            command(*args, **kwargs)
+        except Interrupted as stop:
+            interrupts.settle()
+            _acted_on()
+            typer.echo(f"interrupted by {stop.name}", err=True)
+            raise typer.Exit(code=stop.exit_code)
+        except BaseException:
+            interrupts.settle()  # the exit code is decided (typer.Exit, a bug's traceback)
+            raise
+        pending = interrupts.settle()
+        if pending and not interrupts.acted_on():
+            _acted_on()
+            typer.echo(f"stopped by {signal_name(pending[0])} (the command had finished)", err=True)
+            raise typer.Exit(code=128 + pending[0])
+    return wrapper
+
+
+def _acted_on():
+    """Say the command has told what a signal did (its own line and exit code)."""
+    interrupts.act_on()
 
 
 def _fail(error: Exception):
@@ -112,54 +146,31 @@ class _Progress:
             self.drawn = False
 
 
-@contextmanager
-def _soft_stop(*stages: Stage):
-    """For stages that can stop softly: the first Ctrl-C or SIGTERM finishes the
-    work in hand, saves it and stops; a second Ctrl-C stops at once, saving nothing."""
+def _stops_softly(*stages: Stage):
+    """For stages that can stop softly (optimize): the first Ctrl-C or SIGTERM
+    finishes the work in hand, saves it and stops; a second one stops at once,
+    saving nothing (:mod:`hydrosize.interrupts`)."""
     from hydrosize.stages import attribute
 
     hooks = [attribute(s.stop) for s in stages if s.stop is not None]
-    received = []
-    if not hooks:
-        yield received
-        return
-
-    def handler(signum, frame):
-        received.append(signum)
-        for request_stop in hooks:
-            request_stop()
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-
-    with _handling(handler):
-        yield received
-
-
-@contextmanager
-def _handling(handler):
-    """``handler`` for Ctrl-C and SIGTERM inside the block; the previous handlers after it."""
-    previous = {number: signal.signal(number, handler) for number in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for number, old in previous.items():
-            signal.signal(number, old)
+    return interrupts.deferred(*hooks) if hooks else nullcontext()
 
 
 @contextmanager
 def _signals_held():
     """Hold Ctrl-C and SIGTERM while files are written: the signals that come are
-    recorded (yielded) and acted on after, so an artefact is never cut off half-way
-    (a SIGTERM during optimize's final write once lost the finished search)."""
-    received = []
-    with _handling(lambda signum, frame: received.append(signum)):
-        yield received
+    recorded (the yielded list) and acted on after, so an artefact is never cut off
+    half-way (a SIGTERM during optimize's final write once lost the finished search)."""
+    with interrupts.command(), interrupts.held():
+        yield interrupts.record()
 
 
 def _exit_if_signalled(received, path):
     """After a complete write: a signal that came during the run's last part or the write
     ends the command with 128 + its number, saying the artefact is whole."""
     if received:
-        name = signal.Signals(received[0]).name
+        _acted_on()
+        name = signal_name(received[0])
         typer.echo(f"stopped by {name} after the run had finished; {path} was written completely", err=True)
         raise typer.Exit(code=128 + received[0])
 
@@ -201,26 +212,30 @@ def run_stage_command(stage: Stage, spec: Path, out: Optional[Path] = None, plot
         if resume:
             from hydrosize.stages import attribute
             extra["resume"] = attribute(stage.resume)(path, case.spec)
-        with _soft_stop(stage) as received:
+        interrupts.check()  # a signal during start-up: nothing has run
+        with _stops_softly(stage):
             result = stage.run_function()(case, workers=workers, progress=progress, inputs=inputs or None, **extra)
         progress.close()
-        with _signals_held() as held:
+        with interrupts.held():
             _write(result, path)
         # A stop asked for once the search had finished (its final simulations) ends the command too.
-        signalled = [] if result.incomplete else received + held
+        signalled = interrupts.received()
     except UserError as error:
         progress.close()
         _fail(error)
-    except KeyboardInterrupt:
+    except (Interrupted, KeyboardInterrupt) as stop:  # KeyboardInterrupt: a stage's own, in-process
         progress.close()
-        typer.echo("interrupted before any result; nothing written", err=True)
-        raise typer.Exit(code=130)
+        _acted_on()
+        signum = getattr(stop, "signum", None) or (interrupts.received() or [2])[0]
+        typer.echo(f"interrupted by {signal_name(signum)} before the run had finished; nothing written", err=True)
+        raise typer.Exit(code=128 + signum)
     typer.echo(f"wrote {path}")
-    _exit_if_signalled(signalled, path)
     if result.incomplete:
+        _acted_on()
         for line in result.failures():
             typer.echo(line, err=True)
-        raise typer.Exit(code=130)
+        raise typer.Exit(code=128 + (signalled or [2])[0])
+    _exit_if_signalled(signalled, path)
     if plot:
         for figure in result.save_figures(path):
             typer.echo(f"wrote {figure}")
@@ -278,10 +293,11 @@ def _stage_command(stage: Stage):
 
 
 for _stage in STAGES:
-    app.command(name=_stage.name)(_stage_command(_stage))
+    app.command(name=_stage.name)(_interruptible(_stage_command(_stage)))
 
 
 @app.command()
+@_interruptible
 def sweep(
     spec: Path = typer.Argument(..., help="Base case spec (YAML)."),
     over: list[str] = typer.Option(..., "--over", help="section.field=v1,v2,... (repeat for a grid)."),
@@ -335,6 +351,7 @@ def _floats(text: str, option: str) -> list:
 
 
 @app.command(name="operating-map")
+@_interruptible
 def operating_map_command(
     specs: list[Path] = typer.Argument(..., help="One case spec per circuit to map (e.g. a pocv and a cbv case)."),
     loads: str = typer.Option("0,41,122,245,368", "--loads", help="Attached masses, kg."),
@@ -377,6 +394,7 @@ def operating_map_command(
 
 
 @app.command(help=PIPELINE_HELP)
+@_interruptible
 def pipeline(
     spec: Path = typer.Argument(..., help="Case spec (YAML) with the sections of the stages to run."),
     stages: Optional[str] = typer.Option(None, "--stages", help="Comma-separated subset, e.g. optimize,closed-loop."),
@@ -391,14 +409,17 @@ def pipeline(
         chosen = [s.strip() for s in stages.split(",") if s.strip()] if stages else None
         _preflight(case, [s.name for s in chosen_stages(case, chosen)], case.output_dir(),
                    _output_option(case, None), folder=True)
-        with _soft_stop(*STAGES) as received:
-            result = run_pipeline(case, chosen, force, plot=plot, stop_requested=lambda: bool(received),
+        interrupts.check()  # a signal during start-up: nothing has run
+        with _stops_softly(*STAGES):
+            result = run_pipeline(case, chosen, force, plot=plot, stop_requested=lambda: bool(interrupts.received()),
                                   report=lambda o: typer.echo(f"{o.stage:12s} {o.action:8s} {o.artefact}  {o.detail}"))
     except UserError as error:
         _fail(error)
-    except KeyboardInterrupt:
-        typer.echo("interrupted; the stages that finished are kept", err=True)
-        raise typer.Exit(code=130)
+    except (Interrupted, KeyboardInterrupt) as stop:  # KeyboardInterrupt: the chain's stop
+        _acted_on()
+        signum = getattr(stop, "signum", None) or (interrupts.received() or [2])[0]
+        typer.echo(f"interrupted by {signal_name(signum)}; the stages that finished are kept", err=True)
+        raise typer.Exit(code=128 + signum)
     typer.echo(f"{case.name}: {len(result.ran)} stage(s) ran, {len(result.outcomes) - len(result.ran)} up to date")
     for line in result.failures:
         typer.echo(line, err=True)
@@ -407,6 +428,7 @@ def pipeline(
 
 
 @app.command()
+@_interruptible
 def report(spec: Path = typer.Argument(..., help="Case spec (YAML) whose artefacts to report on.")):
     """Write `runs/<case>/report.md`: every stage's key numbers and figures."""
     from hydrosize.report import write_report
@@ -440,6 +462,7 @@ def _check_named_files(case):
 
 
 @app.command()
+@_interruptible
 def validate(spec: Path = typer.Argument(..., help="Case spec (YAML).")):
     """Check a spec and print it resolved, with every default filled in."""
     try:
@@ -457,6 +480,7 @@ def validate(spec: Path = typer.Argument(..., help="Case spec (YAML).")):
 
 
 @app.command()
+@_interruptible
 def schema():
     """Print the JSON schema of the case spec (for editors' YAML completion)."""
     from hydrosize.specs import case_json_schema

@@ -13,6 +13,9 @@ from __future__ import annotations
 import os
 import signal
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+
+from hydrosize import interrupts
 
 
 def available_cores() -> int:
@@ -69,9 +72,11 @@ PR_SET_PDEATHSIG = 1
 
 def _worker_init():
     # Ctrl-C reaches the whole process group; only the parent decides what
-    # an interrupt means (save and stop), so the workers ignore it.
+    # an interrupt means (save and stop), so the workers ignore it (and forget
+    # the parent's handler and what it had received, inherited by the fork).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    interrupts.disarm()
     # A parent killed outright (kill -9) cannot shut its pool down: have the
     # kernel end the workers with it, so none lives on holding the caller's pipes.
     parent = os.getppid()
@@ -117,7 +122,16 @@ class ProcessExecutor:
         if self._pool is None:
             self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_worker_init)
         chunk = max(1, len(items) // (4 * self.workers))
-        return list(self._pool.map(function, items, chunksize=chunk))
+        results = []
+        try:
+            for result in self._pool.map(function, items, chunksize=chunk):
+                results.append(result)
+                interrupts.check()  # a Ctrl-C or SIGTERM stops the wait as each result comes in
+        except BrokenProcessPool:
+            from hydrosize.errors import UserError
+            raise UserError("a worker process ended abruptly (killed, or out of memory); the run cannot go on "
+                            "and its results so far are lost") from None
+        return results
 
     def close(self):
         """Shut the pool down; a worker still busy after :data:`SHUTDOWN_TIMEOUT_S` is terminated."""

@@ -26,6 +26,7 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from hydrosize import interrupts
 from hydrosize.artefacts import atomic_path, file_sha256, handed_on_matches
 from hydrosize.errors import UserError
 from hydrosize.specs import CaseSpec, LoadedCase
@@ -252,10 +253,11 @@ def run_pipeline(case: LoadedCase, stages=None, force: bool = False, report=None
         else:
             why = _stale_detail(folder, artefact)
             stage_result = stage.run_function()(case, inputs=stage_inputs(case, stage, folder))
-            stage_result.write(artefact, stamp(sections_hash, input_hashes))
-            if stage_result.incomplete:  # saved, never up to date; the chain stops here
-                raise KeyboardInterrupt
-            enter_in_ledger(folder, artefact)
+            with interrupts.held():  # the artefact and its ledger entry, whatever signal comes
+                stage_result.write(artefact, stamp(sections_hash, input_hashes))
+                if stage_result.incomplete:  # saved, never up to date; the chain stops here
+                    raise KeyboardInterrupt
+                enter_in_ledger(folder, artefact)
             if plot:
                 stage_result.save_figures(artefact)
             outcome = StageOutcome(stage.name, "ran", artefact,

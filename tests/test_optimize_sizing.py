@@ -316,7 +316,7 @@ def test_an_interrupted_run_saves_the_best_so_far_and_resumes_to_the_same_answer
     time.sleep(1.5)
     process.send_signal(stop)
     out, err = process.communicate(timeout=60)
-    assert process.returncode == 130, err
+    assert process.returncode == 128 + stop, err  # 130 for Ctrl-C, 143 for SIGTERM
     assert "rerun with --resume" in err and "Traceback" not in err
     incomplete, nfev, *_ = _read(cut)
     assert incomplete and 0 < nfev < _read(whole)[1]

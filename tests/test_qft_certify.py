@@ -178,6 +178,7 @@ def test_the_continuous_table_designs_are_certified_below_their_targets(name, ce
     from hydrosize.specs import CaseSpec
     data = yaml.safe_load((CONFIGS / f"{name}.yaml").read_text())
     data["qft"].pop("discretise")
+    data["qft"]["controller"]["restarts"] = 4        # each limiting case once: half the default's time
     result = design_qft(CaseSpec.model_validate(data))
     assert result.all_specs_met and result.analysis.over_box and result.search.converged
     assert result.controller.hf_gain_db <= ceiling_db

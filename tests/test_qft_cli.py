@@ -144,6 +144,83 @@ def test_automatic_designs_meet_every_spec_at_a_fraction_of_the_published_gain(r
     assert auto.analysis.metrics.crossover_rad_s < published.analysis.metrics.crossover_rad_s
 
 
+def dense_check(config, controller, prefilter, levels=20):
+    """numpy and scipy only, none of hydrosize's analysis: a levels^p grid of the interval box
+    on the band (tracking) and over 10^-2..10^5 rad/s (|T|), every grid plant's closed-loop
+    poles, then a local worst-case search over the box and the frequency from the worst grid
+    plant of each spec. Returns (max |T|, worst tracking margin dB, largest pole real part)."""
+    from scipy import optimize
+    qft = yaml.safe_load(config.read_text())["qft"]
+    coeffs = qft["family"]["numerator"] + qft["family"]["denominator"]
+    low = np.array([c[0] if isinstance(c, list) else c for c in coeffs], dtype=float)
+    high = np.array([c[1] if isinstance(c, list) else c for c in coeffs], dtype=float)
+    n_num = len(qft["family"]["numerator"])
+    axes = [np.linspace(lo, hi, levels) if hi > lo else np.array([lo]) for lo, hi in zip(low, high)]
+    grid = np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(axes), -1).T
+    c_num, c_den = controller.num_den()
+    f_num, f_den = prefilter.num_den()
+    up = qft["specs"]["tracking"]["upper"]
+    poles = qft["specs"]["tracking"]["lower"]["poles_rad_s"]
+
+    def closed(rows, w):
+        s = 1j * w
+        N = np.stack([rows[:, k, None] * s ** (n_num - 1 - k) for k in range(n_num)]).sum(axis=0)
+        D = np.stack([rows[:, n_num + k, None] * s ** (len(coeffs) - n_num - 1 - k)
+                      for k in range(len(coeffs) - n_num)]).sum(axis=0)
+        L = np.polyval(c_num, s) / np.polyval(c_den, s) * N / D
+        return L / (1 + L)
+
+    def track(rows, w):
+        s = 1j * w
+        ft = 20 * np.log10(np.abs(np.polyval(f_num, s) / np.polyval(f_den, s) * closed(rows, w)))
+        hi = 20 * np.log10(np.abs(np.polyval(up["num"], s) / np.polyval(up["den"], s)))
+        lo = -10 * np.log10(np.prod([1 + (w / p) ** 2 for p in poles], axis=0))
+        return np.minimum(hi - ft, ft - lo)
+
+    w_band, w_all = np.geomspace(0.37, 7.5, 120), np.geomspace(1e-2, 1e5, 400)
+    peak, worst_track, at_peak, at_track = 0.0, np.inf, None, None
+    for rows in np.array_split(grid, max(1, grid.shape[0] // 8000)):
+        T = np.abs(closed(rows, w_all))
+        i = np.unravel_index(np.argmax(T), T.shape)
+        if T[i] > peak:
+            peak, at_peak = float(T[i]), (rows[i[0]], w_all[i[1]])
+        m = track(rows, w_band)
+        i = np.unravel_index(np.argmin(m), m.shape)
+        if m[i] < worst_track:
+            worst_track, at_track = float(m[i]), (rows[i[0]], w_band[i[1]])
+    free = high > low
+
+    def search(value, start, w0, bounds_w):
+        def f(z):
+            q = low.copy()
+            q[free] = np.clip(z[:-1], low[free], high[free])
+            return value(q[None, :], np.array([np.clip(10 ** z[-1], *bounds_w)]))
+        z0 = np.r_[start[free], np.log10(w0)]
+        box = [(lo, hi) for lo, hi in zip(low[free], high[free])] + [tuple(np.log10(bounds_w))]
+        return optimize.minimize(f, z0, method="L-BFGS-B", bounds=box).fun
+
+    peak = max(peak, -search(lambda q, w: -np.abs(closed(q, w))[0, 0], *at_peak, (1e-2, 1e5)))
+    worst_track = min(worst_track, search(lambda q, w: track(q, w)[0, 0], *at_track, (0.37, 7.5)))
+    chars = np.array([np.polyadd(np.polymul(c_den, r[n_num:]), np.polymul(c_num, r[:n_num])) for r in grid[::7]])
+    companion = np.zeros((chars.shape[0], chars.shape[1] - 1, chars.shape[1] - 1))
+    companion[:, 0, :] = -chars[:, 1:] / chars[:, :1]
+    companion[:, np.arange(1, chars.shape[1] - 1), np.arange(chars.shape[1] - 2)] = 1.0
+    worst_pole = float(np.linalg.eigvals(companion).real.max())
+    return peak, worst_track, worst_pole
+
+
+@pytest.mark.parametrize("family", ["61", "62"])
+def test_the_shipped_automatic_designs_pass_an_independent_dense_check_with_a_worst_case_search(runs, family):
+    # Issue 15's acceptance: >= 20^4 plants over the box plus a worst-case search, on the continuous loop
+    # (the sampled loop is checked by the stage on its plants and over the box).
+    auto = QftResult.read(runs[f"qft_table{family}_auto"][2])
+    peak, track, pole = dense_check(CONFIGS / f"qft_table{family}_auto.yaml", auto.controller, auto.prefilter)
+    assert peak <= 1.6 * (1 + 1e-9) and track >= -1e-9 and pole < 0, (peak, track, pole)
+    # The stage's own certified margins are never looser than what the grid and the search find.
+    assert auto.analysis.row("tracking").worst_margin <= track + 1e-6
+    assert auto.analysis.row("robust_stability").worst_margin <= 20 * np.log10(1.6 / peak) + 1e-6
+
+
 def test_printed_thesis_tracking_spec_is_rejected_naming_the_frequency(tmp_path):
     data = yaml.safe_load((CONFIGS / "qft_table61_published.yaml").read_text())
     tracking = data["qft"]["specs"]["tracking"]

@@ -55,9 +55,77 @@ def controller_step(sos, state, scratch, error, feedthrough, saturation_v, dead_
 
 
 @njit(cache=True)
+def start_loop(y0, p, n_samples, n_controller_sections, n_prefilter_sections, method, rtol):
+    """Everything a closed-loop run carries between chunks: ``(y, zc, zf, work,
+    states, aux_out, filtered, error, command, saturated, position)``, with
+    ``position[0]`` the next sample (see :func:`advance_loop`)."""
+    n = y0.shape[0]
+    states = np.empty((n_samples, n))
+    aux_out = np.empty((n_samples, L.N_AUX))
+    filtered = np.empty(n_samples)
+    error = np.empty(n_samples)
+    command = np.empty(n_samples)
+    saturated = np.zeros(n_samples, dtype=np.bool_)
+    zc = np.zeros((n_controller_sections, 2))
+    zf = np.zeros((n_prefilter_sections, 2))
+    y = y0.copy()
+    work = workspace(y, 0.0, p, method, rtol)
+    position = np.zeros(1, dtype=np.int64)
+    return y, zc, zf, work, states, aux_out, filtered, error, command, saturated, position
+
+
+@njit(cache=True)
+def advance_loop(y, p, reference, sos_controller, sos_prefilter, step_s, steps_per_sample, saturation_v,
+                 dead_band_compensation_v, anti_windup, method, zc, zf, work, states, aux_out, filtered, error,
+                 command, saturated, position, sample_stop):
+    """Carry a run of :func:`start_loop` on from sample ``position[0]`` to
+    ``sample_stop`` (or the sample that fails), in place; ``(status, rows,
+    failed_state)`` as :func:`closed_loop` returns them. Every state the loop
+    carries is in the arguments, so a run in chunks is one run, bit for bit."""
+    n = y.shape[0]
+    zc_trial = np.zeros_like(zc)   # scratch of one sample
+    feedthrough = 1.0
+    for i in range(sos_controller.shape[0]):
+        feedthrough *= sos_controller[i, 0]
+    dydt, k2, k3, k4, tmp, aux, vec, mats, ctl = work
+    rk4 = method == METHOD_RK4
+    rkc_method = method == METHOD_RKC
+    for k in range(position[0], sample_stop):
+        position[0] = k + 1
+        r = sos_step(sos_prefilter, zf, reference[k])
+        e = r - y[L.V]
+        clipped, is_saturated = controller_step(sos_controller, zc, zc_trial, e, feedthrough,
+                                                saturation_v, dead_band_compensation_v, anti_windup)
+        circuit_rhs(y, clipped, p, dydt, aux)
+        for i in range(n):
+            states[k, i] = y[i]
+        for i in range(L.N_AUX):
+            aux_out[k, i] = aux[i]
+        filtered[k] = r
+        error[k] = e
+        command[k] = clipped
+        saturated[k] = is_saturated
+        for _ in range(steps_per_sample):
+            # Each method directly: through step_once the work tuple's arrays
+            # are reference-counted every step (see integrate.integrate).
+            if rk4:
+                _rk4_step(y, clipped, clipped, clipped, step_s, p, dydt, k2, k3, k4, tmp, aux)
+            elif rkc_method:
+                rkc.advance(y, step_s, clipped, clipped, p, vec, aux, ctl)
+            elif not implicit.advance(y, step_s, clipped, clipped, p, vec, mats, aux, ctl):
+                return STATUS_NO_CONVERGENCE, k + 1, newton_culprit(work)
+        status, bad = _check_state(y, p)
+        if status != STATUS_OK:
+            return status, k + 1, bad
+    return STATUS_OK, position[0], -1
+
+
+@njit(cache=True)
 def closed_loop(y0, p, reference, sos_controller, sos_prefilter, step_s, steps_per_sample,
                 saturation_v, dead_band_compensation_v, anti_windup, method, rtol):
-    """Run the sampled loop for ``reference.size`` samples.
+    """Run the sampled loop for ``reference.size`` samples, in one call (the
+    same run as :func:`start_loop` and :func:`advance_loop` in chunks, which
+    :func:`hydrosize.closedloop.run` uses, so an interrupt is acted on between them).
 
     Parameters
     ----------
@@ -98,50 +166,10 @@ def closed_loop(y0, p, reference, sos_controller, sos_prefilter, step_s, steps_p
         Prefiltered reference (m/s), error (m/s), pump command (V), and
         whether it saturated.
     """
-    n = y0.shape[0]
     n_samples = reference.shape[0]
-    states = np.empty((n_samples, n))
-    aux_out = np.empty((n_samples, L.N_AUX))
-    filtered = np.empty(n_samples)
-    error = np.empty(n_samples)
-    command = np.empty(n_samples)
-    saturated = np.zeros(n_samples, dtype=np.bool_)
-    zc = np.zeros((sos_controller.shape[0], 2))
-    zc_trial = np.zeros_like(zc)
-    zf = np.zeros((sos_prefilter.shape[0], 2))
-    feedthrough = 1.0
-    for i in range(sos_controller.shape[0]):
-        feedthrough *= sos_controller[i, 0]
-    y = y0.copy()
-    work = workspace(y, 0.0, p, method, rtol)
-    dydt, k2, k3, k4, tmp, aux, vec, mats, ctl = work
-    rk4 = method == METHOD_RK4
-    rkc_method = method == METHOD_RKC
-    for k in range(n_samples):
-        r = sos_step(sos_prefilter, zf, reference[k])
-        e = r - y[L.V]
-        clipped, is_saturated = controller_step(sos_controller, zc, zc_trial, e, feedthrough,
-                                                saturation_v, dead_band_compensation_v, anti_windup)
-        circuit_rhs(y, clipped, p, dydt, aux)
-        for i in range(n):
-            states[k, i] = y[i]
-        for i in range(L.N_AUX):
-            aux_out[k, i] = aux[i]
-        filtered[k] = r
-        error[k] = e
-        command[k] = clipped
-        saturated[k] = is_saturated
-        for _ in range(steps_per_sample):
-            # Each method directly: through step_once the work tuple's arrays
-            # are reference-counted every step (see integrate.integrate).
-            if rk4:
-                _rk4_step(y, clipped, clipped, clipped, step_s, p, dydt, k2, k3, k4, tmp, aux)
-            elif rkc_method:
-                rkc.advance(y, step_s, clipped, clipped, p, vec, aux, ctl)
-            elif not implicit.advance(y, step_s, clipped, clipped, p, vec, mats, aux, ctl):
-                return (STATUS_NO_CONVERGENCE, k + 1, newton_culprit(work), states, aux_out, filtered, error,
-                        command, saturated)
-        status, bad = _check_state(y, p)
-        if status != STATUS_OK:
-            return status, k + 1, bad, states, aux_out, filtered, error, command, saturated
-    return STATUS_OK, n_samples, -1, states, aux_out, filtered, error, command, saturated
+    y, zc, zf, work, states, aux_out, filtered, error, command, saturated, position = start_loop(
+        y0, p, n_samples, sos_controller.shape[0], sos_prefilter.shape[0], method, rtol)
+    status, rows, bad = advance_loop(y, p, reference, sos_controller, sos_prefilter, step_s, steps_per_sample,
+                                     saturation_v, dead_band_compensation_v, anti_windup, method, zc, zf, work,
+                                     states, aux_out, filtered, error, command, saturated, position, n_samples)
+    return status, rows, bad, states, aux_out, filtered, error, command, saturated

@@ -19,12 +19,13 @@ import numpy as np
 
 from hydrosize.circuits import layout as L
 from hydrosize.circuits.parameters import STATE_NAMES, initial_state, parameter_vector
-from hydrosize.closedloop.kernel import closed_loop
+from hydrosize.closedloop.kernel import advance_loop, start_loop
 from hydrosize.closedloop.metrics import step_metrics
 from hydrosize.closedloop.result import ClosedLoopResult, ClosedLoopRun, SampledController
 from hydrosize.errors import UserError
 from hydrosize.lti import UNITY, discretise
 from hydrosize.sim import metrics as sim_metrics
+from hydrosize.sim.chunks import CHUNK_TARGET_S, chunk_ends
 from hydrosize.sim.integrate import METHODS, STATUS_OK
 from hydrosize.specs import as_loaded_case
 
@@ -37,6 +38,28 @@ def _envelope(system, t, step_time_s, size):
     return size * values
 
 
+# The first chunk of a closed-loop run, samples (of steps_per_sample steps each).
+FIRST_CHUNK_SAMPLES = 64
+
+
+def run_loop(y0, params, reference, sos_c, sos_f, step_s, steps_per_sample, saturation_v, dead_band_v,
+             anti_windup, method, rtol, *, first_chunk_samples=FIRST_CHUNK_SAMPLES, chunk_target_s=CHUNK_TARGET_S):
+    """:func:`hydrosize.closedloop.kernel.closed_loop`'s run and answer, bit for bit,
+    in chunks of about ``chunk_target_s`` of wall time (``None``: every chunk
+    ``first_chunk_samples``), a pending Ctrl-C or SIGTERM acted on between them."""
+    step_s, steps_per_sample, rtol = float(step_s), int(steps_per_sample), float(rtol)
+    y, zc, zf, work, states, aux, filtered, error, command, saturated, position = start_loop(
+        y0, params, reference.shape[0], sos_c.shape[0], sos_f.shape[0], method, rtol)
+    status, rows, bad = STATUS_OK, 0, -1
+    for end in chunk_ends(lambda: position[0], reference.shape[0], first_chunk_samples, chunk_target_s):
+        status, rows, bad = advance_loop(y, params, reference, sos_c, sos_f, step_s, steps_per_sample,
+                                         float(saturation_v), float(dead_band_v), bool(anti_windup), method, zc,
+                                         zf, work, states, aux, filtered, error, command, saturated, position, end)
+        if status != STATUS_OK:
+            break
+    return status, rows, bad, states, aux, filtered, error, command, saturated
+
+
 def _run_one(task):
     (spec, load_kg, reference_m_s, sos_c, sos_f, settings) = task
     circuit = spec.circuit
@@ -47,7 +70,7 @@ def _run_one(task):
     n = int(round(settings["duration_s"] * rate)) + 1
     t = np.arange(n) / rate
     reference = np.where(t >= settings["step_time_s"], reference_m_s, 0.0)
-    status, rows, bad, states, aux, filtered, error, command, saturated = closed_loop(
+    status, rows, bad, states, aux, filtered, error, command, saturated = run_loop(
         y0, params, reference, sos_c, sos_f, settings["step_s"], settings["steps_per_sample"],
         settings["saturation_v"], settings["dead_band_v"], settings["anti_windup"], METHODS[spec.method],
         spec.rtol or 0.0)

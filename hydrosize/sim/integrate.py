@@ -158,50 +158,24 @@ def newton_culprit(work):
     return np.argmax(np.abs(vec[implicit.DELTA]) * vec[implicit.WEIGHT])
 
 
+# ``position``, the counters a run carries from one chunk to the next (besides
+# the state and the workspace): the next row to record, the steps left until
+# that record, and the steps taken.
+POS_ROW = 0
+POS_UNTIL_RECORD = 1
+POS_STEP = 2
+
+
 @njit(cache=True)
-def integrate(y0, p, u_grid, step_s, n_steps, record_every, method=METHOD_RK4, rtol=1e-4):
-    """Integrate the circuit from ``y0`` for ``n_steps`` steps of ``step_s``.
+def start_run(y0, p, u_grid, n_steps, record_every, method, rtol):
+    """Everything a run carries between chunks, its first sample recorded.
 
-    Parameters
-    ----------
-    y0 : ndarray
-        Initial state (length 5 or 7, by configuration).
-    p : ndarray
-        Parameter vector.
-    u_grid : ndarray
-        Command in volts at ``k * step_s``, ``k = 0 .. n_steps``.
-    step_s : float
-        Fixed step, s.
-    n_steps : int
-        Number of steps.
-    record_every : int
-        Record every this many steps (the output period over the step).
-    method : int
-        ``METHOD_RK4``, ``METHOD_TRBDF2`` or ``METHOD_RKC``.
-    rtol : float
-        TR-BDF2's and RKC's relative tolerance on their local error estimates
-        (each state's scale is its magnitude plus ``TYPICAL_STATE``); unused by RK4.
-
-    Returns
-    -------
-    status : int
-        ``STATUS_OK`` or the reason the run stopped.
-    n_recorded : int
-        Rows of ``states``, ``aux`` and ``u_out`` filled.
-    failed_state : int
-        Index of the state that failed (``-1`` if none).
-    failed_time_s : float
-        Time at the end of the failed step (``nan`` if none).
-    last_good : ndarray
-        The state before the failed step (the final state if none failed).
-    failed : ndarray
-        The state after the failed step (the final state if none failed).
-    states, aux_out, u_out : ndarray
-        Recorded states, auxiliary outputs and commands.
-    counts : ndarray
-        Work done: right-hand-side evaluations, Jacobians, inversions of
-        Newton's matrix and rejected substeps (TR-BDF2; RKC counts right-hand sides and
-        rejections; zeros for RK4).
+    Returns ``(y, last_good, work, states, aux_out, u_out, position)``, the
+    arguments :func:`advance_run` carries on from: the state, the state
+    before the last step, the workspace of :func:`workspace` (whose ``ctl``
+    holds the methods' adaptive state: substep level, Newton's rate, the last
+    error estimate, the command the carried derivative was taken at), the
+    recorded arrays and the counters indexed by ``POS_*``.
     """
     n = y0.shape[0]
     n_out = n_steps // record_every + 1
@@ -211,20 +185,49 @@ def integrate(y0, p, u_grid, step_s, n_steps, record_every, method=METHOD_RK4, r
     y = y0.copy()
     last_good = y0.copy()
     work = workspace(y, u_grid[0], p, method, rtol)
-    k1, k2, k3, k4, tmp, aux, vec, mats, ctl = work
-    counts = ctl[implicit.C_N_RHS:implicit.C_N_REJECTED + 1]
-    rk4 = method == METHOD_RK4
-    rkc_method = method == METHOD_RKC
-    trbdf2 = method == METHOD_TRBDF2
-
+    k1 = work[0]
+    aux = work[5]
     circuit_rhs(y, u_grid[0], p, k1, aux)
     states[0, :] = y
     aux_out[0, :] = aux
     u_out[0] = u_grid[0]
-    row = 1
-    until_record = record_every
-    step = 0
-    while step < n_steps:
+    position = np.zeros(3, dtype=np.int64)
+    position[POS_ROW] = 1
+    position[POS_UNTIL_RECORD] = record_every
+    return y, last_good, work, states, aux_out, u_out, position
+
+
+@njit(cache=True)
+def advance_run(y, last_good, p, u_grid, step_s, n_steps, record_every, method, work, states, aux_out, u_out,
+                position, step_stop):
+    """Carry a run of :func:`start_run` on from step ``position[POS_STEP]``
+    until ``step_stop`` (a double step of TR-BDF2 may end one step past it)
+    or the step that fails, updating every argument after ``method`` in place.
+
+    Whether a step is doubled depends on ``n_steps``, never on ``step_stop``,
+    so a run in chunks is the same, bit for bit, as one call to ``n_steps``.
+
+    Returns
+    -------
+    status : int
+        ``STATUS_OK`` or the reason the run stopped.
+    failed_state : int
+        Index of the state that failed (``-1`` if none).
+    failed_time_s : float
+        Time at the end of the failed step (``nan`` if none).
+
+    On failure ``last_good`` is the state before the failed step and ``y``
+    the state after it (see :func:`integrate`).
+    """
+    n = y.shape[0]
+    k1, k2, k3, k4, tmp, aux, vec, mats, ctl = work
+    rk4 = method == METHOD_RK4
+    rkc_method = method == METHOD_RKC
+    trbdf2 = method == METHOD_TRBDF2
+    row = position[POS_ROW]
+    until_record = position[POS_UNTIL_RECORD]
+    step = position[POS_STEP]
+    while step < step_stop:
         u0 = u_grid[step]
         # Where TR-BDF2's last step went at full length with an error
         # estimate small enough to double, it takes the next two steps as
@@ -271,15 +274,16 @@ def integrate(y0, p, u_grid, step_s, n_steps, record_every, method=METHOD_RK4, r
             ctl[implicit.C_LEVEL] = 0.0
             ctl[implicit.C_LAST_ERROR] = math.inf
             span = 1
-        if status == STATUS_NO_CONVERGENCE:
-            bad = newton_culprit(work)
-            for i in range(n):
-                last_good[i] = y[i]
-                y[i] += vec[implicit.DELTA, i]
-            return (STATUS_NO_CONVERGENCE, row, bad, (step + span) * step_s, last_good, y,
-                    states, aux_out, u_out, counts)
         if status != STATUS_OK:
-            return status, row, bad, (step + span) * step_s, last_good, y, states, aux_out, u_out, counts
+            if status == STATUS_NO_CONVERGENCE:
+                bad = newton_culprit(work)
+                for i in range(n):
+                    last_good[i] = y[i]
+                    y[i] += vec[implicit.DELTA, i]
+            position[POS_ROW] = row
+            position[POS_UNTIL_RECORD] = until_record
+            position[POS_STEP] = step
+            return status, bad, (step + span) * step_s
         if span == 2 and ctl[implicit.C_LEVEL] > 0.0:
             ctl[implicit.C_LEVEL] -= 1.0      # the level is relative to the step taken
         for sub in range(span):
@@ -303,7 +307,69 @@ def integrate(y0, p, u_grid, step_s, n_steps, record_every, method=METHOD_RK4, r
             u_out[row] = u_point
             row += 1
         step += span
-    return STATUS_OK, row, -1, math.nan, y, y, states, aux_out, u_out, counts
+    position[POS_ROW] = row
+    position[POS_UNTIL_RECORD] = until_record
+    position[POS_STEP] = step
+    return STATUS_OK, -1, math.nan
+
+
+@njit(cache=True)
+def integrate(y0, p, u_grid, step_s, n_steps, record_every, method=METHOD_RK4, rtol=1e-4):
+    """Integrate the circuit from ``y0`` for ``n_steps`` steps of ``step_s``, in one call.
+
+    The same run as :func:`start_run` and :func:`advance_run` in chunks (which
+    :func:`hydrosize.simulation.run_kernel` uses, so an interrupt is acted on
+    between chunks), bit for bit.
+
+    Parameters
+    ----------
+    y0 : ndarray
+        Initial state (length 5 or 7, by configuration).
+    p : ndarray
+        Parameter vector.
+    u_grid : ndarray
+        Command in volts at ``k * step_s``, ``k = 0 .. n_steps``.
+    step_s : float
+        Fixed step, s.
+    n_steps : int
+        Number of steps.
+    record_every : int
+        Record every this many steps (the output period over the step).
+    method : int
+        ``METHOD_RK4``, ``METHOD_TRBDF2`` or ``METHOD_RKC``.
+    rtol : float
+        TR-BDF2's and RKC's relative tolerance on their local error estimates
+        (each state's scale is its magnitude plus ``TYPICAL_STATE``); unused by RK4.
+
+    Returns
+    -------
+    status : int
+        ``STATUS_OK`` or the reason the run stopped.
+    n_recorded : int
+        Rows of ``states``, ``aux`` and ``u_out`` filled.
+    failed_state : int
+        Index of the state that failed (``-1`` if none).
+    failed_time_s : float
+        Time at the end of the failed step (``nan`` if none).
+    last_good : ndarray
+        The state before the failed step (the final state if none failed).
+    failed : ndarray
+        The state after the failed step (the final state if none failed).
+    states, aux_out, u_out : ndarray
+        Recorded states, auxiliary outputs and commands.
+    counts : ndarray
+        Work done: right-hand-side evaluations, Jacobians, inversions of
+        Newton's matrix and rejected substeps (TR-BDF2; RKC counts right-hand sides and
+        rejections; zeros for RK4).
+    """
+    y, last_good, work, states, aux_out, u_out, position = start_run(y0, p, u_grid, n_steps, record_every,
+                                                                     method, rtol)
+    status, bad, failed_time_s = advance_run(y, last_good, p, u_grid, step_s, n_steps, record_every, method, work,
+                                             states, aux_out, u_out, position, n_steps)
+    counts = work[8][implicit.C_N_RHS:implicit.C_N_REJECTED + 1]
+    if status == STATUS_OK:
+        return STATUS_OK, position[POS_ROW], -1, math.nan, y, y, states, aux_out, u_out, counts
+    return status, position[POS_ROW], bad, failed_time_s, last_good, y, states, aux_out, u_out, counts
 
 
 @njit(cache=True)

@@ -16,8 +16,9 @@ from hydrosize.circuits import layout as L
 from hydrosize.circuits.parameters import (STATE_NAMES, initial_state, parameter_vector)
 from hydrosize.errors import SimulationDiverged
 from hydrosize.sim import metrics, signals
-from hydrosize.sim.integrate import (METHODS, STATUS_NO_CONVERGENCE, STATUS_NOT_FINITE, STATUS_OK,
-                                     STATUS_PRESSURE_HIGH, integrate)
+from hydrosize.sim.chunks import CHUNK_TARGET_S, FIRST_CHUNK, chunk_ends
+from hydrosize.sim.integrate import (METHODS, POS_ROW, POS_STEP, STATUS_NO_CONVERGENCE, STATUS_NOT_FINITE,
+                                     STATUS_OK, STATUS_PRESSURE_HIGH, advance_run, start_run)
 from hydrosize.simulation.result import SimulationResult
 from hydrosize.specs import LoadedCase, as_loaded_case
 
@@ -57,22 +58,38 @@ def _cached_grid(signal_type, signal_json, step_s):
     return _sampled_grid(signal_type.model_validate_json(signal_json), step_s)
 
 
-def run_kernel(params, y0, u_grid, step_s, n_steps, record_every, method="trbdf2", rtol=1e-4):
+def run_kernel(params, y0, u_grid, step_s, n_steps, record_every, method="trbdf2", rtol=1e-4, *,
+               first_chunk_steps=FIRST_CHUNK, chunk_target_s=CHUNK_TARGET_S):
     """Integrate and raise :class:`SimulationDiverged` if the run left the physical domain
     (or, with TR-BDF2, Newton did not converge even at the smallest substep).
 
+    The kernel runs in chunks of about ``chunk_target_s`` of wall time (the first
+    ``first_chunk_steps`` steps; ``chunk_target_s=None`` keeps every chunk at that),
+    and a pending Ctrl-C or SIGTERM is acted on between them
+    (:class:`hydrosize.interrupts.Interrupted`). The answer is that of one call of
+    :func:`hydrosize.sim.integrate.integrate`, bit for bit, whatever the chunks.
+
     Returns the recorded ``(states, aux, u)`` arrays.
     """
-    status, rows, bad, t_fail, last, failed, states, aux, u, _ = integrate(
-        np.ascontiguousarray(y0, dtype=float), params, np.ascontiguousarray(u_grid, dtype=float),
-        float(step_s), int(n_steps), int(record_every), METHODS[method], float(rtol))
+    step_s, n_steps, record_every = float(step_s), int(n_steps), int(record_every)
+    code = METHODS[method]
+    u_grid = np.ascontiguousarray(u_grid, dtype=float)
+    y, last, work, states, aux, u, position = start_run(
+        np.ascontiguousarray(y0, dtype=float), params, u_grid, n_steps, record_every, code, float(rtol))
+    status, bad, t_fail = STATUS_OK, -1, float("nan")
+    for end in chunk_ends(lambda: position[POS_STEP], n_steps, first_chunk_steps, chunk_target_s):
+        status, bad, t_fail = advance_run(y, last, params, u_grid, step_s, n_steps, record_every, code, work,
+                                          states, aux, u, position, end)
+        if status != STATUS_OK:
+            break
     if status != STATUS_OK:
         reason = {STATUS_NOT_FINITE: "is not finite",
                   STATUS_PRESSURE_HIGH: f"exceeds {params[L.PRESSURE_LIMIT_HIGH]:.3g} Pa",
                   STATUS_NO_CONVERGENCE: "stopped Newton's iterations converging"}.get(
             status, f"is below {params[L.PRESSURE_LIMIT_LOW]:.3g} Pa")
         named = dict(zip(STATE_NAMES, last))
-        raise SimulationDiverged(t_fail, STATE_NAMES[bad], failed[bad], reason, named)
+        raise SimulationDiverged(t_fail, STATE_NAMES[bad], y[bad], reason, named)
+    rows = position[POS_ROW]
     return states[:rows], aux[:rows], u[:rows]
 
 

@@ -6,9 +6,13 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validat
 
 
 def _numeric(annotation) -> bool:
-    """True for a number field (float, int, optional or in a list), not a bool one."""
+    """True for a number field (float, int, optional or in a list, or a choice of
+    integers such as ``configuration: Literal[1, 2]``), not a bool one."""
     if annotation in (float, int):
         return True
+    if typing.get_origin(annotation) is typing.Literal:
+        choices = typing.get_args(annotation)
+        return all(isinstance(c, int) and not isinstance(c, bool) for c in choices)
     args = typing.get_args(annotation)
     return bool(args) and bool not in args and any(_numeric(a) for a in args)
 
@@ -26,10 +30,19 @@ class Section(BaseModel):
         if isinstance(data, dict):
             for name, value in data.items():
                 field = cls.model_fields.get(name)
-                values = value if isinstance(value, list) else [value]
-                if field is not None and _numeric(field.annotation) and any(isinstance(v, bool) for v in values):
+                if field is not None and _numeric(field.annotation) and _holds_bool(value):
                     raise ValueError(f"{name}: true/false is not a number (got {value!r})")
         return data
+
+
+def _holds_bool(value) -> bool:
+    """True if ``value`` is a bool or holds one at any depth of its lists and mappings
+    (an interval's bound, a search parameter's box)."""
+    if isinstance(value, dict):
+        return any(_holds_bool(v) for v in value.values())
+    if isinstance(value, (list, tuple)):
+        return any(_holds_bool(v) for v in value)
+    return isinstance(value, bool)
 
 
 def unfit_for_a_path(text: str) -> bool:

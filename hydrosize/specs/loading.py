@@ -171,16 +171,28 @@ def _message(item) -> str:
     if kind == "union_tag_not_found":
         key = item.get("ctx", {}).get("discriminator", "").strip("'")
         return f"{key} is missing; one of " + ", ".join(str(t) for t in _allowed_tags(item["loc"]))
+    if kind == "union_tag_invalid":
+        key = item.get("ctx", {}).get("discriminator", "").strip("'")
+        tag = str(item.get("ctx", {}).get("tag", ""))
+        tag = tag if len(tag) <= 40 else tag[:40] + "..."
+        return f"{key} {tag!r} is not one of " + ", ".join(str(t) for t in _allowed_tags(item["loc"]))
     return item["msg"].removeprefix("Value error, ")
 
 
 def _shown_input(item) -> str:
     got = item.get("input")
-    if item["type"] in ("extra_forbidden", "missing") or isinstance(got, (dict, list)) or got is None:
+    if (item["type"] in ("extra_forbidden", "missing", "union_tag_invalid") or isinstance(got, (dict, list))
+            or got is None):
         return ""
     text = repr(got)
     # One line however long the value (a repr never holds a newline).
     return f" (got {text[:60]}...)" if len(text) > 60 else f" (got {text})"
+
+
+# Pydantic's error types that say only "not of this type" (of a union member, where another
+# member's errors go deeper into the value).
+_MISMATCHES = {"list_type", "dict_type", "tuple_type", "float_type", "float_parsing", "int_type", "int_parsing",
+               "string_type", "bool_type", "model_type", "model_attributes_type", "literal_error", "is_instance_of"}
 
 
 def format_validation_error(error: ValidationError, source: str) -> str:
@@ -189,8 +201,14 @@ def format_validation_error(error: ValidationError, source: str) -> str:
     A value that fails every member of a union (a coefficient that is neither a
     number nor an interval) is one problem, its messages joined.
     """
+    items = error.errors()
+    shown_at = [tuple(_walk(item["loc"])[0]) for item in items]
     problems = {}
-    for item in error.errors():
+    for item, at in zip(items, shown_at):
+        # A union's other members fail at the value itself ("should be a valid list") while
+        # the member the value was written for names what is wrong inside it: keep that one.
+        if item["type"] in _MISMATCHES and any(len(other) > len(at) and other[:len(at)] == at for other in shown_at):
+            continue
         where = _format_location(item["loc"]) if item["loc"] else ""
         messages, _ = problems.setdefault(where, ([], _shown_input(item)))
         message = _message(item)
@@ -199,8 +217,9 @@ def format_validation_error(error: ValidationError, source: str) -> str:
     lines = []
     for where, (messages, shown) in problems.items():
         message = messages[0] + "".join(", or " + m.removeprefix("Input should be ") for m in messages[1:])
-        # Whole-spec and section checks name their own fields.
-        named = not where or message.startswith(where)
+        # Whole-spec and section checks name their own fields (a field, not a word it begins:
+        # "unknown key" at a key named u).
+        named = not where or re.match(re.escape(where) + r"(?![\w\[])", message) is not None
         lines.append(f"{message}{shown}" if named else f"{where}: {message}{shown}")
     if len(lines) == 1:
         return f"{source}: invalid spec: {lines[0]}"
@@ -278,7 +297,9 @@ def load_case(path) -> "LoadedCase":
     for message in dict.fromkeys(str(w.message) for w in caught if issubclass(w.category, SpecDeprecationWarning)):
         warnings.warn(SpecDeprecationWarning(f"{path}: {message}"), stacklevel=2)
     for w in caught:
-        if not issubclass(w.category, SpecDeprecationWarning):
+        # numpy's overflow warnings from a validator's arithmetic on extreme values are no message
+        # for the user (the validator refuses what is wrong); they would be lines beside the error.
+        if not issubclass(w.category, (SpecDeprecationWarning, RuntimeWarning)):
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     return LoadedCase(spec=spec, path=path)
 

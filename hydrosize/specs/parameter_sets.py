@@ -99,7 +99,8 @@ def apply_parameter_set(data: dict) -> dict:
     validated on assignment keeps objects where it had them. An unknown set name
     is left for the field to report.
     """
-    chosen = PARAMETER_SETS.get(data.get("parameter_set", DEFAULT_PARAMETER_SET))
+    name = data.get("parameter_set", DEFAULT_PARAMETER_SET)
+    chosen = PARAMETER_SETS.get(name) if isinstance(name, str) else None  # a list, a mapping: the field's to name
     if chosen is None:
         return data
     data = dict(data)

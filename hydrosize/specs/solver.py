@@ -39,7 +39,8 @@ class SolverSpec(Section):
         description="rkc and trbdf2: relative tolerance on the local error estimate that decides where a step "
                     "is split (each state's scale is its magnitude plus a typical value), -. Default 1e-6 "
                     "(configuration 1), 1e-5 (configuration 2).")
-    output_rate_hz: float = Field(1000.0, gt=0, le=1e6, description="Rate of the saved series and of the jerk, Hz.")
+    # At least one sample per 100 s: a rate near zero made the steps per sample overflow.
+    output_rate_hz: float = Field(1000.0, ge=0.01, le=1e6, description="Rate of the saved series and of the jerk, Hz.")
 
 
 class MetricsSpec(Section):

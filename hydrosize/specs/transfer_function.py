@@ -59,7 +59,7 @@ class TransferFunctionSpec(Section):
             return data
         data = dict(data)
         old = data.get("form")
-        if old in _OLD_FORMS:
+        if isinstance(old, str) and old in _OLD_FORMS:  # a list or a mapping is left to the field's check
             warnings.warn(SpecDeprecationWarning(
                 f"form: {old} is deprecated; write form: {_OLD_FORMS[old]} (the same transfer function)"),
                 stacklevel=2)
@@ -125,7 +125,19 @@ def _check_proper(spec: TransferFunctionSpec) -> TransferFunctionSpec:
     if spec.relative_degree < 0:
         raise ValueError(f"improper: {-spec.relative_degree} more zeros than poles; a realisable filter "
                          f"has no more zeros than poles")
-    spec.to_zpk()  # a ValueError names what the form cannot hold
+    # A ValueError names what the form cannot hold. Coefficients near the float range's end
+    # overflow in the factoring: said here once, not as numpy's warnings and its "Array must
+    # not contain infs or NaNs".
+    with np.errstate(all="ignore"):
+        try:
+            zpk = spec.to_zpk()
+        except np.linalg.LinAlgError:
+            zpk = None
+    values = [] if zpk is None else [zpk.gain, *zpk.zeros_rad_s, *zpk.poles_rad_s,
+                                     *(v for pair in zpk.complex_zeros + zpk.complex_poles for v in pair)]
+    if zpk is None or not np.all(np.isfinite(values)):
+        raise ValueError("its poles and zeros overflow (coefficients too large or too small to factor); "
+                         "scale num and den, or give gain, zeros_rad_s and poles_rad_s")
     return spec
 
 
