@@ -316,10 +316,11 @@ def sweep(
     try:
         case = _load(spec)
         axes = [SweepAxis.parse(text) for text in over]
-        grid(case.spec, axes, case.name)  # every point validates before anything runs
+        points = grid(case.spec, axes, case.name)  # every point validates before anything runs
         _check_workers(workers)
         folder = out or case.output_dir() / f"sweep-{stage}"
         _preflight(case, [], folder, _output_option(case, out), folder=True)
+        _preflight_points(case, points, stage)
         executor = make_executor(workers, scheduler)
     except UserError as error:
         _fail(error)
@@ -338,6 +339,20 @@ def sweep(
     if result.failed:
         typer.echo(f"{len(result.failed)} of {len(result.outcomes)} points failed", err=True)
         raise typer.Exit(code=1)
+
+
+def _preflight_points(case, points, stage: str):
+    """Every sweep point's runs against the memory one may take (an axis may shorten the step)."""
+    from hydrosize import preflight
+    from hydrosize.specs import LoadedCase
+
+    if stage not in BY_NAME:
+        return  # run_sweep names the unknown stage
+    for point in points:
+        try:
+            preflight.check_memory(LoadedCase(point.spec, case.path), stage)
+        except UserError as error:
+            raise UserError(f"sweep point {point.name}: {error}") from None
 
 
 def _floats(text: str, option: str) -> list:

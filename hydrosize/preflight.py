@@ -143,8 +143,9 @@ def planned_runs(case, stage_name: str) -> list:
     case : LoadedCase
         The case (its folder locates a CSV command).
     stage_name : str
-        ``simulate``, ``optimize``, ``identify``, ``closed-loop``; any other stage
-        (the calibration on its records, the QFT design) makes none sized by the spec.
+        ``simulate``, ``optimize``, ``identify``, ``calibrate`` (a run per record, over
+        its span at its sampling), ``closed-loop``; any other stage (the QFT design)
+        makes none sized by the spec.
 
     Returns
     -------
@@ -166,6 +167,19 @@ def planned_runs(case, stage_name: str) -> list:
     if stage_name == "identify" and spec.identify is not None and spec.identify.measured is None:
         return [PlannedRun(spec.identify.chirp.duration_s, "identify.chirp.duration_s", spec.step_s, solver[0],
                            solver[1], solver[2], _stored_values(spec))]
+    if stage_name == "calibrate" and spec.calibrate is not None:
+        # One simulation per record, over its span, stored at its own rate (the time column only is read).
+        from hydrosize.records import read_columns
+
+        planned = []
+        for k, item in enumerate(spec.calibrate.records):
+            path, data = read_columns(item.path, [item.time_column], item.hdf5_group, case.base_dir)
+            t = data[item.time_column]
+            span = float(t[-1] - t[0]) if t.size > 1 else 0.0
+            rate = (t.size - 1) / span if span > 0 else 1.0
+            planned.append(PlannedRun(span, f"calibrate.records[{k}] ({path.name}: its time column)", spec.step_s,
+                                      solver[0], rate, f"calibrate.records[{k}]'s sampling", _stored_values(spec)))
+        return planned
     if stage_name == "closed-loop" and spec.closed_loop is not None:
         section = spec.closed_loop
         # The loop records the reference, its filtered copy, the error, the command and saturation too.

@@ -101,6 +101,13 @@ CASES = {
     "a 1 MHz output rate": ("simulate", ONE_CIRCUIT + "solver: {output_rate_hz: 1.0e6}\n"
                             "signal: {kind: step, duration_s: 600}\n", [],
                             ["solver.output_rate_hz", "GB of memory"]),
+    "calibrate on a 1 ns step": ("calibrate", ONE_CIRCUIT + "solver: {method: rk4, step_s: 1.0e-9}\n"
+                                 "calibrate:\n  parameters: {pump.time_constant_s: [0.005, 1.0]}\n"
+                                 "  records: [{path: rig.csv, load_kg: 0, channels: {v: {noise: 0.002}}}]\n", [],
+                                 ["calibrate.records[0]", "rig.csv", "solver.step_s", "GB of memory"]),
+    "a sweep point on a 1 ns step": ("sweep", ONE_CIRCUIT + "solver: {method: rk4}\n",
+                                     ["--over", "solver.step_s=1e-3,1e-9"],
+                                     ["sweep point step_s-1e-09", "solver.step_s", "GB of memory"]),
     # 6. identification loads beyond load.attached_mass_kg's range
     "identify load of 150 t": ("identify", ONE_CIRCUIT + "identify: {loads_kg: [0, 150000]}\n", [],
                                ["identify.loads_kg[1]", "less than or equal to 100000"]),
@@ -136,6 +143,7 @@ def case_folder(tmp_path, monkeypatch):
     (tmp_path / "file.txt").write_text("a regular file\n")
     (tmp_path / "folder").mkdir()
     (tmp_path / "long.csv").write_text("t,u\n0,0\n100000,1\n")
+    (tmp_path / "rig.csv").write_text("t,u,v\n" + "".join(f"{k / 100:g},0,0\n" for k in range(1001)))
     cwd = tmp_path / "a" / "b"
     cwd.mkdir(parents=True)
     monkeypatch.chdir(cwd)
