@@ -202,3 +202,34 @@ def test_the_artefact_stores_the_worst_plant_of_every_spec_at_every_frequency(tm
     row = again.analysis.row("tracking")
     assert not row.met and row.method == "edges (exact)" and len(row.worst_parameters) == 4
     assert "worst: tracking -4.385 dB at 7.5 rad/s with b1=0.11748" in again.verdict()
+
+
+def test_review_cases_a_family_that_is_not_multilinear_is_never_proven_stable_and_zeros_on_an_edge_are_exact():
+    # (a - 2)^2 - 2 is not multilinear: the vertex hull says nothing, and at a = 2 the loop
+    # s^2 + s - 1 is unstable (the hull once called it proven stable).
+    plant = UncertainPlant.from_expressions({"a": [0, 4]}, [1], [1, 1, "(a-2)**2 - 2"])
+    verdict = robust_stability(Zpk(1.0), plant)
+    assert not verdict.stable and not verdict.proven and verdict.worst_parameters[0] == pytest.approx(2.0, abs=1e-3)
+    # An edge where D(jw) = 0 (no damping at a1 = 0): S and C S pass through zero there, and the
+    # exact extremes agree with a 101^2 grid (they once came out -inf).
+    from hydrosize.qft.requirements import Requirement, Weight
+    plant = UncertainPlant.from_intervals([1.0], [1, [0, 1], [1, 4]])
+    reqs = [Requirement("sensitivity", Weight(2.0)), Requirement("effort", Weight(100.0))]
+    controller = Zpk(2.0, (1.0,), (20.0,), (), (), 0)
+    w = np.geomspace(0.1, 100, 300)
+    cert = certify(controller, plant, reqs, None, w)
+    q = plant.unit_to_box(np.array(np.meshgrid(np.linspace(0, 1, 101), np.linspace(0, 1, 101))).reshape(2, -1).T)
+    N, D = plant.polynomials_at(q, 1j * w)
+    C = controller.response(w)
+    grid = {"sensitivity": 20 * np.log10(2) - 20 * np.log10(np.abs(D / (D + C * N))).max(),
+            "effort": 40 - 20 * np.log10(np.abs(C * D / (D + C * N))).max()}
+    for spec in cert.specs:
+        assert np.isfinite(spec.margin_db_refined) and spec.margin_db_refined <= grid[spec.name] + 1e-9
+        assert spec.margin_db_refined >= grid[spec.name] - 0.01
+
+
+@pytest.mark.parametrize("text, message", [("1/0", "ZeroDivisionError"), ("((9**8)**8)**8", "OverflowError"),
+                                           ("k+" * 300 + "k", "longer than 400 characters")])
+def test_expressions_that_cannot_be_evaluated_are_refused_by_name(text, message):
+    with pytest.raises(ExpressionError, match=message):
+        UncertainPlant.from_expressions({"k": (1, 2)}, [text], [1, 1])

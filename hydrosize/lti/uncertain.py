@@ -33,6 +33,10 @@ from hydrosize.lti.family import PlantFamily
 _BINARY = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv}
 
 
+# Longer expressions are refused (the parser recurses on their nesting).
+MAX_EXPRESSION_CHARS = 400
+
+
 class ExpressionError(ValueError):
     """An expression outside the grammar, or naming an unknown parameter."""
 
@@ -157,12 +161,21 @@ class Expression:
             Outside the grammar, or an unknown name.
         """
         source = repr(float(text)) if isinstance(text, (int, float)) and not isinstance(text, bool) else str(text)
+        if len(source) > MAX_EXPRESSION_CHARS:
+            raise ExpressionError(f"{source[:40]!r}...: longer than {MAX_EXPRESSION_CHARS} characters")
         try:
             tree = ast.parse(source.strip(), mode="eval")
+            _check(tree, tuple(names), source)
+            expression = cls(source, _degree(tree, names), tree, tuple(names))
+            with np.errstate(all="ignore"):
+                expression(np.zeros((1, len(names))))       # a constant part that cannot be evaluated
         except SyntaxError:
             raise ExpressionError(f"{source!r}: not an expression") from None
-        _check(tree, tuple(names), source)
-        return cls(source, _degree(tree, names), tree, tuple(names))
+        except (ArithmeticError, RecursionError, MemoryError, ValueError) as error:
+            if isinstance(error, ExpressionError):
+                raise
+            raise ExpressionError(f"{source!r}: cannot be evaluated ({type(error).__name__})") from None
+        return expression
 
     def __call__(self, q: np.ndarray) -> np.ndarray:
         """The coefficient at parameter points ``q`` of shape (..., p)."""
@@ -375,10 +388,17 @@ class UncertainPlant:
         """Raise ValueError where the family cannot be a plant set: the leading
         denominator coefficient reaches zero, a coefficient is not finite, or the
         numerator vanishes, somewhere on the box's vertices or a 5-point grid."""
+        if self.size == 0:
+            raise ValueError("no coefficient is uncertain: give at least one [low, high] interval "
+                             "(a single plant is a list family)")
         unit = np.array(list(itertools.product(np.linspace(0, 1, 5), repeat=self.size))).reshape(-1, self.size) \
             if self.size <= 4 else np.array(list(itertools.product([0.0, 0.5, 1.0], repeat=self.size)))
         q = self.unit_to_box(unit)
-        num, den = self.coefficients(q)
+        with np.errstate(all="ignore"):
+            try:
+                num, den = self.coefficients(q)
+            except (ArithmeticError, RecursionError, MemoryError):
+                raise ValueError("a coefficient cannot be evaluated on the box") from None
         if not (np.all(np.isfinite(num)) and np.all(np.isfinite(den))):
             raise ValueError("a coefficient is not finite on the box")
         lead = den[:, 0]

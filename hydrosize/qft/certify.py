@@ -19,14 +19,15 @@ sampled. Two methods, named in the result:
     characteristic polynomials form a polytope, stable iff every edge is
     (the edge theorem, Bartlett, Hollot and Huang 1988); each edge segment is
     checked exactly for a root crossing the imaginary axis.
-``search``
+``search (not proven)``
     For other families (``k*a``). Every spec's margin on a dense sample of
     the box (vertices, edges, an interior grid), then a bounded local search
-    over the parameters and the frequency from the worst sampled plants.
-    A multilinear family's stability is proven when every segment between
-    two vertex polynomials is stable (the mapping theorem puts the family
-    inside their convex hull); otherwise the search for an unstable plant
-    decides, and a stable verdict is marked not proven.
+    over the parameters and the frequency from the worst sampled plants: the
+    worst case found, not a proof. A multilinear family's stability is proven
+    when every segment between two vertex polynomials is stable (the mapping
+    theorem puts the family inside their convex hull); otherwise (a family
+    that is not multilinear, or the hull test fails) a search for an unstable
+    plant decides, and a stable verdict is marked not proven.
 """
 from __future__ import annotations
 
@@ -41,7 +42,7 @@ from hydrosize.qft.requirements import Requirement, Tracking
 from hydrosize.lti.uncertain import UncertainPlant
 
 EXACT = "edges (exact)"
-SEARCH = "search"
+SEARCH = "search (not proven)"
 
 
 def _db(x):
@@ -79,8 +80,10 @@ def mobius_extremes(alpha, beta, gamma, delta):
     r2 = np.where(disc >= 0, r2, np.nan)
     t = np.stack([np.zeros_like(a0), np.ones_like(a0), r1, r2])
     t = np.where(np.isfinite(t) & (t >= 0) & (t <= 1), t, 0.0)
+    # At the candidates directly: the expanded quadratics round below zero where the
+    # numerator passes through zero on the edge (a sqrt of a negative, once read as inf).
     with np.errstate(divide="ignore", invalid="ignore"):
-        value = np.sqrt((a0 + a1 * t + a2 * t * t) / (c0 + c1 * t + c2 * t * t))
+        value = np.abs(alpha + beta * t) / np.abs(gamma + delta * t)
     value = np.where(np.isnan(value), np.inf, value)
     hi, lo = np.argmax(value, axis=0), np.argmin(value, axis=0)
     take = (lambda a, i: np.take_along_axis(a, i[None], axis=0)[0])
@@ -183,12 +186,11 @@ class BoxEvaluator:
             where = (lambda e, t: self.ends[e, 0] + t[e, cols][:, None] * (self.ends[e, 1] - self.ends[e, 0]))
             high, low = hi[e_hi, cols], lo[e_lo, cols]
             at_high, at_low = where(e_hi, t_hi), where(e_lo, t_lo)
-            if kind == "tracking":
-                # The smallest |T| is 0 where N(jw, q) = 0 inside the box.
-                vertices = plant.vertices()
-                Nv, _ = plant.polynomials_at(vertices, s)
-                zero = _zero_in_polygon(Nv.T)
-                low = np.where(zero, 0.0, low)
+            # The smallest |f| is 0 where f's numerator (N for T and P S, D for S and C S) is 0
+            # somewhere in the box: where 0 lies in that polynomial's polygon of vertex values.
+            Nv, Dv = plant.polynomials_at(plant.vertices(), s)
+            top = Nv if kind in ("robust_stability", "tracking", "input_disturbance") else Dv
+            low = np.where(_zero_in_polygon(top.T), 0.0, low)
             return BoxExtremes(_db(high), at_high, _db(low), at_low)
         N, D = plant.polynomials_at(self.points, s)
         value = np.abs(_closed_loop_value(kind, C, N, D))
@@ -398,15 +400,46 @@ def _search_plant(name, best, evaluator, requirements, tracking, respond, f_at, 
 
     value0, w0, q0 = best
     x0 = np.log10(w0)
-    u0 = (np.asarray(q0)[free] - plant.low[free]) / span[free]
     step = logw[1] - logw[0] if logw.size > 1 else 0.1
-    bounds = [(0.0, 1.0)] * int(free.sum()) + [(x0 - 3 * step, x0 + 3 * step)]
-    res = optimize.minimize(lambda z: margin_at(z[:-1], z[-1])[0], np.r_[u0, x0], method="L-BFGS-B",
-                            bounds=bounds, options={"maxiter": 200})
-    value, q = margin_at(res.x[:-1], res.x[-1])
-    if value < value0:
-        return value, float(10 ** res.x[-1]), q
-    return best
+    # The frequency stays where the spec applies: past its end the margin is a flat 1e6, and a
+    # finite difference reaching into it stops the search.
+    low_x, high_x = x0 - 3 * step, x0 + 3 * step
+    where = next((r for r in requirements if r.name == name), tracking)
+    low_x = max(low_x, np.log10(max(where.frequency_min_rad_s, 1e-300)))
+    high_x = min(high_x, np.log10(where.frequency_max_rad_s))
+    if high_x < low_x:
+        low_x = high_x = x0
+    # From the worst sampled plants at this frequency (not one start: the box may hold several valleys).
+    starts = [np.asarray(q0, dtype=float)]
+    sampled = _per_plant_margins(name, evaluator, requirements, tracking, respond, f_at, w0)
+    if sampled is not None:
+        starts += [evaluator.points[i] for i in np.argsort(sampled)[:4]]
+    best_value, best_w, best_q = value0, w0, q0
+    for q_start in starts:
+        u0 = (q_start[free] - plant.low[free]) / span[free]
+        z0 = np.r_[u0, np.clip(x0, low_x, high_x)]
+        res = optimize.minimize(lambda z: margin_at(z[:-1], z[-1])[0], z0, method="L-BFGS-B",
+                                bounds=[(0.0, 1.0)] * int(free.sum()) + [(low_x, high_x)], options={"maxiter": 200})
+        value, q = margin_at(res.x[:-1], res.x[-1])
+        if value < best_value:
+            best_value, best_w, best_q = value, float(10 ** res.x[-1]), q
+    return best_value, best_w, best_q
+
+
+def _per_plant_margins(name, evaluator, requirements, tracking, respond, f_at, w):
+    """Each sampled plant's own margin of one spec at one frequency (None for the spread)."""
+    if name == "tracking_spread":
+        return None
+    plant = evaluator.plant
+    wk = np.array([w])
+    N, D = plant.polynomials_at(evaluator.points, 1j * wk)
+    C = respond(wk)[None, :]
+    if name == "tracking":
+        f_db = _db(f_at(wk))[0]
+        t_db = _db(_closed_loop_value("tracking", C, N, D))[:, 0] + f_db
+        return np.minimum(_db(tracking.upper(wk))[0] - t_db, t_db - _db(tracking.lower(wk))[0])
+    req = next(r for r in requirements if r.name == name)
+    return _db(req.weight.magnitude(wk))[0] - _db(_closed_loop_value(req.kind, C, N, D))[:, 0]
 
 
 def characteristic(controller: Zpk, plant: UncertainPlant, q) -> np.ndarray:
@@ -484,10 +517,14 @@ def robust_stability(controller: Zpk, plant: UncertainPlant, samples_per_segment
         segments = [(characteristic(controller, plant, e[:1])[0], characteristic(controller, plant, e[1:])[0], e)
                     for e in ends]
         method = "edge theorem (exact)"
-    else:
+    elif plant.multilinear:
+        # The mapping theorem: a multilinear family's polynomials lie in the convex hull of
+        # the vertex polynomials, whose edges are among the segments between two vertices.
         pairs = [(i, j) for i in range(len(vertices)) for j in range(i + 1, len(vertices))]
         segments = [(chars[i], chars[j], np.array([vertices[i], vertices[j]])) for i, j in pairs]
         method = "vertex hull (mapping theorem)"
+    else:
+        segments, method = [], "search (not proven)"
     t = np.linspace(0, 1, samples_per_segment)
     worst, worst_q = -np.inf, plant.nominal
     crossing = None
@@ -501,8 +538,8 @@ def robust_stability(controller: Zpk, plant: UncertainPlant, samples_per_segment
             if hit is not None:
                 crossing = (ends[0] + hit[0] * (ends[1] - ends[0]))
     degree_drops = np.ptp(np.sign(lead)) > 0 or np.any(lead == 0)
-    proven_stable = worst < 0 and crossing is None and not degree_drops
-    if plant.affine or proven_stable:
+    proven_stable = bool(segments) and worst < 0 and crossing is None and not degree_drops
+    if (plant.affine and segments) or proven_stable:
         if crossing is not None and worst < 0:
             worst, worst_q = 0.0, crossing
         return StabilityVerdict(bool(proven_stable), True, method, float(-worst), np.asarray(worst_q, dtype=float))

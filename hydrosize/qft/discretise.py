@@ -151,7 +151,7 @@ def analyse_sampled(controller: DiscreteFilter, prefilter: DiscreteFilter, famil
         spec = over_box.get(m.name)
         if spec is not None and spec.margin_db_refined < value:
             value, where, plant = spec.margin_db_refined, spec.frequency_rad_s_refined, -1
-            parameters, method = tuple(map(float, spec.parameters_refined)), "edges (exact; the hold's fundamental)"
+            parameters, method = tuple(map(float, spec.parameters_refined)), f"{cert.method}; the hold's fundamental"
         # As in the continuous analysis: no frequency-domain spec holds on an unstable loop.
         rows.append(TableRow(m.name, True, bool(value >= 0) and stable, value, "dB", where, worst_plant=plant,
                              worst_parameters=parameters, method=method))

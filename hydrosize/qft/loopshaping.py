@@ -177,9 +177,10 @@ def _forbid(A, B, C, shift, widen, lo, hi, count):
 
 
 @numba.njit(cache=True)
-def _allowed_gains(r, theta, m1, phase, kinds, w2, on, delta2, tracking_on, pairs, widen, gaps):
-    """The first ``gaps`` allowed log10 gains: starts of the gaps between the forbidden
-    intervals of every spec, plant (pair, for tracking) and frequency; +inf past the last."""
+def _allowed_gains(r, theta, m1, phase, kinds, w2, on, delta2, tracking_on, pairs, widen, gaps, floor):
+    """The first ``gaps`` allowed log10 gains at or above ``floor``: starts of the gaps
+    between the forbidden intervals of every spec, plant (pair, for tracking) and
+    frequency; +inf past the last."""
     K, n = r.shape
     size = 2 * (kinds.size * K * n + K * pairs.shape[0]) + 1
     lo = np.empty(size)
@@ -211,7 +212,7 @@ def _allowed_gains(r, theta, m1, phase, kinds, w2, on, delta2, tracking_on, pair
                 count = _forbid(ri * ri * rj * rj * (1 - d2), 2 * ri * rj * (ri * cj - d2 * rj * ci),
                                 ri * ri - d2 * rj * rj, shift, widen, lo, hi, count)
     out = np.full(gaps, np.inf)
-    x = -1e299                # above the -1e300 that opens an interval unbounded below
+    x = floor                 # the search box's least gain
     for g in range(gaps):
         # Push x past every interval that holds it (a fixed point: no sort).
         moved = True
@@ -244,8 +245,10 @@ def _penalty(margins: dict, required_db: float) -> float:
 
 class _GainSearch:
     """The search's cost for one design template: for a shape (unit-gain controller)
-    the least gain whose nominal loop clears every bound by ``margin_db`` and is
-    nominally stable, returned as the controller's high-frequency gain (dB).
+    the least gain, at or above the search box's 10^-3, whose nominal loop clears every
+    bound by ``margin_db``; of the first four such gaps between forbidden intervals, the
+    start of the first whose nominal closed loop is stable, returned as the
+    controller's high-frequency gain (dB); none stable: a cost above 10^4.
 
     Eliminating the gain exactly (it moves |L_0| and not its phase, so each
     bound forbids intervals of it) leaves the global search the corners only.
@@ -272,6 +275,7 @@ class _GainSearch:
         else:
             self.pairs = np.zeros((0, 2), dtype=np.int64)
         self.widen = margin_db / 20.0
+        self.floor = float(structure.search_box((1.0, 10.0))[0][0])   # log10 of the least gain searched
         self.num_p0, self.den_p0 = num_p0, den_p0
         del n
 
@@ -293,11 +297,11 @@ class _GainSearch:
             num_g = np.poly(-zeros) / np.prod(zeros)
             den_g = np.concatenate([np.poly(-poles) / np.prod(poles), np.zeros(st.integrators)])
         gaps = _allowed_gains(self.r, self.theta, np.abs(loop), np.angle(loop), self.kinds, self.w2, self.on,
-                              self.delta2, self.tracking_on, self.pairs, self.widen, 4)
+                              self.delta2, self.tracking_on, self.pairs, self.widen, 4, self.floor)
         base = np.polyadd(np.convolve(den_g, self.den_p0), np.zeros(1))
         top = np.convolve(num_g, self.num_p0)
         for x in gaps[np.isfinite(gaps)]:
-            x = max(float(x), -3.0) + 1e-9
+            x = float(x) + 1e-9
             char = np.polyadd(base, 10 ** x * top)
             if np.roots(np.trim_zeros(char, "f")).real.max() < 0:
                 return x, hf_db + 20 * x

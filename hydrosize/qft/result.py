@@ -143,6 +143,8 @@ class QftResult(StageResult):
         a = self.analysis
         if a.over_box:
             methods = sorted({r.method for r in a.rows if r.worst_parameters})
+            if any("not proven" in m for m in methods):
+                return f"worst case a search found over the parameter box, not a proof: {', '.join(methods)}"
             return f"worst case over the whole parameter box: {', '.join(methods)}"
         return f"on the {a.plants} plants of the family, not a parameter box"
 

@@ -62,6 +62,11 @@ class IntervalFamilySpec(Section):
         return UncertainPlant.from_intervals(self.numerator, self.denominator, self.nominal)
 
 
+# A family whose coefficients are not affine in its parameters is searched on a dense
+# sample of its box (its size grows as 6^p): at most this many parameters.
+MAX_NONAFFINE_PARAMETERS = 6
+
+
 class ParametricFamilySpec(Section):
     """Named parameters with intervals, and each coefficient an expression of them
     (``k*a``): the family P(s) = k a/(s(s + a)) that coefficient intervals cannot write."""
@@ -98,6 +103,9 @@ class ParametricFamilySpec(Section):
             plant = self.uncertain_plant()
         except ExpressionError as exc:
             raise ValueError(f"expression {exc}") from None
+        if not plant.affine and plant.size > MAX_NONAFFINE_PARAMETERS:
+            raise ValueError(f"parameters: {plant.size} parameters with coefficients that are not affine in them; "
+                             f"at most {MAX_NONAFFINE_PARAMETERS} (the worst-case search samples the box densely)")
         plant.check()
         return self
 
