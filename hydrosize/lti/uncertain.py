@@ -41,46 +41,25 @@ class ExpressionError(ValueError):
     """An expression outside the grammar, or naming an unknown parameter."""
 
 
-def _degree(node, names) -> float:
-    """Polynomial degree of an expression in the parameters (inf: not a polynomial)."""
+def _degree(node, name=None) -> float:
+    """Polynomial degree of an expression in the parameters, or in the one named
+    (inf: not a polynomial)."""
     if isinstance(node, ast.Expression):
-        return _degree(node.body, names)
+        return _degree(node.body, name)
     if isinstance(node, ast.Constant):
         return 0
     if isinstance(node, ast.Name):
-        return 1
+        return 1 if name is None or node.id == name else 0
     if isinstance(node, ast.UnaryOp):
-        return _degree(node.operand, names)
-    if isinstance(node, ast.BinOp):
-        left, right = _degree(node.left, names), _degree(node.right, names)
-        if isinstance(node.op, (ast.Add, ast.Sub)):
-            return max(left, right)
-        if isinstance(node.op, ast.Mult):
-            return left + right
-        if isinstance(node.op, ast.Div):
-            return left if right == 0 else np.inf
-        return left * node.right.value                       # Pow: the exponent was checked constant
-    raise AssertionError(node)
-
-
-def _variable_degree(node, name: str) -> float:
-    """Degree of an expression in one parameter (inf: not a polynomial)."""
-    if isinstance(node, ast.Expression):
-        return _variable_degree(node.body, name)
-    if isinstance(node, ast.Constant):
-        return 0
-    if isinstance(node, ast.Name):
-        return 1 if node.id == name else 0
-    if isinstance(node, ast.UnaryOp):
-        return _variable_degree(node.operand, name)
-    left, right = _variable_degree(node.left, name), _variable_degree(node.right, name)
+        return _degree(node.operand, name)
+    left, right = _degree(node.left, name), _degree(node.right, name)
     if isinstance(node.op, (ast.Add, ast.Sub)):
         return max(left, right)
     if isinstance(node.op, ast.Mult):
         return left + right
     if isinstance(node.op, ast.Div):
-        return left
-    return left * node.right.value
+        return left if right == 0 else np.inf
+    return left * node.right.value                           # Pow: the exponent was checked constant
 
 
 def _check(node, names: Sequence[str], text: str):
@@ -100,7 +79,7 @@ def _check(node, names: Sequence[str], text: str):
     if isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
         _check(node.left, names, text)
         _check(node.right, names, text)
-        if isinstance(node.op, ast.Div) and _degree(node.right, names) != 0:
+        if isinstance(node.op, ast.Div) and _degree(node.right) != 0:
             raise ExpressionError(f"{text!r}: divide only by a constant (a coefficient is a polynomial "
                                   f"in the parameters)")
         return
@@ -149,7 +128,7 @@ class Expression:
     @property
     def multilinear(self) -> bool:
         """Of degree at most one in each parameter separately (``k*a`` is, ``a**2`` is not)."""
-        return all(_variable_degree(self._tree, n) <= 1 for n in self._names)
+        return all(_degree(self._tree, n) <= 1 for n in self._names)
 
     @classmethod
     def parse(cls, text, names: Sequence[str]) -> "Expression":
@@ -166,7 +145,7 @@ class Expression:
         try:
             tree = ast.parse(source.strip(), mode="eval")
             _check(tree, tuple(names), source)
-            expression = cls(source, _degree(tree, names), tree, tuple(names))
+            expression = cls(source, _degree(tree), tree, tuple(names))
             with np.errstate(all="ignore"):
                 expression(np.zeros((1, len(names))))       # a constant part that cannot be evaluated
         except SyntaxError:

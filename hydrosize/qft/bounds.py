@@ -382,23 +382,20 @@ def _distance(m, lo, hi, state):
 
 
 @numba.njit(cache=True)
-def _scan_plant(A, B, C, m, state):
-    """Forbidden m > 0 where A m^2 + B m + C > 0 (scalar version of quadratic_forbidden)."""
+def forbidden_pair(A, B, C):
+    """The m > 0 where A m^2 + B m + C > 0 (scalar version of :func:`quadratic_forbidden`),
+    as up to two intervals ``(lo1, hi1, lo2, hi2)``, linear m, nan for an unused one."""
+    nan, inf = np.nan, np.inf
     scale = abs(A) + abs(B) + abs(C)
     if abs(A) <= 1e-13 * scale:
         if B > 0:
-            _distance(m, max(-C / B, 0.0), np.inf, state)
-        elif B < 0:
-            if -C / B > 0:
-                _distance(m, 0.0, -C / B, state)
-        elif C > 0:
-            _distance(m, 0.0, np.inf, state)
-        return
+            return max(-C / B, 0.0), inf, nan, nan
+        if B < 0:
+            return (0.0, -C / B, nan, nan) if -C / B > 0 else (nan, nan, nan, nan)
+        return (0.0, inf, nan, nan) if C > 0 else (nan, nan, nan, nan)
     disc = B * B - 4.0 * A * C
     if disc <= 0.0:
-        if A > 0:
-            _distance(m, 0.0, np.inf, state)
-        return
+        return (0.0, inf, nan, nan) if A > 0 else (nan, nan, nan, nan)
     sq = np.sqrt(disc)
     q = -0.5 * (B + sq) if B >= 0 else -0.5 * (B - sq)
     ra = q / A
@@ -406,10 +403,19 @@ def _scan_plant(A, B, C, m, state):
     r1, r2 = min(ra, rb), max(ra, rb)
     if A > 0:
         if r1 > 0:
-            _distance(m, 0.0, r1, state)
-        _distance(m, max(r2, 0.0), np.inf, state)
-    elif r2 > 0:
-        _distance(m, max(r1, 0.0), r2, state)
+            return 0.0, r1, max(r2, 0.0), inf
+        return max(r2, 0.0), inf, nan, nan
+    return (max(r1, 0.0), r2, nan, nan) if r2 > 0 else (nan, nan, nan, nan)
+
+
+@numba.njit(cache=True)
+def _scan_plant(A, B, C, m, state):
+    """The distance of m from the forbidden set of one plant's quadratic, into ``state``."""
+    lo1, hi1, lo2, hi2 = forbidden_pair(A, B, C)
+    if lo1 == lo1:                 # not nan
+        _distance(m, lo1, hi1, state)
+    if lo2 == lo2:
+        _distance(m, lo2, hi2, state)
 
 
 @numba.njit(cache=True)
