@@ -1,8 +1,8 @@
-"""The search's compiled penalty against the exact bounds, and the automatic
+"""The search's least gain against the exact bounds, and the automatic
 loop shaping on the toolbox benchmark family with a sensitivity spec."""
 import numpy as np
 
-from hydrosize.qft.bounds import MarginEvaluator, compute_bounds
+from hydrosize.qft.bounds import compute_bounds
 from hydrosize.qft.family import family_from_list
 from hydrosize.qft.loopshaping import ControllerStructure, auto_design
 from hydrosize.qft.requirements import Requirement, Tracking, Weight
@@ -27,35 +27,46 @@ TRACKING = Tracking((1.0,), (1 / 4.0, 1.0), (1.0,), (1 / 100.0, 2 * 0.8 / 10.0, 
 assert np.all(TRACKING.spread_db(np.geomspace(0.1, 10.0, 400)) >= 0)  # feasible: T_U above T_L
 
 
-def test_compiled_penalty_agrees_with_the_exact_merged_bounds():
-    template = compute_template(benchmark_family(), np.geomspace(0.1, 200, 12))
-    evaluator = MarginEvaluator(template, SPECS, TRACKING)
+def test_the_least_gain_clears_the_exact_merged_bounds_and_no_lower_gain_of_its_gap_does():
+    from pathlib import Path
+
+    from hydrosize.qft.design import build_families, build_requirements, design_frequencies
+    from hydrosize.qft.loopshaping import _GainSearch
+    from hydrosize.specs import load_case
+    case = load_case(Path(__file__).resolve().parents[1] / "configs" / "qft_table61_auto.yaml")
+    qft = case.spec.qft
+    requirements, tracking = build_requirements(qft)
+    family, _ = build_families(qft, case.base_dir)
+    template = compute_template(family, design_frequencies(qft, family))
+    structure = ControllerStructure(integrators=1, real_zeros=2, real_poles=2)
+    num_p0, den_p0 = np.trim_zeros(family.num[0], "f"), family.den[0]
+    margin_db = 0.2
+    search = _GainSearch(template, requirements, tracking, structure, num_p0, den_p0, margin_db, 0.15)
     rng = np.random.default_rng(3)
-    for _ in range(40):
-        g = Zpk(10 ** rng.uniform(0, 4), (10 ** rng.uniform(-1, 2),), (10 ** rng.uniform(0, 3),),
-                integrators=int(rng.integers(0, 2)))
-        loop = g.response(template.frequency_rad_s) * template.nominal
-        fast = evaluator.fast_margins(loop)
-        slow = evaluator.margins(loop)
-        # The exact bound at the loop's own phase, merged over plants.
-        phase = np.degrees(np.angle(loop))[:, None]
-        exact = compute_bounds(template, SPECS, phase_deg=phase)
-        m_db = 20 * np.log10(np.abs(loop))[:, None]
-        for name in slow:
-            assert np.allclose(fast[name], slow[name], rtol=1e-7, atol=1e-7), name
-            if name == "tracking":
-                continue
-            merged = exact.per_spec[name].margin_db(m_db)[:, 0]
-            # Same side of the bound; outside, the same distance.
-            assert np.array_equal(fast[name] >= 0, merged >= 0), name
-            out = merged > 0
-            assert np.allclose(fast[name][out], merged[out], rtol=1e-7), name
-        # Tracking: the sign is the spread test over every template point.
-        loops = loop[:, None] * template.ratio()
-        t_db = 20 * np.log10(np.abs(loops / (1 + loops)))
-        ok = (t_db.max(axis=1) - t_db.min(axis=1)) <= TRACKING.spread_db(template.frequency_rad_s)
-        on = TRACKING.applies(template.frequency_rad_s)
-        assert np.array_equal((fast["tracking"] >= 0)[on], ok[on])
+    checked = 0
+    for _ in range(30):
+        # Shapes around the Table 6.1 designs' (zeros near 4 rad/s, poles near 0.01 and 70 rad/s).
+        corners = np.log10([4.0, 4.0, 0.01, 70.0]) + rng.uniform(-0.5, 0.5, 4)
+        log_gain, _ = search.gain(corners)
+        if log_gain == search.INFEASIBLE_LOG_GAIN:
+            continue                                    # no stable gain in the first gaps
+        checked += 1
+        for x, below in ((log_gain, False), (log_gain - 0.02, True)):
+            g = structure.controller(np.r_[x, corners])
+            loop = g.response(template.frequency_rad_s) * template.nominal
+            exact = compute_bounds(template, requirements, tracking, phase_deg=np.degrees(np.angle(loop))[:, None],
+                                   tracking_slack_fraction=0.15)
+            m_db = 20 * np.log10(np.abs(loop))[:, None]
+            worst = min(float(b.margin_db(m_db)[:, 0].min()) for b in exact.per_spec.values())
+            if not below:
+                # Outside every plant's (pair's) forbidden interval, by the clearance asked for.
+                assert worst >= margin_db - 1e-6, (corners, x, worst)
+            else:
+                # Just below: inside the clearance of a bound, or nominally unstable (a later gap).
+                num_g, den_g = g.num_den()
+                char = np.polyadd(np.convolve(den_g, den_p0), np.convolve(num_g, num_p0))
+                assert worst < margin_db + 1e-6 or np.roots(char).real.max() >= 0, (corners, x, worst)
+    assert checked >= 15
 
 
 def test_automatic_design_meets_stability_and_sensitivity_on_the_benchmark_family():

@@ -354,33 +354,6 @@ def compute_bounds(template: Template, requirements: Sequence[Requirement],
     return BoundSet(per_spec, composite)
 
 
-def _signed_distance(m, lo, hi):
-    """Signed dB distance of m (..., 1) from the intervals (..., N): min distance
-    if outside all, minus the deepest single-interval depth if inside some."""
-    with np.errstate(invalid="ignore"):
-        inside = (m > lo) & (m < hi)
-        depth = np.where(inside, np.minimum(m - lo, hi - m), -np.inf)
-        gap = np.where(m <= lo, lo - m, np.where(m >= hi, m - hi, np.inf))
-    gap = np.where(np.isnan(lo), np.inf, gap)
-    deepest = depth.max(axis=-1)
-    return np.where(deepest > -np.inf, -deepest, gap.min(axis=-1))
-
-
-@numba.njit(cache=True)
-def _distance(m, lo, hi, state):
-    # In ratios, not dB (no logs per plant): state[0] is the deepest
-    # min(m/lo, hi/m) > 1 inside an interval, state[1] the smallest gap ratio
-    # (lo/m or m/hi >= 1) outside all.
-    if lo < m < hi:
-        depth = hi / m if lo <= 0.0 else min(m / lo, hi / m)
-        if depth > state[0]:
-            state[0] = depth
-    else:
-        gap = lo / m if m <= lo else m / hi
-        if gap < state[1]:
-            state[1] = gap
-
-
 @numba.njit(cache=True)
 def forbidden_pair(A, B, C):
     """The m > 0 where A m^2 + B m + C > 0 (scalar version of :func:`quadratic_forbidden`),
@@ -408,61 +381,11 @@ def forbidden_pair(A, B, C):
     return (max(r1, 0.0), r2, nan, nan) if r2 > 0 else (nan, nan, nan, nan)
 
 
-@numba.njit(cache=True)
-def _scan_plant(A, B, C, m, state):
-    """The distance of m from the forbidden set of one plant's quadratic, into ``state``."""
-    lo1, hi1, lo2, hi2 = forbidden_pair(A, B, C)
-    if lo1 == lo1:                 # not nan
-        _distance(m, lo1, hi1, state)
-    if lo2 == lo2:
-        _distance(m, lo2, hi2, state)
-
-
-@numba.njit(cache=True)
-def _margins_kernel(r, theta, m, phase, kinds, w2, on, delta_db, tracking_on, out):
-    K, n = r.shape
-    state = np.empty(2)
-    cosines = np.empty((K, n))
-    for k in range(K):
-        for i in range(n):
-            cosines[k, i] = np.cos(phase[k] + theta[k, i])
-    for s in range(kinds.size):
-        for k in range(K):
-            if not on[s, k]:
-                out[s, k] = np.inf
-                continue
-            state[0] = 0.0
-            state[1] = np.inf
-            for i in range(n):
-                c = cosines[k, i]
-                ww = w2[s, k, i]
-                ri = r[k, i]
-                if kinds[s] == 0:      # |L/(1+L)| <= W
-                    _scan_plant((1 - ww) * ri * ri, -2 * ww * ri * c, -ww, m[k], state)
-                else:                  # |1/(1+L)| <= W
-                    _scan_plant(-ww * ri * ri, -2 * ww * ri * c, 1 - ww, m[k], state)
-            if state[0] > 0.0:
-                out[s, k] = -20.0 * np.log10(state[0])
-            else:
-                out[s, k] = 20.0 * np.log10(state[1]) if state[1] < np.inf else np.inf
-    last = kinds.size
-    for k in range(K):
-        if not tracking_on[k]:
-            out[last, k] = np.inf
-            continue
-        top, bottom = -np.inf, np.inf
-        for i in range(n):
-            x = m[k] * r[k, i]
-            t2 = x * x / (1 + 2 * x * cosines[k, i] + x * x)
-            top = max(top, t2)
-            bottom = min(bottom, t2)
-        spread = max(10.0 * np.log10(top / bottom), 1e-300)
-        out[last, k] = 20.0 * np.log10(delta_db[k] / spread) if delta_db[k] > 0 else -np.inf
-
-
 class MarginEvaluator:
-    """Signed margins of a nominal loop from each spec's bound, with everything that does not depend on the
-    controller computed once (the search calls it tens of thousands of times).
+    """What every spec's bound at the design frequencies needs that does not depend on the
+    controller, computed once per template and packed for the gain search's compiled kernel
+    (``hydrosize.qft.loopshaping``): the template relative to the nominal, each spec's
+    squared weight and where it applies, the allowed tracking spread.
 
     Parameters
     ----------
@@ -502,52 +425,3 @@ class MarginEvaluator:
         self._tracking_on = (np.zeros(K, dtype=np.bool_) if self.tracking_on is None
                              else self.tracking_on.astype(np.bool_))
         self._delta_db = np.zeros(K) if tracking is None else np.asarray(self.delta_db, dtype=float)
-
-    def fast_margins(self, loop_response) -> dict:
-        """The same margins as :meth:`margins`, from a compiled kernel."""
-        loop = np.asarray(loop_response, dtype=complex)
-        out = np.empty((len(self._names) + 1, loop.size))
-        _margins_kernel(self.r, self.theta, np.abs(loop), np.angle(loop), self._kinds, self._w2, self._on,
-                        self._delta_db, self._tracking_on, out)
-        result = dict(zip(self._names, out[:-1]))
-        if self.tracking_on is not None:
-            result["tracking"] = out[-1]
-        return result
-
-    def margins(self, loop_response) -> dict:
-        """Signed margins (dB) per spec at each design frequency (numpy reference).
-
-        Exact about feasibility (zero or positive iff the loop is outside every
-        plant's forbidden interval); inside, the depth is that of the deepest
-        single plant's interval (a lower bound of the distance to leave the
-        merged bound), which is what a search penalty needs, without the merge's
-        sort. Tracking is scored as 20 log10(delta_dB / spread_dB) over every
-        template point: its sign is exact, its size close to the dB distance
-        from the bound at high loop gain.
-        """
-        loop = np.asarray(loop_response)
-        m_db = _to_db(np.abs(loop))[:, None]
-        r = self.r
-        c = np.cos(np.angle(loop)[:, None] + self.theta)
-        out = {}
-        for name, kind, w2, on in self.specs:
-            if kind == "t":
-                A, B, C = (1 - w2) * r * r, -2 * w2 * r * c, -w2 + 0 * r
-            else:
-                A, B, C = -w2 * r * r, -2 * w2 * r * c, (1 - w2) + 0 * r
-            lo1, hi1, lo2, hi2 = quadratic_forbidden(A, B, C)
-            if np.isnan(lo2).all():
-                lo, hi = _to_db(lo1), _to_db(hi1)
-            else:
-                lo = _to_db(np.concatenate([lo1, lo2], axis=-1))
-                hi = _to_db(np.concatenate([hi1, hi2], axis=-1))
-            out[name] = np.where(on, _signed_distance(m_db, lo, hi), np.inf)
-        if self.tracking_on is not None:
-            loops = loop[:, None] * self.ratio
-            t_db = _to_db(np.abs(loops / (1 + loops)))
-            spread = t_db.max(axis=1) - t_db.min(axis=1)
-            # Outside the band delta may be negative: masked below, so no warning.
-            with np.errstate(divide="ignore", invalid="ignore"):
-                margin = 20 * np.log10(self.delta_db / np.maximum(spread, 1e-300))
-            out["tracking"] = np.where(self.tracking_on, margin, np.inf)
-        return out

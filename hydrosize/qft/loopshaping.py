@@ -1,13 +1,15 @@
 """Loop shaping: score a controller against the bounds, and search a fixed
 controller structure for the least high-frequency gain that meets them.
 
-The search minimises hf_gain_db + penalty, where the penalty is the dB depth
-of the nominal loop inside each design frequency's bound (computed exactly at
-the loop's own phase) plus a large term if the nominal closed loop is
-unstable: global searches (scipy's differential evolution from several seeds)
-then Nelder-Mead polishes. Then the loop is checked on a dense grid and a denser
-plant set; the worst frequency and plant found are added to the design set and
-the search is repeated (cutting planes) until the check passes.
+For a controller shape (its corners), the least gain whose nominal loop clears
+every design frequency's bound (exactly, at the loop's own phase) and is
+nominally stable is found from the bounds' forbidden gain intervals
+(:class:`_GainSearch`), so the global search (differential evolution from
+starts over the structure's limiting cases, then Nelder-Mead) is over the
+corners only. Then the loop is checked, over the whole parameter box where
+there is one (:mod:`hydrosize.qft.certify`); the worst plants and frequencies
+found join the design set and the search is repeated (cutting planes) until
+the check passes.
 """
 from __future__ import annotations
 
@@ -202,13 +204,6 @@ def _allowed_gains(r, theta, m1, phase, kinds, w2, on, delta2, tracking_on, pair
     return out
 
 
-def _penalty(margins: dict, required_db: float) -> float:
-    total = 0.0
-    for m in margins.values():
-        short = np.maximum(required_db - np.where(np.isfinite(m), m, 1e9), 0.0)
-        total += float(np.sum(short) + np.sum(short ** 2))
-    return total
-
 
 class _GainSearch:
     """The search's cost for one design template: for a shape (unit-gain controller)
@@ -220,6 +215,9 @@ class _GainSearch:
     Eliminating the gain exactly (it moves |L_0| and not its phase, so each
     bound forbids intervals of it) leaves the global search the corners only.
     """
+
+    # The gain returned when no gap of the first four holds a stable loop (the search box's top).
+    INFEASIBLE_LOG_GAIN = 12.0
 
     def __init__(self, template: Template, requirements, tracking, structure: ControllerStructure,
                  num_p0, den_p0, margin_db: float, tracking_slack_fraction: float,
@@ -272,7 +270,7 @@ class _GainSearch:
             char = np.polyadd(base, 10 ** x * top)
             if np.roots(np.trim_zeros(char, "f")).real.max() < 0:
                 return x, hf_db + 20 * x
-        return 12.0, 1e4 + hf_db
+        return self.INFEASIBLE_LOG_GAIN, 1e4 + hf_db
 
     def cost(self, x_corners) -> float:
         """The high-frequency gain (dB) at the least feasible gain."""
