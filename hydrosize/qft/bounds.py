@@ -14,7 +14,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Optional, Sequence
 
-import numba
 import numpy as np
 
 from hydrosize.qft.requirements import Requirement, Tracking
@@ -352,33 +351,6 @@ def compute_bounds(template: Template, requirements: Sequence[Requirement],
         raise ValueError("no spec to bound")
     composite, _ = _pieces_to_bound("composite", template, phi, all_parts)
     return BoundSet(per_spec, composite)
-
-
-@numba.njit(cache=True)
-def forbidden_pair(A, B, C):
-    """The m > 0 where A m^2 + B m + C > 0 (scalar version of :func:`quadratic_forbidden`),
-    as up to two intervals ``(lo1, hi1, lo2, hi2)``, linear m, nan for an unused one."""
-    nan, inf = np.nan, np.inf
-    scale = abs(A) + abs(B) + abs(C)
-    if abs(A) <= 1e-13 * scale:
-        if B > 0:
-            return max(-C / B, 0.0), inf, nan, nan
-        if B < 0:
-            return (0.0, -C / B, nan, nan) if -C / B > 0 else (nan, nan, nan, nan)
-        return (0.0, inf, nan, nan) if C > 0 else (nan, nan, nan, nan)
-    disc = B * B - 4.0 * A * C
-    if disc <= 0.0:
-        return (0.0, inf, nan, nan) if A > 0 else (nan, nan, nan, nan)
-    sq = np.sqrt(disc)
-    q = -0.5 * (B + sq) if B >= 0 else -0.5 * (B - sq)
-    ra = q / A
-    rb = C / q if q != 0 else ra
-    r1, r2 = min(ra, rb), max(ra, rb)
-    if A > 0:
-        if r1 > 0:
-            return 0.0, r1, max(r2, 0.0), inf
-        return max(r2, 0.0), inf, nan, nan
-    return (max(r1, 0.0), r2, nan, nan) if r2 > 0 else (nan, nan, nan, nan)
 
 
 class MarginEvaluator:

@@ -23,7 +23,7 @@ from scipy import optimize
 
 from hydrosize.lti import PlantFamily, Zpk
 from hydrosize.qft.analysis import max_real_pole, spec_margins
-from hydrosize.qft.bounds import MarginEvaluator, compute_bounds, forbidden_pair, tracking_points
+from hydrosize.qft.bounds import MarginEvaluator, compute_bounds, tracking_points
 from hydrosize.qft.requirements import Requirement, Tracking
 from hydrosize.qft.templates import Template, compute_template
 
@@ -135,13 +135,46 @@ class AutoDesign:
 def _forbid(A, B, C, shift, widen, lo, hi, count):
     """Append the forbidden log10 m intervals of A m^2 + B m + C > 0, moved by ``shift`` and
     widened by ``widen`` on each side; return the new count."""
+    scale = abs(A) + abs(B) + abs(C)
     big = 1e300
-    lo1, hi1, lo2, hi2 = forbidden_pair(A, B, C)
-    for a, b in ((lo1, hi1), (lo2, hi2)):
-        if a == a:                 # not nan
-            lo[count] = np.log10(a) - shift - widen if a > 0 else -big
-            hi[count] = np.log10(b) - shift + widen if b < np.inf else big
+    if abs(A) <= 1e-13 * scale:
+        if B > 0:
+            r = -C / B
+            lo[count] = np.log10(r) - shift - widen if r > 0 else -big
+            hi[count] = big
+            return count + 1
+        if B < 0:
+            r = -C / B
+            if r > 0:
+                lo[count], hi[count] = -big, np.log10(r) - shift + widen
+                return count + 1
+            return count
+        if C > 0:
+            lo[count], hi[count] = -big, big
+            return count + 1
+        return count
+    disc = B * B - 4.0 * A * C
+    if disc <= 0.0:
+        if A > 0:
+            lo[count], hi[count] = -big, big
+            return count + 1
+        return count
+    sq = np.sqrt(disc)
+    q = -0.5 * (B + sq) if B >= 0 else -0.5 * (B - sq)
+    ra = q / A
+    rb = C / q if q != 0 else ra
+    r1, r2 = min(ra, rb), max(ra, rb)
+    if A > 0:
+        if r1 > 0:
+            lo[count], hi[count] = -big, np.log10(r1) - shift + widen
             count += 1
+        lo[count] = (np.log10(r2) - shift - widen) if r2 > 0 else -big
+        hi[count] = big
+        return count + 1
+    if r2 > 0:
+        lo[count] = (np.log10(r1) - shift - widen) if r1 > 0 else -big
+        hi[count] = np.log10(r2) - shift + widen
+        return count + 1
     return count
 
 
