@@ -1,6 +1,7 @@
 """Known plants at the corners of Tables 6.1/6.2, simulated linearly under the
 thesis chirp with 5 % output noise: the fit reproduces the band, recovers every
-coefficient the band determines, and flags those it cannot."""
+coefficient the band determines, and flags those it cannot; the flags and
+intervals follow the record's noise."""
 
 import numpy as np
 import pytest
@@ -8,7 +9,7 @@ import yaml
 from scipy import signal as sps
 
 from conftest import THESIS_TABLES
-from hydrosize.identify.fit import fit_transfer_function, time_domain_check
+from hydrosize.identify.fit import fit_transfer_function, identify_response, time_domain_check
 from hydrosize.identify.frf import estimate_frf, log_grid
 from hydrosize.sim.signals import chirp
 from hydrosize.specs import IdentifyChirp
@@ -36,33 +37,52 @@ def noisy_response(num, den, noise=0.05, seed=1, t=T_S, u=U_V):
 def test_corner_plants_are_reproduced_and_undetermined_coefficients_flagged(table, coefficients):
     b1, b0, a1, a0 = coefficients
     y = noisy_response([b1, b0], [1, a1, a0])
-    fit = fit_transfer_function(estimate_frf(T_S, U_V, y, OMEGA))
-    check = time_domain_check(fit, T_S, U_V, y)
+    _, fit, check = identify_response(T_S, U_V, y, OMEGA)
     # Acceptance asks J < 20 and TIC < 0.1; every corner does far better.
     assert fit.cost < 2.0 and check.tic < 0.05, (fit.cost, check.tic)
     assert fit.n_points >= 60
     true = np.array(coefficients)
     error = np.abs(fit.values / true - 1)
     determined = ~fit.insensitive
-    assert np.all(error[determined] < 0.05), dict(zip(fit.names, np.round(100 * error, 1)))
+    # A determined coefficient's interval is narrow and holds the true value (4 sigma: 1 in 16 000).
+    assert np.all(fit.interval_percent[determined] <= 40)
+    assert np.all(np.abs(fit.values - true)[determined] <= 4 * fit.standard_error[determined]), \
+        dict(zip(fit.names, zip(np.round(100 * error, 1), np.round(fit.interval_percent, 1))))
     # Determined or not, the fitted response matches the true one in the band.
     true_response = np.polyval([b1, b0], 1j * fit.omega_rad_s) / np.polyval([1, a1, a0], 1j * fit.omega_rad_s)
     ratio = fit.response(fit.omega_rad_s) / true_response
     assert np.max(np.abs(20 * np.log10(np.abs(ratio)))) < 0.5
     assert np.max(np.abs(np.degrees(np.angle(ratio)))) < 2.0
-    # Every flagged coefficient has a bound beyond the thresholds.
-    bad = (fit.cramer_rao_percent > 20) | (fit.insensitivity_percent > 10)
-    assert np.array_equal(bad | fit.insensitive, fit.insensitive)
+    # A coefficient is flagged exactly when its interval is wide or it sits on the box's edge.
+    assert np.array_equal(fit.insensitive, (fit.interval_percent > 40) | fit.on_edge)
 
 
 def test_slow_pole_and_zero_below_the_band_are_flagged_not_trusted():
     # Table 6.1's low corner: zero at 0.0125 rad/s, poles at 0.105 and 3.45 rad/s.
     b1, b0, a1, a0 = (TABLES["configuration_1"][k][0] for k in ("b1", "b0", "a1", "a0"))
     y = noisy_response([b1, b0], [1, a1, a0])
-    fit = fit_transfer_function(estimate_frf(T_S, U_V, y, OMEGA))
+    _, fit, _ = identify_response(T_S, U_V, y, OMEGA)
     flags = dict(zip(fit.names, fit.insensitive))
-    assert flags["b0"] and flags["a0"] and not flags["b1"] and not flags["a1"]
-    assert fit.cramer_rao_percent[fit.names.index("b0")] > 100
+    assert flags["b0"] and not flags["b1"] and not flags["a1"]
+    assert fit.interval_percent[fit.names.index("b0")] > 40
+
+
+def test_the_intervals_and_flags_follow_the_noise():
+    # Issue 16: CIFER's bounds were the same at 0.5 %, 5 % and 20 % noise, and a plant whose b0 and a0
+    # came back within 1-4 % had both flagged in every realisation.
+    num, den = [0.41138, 1.2564], [1, 14.39, 47.45]
+    errors, flagged = [], []
+    for noise in (0.005, 0.05, 0.2):
+        _, fit, _ = identify_response(T_S, U_V, noisy_response(num, den, noise=noise), OMEGA)
+        errors.append(fit.standard_error)
+        flagged.append(fit.insensitive)
+        # Old bounds, for contrast: they do not move with the noise.
+    errors = np.array(errors)
+    ratio = errors[1:] / errors[:-1]
+    # Standard errors scale with the noise (x10 and x4 here), within a factor of 2.
+    assert np.all(ratio[0] > 5) and np.all(ratio[0] < 20), ratio
+    assert np.all(ratio[1] > 2) and np.all(ratio[1] < 8), ratio
+    assert not flagged[0].any() and not flagged[1].any()  # determined at low noise
 
 
 def test_delay_is_recovered_when_asked_for():

@@ -130,11 +130,12 @@ def test_summary_metrics_and_report_flag_the_noisy_case(rig):
     lines = result.summary()
     assert lines[0].startswith("3 cases (measured) in ") and lines[0].endswith("; family of 3 plants")
     assert "FLAGGED: poor time-domain match" in lines[5] and "rig_noisy" in lines[5]
-    # Under each case, its coefficients with their bounds and the band the fit used.
+    # Under each case, its coefficients with their 95 % intervals and the band the fit used.
     fit = result.cases[0].fit
-    assert lines[2] == ("    " + ", ".join(f"{n} {v:.4g} +/- {b:.2g}" for n, v, b in
-                                           zip(fit.names, fit.values, fit.cramer_rao))
-                        + f" (Cramer-Rao bounds); coherent band {fit.omega_rad_s.min():.3g}-"
+    assert np.all(np.isfinite(fit.standard_error)) and np.all(fit.standard_error > 0)
+    assert lines[2] == ("    " + ", ".join(f"{n} {v:.4g} +/- {1.959964 * e:.2g}" for n, v, e in
+                                           zip(fit.names, fit.values, fit.standard_error))
+                        + f" (95 % intervals from the record's noise); coherent band {fit.omega_rad_s.min():.3g}-"
                         f"{fit.omega_rad_s.max():.3g} rad/s")
     assert lines[7].startswith("  b1: ") and len(lines) == 1 + 2 * 3 + 5
     metrics = result.metrics()

@@ -310,6 +310,28 @@ def test_mnm_restarts_cover_the_box_once_they_revisit_a_minimum_and_the_seed_dri
     assert not np.array_equal(runs[0].history_f, runs[1].history_f)
 
 
+def michalewicz(x):
+    i = np.arange(1, x.size + 1)
+    return -float(np.sum(np.sin(x) * np.sin(i * x ** 2 / np.pi) ** 20))
+
+
+@pytest.mark.parametrize("fun, box, f_star", [(rastrigin, [(-4.0, 5.12)] * 4, 0.0),
+                                              (michalewicz, [(0.0, np.pi)] * 5, -4.687658179)],
+                         ids=["rastrigin-4", "michalewicz-5"])
+def test_mnm_line_restarts_solve_lattices_of_minima_that_uniform_restarts_miss(fun, box, f_star):
+    # Issue 16: before the line restarts MNM solved Rastrigin-4 1/10 and Michalewicz-5 0/10 at
+    # 10 000 evaluations (benchmarks/bench_global.py: now 8/10 and 9/10).
+    runs = [minimize(fun, box, seed=s, max_evals=10_000) for s in (0, 1, 2)]
+    solved = [r.fun - f_star <= 1e-4 * max(1.0, abs(f_star)) for r in runs]
+    assert sum(solved) >= 2, [r.fun for r in runs]
+    for r in runs:
+        assert r.nfev == 10_000 and any(run.kind == "line" for run in r.runs)
+        lines = [run for run in r.runs if run.kind == "line"]
+        # A line batch varies one coordinate of the best minimum so far.
+        batch = r.history_x[lines[0].first_eval:lines[0].first_eval + lines[0].nfev]
+        assert batch.shape[0] == 16 and np.sum(np.ptp(batch, axis=0) > 0) == 1
+
+
 def test_pso_under_a_budget_ends_in_its_polish():
     result = minimize(hartmann3, [(0, 1)] * 3, method="pso", seed=4, max_evals=600)
     assert [run.kind for run in result.runs] == ["swarm", "polish"]

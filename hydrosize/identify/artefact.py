@@ -5,7 +5,7 @@ the QFT stage reads from it.
 ``omega``, complex ``H``, ``coherence``, ``random_error``, ``window_lengths``
 and the spectra ``G_uu``, ``G_yy``, ``G_uy``, ``n_averages``; the fit ``num``,
 ``den``, ``delay``, ``J``, ``fit_omega``, ``coefficients/{names, values,
-cramer_rao, insensitivity, insensitive}``; the check ``tic``,
+cramer_rao, insensitivity, standard_error, on_edge, insensitive}``; the check ``tic``,
 ``v_predicted``; the ``flags``. ``family/``: stacked ``num``, ``den`` and
 ``case_names``, the same per member in ``family/<case>/{num, den}``,
 ``ranges/<coefficient>`` = [min, max], ``flagged_cases``, ``excluded_cases``.
@@ -67,8 +67,11 @@ def write_case(group, case: CaseIdentification):
     put_dataset(coefficients, "cramer_rao", fit.cramer_rao, "per coefficient",
                 definition="sqrt(diag(H^-1)), H = 2 Jr^T Jr")
     put_dataset(coefficients, "insensitivity", fit.insensitivity, "per coefficient", definition="1/sqrt(diag(H))")
+    put_dataset(coefficients, "standard_error", fit.standard_error, "per coefficient",
+                definition="from the record's residual spectrum through the estimate and the fit's linearisation")
+    put_dataset(coefficients, "on_edge", fit.on_edge.astype(np.int8), "1", meaning="1: on the search box's edge")
     put_dataset(coefficients, "insensitive", fit.insensitive.astype(np.int8), "1",
-                meaning="1: not determined by the band")
+                meaning="1: not determined (95 % interval wider than max_interval_percent, or on the edge)")
 
 
 def read_case(name: str, group) -> CaseIdentification:
@@ -91,6 +94,7 @@ def read_case(name: str, group) -> CaseIdentification:
         names=texts(coefficients["names"]), values=coefficients["values"][()],
         cramer_rao=coefficients["cramer_rao"][()], insensitivity=coefficients["insensitivity"][()],
         insensitive=coefficients["insensitive"][()].astype(bool), omega_rad_s=fit_omega, n_points=fit_omega.size,
+        standard_error=coefficients["standard_error"][()], on_edge=coefficients["on_edge"][()].astype(bool),
         success=bool(attrs["fit_success"]), message=text(attrs["fit_message"]),
         band_rad_s=tuple(float(w) for w in attrs["fit_band_rad_s"]))
     offset = record.v_m_s.mean()

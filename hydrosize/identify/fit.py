@@ -9,9 +9,17 @@ whose coherence reaches the threshold, it minimises CIFER's cost
 
 starting from a linear least-squares fit (Levy, iterated as
 Sanathanan-Koerner) and refining with ``scipy.optimize.least_squares``.
-Coefficient uncertainties come from the Jacobian of the weighted residuals
-at the optimum (Cramer-Rao-style bounds and insensitivities, Tischler &
-Remple 2012, ch. 11).
+
+Two kinds of uncertainty. CIFER's Cramer-Rao-style bounds and
+insensitivities (Tischler & Remple 2012, ch. 11) come from the Jacobian of
+J alone: they describe the band, not the noise, and are kept as
+diagnostics. The intervals that flag a coefficient
+(:func:`coefficient_intervals`) come from the record: the fit's residual
+in the time domain is the noise (and whatever the model leaves out), and
+its spectrum is propagated to the coefficients through the estimate's
+first-order response to the output (the frequency response is linear in
+the output once its composite weights are held; the fit is linearised at
+its optimum).
 """
 from __future__ import annotations
 
@@ -27,6 +35,7 @@ BOX_DECADES_FACTOR = 1e3
 MINIMUM_PHASE_COST_RATIO = 2.0
 MINIMUM_PHASE_COST_SLACK = 1.0
 PHASE_WEIGHT = 0.01745  # W_p: 1 deg of phase error costs as much as 0.132 dB of magnitude error
+INTERVAL_Z = 1.959963984540054  # the normal quantile of a two-sided 95 % interval
 
 
 def coherence_weight(coherence):
@@ -63,7 +72,12 @@ class TransferFunctionFit:
     insensitivity : ndarray
         ``1/sqrt(H_ii)``: the same with the others held fixed.
     insensitive : ndarray of bool
-        Coefficients the band does not determine (a bound beyond the thresholds).
+        Coefficients the data do not determine: the 95 % interval wider than
+        the threshold (:func:`coefficient_intervals`), or the value on the
+        search box's edge. Before intervals are computed, only the edge.
+    standard_error : ndarray
+        Standard error of each coefficient from the record's noise (NaN
+        until :func:`coefficient_intervals`).
     omega_rad_s : ndarray
         Frequencies used in the fit, rad/s.
     n_points : int
@@ -88,6 +102,29 @@ class TransferFunctionFit:
     success: bool = True
     message: str = ""
     band_rad_s: tuple = field(default=(0.37, 7.5))
+    standard_error: np.ndarray = None
+    on_edge: np.ndarray = None
+    # The linearisation at the optimum, for the intervals: which grid points were fitted
+    # and the weighted residuals' Jacobian. Not stored in the artefact.
+    point_index: np.ndarray = field(default=None, repr=False)
+    jacobian: np.ndarray = field(default=None, repr=False)
+
+    def __post_init__(self):
+        if self.standard_error is None:
+            self.standard_error = np.full(len(self.names), np.nan)
+        if self.on_edge is None:
+            self.on_edge = np.zeros(len(self.names), dtype=bool)
+
+    @property
+    def interval_95(self) -> np.ndarray:
+        """``(n, 2)``: each coefficient's 95 % interval, value -/+ 1.96 standard errors."""
+        half = INTERVAL_Z * self.standard_error
+        return np.column_stack([self.values - half, self.values + half])
+
+    @property
+    def interval_percent(self) -> np.ndarray:
+        """Half-width of the 95 % interval as % of each coefficient."""
+        return 100 * INTERVAL_Z * self.standard_error / np.maximum(np.abs(self.values), 1e-300)
 
     @property
     def cramer_rao_percent(self) -> np.ndarray:
@@ -204,8 +241,8 @@ def fit_points(frf: FrequencyResponse, band_rad_s=(0.37, 7.5), coherence_min=0.6
 
 
 def fit_transfer_function(frf: FrequencyResponse, numerator_order=1, denominator_order=2, band_rad_s=(0.37, 7.5),
-                          coherence_min=0.6, fit_delay=False, max_delay_s=0.5, max_cramer_rao_percent=20.0,
-                          max_insensitivity_percent=10.0, minimum_phase=True) -> TransferFunctionFit:
+                          coherence_min=0.6, fit_delay=False, max_delay_s=0.5,
+                          minimum_phase=True) -> TransferFunctionFit:
     """Fit a transfer function to a frequency response by minimising CIFER's J.
 
     Parameters
@@ -222,9 +259,6 @@ def fit_transfer_function(frf: FrequencyResponse, numerator_order=1, denominator
         Also fit a delay in ``[0, max_delay_s]``.
     max_delay_s : float
         Upper bound of the delay, s.
-    max_cramer_rao_percent, max_insensitivity_percent : float
-        A coefficient whose bound exceeds either threshold is marked
-        insensitive (not determined by the data in the band).
     minimum_phase : bool
         Prefer a fit whose numerator coefficients share one sign (either):
         no zero in the right half-plane up to second order (necessary only
@@ -329,19 +363,150 @@ def fit_transfer_function(frf: FrequencyResponse, numerator_order=1, denominator
     covariance = np.linalg.pinv(hessian, rcond=1e-15)
     cramer_rao = np.sqrt(np.maximum(np.diag(covariance), 0.0))
     insensitivity = 1.0 / np.sqrt(np.maximum(np.diag(hessian), 1e-300))
-    magnitude = np.maximum(np.abs(p), 1e-300)
     on_edge = np.isclose(np.abs(p), np.abs(upper), rtol=1e-3) & np.isfinite(upper)
     if signs_held:
         # A numerator coefficient pinned at zero by the minimum-phase box is the box's value, not the data's.
         on_edge[:m + 1] |= np.abs(p[:m + 1]) <= 1e-9 * np.max(size)
     on_edge[m + 1 + n:] = False  # a delay at zero is an answer, not a failure
-    insensitive = (100 * cramer_rao / magnitude > max_cramer_rao_percent) | \
-                  (100 * insensitivity / magnitude > max_insensitivity_percent) | on_edge
     num, den, delay = _split(p, m, n)
     return TransferFunctionFit(num=num, den=den, delay_s=float(delay), cost=cost, names=names, values=p.copy(),
-                               cramer_rao=cramer_rao, insensitivity=insensitivity, insensitive=insensitive,
+                               cramer_rao=cramer_rao, insensitivity=insensitivity, insensitive=on_edge.copy(),
                                omega_rad_s=omega, n_points=int(omega.size), success=bool(best.success),
-                               message=str(best.message) + note, band_rad_s=tuple(band_rad_s))
+                               message=str(best.message) + note, band_rad_s=tuple(band_rad_s), on_edge=on_edge,
+                               point_index=np.flatnonzero(mask), jacobian=jac)
+
+
+def noise_covariance(sensitivity, noise, dt_s=1.0) -> np.ndarray:
+    """Covariance of ``sensitivity @ e`` for stationary noise ``e`` shaped like ``noise``.
+
+    Parameters
+    ----------
+    sensitivity : ndarray
+        ``(p, N)`` real: each row maps the ``N`` noise samples to one quantity.
+    noise : ndarray
+        A record of the noise (``N`` samples); its Welch spectrum stands for the noise's.
+    dt_s : float
+        Sample interval (only the spectrum's shape across the samples matters).
+
+    Returns
+    -------
+    ndarray
+        ``(p, p)``: ``(1/N) sum_m K_m S_m K_m^H`` over the DFT bins, ``S_m`` the two-sided
+        density; for white noise of variance s^2, ``s^2 K K^T``.
+    """
+    from scipy import signal as sps
+
+    K = np.atleast_2d(np.asarray(sensitivity, dtype=float))
+    noise = np.asarray(noise, dtype=float)
+    N = K.shape[1]
+    f_welch, S_one_sided = sps.welch(noise, fs=1.0, nperseg=min(noise.size, 256), detrend="constant")
+    S = np.interp(np.abs(np.fft.fftfreq(N)), f_welch, S_one_sided) / 2
+    K_hat = np.fft.fft(K, axis=1)
+    return np.real((K_hat * S) @ np.conj(K_hat).T) / N
+
+
+def coefficient_intervals(fit: TransferFunctionFit, frf: FrequencyResponse, residual, dt_s,
+                          max_interval_percent=40.0) -> TransferFunctionFit:
+    """The fit with standard errors from the record's own noise, and its flags from them.
+
+    The residual (measured output minus the fit's, in the time domain) is taken as
+    stationary noise; its spectrum is propagated to the frequency response through
+    the estimate's output kernel and to the coefficients through the fit's
+    Gauss-Newton linearisation at its optimum: ``dp = -pinv(J_r) dr`` with ``dr`` the
+    change of the weighted dB/degree residuals.
+
+    Parameters
+    ----------
+    fit : TransferFunctionFit
+        From :func:`fit_transfer_function` on ``frf``.
+    frf : FrequencyResponse
+        Estimated with ``output_kernel=True``.
+    residual : ndarray
+        Output minus the fit's output at the record's sampling (e.g.
+        ``check.y - check.y_hat`` of :func:`time_domain_check`).
+    dt_s : float
+        The record's sample interval, s.
+    max_interval_percent : float
+        A coefficient whose 95 % interval's half-width exceeds this % of its value
+        is flagged as not determined (as is one on the search box's edge).
+
+    Returns
+    -------
+    TransferFunctionFit
+        A copy with ``standard_error`` and ``insensitive`` set.
+    """
+    from dataclasses import replace
+
+    from hydrosize.identify.frf import decimated
+
+    if frf.output_kernel is None:
+        raise ValueError("the frequency response was estimated without its output kernel (output_kernel=True)")
+    if fit.jacobian is None or fit.n_points == 0 or not np.all(np.isfinite(residual)):
+        return replace(fit, insensitive=np.ones(len(fit.names), bool))
+    _, noise = decimated(dt_s, np.asarray(residual, dtype=float), frf.omega_rad_s.max())
+    idx = fit.point_index
+    H = frf.H[idx]
+    relative = frf.output_kernel[idx] / H[:, None]  # dH/H per output sample
+    n_points = idx.size
+    # The weighted residuals' sensitivity to dH/H: dB from its real part, degrees from its imaginary part.
+    scale = np.sqrt(20.0 / n_points * coherence_weight(frf.coherence[idx]))
+    dr = np.vstack([(scale * 20 / np.log(10))[:, None] * relative.real,
+                    (scale * np.sqrt(PHASE_WEIGHT) * np.degrees(1.0))[:, None] * relative.imag])
+    sensitivity = -np.linalg.pinv(fit.jacobian) @ dr
+    covariance = noise_covariance(sensitivity, noise)
+    standard_error = np.sqrt(np.maximum(np.diag(covariance), 0.0))
+    half = INTERVAL_Z * standard_error
+    insensitive = fit.on_edge | ~np.isfinite(standard_error) | \
+        (half > max_interval_percent / 100 * np.abs(fit.values))
+    return replace(fit, standard_error=standard_error, insensitive=insensitive)
+
+
+def debiased(fit: TransferFunctionFit, refit: TransferFunctionFit, frf: FrequencyResponse,
+             max_interval_percent=40.0) -> TransferFunctionFit:
+    """``fit`` with the estimation chain's own bias taken off, or folded into its intervals.
+
+    ``refit`` is the same estimate and fit applied to ``fit``'s noise-free response
+    under the same input: what the chain returns for a plant whose coefficients are
+    known. Its departure ``b = p' - p`` is the chain's bias at that plant (windows
+    that see a chirp's changing frequency, the composite's leakage: 0.3-0.6 deg of
+    phase lead in the band, +0.8 % in ``b1`` on a well-determined plant).
+
+    - Where every coefficient is determined (``fit``'s intervals computed, none
+      flagged) and every shift lies within its 95 % interval or 20 % of its value,
+      ``2 p - p'`` removes the bias to first order (the bootstrap's correction).
+    - Otherwise the values stay and the shift becomes part of the uncertainty:
+      ``standard_error = sqrt(se^2 + b^2)``, and the flags follow it. Where a
+      coefficient is poorly determined the shift is itself noisy (a correction
+      doubled the spread of ``b1`` on Table 6.1's low corner), and where the chain
+      moves a known plant by 30-80 % (a pole far below and a pole-zero pair above
+      the band) its coefficients are not determined, whatever the noise says.
+
+    Returns
+    -------
+    TransferFunctionFit
+        ``cost`` recomputed for corrected values; the caller checks it in the
+        time domain again.
+    """
+    from dataclasses import replace
+
+    bias = refit.values - fit.values
+    if fit.jacobian is None or not np.all(np.isfinite(fit.standard_error)):
+        return fit
+    if not np.all(np.isfinite(bias)):
+        return replace(fit, insensitive=np.ones(len(fit.names), bool))
+    allowed = np.maximum(0.2 * np.abs(fit.values), INTERVAL_Z * fit.standard_error)
+    if fit.insensitive.any() or refit.on_edge.any() or np.any(np.abs(bias) > allowed):
+        standard_error = np.hypot(fit.standard_error, bias)
+        insensitive = fit.on_edge | (INTERVAL_Z * standard_error > max_interval_percent / 100 * np.abs(fit.values))
+        return replace(fit, standard_error=standard_error, insensitive=insensitive,
+                       message=fit.message + "; the chain's bias at the fit is part of the intervals")
+    p = fit.values - bias
+    num, den, delay = _split(p, fit.num.size - 1, fit.den.size - 1)
+    idx = fit.point_index
+    residual = _residuals(p, fit.num.size - 1, fit.den.size - 1, frf.omega_rad_s[idx], frf.H[idx],
+                          coherence_weight(frf.coherence[idx]))
+    return replace(fit, num=num, den=den, delay_s=float(delay), values=p, cost=float(residual @ residual),
+                   message=fit.message + "; the chain's bias at the fit is taken off")
 
 
 @dataclass
@@ -399,3 +564,59 @@ def time_domain_check(fit: TransferFunctionFit, t_s, u, y) -> TimeDomainCheck:
         return TimeDomainCheck(t_s=t_s, y=y - y.mean(), y_hat=y_hat, tic=1.0)
     y0, y1 = y - y.mean(), y_hat - y_hat.mean()
     return TimeDomainCheck(t_s=t_s, y=y0, y_hat=y1, tic=theil_inequality(y0, y1))
+
+
+def identify_response(t_s, u, y, omega_rad_s, *, window_lengths_s=None, overlap=0.8, detrend="linear",
+                      numerator_order=1, denominator_order=2, band_rad_s=(0.37, 7.5), coherence_min=0.6,
+                      fit_delay=False, max_delay_s=0.5, minimum_phase=True, max_interval_percent=40.0,
+                      source="record"):
+    """The whole chain on one record: frequency response, fit, its bias taken off,
+    intervals from the record's noise, and the time-domain check.
+
+    Parameters
+    ----------
+    t_s, u, y : ndarray
+        The record: uniform time (s), input (V), output (m/s).
+    omega_rad_s : ndarray
+        Frequency grid of the estimate, rad/s.
+    window_lengths_s, overlap, detrend
+        The estimate's settings (:func:`hydrosize.identify.frf.estimate_frf`).
+    numerator_order, denominator_order, band_rad_s, coherence_min, fit_delay, max_delay_s, minimum_phase
+        The fit's settings (:func:`fit_transfer_function`).
+    max_interval_percent : float
+        The flag's threshold (:func:`coefficient_intervals`).
+    source : str
+        Name used in error messages.
+
+    Returns
+    -------
+    frf : FrequencyResponse
+        Without its output kernel (it is large and used only here).
+    fit : TransferFunctionFit
+    check : TimeDomainCheck
+    """
+    from dataclasses import replace
+
+    from hydrosize.identify.frf import estimate_frf
+
+    def estimate(output, output_kernel=False):
+        frf = estimate_frf(t_s, u, output, omega_rad_s, window_lengths_s, overlap, detrend, source=source,
+                           output_kernel=output_kernel)
+        return frf, fit_transfer_function(frf, numerator_order, denominator_order, band_rad_s, coherence_min,
+                                          fit_delay, max_delay_s, minimum_phase)
+
+    frf, fit = estimate(y, output_kernel=True)
+    check = time_domain_check(fit, t_s, u, y)
+    dt_s = float(np.median(np.diff(t_s)))
+    if fit.n_points and np.all(np.isfinite(check.y_hat)):
+        fit = coefficient_intervals(fit, frf, check.y - check.y_hat, dt_s, max_interval_percent)
+        # The chain's own bias at the fitted plant: identify the fit's noise-free response.
+        corrected = debiased(fit, estimate(check.y_hat)[1], frf, max_interval_percent)
+        if corrected.values is not fit.values:
+            check = time_domain_check(corrected, t_s, u, y)
+            corrected = coefficient_intervals(corrected, frf, check.y - check.y_hat, dt_s, max_interval_percent)
+        fit = corrected
+    else:
+        fit = replace(fit, insensitive=np.ones(len(fit.names), bool))
+    frf.output_kernel = None
+    return frf, fit, check

@@ -19,6 +19,7 @@ record, untapered, joins the composite as one more window (see
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Optional
 
 import numpy as np
 
@@ -63,6 +64,14 @@ class FrequencyResponse:
     G_uy: np.ndarray
     n_averages: np.ndarray
     window_lengths_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    output_kernel: Optional[np.ndarray] = field(default=None, repr=False)
+    kernel_dt_s: float = float("nan")
+
+    def output_change(self, dy) -> np.ndarray:
+        """First-order change of ``H`` when the (decimated, ``kernel_dt_s``-sampled) output
+        changes by ``dy``: ``H`` is linear in the output once the composite's weights are
+        held, ``dH = output_kernel @ dy``. None when the estimate kept no kernel."""
+        return None if self.output_kernel is None else self.output_kernel @ np.asarray(dy, dtype=float)
 
     @property
     def magnitude_db(self) -> np.ndarray:
@@ -115,19 +124,23 @@ def uniform_record(t_s, u, y, source: str = "record"):
     return dt, u, y
 
 
-def _decimate(dt_s, u, y, omega_max_rad_s):
-    """Low-pass and decimate both signals alike (the ratio H is unchanged)."""
-    nyquist_rad_s = np.pi / dt_s
-    q = int(nyquist_rad_s / (OVERSAMPLING * omega_max_rad_s))
+def decimated(dt_s, x, omega_max_rad_s):
+    """``(dt_s, x)`` low-passed and decimated as :func:`estimate_frf` does for a grid up to
+    ``omega_max_rad_s`` (zero phase, so nothing is delayed; the cut-off is well above the grid)."""
+    q = int(np.pi / dt_s / (OVERSAMPLING * omega_max_rad_s))
     if q < 2:
-        return dt_s, u, y
+        return dt_s, np.asarray(x, dtype=float)
     from scipy import signal as sps
 
-    # Zero-phase, so neither signal is delayed; the cut-off is well above the grid.
     sos = sps.butter(8, 0.8 / q, output="sos")
-    u = sps.sosfiltfilt(sos, u)[::q]
-    y = sps.sosfiltfilt(sos, y)[::q]
-    return dt_s * q, u, y
+    return dt_s * q, sps.sosfiltfilt(sos, x)[::q]
+
+
+def _decimate(dt_s, u, y, omega_max_rad_s):
+    """Low-pass and decimate both signals alike (the ratio H is unchanged)."""
+    _, u = decimated(dt_s, u, omega_max_rad_s)
+    dt_out, y = decimated(dt_s, y, omega_max_rad_s)
+    return dt_out, u, y
 
 
 def _effective_averages(n_windows: int, hop: int, taper: np.ndarray) -> float:
@@ -145,7 +158,8 @@ def _effective_averages(n_windows: int, hop: int, taper: np.ndarray) -> float:
     return n_windows / total
 
 
-def window_spectra(dt_s, u, y, omega_rad_s, window_s, overlap=0.8, detrend="linear", taper="hann"):
+def window_spectra(dt_s, u, y, omega_rad_s, window_s, overlap=0.8, detrend="linear", taper="hann",
+                   output_kernel=False):
     """Averaged spectra for one window length.
 
     Parameters
@@ -171,6 +185,8 @@ def window_spectra(dt_s, u, y, omega_rad_s, window_s, overlap=0.8, detrend="line
         One-sided spectral densities, units^2 s/rad.
     n_d : float
         Effective number of averages.
+    kernel : ndarray, only with ``output_kernel``
+        ``(n_omega, len(y))``: ``G_uy = kernel @ y`` (the cross-spectrum is linear in the output).
     """
     n = min(int(round(window_s / dt_s)), u.size)
     hop = max(1, int(round(n * (1 - overlap))))
@@ -196,7 +212,20 @@ def window_spectra(dt_s, u, y, omega_rad_s, window_s, overlap=0.8, detrend="line
     G_uu = scale * np.mean(np.abs(U) ** 2, axis=0)
     G_yy = scale * np.mean(np.abs(Y) ** 2, axis=0)
     G_uy = scale * np.mean(np.conj(U) * Y, axis=0)
-    return G_uu, G_yy, G_uy, _effective_averages(starts.size, hop, taper)
+    n_d = _effective_averages(starts.size, hop, taper)
+    if not output_kernel:
+        return G_uu, G_yy, G_uy, n_d
+    # Y_k = y[window k] @ tapered, with the detrend's projection folded in.
+    tapered = taper[:, None] * kernel * dt_s
+    if detrend == "linear":
+        tapered = tapered - pinv.T @ (basis.T @ tapered)
+    else:
+        tapered = tapered - tapered.mean(axis=0, keepdims=True)
+    out = np.zeros((omega_rad_s.size, y.size), dtype=complex)
+    weights = scale / starts.size * np.conj(U)  # (windows, n_omega)
+    for k, start in enumerate(starts):
+        out[:, start:start + n] += weights[k][:, None] * tapered.T
+    return G_uu, G_yy, G_uy, n_d, out
 
 
 def random_error(coherence, n_averages):
@@ -206,7 +235,7 @@ def random_error(coherence, n_averages):
 
 
 def estimate_frf(t_s, u, y, omega_rad_s, window_lengths_s=None, overlap=0.8, detrend="linear",
-                 include_record=True, source="record") -> FrequencyResponse:
+                 include_record=True, source="record", output_kernel=False) -> FrequencyResponse:
     """Composite-window H1 estimate with coherence and random error.
 
     Parameters
@@ -232,6 +261,10 @@ def estimate_frf(t_s, u, y, omega_rad_s, window_lengths_s=None, overlap=0.8, det
         where the record starts and ends at rest, as a faded chirp does).
     source : str
         Name used in error messages.
+    output_kernel : bool
+        Also keep the estimate's first-order response to a change of the
+        output (:meth:`FrequencyResponse.output_change`), for coefficient
+        intervals from the record's own noise.
 
     Returns
     -------
@@ -247,9 +280,11 @@ def estimate_frf(t_s, u, y, omega_rad_s, window_lengths_s=None, overlap=0.8, det
     shape = (lengths.size, omega_rad_s.size)
     G = {key: np.zeros(shape, dtype=complex if key == "uy" else float) for key in ("uu", "yy", "uy")}
     n_d = np.zeros(lengths.size)
+    kernels = []
     for i, length in enumerate(lengths):
-        G["uu"][i], G["yy"][i], G["uy"][i], n_d[i] = window_spectra(dt_s, u, y, omega_rad_s, length,
-                                                                  overlap, detrend)
+        G["uu"][i], G["yy"][i], G["uy"][i], n_d[i], *kernel = window_spectra(
+            dt_s, u, y, omega_rad_s, length, overlap, detrend, output_kernel=output_kernel)
+        kernels += kernel
     tiny = np.finfo(float).tiny
     gamma2 = np.abs(G["uy"]) ** 2 / np.maximum(G["uu"] * G["yy"], tiny)
     eps = random_error(gamma2, n_d[:, None])
@@ -271,8 +306,9 @@ def estimate_frf(t_s, u, y, omega_rad_s, window_lengths_s=None, overlap=0.8, det
         # taper it, so it has no leakage bias and the finest resolution, but a
         # single average and no coherence of its own. Its random error is the
         # one a single average has at the coherence the windows measured.
-        R_uu, R_yy, R_uy, _ = window_spectra(dt_s, u, y, omega_rad_s, dt_s * u.size, 0.0, detrend,
-                                             taper="rectangular")
+        R_uu, R_yy, R_uy, _, *kernel = window_spectra(dt_s, u, y, omega_rad_s, dt_s * u.size, 0.0, detrend,
+                                                      taper="rectangular", output_kernel=output_kernel)
+        kernels += kernel
         eps_record = random_error(coherence, 1.0)
         inverse_variance = np.vstack([np.where(usable, inverse_variance, 0.0),
                                       1.0 / np.maximum(eps_record, 1e-6) ** 2])
@@ -284,6 +320,10 @@ def estimate_frf(t_s, u, y, omega_rad_s, window_lengths_s=None, overlap=0.8, det
         lengths = np.append(lengths, dt_s * u.size)
     # Inverse-variance combination; the windows share data, so this is optimistic.
     error = 1.0 / np.sqrt(inverse_variance.sum(axis=0))
+    combined = None
+    if output_kernel:
+        # H = sum_i w_i G_uy,i / G_uu with the weights held: linear in the output.
+        combined = sum(weight[i][:, None] * k for i, k in enumerate(kernels)) / np.maximum(G_uu, tiny)[:, None]
     return FrequencyResponse(omega_rad_s=omega_rad_s, H=G_uy / np.maximum(G_uu, tiny), coherence=coherence,
                              random_error=error, G_uu=G_uu, G_yy=G_yy, G_uy=G_uy, n_averages=n_combined,
-                             window_lengths_s=lengths)
+                             window_lengths_s=lengths, output_kernel=combined, kernel_dt_s=dt_s)

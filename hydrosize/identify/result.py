@@ -9,7 +9,7 @@ import numpy as np
 
 from hydrosize.artefacts import StageResult
 from hydrosize.identify.experiments import ExperimentRecord
-from hydrosize.identify.fit import TimeDomainCheck, TransferFunctionFit
+from hydrosize.identify.fit import INTERVAL_Z, TimeDomainCheck, TransferFunctionFit
 from hydrosize.identify.frf import FrequencyResponse
 from hydrosize.lti import PlantFamily
 
@@ -81,10 +81,10 @@ class IdentificationResult(StageResult):
             lines.append(text)
             if c.fit.n_points:
                 band = f"{c.fit.omega_rad_s.min():.3g}-{c.fit.omega_rad_s.max():.3g} rad/s"
-                lines.append("    " + ", ".join(f"{name} {value:.4g} +/- {bound:.2g}"
-                                                for name, value, bound in zip(c.fit.names, c.fit.values,
-                                                                              c.fit.cramer_rao))
-                             + f" (Cramer-Rao bounds); coherent band {band}")
+                lines.append("    " + ", ".join(f"{name} {value:.4g} +/- {half:.2g}"
+                                                for name, value, half in zip(c.fit.names, c.fit.values,
+                                                                             INTERVAL_Z * c.fit.standard_error))
+                             + f" (95 % intervals from the record's noise); coherent band {band}")
         lines += [f"  {name}: {low:.5g} .. {high:.5g}" for name, (low, high) in self.family.ranges.items()]
         return lines
 

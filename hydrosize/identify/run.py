@@ -21,9 +21,8 @@ import numpy as np
 
 from hydrosize.identify.experiments import ExperimentRecord, check_covers_band, plan, read_measured, run_planned
 from hydrosize.identify.family import build_family
-from hydrosize.identify.fit import (TimeDomainCheck, TransferFunctionFit, excited, fit_transfer_function,
-                                    time_domain_check)
-from hydrosize.identify.frf import estimate_frf, log_grid
+from hydrosize.identify.fit import TimeDomainCheck, TransferFunctionFit, excited, identify_response
+from hydrosize.identify.frf import log_grid
 from hydrosize.identify.result import CaseIdentification, IdentificationResult
 from hydrosize.specs import as_loaded_case
 
@@ -88,14 +87,13 @@ def identify_record(record: ExperimentRecord, settings) -> CaseIdentification:
     """
     if record.error:
         return CaseIdentification(record, flags=[f"experiment failed: {record.error}"])
-    omega = log_grid(*settings.grid_rad_s())
-    frf = estimate_frf(record.t_s, record.u_v, record.v_m_s, omega, settings.window_lengths_s, settings.overlap,
-                       settings.detrend, source=record.name)
-    fit = fit_transfer_function(frf, settings.numerator_order, settings.denominator_order, settings.band_rad_s,
-                                settings.coherence_min, settings.fit_delay, settings.max_delay_s,
-                                settings.max_cramer_rao_percent, settings.max_insensitivity_percent,
-                                settings.minimum_phase)
-    check = time_domain_check(fit, record.t_s, record.u_v, record.v_m_s)
+    frf, fit, check = identify_response(
+        record.t_s, record.u_v, record.v_m_s, log_grid(*settings.grid_rad_s()),
+        window_lengths_s=settings.window_lengths_s, overlap=settings.overlap, detrend=settings.detrend,
+        numerator_order=settings.numerator_order, denominator_order=settings.denominator_order,
+        band_rad_s=settings.band_rad_s, coherence_min=settings.coherence_min, fit_delay=settings.fit_delay,
+        max_delay_s=settings.max_delay_s, minimum_phase=settings.minimum_phase,
+        max_interval_percent=settings.max_interval_percent, source=record.name)
     return CaseIdentification(record, frf, fit, check, case_flags(fit, check, settings, frf))
 
 

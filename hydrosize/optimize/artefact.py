@@ -58,7 +58,7 @@ def _write_history(f, result: OptimizeResult, n_parameters: int):
     put_dataset(history, "objective", result.history_f, "m/s^3", compress=True)
     put_dataset(history, "run", result.history_run, "1", compress=True)
     runs = f.create_group("runs")
-    runs.attrs["description"] = ("stages in order: local Nelder-Mead runs and projection batches (MNM), "
+    runs.attrs["description"] = ("stages in order: local Nelder-Mead runs, projection and line batches (MNM), "
                                  "the swarm and its polish (PSO), one BIPOP run with its restarts (CMA-ES)")
     put_dataset(runs, "kind", np.array([r.kind for r in result.runs], dtype=object), "1")
     for key in ("start", "x"):

@@ -18,7 +18,7 @@ METHODS = ("mnm", "pso", "cmaes")
 @dataclass
 class RunRecord:
     """One stage of an optimisation: a local Nelder–Mead run, a projection
-    batch (MNM), the swarm or its polish (PSO), the BIPOP run (CMA-ES).
+    or line batch (MNM), the swarm or its polish (PSO), the BIPOP run (CMA-ES).
 
     ``history`` is the objective of each of the stage's evaluations, in
     order; ``first_eval`` its index in the whole run's history.
@@ -66,7 +66,7 @@ class OptimizeResult:
     @property
     def local_runs(self) -> list:
         """The stages that are searches (MNM's restarts, PSO's swarm and polish, CMA-ES's run)."""
-        return [run for run in self.runs if run.kind != "projection"]
+        return [run for run in self.runs if run.kind not in ("projection", "line")]
 
 
 def _as_bounds(bounds):

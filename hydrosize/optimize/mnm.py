@@ -33,11 +33,22 @@ with symmetric minima its restarts cycle: the projection of one minimum
 starts a run that ends in its mirror image, whose projection leads back
 (Styblinski–Tang in 4-D was never solved, at 2 000 or at 19 430
 evaluations). The default, ``restarts="global"``, keeps rule 4 while the
-local runs find new minima; once a run ends at a minimum already found (or
-every projection has been a start), the next start is the point of a seeded
-candidate set farthest from every start and minimum so far (maximin in the
-box scaled to the unit cube), so the restarts cover the box; it runs until
-the budget, the target or ``max_restarts`` stops it.
+local runs find new minima. Once a run ends at a minimum already found (or
+every projection has been a start), it explores from the best minimum so
+far, until the budget, the target or ``max_restarts`` stops it:
+
+- **Line restarts.** Along one coordinate at a time (a seeded random order,
+  cycled), :data:`LINE_POINTS` seeded, stratified points spanning that
+  coordinate's range, the other coordinates at the best minimum, are
+  evaluated as one batch; the next local run starts from the best of them
+  with a small simplex (edges the box width over :data:`LINE_BETA_B`). A
+  lower basin that can be reached by changing one parameter is found this
+  way, which uniform restarts almost never do on functions with a lattice
+  of minima (Rastrigin, Michalewicz).
+- **Covering restarts.** After a whole sweep of the coordinates has not
+  improved the best minimum, the next start is the point of a seeded
+  candidate set farthest from every start and minimum so far (maximin in
+  the box scaled to the unit cube), with the first run's simplex size.
 """
 from __future__ import annotations
 
@@ -171,6 +182,9 @@ def nelder_mead_bounded(evaluator: Evaluator, simplex, values=None, *, xatol=1e-
 SAME_MINIMUM = 1e-3
 # Candidates drawn for each covering restart (times the dimension).
 COVER_CANDIDATES = 64
+# Line restarts: points along the coordinate, and the simplex's edges as a fraction 1/LINE_BETA_B of the box.
+LINE_POINTS = 16
+LINE_BETA_B = 20.0
 # Local runs of the thesis's rule, or of the global one without a budget (the thesis used 15).
 DEFAULT_RESTARTS = 15
 RESTART_RULES = ("global", "thesis")
@@ -184,6 +198,14 @@ def covering_point(rng, visited, lower, upper, n_candidates: int) -> np.ndarray:
     seen = (np.asarray(visited, dtype=float) - lower) / width
     distance = np.min(np.linalg.norm(candidates[:, None, :] - seen[None, :, :], axis=2), axis=1)
     return lower + candidates[int(np.argmax(distance))] * width
+
+
+def line_points(rng, through, k, lower, upper, count: int) -> np.ndarray:
+    """``count`` points that differ from ``through`` in coordinate ``k`` only, one drawn
+    uniformly in each of ``count`` equal slices of that coordinate's range."""
+    points = np.tile(np.asarray(through, dtype=float), (count, 1))
+    points[:, k] = lower[k] + (np.arange(count) + rng.random(count)) / count * (upper[k] - lower[k])
+    return points
 
 
 def mnm(evaluator: Evaluator, *, seed=None, restarts="global", beta_b=4.0, max_restarts=None, xatol=1e-8,
@@ -226,13 +248,16 @@ def mnm(evaluator: Evaluator, *, seed=None, restarts="global", beta_b=4.0, max_r
     centre = 0.5 * (lower + upper)
     width = upper - lower
     tolerance = 1e-12 * width
-    memory, minima = [], []
-    start = centre.copy()
+    memory, minima, minima_f = [], [], []
+    start, simplex_beta_b = centre.copy(), beta_b
     run = 0
+    exploring = False  # from the first revisited minimum on: line and covering restarts
+    coordinates = []  # the line restarts' coordinates still to sweep
+    best_at_sweep = np.inf  # the best minimum when the current sweep began
     while True:
         evaluator.begin_run(start, "nelder-mead")
         memory.append(start)
-        simplex = initial_simplex(start, lower, upper, beta_b, first_run=run == 0)
+        simplex = initial_simplex(start, lower, upper, simplex_beta_b, first_run=run == 0)
         x0, f0, nit = nelder_mead_bounded(evaluator, simplex, xatol=xatol, fatol=fatol,
                                           max_local_evals=max_local_evals, adaptive=adaptive)
         evaluator.end_run(x0, f0, nit)
@@ -240,9 +265,13 @@ def mnm(evaluator: Evaluator, *, seed=None, restarts="global", beta_b=4.0, max_r
         if max_restarts is not None and run >= max_restarts:
             return f"restart limit of {max_restarts} local runs reached"
         revisited = any(np.all(np.abs(x0 - m) <= SAME_MINIMUM * width) for m in minima)
+        improved = not minima_f or f0 < min(minima_f)
         minima.append(x0)
-        start = None
-        if restarts == "thesis" or not revisited:
+        minima_f.append(f0)
+        start, simplex_beta_b = None, beta_b
+        # The projections are followed while they lead to lower minima.
+        exploring = exploring or (restarts == "global" and (revisited or not improved))
+        if not exploring:
             projected = project_onto_vertices(x0, lower, upper)
             # The projections belong to the run they start.
             evaluator.begin_run(x0, "projection")
@@ -253,7 +282,22 @@ def mnm(evaluator: Evaluator, *, seed=None, restarts="global", beta_b=4.0, max_r
                 if not any(np.all(np.abs(projected[k] - m) <= tolerance) for m in memory):
                     start = projected[k]
                     break
-        if start is None:
-            if restarts == "thesis":
-                return "every projected point is already a starting point"
-            start = covering_point(rng, memory + minima, lower, upper, COVER_CANDIDATES * n)
+        if start is not None:
+            continue
+        if restarts == "thesis":
+            return "every projected point is already a starting point"
+        exploring = True
+        if not coordinates:
+            if min(minima_f) >= best_at_sweep:  # a whole sweep found nothing lower: look elsewhere
+                best_at_sweep = np.inf
+                start = covering_point(rng, memory + minima, lower, upper, COVER_CANDIDATES * n)
+                continue
+            best_at_sweep = min(minima_f)
+            coordinates = list(rng.permutation(n))
+        incumbent = minima[int(np.argmin(minima_f))]
+        points = line_points(rng, incumbent, coordinates.pop(), lower, upper, LINE_POINTS)
+        evaluator.begin_run(incumbent, "line")
+        values = evaluator.batch(points)
+        best = int(np.argmin(values))
+        evaluator.end_run(points[best], values[best], 0)
+        start, simplex_beta_b = points[best], LINE_BETA_B

@@ -10,7 +10,7 @@ from hydrosize.simulation.plots import shade_quadrants
 
 def history_figure(sized) -> Figure:
     """The best objective so far (m/s^3) against evaluations, one line per
-    local run (projection batches left out), and the baseline."""
+    local run (projection and line batches left out), and the baseline."""
     result, baseline = sized.result, sized.baseline_objective
     fig = Figure(figsize=(9, 5), constrained_layout=True)
     ax = fig.subplots()

@@ -78,8 +78,7 @@ class IdentifySpec(Section):
     max_cost: float = Field(100.0, gt=0, description="Flag a case whose cost J exceeds this (CIFER: <= 100 acceptable).")
     max_tic: float = Field(0.3, gt=0, le=1, description="Flag a case whose time-domain TIC exceeds this.")
     min_band_points: int = Field(10, ge=1, description="Flag a case with fewer coherent points than this in the band.")
-    max_cramer_rao_percent: float = Field(20.0, gt=0, description="Flag a coefficient whose Cramer-Rao-style bound exceeds this % of it (CIFER: 20).")
-    max_insensitivity_percent: float = Field(10.0, gt=0, description="Flag a coefficient whose insensitivity exceeds this % of it (CIFER: 10).")
+    max_interval_percent: float = Field(40.0, gt=0, description="Flag a coefficient as not determined when the half-width of its 95 % interval (from the record's own noise) exceeds this % of its value (40: a standard error of about 20 %, CIFER's Cramer-Rao guideline).")
     exclude_flagged: bool = Field(False, description="Leave flagged cases out of family/num and family/den (they stay under cases/).")
     workers: WorkerCount = Field(-1, description="Worker processes for the experiments; -1: every core.")
 
