@@ -10,7 +10,7 @@ noise level and coefficient: how often the interval holds the true value, the
 mean reported standard error against the spread of the estimates over the
 seeds, and how often the coefficient is flagged.
 
-Run: .venv/bin/python benchmarks/bench_identify_intervals.py [--seeds 100] [--noise 0.02 0.05 0.2]
+Run: .venv/bin/python benchmarks/bench_identify_intervals.py [--seeds 100] [--noise 0.02 0.05 0.2] [--plants ...]
 Results go in docs/identify.md ("Coefficient intervals").
 """
 import argparse
@@ -57,15 +57,18 @@ def main():
     parser.add_argument("--seeds", type=int, default=100)
     parser.add_argument("--noise", type=float, nargs="+", default=[0.02, 0.05, 0.2])
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--plants", nargs="+", choices=list(PLANTS), default=list(PLANTS))
     args = parser.parse_args()
     started = time.perf_counter()
     print("| plant | noise | coefficient | true | coverage of the 95 % interval | mean standard error "
           "| spread over seeds | flagged |")
     print("|---|---|---|---|---|---|---|---|")
     with ProcessPoolExecutor(args.workers) as pool:
-        for name, coefficients in PLANTS.items():
-            for noise in args.noise:
-                out = list(pool.map(one, [(coefficients, noise, seed) for seed in range(args.seeds)]))
+        for name in args.plants:
+            coefficients = PLANTS[name]
+            for level, noise in enumerate(args.noise):
+                # Other seeds at each level: the same draws scaled would repeat one experiment.
+                out = list(pool.map(one, [(coefficients, noise, 1000 * level + seed) for seed in range(args.seeds)]))
                 values = np.array([o[0] for o in out])
                 errors = np.array([o[1] for o in out])
                 flagged = np.array([o[2] for o in out])

@@ -135,6 +135,13 @@ STAGES = (
           help="Run the sampled controller and prefilter on the nonlinear circuit: every reference step at every "
                "load, with step-response metrics.",
           own_inputs={"qft-design": ("controller", "prefilter", "qft_artefact")}),
+    Stage(name="verify", section="verify", runner="hydrosize.verify:verify",
+          result="hydrosize.verify:VerificationResult", artefact="verify.h5", kind="verification",
+          inputs=("calibrate", "optimize", "qft-design"), reads=CIRCUIT_SECTIONS + ("closed_loop", "verify"),
+          docs="docs/verify.md", title="Verification over the operating map",
+          help="Run the closed loop over loads x reference speeds x directions and pass or fail each point "
+               "against the T_L/T_U envelope; exits 1 if any point fails.",
+          own_inputs={"qft-design": ("controller", "prefilter", "qft_artefact")}),
 )
 
 BY_NAME = {stage.name: stage for stage in STAGES}

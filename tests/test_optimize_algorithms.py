@@ -332,6 +332,18 @@ def test_mnm_line_restarts_solve_lattices_of_minima_that_uniform_restarts_miss(f
         assert batch.shape[0] == 16 and np.sum(np.ptp(batch, axis=0) > 0) == 1
 
 
+def test_cmaes_starts_with_twice_the_default_population_and_restarts_until_the_budget():
+    # Issue 16: with cma's default population (8 at n = 4) and 9 restarts Rastrigin-4 was solved
+    # 3/10 at 10 000 evaluations; twice the population, restarting until the budget, 8/10.
+    box = [(-4.0, 5.12)] * 4
+    runs = [minimize(rastrigin, box, method="cmaes", seed=s, max_evals=10_000) for s in (0, 1, 2)]
+    assert sum(r.fun <= 1e-4 for r in runs) >= 2, [r.fun for r in runs]
+    assert all(r.nfev == 10_000 for r in runs)  # the budget is used
+    batches = []
+    minimize(rastrigin, box, method="cmaes", seed=0, max_evals=100, callback=lambda x, f, nfev: batches.append(nfev))
+    assert batches[0] == 16  # the first generation: 2 (4 + floor(3 ln 4)) = 16
+
+
 def test_pso_under_a_budget_ends_in_its_polish():
     result = minimize(hartmann3, [(0, 1)] * 3, method="pso", seed=4, max_evals=600)
     assert [run.kind for run in result.runs] == ["swarm", "polish"]

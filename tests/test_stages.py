@@ -48,6 +48,7 @@ closed_loop:
   references_m_s: [0.03]
   duration_s: 0.6
   workers: 1
+verify: {loads_kg: [0], speeds_m_s: [0.03], directions: [extension], workers: 1}
 """
 
 
@@ -82,7 +83,8 @@ def test_library_and_command_line_write_the_same_artefact_which_reads_back(stage
     command = tmp_path / "cli" / stage.artefact
     options = ["--workers", "1"] if stage.parallel else []
     invoked = runner.invoke(app, [stage.name, str(spec_file), "--out", str(command), "--quiet", *options])
-    assert invoked.exit_code == 0, invoked.output
+    # A run that fails in part (verify's points outside the envelope) is written and exits 1.
+    assert invoked.exit_code == (1 if result.failures() else 0), invoked.output
     assert same_contents(library, command, timings=False) == []
 
     back = stage.result_type().read(library)

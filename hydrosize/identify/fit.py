@@ -36,6 +36,9 @@ MINIMUM_PHASE_COST_RATIO = 2.0
 MINIMUM_PHASE_COST_SLACK = 1.0
 PHASE_WEIGHT = 0.01745  # W_p: 1 deg of phase error costs as much as 0.132 dB of magnitude error
 INTERVAL_Z = 1.959963984540054  # the normal quantile of a two-sided 95 % interval
+# Samples per Welch segment of the residual's spectrum: about 70 averages on a 70 s chirp
+# decimated to 60 Hz (12 % scatter per bin; 256 gave 25 %, which the intervals inherited).
+WELCH_SEGMENT = 128
 
 
 def coherence_weight(coherence):
@@ -399,8 +402,13 @@ def noise_covariance(sensitivity, noise, dt_s=1.0) -> np.ndarray:
     K = np.atleast_2d(np.asarray(sensitivity, dtype=float))
     noise = np.asarray(noise, dtype=float)
     N = K.shape[1]
-    f_welch, S_one_sided = sps.welch(noise, fs=1.0, nperseg=min(noise.size, 256), detrend="constant")
-    S = np.interp(np.abs(np.fft.fftfreq(N)), f_welch, S_one_sided) / 2
+    # No detrend per segment: removing each segment's mean empties the DC bin and, through the Hann
+    # window's main lobe, lowers the next (the variance of a chirp's lowest frequencies came out
+    # halved). The record's mean is removed once; below the first bin its value is held (the
+    # one-sided DC bin is not doubled, so it is not used).
+    noise = noise - noise.mean()
+    f_welch, S_one_sided = sps.welch(noise, fs=1.0, nperseg=min(noise.size, WELCH_SEGMENT), detrend=False)
+    S = np.interp(np.abs(np.fft.fftfreq(N)), f_welch[1:], S_one_sided[1:]) / 2
     K_hat = np.fft.fft(K, axis=1)
     return np.real((K_hat * S) @ np.conj(K_hat).T) / N
 
@@ -461,13 +469,44 @@ def coefficient_intervals(fit: TransferFunctionFit, frf: FrequencyResponse, resi
     return replace(fit, standard_error=standard_error, insensitive=insensitive)
 
 
+def refit(fit: TransferFunctionFit, frf: FrequencyResponse, model_frf: FrequencyResponse) -> TransferFunctionFit:
+    """``fit`` refitted to ``model_frf`` (the same estimate of another output) from its own
+    values: the same grid points and coherence weights as ``fit`` had on ``frf``, the same
+    signs (denominator non-negative; the numerator's signs held where they agree), one
+    trust-region run. Only ``values``, ``on_edge`` and ``cost`` mean anything."""
+    from dataclasses import replace
+
+    from scipy.optimize import least_squares
+
+    m, n = fit.num.size - 1, fit.den.size - 1
+    idx = fit.point_index
+    omega, H, weight = frf.omega_rad_s[idx], model_frf.H[idx], coherence_weight(frf.coherence[idx])
+    p0 = fit.values.copy()
+    limit = BOX_DECADES_FACTOR * np.maximum(np.abs(p0), 1e-6 * np.max(np.abs(p0)))
+    lower, upper = -limit, limit.copy()
+    lower[m + 1:m + 1 + n] = 0.0
+    numerator = p0[:m + 1]
+    if np.all(numerator >= 0):
+        lower[:m + 1] = 0.0
+    elif np.all(numerator <= 0):
+        upper[:m + 1] = 0.0
+    if p0.size > m + 1 + n:  # the delay
+        lower[-1], upper[-1] = 0.0, max(upper[-1], 2 * p0[-1])
+    start = np.clip(p0, lower + 1e-9 * (upper - lower), upper - 1e-9 * (upper - lower))
+    result = least_squares(_residuals, start, args=(m, n, omega, H, weight), bounds=(lower, upper), method="trf",
+                           x_scale="jac", xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=2000)
+    on_edge = np.isclose(np.abs(result.x), np.abs(upper), rtol=1e-3)
+    on_edge[m + 1 + n:] = False
+    return replace(fit, values=result.x, on_edge=on_edge, cost=float(result.fun @ result.fun))
+
+
 def debiased(fit: TransferFunctionFit, refit: TransferFunctionFit, frf: FrequencyResponse,
              max_interval_percent=40.0) -> TransferFunctionFit:
     """``fit`` with the estimation chain's own bias taken off, or folded into its intervals.
 
-    ``refit`` is the same estimate and fit applied to ``fit``'s noise-free response
-    under the same input: what the chain returns for a plant whose coefficients are
-    known. Its departure ``b = p' - p`` is the chain's bias at that plant (windows
+    ``refit`` is the same estimate and fit (:func:`refit`) applied to ``fit``'s
+    noise-free response under the same input: what the chain returns for a plant
+    whose coefficients are known. Its departure ``b = p' - p`` is the chain's bias at that plant (windows
     that see a chirp's changing frequency, the composite's leakage: 0.3-0.6 deg of
     phase lead in the band, +0.8 % in ``b1`` on a well-determined plant).
 
@@ -600,18 +639,18 @@ def identify_response(t_s, u, y, omega_rad_s, *, window_lengths_s=None, overlap=
     from hydrosize.identify.frf import estimate_frf
 
     def estimate(output, output_kernel=False):
-        frf = estimate_frf(t_s, u, output, omega_rad_s, window_lengths_s, overlap, detrend, source=source,
-                           output_kernel=output_kernel)
-        return frf, fit_transfer_function(frf, numerator_order, denominator_order, band_rad_s, coherence_min,
-                                          fit_delay, max_delay_s, minimum_phase)
+        return estimate_frf(t_s, u, output, omega_rad_s, window_lengths_s, overlap, detrend, source=source,
+                            output_kernel=output_kernel)
 
-    frf, fit = estimate(y, output_kernel=True)
+    frf = estimate(y, output_kernel=True)
+    fit = fit_transfer_function(frf, numerator_order, denominator_order, band_rad_s, coherence_min, fit_delay,
+                                max_delay_s, minimum_phase)
     check = time_domain_check(fit, t_s, u, y)
     dt_s = float(np.median(np.diff(t_s)))
     if fit.n_points and np.all(np.isfinite(check.y_hat)):
         fit = coefficient_intervals(fit, frf, check.y - check.y_hat, dt_s, max_interval_percent)
         # The chain's own bias at the fitted plant: identify the fit's noise-free response.
-        corrected = debiased(fit, estimate(check.y_hat)[1], frf, max_interval_percent)
+        corrected = debiased(fit, refit(fit, frf, estimate(check.y_hat)), frf, max_interval_percent)
         if corrected.values is not fit.values:
             check = time_domain_check(corrected, t_s, u, y)
             corrected = coefficient_intervals(corrected, frf, check.y - check.y_hat, dt_s, max_interval_percent)

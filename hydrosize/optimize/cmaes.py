@@ -28,7 +28,13 @@ def cma_seed(seed: int) -> int:
     return seed % 2**31 + 1 if seed >= 0 else 2**31 + 64 + (-seed - 1) % (2**31 - 128)
 
 
-def cmaes(evaluator: Evaluator, *, seed=None, sigma0=0.25, restarts=9, bipop=True, max_iter=None):
+# Restarts without a budget; with one, BIPOP restarts until it is spent.
+DEFAULT_RESTARTS = 9
+BUDGET_RESTARTS = 1000
+
+
+def cmaes(evaluator: Evaluator, *, seed=None, sigma0=0.25, restarts=None, bipop=True, popsize_factor=2.0,
+          max_iter=None):
     """Run BIPOP-CMA-ES on ``evaluator``'s box from its centre.
 
     Parameters
@@ -40,10 +46,15 @@ def cmaes(evaluator: Evaluator, *, seed=None, sigma0=0.25, restarts=9, bipop=Tru
         None lets ``cma`` draw one.
     sigma0 : float
         Initial step size as a fraction of the box.
-    restarts : int
-        Restarts with changing population sizes.
+    restarts : int, optional
+        Restarts with changing population sizes; default :data:`DEFAULT_RESTARTS`
+        without a budget, and until the budget is spent with one.
     bipop : bool
         BIPOP's two restart regimes (large and small populations).
+    popsize_factor : float
+        The first population as a multiple of ``cma``'s default ``4 + 3 ln n``.
+        Twice it solves Rastrigin-4 8/10 at 10 000 evaluations (3/10 with the
+        default) and keeps Michalewicz-5 at 8/10 (``benchmarks/bench_global.py``).
     max_iter : int, optional
         Iterations at most per run.
 
@@ -61,7 +72,11 @@ def cmaes(evaluator: Evaluator, *, seed=None, sigma0=0.25, restarts=9, bipop=Tru
         points = lower + np.clip(np.asarray(unit_points, dtype=float), 0.0, 1.0) * width
         return list(evaluator.batch(np.clip(points, lower, upper)))
 
-    options = {"bounds": [0.0, 1.0], "verbose": -9}
+    if restarts is None:
+        restarts = DEFAULT_RESTARTS if evaluator.max_evals is None else BUDGET_RESTARTS
+    n = lower.size
+    options = {"bounds": [0.0, 1.0], "verbose": -9,
+               "popsize": max(2, int(round(popsize_factor * (4 + int(3 * np.log(n))))))}
     if seed is not None:
         options["seed"] = cma_seed(seed)
     if max_iter:

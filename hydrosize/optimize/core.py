@@ -128,7 +128,7 @@ def minimize(fun, bounds, method="mnm", seed=None, max_evals=None, workers=1, ca
         Method settings: MNM ``restarts``, ``beta_b``, ``max_restarts``, ``xatol``,
         ``fatol``, ``max_local_evals``, ``adaptive``; PSO ``swarm_size``,
         ``max_iter``, ``informants``, ``patience``, ``ftol``, ``polish``;
-        CMA-ES ``sigma0``, ``restarts``, ``bipop``, ``max_iter``.
+        CMA-ES ``sigma0``, ``restarts``, ``bipop``, ``popsize_factor``, ``max_iter``.
 
     Returns
     -------

@@ -3,7 +3,7 @@
 One file describes one case. Sections: ``circuit`` (configuration 1 or 2 and
 all its parameters), ``load``, ``initial``, ``signal``, ``solver``,
 ``metrics`` and ``output``, and one section per stage (``optimize``,
-``identify``, ``qft``, ``closed_loop``). Unknown keys are rejected everywhere.
+``identify``, ``qft``, ``closed_loop``, ``verify``). Unknown keys are rejected everywhere.
 Every physical field carries its unit in its name. One module per section;
 no numerics beyond :mod:`hydrosize.lti`, the floor of the package.
 """

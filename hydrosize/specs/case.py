@@ -12,6 +12,7 @@ from hydrosize.specs.base import Section, unfit_for_a_path
 from hydrosize.specs.calibrate import CalibrateSpec
 from hydrosize.specs.circuit import CircuitSpec, InitialSpec, LoadSpec
 from hydrosize.specs.closed_loop import ClosedLoopSpec
+from hydrosize.specs.verify import VerifySpec
 from hydrosize.specs.identify import IdentifySpec
 from hydrosize.specs.optimize import OptimizeSpec
 from hydrosize.specs.qft import QftSpec
@@ -61,6 +62,7 @@ class CaseSpec(Section):
     identify: Optional[IdentifySpec] = Field(None, description="Chirp identification of the plant family (hydrosize identify).")
     qft: Optional[QftSpec] = Field(None, description="QFT controller design (hydrosize qft-design, docs/qft.md).")
     closed_loop: Optional[ClosedLoopSpec] = Field(None, description="The controller on the nonlinear circuit (hydrosize closed-loop).")
+    verify: Optional[VerifySpec] = Field(None, description="The closed loop over loads x speeds x directions, passed or failed against the envelope (hydrosize verify, docs/verify.md); the loop's settings come from closed_loop.")
 
     @property
     def configuration(self) -> int:

@@ -53,8 +53,9 @@ class CmaesOptions(Section):
     """Settings of BIPOP-CMA-ES (the ``cma`` package)."""
 
     sigma0: float = Field(0.25, gt=0, le=1, description="Initial step size as a fraction of the box.")
-    restarts: int = Field(9, ge=0, le=100, description="Restarts with changing population sizes.")
+    restarts: Optional[int] = Field(None, ge=0, le=1000, description="Restarts with changing population sizes; default 9 without a budget, and until the budget is spent with one.")
     bipop: bool = Field(True, description="BIPOP's two restart regimes.")
+    popsize_factor: float = Field(2.0, ge=0.5, le=100, description="First population as a multiple of cma's default 4 + 3 ln n (2: Rastrigin-4 8/10 at 10 000 evaluations instead of 3/10).")
 
 
 class OptimizeSpec(Section):

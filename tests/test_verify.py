@@ -1,0 +1,139 @@
+"""verify (issue 18 item 3): the closed loop over loads x speeds x directions, each point
+the closed-loop stage's own run, passed or failed against the envelope; the map in the
+artefact and figures; exit 1 naming the worst points when any fails; sweeps locally and on Dask."""
+import csv
+
+import h5py
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from hydrosize.cli import app
+from hydrosize.closedloop import run_closed_loop
+from hydrosize.executors import make_executor
+from hydrosize.specs import CaseSpec, load_case
+from hydrosize.sweep import SweepAxis, run_sweep
+from hydrosize.verify import VerificationResult, verify
+
+runner = CliRunner()
+PI = {"gain": 300, "zeros_rad_s": [10], "integrators": 1}
+# A PI with a two-pole prefilter: inside the envelope extending, outside retracting by 0.02 m/s.
+PREFILTER = {"gain": 1.0, "poles_rad_s": [4.0, 6.0], "form": "time_constant"}
+LOOP = {"controller": PI, "prefilter": PREFILTER, "workers": 1, "duration_s": 2.0, "loads_kg": [7],
+        "references_m_s": [0.01]}
+GRID = {"loads_kg": [0, 245], "speeds_m_s": [0.02, 0.045], "directions": ["extension", "retraction"], "workers": 2}
+
+
+def invoke(*args):
+    result = runner.invoke(app, [str(a) for a in args])
+    return result.exit_code, result.output + (result.stderr if result.stderr_bytes is not None else "")
+
+
+def _spec(loop=None, grid=None):
+    return CaseSpec.model_validate({"circuit": {"configuration": 2}, "closed_loop": {**LOOP, **(loop or {})},
+                                    "verify": {**GRID, **(grid or {})}})
+
+
+@pytest.fixture(scope="module")
+def checked():
+    return verify(_spec())
+
+
+def test_every_point_is_the_closed_loop_stages_own_run_and_the_map_follows_its_metrics(checked):
+    assert checked.shape == (2, 2, 2) and len(checked.closed_loop.runs) == 8
+    # The closed-loop stage at one grid point gives the same run, bit for bit.
+    alone = run_closed_loop(CaseSpec.model_validate({"circuit": {"configuration": 2},
+                                                     "closed_loop": {**LOOP, "loads_kg": [245],
+                                                                     "references_m_s": [-0.045]}}))
+    run = checked.run_at("retraction", 245, 0.045)
+    assert np.array_equal(run.v, alone.runs[0].v) and run.metrics == alone.runs[0].metrics
+    passed = checked.passed
+    assert 0 < passed.sum() < passed.size  # the map has both verdicts
+    assert passed[0].all() and not passed[1, :, 0].any()  # extension passes; retracting by 0.02 m/s fails
+    for i, direction in enumerate(checked.directions):
+        for j, load in enumerate(checked.loads_kg):
+            for k, speed in enumerate(checked.speeds_m_s):
+                r = checked.run_at(direction, load, speed)
+                assert r.direction == direction and abs(r.reference_step_m_s) == speed
+                tolerance = checked.settling_band * speed
+                assert passed[i, j, k] == (r.metrics["envelope_violation_m_s"] <= tolerance)
+    # The worst run is ranked first by its violation relative to its step.
+    ranked = checked.worst_runs()
+    scores = [r.metrics["envelope_violation_m_s"] / abs(r.reference_step_m_s) for r in ranked]
+    assert scores == sorted(scores, reverse=True)
+
+
+def test_the_artefact_reads_back_and_draws_both_figures(checked, tmp_path):
+    path = checked.write(tmp_path / "verify.h5")
+    back = VerificationResult.read(path)
+    assert np.array_equal(back.passed, checked.passed)
+    np.testing.assert_array_equal(back.grid("envelope_violation_m_s"), checked.grid("envelope_violation_m_s"))
+    with h5py.File(path) as f:
+        assert f.attrs["kind"] == "verification" and f["grid/passed"].shape == (2, 2, 2)
+        assert [n.decode() if isinstance(n, bytes) else n for n in f["grid/worst_runs"][()]][0] == \
+            checked.worst_runs(1)[0].name
+    assert [p.name for p in back.save_figures(path)] == ["verify_map.png", "verify_worst.png"]
+
+
+def test_a_failing_point_is_named_and_the_command_exits_1(tmp_path):
+    # A gain far too low: the loop is slow and leaves the envelope at every point.
+    spec = tmp_path / "slow.yaml"
+    spec.write_text("circuit: {configuration: 2}\n"
+                    "closed_loop: {controller: {gain: 20, zeros_rad_s: [10], integrators: 1}, duration_s: 1.0}\n"
+                    "verify: {loads_kg: [0], speeds_m_s: [0.03], directions: [extension], workers: 1}\n")
+    code, output = invoke("verify", spec, "--out", tmp_path / "v.h5")
+    assert code == 1, output
+    assert "verify: 0 of 1 points inside the T_L/T_U envelope" in output
+    assert "verify: 0kg_+0.03m_s (extension): outside the envelope by" in output
+    assert "verify: 1 of 1 points fail the envelope" in output and "Traceback" not in output
+    assert (tmp_path / "v.h5").is_file()  # the map is written: a failure is a finding
+
+
+@pytest.mark.parametrize("section, message", [
+    ("verify: {speeds_m_s: [0.03, 0.03]}", "verify.speeds_m_s: a value is listed twice"),
+    ("verify: {speeds_m_s: [-0.03]}", "verify.speeds_m_s"),
+    ("verify: {directions: [up]}", "verify.directions"),
+])
+def test_bad_verify_sections_exit_2_with_the_field(tmp_path, section, message):
+    spec = tmp_path / "bad.yaml"
+    spec.write_text("circuit: {configuration: 2}\nclosed_loop: {controller: {gain: 300}}\n" + section + "\n")
+    code, output = invoke("verify", spec)
+    assert code == 2 and message in output and "Traceback" not in output, output
+    assert not (tmp_path / "runs").exists()
+
+
+def test_verify_needs_the_closed_loop_section(tmp_path):
+    spec = tmp_path / "no_loop.yaml"
+    spec.write_text("circuit: {configuration: 2}\nverify: {loads_kg: [0]}\n")
+    code, output = invoke("verify", spec)
+    assert code == 2 and "no closed_loop section; verify needs one (see docs/verify.md)" in output, output
+
+
+def _table(path):
+    with open(path) as handle:
+        return list(csv.DictReader(handle))
+
+
+def test_a_verify_sweep_gives_the_same_summary_locally_and_on_a_dask_local_cluster(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    path = tmp_path / "base.yaml"
+    path.write_text("circuit: {configuration: 2}\n"
+                    "closed_loop: {controller: {gain: 300, zeros_rad_s: [10], integrators: 1}, duration_s: 1.5,\n"
+                    "  prefilter: {gain: 1, poles_rad_s: [4, 6], form: time_constant}}\n"
+                    "verify: {loads_kg: [0], speeds_m_s: [0.03], directions: [extension], workers: 1}\n")
+    base = load_case(path)
+    axes = [SweepAxis.parse("circuit.cbv_a.pilot_ratio=1,3")]
+    local = run_sweep(base, axes, "verify", tmp_path / "local", make_executor(2))
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        executor = make_executor(scheduler=cluster)
+        try:
+            dask = run_sweep(base, axes, "verify", tmp_path / "dask", executor)
+        finally:
+            executor.close()
+    rows_local, rows_dask = _table(local.summary_csv), _table(dask.summary_csv)
+    assert len(rows_local) == 2 and all(row["status"] == "ok" for row in rows_local)
+    assert {"points", "passed", "worst_violation_mm_s"} <= set(rows_local[0])
+    assert [row["passed"] for row in rows_local] == ["1", "1"]
+    for a, b in zip(rows_local, rows_dask):
+        assert {k: v for k, v in a.items() if k != "wall_time_s"} == {k: v for k, v in b.items() if k != "wall_time_s"}
