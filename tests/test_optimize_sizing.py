@@ -245,7 +245,8 @@ def test_optimize_writes_the_artefact_and_an_optimised_spec_that_simulate_accept
         x = f["history/x"][()]
         assert np.all(x >= f["parameters/lower"][()]) and np.all(x <= f["parameters/upper"][()])
         assert np.allclose(f["parameters/baseline"][()], [3.0, 2.0e5])
-        assert set(f["runs/kind"].asstr()[()]) == {"nelder-mead", "projection"}
+        assert set(f["runs/kind"].asstr()[()]) <= {"nelder-mead", "projection", "line"}
+        assert {"nelder-mead", "projection"} <= set(f["runs/kind"].asstr()[()])
         for group in ("baseline", "optimised"):
             assert {"t", "v", "jerk", "p_A", "valves"} <= set(f[group])
             assert "units" in f[group]["v"].attrs
