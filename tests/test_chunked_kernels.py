@@ -124,7 +124,7 @@ def _loop_arguments(method, configuration):
     steps_per_sample = int(round(1.0 / section.sample_rate_hz / spec.step_s))
     return (y0, params, reference, sampled.controller_discrete.sos, sampled.prefilter_discrete.sos, spec.step_s,
             steps_per_sample, section.saturation_v, spec.circuit.pump.input_dead_band_v, section.anti_windup,
-            METHODS[method], spec.rtol or 0.0)
+            METHODS[method], spec.rtol or 0.0, sampled.controller_discrete.sos, sampled.prefilter_discrete.sos, False)
 
 
 @pytest.mark.parametrize("configuration", [1, 2])

@@ -252,3 +252,55 @@ def test_the_runs_use_the_optimised_circuit_of_an_optimize_h5(tmp_path):
     result = run_closed_loop(case, inputs={"optimize": optimize_h5})
     assert result.spec.circuit == sized.optimised_spec.circuit != sizing.circuit
     assert result.spec.closed_loop == case.closed_loop
+
+
+def _reversal_runs(retraction_gain):
+    """Configuration 2 at 0 kg: +0.03 m/s from 0.2 s, -0.03 m/s from 1.5 s; the PI alone, and
+    scheduled with a retraction PI of ``retraction_gain``."""
+    from hydrosize.circuits.parameters import initial_state, parameter_vector
+    from hydrosize.closedloop.run import run_loop
+    from hydrosize.sim.integrate import METHODS
+
+    spec = CaseSpec.model_validate({"circuit": {"configuration": 2}, "load": {"attached_mass_kg": 0}})
+    params, y0 = parameter_vector(spec.circuit, spec.load), initial_state(spec.circuit, spec.load, spec.initial)
+    t = np.arange(3001) / 1000.0
+    reference = np.where(t >= 1.5, -0.03, np.where(t >= 0.2, 0.03, 0.0))
+
+    from hydrosize.specs.transfer_function import ProperTransferFunctionSpec
+
+    def sampled(gain):
+        return discretise(ProperTransferFunctionSpec(**{**PI, "gain": gain}).to_zpk(), 1e-3, "tustin").sos
+
+    # Both directions behind the same smooth prefilter, as a QFT design has one: the error does not step.
+    prefilter = discretise(ProperTransferFunctionSpec(gain=1.0, poles_rad_s=[4.0, 6.0], form="time_constant")
+                           .to_zpk(), 1e-3, "tustin").sos
+    common = (y0, params, reference, sampled(300), prefilter, spec.step_s, int(round(1e-3 / spec.step_s)), 10.0,
+              spec.circuit.pump.input_dead_band_v, True, METHODS[spec.method], spec.rtol or 0.0)
+    single = run_loop(*common)
+    scheduled = run_loop(*common, sampled(retraction_gain), prefilter, True)
+    return t, single, scheduled
+
+
+def test_the_direction_scheduled_loop_switches_without_a_command_jump():
+    # Issue 18: the retraction controller takes over where the reference turns negative, its
+    # output continuing from the last command (it was conditioned on it throughout).
+    t, single, scheduled = _reversal_runs(900)
+    assert single[0] == scheduled[0] == 0
+    active = scheduled[9]
+    switch = int(np.argmax(active == 1))
+    assert t[switch] == pytest.approx(1.5) and np.all(active[:switch] == 0) and np.all(active[switch:] == 1)
+    command_single, command_scheduled = single[7], scheduled[7]
+    # The switch's own step is no larger than one sample's change of the unscheduled loop's
+    # command there, though the retraction PI's gain is three times the PI's.
+    jump_scheduled = abs(command_scheduled[switch] - command_scheduled[switch - 1])
+    step_single = np.max(np.abs(np.diff(command_single[switch - 5:switch + 5])))
+    assert jump_scheduled <= step_single, (jump_scheduled, step_single)
+    # Up to the switch the two runs are one run; after it the retraction controller acts.
+    assert np.array_equal(command_single[:switch], command_scheduled[:switch])
+    assert not np.allclose(command_single[switch + 5:], command_scheduled[switch + 5:])
+
+
+def test_a_loop_scheduled_with_the_same_pair_twice_is_the_unscheduled_loop():
+    t, single, scheduled = _reversal_runs(300)
+    np.testing.assert_allclose(scheduled[7], single[7], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(scheduled[3], single[3], rtol=1e-9, atol=1e-12)

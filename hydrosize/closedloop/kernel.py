@@ -1,6 +1,19 @@
 """The jitted closed loop: a sampled controller and prefilter (second-order
 sections) driving the circuit, integrated between samples with the
-command held (zero-order hold)."""
+command held (zero-order hold).
+
+Scheduled by direction (issue 18), it carries two pairs: one for extension
+(a positive reference), one for retraction (negative); a zero reference keeps
+the pair in force. Both prefilters filter the reference throughout. The
+controller not in force is conditioned on the applied command every sample
+(Hanus's conditioning, as for anti-windup): its state is updated with the
+error that would have made it output that command. When it takes over, the
+rest of the mismatch (its proportional part acts on the actual error) is
+put into the state of its last section, so its first output is the one the
+outgoing controller would have given (bumpless transfer: the switch adds no
+step of its own); an integrator keeps that offset, other sections let it
+decay with their own dynamics. A strictly proper controller
+cannot be conditioned; it runs on the error until it takes over."""
 import math
 
 import numpy as np
@@ -55,10 +68,41 @@ def controller_step(sos, state, scratch, error, feedthrough, saturation_v, dead_
 
 
 @njit(cache=True)
-def start_loop(y0, p, n_samples, n_controller_sections, n_prefilter_sections, method, rtol):
+def track_command(sos, state, scratch, error, feedthrough, command, dead_band_compensation_v):
+    """Condition a controller that is not in force on the applied ``command``: its state
+    moves as if its error had been the one that makes it output ``command`` (its output
+    before the dead-band compensation being ``command - sign(command) * compensation``).
+    A strictly proper controller (``feedthrough == 0``) runs on ``error``."""
+    if feedthrough == 0.0:
+        sos_step(sos, state, error)
+        return
+    scratch[:, :] = state
+    u_c = sos_step(sos, scratch, error)
+    wanted = command
+    if command > 0.0:
+        wanted -= dead_band_compensation_v
+    elif command < 0.0:
+        wanted += dead_band_compensation_v
+    sos_step(sos, state, error + (wanted - u_c) / feedthrough)
+
+
+@njit(cache=True)
+def take_over(sos_in, state_in, scratch_in, sos_out, state_out, scratch_out, error):
+    """Shift the state of the incoming controller's last section so that its output now,
+    for ``error``, is the one the outgoing controller would give (the switch without a jump)."""
+    scratch_out[:, :] = state_out
+    wanted = sos_step(sos_out, scratch_out, error)
+    scratch_in[:, :] = state_in
+    state_in[state_in.shape[0] - 1, 0] += wanted - sos_step(sos_in, scratch_in, error)
+
+
+@njit(cache=True)
+def start_loop(y0, p, n_samples, n_controller_sections, n_prefilter_sections, method, rtol,
+               n_retraction_controller_sections=1, n_retraction_prefilter_sections=1):
     """Everything a closed-loop run carries between chunks: ``(y, zc, zf, work,
-    states, aux_out, filtered, error, command, saturated, position)``, with
-    ``position[0]`` the next sample (see :func:`advance_loop`)."""
+    states, aux_out, filtered, error, command, saturated, position, zc_r, zf_r,
+    active)``, with ``position[0]`` the next sample and ``active[0]`` the pair in
+    force (0 extension, 1 retraction; see :func:`advance_loop`)."""
     n = y0.shape[0]
     states = np.empty((n_samples, n))
     aux_out = np.empty((n_samples, L.N_AUX))
@@ -71,31 +115,71 @@ def start_loop(y0, p, n_samples, n_controller_sections, n_prefilter_sections, me
     y = y0.copy()
     work = workspace(y, 0.0, p, method, rtol)
     position = np.zeros(1, dtype=np.int64)
-    return y, zc, zf, work, states, aux_out, filtered, error, command, saturated, position
+    zc_r = np.zeros((n_retraction_controller_sections, 2))
+    zf_r = np.zeros((n_retraction_prefilter_sections, 2))
+    active = np.zeros(n_samples, dtype=np.int8)
+    return y, zc, zf, work, states, aux_out, filtered, error, command, saturated, position, zc_r, zf_r, active
+
+
+@njit(cache=True)
+def _feedthrough(sos):
+    value = 1.0
+    for i in range(sos.shape[0]):
+        value *= sos[i, 0]
+    return value
 
 
 @njit(cache=True)
 def advance_loop(y, p, reference, sos_controller, sos_prefilter, step_s, steps_per_sample, saturation_v,
                  dead_band_compensation_v, anti_windup, method, zc, zf, work, states, aux_out, filtered, error,
-                 command, saturated, position, sample_stop):
+                 command, saturated, position, sample_stop, sos_controller_r, sos_prefilter_r, scheduled, zc_r, zf_r,
+                 active):
     """Carry a run of :func:`start_loop` on from sample ``position[0]`` to
     ``sample_stop`` (or the sample that fails), in place; ``(status, rows,
     failed_state)`` as :func:`closed_loop` returns them. Every state the loop
-    carries is in the arguments, so a run in chunks is one run, bit for bit."""
+    carries is in the arguments, so a run in chunks is one run, bit for bit.
+    With ``scheduled``, ``sos_controller_r``/``sos_prefilter_r`` run where the
+    reference is negative (module docstring); ``active[k]`` records the pair."""
     n = y.shape[0]
     zc_trial = np.zeros_like(zc)   # scratch of one sample
-    feedthrough = 1.0
-    for i in range(sos_controller.shape[0]):
-        feedthrough *= sos_controller[i, 0]
+    zc_trial_r = np.zeros_like(zc_r)
+    feedthrough = _feedthrough(sos_controller)
+    feedthrough_r = _feedthrough(sos_controller_r)
+    in_force = active[position[0] - 1] if position[0] > 0 else 0
     dydt, k2, k3, k4, tmp, aux, vec, mats, ctl = work
     rk4 = method == METHOD_RK4
     rkc_method = method == METHOD_RKC
     for k in range(position[0], sample_stop):
         position[0] = k + 1
         r = sos_step(sos_prefilter, zf, reference[k])
+        switched = False
+        if scheduled:
+            r_retract = sos_step(sos_prefilter_r, zf_r, reference[k])
+            before = in_force
+            if reference[k] > 0.0:
+                in_force = 0
+            elif reference[k] < 0.0:
+                in_force = 1
+            switched = k > 0 and in_force != before
+            if in_force == 1:
+                r = r_retract
+        active[k] = in_force
         e = r - y[L.V]
-        clipped, is_saturated = controller_step(sos_controller, zc, zc_trial, e, feedthrough,
-                                                saturation_v, dead_band_compensation_v, anti_windup)
+        if switched:
+            if in_force == 0:
+                take_over(sos_controller, zc, zc_trial, sos_controller_r, zc_r, zc_trial_r, e)
+            else:
+                take_over(sos_controller_r, zc_r, zc_trial_r, sos_controller, zc, zc_trial, e)
+        if in_force == 0:
+            clipped, is_saturated = controller_step(sos_controller, zc, zc_trial, e, feedthrough,
+                                                    saturation_v, dead_band_compensation_v, anti_windup)
+            if scheduled:
+                track_command(sos_controller_r, zc_r, zc_trial_r, e, feedthrough_r, clipped,
+                              dead_band_compensation_v)
+        else:
+            clipped, is_saturated = controller_step(sos_controller_r, zc_r, zc_trial_r, e, feedthrough_r,
+                                                    saturation_v, dead_band_compensation_v, anti_windup)
+            track_command(sos_controller, zc, zc_trial, e, feedthrough, clipped, dead_band_compensation_v)
         circuit_rhs(y, clipped, p, dydt, aux)
         for i in range(n):
             states[k, i] = y[i]
@@ -122,7 +206,8 @@ def advance_loop(y, p, reference, sos_controller, sos_prefilter, step_s, steps_p
 
 @njit(cache=True)
 def closed_loop(y0, p, reference, sos_controller, sos_prefilter, step_s, steps_per_sample,
-                saturation_v, dead_band_compensation_v, anti_windup, method, rtol):
+                saturation_v, dead_band_compensation_v, anti_windup, method, rtol, sos_controller_r, sos_prefilter_r,
+                scheduled):
     """Run the sampled loop for ``reference.size`` samples, in one call (the
     same run as :func:`start_loop` and :func:`advance_loop` in chunks, which
     :func:`hydrosize.closedloop.run` uses, so an interrupt is acted on between them).
@@ -151,6 +236,10 @@ def closed_loop(y0, p, reference, sos_controller, sos_prefilter, step_s, steps_p
         ``METHOD_RKC``, ``METHOD_TRBDF2`` or ``METHOD_RK4`` (the simulate integrators).
     rtol : float
         The substepping methods' tolerance (unused by RK4).
+    sos_controller_r, sos_prefilter_r : ndarray
+        The retraction pair (used only with ``scheduled``).
+    scheduled : bool
+        Schedule the pairs by the reference's sign (module docstring).
 
     Returns
     -------
@@ -165,11 +254,15 @@ def closed_loop(y0, p, reference, sos_controller, sos_prefilter, step_s, steps_p
     filtered, error, command, saturated : ndarray
         Prefiltered reference (m/s), error (m/s), pump command (V), and
         whether it saturated.
+    active : ndarray of int8
+        The pair in force at each sample (0 extension, 1 retraction).
     """
     n_samples = reference.shape[0]
-    y, zc, zf, work, states, aux_out, filtered, error, command, saturated, position = start_loop(
-        y0, p, n_samples, sos_controller.shape[0], sos_prefilter.shape[0], method, rtol)
+    y, zc, zf, work, states, aux_out, filtered, error, command, saturated, position, zc_r, zf_r, active = start_loop(
+        y0, p, n_samples, sos_controller.shape[0], sos_prefilter.shape[0], method, rtol, sos_controller_r.shape[0],
+        sos_prefilter_r.shape[0])
     status, rows, bad = advance_loop(y, p, reference, sos_controller, sos_prefilter, step_s, steps_per_sample,
                                      saturation_v, dead_band_compensation_v, anti_windup, method, zc, zf, work,
-                                     states, aux_out, filtered, error, command, saturated, position, n_samples)
-    return status, rows, bad, states, aux_out, filtered, error, command, saturated
+                                     states, aux_out, filtered, error, command, saturated, position, n_samples,
+                                     sos_controller_r, sos_prefilter_r, scheduled, zc_r, zf_r, active)
+    return status, rows, bad, states, aux_out, filtered, error, command, saturated, active

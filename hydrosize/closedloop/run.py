@@ -43,21 +43,27 @@ FIRST_CHUNK_SAMPLES = 64
 
 
 def run_loop(y0, params, reference, sos_c, sos_f, step_s, steps_per_sample, saturation_v, dead_band_v,
-             anti_windup, method, rtol, *, first_chunk_samples=FIRST_CHUNK_SAMPLES, chunk_target_s=CHUNK_TARGET_S):
+             anti_windup, method, rtol, sos_c_retraction=None, sos_f_retraction=None, scheduled=False, *,
+             first_chunk_samples=FIRST_CHUNK_SAMPLES, chunk_target_s=CHUNK_TARGET_S):
     """:func:`hydrosize.closedloop.kernel.closed_loop`'s run and answer, bit for bit,
     in chunks of about ``chunk_target_s`` of wall time (``None``: every chunk
-    ``first_chunk_samples``), a pending Ctrl-C or SIGTERM acted on between them."""
+    ``first_chunk_samples``), a pending Ctrl-C or SIGTERM acted on between them.
+    Without a retraction pair, the extension pair runs alone."""
     step_s, steps_per_sample, rtol = float(step_s), int(steps_per_sample), float(rtol)
-    y, zc, zf, work, states, aux, filtered, error, command, saturated, position = start_loop(
-        y0, params, reference.shape[0], sos_c.shape[0], sos_f.shape[0], method, rtol)
+    if sos_c_retraction is None or sos_f_retraction is None:
+        sos_c_retraction, sos_f_retraction, scheduled = sos_c, sos_f, False
+    y, zc, zf, work, states, aux, filtered, error, command, saturated, position, zc_r, zf_r, active = start_loop(
+        y0, params, reference.shape[0], sos_c.shape[0], sos_f.shape[0], method, rtol, sos_c_retraction.shape[0],
+        sos_f_retraction.shape[0])
     status, rows, bad = STATUS_OK, 0, -1
     for end in chunk_ends(lambda: position[0], reference.shape[0], first_chunk_samples, chunk_target_s):
         status, rows, bad = advance_loop(y, params, reference, sos_c, sos_f, step_s, steps_per_sample,
                                          float(saturation_v), float(dead_band_v), bool(anti_windup), method, zc,
-                                         zf, work, states, aux, filtered, error, command, saturated, position, end)
+                                         zf, work, states, aux, filtered, error, command, saturated, position, end,
+                                         sos_c_retraction, sos_f_retraction, bool(scheduled), zc_r, zf_r, active)
         if status != STATUS_OK:
             break
-    return status, rows, bad, states, aux, filtered, error, command, saturated
+    return status, rows, bad, states, aux, filtered, error, command, saturated, active
 
 
 def _run_one(task):
@@ -70,7 +76,7 @@ def _run_one(task):
     n = int(round(settings["duration_s"] * rate)) + 1
     t = np.arange(n) / rate
     reference = np.where(t >= settings["step_time_s"], reference_m_s, 0.0)
-    status, rows, bad, states, aux, filtered, error, command, saturated = run_loop(
+    status, rows, bad, states, aux, filtered, error, command, saturated, _ = run_loop(
         y0, params, reference, sos_c, sos_f, settings["step_s"], settings["steps_per_sample"],
         settings["saturation_v"], settings["dead_band_v"], settings["anti_windup"], METHODS[spec.method],
         spec.rtol or 0.0)
