@@ -73,15 +73,8 @@ def run_methods(problem, budget, seed=0):
     record("scipy Nelder-Mead (bounded)",
            lambda f: scipy_minimize(f, centre, method="Nelder-Mead", bounds=list(zip(zeros, ones)),
                                     options={"maxfev": budget, "adaptive": True, "xatol": 1e-4, "fatol": 1e-3}))
-    try:
-        import cma
-    except ImportError:
-        print("cma not installed (pip install -e '.[bench]'): BIPOP-CMA-ES skipped")
-    else:
-        record("BIPOP-CMA-ES (cma)",
-               lambda f: cma.fmin(f, centre, 0.25, restarts=9, bipop=True,
-                                  options={"bounds": [0, 1], "maxfevals": budget, "seed": seed + 1,
-                                           "verbose": -9}))
+    record("CMA-ES (hydrosize: BIPOP, 2x population)",
+           lambda f: minimize(f, list(zip(zeros, ones)), method="cmaes", seed=seed, max_evals=budget))
     return runs
 
 

@@ -304,3 +304,19 @@ def test_a_loop_scheduled_with_the_same_pair_twice_is_the_unscheduled_loop():
     t, single, scheduled = _reversal_runs(300)
     np.testing.assert_allclose(scheduled[7], single[7], rtol=0, atol=1e-9)
     np.testing.assert_allclose(scheduled[3], single[3], rtol=1e-9, atol=1e-12)
+
+
+def test_a_closed_loop_section_scheduled_by_direction_runs_its_retraction_pair_where_the_step_is_negative(tmp_path):
+    section = {"loads_kg": [0], "references_m_s": [0.03, -0.03], "duration_s": 1.0}
+    single = run_closed_loop(_case(**section))
+    scheduled = run_closed_loop(_case(**section, retraction={"controller": {**PI, "gain": 900}}))
+    extension, retraction = (run for run in scheduled.runs)
+    # Extending, the retraction controller only tracks the command: the run is the unscheduled one.
+    assert np.array_equal(extension.command, single.runs[0].command)
+    assert not np.allclose(retraction.command, single.runs[1].command)
+    assert scheduled.retraction.controller.gain == pytest.approx(900) and scheduled.retraction.source == "spec"
+    assert "scheduled by direction" in scheduled.summary()[0]
+    back = ClosedLoopResult.read(scheduled.write(tmp_path / "closed_loop.h5"))
+    assert np.array_equal(back.retraction.controller_discrete.sos, scheduled.retraction.controller_discrete.sos)
+    with pytest.raises(Exception, match="closed_loop.retraction: give its controller"):
+        _case(**section, retraction={"prefilter": {"gain": 1}})

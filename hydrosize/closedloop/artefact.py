@@ -6,6 +6,8 @@ Root attributes ``sample_rate_hz``, ``wall_time_s`` and ``controller_source``
 datasets ``zeros_rad_s``, ``poles_rad_s``, ``complex_zeros``,
 ``complex_poles``) and the sampled one (dataset ``sos`` with attributes
 ``sample_time_s``, ``method``, ``prewarp_frequency_rad_s``, NaN for none).
+A loop scheduled by direction also has ``retraction_controller/`` and
+``retraction_prefilter/``, the pair in force on negative references.
 ``runs/<load>kg_<±ref>m_s/``: every series with its units, the metrics and
 ``load_kg``, ``reference_m_s``, ``direction``, ``status``, ``message`` as
 attributes, in run order. ``metrics/``: one dataset per metric, one row per run.
@@ -67,6 +69,12 @@ def fill_closed_loop(f, result: ClosedLoopResult):
     f.attrs["controller_source"] = sampled.source
     put_transfer_function(f.create_group("controller"), sampled.controller, sampled.controller_discrete)
     put_transfer_function(f.create_group("prefilter"), sampled.prefilter, sampled.prefilter_discrete)
+    if result.retraction is not None:
+        f.attrs["retraction_source"] = result.retraction.source
+        put_transfer_function(f.create_group("retraction_controller"), result.retraction.controller,
+                              result.retraction.controller_discrete)
+        put_transfer_function(f.create_group("retraction_prefilter"), result.retraction.prefilter,
+                              result.retraction.prefilter_discrete)
     # Groups list alphabetically unless told otherwise: keep the runs in run order.
     runs = f.create_group("runs", track_order=True)
     for run in result.runs:
@@ -80,6 +88,12 @@ def read_closed_loop(f, spec) -> ClosedLoopResult:
     prefilter, prefilter_discrete = read_transfer_function(f["prefilter"])
     sampled = SampledController(controller, prefilter, controller_discrete, prefilter_discrete,
                                 text(f.attrs["controller_source"]))
+    retraction = None
+    if "retraction_controller" in f:
+        controller, controller_discrete = read_transfer_function(f["retraction_controller"])
+        prefilter, prefilter_discrete = read_transfer_function(f["retraction_prefilter"])
+        retraction = SampledController(controller, prefilter, controller_discrete, prefilter_discrete,
+                                       text(f.attrs["retraction_source"]))
     return ClosedLoopResult(runs=[read_run(g) for g in f["runs"].values()], sampled=sampled,
                             sample_rate_hz=float(f.attrs["sample_rate_hz"]), wall_time_s=float(f.attrs["wall_time_s"]),
-                            spec=spec)
+                            spec=spec, retraction=retraction)

@@ -104,6 +104,9 @@ class ClosedLoopResult(StageResult):
         Time the runs took, s.
     spec : CaseSpec
         The resolved case spec that ran (the optimised circuit where one was given).
+    retraction : SampledController or None
+        The pair in force on negative references when the loop is scheduled by
+        direction (``closed_loop.retraction``); ``sampled`` is then extension's.
     """
 
     KIND = "closed_loop"
@@ -113,6 +116,7 @@ class ClosedLoopResult(StageResult):
     sample_rate_hz: float
     wall_time_s: float
     spec: object
+    retraction: Optional[SampledController] = None
 
     def table(self) -> list:
         """One row per run: load, reference, direction, status and every metric."""
@@ -121,7 +125,10 @@ class ClosedLoopResult(StageResult):
 
     def summary(self) -> list:
         """How many runs settled, then one table row per run."""
-        lines = [f"{sum(r.settled for r in self.runs)} of {len(self.runs)} runs settled",
+        scheduled = "" if self.retraction is None else (
+            f"; scheduled by direction: extension's C and F from {self.sampled.source}, "
+            f"retraction's from {self.retraction.source}")
+        lines = [f"{sum(r.settled for r in self.runs)} of {len(self.runs)} runs settled{scheduled}",
                  f"{'load':>6} {'ref m/s':>8} {'status':>8} {'rise s':>7} {'settle s':>8} {'OS %':>7} "
                  f"{'ss err':>9} {'sat s':>6} {'envelope':>8}"]
         for row in self.table():

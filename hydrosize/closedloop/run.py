@@ -67,7 +67,7 @@ def run_loop(y0, params, reference, sos_c, sos_f, step_s, steps_per_sample, satu
 
 
 def _run_one(task):
-    (spec, load_kg, reference_m_s, sos_c, sos_f, settings) = task
+    (spec, load_kg, reference_m_s, sos_c, sos_f, sos_retraction, settings) = task
     circuit = spec.circuit
     load = spec.load.model_copy(update={"attached_mass_kg": float(load_kg)})
     params = parameter_vector(circuit, load)
@@ -79,7 +79,7 @@ def _run_one(task):
     status, rows, bad, states, aux, filtered, error, command, saturated, _ = run_loop(
         y0, params, reference, sos_c, sos_f, settings["step_s"], settings["steps_per_sample"],
         settings["saturation_v"], settings["dead_band_v"], settings["anti_windup"], METHODS[spec.method],
-        spec.rtol or 0.0)
+        spec.rtol or 0.0, *(sos_retraction or (None, None)), sos_retraction is not None)
     message = ""
     if status != STATUS_OK:
         message = (f"diverged at t = {rows / rate:.4g} s in state {STATE_NAMES[bad]} "
@@ -203,6 +203,12 @@ def run_closed_loop(case, *, workers=None, progress=None, inputs=None, executor=
     spec = case.spec
     section = spec.closed_loop
     sampled = sampled_controller(section, case.base_dir, inputs.get("qft-design"))
+    retraction = None
+    if section.retraction is not None:
+        pair = section.retraction
+        retraction = sampled_controller(section.model_copy(update={
+            "controller": pair.controller, "prefilter": pair.prefilter, "qft_artefact": pair.qft_artefact}),
+            case.base_dir)
     sample_s = 1.0 / section.sample_rate_hz
     dead_band = section.dead_band_compensation_v
     if dead_band is None:
@@ -212,7 +218,9 @@ def run_closed_loop(case, *, workers=None, progress=None, inputs=None, executor=
                 "steps_per_sample": int(round(sample_s / spec.step_s)), "saturation_v": section.saturation_v,
                 "dead_band_v": float(dead_band), "anti_windup": section.anti_windup}
     sos_c, sos_f = sampled.controller_discrete.sos, sampled.prefilter_discrete.sos
-    tasks = [(spec, load, reference, sos_c, sos_f, settings)
+    sos_retraction = None if retraction is None else (retraction.controller_discrete.sos,
+                                                       retraction.prefilter_discrete.sos)
+    tasks = [(spec, load, reference, sos_c, sos_f, sos_retraction, settings)
              for load in section.loads_kg for reference in section.references_m_s]
     own = executor is None
     executor = executor or make_executor(section.workers if workers is None else workers)
@@ -220,9 +228,10 @@ def run_closed_loop(case, *, workers=None, progress=None, inputs=None, executor=
     runs = []
     try:
         if progress is not None:
+            scheduled = "" if retraction is None else f" (retraction: {retraction.source})"
             progress(0, len(tasks), f"closed loop of {case.name}: {len(section.loads_kg)} loads x "
                                     f"{len(section.references_m_s)} reference steps on {executor.workers} "
-                                    f"worker(s), C and F from {sampled.source}")
+                                    f"worker(s), C and F from {sampled.source}{scheduled}")
         # Batches of one run per worker let the progress display move; without one, one batch.
         batch = max(1, executor.workers) if progress is not None else len(tasks)
         for first in range(0, len(tasks), batch):
@@ -243,4 +252,4 @@ def run_closed_loop(case, *, workers=None, progress=None, inputs=None, executor=
             run.metrics = step_metrics(run.t, run.reference, run.v, run.command, run.saturated, run.jerk,
                                        section.step_time_s, section.settling_band, envelope)
     return ClosedLoopResult(runs=runs, sampled=sampled, sample_rate_hz=section.sample_rate_hz,
-                            wall_time_s=time.perf_counter() - started, spec=spec)
+                            wall_time_s=time.perf_counter() - started, spec=spec, retraction=retraction)

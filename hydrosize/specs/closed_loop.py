@@ -22,6 +22,24 @@ def _thesis_tracking_upper():
     return TransferFunctionSpec(gain=1.0, complex_poles=[{"wn_rad_s": 30 ** 0.5, "zeta": 10.95 / (2 * 30 ** 0.5)}])
 
 
+class RetractionPair(Section):
+    """The controller and prefilter in force where the reference is negative (issue 18: a
+    loop scheduled by direction); the section's own pair is then in force where it is positive."""
+
+    controller: Optional[ProperTransferFunctionSpec] = Field(None, description="C(s) for retraction, V per m/s of error.")
+    prefilter: Optional[ProperTransferFunctionSpec] = Field(None, description="F(s) for retraction; default 1.")
+    qft_artefact: Optional[str] = Field(
+        None, description="Take the retraction C(s) and F(s) from this qft.h5, relative to the spec's folder.")
+
+    @model_validator(mode="after")
+    def _one_source(self):
+        if self.qft_artefact is not None and (self.controller is not None or self.prefilter is not None):
+            raise ValueError("closed_loop.retraction: give either qft_artefact or controller/prefilter, not both")
+        if self.qft_artefact is None and self.controller is None:
+            raise ValueError("closed_loop.retraction: give its controller (and prefilter) or its qft_artefact")
+        return self
+
+
 class ClosedLoopSpec(Section):
     """The controller and prefilter on the nonlinear circuit (sections 6.3, 6.6)."""
 
@@ -41,6 +59,10 @@ class ClosedLoopSpec(Section):
         description="Added as sign(u)*value to the controller output (section 6.4: 1.82 V); default the "
                     "pump's input_dead_band_v.")
     anti_windup: bool = Field(True, description="Hold the controller state while saturated and the error pushes further.")
+    retraction: Optional[RetractionPair] = Field(
+        None, description="A second controller and prefilter, in force where the reference is negative (the loop "
+                          "scheduled by direction, with bumpless transfer); the section's own pair is in force "
+                          "where it is positive. Default: one pair for both directions.")
     references_m_s: list[float] = Field([0.03, -0.03, 0.045, -0.045], min_length=1,
                                         description="Reference velocity steps, m/s (negative: retraction).")
     loads_kg: list[Annotated[float, Field(ge=0, le=1e5)]] = Field([0, 41, 122, 245, 368], min_length=1,
