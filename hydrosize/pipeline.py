@@ -114,6 +114,13 @@ def chosen_stages(case: LoadedCase, stages=None) -> list:
     return [s for s in PIPELINE if s.name in stages]
 
 
+def _own_value(spec, section, key):
+    if "." in key:
+        other, _, key = key.partition(".")
+        section = getattr(spec, other, None)
+    return getattr(section, key, None)
+
+
 def stage_inputs(case: LoadedCase, stage: Stage, folder: Path) -> dict:
     """The upstream artefacts ``stage`` takes: of stages the spec has a section
     for, whose artefact is in ``folder`` (a leftover of an earlier spec is not used)."""
@@ -124,8 +131,9 @@ def stage_inputs(case: LoadedCase, stage: Stage, folder: Path) -> dict:
     for name in stage.inputs:
         upstream = BY_NAME[name]
         path = folder / upstream.artefact
-        # The stage's own section may name its own instead (a closed loop's given controller).
-        own = any(getattr(section, key, None) is not None for key in stage.own_inputs.get(name, ()))
+        # The stage's own section may name its own instead (a closed loop's given controller); a key
+        # "section.field" looks in another section (verify runs closed_loop's controller).
+        own = any(_own_value(case.spec, section, key) is not None for key in stage.own_inputs.get(name, ()))
         if getattr(case.spec, upstream.section) is not None and path.is_file() and not own:
             inputs[name] = path
     return inputs

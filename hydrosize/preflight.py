@@ -180,7 +180,7 @@ def planned_runs(case, stage_name: str) -> list:
             planned.append(PlannedRun(span, f"calibrate.records[{k}] ({path.name}: its time column)", spec.step_s,
                                       solver[0], rate, f"calibrate.records[{k}]'s sampling", _stored_values(spec)))
         return planned
-    if stage_name == "closed-loop" and spec.closed_loop is not None:
+    if stage_name in ("closed-loop", "verify") and spec.closed_loop is not None:
         section = spec.closed_loop
         # The loop records the reference, its filtered copy, the error, the command and saturation too.
         return [PlannedRun(section.duration_s, "closed_loop.duration_s", spec.step_s, solver[0],

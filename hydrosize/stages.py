@@ -56,7 +56,8 @@ class Stage:
         hand and return what it has (Ctrl-C, SIGTERM); None: it stops at once.
     own_inputs : dict
         Upstream stage -> the fields of this stage's section that give their
-        own instead: where one is set, the pipeline does not pass that input.
+        own instead: where one is set, the pipeline does not pass that input
+        (``section.field`` names a field of another section).
     parallel : bool
         Its work spreads over worker processes (``--workers``).
     """
@@ -141,7 +142,7 @@ STAGES = (
           docs="docs/verify.md", title="Verification over the operating map",
           help="Run the closed loop over loads x reference speeds x directions and pass or fail each point "
                "against the T_L/T_U envelope; exits 1 if any point fails.",
-          own_inputs={"qft-design": ("controller", "prefilter", "qft_artefact")}),
+          own_inputs={"qft-design": ("closed_loop.controller", "closed_loop.prefilter", "closed_loop.qft_artefact")}),
 )
 
 BY_NAME = {stage.name: stage for stage in STAGES}

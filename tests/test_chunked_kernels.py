@@ -131,6 +131,24 @@ def _loop_arguments(method, configuration):
 @pytest.mark.parametrize("method", list(METHODS))
 def test_the_closed_loop_in_chunks_is_the_one_call_loop_bit_for_bit(method, configuration):
     arguments = _loop_arguments(method, configuration)
+    _chunks_match(arguments, method)
+
+
+@pytest.mark.parametrize("method", list(METHODS))
+def test_a_loop_scheduled_by_direction_in_chunks_is_the_one_call_loop_bit_for_bit(method):
+    # The pair in force and the switch are carried across chunk boundaries too.
+    arguments = list(_loop_arguments(method, 2))
+    t = np.arange(arguments[2].size) / 1000.0
+    arguments[2] = np.where(t >= 0.25, -0.03, np.where(t >= 0.05, 0.03, 0.0))  # a reversal
+    retraction = arguments[3].copy()
+    retraction[0, :3] *= 2.0  # twice the gain
+    arguments[12], arguments[14] = retraction, True
+    whole = closed_loop(*arguments)
+    assert np.any(whole[9] == 1) and np.any(whole[9][:200] == 0)
+    _chunks_match(tuple(arguments), method)
+
+
+def _chunks_match(arguments, method):
     whole = closed_loop(*arguments)
     assert whole[0] == 0 and whole[1] == arguments[2].size
     for first, target in ((1, None), (37, None), (64, 1e-4)):

@@ -191,3 +191,37 @@ def test_an_infinite_value_and_an_uneven_step_are_named_with_their_row(tmp_path)
     write_record_csv(tmp_path / "uneven.csv", ExperimentRecord("uneven", t, r.u_v, r.v_m_s, source="uneven.csv"))
     code, text = invoke("identify", write_spec(tmp_path, ["uneven.csv"]), "--quiet")
     assert code == 2 and "the step before sample 100 is 0.007 s, the record's is 0.005 s" in text
+
+
+def test_a_one_directional_experiment_keeps_the_velocitys_sign_and_names_its_direction():
+    # Issue 18: a chirp about a mean speed, from the far end of the stroke, its run-up left out.
+    from hydrosize.identify import identify
+    from hydrosize.specs import CaseSpec
+
+    section = {"loads_kg": [0], "amplitudes_v": [0.3], "asymmetric": None, "direction": "extension",
+               "mean_speed_m_s": 0.03, "chirp": {"omega_min_rad_s": 1.0}, "band_rad_s": [1.0, 7.5], "workers": 1}
+    result = identify(CaseSpec.model_validate({"circuit": {"configuration": 1}, "identify": section}))
+    case = result.cases[0]
+    assert case.name == "m0kg_u0.3V_extension"
+    record = case.record
+    assert record.t_s[0] == pytest.approx(1.5)  # the run-up is not part of the record
+    # 0.85 of the 0.5 m of travel at 0.03 m/s, from the 1.5 s of run-up on.
+    assert record.t_s[-1] == pytest.approx(0.85 * 0.5 / 0.03, abs=1e-3)
+    assert record.v_m_s.min() > 0 and record.v_m_s.mean() == pytest.approx(0.03, rel=0.25)
+    # The command rides on the mean: 0.03 m/s x 31.67 cm^2 / 105 cm^3/s/V = 0.905 V, never reversed.
+    assert record.u_v.min() > 0 and np.mean(record.u_v) == pytest.approx(0.905, rel=0.05)
+
+
+@pytest.mark.parametrize("extra, message", [
+    ("  amplitudes_v: [1.0]\n", "identify.amplitudes_v: 1 V would reverse the command of a one-directional"),
+    ("  amplitudes_v: [0.3]\n  asymmetric: {amplitude_v: 2.68}\n", "identify.asymmetric: a one-directional"),
+])
+def test_bad_one_directional_sections_exit_2(tmp_path, extra, message):
+    spec = tmp_path / "one_way.yaml"
+    text = ("circuit: {configuration: 1}\nidentify:\n  loads_kg: [0]\n  direction: extension\n"
+            "  mean_speed_m_s: 0.03\n" + extra)
+    if "asymmetric" not in extra:
+        text += "  asymmetric: null\n"
+    spec.write_text(text)
+    code, output = invoke("identify", spec)
+    assert code == 2 and message in output and "Traceback" not in output, output

@@ -137,3 +137,28 @@ def test_a_verify_sweep_gives_the_same_summary_locally_and_on_a_dask_local_clust
     assert [row["passed"] for row in rows_local] == ["1", "1"]
     for a, b in zip(rows_local, rows_dask):
         assert {k: v for k, v in a.items() if k != "wall_time_s"} == {k: v for k, v in b.items() if k != "wall_time_s"}
+
+
+def test_verify_without_an_envelope_exits_2_before_running(tmp_path):
+    spec = tmp_path / "no_envelope.yaml"
+    spec.write_text("circuit: {configuration: 2}\nclosed_loop: {controller: {gain: 300}, tracking_upper: null}\n"
+                    "verify: {loads_kg: [0]}\n")
+    code, output = invoke("verify", spec, "--out", tmp_path / "v.h5")
+    assert code == 2 and "closed_loop.tracking_lower and tracking_upper are the envelope" in output, output
+    assert not (tmp_path / "v.h5").exists()
+
+
+def test_the_pipeline_gives_verify_the_qft_design_only_where_closed_loop_names_no_controller(tmp_path):
+    from hydrosize.pipeline import stage_inputs
+    from hydrosize.specs import LoadedCase
+    from hydrosize.stages import BY_NAME
+
+    (tmp_path / "qft.h5").write_bytes(b"")
+    qft = {"family": {"kind": "list", "plants": [{"num": [1], "den": [1, 1]}]},
+           "controller": {"mode": "given", "gain": 1}, "prefilter": {"mode": "given", "gain": 1}}
+    own = LoadedCase(CaseSpec.model_validate({"circuit": {"configuration": 2}, "qft": qft,
+                                              "closed_loop": {"controller": PI}, "verify": {}}))
+    assert stage_inputs(own, BY_NAME["verify"], tmp_path) == {}
+    given = LoadedCase(CaseSpec.model_validate({"circuit": {"configuration": 2}, "qft": qft,
+                                                "closed_loop": {}, "verify": {}}))
+    assert stage_inputs(given, BY_NAME["verify"], tmp_path) == {"qft-design": tmp_path / "qft.h5"}

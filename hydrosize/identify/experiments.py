@@ -51,6 +51,7 @@ class PlannedExperiment:
     attached_mass_kg: float
     amplitude_v: float
     negative_amplitude_v: Optional[float]
+    skip_s: float = 0.0  # the record starts here: a one-directional experiment's run-up is left out
 
 
 def case_name(mass_kg: float, amplitude_v: float, negative_amplitude_v: Optional[float] = None) -> str:
@@ -58,6 +59,44 @@ def case_name(mass_kg: float, amplitude_v: float, negative_amplitude_v: Optional
     if negative_amplitude_v is None:
         return f"m{mass_kg:g}kg_u{amplitude_v:g}V"
     return f"m{mass_kg:g}kg_u+{amplitude_v:g}-{negative_amplitude_v:g}V"
+
+
+# The part of the travel a one-directional chirp plans to use.
+STROKE_RESERVE = 0.85
+
+
+def one_directional(spec, settings, amplitude_v):
+    """The signal and initial position of a one-directional experiment (``identify.direction``).
+
+    The chirp rides on the command that holds ``mean_speed_m_s`` (``v A / k_pmp``, the
+    pump feeding the cap side extending and the rod side retracting), the pump's dead
+    band compensated; it starts ``stroke_margin_m`` from the far end stop and is cut to
+    :data:`STROKE_RESERVE` of the time the stroke allows. The record leaves out the first ``run_up_s``, where the
+    actuator accelerates from rest to the mean speed (under the chirp's fade-in).
+
+    Returns
+    -------
+    offset_v, position_m, duration_s : float
+
+    Raises
+    ------
+    UserError
+        An amplitude that would reverse the command (the velocity would change sign).
+    """
+    circuit = spec.circuit
+    sign = 1.0 if settings.direction == "extension" else -1.0
+    area = circuit.actuator.cap_area_m2 if sign > 0 else circuit.actuator.rod_side_area_m2
+    offset_v = sign * settings.mean_speed_m_s * area / circuit.pump.flow_gain_m3_s_per_v
+    if amplitude_v >= abs(offset_v):
+        raise UserError(f"identify.amplitudes_v: {amplitude_v:g} V would reverse the command of a one-directional "
+                        f"experiment: {settings.mean_speed_m_s:g} m/s needs {abs(offset_v):.3g} V, so each amplitude "
+                        f"must lie below it (about half keeps the velocity's sign through the resonance)")
+    travel_m = circuit.actuator.stroke_m - 2 * settings.stroke_margin_m
+    if travel_m <= 0:
+        raise UserError(f"identify.stroke_margin_m: {settings.stroke_margin_m:g} m leaves no stroke to travel")
+    position_m = -sign * (circuit.actuator.stroke_m / 2 - settings.stroke_margin_m)
+    # A reserve for the mean speed's error and the chirp's excursions: without it a run reached the end stop.
+    return offset_v, position_m, min(settings.chirp.duration_s, STROKE_RESERVE * travel_m / settings.mean_speed_m_s)
 
 
 def plan(spec) -> list[PlannedExperiment]:
@@ -87,8 +126,15 @@ def plan(spec) -> list[PlannedExperiment]:
         data.pop("optimize", None)
         data["load"]["attached_mass_kg"] = mass
         data["signal"] = {**chirp, "amplitude_v": amplitude, "negative_amplitude_v": negative}
-        planned.append(PlannedExperiment(case_name(mass, amplitude, negative), type(spec).model_validate(data),
-                                         mass, amplitude, negative))
+        name = case_name(mass, amplitude, negative)
+        if settings.direction is not None:
+            offset_v, position_m, duration_s = one_directional(spec, settings, amplitude)
+            data["signal"].update(offset_v=offset_v, duration_s=duration_s,
+                                  dead_band_compensation_v=spec.circuit.pump.input_dead_band_v)
+            data["initial"]["position_m"] = position_m
+            name = f"{name}_{settings.direction}"
+        skip_s = settings.run_up_s if settings.direction is not None else 0.0
+        planned.append(PlannedExperiment(name, type(spec).model_validate(data), mass, amplitude, negative, skip_s))
     return planned
 
 
@@ -102,8 +148,9 @@ def run_planned(item: PlannedExperiment) -> ExperimentRecord:
         empty = np.zeros(0)
         return ExperimentRecord(item.name, empty, empty, empty, item.attached_mass_kg, item.amplitude_v,
                                 item.negative_amplitude_v, "model", str(error))
-    return ExperimentRecord(item.name, result.t, result.u, result.v, item.attached_mass_kg, item.amplitude_v,
-                            item.negative_amplitude_v, "model")
+    kept = result.t >= item.skip_s - 1e-12
+    return ExperimentRecord(item.name, result.t[kept], result.u[kept], result.v[kept], item.attached_mass_kg,
+                            item.amplitude_v, item.negative_amplitude_v, "model")
 
 
 def read_record(path, time_column="t", input_column="u", output_column="v", hdf5_group="/",

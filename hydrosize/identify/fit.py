@@ -235,6 +235,13 @@ def excited(frf: FrequencyResponse, band_rad_s=(0.37, 7.5)) -> np.ndarray:
     return np.nan_to_num(frf.G_uu, nan=0.0) >= EXCITED_FRACTION * np.max(frf.G_uu[in_band])
 
 
+def _on_box_edge(p, lower, upper) -> np.ndarray:
+    """Coefficients at an edge of the three-decade box (not at a sign bound of zero)."""
+    at_upper = np.isclose(p, upper, rtol=1e-3) & np.isfinite(upper) & (upper != 0)
+    at_lower = np.isclose(p, lower, rtol=1e-3) & np.isfinite(lower) & (lower != 0)
+    return at_upper | at_lower
+
+
 def fit_points(frf: FrequencyResponse, band_rad_s=(0.37, 7.5), coherence_min=0.6):
     """Mask of the grid points the fit uses: inside the band, excited by the input
     (:func:`excited`), coherence at or above the threshold."""
@@ -366,7 +373,7 @@ def fit_transfer_function(frf: FrequencyResponse, numerator_order=1, denominator
     covariance = np.linalg.pinv(hessian, rcond=1e-15)
     cramer_rao = np.sqrt(np.maximum(np.diag(covariance), 0.0))
     insensitivity = 1.0 / np.sqrt(np.maximum(np.diag(hessian), 1e-300))
-    on_edge = np.isclose(np.abs(p), np.abs(upper), rtol=1e-3) & np.isfinite(upper)
+    on_edge = _on_box_edge(p, lower, upper)
     if signs_held:
         # A numerator coefficient pinned at zero by the minimum-phase box is the box's value, not the data's.
         on_edge[:m + 1] |= np.abs(p[:m + 1]) <= 1e-9 * np.max(size)
@@ -495,7 +502,7 @@ def refit(fit: TransferFunctionFit, frf: FrequencyResponse, model_frf: Frequency
     start = np.clip(p0, lower + 1e-9 * (upper - lower), upper - 1e-9 * (upper - lower))
     result = least_squares(_residuals, start, args=(m, n, omega, H, weight), bounds=(lower, upper), method="trf",
                            x_scale="jac", xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=2000)
-    on_edge = np.isclose(np.abs(result.x), np.abs(upper), rtol=1e-3)
+    on_edge = _on_box_edge(result.x, lower, upper)
     on_edge[m + 1 + n:] = False
     return replace(fit, values=result.x, on_edge=on_edge, cost=float(result.fun @ result.fun))
 

@@ -33,9 +33,10 @@ with symmetric minima its restarts cycle: the projection of one minimum
 starts a run that ends in its mirror image, whose projection leads back
 (Styblinski–Tang in 4-D was never solved, at 2 000 or at 19 430
 evaluations). The default, ``restarts="global"``, keeps rule 4 while the
-local runs find new minima. Once a run ends at a minimum already found (or
-every projection has been a start), it explores from the best minimum so
-far, until the budget, the target or ``max_restarts`` stops it:
+projections lead to lower minima. Once a run ends at a minimum already
+found, or no lower than the best, or every projection has been a start, it
+explores from the best minimum so far, until the budget, the target or
+``max_restarts`` stops it:
 
 - **Line restarts.** Along one coordinate at a time (a seeded random order,
   cycled), :data:`LINE_POINTS` seeded, stratified points spanning that

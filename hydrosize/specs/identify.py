@@ -56,6 +56,13 @@ class IdentifySpec(Section):
     asymmetric: Optional[AsymmetricChirp] = Field(
         default_factory=AsymmetricChirp, description="The extra asymmetric chirp; null to leave it out.")
     chirp: IdentifyChirp = Field(default_factory=IdentifyChirp, description="Chirp settings shared by every experiment.")
+    direction: Optional[Literal["extension", "retraction"]] = Field(
+        None, description="One-directional experiments (issue 18): each chirp rides on the command that holds "
+                          "mean_speed_m_s in this direction, from the far end of the stroke, so the velocity keeps "
+                          "its sign and the family is that direction's. Default: chirps about rest (both directions).")
+    mean_speed_m_s: float = Field(0.01, gt=0, le=1, description="Mean speed of a one-directional experiment, m/s.")
+    run_up_s: float = Field(1.5, ge=0, le=60, description="A one-directional experiment's record leaves out its first run_up_s, where the actuator accelerates from rest to the mean speed, s.")
+    stroke_margin_m: float = Field(0.02, ge=0, le=1, description="A one-directional experiment starts and must end this far from the end stops, m; the chirp is shortened to fit the stroke.")
     measured: Optional[MeasuredSpec] = Field(None, description="Identify these records instead of simulating the grid.")
     window_lengths_s: Optional[list[float]] = Field(
         None, min_length=1,
@@ -99,6 +106,11 @@ class IdentifySpec(Section):
             raise ValueError("identify.window_lengths_s: a window cannot be longer than the chirp's duration_s")
         if any(a <= 0 or a > 10 for a in self.amplitudes_v):
             raise ValueError("identify.amplitudes_v: each amplitude must lie in (0, 10] V")
+        if self.direction is not None and self.asymmetric is not None:
+            raise ValueError("identify.asymmetric: a one-directional experiment has no asymmetric chirp; "
+                             "give asymmetric: null with identify.direction")
+        if self.direction is not None and self.measured is not None:
+            raise ValueError("identify.direction sets up simulated experiments; measured records say their own")
         return self
 
     def grid_rad_s(self):

@@ -14,6 +14,7 @@ run with the case's ``closed_loop`` settings (:func:`hydrosize.closedloop.run_cl
 from __future__ import annotations
 
 from hydrosize.closedloop.run import run_closed_loop
+from hydrosize.errors import SpecError
 from hydrosize.specs import LoadedCase, as_loaded_case
 from hydrosize.verify.result import VerificationResult
 
@@ -43,13 +44,16 @@ def verify(case, *, workers=None, progress=None, inputs=None, executor=None) -> 
     Raises
     ------
     SpecError
-        No ``verify`` or no ``closed_loop`` section.
+        No ``verify`` or no ``closed_loop`` section, or no envelope (``tracking_lower``/``tracking_upper``).
     UserError
         As :func:`~hydrosize.closedloop.run_closed_loop` (no controller, an unreadable input).
     """
     case = as_loaded_case(case)
     grid = case.section("verify", "verify", "docs/verify.md")
     loop = case.section("closed_loop", "verify", "docs/verify.md")
+    if loop.tracking_lower is None or loop.tracking_upper is None:
+        raise SpecError(f"{case.path or case.name}: closed_loop.tracking_lower and tracking_upper are the envelope "
+                        f"verify passes each point against; give both (the defaults are eqs. 6.16-6.17)")
     # The grid replaces the section's own loads and steps; everything else about the loop stays.
     data = case.spec.model_dump(mode="json")
     data["closed_loop"]["loads_kg"] = list(grid.loads_kg)
