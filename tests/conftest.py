@@ -60,3 +60,21 @@ def run(spec: CaseSpec, backend: str = "jit", tmp_path=None):
 def backend(request):
     """Both paths of the kernels: numba-compiled and plain Python."""
     return request.param
+
+
+def sweep_locally_and_on_dask(base, axes, stage, out):
+    """The same sweep on two local processes and on a two-worker Dask ``LocalCluster``
+    (skipped without ``distributed``): ``(local, dask)`` results."""
+    from hydrosize.executors import make_executor
+    from hydrosize.sweep import run_sweep
+
+    distributed = pytest.importorskip("distributed")
+    local = run_sweep(base, axes, stage, out / "local", make_executor(2))
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        executor = make_executor(scheduler=cluster)
+        try:
+            dask = run_sweep(base, axes, stage, out / "dask", executor)
+        finally:
+            executor.close()
+    return local, dask

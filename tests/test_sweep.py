@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from conftest import sweep_locally_and_on_dask
 from hydrosize.cli import app
-from hydrosize.executors import make_executor
 from hydrosize.specs import load_case
-from hydrosize.sweep import SweepAxis, grid, run_sweep
+from hydrosize.sweep import SweepAxis, grid
 
 runner = CliRunner()
 
@@ -52,16 +52,7 @@ def test_axis_parsing_and_the_grid_is_the_product_of_the_axes(base):
 
 
 def test_the_same_summary_from_local_processes_and_a_dask_local_cluster(base, tmp_path):
-    distributed = pytest.importorskip("distributed")
-    axes = [SweepAxis.parse(LOADS)]
-    local = run_sweep(base, axes, "simulate", tmp_path / "local", make_executor(2))
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:
-        executor = make_executor(scheduler=cluster)
-        try:
-            dask = run_sweep(base, axes, "simulate", tmp_path / "dask", executor)
-        finally:
-            executor.close()
+    local, dask = sweep_locally_and_on_dask(base, [SweepAxis.parse(LOADS)], "simulate", tmp_path)
     rows_local, rows_dask = _table(local.summary_csv), _table(dask.summary_csv)
     assert len(rows_local) == 5 and all(row["status"] == "ok" for row in rows_local)
     for a, b in zip(rows_local, rows_dask):

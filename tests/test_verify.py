@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from conftest import sweep_locally_and_on_dask
 from hydrosize.cli import app
 from hydrosize.closedloop import run_closed_loop
-from hydrosize.executors import make_executor
 from hydrosize.specs import CaseSpec, load_case
-from hydrosize.sweep import SweepAxis, run_sweep
+from hydrosize.sweep import SweepAxis
 from hydrosize.verify import VerificationResult, verify
 
 runner = CliRunner()
@@ -115,22 +115,14 @@ def _table(path):
 
 
 def test_a_verify_sweep_gives_the_same_summary_locally_and_on_a_dask_local_cluster(tmp_path):
-    distributed = pytest.importorskip("distributed")
     path = tmp_path / "base.yaml"
     path.write_text("circuit: {configuration: 2}\n"
                     "closed_loop: {controller: {gain: 300, zeros_rad_s: [10], integrators: 1}, duration_s: 1.5,\n"
                     "  prefilter: {gain: 1, poles_rad_s: [4, 6], form: time_constant}}\n"
                     "verify: {loads_kg: [0], speeds_m_s: [0.03], directions: [extension], workers: 1}\n")
     base = load_case(path)
-    axes = [SweepAxis.parse("circuit.cbv_a.pilot_ratio=1,3")]
-    local = run_sweep(base, axes, "verify", tmp_path / "local", make_executor(2))
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:
-        executor = make_executor(scheduler=cluster)
-        try:
-            dask = run_sweep(base, axes, "verify", tmp_path / "dask", executor)
-        finally:
-            executor.close()
+    local, dask = sweep_locally_and_on_dask(base, [SweepAxis.parse("circuit.cbv_a.pilot_ratio=1,3")], "verify",
+                                            tmp_path)
     rows_local, rows_dask = _table(local.summary_csv), _table(dask.summary_csv)
     assert len(rows_local) == 2 and all(row["status"] == "ok" for row in rows_local)
     assert {"points", "passed", "worst_violation_mm_s"} <= set(rows_local[0])
