@@ -111,11 +111,13 @@ STAGES = (
           help="Calibrate the circuit: fit unknown physical parameters to rig records by weighted least squares, "
                "with 95 % intervals, correlations and identifiability flags; writes calibrate.h5 and "
                "calibrated.yaml."),
-    Stage(name="optimize", section="optimize", runner="hydrosize.optimize:size_valves",
+    Stage(name="optimize", section="optimize", runner="hydrosize.codesign:size_valves",
           result="hydrosize.optimize:ValveSizingResult", artefact="optimize.h5", kind="optimization",
           inputs=("calibrate",),
-          reads=CIRCUIT_SECTIONS + ("signal", "optimize"), docs="docs/optimize.md", title="Valve sizing (optimize)",
-          help="Size the valves: minimise RMS jerk over free circuit parameters by MNM, PSO or CMA-ES; writes "
+          reads=CIRCUIT_SECTIONS + ("signal", "optimize", "closed_loop"), docs="docs/optimize.md",
+          title="Valve sizing (optimize)",
+          help="Size the valves: minimise RMS jerk (or, objective: closed_loop, the closed loop's metrics) over free "
+               "circuit parameters by MNM, PSO or CMA-ES; writes "
                "optimize.h5 and optimised.yaml. Ctrl-C or SIGTERM saves the best so far; --resume carries on.",
           resume="hydrosize.optimize:resumable_run", stop="hydrosize.optimize.evaluator:request_stop"),
     Stage(name="identify", section="identify", runner="hydrosize.identify:identify",

@@ -159,6 +159,63 @@ def sampled_controller(section, base_dir=None, qft_path=None) -> SampledControll
     return SampledController(design.controller, design.prefilter, stored_c, design.prefilter_discrete, str(path))
 
 
+def retraction_controller(section, base_dir=None):
+    """The sampled pair of ``section.retraction`` (:func:`sampled_controller` with the section's
+    sampling), or None for a loop that is not scheduled by direction."""
+    if section.retraction is None:
+        return None
+    pair = section.retraction
+    return sampled_controller(section.model_copy(update={
+        "controller": pair.controller, "prefilter": pair.prefilter, "qft_artefact": pair.qft_artefact}), base_dir)
+
+
+def loop_settings(spec) -> dict:
+    """What every run of a case's ``closed_loop`` section shares: sampling, steps per sample,
+    saturation, the dead band compensated, anti-windup."""
+    section = spec.closed_loop
+    sample_s = 1.0 / section.sample_rate_hz
+    dead_band = section.dead_band_compensation_v
+    if dead_band is None:
+        dead_band = spec.circuit.pump.input_dead_band_v
+    return {"sample_rate_hz": section.sample_rate_hz, "duration_s": section.duration_s,
+            "step_time_s": section.step_time_s, "step_s": spec.step_s,
+            "steps_per_sample": int(round(sample_s / spec.step_s)), "saturation_v": section.saturation_v,
+            "dead_band_v": float(dead_band), "anti_windup": section.anti_windup}
+
+
+def closed_loop_runs(spec, sampled: SampledController, retraction, settings, executor=None, progress=None) -> list:
+    """Every (load, reference step) run of ``spec.closed_loop`` with the sampled pair(s), their
+    envelopes and metrics; serial without an ``executor``. ``progress(done, total, name)``
+    after each batch of one run per worker."""
+    section = spec.closed_loop
+    sos_c, sos_f = sampled.controller_discrete.sos, sampled.prefilter_discrete.sos
+    sos_retraction = None if retraction is None else (retraction.controller_discrete.sos,
+                                                       retraction.prefilter_discrete.sos)
+    tasks = [(spec, load, reference, sos_c, sos_f, sos_retraction, settings)
+             for load in section.loads_kg for reference in section.references_m_s]
+    runs = []
+    if executor is None:
+        runs = [_run_one(task) for task in tasks]
+    else:
+        # Batches of one run per worker let the progress display move; without one, one batch.
+        batch = max(1, executor.workers) if progress is not None else len(tasks)
+        for first in range(0, len(tasks), batch):
+            runs += executor.map(_run_one, tasks[first:first + batch])
+            if progress is not None:
+                progress(len(runs), len(tasks), runs[-1].name)
+    lower_tf = section.tracking_lower.to_zpk() if section.tracking_lower else None
+    upper_tf = section.tracking_upper.to_zpk() if section.tracking_upper else None
+    for run in runs:
+        if lower_tf is not None and upper_tf is not None:
+            run.lower = _envelope(lower_tf, run.t, section.step_time_s, run.reference_step_m_s)
+            run.upper = _envelope(upper_tf, run.t, section.step_time_s, run.reference_step_m_s)
+        envelope = (run.lower, run.upper) if run.lower is not None else None
+        if run.status == "ok":
+            run.metrics = step_metrics(run.t, run.reference, run.v, run.command, run.saturated, run.jerk,
+                                       section.step_time_s, section.settling_band, envelope)
+    return runs
+
+
 def run_closed_loop(case, *, workers=None, progress=None, inputs=None, executor=None) -> ClosedLoopResult:
     """Run every (load, reference step) of a case's ``closed_loop`` section.
 
@@ -203,53 +260,21 @@ def run_closed_loop(case, *, workers=None, progress=None, inputs=None, executor=
     spec = case.spec
     section = spec.closed_loop
     sampled = sampled_controller(section, case.base_dir, inputs.get("qft-design"))
-    retraction = None
-    if section.retraction is not None:
-        pair = section.retraction
-        retraction = sampled_controller(section.model_copy(update={
-            "controller": pair.controller, "prefilter": pair.prefilter, "qft_artefact": pair.qft_artefact}),
-            case.base_dir)
-    sample_s = 1.0 / section.sample_rate_hz
-    dead_band = section.dead_band_compensation_v
-    if dead_band is None:
-        dead_band = spec.circuit.pump.input_dead_band_v
-    settings = {"sample_rate_hz": section.sample_rate_hz, "duration_s": section.duration_s,
-                "step_time_s": section.step_time_s, "step_s": spec.step_s,
-                "steps_per_sample": int(round(sample_s / spec.step_s)), "saturation_v": section.saturation_v,
-                "dead_band_v": float(dead_band), "anti_windup": section.anti_windup}
-    sos_c, sos_f = sampled.controller_discrete.sos, sampled.prefilter_discrete.sos
-    sos_retraction = None if retraction is None else (retraction.controller_discrete.sos,
-                                                       retraction.prefilter_discrete.sos)
-    tasks = [(spec, load, reference, sos_c, sos_f, sos_retraction, settings)
-             for load in section.loads_kg for reference in section.references_m_s]
+    retraction = retraction_controller(section, case.base_dir)
+    settings = loop_settings(spec)
     own = executor is None
     executor = executor or make_executor(section.workers if workers is None else workers)
     started = time.perf_counter()
-    runs = []
     try:
         if progress is not None:
             scheduled = "" if retraction is None else f" (retraction: {retraction.source})"
-            progress(0, len(tasks), f"closed loop of {case.name}: {len(section.loads_kg)} loads x "
-                                    f"{len(section.references_m_s)} reference steps on {executor.workers} "
-                                    f"worker(s), C and F from {sampled.source}{scheduled}")
-        # Batches of one run per worker let the progress display move; without one, one batch.
-        batch = max(1, executor.workers) if progress is not None else len(tasks)
-        for first in range(0, len(tasks), batch):
-            runs += executor.map(_run_one, tasks[first:first + batch])
-            if progress is not None:
-                progress(len(runs), len(tasks), runs[-1].name)
+            progress(0, len(section.loads_kg) * len(section.references_m_s),
+                     f"closed loop of {case.name}: {len(section.loads_kg)} loads x "
+                     f"{len(section.references_m_s)} reference steps on {executor.workers} "
+                     f"worker(s), C and F from {sampled.source}{scheduled}")
+        runs = closed_loop_runs(spec, sampled, retraction, settings, executor, progress)
     finally:
         if own:
             executor.close()
-    lower_tf = section.tracking_lower.to_zpk() if section.tracking_lower else None
-    upper_tf = section.tracking_upper.to_zpk() if section.tracking_upper else None
-    for run in runs:
-        if lower_tf is not None and upper_tf is not None:
-            run.lower = _envelope(lower_tf, run.t, section.step_time_s, run.reference_step_m_s)
-            run.upper = _envelope(upper_tf, run.t, section.step_time_s, run.reference_step_m_s)
-        envelope = (run.lower, run.upper) if run.lower is not None else None
-        if run.status == "ok":
-            run.metrics = step_metrics(run.t, run.reference, run.v, run.command, run.saturated, run.jerk,
-                                       section.step_time_s, section.settling_band, envelope)
     return ClosedLoopResult(runs=runs, sampled=sampled, sample_rate_hz=section.sample_rate_hz,
                             wall_time_s=time.perf_counter() - started, spec=spec, retraction=retraction)

@@ -1,6 +1,6 @@
 """The ``optimize.h5`` layout (``kind="optimization"``).
 
-Root attributes: the objective at the best point and the baseline (m/s^3),
+Root attributes: the objective at the best point and the baseline (in ``objective_units``),
 the counts, the method and its message, ``incomplete``, and
 ``optimised_spec_yaml`` (the case with the optimised circuit).
 ``parameters/`` holds the names, best, baseline and bounds of the free
@@ -29,7 +29,7 @@ def fill_optimization(f, sized):
     f.attrs.update({
         "best_objective": result.fun, "baseline_objective": sized.baseline_objective,
         "optimised_objective": sized.best_objective, "kept_baseline": bool(sized.kept_baseline),
-        "objective_units": "m/s^3", "objective": "weighted mean RMS jerk over the loads",
+        "objective_units": sized.objective[1], "objective": sized.objective[2],
         "nfev": result.nfev, "ncalls": result.ncalls, "nit": result.nit,
         "wall_time_s": result.wall_time_s, "method": result.method, "message": result.message,
         "success": bool(result.success), "incomplete": bool(result.incomplete),
@@ -42,7 +42,7 @@ def fill_optimization(f, sized):
         put_dataset(parameters, key, values, PER_PARAMETER)
     put_dataset(parameters, "load_masses_kg", problem.masses_kg, "kg")
     put_dataset(parameters, "load_weights", problem.weights, "1")
-    _write_history(f, result, len(problem.names))
+    _write_history(f, result, len(problem.names), sized.objective[1])
     for name, simulation in zip(SIMULATION_GROUPS, (sized.baseline_simulation, sized.optimised_simulation)):
         if simulation is None:  # it diverged
             continue
@@ -51,11 +51,11 @@ def fill_optimization(f, sized):
         write_series(group, simulation)
 
 
-def _write_history(f, result: OptimizeResult, n_parameters: int):
+def _write_history(f, result: OptimizeResult, n_parameters: int, unit: str):
     history = f.create_group("history")
     history.attrs["description"] = "every evaluation in order; run = index into runs/"
     put_dataset(history, "x", result.history_x.reshape(-1, n_parameters), "per parameter", compress=True)
-    put_dataset(history, "objective", result.history_f, "m/s^3", compress=True)
+    put_dataset(history, "objective", result.history_f, unit, compress=True)
     put_dataset(history, "run", result.history_run, "1", compress=True)
     runs = f.create_group("runs")
     runs.attrs["description"] = ("stages in order: local Nelder-Mead runs, projection and line batches (MNM), "
@@ -64,7 +64,7 @@ def _write_history(f, result: OptimizeResult, n_parameters: int):
     for key in ("start", "x"):
         data = np.array([getattr(r, key) for r in result.runs], dtype=float).reshape(len(result.runs), n_parameters)
         put_dataset(runs, key, data, "per parameter")
-    put_dataset(runs, "objective", np.array([r.fun for r in result.runs], dtype=float), "m/s^3")
+    put_dataset(runs, "objective", np.array([r.fun for r in result.runs], dtype=float), unit)
     for key in ("nfev", "nit", "first_eval"):
         put_dataset(runs, key, np.array([getattr(r, key) for r in result.runs], dtype=int), "1")
 

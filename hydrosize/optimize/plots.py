@@ -9,7 +9,7 @@ from hydrosize.simulation.plots import shade_quadrants
 
 
 def history_figure(sized) -> Figure:
-    """The best objective so far (m/s^3) against evaluations, one line per
+    """The best objective so far against evaluations, one line per
     local run (projection and line batches left out), and the baseline."""
     result, baseline = sized.result, sized.baseline_objective
     fig = Figure(figsize=(9, 5), constrained_layout=True)
@@ -21,7 +21,8 @@ def history_figure(sized) -> Figure:
                 label=f"{run.kind} {number}: {run.history.min():.4g}")
     ax.axhline(baseline, color="k", ls=":", lw=1, label=f"baseline {baseline:.4g}")
     ax.set_xlabel("evaluation")
-    ax.set_ylabel("objective, best so far in the run (m/s³)")
+    label, unit = sized.objective[:2]
+    ax.set_ylabel(f"{label}, best so far in the run ({unit.replace('^3', '³')})")
     objective = result.history_f
     finite = objective[np.isfinite(objective)]
     if finite.size:

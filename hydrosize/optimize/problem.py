@@ -19,6 +19,19 @@ from hydrosize.specs import CaseSpec, LoadedCase
 from hydrosize.specs.circuit import circuit_with_values
 
 
+# objective -> (label, unit, what it is, the sweep's column stem)
+OBJECTIVES = {
+    "rms_jerk": ("RMS jerk", "m/s^3", "weighted mean RMS jerk over the loads", "rms_jerk_m_s3"),
+    "closed_loop": ("closed-loop score", "1", "mean over the closed_loop runs of the weighted closed-loop metrics",
+                    "closed_loop_score"),
+}
+
+
+def objective_of(spec) -> tuple:
+    """``(label, unit, description, column stem)`` of a case's sizing objective."""
+    return OBJECTIVES[spec.optimize.objective if spec.optimize is not None else "rms_jerk"]
+
+
 class ValveSizingProblem:
     """The weighted mean RMS jerk of a case as a function of free circuit parameters.
 
@@ -38,6 +51,9 @@ class ValveSizingProblem:
     SpecError
         The spec has no ``optimize`` section.
     """
+
+    #: What the objective is and its unit (:data:`OBJECTIVES`), for messages, figures and the artefact.
+    objective_label, objective_unit = OBJECTIVES["rms_jerk"][:2]
 
     def __init__(self, spec: CaseSpec, base_dir=None):
         settings = LoadedCase(spec).section("optimize", "optimize", "docs/optimize.md")

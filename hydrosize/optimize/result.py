@@ -10,7 +10,7 @@ from hydrosize.artefacts import StageResult
 from hydrosize.optimize.artefact import (fill_optimization, read_optimised_spec, read_optimize_result,
                                          read_simulations)
 from hydrosize.optimize.core import OptimizeResult
-from hydrosize.optimize.problem import ValveSizingProblem
+from hydrosize.optimize.problem import ValveSizingProblem, objective_of
 from hydrosize.simulation import SimulationResult
 from hydrosize.specs import CaseSpec
 
@@ -30,7 +30,7 @@ class ValveSizingResult(StageResult):
     baseline_x : ndarray
         The spec's own values of the free parameters (units per parameter).
     baseline_objective : float
-        The objective there, m/s^3 (inf: the baseline diverged).
+        The objective there, in its unit (:attr:`objective`; inf: the baseline diverged).
     baseline_simulation, optimised_simulation : SimulationResult or None
         The runs at the first load before and after (None: it diverged).
     optimised_spec : CaseSpec
@@ -66,7 +66,7 @@ class ValveSizingResult(StageResult):
 
     @property
     def best_objective(self) -> float:
-        """The objective at :attr:`best_x`, m/s^3 (never above the baseline's)."""
+        """The objective at :attr:`best_x` (never above the baseline's)."""
         return self.baseline_objective if self.kept_baseline else self.result.fun
 
     @property
@@ -92,12 +92,18 @@ class ValveSizingResult(StageResult):
         return ("optimised.yaml", f"Optimised by hydrosize optimize ({self.result.method}, "
                 f"{self.result.nfev} evaluations)", self.optimised_spec)
 
+    @property
+    def objective(self) -> tuple:
+        """``(label, unit, description, column stem)`` of the objective (:data:`OBJECTIVES`)."""
+        return objective_of(self.spec)
+
     def summary(self) -> list:
         """Console lines: the objective before and after, then the best point."""
         r = self.result
-        kept = ([f"  no candidate beat the baseline (the search's best: {r.fun:.5g} m/s^3); the baseline is "
+        label, unit = self.objective[:2]
+        kept = ([f"  no candidate beat the baseline (the search's best: {r.fun:.5g} {unit}); the baseline is "
                  f"kept as the optimised circuit"] if self.kept_baseline else [])
-        return ([f"{r.method}: RMS jerk {self.baseline_objective:.5g} -> {self.best_objective:.5g} m/s^3 "
+        return ([f"{r.method}: {label} {self.baseline_objective:.5g} -> {self.best_objective:.5g} {unit} "
                  f"(ratio {self.improvement_ratio:.3f}) after {r.nfev} evaluations in {r.wall_time_s:.1f} s; "
                  f"{r.message}"] + kept
                 + [f"  {name} = {value:.6g}" for name, value in self.best_parameters.items()])
@@ -108,18 +114,21 @@ class ValveSizingResult(StageResult):
         r = self.result
         if not r.incomplete:
             return []
-        return [f"interrupted after {r.nfev} evaluations: best so far {r.fun:.5g} m/s^3 "
+        return [f"interrupted after {r.nfev} evaluations: best so far {r.fun:.5g} {self.objective[1]} "
                 f"saved as incomplete; rerun with --resume to carry on"]
 
     def metrics(self) -> dict:
-        """The sweep's numbers: RMS jerk before and after (m/s^3), their ratio, evaluations."""
-        return {"baseline_rms_jerk_m_s3": self.baseline_objective, "best_rms_jerk_m_s3": self.best_objective,
+        """The sweep's numbers: the objective before and after (``baseline_rms_jerk_m_s3``,
+        ``best_rms_jerk_m_s3``, or ``..._closed_loop_score``), their ratio, evaluations."""
+        stem = self.objective[3]
+        return {f"baseline_{stem}": self.baseline_objective, f"best_{stem}": self.best_objective,
                 "ratio": self.improvement_ratio, "nfev": self.result.nfev}
 
     def report_lines(self) -> list:
         """The report's Markdown: the objective before and after, then a table of the parameters."""
         r = self.result
-        lines = [f"- {r.method}: RMS jerk {self.baseline_objective:.4g} → {self.best_objective:.4g} m/s³ "
+        label, unit = self.objective[:2]
+        lines = [f"- {r.method}: {label} {self.baseline_objective:.4g} → {self.best_objective:.4g} {unit} "
                  f"(ratio {self.improvement_ratio:.3f}), {r.nfev} evaluations in {r.wall_time_s:.0f} s; {r.message}"
                  + (" (**incomplete**)" if r.incomplete else "")
                  + (f"; no candidate beat the baseline (best {r.fun:.4g}), so it is kept" if self.kept_baseline

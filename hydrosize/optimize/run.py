@@ -17,14 +17,15 @@ from hydrosize.artefacts import open_artefact, text
 from hydrosize.errors import SimulationDiverged, UserError
 from hydrosize.optimize.artefact import read_optimised_spec, read_optimize_result
 from hydrosize.optimize.core import OptimizeResult, minimize
+from hydrosize.errors import SpecError
 from hydrosize.optimize.problem import ValveSizingProblem
 from hydrosize.optimize.result import ValveSizingResult, optimised_x
 from hydrosize.specs import CaseSpec, LoadedCase, as_loaded_case, parse_yaml_text
 
 
 def size_valves(case, *, workers: Optional[int] = None, progress=None, inputs=None,
-                resume: Optional[OptimizeResult] = None) -> ValveSizingResult:
-    """Size the valves: minimise a case's RMS jerk over its free circuit parameters.
+                resume: Optional[OptimizeResult] = None, problem_type=None) -> ValveSizingResult:
+    """Size the valves: minimise a case's objective over its free circuit parameters.
 
     Parameters
     ----------
@@ -45,6 +46,11 @@ def size_valves(case, *, workers: Optional[int] = None, progress=None, inputs=No
     resume : OptimizeResult, optional
         An interrupted run of the same case (:func:`resumable_run`): its
         evaluations are replayed, not recomputed.
+    problem_type : type, optional
+        The objective, ``problem_type(spec, base_dir)`` with the interface of
+        :class:`ValveSizingProblem` (its default). ``objective: closed_loop``
+        needs :class:`hydrosize.codesign.ClosedLoopSizingProblem`, which
+        :func:`hydrosize.codesign.size_valves` (the command's) passes.
 
     Returns
     -------
@@ -56,23 +62,29 @@ def size_valves(case, *, workers: Optional[int] = None, progress=None, inputs=No
     Raises
     ------
     SpecError
-        The case has no ``optimize`` section.
+        The case has no ``optimize`` section, or its objective needs another ``problem_type``.
     """
     case = with_upstream_circuit(case, inputs)
     settings = case.section("optimize", "optimize", "docs/optimize.md")
     spec = case.spec
-    problem = ValveSizingProblem(spec, case.base_dir)
+    if problem_type is None:
+        if settings.objective != "rms_jerk":
+            raise SpecError(f"optimize.objective: {settings.objective} runs the closed loop; size it with "
+                            f"hydrosize.codesign.size_valves (the command does)")
+        problem_type = ValveSizingProblem
+    problem = problem_type(spec, case.base_dir)
+    unit = problem.objective_unit
     baseline_x = problem.baseline()
     baseline_objective = problem(baseline_x)
     report = None
     if progress is not None:
         progress(0, settings.max_evals,
                  f"optimizing {len(problem.names)} parameters of {case.name} by {settings.method} "
-                 f"from a baseline RMS jerk of {baseline_objective:.5g} m/s^3"
+                 f"from a baseline {problem.objective_label} of {baseline_objective:.5g} {unit}"
                  + (f", resuming after {resume.nfev} evaluations" if resume is not None else ""))
 
         def report(nfev, best, stage_index):
-            progress(nfev, settings.max_evals, f"best {best:.5g} m/s^3, stage {stage_index + 1}")
+            progress(nfev, settings.max_evals, f"best {best:.5g} {unit}, stage {stage_index + 1}")
     result = minimize(problem, problem.bounds, method=settings.method, seed=settings.seed,
                       max_evals=settings.max_evals, workers=settings.workers if workers is None else workers,
                       target=settings.target_rms_jerk_m_s3, resume=resume, progress=report,

@@ -58,6 +58,17 @@ class CmaesOptions(Section):
     popsize_factor: float = Field(2.0, ge=0.5, le=100, description="First population as a multiple of cma's default 4 + 3 ln n (2: Rastrigin-4 8/10 at 10 000 evaluations instead of 3/10).")
 
 
+class ClosedLoopWeights(Section):
+    """Weights of the closed-loop sizing objective (``objective: closed_loop``): each run's score is
+    their weighted sum, and the objective is the mean over the runs."""
+
+    envelope_violation_pct: float = Field(1.0, ge=0, description="Per % of the step by which the velocity leaves the T_L/T_U envelope.")
+    overshoot_pct: float = Field(0.0, ge=0, description="Per % of overshoot.")
+    settling_time_s: float = Field(0.0, ge=0, description="Per second of settling time (a run that never settles counts its whole duration).")
+    rms_jerk_m_s3: float = Field(0.0, ge=0, description="Per m/s^3 of RMS jerk.")
+    saturation_time_s: float = Field(0.0, ge=0, description="Per second of saturated command.")
+
+
 class OptimizeSpec(Section):
     """Valve sizing: minimise the weighted mean RMS jerk over free circuit parameters (chapter 5)."""
 
@@ -73,6 +84,12 @@ class OptimizeSpec(Section):
         "mnm", description="mnm: globalised bounded Nelder-Mead with deterministic restarts (the thesis's); "
                            "pso: particle swarm; cmaes: BIPOP-CMA-ES (fastest on the first guesses' 10-parameter problem, "
                            "docs/benchmarks.md).")
+    objective: Literal["rms_jerk", "closed_loop"] = Field(
+        "rms_jerk", description="rms_jerk: the weighted mean RMS jerk of the signal over the loads (chapter 5); "
+                                "closed_loop: the weighted closed-loop metrics of the case's closed_loop section "
+                                "(its controller fixed, its loads x reference steps), docs/optimize.md.")
+    closed_loop_weights: ClosedLoopWeights = Field(default_factory=ClosedLoopWeights,
+                                                   description="Weights of objective: closed_loop.")
     seed: int = Field(0, ge=0, description="Seed of MNM's covering restarts and of PSO's and CMA-ES's generators (MNM's thesis rule uses none).")
     max_evals: Optional[int] = Field(None, ge=1, le=10_000_000, description="Evaluation budget (simulations per load count once).")
     target_rms_jerk_m_s3: Optional[float] = Field(None, ge=0, description="Stop once the objective reaches this, m/s^3.")

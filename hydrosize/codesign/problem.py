@@ -1,0 +1,76 @@
+"""The closed-loop sizing objective: a candidate circuit scored by the closed loop it makes.
+
+>>> from hydrosize.specs import CaseSpec
+>>> from hydrosize.codesign import ClosedLoopSizingProblem
+>>> spec = CaseSpec.model_validate({
+...     "circuit": {"configuration": 2},
+...     "optimize": {"parameters": {"cbv_a.pilot_ratio": [0.5, 10]}, "objective": "closed_loop"},
+...     "closed_loop": {"controller": {"gain": 300, "zeros_rad_s": [10], "integrators": 1},
+...                     "loads_kg": [0], "references_m_s": [0.03], "duration_s": 1.0}})
+>>> problem = ClosedLoopSizingProblem(spec)
+>>> bool(problem(problem.baseline()) > 0)
+True
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from hydrosize.closedloop.run import closed_loop_runs, loop_settings, retraction_controller, sampled_controller
+from hydrosize.errors import SpecError
+from hydrosize.optimize.problem import OBJECTIVES, ValveSizingProblem
+from hydrosize.specs import LoadedCase
+
+
+def closed_loop_score(run, weights, duration_s: float) -> float:
+    """One run's score: the weighted sum of its metrics (``optimize.closed_loop_weights``).
+
+    The envelope violation counts in % of the step; a run that never settles counts
+    ``duration_s`` of settling; a diverged run scores ``inf``.
+    """
+    if run.status != "ok":
+        return float("inf")
+    m = run.metrics
+    settling = m["settling_time_s"] if np.isfinite(m["settling_time_s"]) else duration_s
+    return float(weights.envelope_violation_pct * 100 * m.get("envelope_violation_m_s", 0.0)
+                 / abs(run.reference_step_m_s)
+                 + weights.overshoot_pct * m["overshoot_pct"] + weights.settling_time_s * settling
+                 + weights.rms_jerk_m_s3 * m["rms_jerk_m_s3"] + weights.saturation_time_s * m["saturation_time_s"])
+
+
+class ClosedLoopSizingProblem(ValveSizingProblem):
+    """The mean closed-loop score (:func:`closed_loop_score`) of a candidate circuit over the
+    ``closed_loop`` section's loads x reference steps, its controller and prefilter fixed.
+
+    A picklable callable for :func:`~hydrosize.optimize.minimize`, with the interface of
+    :class:`~hydrosize.optimize.ValveSizingProblem` (the free parameters and their bounds
+    come from the ``optimize`` section; its ``loads`` and ``signal`` are not used).
+
+    Raises
+    ------
+    SpecError
+        No ``closed_loop`` section, no controller in it (the search needs a fixed one: given,
+        or its ``qft_artefact``), or ``target_rms_jerk_m_s3`` given.
+    """
+
+    objective_label, objective_unit = OBJECTIVES["closed_loop"][:2]
+
+    def __init__(self, spec, base_dir=None):
+        super().__init__(spec, base_dir)
+        case = LoadedCase(spec)
+        section = case.section("closed_loop", "optimize (objective: closed_loop)", "docs/optimize.md")
+        if section.controller is None and section.qft_artefact is None:
+            raise SpecError("optimize.objective: closed_loop needs a fixed controller: give closed_loop.controller "
+                            "or closed_loop.qft_artefact")
+        if spec.optimize.target_rms_jerk_m_s3 is not None:
+            raise SpecError("optimize.target_rms_jerk_m_s3: the objective is closed_loop, not the RMS jerk; leave "
+                            "the target out")
+        self.sampled = sampled_controller(section, base_dir)
+        self.retraction = retraction_controller(section, base_dir)
+        self.weights = spec.optimize.closed_loop_weights
+
+    def __call__(self, x) -> float:
+        spec = self.spec.model_copy(update={"circuit": self.circuit_at(x)})
+        settings = loop_settings(spec)
+        runs = closed_loop_runs(spec, self.sampled, self.retraction, settings)
+        duration = spec.closed_loop.duration_s
+        return float(np.mean([closed_loop_score(run, self.weights, duration) for run in runs]))

@@ -1,0 +1,83 @@
+"""Valve sizing for the closed loop (issue 18 item 2): the objective is the closed-loop stage's
+own metrics, weighted; the search never hands on a circuit worse than the baseline; bad
+sections are one message and exit 2."""
+import h5py
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from hydrosize.cli import app
+from hydrosize.closedloop import run_closed_loop
+from hydrosize.codesign import ClosedLoopSizingProblem, size_valves
+from hydrosize.errors import SpecError
+from hydrosize.specs import CaseSpec
+
+runner = CliRunner()
+PI = {"gain": 300, "zeros_rad_s": [10], "integrators": 1}
+WEIGHTS = {"envelope_violation_pct": 1.0, "overshoot_pct": 0.5, "settling_time_s": 0.2, "rms_jerk_m_s3": 0.001,
+           "saturation_time_s": 1.0}
+
+
+def _spec(**optimize):
+    return CaseSpec.model_validate({
+        "circuit": {"configuration": 2},
+        "optimize": {"parameters": {"cbv_a.pilot_ratio": [0.5, 10]}, "objective": "closed_loop",
+                     "closed_loop_weights": WEIGHTS, "workers": 1, **optimize},
+        "closed_loop": {"controller": PI, "prefilter": {"gain": 1.0, "poles_rad_s": [4.0, 6.0]},
+                        "loads_kg": [0, 245], "references_m_s": [0.03, -0.03], "duration_s": 1.5, "workers": 1}})
+
+
+def invoke(*args):
+    result = runner.invoke(app, [str(a) for a in args])
+    return result.exit_code, result.output + (result.stderr if result.stderr_bytes is not None else "")
+
+
+def test_the_objective_is_the_weighted_mean_of_the_closed_loop_stages_metrics():
+    spec = _spec()
+    problem = ClosedLoopSizingProblem(spec)
+    x = np.array([4.0])
+    loop = run_closed_loop(spec.model_copy(update={"circuit": problem.circuit_at(x)}))
+    scores = []
+    for run in loop.runs:
+        m = run.metrics
+        settling = m["settling_time_s"] if np.isfinite(m["settling_time_s"]) else 1.5
+        scores.append(100 * m["envelope_violation_m_s"] / 0.03 + 0.5 * m["overshoot_pct"] + 0.2 * settling
+                      + 0.001 * m["rms_jerk_m_s3"] + m["saturation_time_s"])
+    assert problem(x) == pytest.approx(np.mean(scores), rel=1e-12)
+    # Another circuit is another closed loop.
+    assert problem(np.array([1.0])) != pytest.approx(problem(x))
+
+
+def test_a_closed_loop_search_never_hands_on_a_worse_circuit_and_says_what_it_minimised(tmp_path):
+    sized = size_valves(_spec(max_evals=12, method="pso", pso={"swarm_size": 6}))
+    assert sized.best_objective <= sized.baseline_objective and sized.result.nfev == 12
+    assert sized.summary()[0].startswith(f"pso: closed-loop score {sized.baseline_objective:.5g} -> ")
+    assert set(sized.metrics()) == {"baseline_closed_loop_score", "best_closed_loop_score", "ratio", "nfev"}
+    # The optimised circuit's closed loop scores what the search says.
+    rescored = ClosedLoopSizingProblem(sized.optimised_spec)(sized.best_x)
+    assert rescored == pytest.approx(sized.best_objective, rel=1e-12)
+    path = sized.write(tmp_path / "optimize.h5")
+    with h5py.File(path) as f:
+        assert f.attrs["objective_units"] == "1" and "closed_loop runs" in f.attrs["objective"]
+
+
+@pytest.mark.parametrize("extra, message", [
+    ("closed_loop: {loads_kg: [0]}\n", "optimize.objective: closed_loop needs a fixed controller"),
+    ("", "no closed_loop section; optimize (objective: closed_loop) needs one"),
+    ("closed_loop: {controller: {gain: 300}}\n", "optimize.target_rms_jerk_m_s3: the objective is closed_loop"),
+])
+def test_bad_closed_loop_objectives_exit_2(tmp_path, extra, message):
+    target = "  target_rms_jerk_m_s3: 10\n" if "target" in message else ""
+    spec = tmp_path / "bad.yaml"
+    spec.write_text("circuit: {configuration: 2}\noptimize:\n  parameters: {cbv_a.pilot_ratio: [0.5, 10]}\n"
+                    "  objective: closed_loop\n  max_evals: 4\n" + target + extra)
+    code, output = invoke("optimize", spec, "--out", tmp_path / "o.h5")
+    assert code == 2 and message in output and "Traceback" not in output, output
+    assert not (tmp_path / "o.h5").exists()
+
+
+def test_the_rms_jerk_sizing_function_refuses_the_closed_loop_objective():
+    from hydrosize.optimize import size_valves as size_for_rms_jerk
+
+    with pytest.raises(SpecError, match="size it with hydrosize.codesign.size_valves"):
+        size_for_rms_jerk(_spec(max_evals=2))
