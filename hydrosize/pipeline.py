@@ -198,8 +198,9 @@ def staleness(case: LoadedCase, stage: Stage, folder: Path):
     the upstream artefacts it takes and every file its sections name are hashed,
     and the stage's own artefact must be the one the pipeline wrote."""
     inputs = {name: file_sha256(path) for name, path in stage_inputs(case, stage, folder).items()}
-    inputs.update({str(path): file_sha256(path) for path in referenced_files(case, stage.reads) if path.is_file()})
-    sections_hash = sections_sha256(case.spec, stage.reads)
+    reads = stage.reads_of(case.spec)
+    inputs.update({str(path): file_sha256(path) for path in referenced_files(case, reads) if path.is_file()})
+    sections_hash = sections_sha256(case.spec, reads)
     artefact = folder / stage.artefact
     up_to_date = recorded(artefact) == (sections_hash, inputs) and as_written(folder, artefact)
     return up_to_date, sections_hash, inputs

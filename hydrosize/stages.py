@@ -60,6 +60,10 @@ class Stage:
         (``section.field`` names a field of another section).
     parallel : bool
         Its work spreads over worker processes (``--workers``).
+    reads_when : dict
+        Sections it also reads where a field of the spec has a value:
+        ``{section: ("section.field", value)}`` (optimize reads ``closed_loop``
+        only for ``objective: closed_loop``); see :meth:`reads_of`.
     """
 
     name: str
@@ -78,6 +82,19 @@ class Stage:
     stop: str | None = None
     own_inputs: dict = field(default_factory=dict)
     parallel: bool = True
+    reads_when: dict = field(default_factory=dict)
+
+    def reads_of(self, spec) -> tuple:
+        """The sections this stage's result depends on for ``spec``: :attr:`reads`, and those of
+        :attr:`reads_when` whose condition holds."""
+        extra = []
+        for section, (path, value) in self.reads_when.items():
+            current = spec
+            for part in path.split("."):
+                current = getattr(current, part, None)
+            if current == value:
+                extra.append(section)
+        return self.reads + tuple(extra)
 
     def run_function(self):
         """The stage's run function."""
@@ -114,8 +131,8 @@ STAGES = (
     Stage(name="optimize", section="optimize", runner="hydrosize.codesign:size_valves",
           result="hydrosize.optimize:ValveSizingResult", artefact="optimize.h5", kind="optimization",
           inputs=("calibrate",),
-          reads=CIRCUIT_SECTIONS + ("signal", "optimize", "closed_loop"), docs="docs/optimize.md",
-          title="Valve sizing (optimize)",
+          reads=CIRCUIT_SECTIONS + ("signal", "optimize"), reads_when={"closed_loop": ("optimize.objective", "closed_loop")},
+          docs="docs/optimize.md", title="Valve sizing (optimize)",
           help="Size the valves: minimise RMS jerk (or, objective: closed_loop, the closed loop's metrics) over free "
                "circuit parameters by MNM, PSO or CMA-ES; writes "
                "optimize.h5 and optimised.yaml. Ctrl-C or SIGTERM saves the best so far; --resume carries on.",

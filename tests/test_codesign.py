@@ -81,3 +81,12 @@ def test_the_rms_jerk_sizing_function_refuses_the_closed_loop_objective():
 
     with pytest.raises(SpecError, match="size it with hydrosize.codesign.size_valves"):
         size_for_rms_jerk(_spec(max_evals=2))
+
+
+def test_the_pipeline_reruns_optimize_for_a_closed_loop_edit_only_when_it_sizes_for_the_closed_loop():
+    from hydrosize.stages import BY_NAME
+
+    optimize = BY_NAME["optimize"]
+    assert "closed_loop" in optimize.reads_of(_spec())
+    rms = _spec().model_copy(update={"optimize": _spec().optimize.model_copy(update={"objective": "rms_jerk"})})
+    assert "closed_loop" not in optimize.reads_of(rms)
