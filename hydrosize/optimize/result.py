@@ -128,6 +128,7 @@ class ValveSizingResult(StageResult):
         """The report's Markdown: the objective before and after, then a table of the parameters."""
         r = self.result
         label, unit = self.objective[:2]
+        unit = unit.replace("^3", "³")  # Markdown reads better with the superscript
         lines = [f"- {r.method}: {label} {self.baseline_objective:.4g} → {self.best_objective:.4g} {unit} "
                  f"(ratio {self.improvement_ratio:.3f}), {r.nfev} evaluations in {r.wall_time_s:.0f} s; {r.message}"
                  + (" (**incomplete**)" if r.incomplete else "")
