@@ -6,6 +6,7 @@ import csv
 import h5py
 import numpy as np
 import pytest
+from scipy import signal
 from typer.testing import CliRunner
 
 from conftest import sweep_locally_and_on_dask
@@ -16,6 +17,9 @@ from hydrosize.sweep import SweepAxis
 from hydrosize.verify import VerificationResult, verify
 
 runner = CliRunner()
+# T_L and T_U of eqs. 6.16-6.17 (closed_loop's defaults) as scipy systems.
+ENVELOPE = [signal.lti([], [-15, -3, -4, -5, -60, -20000], 15 * 3 * 4 * 5 * 60 * 20000),
+            signal.lti([30], [1, 10.95, 30])]
 PI = {"gain": 300, "zeros_rad_s": [10], "integrators": 1}
 # A PI with a two-pole prefilter: inside the envelope extending, outside retracting by 0.02 m/s.
 PREFILTER = {"gain": 1.0, "poles_rad_s": [4.0, 6.0], "form": "time_constant"}
@@ -55,8 +59,16 @@ def test_every_point_is_the_closed_loop_stages_own_run_and_the_map_follows_its_m
             for k, speed in enumerate(checked.speeds_m_s):
                 r = checked.run_at(direction, load, speed)
                 assert r.direction == direction and abs(r.reference_step_m_s) == speed
-                tolerance = checked.settling_band * speed
-                assert passed[i, j, k] == (r.metrics["envelope_violation_m_s"] <= tolerance)
+                # The verdict from the run's own samples: the velocity against the T_L/T_U step
+                # responses, recomputed here with scipy after the step.
+                after = r.t >= 0.2
+                t = r.t[after] - 0.2
+                bounds = [speed * np.sign(r.reference_step_m_s) *
+                          signal.step(sos_pair, T=t)[1] for sos_pair in ENVELOPE]
+                lower, upper = np.minimum(*bounds), np.maximum(*bounds)
+                violation = max(0.0, float(np.max(np.maximum(lower - r.v[after], r.v[after] - upper))))
+                assert violation == pytest.approx(r.metrics["envelope_violation_m_s"], abs=2e-5)
+                assert passed[i, j, k] == (violation <= checked.settling_band * speed + 2e-5)
     # The worst run is ranked first by its violation relative to its step.
     ranked = checked.worst_runs()
     scores = [r.metrics["envelope_violation_m_s"] / abs(r.reference_step_m_s) for r in ranked]
