@@ -508,7 +508,7 @@ def refit(fit: TransferFunctionFit, frf: FrequencyResponse, model_frf: Frequency
 
 
 def debiased(fit: TransferFunctionFit, refit: TransferFunctionFit, frf: FrequencyResponse,
-             max_interval_percent=40.0) -> TransferFunctionFit:
+             max_interval_percent=40.0) -> tuple:
     """``fit`` with the estimation chain's own bias taken off, or folded into its intervals.
 
     ``refit`` is the same estimate and fit (:func:`refit`) applied to ``fit``'s
@@ -529,30 +529,32 @@ def debiased(fit: TransferFunctionFit, refit: TransferFunctionFit, frf: Frequenc
 
     Returns
     -------
-    TransferFunctionFit
+    fit : TransferFunctionFit
         ``cost`` recomputed for corrected values; the caller checks it in the
         time domain again.
+    corrected : bool
+        The values were corrected (not only the intervals widened).
     """
     from dataclasses import replace
 
     bias = refit.values - fit.values
     if fit.jacobian is None or not np.all(np.isfinite(fit.standard_error)):
-        return fit
+        return fit, False
     if not np.all(np.isfinite(bias)):
-        return replace(fit, insensitive=np.ones(len(fit.names), bool))
+        return replace(fit, insensitive=np.ones(len(fit.names), bool)), False
     allowed = np.maximum(0.2 * np.abs(fit.values), INTERVAL_Z * fit.standard_error)
     if fit.insensitive.any() or refit.on_edge.any() or np.any(np.abs(bias) > allowed):
         standard_error = np.hypot(fit.standard_error, bias)
         insensitive = fit.on_edge | (INTERVAL_Z * standard_error > max_interval_percent / 100 * np.abs(fit.values))
         return replace(fit, standard_error=standard_error, insensitive=insensitive,
-                       message=fit.message + "; the chain's bias at the fit is part of the intervals")
+                       message=fit.message + "; the chain's bias at the fit is part of the intervals"), False
     p = fit.values - bias
     num, den, delay = _split(p, fit.num.size - 1, fit.den.size - 1)
     idx = fit.point_index
     residual = _residuals(p, fit.num.size - 1, fit.den.size - 1, frf.omega_rad_s[idx], frf.H[idx],
                           coherence_weight(frf.coherence[idx]))
     return replace(fit, num=num, den=den, delay_s=float(delay), values=p, cost=float(residual @ residual),
-                   message=fit.message + "; the chain's bias at the fit is taken off")
+                   message=fit.message + "; the chain's bias at the fit is taken off"), True
 
 
 @dataclass
@@ -657,11 +659,10 @@ def identify_response(t_s, u, y, omega_rad_s, *, window_lengths_s=None, overlap=
     if fit.n_points and np.all(np.isfinite(check.y_hat)):
         fit = coefficient_intervals(fit, frf, check.y - check.y_hat, dt_s, max_interval_percent)
         # The chain's own bias at the fitted plant: identify the fit's noise-free response.
-        corrected = debiased(fit, refit(fit, frf, estimate(check.y_hat)), frf, max_interval_percent)
-        if corrected.values is not fit.values:
-            check = time_domain_check(corrected, t_s, u, y)
-            corrected = coefficient_intervals(corrected, frf, check.y - check.y_hat, dt_s, max_interval_percent)
-        fit = corrected
+        fit, corrected = debiased(fit, refit(fit, frf, estimate(check.y_hat)), frf, max_interval_percent)
+        if corrected:  # new values: their residual and intervals
+            check = time_domain_check(fit, t_s, u, y)
+            fit = coefficient_intervals(fit, frf, check.y - check.y_hat, dt_s, max_interval_percent)
     else:
         fit = replace(fit, insensitive=np.ones(len(fit.names), bool))
     frf.output_kernel = None
