@@ -252,7 +252,7 @@ def mnm(evaluator: Evaluator, *, seed=None, restarts="global", beta_b=4.0, max_r
     memory, minima, minima_f = [], [], []
     start, simplex_beta_b = centre.copy(), beta_b
     run = 0
-    exploring = False  # from the first revisited minimum on: line and covering restarts
+    exploring = False  # from the first run that revisits a minimum or finds none lower: line and covering restarts
     coordinates = []  # the line restarts' coordinates still to sweep
     best_at_sweep = np.inf  # the best minimum when the current sweep began
     while True:
