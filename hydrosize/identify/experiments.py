@@ -52,6 +52,17 @@ class PlannedExperiment:
     amplitude_v: float
     negative_amplitude_v: Optional[float]
     skip_s: float = 0.0  # the record starts here: a one-directional experiment's run-up is left out
+    operating: Optional["OperatingCondition"] = None  # a linearised experiment: where the model is frozen
+
+
+@dataclass(frozen=True)
+class OperatingCondition:
+    """Where a linearised experiment freezes the model (``identify.linearised``)."""
+
+    direction: str
+    position_m: float
+    mean_speed_m_s: float
+    stroke_margin_m: float
 
 
 def case_name(mass_kg: float, amplitude_v: float, negative_amplitude_v: Optional[float] = None) -> str:
@@ -113,6 +124,8 @@ def plan(spec) -> list[PlannedExperiment]:
         In grid order (loads outer, amplitudes inner).
     """
     settings = spec.identify
+    if settings.linearised:
+        return _plan_linearised(spec)
     chirp = settings.chirp.model_dump()
     grid = [(m, a, None) for m in settings.loads_kg for a in settings.amplitudes_v]
     if settings.asymmetric is not None:
@@ -138,10 +151,68 @@ def plan(spec) -> list[PlannedExperiment]:
     return planned
 
 
+def _plan_linearised(spec) -> list[PlannedExperiment]:
+    settings = spec.identify
+    directions = [settings.direction] if settings.direction is not None else ["extension", "retraction"]
+    amplitude = settings.amplitudes_v[0]
+    half_travel_m = spec.circuit.actuator.stroke_m / 2 - settings.stroke_margin_m
+    for position_m in settings.operating_positions_m:
+        if abs(position_m) >= half_travel_m:
+            raise UserError(f"identify.operating_positions_m: {position_m:g} m must lie inside the travel "
+                            f"±{half_travel_m:g} m (the stroke less stroke_margin_m at each end)")
+    planned = []
+    for mass in settings.loads_kg:
+        for direction in directions:
+            for position_m in settings.operating_positions_m:
+                data = spec.model_dump(mode="json")
+                data.pop("identify")
+                data.pop("optimize", None)
+                data["load"]["attached_mass_kg"] = mass
+                data["signal"] = {**settings.chirp.model_dump(), "amplitude_v": amplitude}
+                name = f"m{mass:g}kg_{direction}_linearised"
+                if settings.operating_positions_m != [0.0]:
+                    name += f"_x{1000 * position_m:+g}mm"
+                operating = OperatingCondition(direction, position_m, settings.mean_speed_m_s, settings.stroke_margin_m)
+                planned.append(PlannedExperiment(name, type(spec).model_validate(data), mass, amplitude, None,
+                                                 operating=operating))
+    return planned
+
+
+def run_linearised(item: PlannedExperiment) -> ExperimentRecord:
+    """The chirp on the model linearised about the item's operating point; the record is
+    the operating point's command and velocity plus the chirp and the linear response.
+
+    A motion that is not steady there (the circuit oscillates, or is still accelerating)
+    gives no record: its error says so.
+    """
+    from hydrosize.identify.linearise import linearise, operating_point
+    from hydrosize.sim import signals
+
+    spec, where = item.spec, item.operating
+    labels = (item.attached_mass_kg, item.amplitude_v, None, "linearisation")
+    try:
+        point = operating_point(spec, where.direction, where.mean_speed_m_s, where.position_m, where.stroke_margin_m)
+    except UserError as error:
+        empty = np.zeros(0)
+        return ExperimentRecord(item.name, empty, empty, empty, *labels, str(error))
+    if not point.steady:
+        empty = np.zeros(0)
+        return ExperimentRecord(item.name, empty, empty, empty, *labels,
+                                f"no steady operating point: {point.describe()}; a linearisation there stands for "
+                                f"nothing (a faster mean_speed_m_s may hold the motion)")
+    dt_s = 1.0 / spec.solver.output_rate_hz
+    t_s = np.arange(int(round(signals.duration_s(spec.signal) / dt_s)) + 1) * dt_s
+    du_v = signals.sample(spec.signal, t_s)
+    dv_m_s = linearise(point).simulate(dt_s, du_v)
+    return ExperimentRecord(item.name, t_s, point.command_v + du_v, point.velocity_m_s + dv_m_s, *labels)
+
+
 def run_planned(item: PlannedExperiment) -> ExperimentRecord:
     """Simulate one planned experiment (a worker's task); a diverged run is returned with its error."""
     from hydrosize.simulation import simulate
 
+    if item.operating is not None:
+        return run_linearised(item)
     try:
         result = simulate(item.spec)
     except UserError as error:

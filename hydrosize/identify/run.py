@@ -198,7 +198,8 @@ def _identify_on_model(spec, workers, progress, title) -> IdentificationResult:
     cases = []
     try:
         if progress is not None:
-            progress(0, len(planned), f"{title}: {len(planned)} chirp experiments on the model on "
+            on = "the model linearised about steady motion" if settings.linearised else "the model"
+            progress(0, len(planned), f"{title}: {len(planned)} chirp experiments on {on} on "
                                       f"{executor.workers} worker(s)")
         # Batches of one per worker let the progress display move; without one, one batch.
         size = executor.workers if progress is not None else len(planned)
@@ -209,4 +210,4 @@ def _identify_on_model(spec, workers, progress, title) -> IdentificationResult:
                 progress(len(cases), len(planned), batch[-1].name)
     finally:
         executor.close()
-    return IdentificationResult(cases, _family(cases, settings), "model")
+    return IdentificationResult(cases, _family(cases, settings), "linearisation" if settings.linearised else "model")

@@ -60,6 +60,13 @@ class IdentifySpec(Section):
         None, description="One-directional experiments (issue 18): each chirp rides on the command that holds "
                           "mean_speed_m_s in this direction, from the far end of the stroke, so the velocity keeps "
                           "its sign and the family is that direction's. Default: chirps about rest (both directions).")
+    linearised: bool = Field(
+        False, description="Run the chirps on the model linearised about steady motion at mean_speed_m_s through each "
+                           "of operating_positions_m (in direction, or in both directions where direction is null), "
+                           "not on the nonlinear model: the small-signal plant of a direction, free of the stroke's "
+                           "limit. One case per load, direction and position; the first amplitude sets the chirp.")
+    operating_positions_m: list[float] = Field(
+        [0.0], min_length=1, description="Where a linearised experiment freezes the circuit, m from mid-stroke.")
     mean_speed_m_s: float = Field(0.01, gt=0, le=1, description="Mean speed of a one-directional experiment, m/s.")
     run_up_s: float = Field(1.5, ge=0, le=60, description="A one-directional experiment's record leaves out its first run_up_s, where the actuator accelerates from rest to the mean speed, s.")
     stroke_margin_m: float = Field(0.02, ge=0, le=1, description="A one-directional experiment starts and must end this far from the end stops, m; the chirp is shortened to fit the stroke.")
@@ -109,6 +116,11 @@ class IdentifySpec(Section):
         if self.direction is not None and self.asymmetric is not None:
             raise ValueError("identify.asymmetric: a one-directional experiment has no asymmetric chirp; "
                              "give asymmetric: null with identify.direction")
+        if self.linearised and self.asymmetric is not None:
+            raise ValueError("identify.asymmetric: a linearised experiment has no asymmetric chirp; "
+                             "give asymmetric: null with identify.linearised")
+        if self.linearised and self.measured is not None:
+            raise ValueError("identify.linearised linearises the model; measured records are identified as they are")
         if self.direction is not None and self.measured is not None:
             raise ValueError("identify.direction sets up simulated experiments; measured records say their own")
         return self
