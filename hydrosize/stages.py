@@ -162,6 +162,13 @@ STAGES = (
           help="Run the closed loop over loads x reference speeds x directions and pass or fail each point "
                "against the T_L/T_U envelope; exits 1 if any point fails.",
           own_inputs={"qft-design": ("closed_loop.controller", "closed_loop.prefilter", "closed_loop.qft_artefact")}),
+    Stage(name="codesign", section="codesign", runner="hydrosize.codesign:codesign",
+          result="hydrosize.codesign:CodesignResult", artefact="codesign.h5", kind="codesign", inputs=("calibrate",),
+          reads=CIRCUIT_SECTIONS + ("optimize", "identify", "qft", "closed_loop", "verify", "codesign"),
+          docs="docs/codesign.md", title="Co-design against the sequential chain",
+          help="Design the valves and a controller per direction together (closed-loop sizing alternated with QFT "
+               "designs on the linearised circuit) and run the sequential thesis chain beside it; both on the verify "
+               "grid, point by point; exits 1 where the co-design is worse or leaves the envelope."),
 )
 
 BY_NAME = {stage.name: stage for stage in STAGES}

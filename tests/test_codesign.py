@@ -90,3 +90,25 @@ def test_the_pipeline_reruns_optimize_for_a_closed_loop_edit_only_when_it_sizes_
     assert "closed_loop" in optimize.reads_of(_spec())
     rms = _spec().model_copy(update={"optimize": _spec().optimize.model_copy(update={"objective": "rms_jerk"})})
     assert "closed_loop" not in optimize.reads_of(rms)
+
+
+def test_a_reference_makes_a_run_worse_than_it_cost_far_more_than_the_mean_can_gain():
+    from hydrosize.codesign.problem import EXCESS_WEIGHT, penalised_mean
+
+    assert penalised_mean([1.0, 3.0]) == 2.0
+    assert penalised_mean([1.0, 3.0], reference=[1.0, 3.0]) == 2.0   # at the reference: the plain mean
+    assert penalised_mean([0.5, 3.1], reference=[1.0, 3.0]) == pytest.approx(1.8 + EXCESS_WEIGHT * 0.1)
+    assert penalised_mean([0.5, np.inf], reference=[1.0, 3.0]) == np.inf   # a diverged run is never kept
+    # On the loop: the runs' own scores as the reference give the plain mean; a lower reference
+    # for one run charges exactly its excess.
+    problem = ClosedLoopSizingProblem(_spec())
+    x = problem.baseline()
+    scores = problem.run_scores(x)
+    assert scores.shape == (4,)
+    assert ClosedLoopSizingProblem(_spec(), reference_scores=scores)(x) == pytest.approx(scores.mean())
+    lower = scores.copy()
+    lower[2] -= 0.25
+    charged = ClosedLoopSizingProblem(_spec(), reference_scores=lower)(x)
+    assert charged == pytest.approx(scores.mean() + EXCESS_WEIGHT * 0.25)
+    with pytest.raises(ValueError, match="3 reference scores for 4 runs"):
+        ClosedLoopSizingProblem(_spec(), reference_scores=scores[:3])(x)

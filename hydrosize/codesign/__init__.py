@@ -3,10 +3,13 @@
 :class:`ClosedLoopSizingProblem` scores a candidate circuit by the closed loop's
 metrics over the case's ``closed_loop`` runs, its controller fixed;
 :func:`size_valves` is the ``optimize`` stage's runner for either objective
-(``optimize.objective``). It sits above :mod:`hydrosize.optimize` and
+(``optimize.objective``). :func:`codesign` designs the valves and a controller per
+direction together and runs the sequential thesis chain beside it, both on the
+``verify`` grid (:class:`CodesignResult`, artefact ``codesign.h5``). It sits above :mod:`hydrosize.optimize` and
 :mod:`hydrosize.closedloop`, which it composes.
 """
 from hydrosize.codesign.problem import ClosedLoopSizingProblem, closed_loop_score
-from hydrosize.codesign.run import size_valves
+from hydrosize.codesign.result import CodesignResult
+from hydrosize.codesign.run import codesign, size_valves
 
-__all__ = ["ClosedLoopSizingProblem", "closed_loop_score", "size_valves"]
+__all__ = ["ClosedLoopSizingProblem", "CodesignResult", "closed_loop_score", "codesign", "size_valves"]

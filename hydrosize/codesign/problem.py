@@ -37,9 +37,31 @@ def closed_loop_score(run, weights, duration_s: float) -> float:
                  + weights.rms_jerk_m_s3 * m["rms_jerk_m_s3"] + weights.saturation_time_s * m["saturation_time_s"])
 
 
+# Per unit of score by which a run is worse than its reference (summed over the runs): far above
+# what the mean can gain, so a candidate worse anywhere loses to one worse nowhere.
+EXCESS_WEIGHT = 100.0
+
+
+def penalised_mean(scores, reference=None, excess_weight: float = EXCESS_WEIGHT) -> float:
+    """The mean of ``scores``, plus ``excess_weight`` times how far they exceed ``reference``
+    (run by run, summed); the plain mean without a reference."""
+    scores = np.asarray(scores, dtype=float)
+    value = float(np.mean(scores))
+    if reference is not None:
+        with np.errstate(invalid="ignore"):
+            excess = np.maximum(scores - np.asarray(reference, dtype=float), 0.0)
+        value += excess_weight * float(np.sum(np.nan_to_num(excess, nan=np.inf)))
+    return value
+
+
 class ClosedLoopSizingProblem(ValveSizingProblem):
     """The mean closed-loop score (:func:`closed_loop_score`) of a candidate circuit over the
     ``closed_loop`` section's loads x reference steps, its controller and prefilter fixed.
+
+    With ``reference_scores`` (one per run, in the runs' order: loads outer, steps inner), a
+    run scoring worse than its reference adds :data:`EXCESS_WEIGHT` times the excess
+    (:func:`penalised_mean`): the co-design's sizing, which must not make any run worse than
+    the sequential chain's.
 
     A picklable callable for :func:`~hydrosize.optimize.minimize`, with the interface of
     :class:`~hydrosize.optimize.ValveSizingProblem` (the free parameters and their bounds
@@ -54,8 +76,9 @@ class ClosedLoopSizingProblem(ValveSizingProblem):
 
     objective_label, objective_unit = OBJECTIVES["closed_loop"][:2]
 
-    def __init__(self, spec, base_dir=None):
+    def __init__(self, spec, base_dir=None, reference_scores=None):
         super().__init__(spec, base_dir)
+        self.reference_scores = None if reference_scores is None else np.asarray(reference_scores, dtype=float)
         case = LoadedCase(spec)
         section = case.section("closed_loop", "optimize (objective: closed_loop)", "docs/optimize.md")
         if section.controller is None and section.qft_artefact is None:
@@ -68,9 +91,16 @@ class ClosedLoopSizingProblem(ValveSizingProblem):
         self.retraction = retraction_controller(section, base_dir)
         self.weights = spec.optimize.closed_loop_weights
 
-    def __call__(self, x) -> float:
+    def run_scores(self, x) -> np.ndarray:
+        """Each run's score at ``x``, in the runs' order."""
         spec = self.spec.model_copy(update={"circuit": self.circuit_at(x)})
         settings = loop_settings(spec)
         runs = closed_loop_runs(spec, self.sampled, self.retraction, settings)
         duration = spec.closed_loop.duration_s
-        return float(np.mean([closed_loop_score(run, self.weights, duration) for run in runs]))
+        return np.array([closed_loop_score(run, self.weights, duration) for run in runs])
+
+    def __call__(self, x) -> float:
+        scores = self.run_scores(x)
+        if self.reference_scores is not None and self.reference_scores.shape != scores.shape:
+            raise ValueError(f"{self.reference_scores.size} reference scores for {scores.size} runs")
+        return penalised_mean(scores, self.reference_scores)

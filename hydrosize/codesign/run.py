@@ -10,7 +10,8 @@ from hydrosize.specs import as_loaded_case
 def size_valves(case, **options):
     """Size the valves for the case's ``optimize.objective``: the RMS jerk (chapter 5) or the
     closed loop (:class:`ClosedLoopSizingProblem`); every option as
-    :func:`hydrosize.optimize.size_valves` takes it.
+    :func:`hydrosize.optimize.size_valves` takes it (a ``problem_type`` given replaces the
+    objective's own, as the co-design's referenced sizing does).
 
     Returns
     -------
@@ -18,5 +19,57 @@ def size_valves(case, **options):
     """
     case = as_loaded_case(case)
     settings = case.section("optimize", "optimize", "docs/optimize.md")
-    problem_type = ClosedLoopSizingProblem if settings.objective == "closed_loop" else ValveSizingProblem
+    default = ClosedLoopSizingProblem if settings.objective == "closed_loop" else ValveSizingProblem
+    problem_type = options.pop("problem_type", None) or default
     return size_for_problem(case, problem_type=problem_type, **options)
+
+
+def codesign(case, *, workers=None, progress=None, inputs=None):
+    """Co-design a case's valves and scheduled controllers, and run the sequential chain beside it.
+
+    Parameters
+    ----------
+    case : LoadedCase or CaseSpec
+        A spec with ``codesign``, ``optimize``, ``identify``, ``qft``, ``closed_loop`` and
+        ``verify`` sections.
+    workers : int, optional
+        Override ``codesign.workers``.
+    progress : callable, optional
+        ``progress(0, None, detail)`` as each step starts.
+    inputs : dict, optional
+        ``{"calibrate": path}``: both chains start from the calibrated circuit.
+
+    Returns
+    -------
+    CodesignResult
+
+    Raises
+    ------
+    SpecError
+        A section the chains need is missing.
+    """
+    import tempfile
+    import time
+    from pathlib import Path
+
+    from hydrosize.codesign.chain import codesign_chain, sequential_chain
+    from hydrosize.codesign.result import CodesignResult
+    from hydrosize.optimize import with_upstream_circuit
+    from hydrosize.optimize.problem import OBJECTIVES
+    from hydrosize.specs import LoadedCase
+
+    started = time.perf_counter()
+    case = as_loaded_case(case)
+    for section in ("codesign", "optimize", "identify", "qft", "closed_loop", "verify"):
+        case.section(section, "codesign", "docs/codesign.md")
+    case = with_upstream_circuit(case, inputs)
+    if workers is not None:
+        data = case.spec.model_dump(mode="json")
+        data["codesign"]["workers"] = workers
+        case = LoadedCase(type(case.spec).model_validate(data), case.path)
+    with tempfile.TemporaryDirectory(prefix="hydrosize-codesign-") as folder:
+        sequential = sequential_chain(case, Path(folder), progress) if case.spec.codesign.sequential else None
+        chains = [codesign_chain(case, Path(folder), progress, start=sequential)]
+        chains += [sequential] if sequential is not None else []
+    label, unit = OBJECTIVES["closed_loop"][:2]
+    return CodesignResult(chains, label, unit, time.perf_counter() - started, case.spec)

@@ -10,7 +10,8 @@ engineering optimization", Comput. Struct. 82). The thesis's reference
 list is not in the source we have; the algorithm here is the thesis's
 equations as printed, read as follows (see ``docs/optimize.md``):
 
-1. First run: the simplex has vertex 0 at the box centroid ``X_c`` and
+1. First run: the simplex has vertex 0 at the box centroid ``X_c`` (or at
+   ``start``, a design in hand to refine) and
    vertex ``i`` at ``X_c + beta_i e_i``, ``|beta_i| = (x_max - x_min)_i /
    beta_B``, ``beta_1`` negative and the others positive (eqs. 5.9–5.10).
 2. A bounded Nelder–Mead (reflection, expansion, outside and inside
@@ -210,7 +211,7 @@ def line_points(rng, through, k, lower, upper, count: int) -> np.ndarray:
 
 
 def mnm(evaluator: Evaluator, *, seed=None, restarts="global", beta_b=4.0, max_restarts=None, xatol=1e-8,
-        fatol=1e-10, max_local_evals=None, adaptive=False):
+        fatol=1e-10, max_local_evals=None, adaptive=False, start=None):
     """Run MNM on ``evaluator``'s box; stop as the module docstring says.
 
     Parameters
@@ -230,6 +231,8 @@ def mnm(evaluator: Evaluator, *, seed=None, restarts="global", beta_b=4.0, max_r
         none (until the budget is spent) for the global rule with one.
     xatol, fatol, max_local_evals, adaptive
         Each local run's stopping rule and coefficients (:func:`nelder_mead_bounded`).
+    start : array_like, optional
+        Where the first local run starts (clipped to the box); default the box's centroid.
 
     Returns
     -------
@@ -250,7 +253,8 @@ def mnm(evaluator: Evaluator, *, seed=None, restarts="global", beta_b=4.0, max_r
     width = upper - lower
     tolerance = 1e-12 * width
     memory, minima, minima_f = [], [], []
-    start, simplex_beta_b = centre.copy(), beta_b
+    start = centre.copy() if start is None else np.clip(np.asarray(start, dtype=float), lower, upper)
+    simplex_beta_b = beta_b
     run = 0
     exploring = False  # from the first run that revisits a minimum or finds none lower: line and covering restarts
     coordinates = []  # the line restarts' coordinates still to sweep

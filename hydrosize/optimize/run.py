@@ -88,7 +88,7 @@ def size_valves(case, *, workers: Optional[int] = None, progress=None, inputs=No
     result = minimize(problem, problem.bounds, method=settings.method, seed=settings.seed,
                       max_evals=settings.max_evals, workers=settings.workers if workers is None else workers,
                       target=settings.target_rms_jerk_m_s3, resume=resume, progress=report,
-                      **_method_options(settings, len(problem.names)))
+                      **_method_options(settings, len(problem.names), baseline_x))
     best = optimised_x(result, baseline_x, baseline_objective, problem.lower, problem.upper)
     optimised_spec = spec.model_copy(update={"circuit": problem.circuit_at(best), "name": f"{case.name}_optimised"})
     return ValveSizingResult(
@@ -98,11 +98,12 @@ def size_valves(case, *, workers: Optional[int] = None, progress=None, inputs=No
         optimised_spec=CaseSpec.model_validate(optimised_spec.model_dump()))
 
 
-def _method_options(settings, n_parameters: int) -> dict:
+def _method_options(settings, n_parameters: int, baseline_x) -> dict:
     """The method's keyword arguments to :func:`minimize` from the section."""
     if settings.method == "mnm":
         options = settings.mnm.model_dump()
         options["fatol"] = options.pop("fatol_m_s3")
+        options["start"] = baseline_x if options["start"] == "baseline" else None
         if options["adaptive"] is None:
             options["adaptive"] = n_parameters >= 5
         return options

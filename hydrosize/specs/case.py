@@ -13,6 +13,7 @@ from hydrosize.specs.calibrate import CalibrateSpec
 from hydrosize.specs.circuit import CircuitSpec, InitialSpec, LoadSpec
 from hydrosize.specs.closed_loop import ClosedLoopSpec
 from hydrosize.specs.verify import VerifySpec
+from hydrosize.specs.codesign import CodesignSpec
 from hydrosize.specs.identify import IdentifySpec
 from hydrosize.specs.optimize import OptimizeSpec
 from hydrosize.specs.qft import QftSpec
@@ -63,6 +64,7 @@ class CaseSpec(Section):
     qft: Optional[QftSpec] = Field(None, description="QFT controller design (hydrosize qft-design, docs/qft.md).")
     closed_loop: Optional[ClosedLoopSpec] = Field(None, description="The controller on the nonlinear circuit (hydrosize closed-loop).")
     verify: Optional[VerifySpec] = Field(None, description="The closed loop over loads x speeds x directions, passed or failed against the envelope (hydrosize verify, docs/verify.md); the loop's settings come from closed_loop.")
+    codesign: Optional[CodesignSpec] = Field(None, description="The valves and a controller per direction designed together, against the sequential chain (hydrosize codesign, docs/codesign.md); needs optimize, identify, qft, closed_loop and verify.")
 
     @property
     def configuration(self) -> int:

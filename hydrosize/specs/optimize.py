@@ -30,6 +30,9 @@ class OptimizeLoad(Section):
 class MnmOptions(Section):
     """Settings of MNM (section 5.3; docs/optimize.md)."""
 
+    start: Literal["centroid", "baseline"] = Field(
+        "centroid", description="Where the first local run starts: the box's centroid (the thesis), or the circuit's "
+                                "own values (a refinement of a design in hand; the co-design's sizing).")
     beta_b: float = Field(4.0, ge=1, le=1e3, description="Simplex-size coefficient beta_B (eq. 5.10): edges are the box width over it, -.")
     restarts: Literal["global", "thesis"] = Field("global", description="Next start after a local run: global (the thesis's projection while runs find new minima, then seeded line restarts through the best minimum and points covering the box, until the budget) or thesis (section 5.3 exactly, deterministic; reproduces chapter 5).")
     max_restarts: Optional[int] = Field(None, ge=1, le=100_000, description="Local runs in all, the first from the box centroid included; default 15 (the thesis's) for the thesis rule or without max_evals, else until the budget is spent.")

@@ -1,0 +1,47 @@
+"""The ``codesign.h5`` layout (``kind="codesign"``).
+
+Root attributes ``objective_label``, ``objective_unit``, ``wall_time_s``; one group per
+chain (``co-design``, ``sequential``) with attributes ``evaluations``, ``wall_time_s``,
+datasets ``parameter_names``/``parameter_values`` (the sized valves, SI), ``controllers``
+and ``steps`` (texts), ``scores`` ``(directions, loads, speeds)``, and ``verify/``: the
+whole ``verify.h5`` layout of its grid.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from hydrosize.artefacts import put_dataset, put_texts, text, texts
+from hydrosize.codesign.chain import ChainResult
+from hydrosize.codesign.result import CodesignResult
+from hydrosize.verify.artefact import fill_verification, read_verification
+
+
+def fill_codesign(f, result: CodesignResult):
+    """The whole ``codesign.h5`` layout."""
+    f.attrs.update({"objective_label": result.objective_label, "objective_unit": result.objective_unit,
+                    "wall_time_s": float(result.wall_time_s)})
+    put_texts(f, "chains", [c.name for c in result.chains])
+    for chain in result.chains:
+        group = f.create_group(chain.name)
+        group.attrs.update({"evaluations": int(chain.evaluations), "wall_time_s": float(chain.wall_time_s)})
+        put_texts(group, "parameter_names", list(chain.parameters))
+        put_dataset(group, "parameter_values", np.array(list(chain.parameters.values()), dtype=float), "SI, per parameter")
+        put_texts(group, "controllers", chain.controllers)
+        put_texts(group, "steps", chain.steps)
+        put_dataset(group, "scores", chain.scores, result.objective_unit,
+                    description="each verify point's closed-loop score, (directions, loads, speeds)")
+        fill_verification(group.create_group("verify"), chain.verification)
+
+
+def read_codesign(f, spec) -> CodesignResult:
+    """Read ``codesign.h5`` (opened and checked) back."""
+    chains = []
+    for name in texts(f["chains"]):
+        group = f[name]
+        parameters = dict(zip(texts(group["parameter_names"]), map(float, group["parameter_values"][()])))
+        chains.append(ChainResult(name, parameters, texts(group["controllers"]),
+                                  read_verification(group["verify"], spec), group["scores"][()],
+                                  int(group.attrs["evaluations"]), texts(group["steps"]),
+                                  float(group.attrs["wall_time_s"])))
+    return CodesignResult(chains, text(f.attrs["objective_label"]), text(f.attrs["objective_unit"]),
+                          float(f.attrs["wall_time_s"]), spec)

@@ -1,0 +1,286 @@
+"""The two design chains of issue 18, each ending on the ``verify`` grid.
+
+- **Sequential** (the thesis): size the valves for open-loop RMS jerk, identify the
+  family with the ``identify`` section's experiments on the sized circuit, design one
+  QFT controller and prefilter on it.
+- **Co-design**: from where the sequential chain ends, design a controller and
+  prefilter per direction (on the model linearised in steady motion, or on the
+  experiments, whichever scores better in that direction), size the valves for the
+  scheduled closed loop on the ``verify`` grid with no run worse than the sequential
+  chain's, and again (``codesign.rounds``); the last pair is designed on the final valves.
+
+Both chains are scored run by run with the ``optimize`` section's closed-loop
+weights (:func:`~hydrosize.codesign.problem.closed_loop_score`).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from hydrosize.codesign.problem import ClosedLoopSizingProblem, closed_loop_score
+from hydrosize.specs import LoadedCase
+
+DIRECTIONS = ("extension", "retraction")
+
+
+@dataclass(eq=False)
+class ChainResult:
+    """One chain's design and its ``verify`` grid.
+
+    Attributes
+    ----------
+    name : str
+        ``sequential`` or ``co-design``.
+    parameters : dict
+        The sized valves: each free parameter's value.
+    controllers : list of str
+        The controller pairs the loop runs (one, or one per direction), each described.
+    verification : VerificationResult
+        The grid's runs.
+    scores : ndarray
+        Each grid point's closed-loop score, ``(directions, loads, speeds)``.
+    evaluations : int
+        Candidate circuits evaluated by the sizing.
+    steps : list of str
+        What ran, with its wall time.
+    wall_time_s : float
+    """
+
+    name: str
+    parameters: dict
+    controllers: list
+    verification: object
+    scores: np.ndarray
+    evaluations: int
+    steps: list = field(default_factory=list)
+    wall_time_s: float = float("nan")
+    # The sequential chain's last spec and design, for a co-design that starts from it (not stored).
+    final_spec: object = field(default=None, repr=False)
+    design: tuple = field(default=None, repr=False)
+
+    @property
+    def mean_score(self) -> float:
+        """The mean score over the grid (inf if a run diverged)."""
+        return float(np.mean(self.scores))
+
+
+def grid_scores(verification, weights, duration_s: float) -> np.ndarray:
+    """Each grid point's closed-loop score, ``(directions, loads, speeds)``."""
+    scores = np.empty(verification.shape)
+    for i, direction in enumerate(verification.directions):
+        for j, load in enumerate(verification.loads_kg):
+            for k, speed in enumerate(verification.speeds_m_s):
+                scores[i, j, k] = closed_loop_score(verification.run_at(direction, load, speed), weights, duration_s)
+    return scores
+
+
+def _replaced(spec, **sections):
+    """``spec`` with whole sections replaced by dicts (validated again)."""
+    data = spec.model_dump(mode="json")
+    data.update(sections)
+    return type(spec).model_validate(data)
+
+
+def _timed(steps, what, call):
+    started = time.perf_counter()
+    value = call()
+    steps.append(f"{what} ({time.perf_counter() - started:.1f} s)")
+    return value
+
+
+def linearised_identify(spec, direction: str) -> dict:
+    """The ``identify`` section for one direction's linearised family (``codesign.mean_speed_m_s``)."""
+    section = spec.identify.model_dump(mode="json")
+    section.update(linearised=True, direction=direction, asymmetric=None, measured=None,
+                   mean_speed_m_s=spec.codesign.mean_speed_m_s, workers=spec.codesign.workers)
+    return section
+
+
+def design(case: LoadedCase, spec, folder: Path, label: str, direction=None):
+    """Identify a family on ``spec``'s circuit and design a QFT controller and prefilter on it.
+
+    ``direction`` None: the ``identify`` section's own experiments (the sequential chain's
+    family); ``extension`` or ``retraction``: that direction's linearised family. Both
+    artefacts are written to ``folder``. Returns ``(QftResult, qft.h5 path)``.
+    """
+    from hydrosize.identify import identify
+    from hydrosize.qft import design_qft
+
+    name = f"{label}_{direction or 'experiments'}"
+    if direction is not None:
+        spec = _replaced(spec, identify=linearised_identify(spec, direction))
+    else:
+        spec = _replaced(spec, identify={**spec.identify.model_dump(mode="json"), "workers": spec.codesign.workers})
+    loaded = LoadedCase(spec, case.path)
+    identified = folder / f"identify_{name}.h5"
+    identify(loaded).write(identified)
+    designed = design_qft(loaded, inputs={"identify": identified})
+    path = folder / f"qft_{name}.h5"
+    designed.write(path)
+    return designed, path
+
+
+def _controller_line(which: str, designed) -> str:
+    head = designed.summary()
+    return f"{which}: " + " ".join(line.strip() for line in head[1:3])
+
+
+def _loop_section(spec, qft_path, retraction_path=None) -> dict:
+    section = spec.closed_loop.model_dump(mode="json")
+    section.update(controller=None, prefilter=None, qft_artefact=str(qft_path),
+                   retraction=None if retraction_path is None else {"qft_artefact": str(retraction_path)})
+    return section
+
+
+def on_verify_grid(spec) -> dict:
+    """The ``closed_loop`` section with the ``verify`` grid's loads and steps: the co-design sizes
+    on the grid it is judged on."""
+    section = spec.closed_loop.model_dump(mode="json")
+    section.update(loads_kg=list(spec.verify.loads_kg), references_m_s=spec.verify.references_m_s())
+    return section
+
+
+def direction_score(case, spec, qft_path, direction: str, reference=None) -> float:
+    """One design's closed-loop objective over the ``closed_loop`` runs of one direction
+    (penalised where a run is worse than ``reference``, the runs' scores on the whole grid)."""
+    loop = _loop_section(spec, qft_path)
+    sign = 1.0 if direction == "extension" else -1.0
+    keep = [sign * r > 0 for r in loop["references_m_s"]]
+    loop["references_m_s"] = [r for r, k in zip(loop["references_m_s"], keep) if k]
+    if reference is not None:
+        reference = np.asarray(reference).reshape(len(loop["loads_kg"]), len(keep))[:, keep].ravel()
+    optimize = {**spec.optimize.model_dump(mode="json"), "objective": "closed_loop"}
+    problem = ClosedLoopSizingProblem(_replaced(spec, closed_loop=loop, optimize=optimize), case.base_dir, reference)
+    return float(problem(problem.baseline()))
+
+
+def _verify(case, spec, steps, what):
+    from hydrosize.verify import verify
+
+    return _timed(steps, what, lambda: verify(LoadedCase(spec, case.path), workers=spec.codesign.workers))
+
+
+def _sizing(case, spec, objective, steps, what, reference=None):
+    from functools import partial
+
+    from hydrosize.codesign.run import size_valves
+
+    budget = spec.codesign.max_evals or spec.optimize.max_evals
+    optimize = spec.optimize.model_dump(mode="json")
+    optimize.update(objective=objective, max_evals=budget, workers=spec.codesign.workers)
+    if objective == "closed_loop":  # a refinement of the valves in hand, not a search from the box's centre
+        optimize["mnm"]["start"] = "baseline"
+    options = {} if reference is None else {"problem_type": partial(ClosedLoopSizingProblem, reference_scores=reference)}
+    return _timed(steps, what, lambda: size_valves(LoadedCase(_replaced(spec, optimize=optimize), case.path),
+                                                   **options))
+
+
+def _with_circuit(spec, sized):
+    return _replaced(spec, circuit=sized.optimised_spec.circuit.model_dump(mode="json"))
+
+
+def sequential_chain(case: LoadedCase, folder: Path, progress=None) -> ChainResult:
+    """RMS-jerk sizing, the ``identify`` section's family on the sized circuit, one QFT design."""
+    started, steps, spec = time.perf_counter(), [], case.spec
+    _say(progress, "sequential: sizing the valves for open-loop RMS jerk")
+    sized = _sizing(case, spec, "rms_jerk", steps, "sizing for RMS jerk")
+    spec = _with_circuit(spec, sized)
+    _say(progress, "sequential: identifying the family on the sized circuit and one QFT design")
+    designed, qft_path = _timed(steps, "identification and QFT design",
+                                lambda: design(case, spec, folder, "sequential"))
+    spec = _replaced(spec, closed_loop=_loop_section(spec, qft_path))
+    _say(progress, "sequential: the verify grid")
+    verification = _verify(case, spec, steps, "verify grid")
+    chain = ChainResult("sequential", sized.best_parameters, [_controller_line("both directions", designed)],
+                        verification, grid_scores(verification, spec.optimize.closed_loop_weights,
+                                                  spec.closed_loop.duration_s),
+                        int(sized.result.nfev), steps, time.perf_counter() - started)
+    chain.final_spec, chain.design = spec, (designed, qft_path)
+    return chain
+
+
+def codesign_chain(case: LoadedCase, folder: Path, progress=None, start=None) -> ChainResult:
+    """Alternate designs per direction (valves fixed) and closed-loop sizing (pair fixed).
+
+    The loop is sized and judged on the ``verify`` grid. In each round, every direction takes
+    the better, by the closed-loop objective over that direction's runs, of the design on its
+    linearised family and the design on the ``identify`` section's experiments; the valves are
+    then sized for the scheduled loop (MNM starting from the valves in hand). The last designs
+    are made on the final valves, and again each direction keeps the best of them and the pair
+    it was sized with.
+
+    ``start``: the sequential chain's result. Its valves are where the sizing starts, its
+    design is the first round's design on the experiments, and its scores are the reference
+    no run may exceed (:func:`~hydrosize.codesign.problem.penalised_mean`): the co-design
+    begins where the sequential chain ends and looks only for improvements on every point.
+    """
+    started, steps, spec = time.perf_counter(), [], case.spec
+    evaluations, parameters = 0, {}
+    # A design depends only on the circuit (and the direction): one made on these valves before is reused.
+    designs = {}
+
+    def designed(label, tag, direction=None):
+        key = (spec.circuit.model_dump_json(), direction)
+        what = f"the {direction} design on the linearised circuit" if direction else "the design on the experiments"
+        if key in designs:
+            steps.append(f"{label}: {what}: the valves are unchanged, so it is the one made before")
+        else:
+            _say(progress, f"co-design {label}: {what}")
+            designs[key] = _timed(steps, f"{label}: {what}", lambda: design(case, spec, folder, tag, direction))
+        return designs[key]
+
+    spec = _replaced(spec, closed_loop=on_verify_grid(spec))
+    reference = None
+    if start is not None:
+        spec = _replaced(spec, circuit=start.final_spec.circuit.model_dump(mode="json"))
+        parameters = dict(start.parameters)
+        reference = np.array([closed_loop_score(run, spec.optimize.closed_loop_weights, spec.closed_loop.duration_s)
+                              for run in start.verification.closed_loop.runs])
+        designs[(spec.circuit.model_dump_json(), None)] = start.design
+        steps.append("started from the sequential chain's valves and design")
+    pair = {}
+
+    def choose(label, candidates):
+        for direction in DIRECTIONS:
+            options = candidates[direction]
+            scores = [direction_score(case, spec, path, direction, reference) for _, path, _ in options]
+            best = int(np.argmin(scores))
+            pair[direction] = options[best]
+            steps.append(f"{label}: {direction} takes the design on {options[best][2]} (objective {scores[best]:.4g}; "
+                         + ", ".join(f"{o[2]} {v:.4g}" for o, v in zip(options, scores)) + ")")
+
+    for round_ in range(1, spec.codesign.rounds + 2):
+        final = round_ == spec.codesign.rounds + 1
+        label = "final" if final else f"round {round_}"
+        tag = "final" if final else f"round{round_}"
+        experiments = designed(label, tag)
+        candidates = {}
+        for direction in DIRECTIONS:
+            linearised = designed(label, tag, direction)
+            candidates[direction] = [(*linearised, f"the linearised {direction}"), (*experiments, "the experiments")]
+            if final and pair[direction][1] not in (linearised[1], experiments[1]):
+                candidates[direction].append((*pair[direction][:2], "the last sizing's pair"))
+        choose(label, candidates)
+        spec = _replaced(spec, closed_loop=_loop_section(spec, pair["extension"][1], pair["retraction"][1]))
+        if final:
+            break
+        _say(progress, f"co-design {label}: sizing the valves for the scheduled closed loop")
+        sized = _sizing(case, spec, "closed_loop", steps, f"{label}: sizing for the closed loop", reference)
+        evaluations += int(sized.result.nfev)
+        parameters = sized.best_parameters
+        spec = _with_circuit(spec, sized)
+    _say(progress, "co-design: the verify grid")
+    verification = _verify(case, spec, steps, "verify grid")
+    return ChainResult("co-design", parameters,
+                       [_controller_line(f"{d} (on {pair[d][2]})", pair[d][0]) for d in DIRECTIONS],
+                       verification, grid_scores(verification, spec.optimize.closed_loop_weights,
+                                                 spec.closed_loop.duration_s),
+                       evaluations, steps, time.perf_counter() - started)
+
+
+def _say(progress, detail):
+    if progress is not None:
+        progress(0, None, detail)

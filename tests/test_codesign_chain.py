@@ -1,0 +1,78 @@
+"""`hydrosize codesign` (issue 18): the co-design chain against the sequential one on a
+grid small enough for the suite (the shipped case's run is in benchmarks/bench_codesign.py).
+
+On a verify grid that is the sizing's own (one load, one speed each way), the co-design
+cannot score worse on the mean: it starts from the sequential chain's valves and design,
+each direction keeps the better design, the sizing keeps the baseline unless it finds lower,
+and the last choice includes the pair it sized with."""
+import numpy as np
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from conftest import CONFIGS
+from hydrosize.cli import app
+from hydrosize.codesign import CodesignResult
+
+runner = CliRunner()
+
+
+def _small_case(tmp_path):
+    data = yaml.safe_load((CONFIGS / "cbv_codesign.yaml").read_text())
+    data["optimize"].update(parameters={"cbv_b.pilot_ratio": [0.5, 10]}, max_evals=4,
+                            loads=[{"attached_mass_kg": 245}])
+    data["identify"].update(loads_kg=[245], chirp={"duration_s": 30.0})
+    data["qft"]["controller"]["restarts"] = 1
+    data["qft"].pop("family_from")
+    data["qft"]["family"] = {"kind": "list", "plants": [{"num": [0.1], "den": [1, 3]}]}  # replaced by each chain's
+    data["closed_loop"].update(loads_kg=[245], references_m_s=[0.03, -0.03], duration_s=3.0)
+    data["verify"] = {"loads_kg": [245], "speeds_m_s": [0.03]}
+    data["codesign"] = {"mean_speed_m_s": 0.03, "rounds": 1, "workers": 2}
+    path = tmp_path / "codesign.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@pytest.fixture(scope="module")
+def ran(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("codesign")
+    out = folder / "codesign.h5"
+    result = runner.invoke(app, ["codesign", str(_small_case(folder)), "--out", str(out), "--plot", "--quiet"])
+    return result, out
+
+
+def test_the_codesign_is_no_worse_than_the_sequential_chain_on_its_own_grid(ran):
+    result, out = ran
+    assert result.exit_code in (0, 1), result.output
+    codesigned = CodesignResult.read(out)
+    ours, theirs = codesigned.chain("co-design"), codesigned.chain("sequential")
+    assert ours.scores.shape == theirs.scores.shape == (2, 1, 1)
+    assert np.all(np.isfinite(ours.scores)) and np.all(np.isfinite(theirs.scores))
+    assert ours.mean_score <= theirs.mean_score * (1 + 1e-9)
+    # It started where the sequential chain ended, and each direction says which design it kept.
+    assert ours.steps[0] == "started from the sequential chain's valves and design"
+    kept = [s for s in ours.steps if " takes the design on " in s]
+    assert len(kept) == 4 and all("objective" in s for s in kept)
+    assert [line.split(" (on ")[0] for line in ours.controllers] == ["extension", "retraction"]
+    # The exit code follows the verdict: 1 exactly where a point is worse or leaves the envelope.
+    assert (result.exit_code == 1) == bool(codesigned.failures())
+
+
+def test_the_artefact_reads_back_to_the_same_summary_and_the_figure_is_written(ran):
+    result, out = ran
+    again = CodesignResult.read(out)
+    assert again.summary()[-1] in result.output  # the console said what the artefact holds
+    assert again.summary()[0].startswith("codesign: 2 chain(s) on the verify grid (2 points")
+    assert (out.parent / "codesign_comparison.png").stat().st_size > 10_000
+    table = again.report_lines()
+    assert any(line.startswith("| extension | 245 | 0.03 |") for line in table)
+
+
+def test_a_case_without_a_section_the_chains_need_exits_2_naming_it(tmp_path):
+    data = yaml.safe_load((CONFIGS / "cbv_codesign.yaml").read_text())
+    data.pop("verify")
+    path = tmp_path / "no_verify.yaml"
+    path.write_text(yaml.safe_dump(data))
+    result = runner.invoke(app, ["codesign", str(path), "--out", str(tmp_path / "x.h5")])
+    assert result.exit_code == 2 and "verify" in result.output and "Traceback" not in result.output, result.output
+    assert not (tmp_path / "x.h5").exists()
