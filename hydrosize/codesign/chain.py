@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from hydrosize.codesign.problem import ClosedLoopSizingProblem, closed_loop_score
+from hydrosize.errors import UserError
 from hydrosize.specs import LoadedCase
 
 DIRECTIONS = ("extension", "retraction")
@@ -227,9 +228,13 @@ def codesign_chain(case: LoadedCase, folder: Path, progress=None, start=None) ->
         what = f"the {direction} design on the linearised circuit" if direction else "the design on the experiments"
         if key in designs:
             steps.append(f"{label}: {what}: the valves are unchanged, so it is the one made before")
-        else:
-            _say(progress, f"co-design {label}: {what}")
+            return designs[key]
+        _say(progress, f"co-design {label}: {what}")
+        try:
             designs[key] = _timed(steps, f"{label}: {what}", lambda: design(case, spec, folder, tag, direction))
+        except UserError as error:  # e.g. no steady operating point: no family, so no candidate
+            steps.append(f"{label}: no {what[4:]}: {error}")
+            designs[key] = None
         return designs[key]
 
     spec = _replaced(spec, closed_loop=on_verify_grid(spec))
@@ -260,9 +265,14 @@ def codesign_chain(case: LoadedCase, folder: Path, progress=None, start=None) ->
         candidates = {}
         for direction in DIRECTIONS:
             linearised = designed(label, tag, direction)
-            candidates[direction] = [(*linearised, f"the linearised {direction}"), (*experiments, "the experiments")]
-            if final and pair[direction][1] not in (linearised[1], experiments[1]):
-                candidates[direction].append((*pair[direction][:2], "the last sizing's pair"))
+            options = [(*linearised, f"the linearised {direction}")] if linearised is not None else []
+            options += [(*experiments, "the experiments")] if experiments is not None else []
+            if final and pair[direction][1] not in [o[1] for o in options]:
+                options.append((*pair[direction][:2], "the last sizing's pair"))
+            if not options:
+                raise UserError(f"codesign: no {direction} design could be made on the circuit in hand "
+                                f"(see the steps: {'; '.join(steps[-2:])})")
+            candidates[direction] = options
         choose(label, candidates)
         spec = _replaced(spec, closed_loop=_loop_section(spec, pair["extension"][1], pair["retraction"][1]))
         if final:

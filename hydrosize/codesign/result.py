@@ -8,9 +8,10 @@ import numpy as np
 
 from hydrosize.artefacts import StageResult
 
-# A point counts as worse only past this share of the sequential chain's score (and 1e-9 absolute):
-# two runs of one loop agree to far better, so a difference above it is the design's.
-SCORE_TOLERANCE = 1e-6
+# A point counts as worse only by more than this much score: with the default weights, 0.001 % of
+# the step (0.3 um/s at 0.03 m/s), far below what the envelope's check can mean physically; a
+# valve a hair different moves a score by about that.
+SCORE_TOLERANCE = 1e-3
 
 
 @dataclass(eq=False)
@@ -56,14 +57,15 @@ class CodesignResult(StageResult):
             for j, load in enumerate(grid.loads_kg):
                 for k, speed in enumerate(grid.speeds_m_s):
                     a, b = ours.scores[i, j, k], theirs.scores[i, j, k]
-                    if a > b + SCORE_TOLERANCE * abs(b) + 1e-9:
+                    if a > b + SCORE_TOLERANCE:
                         worse.append((direction, load, speed, float(a), float(b)))
         return worse
 
     def _chain_line(self, chain) -> str:
         passed = chain.verification.passed
         values = ", ".join(f"{name} {value:.4g}" for name, value in chain.parameters.items())
-        return (f"  {chain.name:>10}: mean {self.objective_label} {chain.mean_score:.4g} {self.objective_unit}, "
+        unit = "" if self.objective_unit in ("1", "-") else f" {self.objective_unit}"
+        return (f"  {chain.name:>10}: mean {self.objective_label} {chain.mean_score:.4g}{unit}, "
                 f"worst {np.max(chain.scores):.4g}; {int(passed.sum())} of {passed.size} points inside the envelope; "
                 f"{chain.evaluations} candidate circuits in {chain.wall_time_s:.0f} s; valves {values}")
 
