@@ -21,8 +21,9 @@ demo: $(STAMP)
 	$(BIN)/hydrosize pipeline $(DEMO_SPEC) --plot
 	$(BIN)/hydrosize report $(DEMO_SPEC)
 
+# Two processes, each test file whole in one (module fixtures run once): about half the wall time.
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 # make pipeline CASE=configs/cbv_high_load.yaml: the whole chain, rerun incrementally.
 CASE ?= configs/cbv_high_load.yaml
