@@ -54,7 +54,7 @@ def main():
         result.write(args.out)
     print("\n".join(result.summary()))
     ours = result.chain("co-design")
-    print("co-design steps:\n  " + "\n  ".join(ours.steps))
+    print("co-design steps:\n  " + "\n  ".join(ours.step_lines()))
     cost = candidate_cost_s(result)
     runs = len(ours.verification.closed_loop.runs)
     print(f"\n{case.name}: {wall:.0f} s in all ({wall / TARGET_S:.2f} of the 30 min target) on {args.workers} "

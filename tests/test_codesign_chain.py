@@ -22,7 +22,9 @@ def _small_case(tmp_path):
     data["optimize"].update(parameters={"cbv_b.pilot_ratio": [0.5, 10]}, max_evals=4,
                             loads=[{"attached_mass_kg": 245}])
     data["identify"].update(loads_kg=[245], chirp={"duration_s": 30.0})
-    data["qft"]["controller"]["restarts"] = 1
+    # A quick search: the chains' logic is under test here, not the QFT design's quality.
+    data["qft"]["controller"].update(restarts=1, generations=40, max_rounds=2)
+    data["qft"]["design_frequencies_rad_s"] = [0.1, 0.37, 1.5, 3, 7.5]
     data["qft"].pop("family_from")
     data["qft"]["family"] = {"kind": "list", "plants": [{"num": [0.1], "den": [1, 3]}]}  # replaced by each chain's
     data["closed_loop"].update(loads_kg=[245], references_m_s=[0.03, -0.03], duration_s=3.0)

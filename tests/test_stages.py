@@ -35,6 +35,7 @@ identify:
   amplitudes_v: [2.68]
   asymmetric: null
   chirp: {duration_s: 20, omega_min_rad_s: 1.0}
+  band_rad_s: [1.0, 7.5]
   workers: 1
 qft:
   family: {kind: list, plants: [{num: [0.3, 1.0], den: [1, 6, 40]}, {num: [0.2, 0.8], den: [1, 4, 30]}]}
@@ -49,6 +50,7 @@ closed_loop:
   duration_s: 0.6
   workers: 1
 verify: {loads_kg: [0], speeds_m_s: [0.03], directions: [extension], workers: 1}
+codesign: {rounds: 1, max_evals: 2, workers: 1}
 """
 
 

@@ -45,8 +45,8 @@ class ChainResult:
         Each grid point's closed-loop score, ``(directions, loads, speeds)``.
     evaluations : int
         Candidate circuits evaluated by the sizing.
-    steps : list of str
-        What ran, with its wall time.
+    steps : Steps
+        What ran, and the wall time of each timed step.
     wall_time_s : float
     """
 
@@ -56,11 +56,16 @@ class ChainResult:
     verification: object
     scores: np.ndarray
     evaluations: int
-    steps: list = field(default_factory=list)
+    steps: list = field(default_factory=lambda: Steps())
     wall_time_s: float = float("nan")
     # The sequential chain's last spec and design, for a co-design that starts from it (not stored).
     final_spec: object = field(default=None, repr=False)
     design: tuple = field(default=None, repr=False)
+
+    def step_lines(self) -> list:
+        """Each step, with its wall time where it was timed."""
+        times = self.steps.wall_times_s() if isinstance(self.steps, Steps) else [float("nan")] * len(self.steps)
+        return [text if not np.isfinite(t) else f"{text} ({t:.1f} s)" for text, t in zip(self.steps, times)]
 
     @property
     def mean_score(self) -> float:
@@ -88,8 +93,22 @@ def _replaced(spec, **sections):
 def _timed(steps, what, call):
     started = time.perf_counter()
     value = call()
-    steps.append(f"{what} ({time.perf_counter() - started:.1f} s)")
+    steps.append(what)
+    steps.seconds[len(steps) - 1] = time.perf_counter() - started
     return value
+
+
+class Steps(list):
+    """What a chain did, in order (texts), and the wall time of the timed ones
+    (``seconds``: index -> s; the machine's, so kept apart from the texts)."""
+
+    def __init__(self, *args):
+        super().__init__(*args)
+        self.seconds = {}
+
+    def wall_times_s(self) -> list:
+        """Each step's wall time, NaN for an untimed one."""
+        return [self.seconds.get(i, float("nan")) for i in range(len(self))]
 
 
 def linearised_identify(spec, direction: str) -> dict:
@@ -161,7 +180,13 @@ def direction_score(case, spec, qft_path, direction: str, reference=None) -> flo
 def _verify(case, spec, steps, what):
     from hydrosize.verify import verify
 
-    return _timed(steps, what, lambda: verify(LoadedCase(spec, case.path), workers=spec.codesign.workers))
+    verification = _timed(steps, what, lambda: verify(LoadedCase(spec, case.path), workers=spec.codesign.workers))
+    # The designs' files lived in a temporary folder: name them by what they were, not where.
+    loop = verification.closed_loop
+    for sampled in (loop.sampled, loop.retraction):
+        if sampled is not None:
+            sampled.source = "codesign's " + Path(sampled.source).stem.replace("qft_", "design ", 1)
+    return verification
 
 
 def _sizing(case, spec, objective, steps, what, reference=None):
@@ -185,7 +210,7 @@ def _with_circuit(spec, sized):
 
 def sequential_chain(case: LoadedCase, folder: Path, progress=None) -> ChainResult:
     """RMS-jerk sizing, the ``identify`` section's family on the sized circuit, one QFT design."""
-    started, steps, spec = time.perf_counter(), [], case.spec
+    started, steps, spec = time.perf_counter(), Steps(), case.spec
     _say(progress, "sequential: sizing the valves for open-loop RMS jerk")
     sized = _sizing(case, spec, "rms_jerk", steps, "sizing for RMS jerk")
     spec = _with_circuit(spec, sized)
@@ -218,7 +243,7 @@ def codesign_chain(case: LoadedCase, folder: Path, progress=None, start=None) ->
     no run may exceed (:func:`~hydrosize.codesign.problem.penalised_mean`): the co-design
     begins where the sequential chain ends and looks only for improvements on every point.
     """
-    started, steps, spec = time.perf_counter(), [], case.spec
+    started, steps, spec = time.perf_counter(), Steps(), case.spec
     evaluations, parameters = 0, {}
     # A design depends only on the circuit (and the direction): one made on these valves before is reused.
     designs = {}
@@ -251,6 +276,11 @@ def codesign_chain(case: LoadedCase, folder: Path, progress=None, start=None) ->
     def choose(label, candidates):
         for direction in DIRECTIONS:
             options = candidates[direction]
+            if direction not in spec.verify.directions:  # no run to judge it by: the experiments' design
+                pair[direction] = next((o for o in options if o[2] == "the experiments"), options[0])
+                steps.append(f"{label}: {direction} is not on the verify grid; it takes the design on "
+                             f"{pair[direction][2]}")
+                continue
             scores = [direction_score(case, spec, path, direction, reference) for _, path, _ in options]
             best = int(np.argmin(scores))
             pair[direction] = options[best]
