@@ -1,5 +1,7 @@
 """`hydrosize codesign` (issue 18): the co-design chain against the sequential one on a
-grid small enough for the suite (the shipped case's run is in benchmarks/bench_codesign.py).
+grid small enough for the suite, run as the pipeline's co-design option, with the report
+side by side (the shipped cases' runs are in benchmarks/bench_codesign.py; the command
+itself is in tests/test_stages.py).
 
 On a verify grid that is the sizing's own (one load, one speed each way), the co-design
 cannot score worse on the mean: it starts from the sequential chain's valves and design,
@@ -30,6 +32,7 @@ def _small_case(tmp_path):
     data["closed_loop"].update(loads_kg=[245], references_m_s=[0.03, -0.03], duration_s=3.0)
     data["verify"] = {"loads_kg": [245], "speeds_m_s": [0.03]}
     data["codesign"] = {"mean_speed_m_s": 0.03, "rounds": 1, "workers": 2}
+    data["output"] = {"directory": str(tmp_path / "runs")}
     path = tmp_path / "codesign.yaml"
     path.write_text(yaml.safe_dump(data))
     return path
@@ -38,9 +41,11 @@ def _small_case(tmp_path):
 @pytest.fixture(scope="module")
 def ran(tmp_path_factory):
     folder = tmp_path_factory.mktemp("codesign")
-    out = folder / "codesign.h5"
-    result = runner.invoke(app, ["codesign", str(_small_case(folder)), "--out", str(out), "--plot", "--quiet"])
-    return result, out
+    spec = _small_case(folder)
+    result = runner.invoke(app, ["pipeline", str(spec), "--stages", "codesign", "--plot"])
+    report = runner.invoke(app, ["report", str(spec)])
+    assert report.exit_code == 0, result.output + report.output
+    return result, folder / "runs" / "codesign.h5"
 
 
 def test_the_codesign_is_no_worse_than_the_sequential_chain_on_its_own_grid(ran):
@@ -58,16 +63,22 @@ def test_the_codesign_is_no_worse_than_the_sequential_chain_on_its_own_grid(ran)
     assert [line.split(" (on ")[0] for line in ours.controllers] == ["extension", "retraction"]
     # The exit code follows the verdict: 1 exactly where a point is worse or leaves the envelope.
     assert (result.exit_code == 1) == bool(codesigned.failures())
+    for line in codesigned.failures():
+        assert line in result.output
 
 
-def test_the_artefact_reads_back_to_the_same_summary_and_the_figure_is_written(ran):
+def test_the_pipeline_option_writes_the_artefact_the_figure_and_the_report_side_by_side(ran):
     result, out = ran
     again = CodesignResult.read(out)
-    assert again.summary()[-1] in result.output  # the console said what the artefact holds
     assert again.summary()[0].startswith("codesign: 2 chain(s) on the verify grid (2 points")
     assert (out.parent / "codesign_comparison.png").stat().st_size > 10_000
-    table = again.report_lines()
-    assert any(line.startswith("| extension | 245 | 0.03 |") for line in table)
+    report = (out.parent / "report.md").read_text()
+    assert "## Co-design against the sequential chain" in report
+    assert "| direction | load (kg) | speed (m/s) | co-design score | sequential score |" in report
+    for direction in ("extension", "retraction"):
+        row = next(line for line in report.splitlines() if line.startswith(f"| {direction} | 245 | 0.03 |"))
+        i = 0 if direction == "extension" else 1
+        assert f"| {again.chain('co-design').scores[i, 0, 0]:.4g} | {again.chain('sequential').scores[i, 0, 0]:.4g} |" in row
 
 
 def test_a_case_without_a_section_the_chains_need_exits_2_naming_it(tmp_path):
