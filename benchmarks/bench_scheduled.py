@@ -22,8 +22,7 @@ import numpy as np  # noqa: E402
 
 from hydrosize.closedloop import run_closed_loop  # noqa: E402
 from hydrosize.codesign import closed_loop_score  # noqa: E402
-from hydrosize.identify import identify  # noqa: E402
-from hydrosize.qft import design_qft  # noqa: E402
+from hydrosize.codesign.chain import design_on  # noqa: E402
 from hydrosize.specs import LoadedCase, load_case  # noqa: E402
 
 LOADS_KG = [0, 122, 245, 368]
@@ -40,13 +39,7 @@ def design(case, direction, speed, folder):
     section = case.spec.identify.model_dump(mode="json")
     section.update(linearised=True, direction=direction, asymmetric=None, measured=None, mean_speed_m_s=speed,
                    loads_kg=LOADS_KG)
-    loaded = LoadedCase(_replaced(case.spec, identify=section), case.path)
-    identified = folder / f"identify_{direction or 'both'}.h5"
-    identify(loaded).write(identified)
-    designed = design_qft(loaded, inputs={"identify": identified})
-    path = folder / f"qft_{direction or 'both'}.h5"
-    designed.write(path)
-    return designed, path
+    return design_on(case, case.spec, section, folder, direction or "both")
 
 
 def loop(case, qft, retraction=None):

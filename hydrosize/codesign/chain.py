@@ -126,15 +126,22 @@ def design(case: LoadedCase, spec, folder: Path, label: str, direction=None):
     family); ``extension`` or ``retraction``: that direction's linearised family. Both
     artefacts are written to ``folder``. Returns ``(QftResult, qft.h5 path)``.
     """
+    name = f"{label}_{direction or 'experiments'}"
+    if direction is not None:
+        section = linearised_identify(spec, direction)
+    else:
+        section = {**spec.identify.model_dump(mode="json"), "workers": spec.codesign.workers}
+    return design_on(case, spec, section, folder, name)
+
+
+def design_on(case: LoadedCase, spec, identify_section: dict, folder: Path, name: str):
+    """Identify with ``identify_section`` on ``spec``'s circuit, design on that family, and
+    write ``identify_<name>.h5`` and ``qft_<name>.h5`` to ``folder``. Returns ``(QftResult,
+    qft.h5 path)``."""
     from hydrosize.identify import identify
     from hydrosize.qft import design_qft
 
-    name = f"{label}_{direction or 'experiments'}"
-    if direction is not None:
-        spec = _replaced(spec, identify=linearised_identify(spec, direction))
-    else:
-        spec = _replaced(spec, identify={**spec.identify.model_dump(mode="json"), "workers": spec.codesign.workers})
-    loaded = LoadedCase(spec, case.path)
+    loaded = LoadedCase(_replaced(spec, identify=identify_section), case.path)
     identified = folder / f"identify_{name}.h5"
     identify(loaded).write(identified)
     designed = design_qft(loaded, inputs={"identify": identified})
