@@ -164,7 +164,7 @@ STAGES = (
           own_inputs={"qft-design": ("closed_loop.controller", "closed_loop.prefilter", "closed_loop.qft_artefact")}),
     Stage(name="codesign", section="codesign", runner="hydrosize.codesign:codesign",
           result="hydrosize.codesign:CodesignResult", artefact="codesign.h5", kind="codesign", inputs=("calibrate",),
-          reads=CIRCUIT_SECTIONS + ("optimize", "identify", "qft", "closed_loop", "verify", "codesign"),
+          reads=CIRCUIT_SECTIONS + ("signal", "optimize", "identify", "qft", "closed_loop", "verify", "codesign"),
           docs="docs/codesign.md", title="Co-design against the sequential chain",
           help="Design the valves and a controller per direction together (closed-loop sizing alternated with QFT "
                "designs on the linearised circuit) and run the sequential thesis chain beside it; both on the verify "

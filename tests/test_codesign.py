@@ -92,12 +92,16 @@ def test_the_pipeline_reruns_optimize_for_a_closed_loop_edit_only_when_it_sizes_
     assert "closed_loop" not in optimize.reads_of(rms)
 
 
-def test_a_reference_makes_a_run_worse_than_it_cost_far_more_than_the_mean_can_gain():
+def test_a_candidate_worse_than_the_reference_anywhere_loses_to_every_one_worse_nowhere():
     from hydrosize.codesign.problem import EXCESS_WEIGHT, penalised_mean
 
     assert penalised_mean([1.0, 3.0]) == 2.0
     assert penalised_mean([1.0, 3.0], reference=[1.0, 3.0]) == 2.0   # at the reference: the plain mean
-    assert penalised_mean([0.5, 3.1], reference=[1.0, 3.0]) == pytest.approx(1.8 + EXCESS_WEIGHT * 0.1)
+    # Worse at one run: charged from the reference's mean, so it loses to anything worse nowhere,
+    # even where its own mean is far lower.
+    assert penalised_mean([0.5, 3.1], reference=[1.0, 3.0]) == pytest.approx(2.0 + EXCESS_WEIGHT * 0.1)
+    assert penalised_mean([0.0, 3.01], reference=[1.0, 3.0]) > penalised_mean([1.0, 3.0], reference=[1.0, 3.0])
+    assert penalised_mean([0.0, 3.0005], reference=[1.0, 3.0]) == 1.50025   # within SCORE_TOLERANCE: not worse
     assert penalised_mean([0.5, np.inf], reference=[1.0, 3.0]) == np.inf   # a diverged run is never kept
     # On the loop: the runs' own scores as the reference give the plain mean; a lower reference
     # for one run charges exactly its excess.
@@ -109,6 +113,6 @@ def test_a_reference_makes_a_run_worse_than_it_cost_far_more_than_the_mean_can_g
     lower = scores.copy()
     lower[2] -= 0.25
     charged = ClosedLoopSizingProblem(_spec(), reference_scores=lower)(x)
-    assert charged == pytest.approx(scores.mean() + EXCESS_WEIGHT * 0.25)
+    assert charged == pytest.approx(max(scores.mean(), lower.mean()) + EXCESS_WEIGHT * 0.25)
     with pytest.raises(ValueError, match="3 reference scores for 4 runs"):
         ClosedLoopSizingProblem(_spec(), reference_scores=scores[:3])(x)

@@ -81,11 +81,18 @@ def test_the_pipeline_option_writes_the_artefact_the_figure_and_the_report_side_
         assert f"| {again.chain('co-design').scores[i, 0, 0]:.4g} | {again.chain('sequential').scores[i, 0, 0]:.4g} |" in row
 
 
-def test_a_case_without_a_section_the_chains_need_exits_2_naming_it(tmp_path):
+@pytest.mark.parametrize("edit, message", [
+    (lambda d: d.pop("verify"), "no verify section; codesign needs one"),
+    (lambda d: d["identify"].update(measured={"files": [{"path": "rig.csv"}]}),
+     "identify.measured: codesign identifies each circuit it sizes"),
+    (lambda d: d["identify"].update(linearised=True), "identify.linearised: the sequential chain is the thesis's"),
+    (lambda d: d["closed_loop"].update(tracking_lower=None), "closed_loop.tracking_lower and tracking_upper are the"),
+])
+def test_a_case_the_chains_cannot_run_exits_2_before_any_work(tmp_path, edit, message):
     data = yaml.safe_load((CONFIGS / "cbv_codesign.yaml").read_text())
-    data.pop("verify")
-    path = tmp_path / "no_verify.yaml"
+    edit(data)
+    path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump(data))
     result = runner.invoke(app, ["codesign", str(path), "--out", str(tmp_path / "x.h5")])
-    assert result.exit_code == 2 and "verify" in result.output and "Traceback" not in result.output, result.output
+    assert result.exit_code == 2 and message in result.output and "Traceback" not in result.output, result.output
     assert not (tmp_path / "x.h5").exists()

@@ -134,7 +134,7 @@ def test_simplexes_open_towards_the_centre_and_stay_in_the_box():
     assert np.all(corner >= lower) and np.all(corner <= upper)
 
 
-def test_mnm_can_start_from_a_design_in_hand_and_never_ends_above_it():
+def test_mnm_can_start_from_a_design_in_hand_and_improves_on_it():
     # A quadratic bowl whose minimum sits near the box's corner: from the centroid a 12-evaluation
     # budget cannot reach it, from a start beside it the first local run improves on the start.
     def bowl(x):
@@ -143,7 +143,7 @@ def test_mnm_can_start_from_a_design_in_hand_and_never_ends_above_it():
     from_start = minimize(bowl, [(-1, 1), (-1, 1)], method="mnm", max_evals=12, start=start)
     from_centre = minimize(bowl, [(-1, 1), (-1, 1)], method="mnm", max_evals=12)
     assert np.allclose(from_start.history_x[0], start) and np.allclose(from_centre.history_x[0], 0.0)
-    assert from_start.fun <= bowl(start) < from_centre.fun
+    assert from_start.fun < bowl(start) < from_centre.fun
 
 
 def test_mnm_restarts_from_projections_not_already_used():

@@ -204,8 +204,12 @@ def _sizing(case, spec, objective, steps, what, reference=None):
     budget = spec.codesign.max_evals or spec.optimize.max_evals
     optimize = spec.optimize.model_dump(mode="json")
     optimize.update(objective=objective, max_evals=budget, workers=spec.codesign.workers)
-    if objective == "closed_loop":  # a refinement of the valves in hand, not a search from the box's centre
-        optimize["mnm"]["start"] = "baseline"
+    if objective == "closed_loop":
+        optimize["mnm"]["start"] = "baseline"   # a refinement of the valves in hand, not a search from the centre
+        optimize["target_rms_jerk_m_s3"] = None  # a target in m/s^3 means nothing for this objective
+        if spec.optimize.method != "mnm":
+            steps.append(f"{what}: {spec.optimize.method} searches the whole box (only MNM starts from the valves "
+                         f"in hand); the valves in hand stay unless it finds better")
     options = {} if reference is None else {"problem_type": partial(ClosedLoopSizingProblem, reference_scores=reference)}
     return _timed(steps, what, lambda: size_valves(LoadedCase(_replaced(spec, optimize=optimize), case.path),
                                                    **options))
@@ -301,17 +305,22 @@ def codesign_chain(case: LoadedCase, folder: Path, progress=None, start=None) ->
         experiments = designed(label, tag)
         candidates = {}
         for direction in DIRECTIONS:
-            linearised = designed(label, tag, direction)
+            on_grid = direction in spec.verify.directions
+            # A direction with no run to judge it by takes the design on the experiments: no other is made.
+            linearised = designed(label, tag, direction) if on_grid else None
             options = [(*linearised, f"the linearised {direction}")] if linearised is not None else []
             options += [(*experiments, "the experiments")] if experiments is not None else []
             if final and pair[direction][1] not in [o[1] for o in options]:
                 options.append((*pair[direction][:2], "the last sizing's pair"))
+            if not options and not on_grid:
+                options = [(None, None, "no design")]
             if not options:
                 raise UserError(f"codesign: no {direction} design could be made on the circuit in hand "
                                 f"(see the steps: {'; '.join(steps[-2:])})")
             candidates[direction] = options
         choose(label, candidates)
-        spec = _replaced(spec, closed_loop=_loop_section(spec, pair["extension"][1], pair["retraction"][1]))
+        ext, ret = pair["extension"][1], pair["retraction"][1]
+        spec = _replaced(spec, closed_loop=_loop_section(spec, ext or ret, ret if ext is not None else None))
         if final:
             break
         _say(progress, f"co-design {label}: sizing the valves for the scheduled closed loop")
@@ -322,7 +331,8 @@ def codesign_chain(case: LoadedCase, folder: Path, progress=None, start=None) ->
     _say(progress, "co-design: the verify grid")
     verification = _verify(case, spec, steps, "verify grid")
     return ChainResult("co-design", parameters,
-                       [_controller_line(f"{d} (on {pair[d][2]})", pair[d][0]) for d in DIRECTIONS],
+                       [_controller_line(f"{d} (on {pair[d][2]})", pair[d][0]) if pair[d][0] is not None
+                        else f"{d}: none (not on the verify grid, and no design could be made)" for d in DIRECTIONS],
                        verification, grid_scores(verification, spec.optimize.closed_loop_weights,
                                                  spec.closed_loop.duration_s),
                        evaluations, steps, time.perf_counter() - started)

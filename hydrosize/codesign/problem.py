@@ -37,20 +37,33 @@ def closed_loop_score(run, weights, duration_s: float) -> float:
                  + weights.rms_jerk_m_s3 * m["rms_jerk_m_s3"] + weights.saturation_time_s * m["saturation_time_s"])
 
 
-# Per unit of score by which a run is worse than its reference (summed over the runs): far above
-# what the mean can gain, so a candidate worse anywhere loses to one worse nowhere.
+# Per unit of score by which a run is worse than its reference (summed over the runs): among the
+# candidates that are worse somewhere, the less worse wins.
 EXCESS_WEIGHT = 100.0
+# A run counts as worse only by more than this much score: with the default weights, 0.001 % of the
+# step (0.3 um/s at 0.03 m/s), far below what the envelope's check can mean physically; a valve a
+# hair different moves a score by about that.
+SCORE_TOLERANCE = 1e-3
 
 
 def penalised_mean(scores, reference=None, excess_weight: float = EXCESS_WEIGHT) -> float:
-    """The mean of ``scores``, plus ``excess_weight`` times how far they exceed ``reference``
-    (run by run, summed); the plain mean without a reference."""
+    """The mean of ``scores``; with a ``reference`` (one score per run), a candidate worse than it
+    at any run (by more than :data:`SCORE_TOLERANCE`) scores ``max(mean, mean of the reference)
+    + excess_weight * total excess``.
+
+    So the order is lexicographic: a candidate worse nowhere has a mean at most the reference's,
+    and beats every candidate worse somewhere, however much lower that one's mean is.
+    """
     scores = np.asarray(scores, dtype=float)
     value = float(np.mean(scores))
-    if reference is not None:
-        with np.errstate(invalid="ignore"):
-            excess = np.maximum(scores - np.asarray(reference, dtype=float), 0.0)
-        value += excess_weight * float(np.sum(np.nan_to_num(excess, nan=np.inf)))
+    if reference is None:
+        return value
+    reference = np.asarray(reference, dtype=float)
+    with np.errstate(invalid="ignore"):
+        worse = np.where(scores > reference + SCORE_TOLERANCE, scores - reference, 0.0)
+        excess = float(np.sum(np.nan_to_num(worse, nan=np.inf)))
+    if excess > 0:
+        value = max(value, float(np.mean(reference))) + excess_weight * excess
     return value
 
 

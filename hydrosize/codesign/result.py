@@ -7,11 +7,8 @@ from typing import Optional
 import numpy as np
 
 from hydrosize.artefacts import StageResult
+from hydrosize.codesign.problem import SCORE_TOLERANCE
 
-# A point counts as worse only by more than this much score: with the default weights, 0.001 % of
-# the step (0.3 um/s at 0.03 m/s), far below what the envelope's check can mean physically; a
-# valve a hair different moves a score by about that.
-SCORE_TOLERANCE = 1e-3
 
 
 @dataclass(eq=False)

@@ -62,6 +62,7 @@ def codesign(case, *, workers=None, progress=None, inputs=None):
     case = as_loaded_case(case)
     for section in ("codesign", "optimize", "identify", "qft", "closed_loop", "verify"):
         case.section(section, "codesign", "docs/codesign.md")
+    _check(case)
     case = with_upstream_circuit(case, inputs)
     if workers is not None:
         data = case.spec.model_dump(mode="json")
@@ -73,3 +74,20 @@ def codesign(case, *, workers=None, progress=None, inputs=None):
         chains += [sequential] if sequential is not None else []
     label, unit = OBJECTIVES["closed_loop"][:2]
     return CodesignResult(chains, label, unit, time.perf_counter() - started, case.spec)
+
+
+def _check(case):
+    """What would stop the chains after minutes of work, said before any."""
+    from hydrosize.errors import SpecError
+
+    where = case.path or case.name
+    identify, loop = case.spec.identify, case.spec.closed_loop
+    if identify.measured is not None:
+        raise SpecError(f"{where}: identify.measured: codesign identifies each circuit it sizes, on the model; "
+                        f"measured records are of one rig's valves. Leave measured out (docs/codesign.md)")
+    if identify.linearised:
+        raise SpecError(f"{where}: identify.linearised: the sequential chain is the thesis's, on chirp experiments; "
+                        f"codesign makes the linearised families itself (codesign.mean_speed_m_s). Leave it out")
+    if loop.tracking_lower is None or loop.tracking_upper is None:
+        raise SpecError(f"{where}: closed_loop.tracking_lower and tracking_upper are the envelope both chains are "
+                        f"judged against; give both (the defaults are eqs. 6.16-6.17)")

@@ -38,7 +38,8 @@ from hydrosize.errors import UserError
 STEADY_SPREAD = 0.05
 STEADY_WINDOW_S = 1.0
 
-# Central-difference steps, relative to each state's typical size (m, m/s, Pa, m^3/s, Pa, Pa).
+# Central-difference steps, relative to each state's typical size (x m, v m/s, p_A Pa, p_B Pa,
+# Q_pump m^3/s, p_a Pa, p_b Pa).
 TYPICAL_STATE = np.array([0.1, 0.1, 1e6, 1e6, 1e-4, 1e6, 1e6])
 RELATIVE_STEP = 1e-6
 COMMAND_STEP_V = 1e-4
@@ -116,8 +117,7 @@ class LinearisedPlant:
         """The velocity's change under a command change sampled every ``dt_s``, held
         between samples (zero-order hold), from the operating point."""
         n = self.A.shape[0]
-        # The exact ZOH discretisation, then second-order sections: a 7th-order polynomial
-        # filter near z = 1 would lose its digits.
+        # The exact ZOH discretisation.
         augmented = np.zeros((n + 1, n + 1))
         augmented[:n, :n], augmented[:n, n:] = self.A * dt_s, self.B * dt_s
         phi = linalg.expm(augmented)

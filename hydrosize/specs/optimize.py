@@ -35,7 +35,7 @@ class MnmOptions(Section):
                                 "own values (a refinement of a design in hand; the co-design's sizing).")
     beta_b: float = Field(4.0, ge=1, le=1e3, description="Simplex-size coefficient beta_B (eq. 5.10): edges are the box width over it, -.")
     restarts: Literal["global", "thesis"] = Field("global", description="Next start after a local run: global (the thesis's projection while runs find new minima, then seeded line restarts through the best minimum and points covering the box, until the budget) or thesis (section 5.3 exactly, deterministic; reproduces chapter 5).")
-    max_restarts: Optional[int] = Field(None, ge=1, le=100_000, description="Local runs in all, the first from the box centroid included; default 15 (the thesis's) for the thesis rule or without max_evals, else until the budget is spent.")
+    max_restarts: Optional[int] = Field(None, ge=1, le=100_000, description="Local runs in all, the first (from the box centroid, or mnm.start) included; default 15 (the thesis's) for the thesis rule or without max_evals, else until the budget is spent.")
     xatol: float = Field(1e-3, gt=0, le=1, description="A local run has converged when its simplex spans less than this fraction of the box ...")
     fatol_m_s3: float = Field(0.05, ge=0, description="... and its RMS-jerk values lie within this of the best, m/s^3.")
     max_local_evals: Optional[int] = Field(None, ge=2, description="Evaluation cap of each local run; default 200 n.")
