@@ -140,9 +140,11 @@ def operating_point(spec, direction: str, mean_speed_m_s: float, position_m: flo
     """Run the nonlinear model at a constant command from the far end of the stroke until
     the piston passes ``position_m``; the state there.
 
-    The command is the one that holds ``mean_speed_m_s`` by the pump's flow gain (``v A /
+    The command is the one that would hold ``mean_speed_m_s`` by the pump's flow gain (``v A /
     k_pmp``, the cap side extending and the rod side retracting), its dead band
-    compensated, as a one-directional chirp's offset.
+    compensated, as a one-directional chirp's offset. The speed reached is the circuit's own
+    (leakage, or the pump metering the other side, moves it): the point's ``velocity_m_s``
+    says what it is, and :meth:`OperatingPoint.describe` names it.
 
     Parameters
     ----------
