@@ -46,7 +46,8 @@ def codesign(case, *, workers=None, progress=None, inputs=None):
     Raises
     ------
     SpecError
-        A section the chains need is missing.
+        A section the chains need is missing, or one they cannot use: ``identify.measured``,
+        ``identify.linearised``, a ``closed_loop`` without its envelope.
     """
     import tempfile
     import time
