@@ -30,6 +30,7 @@ from hydrosize import interrupts
 from hydrosize.artefacts import atomic_path, file_sha256, handed_on_matches
 from hydrosize.errors import UserError
 from hydrosize.specs import CaseSpec, LoadedCase
+from hydrosize.specs.params import PathError, value_at
 from hydrosize.stages import PIPELINE, Stage
 
 
@@ -114,11 +115,12 @@ def chosen_stages(case: LoadedCase, stages=None) -> list:
     return [s for s in PIPELINE if s.name in stages]
 
 
-def _own_value(spec, section, key):
-    if "." in key:
-        other, _, key = key.partition(".")
-        section = getattr(spec, other, None)
-    return getattr(section, key, None)
+def _own_value(spec, stage: Stage, key: str):
+    """The spec's value at ``key``: a field of ``stage``'s section, or a path from the root."""
+    try:
+        return value_at(spec, key if "." in key else f"{stage.section}.{key}")
+    except PathError:
+        return None
 
 
 def stage_inputs(case: LoadedCase, stage: Stage, folder: Path) -> dict:
@@ -127,13 +129,12 @@ def stage_inputs(case: LoadedCase, stage: Stage, folder: Path) -> dict:
     from hydrosize.stages import BY_NAME
 
     inputs = {}
-    section = getattr(case.spec, stage.section) if stage.section else None
     for name in stage.inputs:
         upstream = BY_NAME[name]
         path = folder / upstream.artefact
         # The stage's own section may name its own instead (a closed loop's given controller); a key
         # "section.field" looks in another section (verify runs closed_loop's controller).
-        own = any(_own_value(case.spec, section, key) is not None for key in stage.own_inputs.get(name, ()))
+        own = any(_own_value(case.spec, stage, key) is not None for key in stage.own_inputs.get(name, ()))
         if getattr(case.spec, upstream.section) is not None and path.is_file() and not own:
             inputs[name] = path
     return inputs

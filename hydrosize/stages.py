@@ -87,11 +87,14 @@ class Stage:
     def reads_of(self, spec) -> tuple:
         """The sections this stage's result depends on for ``spec``: :attr:`reads`, and those of
         :attr:`reads_when` whose condition holds."""
+        from hydrosize.specs.params import PathError, value_at
+
         extra = []
         for section, (path, value) in self.reads_when.items():
-            current = spec
-            for part in path.split("."):
-                current = getattr(current, part, None)
+            try:
+                current = value_at(spec, path)
+            except PathError:  # the section is not given: its field has no value
+                continue
             if current == value:
                 extra.append(section)
         return self.reads + tuple(extra)

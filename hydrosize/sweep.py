@@ -30,6 +30,7 @@ import numpy as np
 
 from hydrosize.errors import SpecError, UserError
 from hydrosize.specs import CaseSpec, LoadedCase, format_validation_error, parse_yaml_text
+from hydrosize.specs.params import PathError, parts_of, set_value, value_at
 from hydrosize.stages import stage as registered_stage
 
 
@@ -112,20 +113,6 @@ class SweepResult:
         return [o for o in self.outcomes if o.status != "ok"]
 
 
-def _set_path(data: dict, path: str, value):
-    node = data
-    parts = path.split(".")
-    for depth, part in enumerate(parts):
-        if not isinstance(node, dict) or part not in node:
-            where = ".".join(parts[:depth]) or "the spec's top level"
-            keys = ", ".join(node) if isinstance(node, dict) else "none (not a section)"
-            raise UserError(f"--over {path}: no field {part!r} in {where}; fields there: {keys}")
-        if depth == len(parts) - 1:
-            node[part] = value
-        else:
-            node = node[part]
-
-
 def _slug(value) -> str:
     return re.sub(r"[^\w.+-]", "_", str(value))
 
@@ -145,14 +132,19 @@ def grid(case_spec: CaseSpec, axes, case_name: str = "case") -> list:
         # label and none of its values.
         raise UserError("--over parameter_set: a parameter set cannot be an axis (the points start from the "
                         "resolved spec, whose values are all given); run one sweep per set, each spec naming it")
+    for axis in axes:
+        try:
+            value_at(case_spec, axis.path)
+        except PathError as error:
+            raise UserError(f"--over {error}") from None
     base = case_spec.model_dump(mode="json")
     points = []
     for combination in itertools.product(*[axis.values for axis in axes]):
         overrides = {axis.path: value for axis, value in zip(axes, combination)}
         data = copy.deepcopy(base)
         for path, value in overrides.items():
-            _set_path(data, path, value)
-        name = "__".join(f"{path.split('.')[-1]}-{_slug(value)}" for path, value in overrides.items())
+            set_value(data, path, value)
+        name = "__".join(f"{parts_of(path)[-1]}-{_slug(value)}" for path, value in overrides.items())
         data["name"] = f"{case_name}__{name}"
         try:
             spec = CaseSpec.model_validate(data)

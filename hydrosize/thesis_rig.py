@@ -61,16 +61,13 @@ def case(configuration: int, mass_kg: float, parameter_set: str = DEFAULT_PARAME
     command unless ``signal`` says otherwise; ``overrides`` maps dotted paths
     from the spec's root (``circuit.pump.time_constant_s``) to values."""
     from hydrosize.specs.case import CaseSpec
+    from hydrosize.specs.params import set_value
 
     data = {"parameter_set": parameter_set, "circuit": {"configuration": configuration},
             "load": {"attached_mass_kg": float(mass_kg)},
             "signal": signal or {"kind": "multistep"}, **sections}
     for path, value in (overrides or {}).items():
-        node = data
-        *parents, leaf = path.split(".")
-        for part in parents:
-            node = node.setdefault(part, {})
-        node[leaf] = value
+        set_value(data, path, value)
     return CaseSpec.model_validate(data)
 
 

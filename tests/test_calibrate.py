@@ -189,11 +189,11 @@ def test_a_bad_record_is_one_clear_message_and_the_command_writes_nothing(tmp_pa
 
 
 @pytest.mark.parametrize("parameters, message", [
-    ({"pump.time_constant": [0.01, 1.0]}, "calibrate.parameters.pump.time_constant: not a numeric parameter"),
+    ({"pump.time_constant": [0.01, 1.0]}, "calibrate.parameters.pump.time_constant: not a number field of this case"),
     ({"pump.time_constant_s": [1.0, 0.01]}, "pump.time_constant_s: lower bound 1 must be below upper bound 0.01"),
     ({"pump.time_constant_s": [0.01, 1.0], "lines.volume_b_m3": "same_as lines.volume_c_m3"},
      "lines.volume_b_m3: tied to 'lines.volume_c_m3', which is not a parameter fitted"),
-    ({"pump.time_constant_s": [0.4, 1.0]}, "the circuit's value 0.3 .* outside the bounds"),
+    ({"pump.time_constant_s": [0.4, 1.0]}, "the case's value 0.3 .* outside the bounds"),
     ({"pump.time_constant_s": [0.01, 20.0]}, "leave the physical range"),
     ({"pump.time_constant_s": {"bounds": [-1, 1], "scale": "log"}}, "leave the physical range|log scale"),
 ], ids=["unknown-path", "reversed-bounds", "tie-to-unknown", "start-outside", "outside-physical", "log-negative"])

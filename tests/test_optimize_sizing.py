@@ -262,8 +262,8 @@ def test_optimize_writes_the_artefact_and_an_optimised_spec_that_simulate_accept
 
 
 BAD_SECTIONS = [
-    ("parameters: [pocv_a.pilot]", "optimize.parameters.pocv_a.pilot: not a numeric parameter"),
-    ("parameters: [cbv_a.screw_turns]", "optimize.parameters.cbv_a.screw_turns: not a numeric parameter"),
+    ("parameters: [pocv_a.pilot]", "optimize.parameters.pocv_a.pilot: not a number field of this case's circuit"),
+    ("parameters: [cbv_a.screw_turns]", "optimize.parameters.cbv_a.screw_turns: not a number field of this case's circuit (configuration 1)"),
     ("parameters: {pocv_a.pilot_ratio: [5, 1]}", "lower bound 5 must be below upper bound 1"),
     ("parameters: {pocv_a.max_area_m2: [-1e-5, 2e-5]}", "leave the physical range (0, 0.01]"),
     ("parameters: {pump.time_constant_s: null}", "Table 5.1 gives no bounds"),

@@ -33,7 +33,7 @@ from hydrosize.circuits import layout as L
 from hydrosize.circuits.parameters import initial_state, parameter_vector
 from hydrosize.errors import SimulationDiverged, UserError
 from hydrosize.simulation import run_kernel
-from hydrosize.specs.circuit import circuit_with_values
+from hydrosize.specs.params import full_path, with_values
 
 # Where each channel sits in the simulated state.
 STATE_INDEX = {"x": L.X, "v": L.V, "p_A": L.P_A, "p_B": L.P_B}
@@ -174,7 +174,7 @@ class RecordModel:
     space : FitSpace
         The fitted parameters and their unit box: every point this model takes is in it.
     ties : dict
-        Tied path -> the fitted path whose value it takes.
+        Tied name -> the fitted name whose value it takes (names as the section writes them).
     executor
         From :func:`hydrosize.executors.make_executor`: the records (and the
         Jacobian's points) are simulated in one batch through it.
@@ -231,13 +231,18 @@ class RecordModel:
         values.update({tie: values[target] for tie, target in self.ties.items()})
         return values
 
+    def spec_at(self, x):
+        """The case with the fitted values ``x`` (and the tied ones) set."""
+        return with_values(self.spec, {full_path(name, self.spec): value
+                                       for name, value in self.values_with_ties(x).items()})
+
     def circuit(self, x):
         """The circuit spec at ``x``."""
-        return circuit_with_values(self.spec.circuit, self.values_with_ties(x))
+        return self.spec_at(x).circuit
 
     def _tasks(self, z):
-        circuit = self.circuit(self.space.from_unit(z))
-        spec = self.spec
+        spec = self.spec_at(self.space.from_unit(z))
+        circuit = spec.circuit
         tasks = []
         for record, (u_grid, n_steps) in zip(self.records, self._grids):
             load = spec.load.model_copy(update={"attached_mass_kg": record.load_kg})

@@ -22,7 +22,7 @@ from hydrosize.calibrate.result import CalibrationResult, RecordFit
 from hydrosize.errors import UserError
 from hydrosize.executors import make_executor
 from hydrosize.specs import CaseSpec, LoadedCase, as_loaded_case
-from hydrosize.specs.calibrate import circuit_value
+from hydrosize.specs.params import value_at, with_values
 
 
 def calibrate(case, *, workers: Optional[int] = None, progress=None, inputs=None) -> CalibrationResult:
@@ -59,13 +59,15 @@ def calibrate(case, *, workers: Optional[int] = None, progress=None, inputs=None
     case = as_loaded_case(case)
     settings = case.section("calibrate", "calibrate", "docs/calibrate.md")
     spec = case.spec
-    free = settings.free_parameters(spec.circuit)
-    ties = settings.ties(spec.circuit)
-    names = tuple(free)
-    space = FitSpace(names, np.array([b[0] for b in free.values()]), np.array([b[1] for b in free.values()]),
-                     np.array([b[2] == "log" for b in free.values()]))
+    fitted = settings.free_parameters(spec)
+    free = [p for p in fitted if p.tie is None]
+    name_of = {p.path: p.name for p in free}
+    ties = {p.name: name_of[p.tie] for p in fitted if p.tie is not None}
+    names = tuple(p.name for p in free)
+    space = FitSpace(names, np.array([p.lower for p in free]), np.array([p.upper for p in free]),
+                     np.array([p.log for p in free]))
     records = read_records(settings, case.base_dir, spec.initial.position_m)
-    start = np.array([circuit_value(spec.circuit, name) for name in names])
+    start = np.array([float(value_at(spec, p.path)) for p in free])
     starts = np.vstack([space.to_unit(start), latin_hypercube(settings.starts - 1, len(names), settings.seed)])
     executor = make_executor(settings.workers if workers is None else workers)
     started = time.perf_counter()
@@ -130,12 +132,11 @@ def _objective(model: RecordModel, progress, total: int):
 
 
 def _calibrated_spec(spec: CaseSpec, values: dict, name: str) -> CaseSpec:
-    """The case with the estimates (and ties) in its circuit, named ``<case>_calibrated``."""
-    from hydrosize.specs.circuit import circuit_with_values
+    """The case with the estimates (and ties) set, named ``<case>_calibrated``."""
+    from hydrosize.specs.params import full_path
 
-    data = spec.model_copy(update={"circuit": circuit_with_values(spec.circuit, values),
-                                   "name": f"{name}_calibrated"})
-    return CaseSpec.model_validate(data.model_dump())
+    values = {full_path(path, spec): value for path, value in values.items()}
+    return with_values(spec.model_copy(update={"name": f"{name}_calibrated"}), values, whole=True)
 
 
 def with_calibrated_circuit(case, calibrate_h5) -> LoadedCase:
@@ -164,5 +165,6 @@ def with_calibrated_circuit(case, calibrate_h5) -> LoadedCase:
         if not f.attrs["improved"]:
             raise UserError(f"{calibrate_h5}: the fit it holds did not improve on its start; "
                             f"its circuit is no calibration")
-        circuit = read_spec(f, "calibrated_spec_yaml").circuit
-    return case.with_circuit(circuit, f"{case.path or case.name} with the calibrated circuit of {calibrate_h5}")
+        calibrated = read_spec(f, "calibrated_spec_yaml")
+    return case.with_model_of(calibrated, calibrated.calibrate.parameters,
+                              f"{case.path or case.name} with the calibrated circuit of {calibrate_h5}")

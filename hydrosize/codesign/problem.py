@@ -106,7 +106,7 @@ class ClosedLoopSizingProblem(ValveSizingProblem):
 
     def run_scores(self, x) -> np.ndarray:
         """Each run's score at ``x``, in the runs' order."""
-        spec = self.spec.model_copy(update={"circuit": self.circuit_at(x)})
+        spec = self.spec_at(x)
         settings = loop_settings(spec)
         runs = closed_loop_runs(spec, self.sampled, self.retraction, settings)
         duration = spec.closed_loop.duration_s

@@ -16,7 +16,7 @@ import numpy as np
 from hydrosize.errors import SimulationDiverged
 from hydrosize.simulation import SimulationResult, simulate
 from hydrosize.specs import CaseSpec, LoadedCase
-from hydrosize.specs.circuit import circuit_with_values
+from hydrosize.specs.params import section_of, value_at, with_values
 
 
 # objective -> (label, unit, what it is, the sweep's column stem)
@@ -59,16 +59,18 @@ class ValveSizingProblem:
         settings = LoadedCase(spec).section("optimize", "optimize", "docs/optimize.md")
         self.spec = spec
         self.base_dir = base_dir
-        free = settings.free_parameters(spec.circuit)
-        self.names = tuple(free)
-        self.lower = np.array([b[0] for b in free.values()])
-        self.upper = np.array([b[1] for b in free.values()])
+        self.parameters = settings.free_parameters(spec)
+        self.names = tuple(p.name for p in self.parameters)
+        self.paths = tuple(p.path for p in self.parameters)
+        self.lower = np.array([p.lower for p in self.parameters])
+        self.upper = np.array([p.upper for p in self.parameters])
         loads = settings.loads or [{"attached_mass_kg": spec.load.attached_mass_kg, "weight": 1.0}]
         loads = [dict(item) if isinstance(item, dict) else item.model_dump() for item in loads]
         self.masses_kg = np.array([item["attached_mass_kg"] for item in loads])
         self.weights = np.array([item["weight"] for item in loads])
         self.signal = settings.signal or spec.signal
-        self._circuit_data = spec.circuit.model_dump()
+        self._dumped = {section: getattr(spec, section).model_dump()
+                        for section in {section_of(path)[0] for path in self.paths}}
 
     @property
     def bounds(self) -> list:
@@ -77,18 +79,23 @@ class ValveSizingProblem:
 
     def baseline(self) -> np.ndarray:
         """The spec's own values of the free parameters."""
-        return np.array([_get(self.spec.circuit, name) for name in self.names])
+        return np.array([float(value_at(self.spec, path)) for path in self.paths])
+
+    def spec_at(self, x) -> CaseSpec:
+        """The case with the free parameters set to ``x`` (its own load and signal)."""
+        return with_values(self.spec, {path: float(value) for path, value in zip(self.paths, x)}, dumped=self._dumped)
 
     def circuit_at(self, x):
         """The circuit spec with the free parameters set to ``x``."""
-        return circuit_with_values(self.spec.circuit, dict(zip(self.names, x)), self._circuit_data)
+        return self.spec_at(x).circuit
 
     def case_at(self, x, mass_kg: Optional[float] = None) -> CaseSpec:
         """The case at ``x`` and one of the objective's loads (default the first)."""
-        mass = self.masses_kg[0] if mass_kg is None else mass_kg
-        load = self.spec.load.model_copy(update={"attached_mass_kg": float(mass)})
-        return self.spec.model_copy(update={"circuit": self.circuit_at(x), "load": load,
-                                            "signal": self.signal})
+        return self._at_load(self.spec_at(x), self.masses_kg[0] if mass_kg is None else mass_kg)
+
+    def _at_load(self, spec: CaseSpec, mass_kg: float) -> CaseSpec:
+        load = spec.load.model_copy(update={"attached_mass_kg": float(mass_kg)})
+        return spec.model_copy(update={"load": load, "signal": self.signal})
 
     def simulate_at(self, x, mass_kg: Optional[float] = None) -> SimulationResult:
         """One simulation of the objective's signal at ``x``."""
@@ -96,18 +103,10 @@ class ValveSizingProblem:
 
     def __call__(self, x) -> float:
         total = 0.0
-        circuit = self.circuit_at(x)
+        spec = self.spec_at(x)
         for mass, weight in zip(self.masses_kg, self.weights):
-            load = self.spec.load.model_copy(update={"attached_mass_kg": float(mass)})
-            case = self.spec.model_copy(update={"circuit": circuit, "load": load, "signal": self.signal})
             try:
-                total += weight * simulate(case, base_dir=self.base_dir).rms_jerk
+                total += weight * simulate(self._at_load(spec, mass), base_dir=self.base_dir).rms_jerk
             except SimulationDiverged:
                 return float("inf")
         return float(total / self.weights.sum())
-
-
-def _get(model, name):
-    for part in name.split("."):
-        model = getattr(model, part)
-    return float(model)

@@ -90,7 +90,7 @@ def size_valves(case, *, workers: Optional[int] = None, progress=None, inputs=No
                       target=settings.target_rms_jerk_m_s3, resume=resume, progress=report,
                       **_method_options(settings, len(problem.names), baseline_x))
     best = optimised_x(result, baseline_x, baseline_objective, problem.lower, problem.upper)
-    optimised_spec = spec.model_copy(update={"circuit": problem.circuit_at(best), "name": f"{case.name}_optimised"})
+    optimised_spec = problem.spec_at(best).model_copy(update={"name": f"{case.name}_optimised"})
     return ValveSizingResult(
         spec=spec, problem=problem, result=result, baseline_x=baseline_x, baseline_objective=baseline_objective,
         baseline_simulation=_simulate_or_none(problem, baseline_x),
@@ -209,5 +209,7 @@ def with_optimised_circuit(case, optimize_h5) -> LoadedCase:
         if f.attrs["incomplete"]:
             raise UserError(f"{optimize_h5}: the run it holds was interrupted; finish it first "
                             f"(hydrosize optimize --resume)")
-        circuit = read_optimised_spec(f).circuit
-    return case.with_circuit(circuit, f"{case.path or case.name} with the optimised circuit of {optimize_h5}")
+        optimised = read_optimised_spec(f)
+    names = [p.name for p in optimised.optimize.free_parameters(optimised)]
+    return case.with_model_of(optimised, names,
+                              f"{case.path or case.name} with the optimised circuit of {optimize_h5}")

@@ -7,7 +7,8 @@ from typing import Literal, Optional, Union
 from pydantic import Field, model_validator
 
 from hydrosize.specs.base import Section, WorkerCount
-from hydrosize.specs.optimize import _circuit_field, checked_bounds
+from hydrosize.specs.optimize import _distinct_paths
+from hydrosize.specs.params import parameter
 
 # The channels a record may carry: the simulated series they are compared with.
 CHANNELS = ("x", "v", "p_A", "p_B")
@@ -80,7 +81,8 @@ class CalibrateSpec(Section):
 
     parameters: dict[str, Union[tuple[float, float], CalibrateBounds, str]] = Field(
         min_length=1,
-        description="Dotted circuit paths to fit: [lower, upper] (log scale for positive bounds), "
+        description="Dotted paths to fit, a circuit field from the circuit (pump.time_constant_s) or from the root, "
+                    "a load field from the root (load.arm_mass_kg): [lower, upper] (log scale for positive bounds), "
                     "{bounds: [lower, upper], scale: log|linear}, or 'same_as <other path>' (a tie).")
     records: list[CalibrateRecord] = Field(min_length=1, description="The rig records fitted together.")
     bandwidth_hz: Optional[float] = Field(
@@ -102,79 +104,47 @@ class CalibrateSpec(Section):
             raise ValueError(f"calibrate.records: two records named {duplicated[0]!r}; give them distinct names")
         return self
 
-    def free_parameters(self, circuit) -> dict:
-        """The fitted parameters of ``circuit``: ``{path: (lower, upper, scale)}``, checked.
+    def free_parameters(self, spec) -> tuple:
+        """The fitted parameters of the case ``spec``, checked: the free ones
+        (with bounds and scale), then the tied ones (``tie`` the path they take
+        their value from).
+
+        Returns
+        -------
+        tuple of Parameter
 
         Raises
         ------
         ValueError
-            An unknown or non-numeric path, reversed bounds, bounds outside the
-            field's physical range, a start value outside its bounds, or a tie
-            to a path that is not itself fitted with bounds; the message names
-            the field.
+            An unknown or non-numeric path (or one a search refuses,
+            :data:`hydrosize.specs.params.REFUSED`), reversed bounds, bounds
+            outside the field's physical range, a start value outside its
+            bounds, or a tie to a path that is not itself fitted with bounds;
+            the message names the field.
         """
-        free = {}
+        free, tied = [], []
         for name, item in self.parameters.items():
+            where = f"calibrate.parameters.{name}"
             if isinstance(item, str):
+                if not item.startswith(TIE_PREFIX):
+                    raise ValueError(f"{where}: write [lower, upper], {{bounds: [lower, upper], scale: log}} or "
+                                     f"'same_as <other path>' (got {item!r})")
+                tied.append((name, where, item[len(TIE_PREFIX):].strip()))
                 continue
-            where = f"calibrate.parameters.{name}"
-            info = self._field(circuit, name)
             bounds, scale = (item.bounds, item.scale) if isinstance(item, CalibrateBounds) else (item, None)
-            lower, upper = checked_bounds(where, bounds, info)
-            if scale is None:
-                scale = "log" if lower > 0 else "linear"
-            elif scale == "log" and lower <= 0:
-                raise ValueError(f"{where}: a log scale needs a positive lower bound (got {lower:g})")
-            start = circuit_value(circuit, name)
-            if not lower <= start <= upper:
-                raise ValueError(f"{where}: the circuit's value {start:g} (the fit's start) lies outside the "
-                                 f"bounds [{lower:g}, {upper:g}]")
-            free[name] = (lower, upper, scale)
-        return free
-
-    def ties(self, circuit) -> dict:
-        """The tied parameters: ``{path: the fitted path it takes its value from}``, checked.
-
-        Raises
-        ------
-        ValueError
-            Not written ``same_as <path>``, an unknown path, or a target that
-            is not fitted with bounds in this section.
-        """
-        ties = {}
-        for name, item in self.parameters.items():
-            if not isinstance(item, str):
-                continue
-            where = f"calibrate.parameters.{name}"
-            if not item.startswith(TIE_PREFIX):
-                raise ValueError(f"{where}: write [lower, upper], {{bounds: [lower, upper], scale: log}} or "
-                                 f"'same_as <other path>' (got {item!r})")
-            self._field(circuit, name)
-            target = item[len(TIE_PREFIX):].strip()
-            bounded = [n for n, v in self.parameters.items() if not isinstance(v, str)]
-            if target not in bounded:
+            free.append(parameter(spec, name, bounds, where=where, scale=scale, check_start=True))
+        by_name = {p.name: p for p in free}
+        by_path = {p.path: p for p in free}
+        ties = []
+        for name, where, target in tied:
+            fitted = by_name.get(target) or by_path.get(target)
+            if fitted is None:
                 raise ValueError(f"{where}: tied to {target!r}, which is not a parameter fitted with bounds "
-                                 f"here (fitted: {', '.join(bounded) or 'none'})")
-            ties[name] = target
-        return ties
+                                 f"here (fitted: {', '.join(by_name) or 'none'})")
+            ties.append(parameter(spec, name, None, where=where, tie=fitted.path))
+        _distinct_paths(free + ties, "calibrate.parameters")
+        return tuple(free + ties)
 
-    def check(self, circuit):
-        """Every check of :meth:`free_parameters` and :meth:`ties` on ``circuit``."""
-        self.free_parameters(circuit)
-        self.ties(circuit)
-
-    @staticmethod
-    def _field(circuit, name):
-        info = _circuit_field(circuit, name)
-        if info is None:
-            raise ValueError(f"calibrate.parameters.{name}: not a numeric parameter of configuration "
-                             f"{circuit.configuration}'s circuit (write section.field, e.g. pump.time_constant_s)")
-        return info
-
-
-def circuit_value(circuit, name: str) -> float:
-    """The value of the dotted circuit parameter ``name`` (``pump.time_constant_s``)."""
-    model = circuit
-    for part in name.split("."):
-        model = getattr(model, part)
-    return float(model)
+    def check(self, spec):
+        """Every check of :meth:`free_parameters` on the case ``spec``."""
+        self.free_parameters(spec)

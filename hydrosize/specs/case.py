@@ -10,7 +10,7 @@ from pydantic import AfterValidator, Field, model_validator
 from hydrosize.specs.parameter_sets import DEFAULT_PARAMETER_SET, PARAMETER_SETS, apply_parameter_set
 from hydrosize.specs.base import Section, unfit_for_a_path
 from hydrosize.specs.calibrate import CalibrateSpec
-from hydrosize.specs.circuit import CircuitSpec, InitialSpec, LoadSpec
+from hydrosize.specs.circuit import CbvCircuitSpec, CircuitSpec, InitialSpec, LoadSpec, PocvCircuitSpec
 from hydrosize.specs.closed_loop import ClosedLoopSpec
 from hydrosize.specs.verify import VerifySpec
 from hydrosize.specs.codesign import CodesignSpec
@@ -22,6 +22,10 @@ from hydrosize.specs.solver import (DEFAULT_METHOD, DEFAULT_RTOL, DEFAULT_STEP_S
                                     MetricsSpec, OutputSpec, SolverSpec)
 
 SCHEMA_VERSION = 1
+
+# The fields of each configuration's circuit: a parameter set fills only the valves a circuit has.
+_CIRCUIT_FIELDS = {spec.model_fields["configuration"].annotation.__args__[0]: set(spec.model_fields)
+                   for spec in (PocvCircuitSpec, CbvCircuitSpec)}
 
 
 def check_case_name(name: str) -> str:
@@ -103,7 +107,7 @@ class CaseSpec(Section):
     @model_validator(mode="before")
     @classmethod
     def _fill_parameter_set(cls, data):
-        return apply_parameter_set(data) if isinstance(data, dict) else data
+        return apply_parameter_set(data, _CIRCUIT_FIELDS) if isinstance(data, dict) else data
 
     @model_validator(mode="after")
     def _cross_checks(self):
@@ -133,9 +137,9 @@ class CaseSpec(Section):
         if self.metrics.jerk_filter == "butterworth" and self.metrics.jerk_cutoff_hz >= nyquist:
             raise ValueError(f"metrics.jerk_cutoff_hz must be below half of solver.output_rate_hz ({nyquist:g} Hz)")
         if self.calibrate is not None:
-            self.calibrate.check(self.circuit)
+            self.calibrate.check(self)
         if self.optimize is not None:
-            self.optimize.free_parameters(self.circuit)
+            self.optimize.free_parameters(self)
         if self.closed_loop is not None:
             steps = 1.0 / (self.closed_loop.sample_rate_hz * self.step_s)
             if steps < 1 - 1e-9 or abs(steps - round(steps)) > 1e-6 * steps:

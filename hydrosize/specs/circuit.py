@@ -222,27 +222,3 @@ class InitialSpec(Section):
         "equilibrium",
         description="equilibrium: chamber pressures balance the load at rest, the lower one at "
                     "charge pressure; charge: every node at charge pressure.")
-
-
-def circuit_with_values(circuit, values: dict, data: dict | None = None):
-    """``circuit`` with the dotted parameters of ``values`` set, validated.
-
-    Parameters
-    ----------
-    circuit : PocvCircuitSpec or CbvCircuitSpec
-    values : dict
-        Dotted path (``pump.time_constant_s``) -> value, in the field's unit.
-    data : dict, optional
-        ``circuit.model_dump()``, when the caller keeps one (an optimiser sets values thousands of times).
-    """
-    import copy
-
-    data = copy.deepcopy(circuit.model_dump() if data is None else data)
-    for name, value in values.items():
-        *path, leaf = name.split(".")
-        node = data
-        for part in path:
-            node = node[part]
-        node[leaf] = float(value)
-    return type(circuit).model_validate(data)
-

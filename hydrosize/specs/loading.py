@@ -345,16 +345,23 @@ class LoadedCase:
             raise SpecError(f"{where}: no {name} section; {stage} needs one (see {docs_page})")
         return value
 
-    def with_circuit(self, circuit, source: str) -> "LoadedCase":
-        """This case (same file, same other sections) on another circuit.
+    def with_model_of(self, upstream: CaseSpec, names, source: str) -> "LoadedCase":
+        """This case (same file, same other sections) on the model an upstream stage found: its
+        circuit, and its values of the fitted ``names`` outside the circuit (``load.arm_mass_kg``).
 
         Raises
         ------
         SpecError
-            The rest of the case does not validate with that circuit; the message names ``source``.
+            The rest of the case does not validate with that model; the message names ``source``.
         """
+        from hydrosize.specs.params import full_path, set_value, value_at
+
+        data = {**self.spec.model_dump(), "circuit": upstream.circuit.model_dump()}
+        for path in (full_path(name, upstream) for name in names):
+            if not path.startswith("circuit."):
+                set_value(data, path, value_at(upstream, path))
         try:
-            spec = CaseSpec.model_validate({**self.spec.model_dump(), "circuit": circuit.model_dump()})
+            spec = CaseSpec.model_validate(data)
         except ValidationError as error:
             raise SpecError(format_validation_error(error, source)) from None
         return LoadedCase(spec, self.path)

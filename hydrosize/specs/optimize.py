@@ -3,9 +3,10 @@ from __future__ import annotations
 
 from typing import Literal, Optional, Union
 
-from pydantic import BaseModel, Field
+from pydantic import Field
 
 from hydrosize.specs.base import Section, WorkerCount
+from hydrosize.specs.params import parameter
 from hydrosize.specs.signal import SignalSpec
 
 # Table 5.1: the search space of each configuration, by circuit parameter.
@@ -77,9 +78,10 @@ class OptimizeSpec(Section):
 
     parameters: Optional[Union[list[str], dict[str, Optional[tuple[float, float]]]]] = Field(
         None,
-        description="Free circuit parameters by dotted name (e.g. pocv_a.pilot_ratio), as a list or as "
-                    "name: [lower, upper]; a name without bounds takes Table 5.1's. Default: Table 5.1's "
-                    "full set for the configuration (10 for configuration 1, 4 for 2).")
+        description="Free parameters by dotted path: a circuit field from the circuit (pocv_a.pilot_ratio) or from "
+                    "the root (circuit.pocv_a.pilot_ratio), a load field from the root (load.arm_mass_kg); as a list "
+                    "or as path: [lower, upper]; a valve parameter without bounds takes Table 5.1's. Default: "
+                    "Table 5.1's full set for the configuration (10 for configuration 1, 4 for 2).")
     loads: Optional[list[OptimizeLoad]] = Field(
         None, min_length=1, description="Loads of the objective with weights; default the case's load alone.")
     signal: Optional[SignalSpec] = Field(None, description="Command of every evaluation; default the case's signal.")
@@ -101,16 +103,23 @@ class OptimizeSpec(Section):
     pso: PsoOptions = Field(default_factory=PsoOptions)
     cmaes: CmaesOptions = Field(default_factory=CmaesOptions)
 
-    def free_parameters(self, circuit) -> dict[str, tuple[float, float]]:
-        """The free parameters and their bounds for ``circuit``, checked.
+    def free_parameters(self, spec) -> tuple:
+        """The free parameters of the case ``spec`` (a :class:`~hydrosize.specs.CaseSpec`), checked.
+
+        Returns
+        -------
+        tuple of Parameter
+            In the section's order (Table 5.1's where it names none); bounds from
+            the section, or Table 5.1's for a valve parameter given without.
 
         Raises
         ------
         ValueError
-            A name that is not a numeric circuit parameter, inverted bounds,
-            or bounds outside the parameter's physical range.
+            A name that is not a number field of the circuit or the load (or one
+            a search refuses, :data:`hydrosize.specs.params.REFUSED`), inverted
+            bounds, or bounds outside the field's physical range.
         """
-        table = TABLE_5_1_BOUNDS[circuit.configuration]
+        table = TABLE_5_1_BOUNDS[spec.circuit.configuration]
         if self.parameters is None:
             chosen = dict(table)
         elif isinstance(self.parameters, list):
@@ -119,64 +128,24 @@ class OptimizeSpec(Section):
             chosen = dict(self.parameters)
         if not chosen:
             raise ValueError("optimize.parameters: name at least one free parameter")
-        resolved = {}
+        resolved = []
         for name, bounds in chosen.items():
             where = f"optimize.parameters.{name}"
-            info = _circuit_field(circuit, name)
-            if info is None:
-                known = ", ".join(table)
-                raise ValueError(f"{where}: not a numeric parameter of configuration {circuit.configuration}'s "
-                                 f"circuit; valve parameters: {known} (or any numeric circuit field as section.field)")
             if bounds is None:
-                if name not in table:
+                bounds = table.get(name) or table.get(name.removeprefix("circuit."))
+                if bounds is None:
+                    parameter(spec, name, None, where=where)  # a name that is no field says so first
                     raise ValueError(f"{where}: Table 5.1 gives no bounds for it; give them as [lower, upper]")
-                bounds = table[name]
-            resolved[name] = checked_bounds(where, bounds, info)
-        return resolved
+            resolved.append(parameter(spec, name, bounds, where=where, scale="linear"))
+        _distinct_paths(resolved, "optimize.parameters")
+        return tuple(resolved)
 
 
-def _circuit_field(circuit, name):
-    """The pydantic field of a dotted circuit parameter, or None if there is no numeric one."""
-    parts = name.split(".")
-    model = circuit
-    for part in parts[:-1]:
-        model = getattr(model, part, None)
-        if not isinstance(model, BaseModel):
-            return None
-    info = type(model).model_fields.get(parts[-1])
-    if info is None or info.annotation not in (float, int):
-        return None
-    return info
-
-
-def checked_bounds(where: str, bounds, info) -> tuple[float, float]:
-    """``(lower, upper)`` of a free parameter's search box, checked: ordered,
-    and inside the physical range of its field ``info``; ValueError naming ``where`` otherwise."""
-    lower, upper = float(bounds[0]), float(bounds[1])
-    if not lower < upper:
-        raise ValueError(f"{where}: lower bound {lower:g} must be below upper bound {upper:g}")
-    low_ok, high_ok, allowed = _physical_range(info)
-    if not (low_ok(lower) and high_ok(upper)):
-        raise ValueError(f"{where}: bounds [{lower:g}, {upper:g}] leave the physical range {allowed}")
-    return lower, upper
-
-
-def _physical_range(info):
-    import annotated_types as at
-    low, high, text_low, text_high = (lambda v: True), (lambda v: True), "-inf", "inf"
-    for item in info.metadata:
-        if isinstance(item, at.Gt):
-            low, text_low = (lambda v, b=item.gt: v > b), f"({item.gt:g}"
-        elif isinstance(item, at.Ge):
-            low, text_low = (lambda v, b=item.ge: v >= b), f"[{item.ge:g}"
-        elif isinstance(item, at.Lt):
-            high, text_high = (lambda v, b=item.lt: v < b), f"{item.lt:g})"
-        elif isinstance(item, at.Le):
-            high, text_high = (lambda v, b=item.le: v <= b), f"{item.le:g}]"
-    if not text_low.startswith(("(", "[")):
-        text_low = "(-inf"
-    if not text_high.endswith((")", "]")):
-        text_high = "inf)"
-    return low, high, f"{text_low}, {text_high}"
-
-
+def _distinct_paths(parameters, where: str) -> None:
+    """ValueError if two names of a search section reach one field (``cbv_a.screw_turns`` and
+    ``circuit.cbv_a.screw_turns``)."""
+    seen = {}
+    for item in parameters:
+        if item.path in seen:
+            raise ValueError(f"{where}: {seen[item.path]!r} and {item.name!r} name the same field, {item.path}")
+        seen[item.path] = item.name

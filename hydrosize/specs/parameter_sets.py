@@ -18,8 +18,11 @@ gives itself wins over the set's.
 """
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from typing import Optional
+
+from hydrosize.specs.params import PathError, parts_of, section_of, set_value
 
 DEFAULT_PARAMETER_SET = "thesis_rig_2026"
 
@@ -90,8 +93,12 @@ def default_value(path: str):
     return PARAMETER_SETS[DEFAULT_PARAMETER_SET].values[path].value
 
 
-def apply_parameter_set(data: dict) -> dict:
+def apply_parameter_set(data: dict, circuit_fields=None) -> dict:
     """``data`` (a raw case spec) with its parameter set's values filled in where it gives none.
+
+    ``circuit_fields`` maps a configuration to the fields of its circuit: a set's value for a
+    section that configuration does not have (a counterbalance valve's, in configuration 1)
+    is left out. Without it every value is filled.
 
     A section given as a validated object counts by the fields that were set on it
     (``model_dump(exclude_unset=True)``; its defaults are the default set's, not the
@@ -106,7 +113,7 @@ def apply_parameter_set(data: dict) -> dict:
     data = dict(data)
     by_section = {}
     for path, item in chosen.values.items():
-        section, *rest = path.split(".")
+        section, rest = section_of(path)
         by_section.setdefault(section, []).append((rest, item.value))
     for section, values in by_section.items():
         given = data.get(section)
@@ -116,23 +123,21 @@ def apply_parameter_set(data: dict) -> dict:
             continue  # neither a mapping nor a section: validation names it
         model_type = None if given is None or isinstance(given, dict) else type(given)
         mapping = {} if given is None else (given if model_type is None else given.model_dump(exclude_unset=True))
+        if section == "circuit" and circuit_fields is not None:
+            fields = circuit_fields.get(mapping.get("configuration"))
+            if fields is not None:
+                values = [(rest, value) for rest, value in values if parts_of(rest)[0] in fields]
         filled = _filled(mapping, values)
         data[section] = filled if model_type is None else model_type.model_validate(filled)
     return data
 
 
 def _filled(mapping: dict, values) -> dict:
-    """``mapping`` (copied along each path) with ``values`` [(path parts, value)] set where absent."""
-    out = dict(mapping)
-    for parts, value in values:
-        node = out
-        for part in parts[:-1]:
-            child = node.get(part)
-            if child is not None and not isinstance(child, dict):
-                node = None  # a section given as something else: validation reports it
-                break
-            node[part] = dict(child or {})
-            node = node[part]
-        if node is not None and parts[-1] not in node:
-            node[parts[-1]] = value
+    """A copy of ``mapping`` with ``values`` [(path in the section, value)] set where absent."""
+    out = copy.deepcopy(mapping)
+    for path, value in values:
+        try:
+            set_value(out, path, value, if_absent=True)
+        except PathError:
+            pass  # a section given as something else: validation names it
     return out
