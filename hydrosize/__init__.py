@@ -23,22 +23,16 @@ except PackageNotFoundError:  # running from a source tree that is not installed
 
 # Every stage's run function and result type, and the spec entry points
 # (identify's run function is hydrosize.identify.identify: the package has its name).
-_LAZY = {"CaseSpec": "hydrosize.specs", "LoadedCase": "hydrosize.specs", "load_case": "hydrosize.specs",
-         "simulate": "hydrosize.simulation", "SimulationResult": "hydrosize.simulation",
-         "size_valves": "hydrosize.optimize", "ValveSizingResult": "hydrosize.optimize",
-         "IdentificationResult": "hydrosize.identify",
-         "design_qft": "hydrosize.qft", "QftResult": "hydrosize.qft",
-         "run_closed_loop": "hydrosize.closedloop", "ClosedLoopResult": "hydrosize.closedloop"}
+from hydrosize.lazy import exports as _exports  # noqa: E402
 
-__all__ = [*_LAZY, "__version__"]
-
-
-def __getattr__(name):
-    if name in _LAZY:
-        import importlib
-
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'hydrosize' has no attribute {name!r}")
+__getattr__, __dir__, _names = _exports(__name__, {
+    "CaseSpec": ".specs", "LoadedCase": ".specs", "load_case": ".specs",
+    "simulate": ".simulation", "SimulationResult": ".simulation",
+    "size_valves": ".optimize", "ValveSizingResult": ".optimize",
+    "IdentificationResult": ".identify",
+    "design_qft": ".qft", "QftResult": ".qft",
+    "run_closed_loop": ".closedloop", "ClosedLoopResult": ".closedloop"})
+__all__ = [*_names, "__version__"]
 
 
 # numba's on-disk cache (``cache=True``) is keyed on each jitted function's own file, not on what it

@@ -6,7 +6,12 @@ intervals, correlations and identifiability flags; its result
 ``calibrated.yaml``) and figures; :func:`with_calibrated_circuit` hands the
 estimates to other stages.
 """
-from hydrosize.calibrate.result import CalibrationResult, RecordFit
-from hydrosize.calibrate.run import calibrate, with_calibrated_circuit
+from hydrosize.lazy import exports
 
-__all__ = ["CalibrationResult", "RecordFit", "calibrate", "with_calibrated_circuit"]
+# Imported when first used: importing the package loads none of them (numba, h5py).
+__getattr__, __dir__, __all__ = exports(__name__, {
+    "CalibrationResult": ".result",
+    "RecordFit": ".result",
+    "calibrate": ".run",
+    "with_calibrated_circuit": ".run",
+})

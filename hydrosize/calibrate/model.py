@@ -32,6 +32,7 @@ import numpy as np
 from hydrosize.circuits import layout as L
 from hydrosize.circuits.parameters import initial_state, parameter_vector
 from hydrosize.errors import SimulationDiverged, UserError
+from hydrosize.sim.filters import butterworth_sos, sosfiltfilt
 from hydrosize.simulation import run_kernel
 from hydrosize.specs.params import full_path, with_values
 
@@ -74,8 +75,6 @@ class BandLimit:
 
     def __call__(self, samples) -> np.ndarray:
         """The compared samples of a series, divided by the noise gain."""
-        from scipy.signal import sosfiltfilt
-
         samples = np.asarray(samples, dtype=float)
         if self.sos is not None:
             samples = sosfiltfilt(self.sos, samples)
@@ -95,8 +94,6 @@ def band_limit(record, bandwidth_hz) -> BandLimit:
     if bandwidth_hz is None:
         keep, segment = _outside(record, np.arange(n), 0.0)
         return BandLimit(None, keep, 1.0, segment)
-    from scipy.signal import butter, sosfiltfilt
-
     dt = np.diff(record.t_s)
     step = float(np.median(dt))
     uneven = np.abs(dt - step) > UNIFORM_SAMPLING * step
@@ -111,7 +108,7 @@ def band_limit(record, bandwidth_hz) -> BandLimit:
                         f"Nyquist frequency {nyquist:g} Hz; give a lower bandwidth or null")
     from scipy.signal import fftconvolve
 
-    sos = butter(FILTER_ORDER, bandwidth_hz / nyquist, output="sos")
+    sos = butterworth_sos(FILTER_ORDER, bandwidth_hz, 2.0 * nyquist)
     # The impulse response has died out after this many samples; no lag beyond the record is used.
     span = min(int(np.ceil(20 * nyquist / bandwidth_hz)), n)
     impulse = np.zeros(2 * span + 1)

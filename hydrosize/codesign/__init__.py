@@ -8,8 +8,13 @@ direction together and runs the sequential thesis chain beside it, both on the
 ``verify`` grid (:class:`CodesignResult`, artefact ``codesign.h5``). It sits above :mod:`hydrosize.optimize` and
 :mod:`hydrosize.closedloop`, which it composes.
 """
-from hydrosize.codesign.problem import ClosedLoopSizingProblem, closed_loop_score
-from hydrosize.codesign.result import CodesignResult
-from hydrosize.codesign.run import codesign, size_valves
+from hydrosize.lazy import exports
 
-__all__ = ["ClosedLoopSizingProblem", "CodesignResult", "closed_loop_score", "codesign", "size_valves"]
+# Imported when first used: importing the package loads none of them (numba, h5py).
+__getattr__, __dir__, __all__ = exports(__name__, {
+    "ClosedLoopSizingProblem": ".problem",
+    "CodesignResult": ".result",
+    "closed_loop_score": ".problem",
+    "codesign": ".run",
+    "size_valves": ".run",
+})

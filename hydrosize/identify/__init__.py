@@ -18,9 +18,15 @@ Any record: here 0.2/(s + 2) driven by white noise, sampled at 100 Hz.
 >>> np.round(fit.den / fit.den[0], 1), np.round(fit.num / fit.den[0], 2)
 (array([1., 2.]), array([0.2]))
 """
-from hydrosize.identify.artefact import read_family
-from hydrosize.identify.result import CaseIdentification, IdentificationResult
-from hydrosize.identify.run import case_flags, identify, identify_record, identify_records
+from hydrosize.lazy import exports
 
-__all__ = ["CaseIdentification", "IdentificationResult", "case_flags", "identify", "identify_record",
-           "identify_records", "read_family"]
+# Imported when first used: importing the package loads none of them (numba, h5py).
+__getattr__, __dir__, __all__ = exports(__name__, {
+    "CaseIdentification": ".result",
+    "IdentificationResult": ".result",
+    "case_flags": ".run",
+    "identify": ".run",
+    "identify_record": ".run",
+    "identify_records": ".run",
+    "read_family": ".artefact",
+})

@@ -14,9 +14,15 @@ Not a per-case stage: :func:`map_operating_points` maps several circuits
 over one grid into :class:`OperatingMaps` (artefact ``operating_map.h5``,
 one figure); :func:`operating_map` maps one.
 """
-from hydrosize.opmap.result import OperatingMap, OperatingMaps
-from hydrosize.opmap.run import (DEFAULT_LOADS_KG, DEFAULT_VELOCITIES_M_S, map_operating_points, operating_map,
-                                 point_spec)
+from hydrosize.lazy import exports
 
-__all__ = ["DEFAULT_LOADS_KG", "DEFAULT_VELOCITIES_M_S", "OperatingMap", "OperatingMaps", "map_operating_points",
-           "operating_map", "point_spec"]
+# Imported when first used: importing the package loads none of them (numba, h5py).
+__getattr__, __dir__, __all__ = exports(__name__, {
+    "DEFAULT_LOADS_KG": ".run",
+    "DEFAULT_VELOCITIES_M_S": ".run",
+    "OperatingMap": ".result",
+    "OperatingMaps": ".result",
+    "map_operating_points": ".run",
+    "operating_map": ".run",
+    "point_spec": ".run",
+})

@@ -6,10 +6,18 @@ its result (:class:`ValveSizingResult`), artefact (``optimize.h5``) and figures.
 >>> minimize(lambda x: float((x ** 2).sum()), [(-1, 2), (-1, 2)]).fun < 1e-8
 True
 """
-from hydrosize.optimize.core import METHODS, OptimizeResult, RunRecord, minimize
-from hydrosize.optimize.problem import ValveSizingProblem
-from hydrosize.optimize.result import ValveSizingResult
-from hydrosize.optimize.run import resumable_run, size_valves, with_optimised_circuit, with_upstream_circuit
+from hydrosize.lazy import exports
 
-__all__ = ["METHODS", "OptimizeResult", "RunRecord", "ValveSizingProblem", "ValveSizingResult", "minimize",
-           "resumable_run", "size_valves", "with_optimised_circuit", "with_upstream_circuit"]
+# Imported when first used: importing the package loads none of them (numba, h5py).
+__getattr__, __dir__, __all__ = exports(__name__, {
+    "METHODS": ".core",
+    "OptimizeResult": ".core",
+    "RunRecord": ".core",
+    "ValveSizingProblem": ".problem",
+    "ValveSizingResult": ".result",
+    "minimize": ".core",
+    "resumable_run": ".run",
+    "size_valves": ".run",
+    "with_optimised_circuit": ".run",
+    "with_upstream_circuit": ".run",
+})

@@ -11,7 +11,11 @@ bounds), :mod:`~hydrosize.qft.loopshaping` (automatic controller search),
 :mod:`~hydrosize.qft.discretise` (the sampled loop); :mod:`~hydrosize.qft.design`
 composes them from the spec. Transfer functions are :class:`hydrosize.lti.Zpk`.
 """
-from hydrosize.qft.result import QftResult, SearchSummary
-from hydrosize.qft.run import design_qft
+from hydrosize.lazy import exports
 
-__all__ = ["QftResult", "SearchSummary", "design_qft"]
+# Imported when first used: importing the package loads none of them (numba, h5py).
+__getattr__, __dir__, __all__ = exports(__name__, {
+    "QftResult": ".result",
+    "SearchSummary": ".result",
+    "design_qft": ".run",
+})

@@ -1,21 +1,7 @@
 """Quantities derived from a run: jerk and its RMS (eq. 5.4), quadrants (section 4)."""
-import functools
-
 import numpy as np
 
-
-def butterworth_sos(order, cutoff_hz, sample_rate_hz):
-    """The low-pass Butterworth filter of :func:`jerk` as second-order sections
-    (a copy of the design, which is made once per setting: it took 1 ms of a
-    19 ms optimiser evaluation)."""
-    return _butterworth_design(int(order), float(cutoff_hz), float(sample_rate_hz)).copy()
-
-
-@functools.lru_cache(maxsize=16)
-def _butterworth_design(order, cutoff_hz, sample_rate_hz):
-    from scipy import signal as sps  # imported here: it costs ~0.8 s at start-up
-
-    return sps.butter(order, cutoff_hz, fs=sample_rate_hz, output="sos")
+from hydrosize.sim.filters import butterworth_sos, sosfiltfilt
 
 
 def jerk(acceleration_m_s2, sample_rate_hz, filter_kind="butterworth", cutoff_hz=50.0, order=2):
@@ -28,9 +14,7 @@ def jerk(acceleration_m_s2, sample_rate_hz, filter_kind="butterworth", cutoff_hz
     """
     a = np.asarray(acceleration_m_s2, dtype=float)
     if filter_kind == "butterworth" and a.size > 3 * (order + 1):
-        from scipy import signal as sps
-
-        a = sps.sosfiltfilt(butterworth_sos(order, cutoff_hz, sample_rate_hz), a)
+        a = sosfiltfilt(butterworth_sos(order, cutoff_hz, sample_rate_hz), a)
     if a.size < 2:
         return np.zeros_like(a)
     return np.gradient(a, 1.0 / sample_rate_hz, edge_order=2)
@@ -82,7 +66,7 @@ def oscillation_cycles(t_s, v_m_s, u_v, direction, min_frequency_hz=5.0, thresho
     if v.size < 16:
         return 0
     rate = 1.0 / (t[1] - t[0])
-    high = sps.sosfiltfilt(sps.butter(2, min_frequency_hz, btype="high", fs=rate, output="sos"), v)
+    high = sosfiltfilt(butterworth_sos(2, min_frequency_hz, rate, kind="high"), v)
     peaks, _ = sps.find_peaks(high, height=threshold_m_s)
     return int(np.sum(np.sign(np.asarray(u_v)[peaks]) == direction))
 

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from hydrosize.errors import SpecError
+from hydrosize.sim.filters import butterworth_sos, sosfilt
 
 # Chirp noise is drawn at a fixed rate, independent of the solver step, so
 # halving the step does not change the excitation.
@@ -120,10 +121,8 @@ def chirp_noise(t_s, spec):
     rng = np.random.default_rng(spec.noise_seed)
     white = rng.standard_normal(n)
     cutoff_hz = spec.omega_max_rad_s / (2 * np.pi)
-    from scipy import signal as sps  # imported here: it costs ~0.8 s at start-up
-
-    sos = sps.butter(2, cutoff_hz, fs=CHIRP_NOISE_RATE_HZ, output="sos")
-    coloured = sps.sosfilt(sos, white)
+    sos = butterworth_sos(2, cutoff_hz, CHIRP_NOISE_RATE_HZ)
+    coloured = sosfilt(sos, white, np.zeros((sos.shape[0], 2)))
     coloured /= np.sqrt(np.mean(coloured ** 2))
     grid = np.arange(n) / CHIRP_NOISE_RATE_HZ
     return np.interp(t_s, grid, coloured)

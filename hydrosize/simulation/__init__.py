@@ -1,6 +1,13 @@
 """``simulate``: the nonlinear circuit run on a case's command (:func:`simulate`),
 its result (:class:`SimulationResult`), artefact (``sim.h5``) and figure."""
-from hydrosize.simulation.result import SERIES_UNITS, SimulationResult
-from hydrosize.simulation.run import VALVES, command_grid, run_kernel, simulate
+from hydrosize.lazy import exports
 
-__all__ = ["SERIES_UNITS", "VALVES", "SimulationResult", "command_grid", "run_kernel", "simulate"]
+# Imported when first used: importing the package loads none of them (numba, h5py).
+__getattr__, __dir__, __all__ = exports(__name__, {
+    "SERIES_UNITS": ".result",
+    "SimulationResult": ".result",
+    "VALVES": ".run",
+    "command_grid": ".run",
+    "run_kernel": ".run",
+    "simulate": ".run",
+})

@@ -2,7 +2,10 @@
 each point passed or failed against the T_L/T_U envelope (issue 18 item 3):
 :func:`verify`, its result (:class:`VerificationResult`), artefact (``verify.h5``)
 and figures."""
-from hydrosize.verify.result import VerificationResult
-from hydrosize.verify.run import verify
+from hydrosize.lazy import exports
 
-__all__ = ["VerificationResult", "verify"]
+# Imported when first used: importing the package loads none of them (numba, h5py).
+__getattr__, __dir__, __all__ = exports(__name__, {
+    "VerificationResult": ".result",
+    "verify": ".run",
+})
