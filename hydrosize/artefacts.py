@@ -12,6 +12,7 @@ returning the same type, and ``plot(name)`` returning a matplotlib Figure.
 from __future__ import annotations
 
 import hashlib
+import importlib
 from abc import ABC, abstractmethod
 import os
 import socket
@@ -342,18 +343,33 @@ def save_figure(figure, path) -> Path:
     return path
 
 
+def named(reference: str):
+    """The object a ``"module:name"`` reference names (a result's layout or figure function)."""
+    module, _, name = reference.partition(":")
+    return getattr(importlib.import_module(module), name)
+
+
 class StageResult(ABC):
     """The base of every stage's result.
 
-    A subclass sets :attr:`KIND`, carries its resolved ``spec`` and implements
-    ``_fill(file)`` (its layout), ``_from_file(file, spec)`` (a classmethod
-    that reads it back), ``figure_names()``, ``_figure(name)``, ``summary()``
-    (console lines, the headline first), ``metrics()`` (a sweep's columns)
-    and ``report_lines()`` (Markdown); ``failures()`` where a run can fail
-    in part.
+    A subclass carries its resolved ``spec`` and declares :attr:`KIND`, its
+    :attr:`LAYOUT` (the functions that write and read its artefact) and its
+    :attr:`FIGURES`; it implements ``summary()`` (console lines, the headline
+    first), ``metrics()`` (a sweep's columns) and ``report_lines()``
+    (Markdown), and ``failures()`` where a run can fail in part.
+
+    The layout and the figures are named, ``"module:function"``, not imported:
+    the artefact module reads the result type back, so the result does not
+    import it (no import cycle), and matplotlib loads only when a figure is drawn.
     """
 
     KIND: ClassVar[str] = ""
+    #: ``("module:fill", "module:read")``: ``fill(f, result)`` writes the layout into the open
+    #: file, ``read(f, spec)`` reads the result back from the open, checked file.
+    LAYOUT: ClassVar[tuple] = ()
+    #: Figure name -> ``"module:function"``, ``function(result) -> Figure``, in the order drawn;
+    #: ``{"": ...}`` for a single figure.
+    FIGURES: ClassVar[dict] = {}
     #: True for a run stopped before its end (saved so it can be resumed).
     incomplete: ClassVar[bool] = False
 
@@ -361,18 +377,18 @@ class StageResult(ABC):
     def summary(self) -> list:
         """Console lines, the headline first."""
 
-    @abstractmethod
     def _fill(self, f):
         """Write this kind's layout into the open file ``f``."""
+        named(self.LAYOUT[0])(f, self)
 
     @classmethod
-    @abstractmethod
     def _from_file(cls, f, spec):
         """Read this kind's layout back from the open, checked file ``f``."""
+        return named(cls.LAYOUT[1])(f, spec)
 
-    @abstractmethod
     def _figure(self, name):
         """Draw figure ``name`` (one of :meth:`figure_names`)."""
+        return named(self.FIGURES[name])(self)
 
     def failures(self) -> list:
         """What failed, one line each; the command line prints them and exits 1."""
@@ -450,7 +466,7 @@ class StageResult(ABC):
 
     def figure_names(self) -> list:
         """The figures this result draws (``""``: the one main figure)."""
-        return [""]
+        return list(self.FIGURES) or [""]
 
     def save_figures(self, artefact_path) -> list:
         """Every figure as ``<artefact stem>[_<name>].png`` beside the artefact; their paths."""

@@ -1,5 +1,5 @@
 """The package keeps its shape: the layer order of docs/architecture.md holds
-for every import (no module imports a higher layer, no import-time cycle),
+for every import (no module imports a higher layer, no import cycle, lazy ones included),
 every registered stage has its command, its README row and its user guide,
 and the README's layout names every package."""
 import ast
@@ -39,6 +39,19 @@ def _imports(path: Path, top_level_only: bool) -> set:
     return _imports_of(path.read_text(), _module_name(path), path.name == "__init__.py", top_level_only)
 
 
+def _exports(path: Path) -> dict:
+    """A lazy package's ``{name: module}`` (``hydrosize.lazy.exports``), from its ``__init__.py``."""
+    for node in ast.parse(path.read_text()).body:
+        if (isinstance(node, ast.Assign) and isinstance(node.value, ast.Call)
+                and getattr(node.value.func, "id", "") in ("exports", "_exports")):
+            names = node.value.args[1]
+            return {key.value: value.value for key, value in zip(names.keys, names.values)}
+    return {}
+
+
+EXPORTS = {_module_name(p): _exports(p) for p in PACKAGE.rglob("__init__.py")}
+
+
 def _imports_of(source: str, module: str, is_package: bool, top_level_only: bool) -> set:
     tree = ast.parse(source)
     nodes = tree.body if top_level_only else ast.walk(tree)
@@ -53,10 +66,13 @@ def _imports_of(source: str, module: str, is_package: bool, top_level_only: bool
                                 + ([node.module] if node.module else []))
             if base.startswith("hydrosize"):
                 found.add(base)
-                # `from hydrosize.x import y` may import the submodule hydrosize.x.y
+                # `from hydrosize.x import y` may import the submodule hydrosize.x.y, or the
+                # module a lazy package takes y from
                 for alias in node.names:
                     if (PACKAGE.parent / (base.replace(".", "/") + f"/{alias.name}.py")).is_file():
                         found.add(f"{base}.{alias.name}")
+                    elif alias.name in EXPORTS.get(base, {}):
+                        found.add(base + EXPORTS[base][alias.name])
     return found
 
 
@@ -88,8 +104,8 @@ def test_no_module_imports_a_higher_layer():
     assert not upward, "\n".join(upward)
 
 
-def test_no_import_cycle_at_import_time():
-    graph = {_module_name(p): _imports(p, top_level_only=True) for p in MODULES}
+def test_no_import_cycle_lazy_ones_included():
+    graph = {_module_name(p): _imports(p, top_level_only=False) - {_module_name(p)} for p in MODULES}
     state = {}
 
     def visit(node, stack):
@@ -109,10 +125,11 @@ def test_no_import_cycle_at_import_time():
             visit(node, [node])
 
 
-def test_the_checker_counts_lazy_and_relative_imports_but_cycles_only_at_import_time():
-    source = "import hydrosize.lti\nfrom . import zpk\ndef f():\n    from hydrosize.cli import app\n"
+def test_the_checker_counts_lazy_relative_and_lazily_exported_imports():
+    source = ("import hydrosize.lti\nfrom . import zpk\ndef f():\n    from hydrosize.cli import app\n"
+              "    from hydrosize.optimize import minimize\n")
     everywhere = _imports_of(source, "hydrosize.lti.probe", False, top_level_only=False)
-    assert {"hydrosize.lti", "hydrosize.lti.zpk", "hydrosize.cli"} <= everywhere
+    assert {"hydrosize.lti", "hydrosize.lti.zpk", "hydrosize.cli", "hydrosize.optimize.core"} <= everywhere
     assert "hydrosize.cli" not in _imports_of(source, "hydrosize.lti.probe", False, top_level_only=True)
     assert _layer_of("hydrosize.cli", _layers()) > _layer_of("hydrosize.lti.zpk", _layers())
 
@@ -153,3 +170,16 @@ def test_every_docs_page_is_linked_from_the_readme():
     readme = README.read_text()
     missing = [p.name for p in (ROOT / "docs").glob("*.md") if f"(docs/{p.name})" not in readme]
     assert not missing, f"README's documentation list omits {missing}"
+
+
+def test_every_result_declares_a_layout_and_figures_that_exist():
+    from hydrosize.artefacts import StageResult, named
+
+    for stage in STAGES:
+        result = named(stage.result)
+        assert issubclass(result, StageResult) and result.KIND == stage.kind, stage.name
+        overrides = {name for name in ("_fill", "_from_file", "_figure") if name in vars(result)}
+        if {"_fill", "_from_file"} - overrides:
+            assert len(result.LAYOUT) == 2 and all(callable(named(r)) for r in result.LAYOUT), stage.name
+        if "_figure" not in overrides:
+            assert result.FIGURES and all(callable(named(r)) for r in result.FIGURES.values()), stage.name

@@ -19,7 +19,7 @@ import numpy as np
 
 from hydrosize.artefacts import put_dataset, put_texts, read_spec, text, texts
 from hydrosize.calibrate.records import Record
-from hydrosize.calibrate.result import RecordFit
+from hydrosize.calibrate.result import CalibrationResult, RecordFit
 
 PER_PARAMETER = "per parameter (see names)"
 CHANNEL_UNITS = {"x": "m", "v": "m/s", "p_A": "Pa", "p_B": "Pa"}
@@ -79,15 +79,15 @@ def _write_record(group, fit: RecordFit):
         put_dataset(metrics, key, np.array([values[c][key] for c in record.channels]), unit)
 
 
-def read_calibration(f) -> dict:
-    """The fields of a :class:`~hydrosize.calibrate.CalibrationResult` (all but its spec)."""
+def read_calibration(f, spec) -> CalibrationResult:
+    """The :class:`~hydrosize.calibrate.CalibrationResult` in the open, checked file ``f``, of ``spec``."""
     p = f["parameters"]
     a = f.attrs
     arrays = {key: np.asarray(p[key]) for key in ("lower", "upper", "start", "estimate", "std", "interval_low",
                                                    "interval_high", "covariance", "correlation")}
     records = [_read_record(f["records"][str(i)]) for i in range(len(f["records"]))]
-    return dict(
-        names=tuple(texts(p["names"])) if p["names"].size else (), scales=tuple(texts(p["scale"])),
+    return CalibrationResult(
+        spec=spec, names=tuple(texts(p["names"])) if p["names"].size else (), scales=tuple(texts(p["scale"])),
         ties=dict(zip(texts(f["ties/names"]), texts(f["ties/targets"]))) if f["ties/names"].size else {},
         start_cost=float(a["start_cost"]), cost=float(a["cost"]), improved=bool(a["improved"]),
         nfev=int(a["nfev"]), simulations=int(a["simulations"]), wall_time_s=float(a["wall_time_s"]),

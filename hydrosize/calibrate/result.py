@@ -90,6 +90,8 @@ class CalibrationResult(StageResult):
     """
 
     KIND = "calibration"
+    LAYOUT = ("hydrosize.calibrate.artefact:fill_calibration", "hydrosize.calibrate.artefact:read_calibration")
+    FIGURES = {"records": "hydrosize.calibrate.plots:records_figure", "parameters": "hydrosize.calibrate.plots:parameters_figure", "correlation": "hydrosize.calibrate.plots:correlation_figure"}
 
     spec: CaseSpec
     names: tuple
@@ -177,22 +179,3 @@ class CalibrationResult(StageResult):
             lines.append(f"| `{name}` | {self.start[k]:.4g} | {self.estimate[k]:.4g} | "
                          f"{self.interval_low[k]:.4g} – {self.interval_high[k]:.4g} | {self.flags[k]} |")
         return lines
-
-    def figure_names(self) -> list:
-        """``records`` (measured vs simulated, residuals), ``parameters`` (estimates,
-        intervals in the bounds), ``correlation``."""
-        return ["records", "parameters", "correlation"]
-
-    def _figure(self, name):
-        from hydrosize.calibrate import plots  # matplotlib only when drawing
-        return {"records": plots.records_figure, "parameters": plots.parameters_figure,
-                "correlation": plots.correlation_figure}[name](self)
-
-    def _fill(self, f):
-        from hydrosize.calibrate.artefact import fill_calibration
-        fill_calibration(f, self)
-
-    @classmethod
-    def _from_file(cls, f, spec):
-        from hydrosize.calibrate.artefact import read_calibration
-        return cls(spec=spec, **read_calibration(f))

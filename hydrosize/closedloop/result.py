@@ -110,6 +110,8 @@ class ClosedLoopResult(StageResult):
     """
 
     KIND = "closed_loop"
+    LAYOUT = ("hydrosize.closedloop.artefact:fill_closed_loop", "hydrosize.closedloop.artefact:read_closed_loop")
+    FIGURES = {"": "hydrosize.closedloop.plots:closed_loop_figure"}
 
     runs: list
     sampled: SampledController
@@ -171,16 +173,3 @@ class ClosedLoopResult(StageResult):
                               else f"{float(value):.3g}")
             lines.append(f"| {run.name} | {run.status} | " + " | ".join(values) + " |")
         return lines
-
-    def _fill(self, f):
-        from hydrosize.closedloop.artefact import fill_closed_loop
-        fill_closed_loop(f, self)
-
-    @classmethod
-    def _from_file(cls, f, spec):
-        from hydrosize.closedloop.artefact import read_closed_loop
-        return read_closed_loop(f, spec)
-
-    def _figure(self, name):
-        from hydrosize.closedloop.plots import closed_loop_figure
-        return closed_loop_figure(self)

@@ -16,5 +16,5 @@ __getattr__, __dir__, __all__ = exports(__name__, {
     "CodesignResult": ".result",
     "closed_loop_score": ".problem",
     "codesign": ".run",
-    "size_valves": ".run",
+    "size_valves": ".sizing",
 })

@@ -26,6 +26,8 @@ class CodesignResult(StageResult):
     """
 
     KIND = "codesign"
+    LAYOUT = ("hydrosize.codesign.artefact:fill_codesign", "hydrosize.codesign.artefact:read_codesign")
+    FIGURES = {"comparison": "hydrosize.codesign.plots:comparison_figure"}
 
     chains: list
     objective_label: str = "closed-loop score"
@@ -119,20 +121,3 @@ class CodesignResult(StageResult):
                     inside = " | ".join("pass" if c.verification.passed[i, j, k] else "FAIL" for c in self.chains)
                     lines.append(f"| {direction} | {load:g} | {speed:g} | {scores} | {inside} |")
         return lines + [""]
-
-    def figure_names(self) -> list:
-        """``comparison``: each point's score in each chain."""
-        return ["comparison"]
-
-    def _fill(self, f):
-        from hydrosize.codesign.artefact import fill_codesign
-        fill_codesign(f, self)
-
-    @classmethod
-    def _from_file(cls, f, spec):
-        from hydrosize.codesign.artefact import read_codesign
-        return read_codesign(f, spec)
-
-    def _figure(self, name):
-        from hydrosize.codesign.plots import comparison_figure
-        return comparison_figure(self)

@@ -53,6 +53,7 @@ class IdentificationResult(StageResult):
     """
 
     KIND = "identification"
+    LAYOUT = ("hydrosize.identify.artefact:fill_identification", "hydrosize.identify.artefact:read_identification")
 
     cases: list
     family: PlantFamily
@@ -136,15 +137,6 @@ class IdentificationResult(StageResult):
             return plots.family_figure(self.family)
         case = next(c for c in self.fitted() if f"bode_{c.name}" == name)
         return plots.bode_figure(case)
-
-    def _fill(self, f):
-        from hydrosize.identify.artefact import fill_identification
-        fill_identification(f, self)
-
-    @classmethod
-    def _from_file(cls, f, spec):
-        from hydrosize.identify.artefact import read_identification
-        return read_identification(f, spec)
 
 
 def _worst(values) -> float:

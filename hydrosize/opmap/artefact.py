@@ -39,8 +39,8 @@ def _group_spec(group):
     return spec_from_yaml(text(group.attrs["spec_yaml"]), f"{group.file.filename} ({group.name}/spec_yaml)")
 
 
-def read_operating_maps(f) -> OperatingMaps:
-    """Read ``operating_map.h5`` (opened and checked) back."""
+def read_operating_maps(f, spec=None) -> OperatingMaps:
+    """Read ``operating_map.h5`` (opened and checked) back; each map carries its own spec (``spec`` unused)."""
     maps = []
     for name in texts(f.attrs["maps"]):
         g = f[name]

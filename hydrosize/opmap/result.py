@@ -65,6 +65,7 @@ class OperatingMaps(StageResult):
     """
 
     KIND = "operating_map"
+    LAYOUT = ("hydrosize.opmap.artefact:fill_operating_maps", "hydrosize.opmap.artefact:read_operating_maps")
 
     maps: list
 
@@ -87,15 +88,6 @@ class OperatingMaps(StageResult):
     def _spec_yaml(self) -> str:
         # One YAML document per circuit.
         return "---\n".join(m.spec.to_yaml() for m in self.maps)
-
-    def _fill(self, f):
-        from hydrosize.opmap.artefact import fill_operating_maps
-        fill_operating_maps(f, self)
-
-    @classmethod
-    def _from_file(cls, f, spec):
-        from hydrosize.opmap.artefact import read_operating_maps
-        return read_operating_maps(f)
 
     def _figure(self, name):
         from hydrosize.opmap.plots import operating_maps_figure

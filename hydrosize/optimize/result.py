@@ -38,6 +38,7 @@ class ValveSizingResult(StageResult):
     """
 
     KIND = "optimization"
+    FIGURES = {"history": "hydrosize.optimize.plots:history_figure", "before_after": "hydrosize.optimize.plots:before_after_figure"}
 
     spec: CaseSpec
     problem: ValveSizingProblem
@@ -137,14 +138,6 @@ class ValveSizingResult(StageResult):
                  "", "| parameter | baseline | optimised |", "|---|---|---|"]
         return lines + [f"| `{name}` | {b:.4g} | {x:.4g} |"
                         for name, b, x in zip(self.problem.names, self.baseline_x, self.best_x)]
-
-    def figure_names(self) -> list:
-        """``history`` (figures 5.3-5.4) and ``before_after`` (figures 5.5-5.16)."""
-        return ["history", "before_after"]
-
-    def _figure(self, name):
-        from hydrosize.optimize.plots import before_after_figure, history_figure  # matplotlib only when drawing
-        return history_figure(self) if name == "history" else before_after_figure(self)
 
     def _fill(self, f):
         fill_optimization(f, self)

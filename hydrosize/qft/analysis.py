@@ -354,7 +354,7 @@ def family_step_responses(controller: Zpk, prefilter: Zpk, family: PlantFamily, 
     """
     from scipy import signal
 
-    from hydrosize.qft.discretise import expm_stack
+    from hydrosize.qft.expm import expm_stack
 
     t = np.asarray(time_s, dtype=float)
     dt = t[1] - t[0]

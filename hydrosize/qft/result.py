@@ -86,6 +86,7 @@ class QftResult(StageResult):
     """
 
     KIND = "qft_design"
+    LAYOUT = ("hydrosize.qft.artefact:fill_qft", "hydrosize.qft.artefact:read_qft_group")
 
     spec: CaseSpec
     analysis_family: PlantFamily
@@ -216,12 +217,3 @@ class QftResult(StageResult):
     def _figure(self, name):
         from hydrosize.qft.plots import FIGURES
         return FIGURES[name](self)
-
-    def _fill(self, f):
-        from hydrosize.qft.artefact import fill_qft
-        fill_qft(f, self)
-
-    @classmethod
-    def _from_file(cls, f, spec):
-        from hydrosize.qft.artefact import read_qft_group
-        return read_qft_group(f, spec)

@@ -22,6 +22,7 @@ class SimulationResult(StageResult):
     """
 
     KIND = "simulation"
+    FIGURES = {"": "hydrosize.simulation.plots:simulation_figure"}
 
     t: np.ndarray
     u: np.ndarray
@@ -65,7 +66,3 @@ class SimulationResult(StageResult):
     @classmethod
     def _from_file(cls, f, spec):
         return cls(**read_series(f), spec=spec)
-
-    def _figure(self, name):
-        from hydrosize.simulation.plots import simulation_figure  # matplotlib only when drawing
-        return simulation_figure(self)

@@ -124,7 +124,8 @@ def apply_parameter_set(data: dict, circuit_fields=None) -> dict:
         model_type = None if given is None or isinstance(given, dict) else type(given)
         mapping = {} if given is None else (given if model_type is None else given.model_dump(exclude_unset=True))
         if section == "circuit" and circuit_fields is not None:
-            fields = circuit_fields.get(mapping.get("configuration"))
+            configuration = mapping.get("configuration")
+            fields = circuit_fields.get(configuration) if isinstance(configuration, int) else None
             if fields is not None:
                 values = [(rest, value) for rest, value in values if parts_of(rest)[0] in fields]
         filled = _filled(mapping, values)

@@ -34,6 +34,8 @@ class VerificationResult(StageResult):
     """
 
     KIND = "verification"
+    LAYOUT = ("hydrosize.verify.artefact:fill_verification", "hydrosize.verify.artefact:read_verification")
+    FIGURES = {"map": "hydrosize.verify.plots:map_figure", "worst": "hydrosize.verify.plots:worst_figure"}
 
     closed_loop: ClosedLoopResult
     loads_kg: list
@@ -144,20 +146,3 @@ class VerificationResult(StageResult):
                 lines.append(f"| {load:g} | " + " | ".join(cells) + " |")
             lines.append("")
         return lines
-
-    def figure_names(self) -> list:
-        """``map`` (pass/fail over the grid) and ``worst`` (the worst run of each direction)."""
-        return ["map", "worst"]
-
-    def _fill(self, f):
-        from hydrosize.verify.artefact import fill_verification
-        fill_verification(f, self)
-
-    @classmethod
-    def _from_file(cls, f, spec):
-        from hydrosize.verify.artefact import read_verification
-        return read_verification(f, spec)
-
-    def _figure(self, name):
-        from hydrosize.verify.plots import map_figure, worst_figure
-        return map_figure(self) if name == "map" else worst_figure(self)
