@@ -22,12 +22,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _timed(command, env, repeat):
-    subprocess.run(command, env=env, cwd=ROOT, check=True, capture_output=True)  # warm: caches, files
+def _timed(command, env, cwd, repeat):
+    subprocess.run(command, env=env, cwd=cwd, check=True, capture_output=True)  # warm: caches, files
     times = []
     for _ in range(repeat):
         started = time.perf_counter()
-        subprocess.run(command, env=env, cwd=ROOT, check=True, capture_output=True)
+        subprocess.run(command, env=env, cwd=cwd, check=True, capture_output=True)
         times.append(time.perf_counter() - started)
     return times
 
@@ -38,8 +38,10 @@ def main():
     parser.add_argument("--source", type=Path, default=None, help="a checkout whose hydrosize to time")
     args = parser.parse_args()
     env = dict(os.environ)
+    cwd = ROOT  # python puts the working folder first on the path: run in the checkout timed
     if args.source is not None:
-        env["PYTHONPATH"] = str(args.source.resolve())
+        cwd = args.source.resolve()
+        env["PYTHONPATH"] = str(cwd)
     out = Path(tempfile.mkdtemp(prefix="bench-startup-")) / "sim.h5"
     python = [sys.executable]
     commands = {
@@ -51,13 +53,13 @@ def main():
     }
     probe = subprocess.run(python + ["-c", "import sys, hydrosize, hydrosize.optimize; "
                                      "print(hydrosize.__file__); print('numba' in sys.modules)"],
-                           env=env, cwd=ROOT, check=True, capture_output=True, text=True).stdout.split()
+                           env=env, cwd=cwd, check=True, capture_output=True, text=True).stdout.split()
     print(f"package: {probe[0]}")
     print(f"import hydrosize.optimize loads numba: {probe[1]}")
     reference = None
     print(f"{'command':48s} {'median s':>9s} {'min-max s':>13s} {'x python':>9s}")
     for name, command in commands.items():
-        times = _timed(command, env, args.repeat)
+        times = _timed(command, env, cwd, args.repeat)
         median = statistics.median(times)
         reference = reference or median
         print(f"{name:48s} {median:9.3f} {min(times):6.3f}-{max(times):.3f} {median / reference:9.1f}")
