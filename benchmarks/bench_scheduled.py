@@ -11,7 +11,6 @@ Results go in docs/closed-loop.md ("Scheduled against single").
 """
 import argparse
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -21,6 +20,7 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 
 from hydrosize.closedloop import run_closed_loop  # noqa: E402
+from hydrosize.closedloop.run import RETRACTION_INPUT  # noqa: E402
 from hydrosize.codesign import closed_loop_score  # noqa: E402
 from hydrosize.codesign.chain import design_on  # noqa: E402
 from hydrosize.specs import LoadedCase, load_case  # noqa: E402
@@ -35,18 +35,19 @@ def _replaced(spec, **sections):
     return type(spec).model_validate(data)
 
 
-def design(case, direction, speed, folder):
+def design(case, direction, speed):
     section = case.spec.identify.model_dump(mode="json")
     section.update(linearised=True, direction=direction, asymmetric=None, measured=None, mean_speed_m_s=speed,
                    loads_kg=LOADS_KG)
-    return design_on(case, case.spec, section, folder, direction or "both")
+    return design_on(case, case.spec, section, direction or "both")
 
 
 def loop(case, qft, retraction=None):
     section = case.spec.closed_loop.model_dump(mode="json")
-    section.update(loads_kg=LOADS_KG, references_m_s=REFERENCES_M_S, qft_artefact=str(qft), controller=None,
-                   prefilter=None, retraction=None if retraction is None else {"qft_artefact": str(retraction)})
-    return run_closed_loop(LoadedCase(_replaced(case.spec, closed_loop=section), case.path))
+    section.update(loads_kg=LOADS_KG, references_m_s=REFERENCES_M_S, qft_artefact=None, controller=None,
+                   prefilter=None, retraction=None)
+    inputs = {"qft-design": qft} if retraction is None else {"qft-design": qft, RETRACTION_INPUT: retraction}
+    return run_closed_loop(LoadedCase(_replaced(case.spec, closed_loop=section), case.path), inputs=inputs)
 
 
 def main():
@@ -56,18 +57,16 @@ def main():
     args = parser.parse_args()
     case = load_case(args.case)
     weights, duration = case.spec.optimize.closed_loop_weights, case.spec.closed_loop.duration_s
-    with tempfile.TemporaryDirectory() as folder:
-        folder = Path(folder)
-        designs = {}
-        for direction in ("extension", "retraction", None):
-            started = time.perf_counter()
-            designs[direction] = design(case, direction, args.speed, folder)
-            result = designs[direction][0]
-            print(f"{direction or 'both directions'}: {result.summary()[0].split(';')[0]}; "
-                  f"{time.perf_counter() - started:.0f} s")
-            print("   " + result.summary()[1].strip())
-        loops = {"single": loop(case, designs[None][1]),
-                 "scheduled": loop(case, designs["extension"][1], designs["retraction"][1])}
+    designs = {}
+    for direction in ("extension", "retraction", None):
+        started = time.perf_counter()
+        designs[direction] = design(case, direction, args.speed)[0]
+        result = designs[direction]
+        print(f"{direction or 'both directions'}: {result.summary()[0].split(';')[0]}; "
+              f"{time.perf_counter() - started:.0f} s")
+        print("   " + result.summary()[1].strip())
+    loops = {"single": loop(case, designs[None]),
+             "scheduled": loop(case, designs["extension"], designs["retraction"])}
     print(f"\n{case.name}: loads {LOADS_KG} kg, steps {REFERENCES_M_S} m/s, families linearised at {args.speed} m/s")
     print("| direction | loop | mean score | worst score | inside the envelope | mean violation (mm/s) | "
           "mean settling (s) | mean overshoot (%) | mean RMS error (mm/s) | mean RMS jerk (m/s^3) |")

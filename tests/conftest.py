@@ -1,4 +1,5 @@
 """Shared helpers: build specs in code, run them jitted or as plain Python."""
+import contextlib
 import json
 import os
 import subprocess
@@ -78,3 +79,40 @@ def sweep_locally_and_on_dask(base, axes, stage, out):
         finally:
             executor.close()
     return local, dask
+
+
+@contextlib.contextmanager
+def recording_writes():
+    """The artefacts and temporary files a run makes, while the block runs: every
+    ``write_artefact`` path and every ``tempfile`` file or folder, in order (a chain in
+    memory makes none but the artefacts asked for, and their atomic-write files beside them)."""
+    import tempfile
+
+    import hydrosize.artefacts as artefacts
+
+    paths = []
+    write, mkstemp, mkdtemp = artefacts.write_artefact, tempfile.mkstemp, tempfile.mkdtemp
+
+    def write_artefact(path, *args, **kwargs):
+        paths.append(Path(path))
+        return write(path, *args, **kwargs)
+
+    def recorded(make):
+        def wrapper(*args, **kwargs):
+            made = make(*args, **kwargs)
+            paths.append(Path(made[1] if isinstance(made, tuple) else made))
+            return made
+        return wrapper
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(artefacts, "write_artefact", write_artefact)
+        patch.setattr(tempfile, "mkstemp", recorded(mkstemp))
+        patch.setattr(tempfile, "mkdtemp", recorded(mkdtemp))
+        yield paths
+
+
+@pytest.fixture
+def written():
+    """:func:`recording_writes` around the test."""
+    with recording_writes() as paths:
+        yield paths

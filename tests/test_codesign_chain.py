@@ -12,7 +12,7 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from conftest import CONFIGS
+from conftest import CONFIGS, recording_writes
 from hydrosize.cli import app
 from hydrosize.codesign import CodesignResult
 
@@ -42,14 +42,22 @@ def _small_case(tmp_path):
 def ran(tmp_path_factory):
     folder = tmp_path_factory.mktemp("codesign")
     spec = _small_case(folder)
-    result = runner.invoke(app, ["pipeline", str(spec), "--stages", "codesign", "--plot"])
+    with recording_writes() as written:
+        result = runner.invoke(app, ["pipeline", str(spec), "--stages", "codesign", "--plot"])
     report = runner.invoke(app, ["report", str(spec)])
     assert report.exit_code == 0, result.output + report.output
-    return result, folder / "runs" / "codesign.h5"
+    return result, folder / "runs" / "codesign.h5", written
+
+
+def test_the_chains_run_in_memory_and_write_only_the_artefact_asked_for(ran):
+    _, out, written = ran
+    made = [p for p in written if not p.name.startswith(".hydrosize-write-test-")]  # the output check's probe
+    assert [p for p in made if p.parent != out.parent] == []  # no temporary identify.h5 or qft.h5
+    assert out in made and {p.name for p in made if p.suffix == ".h5"} == {"codesign.h5"}
 
 
 def test_the_codesign_is_no_worse_than_the_sequential_chain_on_its_own_grid(ran):
-    result, out = ran
+    result, out, _ = ran
     assert result.exit_code in (0, 1), result.output
     codesigned = CodesignResult.read(out)
     ours, theirs = codesigned.chain("co-design"), codesigned.chain("sequential")
@@ -68,7 +76,7 @@ def test_the_codesign_is_no_worse_than_the_sequential_chain_on_its_own_grid(ran)
 
 
 def test_the_pipeline_option_writes_the_artefact_the_figure_and_the_report_side_by_side(ran):
-    result, out = ran
+    result, out, _ = ran
     again = CodesignResult.read(out)
     assert again.summary()[0].startswith("codesign: 2 chain(s) on the verify grid (2 points")
     assert (out.parent / "codesign_comparison.png").stat().st_size > 10_000

@@ -56,8 +56,9 @@ def test_configuration_1_at_zero_load_drifts_towards_extension_as_the_chirp_spee
 
 
 @pytest.mark.parametrize("configuration", [1, 2])
-def test_the_identified_family_matches_tables_6_1_and_6_2(configuration):
+def test_the_identified_family_matches_tables_6_1_and_6_2(configuration, written):
     found = rig.identified_family(configuration)
+    assert written == []  # the rig's chain runs in memory
     low, high = rig.TABLE_B1_RANGE[configuration]
     b1 = np.array(found.values["b1"])
     assert b1.size == 12 and not found.values["fast"], found.line()

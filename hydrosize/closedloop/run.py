@@ -95,10 +95,15 @@ def _run_one(task):
         jerk=jerk, lower=None, upper=None, status="ok" if status == STATUS_OK else "diverged", message=message)
 
 
-def sampled_controller(section, base_dir=None, qft_path=None) -> SampledController:
+#: The input key of a retraction design given from outside the section (a chain's, in memory): the
+#: loop is then scheduled by direction, ``inputs["qft-design"]`` its extension design.
+RETRACTION_INPUT = "qft-design (retraction)"
+
+
+def sampled_controller(section, base_dir=None, qft_path=None, source=None) -> SampledController:
     """C and F of a ``closed_loop`` section, continuous and sampled: given inline,
     from the section's ``qft_artefact``, or from ``qft_path`` (the qft-design
-    input) where the section names neither.
+    input, an artefact or a result in memory) where the section names neither.
 
     A ``qft.h5`` that stores a sampled design (``qft.discretise``) gives that
     very C(z), F(z): the loop runs what ``qft-design`` analysed.
@@ -108,8 +113,12 @@ def sampled_controller(section, base_dir=None, qft_path=None) -> SampledControll
     section : ClosedLoopSpec
     base_dir : path-like, optional
         Folder the section's ``qft_artefact`` is relative to.
-    qft_path : path-like, optional
-        A ``qft.h5`` given from outside the section (``--qft``, the pipeline's).
+    qft_path : path-like or QftResult, optional
+        A ``qft.h5`` given from outside the section (``--qft``, the pipeline's), or the
+        design in memory (a chain's).
+    source : str, optional
+        What the pair is called in messages and the artefact (default the file, or
+        the design's case for a result in memory).
 
     Returns
     -------
@@ -141,12 +150,15 @@ def sampled_controller(section, base_dir=None, qft_path=None) -> SampledControll
         if named:
             raise UserError(f"closed_loop.{named[0]} and the qft-design artefact {qft_path} (--qft, or the "
                             f"pipeline's qft.h5) both give the loop's C and F; give one or the other")
-        path = Path(qft_path)
+        path = qft_path if isinstance(qft_path, QftResult) else Path(qft_path)
     else:
         path = Path(section.qft_artefact)
         if not path.is_absolute() and base_dir is not None:
             path = Path(base_dir) / path
-    design = QftResult.read(path)
+    if isinstance(path, QftResult):
+        design, path = path, source or f"the qft-design result of {path.spec.name or 'the case'}"
+    else:
+        design, path = QftResult.read(path), source or path
     stored_c = design.controller_discrete
     if stored_c is None:
         return SampledController(design.controller, design.prefilter, sample(design.controller),
@@ -159,9 +171,16 @@ def sampled_controller(section, base_dir=None, qft_path=None) -> SampledControll
     return SampledController(design.controller, design.prefilter, stored_c, design.prefilter_discrete, str(path))
 
 
-def retraction_controller(section, base_dir=None):
+def retraction_controller(section, base_dir=None, design=None, source=None):
     """The sampled pair of ``section.retraction`` (:func:`sampled_controller` with the section's
-    sampling), or None for a loop that is not scheduled by direction."""
+    sampling), or of ``design`` (a ``qft.h5`` or a QftResult: a chain's retraction design in
+    memory, where the section schedules none); None for a loop that is not scheduled by direction."""
+    if design is not None:
+        if section.retraction is not None:
+            raise UserError("closed_loop.retraction and a retraction design given from outside the section both "
+                            "give the retraction's C and F; give one or the other")
+        return sampled_controller(section.model_copy(update={"controller": None, "prefilter": None,
+                                                              "qft_artefact": None}), base_dir, design, source)
     if section.retraction is None:
         return None
     pair = section.retraction
@@ -229,10 +248,12 @@ def run_closed_loop(case, *, workers=None, progress=None, inputs=None, executor=
     progress : callable, optional
         ``progress(done, total, detail)``: runs done, runs in all, the last
         run's name; called after each batch of one run per worker.
-    inputs : dict of str to path-like, optional
+    inputs : dict of str to path-like or result, optional
         ``"calibrate"``, ``"optimize"``: a ``calibrate.h5``, an ``optimize.h5``
-        whose circuit the runs use (the optimised one last); ``"qft-design"``: a ``qft.h5`` whose C and F they run, where the
-        section names no controller of its own.
+        whose circuit the runs use (the optimised one last); ``"qft-design"``: a ``qft.h5``
+        (or a QftResult in memory) whose C and F they run, where the section names no
+        controller of its own; :data:`RETRACTION_INPUT`: the retraction's design of a loop
+        scheduled by direction, where the section schedules none.
     executor : executor, optional
         Use this executor (e.g. a Dask one) instead of local processes.
 
@@ -260,7 +281,7 @@ def run_closed_loop(case, *, workers=None, progress=None, inputs=None, executor=
     spec = case.spec
     section = spec.closed_loop
     sampled = sampled_controller(section, case.base_dir, inputs.get("qft-design"))
-    retraction = retraction_controller(section, case.base_dir)
+    retraction = retraction_controller(section, case.base_dir, inputs.get(RETRACTION_INPUT))
     settings = loop_settings(spec)
     own = executor is None
     executor = executor or make_executor(section.workers if workers is None else workers)

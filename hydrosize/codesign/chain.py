@@ -10,13 +10,15 @@
   chain's, and again (``codesign.rounds``); the last pair is designed on the final valves.
 
 Both chains are scored run by run with the ``optimize`` section's closed-loop
-weights (:func:`~hydrosize.codesign.problem.closed_loop_score`).
+weights (:func:`~hydrosize.codesign.problem.closed_loop_score`). They run in memory:
+each identification goes to its QFT design, and each design to the closed loops
+that judge it, as results (stage inputs take results as well as artefacts), so a
+run writes nothing but the ``codesign.h5`` asked for.
 """
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
@@ -119,35 +121,51 @@ def linearised_identify(spec, direction: str) -> dict:
     return section
 
 
-def design(case: LoadedCase, spec, folder: Path, label: str, direction=None):
+def design(case: LoadedCase, spec, label: str, direction=None):
     """Identify a family on ``spec``'s circuit and design a QFT controller and prefilter on it.
 
     ``direction`` None: the ``identify`` section's own experiments (the sequential chain's
-    family); ``extension`` or ``retraction``: that direction's linearised family. Both
-    artefacts are written to ``folder``. Returns ``(QftResult, qft.h5 path)``.
+    family); ``extension`` or ``retraction``: that direction's linearised family. Returns
+    ``(QftResult, name)``, the name ``<label>_<direction or experiments>``.
     """
     name = f"{label}_{direction or 'experiments'}"
     if direction is not None:
         section = linearised_identify(spec, direction)
     else:
         section = {**spec.identify.model_dump(mode="json"), "workers": spec.codesign.workers}
-    return design_on(case, spec, section, folder, name)
+    return design_on(case, spec, section, name)
 
 
-def design_on(case: LoadedCase, spec, identify_section: dict, folder: Path, name: str):
-    """Identify with ``identify_section`` on ``spec``'s circuit, design on that family, and
-    write ``identify_<name>.h5`` and ``qft_<name>.h5`` to ``folder``. Returns ``(QftResult,
-    qft.h5 path)``."""
+def design_on(case: LoadedCase, spec, identify_section: dict, name: str):
+    """Identify with ``identify_section`` on ``spec``'s circuit and design on that family, in
+    memory (the identification is the design's input as a result). Returns ``(QftResult, name)``."""
     from hydrosize.identify import identify
     from hydrosize.qft import design_qft
 
     loaded = LoadedCase(_replaced(spec, identify=identify_section), case.path)
-    identified = folder / f"identify_{name}.h5"
-    identify(loaded).write(identified)
-    designed = design_qft(loaded, inputs={"identify": identified})
-    path = folder / f"qft_{name}.h5"
-    designed.write(path)
-    return designed, path
+    return design_qft(loaded, inputs={"identify": identify(loaded)}), name
+
+
+@dataclass(frozen=True)
+class Loop:
+    """The designs a chain's closed loop runs: ``(QftResult, name)`` for both directions, or
+    for extension with ``retraction`` its own (a loop scheduled by direction)."""
+
+    design: tuple
+    retraction: tuple = None
+
+    def inputs(self) -> dict:
+        """The closed loop's inputs: the designs as results (the section names no controller)."""
+        from hydrosize.closedloop.run import RETRACTION_INPUT
+
+        inputs = {"qft-design": self.design[0]}
+        if self.retraction is not None:
+            inputs[RETRACTION_INPUT] = self.retraction[0]
+        return inputs
+
+    def names(self) -> dict:
+        """``{"sampled": name, "retraction": name or None}``: what each pair is called."""
+        return {"sampled": self.design[1], "retraction": None if self.retraction is None else self.retraction[1]}
 
 
 def _controller_line(which: str, designed) -> str:
@@ -155,10 +173,10 @@ def _controller_line(which: str, designed) -> str:
     return f"{which}: " + " ".join(line.strip() for line in head[1:3])
 
 
-def _loop_section(spec, qft_path, retraction_path=None) -> dict:
+def _loop_section(spec) -> dict:
+    """The ``closed_loop`` section with no controller of its own: the chain's designs are its inputs."""
     section = spec.closed_loop.model_dump(mode="json")
-    section.update(controller=None, prefilter=None, qft_artefact=str(qft_path),
-                   retraction=None if retraction_path is None else {"qft_artefact": str(retraction_path)})
+    section.update(controller=None, prefilter=None, qft_artefact=None, retraction=None)
     return section
 
 
@@ -170,33 +188,36 @@ def on_verify_grid(spec) -> dict:
     return section
 
 
-def direction_score(case, spec, qft_path, direction: str, reference=None) -> float:
-    """One design's closed-loop objective over the ``closed_loop`` runs of one direction
-    (penalised where a run is worse than ``reference``, the runs' scores on the whole grid)."""
-    loop = _loop_section(spec, qft_path)
+def direction_score(case, spec, designed, direction: str, reference=None) -> float:
+    """One design's (a QftResult's) closed-loop objective over the ``closed_loop`` runs of one
+    direction (penalised where a run is worse than ``reference``, the runs' scores on the whole grid)."""
+    loop = _loop_section(spec)
     sign = 1.0 if direction == "extension" else -1.0
     keep = [sign * r > 0 for r in loop["references_m_s"]]
     loop["references_m_s"] = [r for r, k in zip(loop["references_m_s"], keep) if k]
     if reference is not None:
         reference = np.asarray(reference).reshape(len(loop["loads_kg"]), len(keep))[:, keep].ravel()
     optimize = {**spec.optimize.model_dump(mode="json"), "objective": "closed_loop"}
-    problem = ClosedLoopSizingProblem(_replaced(spec, closed_loop=loop, optimize=optimize), case.base_dir, reference)
+    problem = ClosedLoopSizingProblem(_replaced(spec, closed_loop=loop, optimize=optimize), case.base_dir, reference,
+                                      inputs={"qft-design": designed})
     return float(problem(problem.baseline()))
 
 
-def _verify(case, spec, steps, what):
+def _verify(case, spec, loop: Loop, steps, what):
     from hydrosize.verify import verify
 
-    verification = _timed(steps, what, lambda: verify(LoadedCase(spec, case.path), workers=spec.codesign.workers))
-    # The designs' files lived in a temporary folder: name them by what they were, not where.
-    loop = verification.closed_loop
-    for sampled in (loop.sampled, loop.retraction):
+    verification = _timed(steps, what, lambda: verify(LoadedCase(spec, case.path), workers=spec.codesign.workers,
+                                                      inputs=loop.inputs()))
+    # Each pair by the design it is (the chain's designs have no file).
+    closed = verification.closed_loop
+    for attribute, name in loop.names().items():
+        sampled = getattr(closed, attribute)
         if sampled is not None:
-            sampled.source = "codesign's " + Path(sampled.source).stem.replace("qft_", "design ", 1)
+            sampled.source = f"codesign's design {name}"
     return verification
 
 
-def _sizing(case, spec, objective, steps, what, reference=None):
+def _sizing(case, spec, objective, steps, what, reference=None, loop=None):
     from functools import partial
 
     from hydrosize.codesign.sizing import size_valves
@@ -210,7 +231,9 @@ def _sizing(case, spec, objective, steps, what, reference=None):
         if spec.optimize.method != "mnm":
             steps.append(f"{what}: {spec.optimize.method} searches the whole box (only MNM starts from the valves "
                          f"in hand); the valves in hand stay unless it finds better")
-    options = {} if reference is None else {"problem_type": partial(ClosedLoopSizingProblem, reference_scores=reference)}
+    options = {}
+    if objective == "closed_loop":
+        options["problem_type"] = partial(ClosedLoopSizingProblem, reference_scores=reference, inputs=loop.inputs())
     return _timed(steps, what, lambda: size_valves(LoadedCase(_replaced(spec, optimize=optimize), case.path),
                                                    **options))
 
@@ -219,27 +242,27 @@ def _with_circuit(spec, sized):
     return _replaced(spec, circuit=sized.optimised_spec.circuit.model_dump(mode="json"))
 
 
-def sequential_chain(case: LoadedCase, folder: Path, progress=None) -> ChainResult:
+def sequential_chain(case: LoadedCase, progress=None) -> ChainResult:
     """RMS-jerk sizing, the ``identify`` section's family on the sized circuit, one QFT design."""
     started, steps, spec = time.perf_counter(), Steps(), case.spec
     _say(progress, "sequential: sizing the valves for open-loop RMS jerk")
     sized = _sizing(case, spec, "rms_jerk", steps, "sizing for RMS jerk")
     spec = _with_circuit(spec, sized)
     _say(progress, "sequential: identifying the family on the sized circuit and one QFT design")
-    designed, qft_path = _timed(steps, "identification and QFT design",
-                                lambda: design(case, spec, folder, "sequential"))
-    spec = _replaced(spec, closed_loop=_loop_section(spec, qft_path))
+    designed, name = _timed(steps, "identification and QFT design", lambda: design(case, spec, "sequential"))
+    spec = _replaced(spec, closed_loop=_loop_section(spec))
+    loop = Loop((designed, name))
     _say(progress, "sequential: the verify grid")
-    verification = _verify(case, spec, steps, "verify grid")
+    verification = _verify(case, spec, loop, steps, "verify grid")
     chain = ChainResult("sequential", sized.best_parameters, [_controller_line("both directions", designed)],
                         verification, grid_scores(verification, spec.optimize.closed_loop_weights,
                                                   spec.closed_loop.duration_s),
                         int(sized.result.nfev), steps, time.perf_counter() - started)
-    chain.final_spec, chain.design = spec, (designed, qft_path)
+    chain.final_spec, chain.design = spec, (designed, name)
     return chain
 
 
-def codesign_chain(case: LoadedCase, folder: Path, progress=None, start=None) -> ChainResult:
+def codesign_chain(case: LoadedCase, progress=None, start=None) -> ChainResult:
     """Alternate designs per direction (valves fixed) and closed-loop sizing (pair fixed).
 
     The loop is sized and judged on the ``verify`` grid. In each round, every direction takes
@@ -267,7 +290,7 @@ def codesign_chain(case: LoadedCase, folder: Path, progress=None, start=None) ->
             return designs[key]
         _say(progress, f"co-design {label}: {what}")
         try:
-            designs[key] = _timed(steps, f"{label}: {what}", lambda: design(case, spec, folder, tag, direction))
+            designs[key] = _timed(steps, f"{label}: {what}", lambda: design(case, spec, tag, direction))
         except UserError as error:  # e.g. no steady operating point: no family, so no candidate
             steps.append(f"{label}: no {what[4:]}: {error}")
             designs[key] = None
@@ -292,7 +315,7 @@ def codesign_chain(case: LoadedCase, folder: Path, progress=None, start=None) ->
                 steps.append(f"{label}: {direction} is not on the verify grid; it takes the design on "
                              f"{pair[direction][2]}")
                 continue
-            scores = [direction_score(case, spec, path, direction, reference) for _, path, _ in options]
+            scores = [direction_score(case, spec, designed_, direction, reference) for designed_, _, _ in options]
             best = int(np.argmin(scores))
             pair[direction] = options[best]
             steps.append(f"{label}: {direction} takes the design on {options[best][2]} (objective {scores[best]:.4g}; "
@@ -319,17 +342,18 @@ def codesign_chain(case: LoadedCase, folder: Path, progress=None, start=None) ->
                                 f"(see the steps: {'; '.join(steps[-2:])})")
             candidates[direction] = options
         choose(label, candidates)
-        ext, ret = pair["extension"][1], pair["retraction"][1]
-        spec = _replaced(spec, closed_loop=_loop_section(spec, ext or ret, ret if ext is not None else None))
+        ext, ret = (pair[d][:2] if pair[d][0] is not None else None for d in DIRECTIONS)
+        loop = Loop(ext or ret, ret if ext is not None else None)
+        spec = _replaced(spec, closed_loop=_loop_section(spec))
         if final:
             break
         _say(progress, f"co-design {label}: sizing the valves for the scheduled closed loop")
-        sized = _sizing(case, spec, "closed_loop", steps, f"{label}: sizing for the closed loop", reference)
+        sized = _sizing(case, spec, "closed_loop", steps, f"{label}: sizing for the closed loop", reference, loop)
         evaluations += int(sized.result.nfev)
         parameters = sized.best_parameters
         spec = _with_circuit(spec, sized)
     _say(progress, "co-design: the verify grid")
-    verification = _verify(case, spec, steps, "verify grid")
+    verification = _verify(case, spec, loop, steps, "verify grid")
     return ChainResult("co-design", parameters,
                        [_controller_line(f"{d} (on {pair[d][2]})", pair[d][0]) if pair[d][0] is not None
                         else f"{d}: none (not on the verify grid, and no design could be made)" for d in DIRECTIONS],

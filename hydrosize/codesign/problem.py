@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from hydrosize.closedloop.run import closed_loop_runs, loop_settings, retraction_controller, sampled_controller
+from hydrosize.closedloop.run import (RETRACTION_INPUT, closed_loop_runs, loop_settings, retraction_controller,
+                                     sampled_controller)
 from hydrosize.errors import SpecError
 from hydrosize.optimize.problem import OBJECTIVES, ValveSizingProblem
 from hydrosize.specs import LoadedCase
@@ -89,19 +90,21 @@ class ClosedLoopSizingProblem(ValveSizingProblem):
 
     objective_label, objective_unit = OBJECTIVES["closed_loop"][:2]
 
-    def __init__(self, spec, base_dir=None, reference_scores=None):
+    def __init__(self, spec, base_dir=None, reference_scores=None, inputs=None):
         super().__init__(spec, base_dir)
         self.reference_scores = None if reference_scores is None else np.asarray(reference_scores, dtype=float)
+        inputs = inputs or {}
         case = LoadedCase(spec)
         section = case.section("closed_loop", "optimize (objective: closed_loop)", "docs/optimize.md")
-        if section.controller is None and section.qft_artefact is None:
+        if section.controller is None and section.qft_artefact is None and inputs.get("qft-design") is None:
             raise SpecError("optimize.objective: closed_loop needs a fixed controller: give closed_loop.controller "
                             "or closed_loop.qft_artefact")
         if spec.optimize.target_rms_jerk_m_s3 is not None:
             raise SpecError("optimize.target_rms_jerk_m_s3: the objective is closed_loop, not the RMS jerk; leave "
                             "the target out")
-        self.sampled = sampled_controller(section, base_dir)
-        self.retraction = retraction_controller(section, base_dir)
+        # The pairs, not the designs they came from, are kept: the problem is pickled to the workers.
+        self.sampled = sampled_controller(section, base_dir, inputs.get("qft-design"))
+        self.retraction = retraction_controller(section, base_dir, inputs.get(RETRACTION_INPUT))
         self.weights = spec.optimize.closed_loop_weights
 
     def run_scores(self, x) -> np.ndarray:

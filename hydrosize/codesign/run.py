@@ -29,9 +29,7 @@ def codesign(case, *, workers=None, progress=None, inputs=None):
         A section the chains need is missing, or one they cannot use: ``identify.measured``,
         ``identify.linearised``, a ``closed_loop`` without its envelope.
     """
-    import tempfile
     import time
-    from pathlib import Path
 
     from hydrosize.codesign.chain import codesign_chain, sequential_chain
     from hydrosize.codesign.result import CodesignResult
@@ -49,10 +47,9 @@ def codesign(case, *, workers=None, progress=None, inputs=None):
         data = case.spec.model_dump(mode="json")
         data["codesign"]["workers"] = workers
         case = LoadedCase(type(case.spec).model_validate(data), case.path)
-    with tempfile.TemporaryDirectory(prefix="hydrosize-codesign-") as folder:
-        sequential = sequential_chain(case, Path(folder), progress) if case.spec.codesign.sequential else None
-        chains = [codesign_chain(case, Path(folder), progress, start=sequential)]
-        chains += [sequential] if sequential is not None else []
+    sequential = sequential_chain(case, progress) if case.spec.codesign.sequential else None
+    chains = [codesign_chain(case, progress, start=sequential)]
+    chains += [sequential] if sequential is not None else []
     label, unit = OBJECTIVES["closed_loop"][:2]
     return CodesignResult(chains, label, unit, time.perf_counter() - started, case.spec)
 

@@ -145,16 +145,17 @@ def read_identification(f, spec) -> IdentificationResult:
     return IdentificationResult(cases, family, text(f.attrs["source"]), float(f.attrs["wall_time_s"]), spec)
 
 
-def read_family(path, *, skip_flagged: bool = True) -> PlantFamily:
-    """The plant family of an ``identify.h5``, as the QFT stage takes it.
+def read_family(source, *, skip_flagged: bool = True) -> PlantFamily:
+    """The plant family of an identification, as the QFT stage takes it.
 
     Parameters
     ----------
-    path : path-like
-        An identification artefact.
+    source : path-like or IdentificationResult
+        An ``identify.h5``, or the result in memory (a chain's: the same family as
+        its artefact would give).
     skip_flagged : bool
-        Leave out the members listed in ``family/flagged_cases`` (they are
-        added to ``excluded``).
+        Leave out the flagged members (``family/flagged_cases``; they are added to
+        ``excluded``).
 
     Returns
     -------
@@ -170,6 +171,12 @@ def read_family(path, *, skip_flagged: bool = True) -> PlantFamily:
         Missing file, another kind, no family, no usable member, or a
         ``nominal`` that names no usable member; the message names the file.
     """
+    if isinstance(source, IdentificationResult):
+        family = source.family
+        return _usable_family(f"the identification of {source.spec.name or 'the case'}", list(family.case_names),
+                              np.asarray(family.num), np.asarray(family.den), list(family.flagged),
+                              list(family.excluded), None, dict(family.flagged), skip_flagged)
+    path = source
     with open_artefact(path, IdentificationResult.KIND) as f:
         if "family" not in f or "case_names" not in f["family"]:
             raise UserError(f"{path}: no family/ group with case_names; write it with hydrosize identify")
@@ -179,15 +186,19 @@ def read_family(path, *, skip_flagged: bool = True) -> PlantFamily:
         excluded = texts(g["excluded_cases"])
         nominal = text(g.attrs["nominal"]) if "nominal" in g.attrs else None
         reasons = {name: texts(f[f"cases/{name}/flags"]) for name in flagged if f"cases/{name}/flags" in f}
+    return _usable_family(str(path), names, num, den, flagged, excluded, nominal, reasons, skip_flagged)
+
+
+def _usable_family(where, names, num, den, flagged, excluded, nominal, reasons, skip_flagged) -> PlantFamily:
     skipped = set(flagged) if skip_flagged else set()
     keep = [i for i, name in enumerate(names) if name not in skipped]
     members = [names[i] for i in keep]
     if not members:
-        raise UserError(f"{path}: no usable plant in family/: "
+        raise UserError(f"{where}: no usable plant in family/: "
                         + (f"every member is flagged ({', '.join(names)})" if names else "no case was fitted")
                         + "; see the flags under cases/ (docs/identify.md)")
     if nominal is not None and nominal not in members:
-        raise UserError(f"{path}: family/ attribute nominal {nominal!r} is not one of the usable members "
+        raise UserError(f"{where}: family/ attribute nominal {nominal!r} is not one of the usable members "
                         f"({', '.join(members)})")
     nominal_index = members.index(nominal if nominal is not None else min(members))
     return PlantFamily(num=num[keep], den=den[keep], nominal_index=nominal_index,

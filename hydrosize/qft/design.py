@@ -42,9 +42,9 @@ def build_families(qft: QftSpec, base_dir: Path, family_path=None) -> tuple[Plan
     qft : QftSpec
     base_dir : Path
         Folder of the spec (``family_from`` is relative to it).
-    family_path : path-like, optional
-        An ``identify.h5`` whose family replaces the section's ``family`` and
-        ``family_from`` (the pipeline's own identification).
+    family_path : path-like or IdentificationResult, optional
+        An ``identify.h5`` (or the identification in memory) whose family replaces the
+        section's ``family`` and ``family_from`` (the pipeline's own identification).
 
     Returns
     -------

@@ -29,9 +29,10 @@ def design_qft(case, *, workers=None, progress=None, inputs=None) -> QftResult:
     progress : callable, optional
         ``progress(done, total, detail)``: once with ``done == 0`` announcing
         the work, then after each step of the design.
-    inputs : dict of str -> path, optional
-        ``inputs["identify"]``: an ``identify.h5`` whose unflagged plants are the
-        family, replacing the section's ``family``/``family_from``.
+    inputs : dict of str -> path or result, optional
+        ``inputs["identify"]``: an ``identify.h5``, or an
+        :class:`~hydrosize.identify.IdentificationResult` in memory, whose unflagged
+        plants are the family, replacing the section's ``family``/``family_from``.
 
     Returns
     -------
