@@ -131,7 +131,7 @@ STAGES = (
           help="Calibrate the circuit: fit unknown physical parameters to rig records by weighted least squares, "
                "with 95 % intervals, correlations and identifiability flags; writes calibrate.h5 and "
                "calibrated.yaml."),
-    Stage(name="optimize", section="optimize", runner="hydrosize.codesign:size_valves",
+    Stage(name="optimize", section="optimize", runner="hydrosize.optimize:size_valves",
           result="hydrosize.optimize:ValveSizingResult", artefact="optimize.h5", kind="optimization",
           inputs=("calibrate",),
           reads=CIRCUIT_SECTIONS + ("signal", "optimize"), reads_when={"closed_loop": ("optimize.objective", "closed_loop")},

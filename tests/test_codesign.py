@@ -8,7 +8,8 @@ from typer.testing import CliRunner
 
 from hydrosize.cli import app
 from hydrosize.closedloop import run_closed_loop
-from hydrosize.codesign import ClosedLoopSizingProblem, size_valves
+from hydrosize.codesign import ClosedLoopSizingProblem
+from hydrosize.optimize import size_valves
 from hydrosize.errors import SpecError
 from hydrosize.specs import CaseSpec
 
@@ -50,6 +51,7 @@ def test_the_objective_is_the_weighted_mean_of_the_closed_loop_stages_metrics():
 
 def test_a_closed_loop_search_never_hands_on_a_worse_circuit_and_says_what_it_minimised(tmp_path):
     sized = size_valves(_spec(max_evals=12, method="pso", pso={"swarm_size": 6}))
+    assert isinstance(sized.problem, ClosedLoopSizingProblem)  # the objective's own problem (PROBLEM_TYPES)
     assert sized.best_objective <= sized.baseline_objective and sized.result.nfev == 12
     assert sized.summary()[0].startswith(f"pso: closed-loop score {sized.baseline_objective:.5g} -> ")
     assert set(sized.metrics()) == {"baseline_closed_loop_score", "best_closed_loop_score", "ratio", "nfev"}
@@ -76,11 +78,14 @@ def test_bad_closed_loop_objectives_exit_2(tmp_path, extra, message):
     assert not (tmp_path / "o.h5").exists()
 
 
-def test_the_rms_jerk_sizing_function_refuses_the_closed_loop_objective():
-    from hydrosize.optimize import size_valves as size_for_rms_jerk
+def test_every_objective_names_a_problem_type_with_the_sizing_interface():
+    from hydrosize.optimize.problem import OBJECTIVES, PROBLEM_TYPES, ValveSizingProblem, problem_type_of
 
-    with pytest.raises(SpecError, match="size it with hydrosize.codesign.size_valves"):
-        size_for_rms_jerk(_spec(max_evals=2))
+    assert set(PROBLEM_TYPES) == set(OBJECTIVES)
+    for objective in PROBLEM_TYPES:
+        problem_type = problem_type_of(objective)
+        assert issubclass(problem_type, ValveSizingProblem)
+        assert (problem_type.objective_label, problem_type.objective_unit) == OBJECTIVES[objective][:2]
 
 
 def test_the_pipeline_reruns_optimize_for_a_closed_loop_edit_only_when_it_sizes_for_the_closed_loop():

@@ -1,9 +1,9 @@
 """Co-design (issue 18): the valves sized for the closed loop.
 
 :class:`ClosedLoopSizingProblem` scores a candidate circuit by the closed loop's
-metrics over the case's ``closed_loop`` runs, its controller fixed;
-:func:`size_valves` is the ``optimize`` stage's runner for either objective
-(``optimize.objective``). :func:`codesign` designs the valves and a controller per
+metrics over the case's ``closed_loop`` runs, its controller fixed: the problem of
+``optimize.objective: closed_loop`` (:func:`hydrosize.optimize.size_valves`, the
+``optimize`` stage's runner, names it). :func:`codesign` designs the valves and a controller per
 direction together and runs the sequential thesis chain beside it, both on the
 ``verify`` grid (:class:`CodesignResult`, artefact ``codesign.h5``). It sits above :mod:`hydrosize.optimize` and
 :mod:`hydrosize.closedloop`, which it composes.
@@ -16,5 +16,4 @@ __getattr__, __dir__, __all__ = exports(__name__, {
     "CodesignResult": ".result",
     "closed_loop_score": ".problem",
     "codesign": ".run",
-    "size_valves": ".sizing",
 })

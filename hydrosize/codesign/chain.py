@@ -220,7 +220,7 @@ def _verify(case, spec, loop: Loop, steps, what):
 def _sizing(case, spec, objective, steps, what, reference=None, loop=None):
     from functools import partial
 
-    from hydrosize.codesign.sizing import size_valves
+    from hydrosize.optimize import size_valves
 
     budget = spec.codesign.max_evals or spec.optimize.max_evals
     optimize = spec.optimize.model_dump(mode="json")

@@ -27,6 +27,22 @@ OBJECTIVES = {
 }
 
 
+#: objective -> the problem type that scores a candidate, ``"module:Class"`` (called
+#: ``Class(spec, base_dir)``, the interface of :class:`ValveSizingProblem`): named, not imported,
+#: because the closed loop's sits above this package (it composes optimize and closed-loop).
+PROBLEM_TYPES = {
+    "rms_jerk": "hydrosize.optimize.problem:ValveSizingProblem",
+    "closed_loop": "hydrosize.codesign.problem:ClosedLoopSizingProblem",
+}
+
+
+def problem_type_of(objective: str):
+    """The problem type of an ``optimize.objective`` (:data:`PROBLEM_TYPES`)."""
+    from hydrosize.artefacts import named
+
+    return named(PROBLEM_TYPES[objective])
+
+
 def objective_of(spec) -> tuple:
     """``(label, unit, description, column stem)`` of a case's sizing objective."""
     return OBJECTIVES[spec.optimize.objective if spec.optimize is not None else "rms_jerk"]

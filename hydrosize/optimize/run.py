@@ -17,8 +17,7 @@ from hydrosize.artefacts import open_artefact, text
 from hydrosize.errors import SimulationDiverged, UserError
 from hydrosize.optimize.artefact import read_optimised_spec, read_optimize_result
 from hydrosize.optimize.core import OptimizeResult, minimize
-from hydrosize.errors import SpecError
-from hydrosize.optimize.problem import ValveSizingProblem
+from hydrosize.optimize.problem import ValveSizingProblem, problem_type_of
 from hydrosize.optimize.result import ValveSizingResult, optimised_x
 from hydrosize.specs import CaseSpec, LoadedCase, as_loaded_case, parse_yaml_text
 
@@ -48,9 +47,9 @@ def size_valves(case, *, workers: Optional[int] = None, progress=None, inputs=No
         evaluations are replayed, not recomputed.
     problem_type : type, optional
         The objective, ``problem_type(spec, base_dir)`` with the interface of
-        :class:`ValveSizingProblem` (its default). ``objective: closed_loop``
-        needs :class:`hydrosize.codesign.ClosedLoopSizingProblem`, which
-        :func:`hydrosize.codesign.size_valves` (the command's) passes.
+        :class:`ValveSizingProblem`; default the ``optimize.objective``'s
+        (:data:`~hydrosize.optimize.problem.PROBLEM_TYPES`: the RMS jerk, or
+        :class:`hydrosize.codesign.ClosedLoopSizingProblem` for the closed loop).
 
     Returns
     -------
@@ -62,16 +61,13 @@ def size_valves(case, *, workers: Optional[int] = None, progress=None, inputs=No
     Raises
     ------
     SpecError
-        The case has no ``optimize`` section, or its objective needs another ``problem_type``.
+        The case has no ``optimize`` section, or (``objective: closed_loop``) no
+        ``closed_loop`` section with a controller.
     """
     case = with_upstream_circuit(case, inputs)
     settings = case.section("optimize", "optimize", "docs/optimize.md")
     spec = case.spec
-    if problem_type is None:
-        if settings.objective != "rms_jerk":
-            raise SpecError(f"optimize.objective: {settings.objective} runs the closed loop; size it with "
-                            f"hydrosize.codesign.size_valves (the command does)")
-        problem_type = ValveSizingProblem
+    problem_type = problem_type or problem_type_of(settings.objective)
     problem = problem_type(spec, case.base_dir)
     unit = problem.objective_unit
     baseline_x = problem.baseline()
