@@ -195,7 +195,7 @@ def _preflight(case, stage_names, path: Path, option: str, folder: bool = False)
 
     preflight.check_output_path(path, option, folder=folder)
     for name in stage_names:
-        preflight.check_memory(case, name)
+        preflight.check_memory(case, BY_NAME[name])
 
 
 def run_stage_command(stage: Stage, spec: Path, out: Optional[Path] = None, plot: bool = False,
@@ -350,7 +350,7 @@ def _preflight_points(case, points, stage: str):
         return  # run_sweep names the unknown stage
     for point in points:
         try:
-            preflight.check_memory(LoadedCase(point.spec, case.path), stage)
+            preflight.check_memory(LoadedCase(point.spec, case.path), BY_NAME[stage])
         except UserError as error:
             raise UserError(f"sweep point {point.name}: {error}") from None
 

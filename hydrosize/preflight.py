@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hydrosize.circuits import layout as L
+from hydrosize.entries import attribute
 from hydrosize.errors import UserError
 from hydrosize.sim import signals
 
@@ -135,17 +136,17 @@ def _signal_duration_field(signal) -> str:
     return "signal.duration_s"
 
 
-def planned_runs(case, stage_name: str) -> list:
+def planned_runs(case, stage) -> list:
     """The simulations a stage makes on a case, one :class:`PlannedRun` per distinct size.
 
     Parameters
     ----------
     case : LoadedCase
         The case (its folder locates a CSV command).
-    stage_name : str
-        ``simulate``, ``optimize``, ``identify``, ``calibrate`` (a run per record, over
-        its span at its sampling), ``closed-loop``; any other stage (the QFT design)
-        makes none sized by the spec.
+    stage : Stage
+        The stage's registry entry: its ``preflight`` names the function that plans its
+        runs (:func:`signal_runs`, :func:`chirp_runs`, :func:`record_runs`,
+        :func:`loop_runs`); a stage without one (the QFT design) makes none sized by the spec.
 
     Returns
     -------
@@ -156,47 +157,74 @@ def planned_runs(case, stage_name: str) -> list:
     SpecError
         A CSV command cannot be read (the message names it).
     """
-    spec = case.spec
-    if spec.circuit is None:  # nothing simulates (the stage that needs a circuit says so)
+    if case.spec.circuit is None or stage.preflight is None:  # nothing simulates (the stage says so)
         return []
-    solver = ("solver.step_s", spec.solver.output_rate_hz, "solver.output_rate_hz")
-    if stage_name in ("simulate", "optimize"):
-        duration = signals.duration_s(spec.signal, case.base_dir)
-        return [PlannedRun(duration, _signal_duration_field(spec.signal), spec.step_s, solver[0], solver[1],
-                           solver[2], _stored_values(spec))]
-    if stage_name == "identify" and spec.identify is not None and spec.identify.measured is None:
-        return [PlannedRun(spec.identify.chirp.duration_s, "identify.chirp.duration_s", spec.step_s, solver[0],
-                           solver[1], solver[2], _stored_values(spec))]
-    if stage_name == "calibrate" and spec.calibrate is not None:
-        # One simulation per record, over its span, stored at its own rate (the time column only is read).
-        from hydrosize.records import read_columns
-
-        planned = []
-        for k, item in enumerate(spec.calibrate.records):
-            path, data = read_columns(item.path, [item.time_column], item.hdf5_group, case.base_dir)
-            t = data[item.time_column]
-            span = float(t[-1] - t[0]) if t.size > 1 else 0.0
-            rate = (t.size - 1) / span if span > 0 else 1.0
-            planned.append(PlannedRun(span, f"calibrate.records[{k}] ({path.name}: its time column)", spec.step_s,
-                                      solver[0], rate, f"calibrate.records[{k}]'s sampling", _stored_values(spec)))
-        return planned
-    if stage_name in ("closed-loop", "verify") and spec.closed_loop is not None:
-        section = spec.closed_loop
-        # The loop records the reference, its filtered copy, the error, the command and saturation too.
-        return [PlannedRun(section.duration_s, "closed_loop.duration_s", spec.step_s, solver[0],
-                           section.sample_rate_hz, "closed_loop.sample_rate_hz", _stored_values(spec, 5), 0)]
-    return []
+    return attribute(stage.preflight)(case)
 
 
-def check_memory(case, stage_name: str, limit_bytes: int | None = None):
+def _solver(spec) -> tuple:
+    return ("solver.step_s", spec.solver.output_rate_hz, "solver.output_rate_hz")
+
+
+def signal_runs(case) -> list:
+    """One run of the case's command (``simulate``, and every candidate of ``optimize``)."""
+    spec = case.spec
+    solver = _solver(spec)
+    duration = signals.duration_s(spec.signal, case.base_dir)
+    return [PlannedRun(duration, _signal_duration_field(spec.signal), spec.step_s, solver[0], solver[1],
+                       solver[2], _stored_values(spec))]
+
+
+def chirp_runs(case) -> list:
+    """One chirp experiment on the model (``identify``; none for measured records)."""
+    spec = case.spec
+    if spec.identify is None or spec.identify.measured is not None:
+        return []
+    solver = _solver(spec)
+    return [PlannedRun(spec.identify.chirp.duration_s, "identify.chirp.duration_s", spec.step_s, solver[0],
+                       solver[1], solver[2], _stored_values(spec))]
+
+
+def record_runs(case) -> list:
+    """One simulation per record, over its span, stored at its own rate (``calibrate``; the time
+    column only is read)."""
+    from hydrosize.records import read_columns
+
+    spec = case.spec
+    if spec.calibrate is None:
+        return []
+    solver = _solver(spec)
+    planned = []
+    for k, item in enumerate(spec.calibrate.records):
+        path, data = read_columns(item.path, [item.time_column], item.hdf5_group, case.base_dir)
+        t = data[item.time_column]
+        span = float(t[-1] - t[0]) if t.size > 1 else 0.0
+        rate = (t.size - 1) / span if span > 0 else 1.0
+        planned.append(PlannedRun(span, f"calibrate.records[{k}] ({path.name}: its time column)", spec.step_s,
+                                  solver[0], rate, f"calibrate.records[{k}]'s sampling", _stored_values(spec)))
+    return planned
+
+
+def loop_runs(case) -> list:
+    """One closed-loop run (``closed-loop``, ``verify``): it records the reference, its filtered copy,
+    the error, the command and saturation too."""
+    spec = case.spec
+    if spec.closed_loop is None:
+        return []
+    section = spec.closed_loop
+    return [PlannedRun(section.duration_s, "closed_loop.duration_s", spec.step_s, "solver.step_s",
+                       section.sample_rate_hz, "closed_loop.sample_rate_hz", _stored_values(spec, 5), 0)]
+
+
+def check_memory(case, stage, limit_bytes: int | None = None):
     """Refuse a stage whose runs would not fit in memory, before it starts.
 
     Parameters
     ----------
     case : LoadedCase
         The case.
-    stage_name : str
-        The stage about to run.
+    stage : Stage
+        The registry entry of the stage about to run.
     limit_bytes : int, optional
         The memory a run may take; default :func:`memory_limit_bytes`.
 
@@ -207,13 +235,13 @@ def check_memory(case, stage_name: str, limit_bytes: int | None = None):
         that size the run, the memory it would need and the memory allowed.
     """
     limit = memory_limit_bytes() if limit_bytes is None else limit_bytes
-    for run in planned_runs(case, stage_name):
+    for run in planned_runs(case, stage):
         need = run.memory_bytes()
         if need > limit:
             where = case.path or case.name
             step = f"lengthen {run.step_field}, " if run.values_per_step else ""
             raise UserError(
-                f"{where}: {stage_name} would need about {need / 1e9:.3g} GB of memory per run ({run.describe()}); "
+                f"{where}: {stage.name} would need about {need / 1e9:.3g} GB of memory per run ({run.describe()}); "
                 f"a run may take {limit / 1e9:.3g} GB here ({MEMORY_SHARE:.0%} of the machine's memory): "
                 f"{step}shorten the run or lower {run.rate_field}")
 

@@ -116,3 +116,7 @@ def written():
     """:func:`recording_writes` around the test."""
     with recording_writes() as paths:
         yield paths
+
+
+# tests/data holds files the tests read, not tests (the toy stage package among them).
+collect_ignore_glob = ["data/*"]

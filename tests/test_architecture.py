@@ -134,19 +134,30 @@ def test_the_checker_counts_lazy_relative_and_lazily_exported_imports():
     assert _layer_of("hydrosize.cli", _layers()) > _layer_of("hydrosize.lti.zpk", _layers())
 
 
+def stage_problems(stages, commands, readme: str) -> list:
+    """What a registry's stages lack: a command (with the entry's help), a README row, a user
+    guide, the README's link to it (the toy-stage test runs it on a registry with one more)."""
+    problems = []
+    for stage in stages:
+        if stage.name not in commands:
+            problems.append(f"no command for stage {stage.name}")
+        elif not commands[stage.name].help.startswith(stage.help.split(";")[0]):
+            problems.append(f"the {stage.name} command's help is not its entry's")
+        if not re.search(rf"^\| `hydrosize {stage.name} SPEC", readme, re.M):
+            problems.append(f"README has no row for {stage.name}")
+        if not (ROOT / stage.docs).is_file():
+            problems.append(f"no user guide {stage.docs}")
+        if f"({stage.docs})" not in readme:
+            problems.append(f"README does not link {stage.docs}")
+    return problems
+
+
 def test_every_stage_has_a_command_a_readme_row_and_a_user_guide():
     from typer.main import get_command
 
     from hydrosize.cli import app
 
-    commands = get_command(app).commands
-    readme = README.read_text()
-    for stage in STAGES:
-        assert stage.name in commands, f"no command for stage {stage.name}"
-        assert commands[stage.name].help.startswith(stage.help.split(";")[0])
-        assert re.search(rf"^\| `hydrosize {stage.name} SPEC", readme, re.M), f"README has no row for {stage.name}"
-        assert (ROOT / stage.docs).is_file(), stage.docs
-        assert f"({stage.docs})" in readme, f"README does not link {stage.docs}"
+    assert stage_problems(STAGES, get_command(app).commands, README.read_text()) == []
 
 
 def test_the_readme_command_table_lists_exactly_the_commands():

@@ -13,7 +13,7 @@ from hydrosize.cli import app
 from hydrosize.errors import UserError
 from hydrosize.specs import load_case
 from hydrosize.specs.loading import MAX_SPEC_BYTES
-from hydrosize.stages import Stage
+from hydrosize.stages import BY_NAME, Stage
 
 runner = CliRunner()
 
@@ -213,22 +213,22 @@ def test_planned_runs_are_sized_by_the_fields_each_stage_reads(tmp_path):
     (tmp_path / "u.csv").write_text("t,u\n0,0\n12.5,1\n")
     case = _case(tmp_path, ONE_CIRCUIT + "signal: {kind: csv, path: u.csv}\nsolver: {output_rate_hz: 500}\n"
                  "identify: {chirp: {duration_s: 30}}\nclosed_loop: {sample_rate_hz: 250, duration_s: 2}\n")
-    (simulate,) = preflight.planned_runs(case, "simulate")
+    (simulate,) = preflight.planned_runs(case, BY_NAME["simulate"])
     assert (simulate.duration_s, simulate.step_s, simulate.sample_rate_hz) == (12.5, case.spec.step_s, 500.0)
-    assert preflight.planned_runs(case, "optimize") == [simulate]
-    (identify,) = preflight.planned_runs(case, "identify")
+    assert preflight.planned_runs(case, BY_NAME["optimize"]) == [simulate]
+    (identify,) = preflight.planned_runs(case, BY_NAME["identify"])
     assert identify.duration_s == 30.0 and identify.duration_field == "identify.chirp.duration_s"
-    (loop,) = preflight.planned_runs(case, "closed-loop")
+    (loop,) = preflight.planned_runs(case, BY_NAME["closed-loop"])
     assert (loop.sample_rate_hz, loop.values_per_step) == (250.0, 0)
-    assert preflight.planned_runs(case, "qft-design") == []
+    assert preflight.planned_runs(case, BY_NAME["qft-design"]) == []
 
 
 def test_check_memory_names_the_fields_and_both_sizes(tmp_path):
     # 1e5 steps of 1 ms and 1e5 samples of 44 values (configuration 1): 40 MB.
     case = _case(tmp_path, ONE_CIRCUIT + "signal: {kind: step, duration_s: 100}\n")
-    preflight.check_memory(case, "simulate", limit_bytes=10 ** 9)
+    preflight.check_memory(case, BY_NAME["simulate"], limit_bytes=10 ** 9)
     with pytest.raises(UserError) as raised:
-        preflight.check_memory(case, "simulate", limit_bytes=10 ** 6)
+        preflight.check_memory(case, BY_NAME["simulate"], limit_bytes=10 ** 6)
     message = str(raised.value)
     for fragment in ("case.yaml", "solver.step_s = 0.001 s", "signal.duration_s = 100 s",
                      "solver.output_rate_hz = 1000 Hz", "about 0.04 GB", "0.001 GB"):
@@ -239,7 +239,7 @@ def test_check_memory_names_the_fields_and_both_sizes(tmp_path):
 def test_no_shipped_case_comes_near_the_limit(config):
     case = load_case(config)
     for stage in ("simulate", "optimize", "identify", "closed-loop"):
-        preflight.check_memory(case, stage, limit_bytes=500_000_000)
+        preflight.check_memory(case, BY_NAME[stage], limit_bytes=500_000_000)
 
 
 def test_the_spec_and_the_signals_agree_on_the_chirp_noise_rate():

@@ -152,3 +152,23 @@ class CaseSpec(Section):
         return yaml.safe_dump(self.model_dump(mode="json"), sort_keys=False)
 
 
+
+
+def add_section(name: str, section_type, description: str) -> None:
+    """Give the case spec an optional section ``name`` of ``section_type`` (a stage's, declared in
+    its registry entry: :attr:`hydrosize.entries.Stage.section_type`); the spec is rebuilt.
+
+    Raises
+    ------
+    ValueError
+        ``name`` is a field of the case spec already, with another type.
+    """
+    from pydantic.fields import FieldInfo
+
+    fields = CaseSpec.__pydantic_fields__
+    if name in fields:
+        if fields[name].annotation != Optional[section_type]:
+            raise ValueError(f"section {name!r}: the case spec has it already, as {fields[name].annotation}")
+        return
+    fields[name] = FieldInfo.from_annotated_attribute(Optional[section_type], Field(None, description=description))
+    CaseSpec.model_rebuild(force=True)
