@@ -28,6 +28,12 @@ import numpy as np
 from hydrosize import __version__
 from hydrosize.errors import UserError
 
+__all__ = ["ARTEFACT_SCHEMA_VERSION", "PROVENANCE_ONLY", "atomic_path", "contents", "file_sha256",
+           "handed_on_matches", "named", "open_artefact", "provenance", "put_dataset", "put_texts",
+           "put_transfer_function", "read_spec", "read_transfer_function", "remove_stray_temporaries",
+           "same_contents", "save_figure", "spec_from_yaml", "StageResult", "text", "texts",
+           "write_artefact"]
+
 # 2: every stage's artefact reads back into its result (spectra, fit settings,
 # templates' responses, the analysed family, the controller's source were added).
 ARTEFACT_SCHEMA_VERSION = 3

@@ -23,6 +23,9 @@ from hydrosize.errors import UserError
 from hydrosize.interrupts import Interrupted, signal_name
 from hydrosize.stages import BY_NAME, STAGES, Stage, section_of
 
+__all__ = ["PIPELINE_HELP", "app", "main", "operating_map_command", "pipeline", "report", "run_stage_command",
+           "schema", "sweep", "validate"]
+
 # Markdown help: a docstring's paragraphs are reflowed, not broken where the source breaks them.
 app = typer.Typer(
     add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, rich_markup_mode="markdown",

@@ -1,6 +1,8 @@
 """Errors a user can cause. The CLI turns these into one message and exit 2;
 anything else is a bug and keeps its traceback."""
 
+__all__ = ["SimulationDiverged", "SpecError", "UserError"]
+
 
 class UserError(Exception):
     """A problem with the user's input: bad spec, missing file, ..."""

@@ -17,6 +17,10 @@ from concurrent.futures.process import BrokenProcessPool
 
 from hydrosize import interrupts
 
+__all__ = ["MAX_WORKERS_VARIABLE", "PR_SET_PDEATHSIG", "SHUTDOWN_TIMEOUT_S", "available_cores",
+           "DaskExecutor", "ensure_picklable", "make_executor", "max_workers", "ProcessExecutor",
+           "SerialExecutor"]
+
 
 def available_cores() -> int:
     """Cores this process may use."""

@@ -32,6 +32,10 @@ import sys
 import threading
 from contextlib import contextmanager
 
+__all__ = ["SIGNALS", "act_on", "acted_on", "check", "command", "deferred", "disarm", "held", "install",
+           "installed", "Interrupted", "launched_as_the_command", "received", "record", "settle",
+           "signal_name"]
+
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 

@@ -33,6 +33,10 @@ from hydrosize.specs import CaseSpec, LoadedCase
 from hydrosize.specs.params import PathError, value_at
 from hydrosize.stages import PIPELINE, Stage
 
+__all__ = ["FILE_KEYS", "LEDGER", "as_written", "chosen_stages", "enter_in_ledger", "ledger",
+           "PipelineResult", "recorded", "referenced_files", "run_pipeline", "sections_sha256",
+           "stage_inputs", "StageOutcome", "staleness", "stamp"]
+
 
 def sections_sha256(spec: CaseSpec, sections) -> str:
     """SHA-256 of the named sections of the resolved spec."""

@@ -19,6 +19,10 @@ from hydrosize.entries import attribute
 from hydrosize.errors import UserError
 from hydrosize.sim import signals
 
+__all__ = ["BYTES_PER_VALUE", "FALLBACK_MEMORY_BYTES", "MEMORY_SHARE", "VALUES_PER_STEP", "check_memory",
+           "check_output_path", "chirp_runs", "loop_runs", "memory_limit_bytes", "planned_runs",
+           "PlannedRun", "record_runs", "run_memory_bytes", "signal_runs"]
+
 BYTES_PER_VALUE = 8
 # Per integration step: the time grid (built as integers, then scaled), the command
 # sampled on it, its cached copy, and the temporaries of sampling it.

@@ -9,6 +9,8 @@ import numpy as np
 
 from hydrosize.errors import UserError
 
+__all__ = ["read_columns"]
+
 
 def _resolve(path, base_dir) -> Path:
     path = Path(path)

@@ -8,6 +8,8 @@ from hydrosize.artefacts import atomic_path
 from hydrosize.errors import UserError
 from hydrosize.stages import STAGES
 
+__all__ = ["write_report"]
+
 
 def _figures(folder: Path, stem: str) -> list:
     return [f"![{p.stem}]({p.name})" for p in sorted(folder.glob(f"{stem}*.png"))]

@@ -33,6 +33,9 @@ from hydrosize.specs import CaseSpec, LoadedCase, format_validation_error, parse
 from hydrosize.specs.params import PathError, parts_of, set_value, value_at
 from hydrosize.stages import stage as registered_stage
 
+__all__ = ["grid", "PointOutcome", "run_point", "run_sweep", "SweepAxis", "SweepPoint", "SweepResult",
+           "write_summary"]
+
 
 @dataclass
 class SweepAxis:

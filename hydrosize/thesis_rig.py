@@ -24,6 +24,13 @@ import yaml
 from hydrosize.specs.parameter_sets import DEFAULT_PARAMETER_SET, PARAMETER_SETS
 from hydrosize.sim.metrics import oscillation_cycles, overlap_time_s
 
+__all__ = ["CANCELLING_RELATIVE_DISTANCE", "FIGURE_5_6_PILOT_RATIOS", "FINDINGS", "IDENTIFY_AMPLITUDES_V",
+           "IDENTIFY_LOADS_KG", "SLOW_POLE_RAD_S", "TABLE_5_2_HIGH_LOAD", "TABLE_B1_RANGE", "case",
+           "cbv_baseline_near_optimal", "cbv_retraction_cycles", "Finding", "fitted_poles",
+           "identified_family", "main", "pocv_low_load_vibration", "pocv_pilot_ratio_cycles",
+           "pocv_table52_overlap", "pocv_zero_load_drift", "pump_flow_limit", "search",
+           "shipped_differences", "StageOutcome"]
+
 # Table 5.2's high-load set and Fig. 5.6's pilot ratios (configuration 1, 245 kg).
 TABLE_5_2_HIGH_LOAD = {
     "pocv_a.pilot_ratio": 4.6, "pocv_b.pilot_ratio": 4.2,

@@ -194,3 +194,22 @@ def test_every_result_declares_a_layout_and_figures_that_exist():
             assert len(result.LAYOUT) == 2 and all(callable(named(r)) for r in result.LAYOUT), stage.name
         if "_figure" not in overrides:
             assert result.FIGURES and all(callable(named(r)) for r in result.FIGURES.values()), stage.name
+
+
+def _public_definitions(tree) -> set:
+    return {node.name for node in tree.body if isinstance(node, (ast.FunctionDef, ast.ClassDef))
+            and not node.name.startswith("_")}
+
+
+def test_every_module_says_what_it_exports_and_exports_what_it_defines():
+    import importlib
+
+    for path in MODULES:
+        name = _module_name(path)
+        module = importlib.import_module(name)
+        exported = getattr(module, "__all__", None)
+        assert exported is not None, f"{name} has no __all__"
+        missing = [n for n in exported if not hasattr(module, n)]
+        assert not missing, f"{name}.__all__ names what it does not have: {missing}"
+        unlisted = sorted(_public_definitions(ast.parse(path.read_text())) - set(exported))
+        assert not unlisted, f"{name} defines public {unlisted} outside its __all__"

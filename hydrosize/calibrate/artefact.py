@@ -21,6 +21,8 @@ from hydrosize.artefacts import put_dataset, put_texts, read_spec, text, texts
 from hydrosize.calibrate.records import Record
 from hydrosize.calibrate.result import CalibrationResult, RecordFit
 
+__all__ = ["CHANNEL_UNITS", "PER_PARAMETER", "fill_calibration", "read_calibration"]
+
 PER_PARAMETER = "per parameter (see names)"
 CHANNEL_UNITS = {"x": "m", "v": "m/s", "p_A": "Pa", "p_B": "Pa"}
 

@@ -24,6 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+__all__ = ["AT_BOUND", "FAST", "IMPROVEMENT", "INSENSITIVE", "JACOBIAN_STEP", "LOAD_SENSITIVE",
+           "PRESSURE_SENSITIVE", "STATISTICS_STEP", "best_of_starts", "central_jacobian", "channel_metrics",
+           "FitSpace", "flags", "latin_hypercube", "Statistics", "statistics"]
+
 # A column of the Jacobian below this fraction of the largest one: the
 # parameter does not move the residuals (the records cannot see it).
 INSENSITIVE = 1e-9

@@ -36,6 +36,9 @@ from hydrosize.sim.filters import butterworth_sos, sosfiltfilt
 from hydrosize.simulation import run_kernel
 from hydrosize.specs.params import full_path, with_values
 
+__all__ = ["DECORRELATED", "DIVERGED_RESIDUAL", "FILTER_ORDER", "STATE_INDEX", "UNIFORM_SAMPLING",
+           "band_limit", "BandLimit", "RecordModel", "simulate_task"]
+
 # Where each channel sits in the simulated state.
 STATE_INDEX = {"x": L.X, "v": L.V, "p_A": L.P_A, "p_B": L.P_B}
 # Each residual of a simulation that diverged (weighted units): far above any

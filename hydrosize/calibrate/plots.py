@@ -6,6 +6,8 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
+__all__ = ["DISPLAY", "correlation_figure", "parameters_figure", "records_figure"]
+
 # Channels drawn in these units: name -> (factor, label).
 DISPLAY = {"x": (1e3, "x (mm)"), "v": (1e3, "v (mm/s)"), "p_A": (1e-5, "p_A (bar)"), "p_B": (1e-5, "p_B (bar)")}
 

@@ -10,6 +10,9 @@ from hydrosize.errors import UserError
 from hydrosize.records import read_columns
 from hydrosize.specs.calibrate import COMMAND_LIMIT_V
 
+__all__ = ["MIN_SAMPLES", "REST_S", "read_record", "read_records", "Record", "rest_position",
+           "write_record_csv"]
+
 # Fewer samples than this cannot carry a fit of several parameters.
 MIN_SAMPLES = 16
 # The start position is the mean of x over at most this much of the record's rest, s.

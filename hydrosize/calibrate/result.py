@@ -11,6 +11,8 @@ from hydrosize.calibrate.fit import channel_metrics
 from hydrosize.calibrate.records import Record
 from hydrosize.specs import CaseSpec
 
+__all__ = ["CalibrationResult", "RecordFit"]
+
 
 @dataclass(eq=False)
 class RecordFit:

@@ -24,6 +24,8 @@ from hydrosize.executors import make_executor
 from hydrosize.specs import CaseSpec, LoadedCase, as_loaded_case
 from hydrosize.specs.params import value_at, with_values
 
+__all__ = ["calibrate", "with_calibrated_circuit"]
+
 
 def calibrate(case, *, workers: Optional[int] = None, progress=None, inputs=None) -> CalibrationResult:
     """Fit the circuit's parameters named in ``calibrate`` to the rig records.

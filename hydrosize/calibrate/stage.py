@@ -1,6 +1,8 @@
 """The ``calibrate`` stage's registry entry (collected by :mod:`hydrosize.stages`)."""
 from hydrosize.entries import CIRCUIT_SECTIONS, Stage
 
+__all__ = ["STAGE"]
+
 STAGE = Stage(name="calibrate", section="calibrate", runner="hydrosize.calibrate:calibrate",
               result="hydrosize.calibrate:CalibrationResult", artefact="calibrate.h5", kind="calibration", inputs=(),
               reads=CIRCUIT_SECTIONS + ("calibrate",), docs="docs/calibrate.md", title="Calibration",

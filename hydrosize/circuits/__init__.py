@@ -1,1 +1,3 @@
 """Circuit models: component laws, the two circuits' right-hand side, parameter vectors."""
+
+__all__ = []

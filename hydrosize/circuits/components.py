@@ -8,6 +8,10 @@ import math
 
 from numba import njit
 
+__all__ = ["clipped_linear_area", "dead_band", "effective_bulk_modulus", "end_stop_force", "friction_force",
+           "line_pressure_drop", "load_force", "orifice_flow", "pocv_area", "pocv_effective_pressure",
+           "pump_displacement_flow", "relief_area"]
+
 
 @njit(cache=True)
 def orifice_flow(discharge_coeff, area_m2, dp_pa, sqrt_2_over_density, transition_sq_pa2):

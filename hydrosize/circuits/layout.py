@@ -5,6 +5,23 @@ integer constants into the code, so named indices cost nothing). Everything
 is SI: m, m/s, Pa, m^3/s, kg, N.
 """
 
+__all__ = ["ACCELERATION", "AREA_CBV_A_CHECK", "AREA_CBV_A_PILOT", "AREA_CBV_B_CHECK", "AREA_CBV_B_PILOT",
+           "AREA_POCV_A", "AREA_POCV_B", "AREA_RELIEF_A", "AREA_RELIEF_B", "BULK_MODULUS", "CAP_AREA",
+           "CAVITATION_KNEE", "CAVITATION_PRESSURE", "CBV_A", "CBV_AMAX", "CBV_B", "CBV_CHECK_AMAX",
+           "CBV_CHECK_CRACK", "CBV_CHECK_GAIN", "CBV_CRACK", "CBV_GAIN", "CBV_PILOT", "CHARGE_PRESSURE",
+           "CONFIGURATION", "DENSITY", "DISCHARGE_COEFF", "END_STOP_DAMPING", "END_STOP_STIFFNESS",
+           "FRICTION", "FRICTION_BREAKAWAY_RATIO", "FRICTION_COULOMB_PRESSURE", "FRICTION_PRELOAD",
+           "FRICTION_REG_VELOCITY", "FRICTION_STRIBECK", "FRICTION_VISCOUS", "HALF_STROKE",
+           "HYDRAULIC_FORCE", "INV_CAVITATION_KNEE", "INV_LINE_VOLUME_A", "INV_LINE_VOLUME_B", "INV_MASS",
+           "INV_PUMP_TAU", "LINE_DRAG", "LINE_VISCOUS", "LINE_VOLUME_A", "LINE_VOLUME_B", "LOAD",
+           "LOAD_CENTRE", "LOAD_FORCE", "LOAD_LAW", "LOAD_STIFFNESS", "MASS", "N_AUX", "N_PARAMS",
+           "N_STATES_CONFIG1", "N_STATES_CONFIG2", "ORIFICE_TRANSITION", "ORIFICE_TRANSITION_SQ", "P_A",
+           "P_B", "P_NA", "P_NB", "P_PORT_A", "P_PORT_B", "POCV_A", "POCV_AMAX", "POCV_B", "POCV_CRACK",
+           "POCV_FULL", "POCV_GAIN", "POCV_PILOT", "PRESSURE_LIMIT_HIGH", "PRESSURE_LIMIT_LOW",
+           "PUMP_DEAD_BAND", "PUMP_GAIN", "PUMP_LEAKAGE", "PUMP_MAX_FLOW", "PUMP_TAU", "Q_CHARGE",
+           "Q_PORT_A", "Q_PUMP", "RELIEF_AMAX", "RELIEF_OVERRIDE", "RELIEF_SETTING", "ROD_AREA",
+           "SQRT_2_OVER_DENSITY", "STROKE", "V", "VOLUME_A_MID", "VOLUME_B_MID", "X"]
+
 # --- state vector -----------------------------------------------------------
 # Configuration 1 uses the first five entries, configuration 2 all seven.
 X = 0        # piston position from mid-stroke, m (positive = extension)

@@ -5,6 +5,9 @@ import numpy as np
 from hydrosize.circuits import layout as L
 from hydrosize.circuits.components import load_force
 
+__all__ = ["LOAD_LAWS", "PRESSURE_LIMIT_HIGH_PA", "PRESSURE_LIMIT_LOW_PA", "STATE_NAMES", "derive_constants",
+           "initial_state", "parameter_vector"]
+
 LOAD_LAWS = {"none": 0, "position_spring": 1, "constant": 2}
 # Guard against a diverged run: far beyond any relief setting, and below
 # absolute vacuum (the cavitation model keeps real runs above it).

@@ -20,6 +20,8 @@ from hydrosize.circuits.components import (
     pocv_area, pocv_effective_pressure, pump_displacement_flow, relief_area,
 )
 
+__all__ = ["circuit_rhs"]
+
 
 @njit(cache=True, inline="always")
 def _pocv(p_valve, p_pilot, p, block, pc, cd, s2r, dp_tr_sq):

@@ -19,6 +19,9 @@ import numpy as np
 from hydrosize.artefacts import put_dataset, put_texts, put_transfer_function, read_transfer_function, text
 from hydrosize.closedloop.result import ClosedLoopResult, ClosedLoopRun, SampledController
 
+__all__ = ["RUN_ATTRS", "RUN_SERIES", "fill_closed_loop", "read_closed_loop", "read_run",
+           "write_metrics_table", "write_run"]
+
 RUN_SERIES = {"t": "s", "reference": "m/s", "filtered_reference": "m/s", "v": "m/s", "x": "m", "error": "m/s",
               "command": "V", "saturated": "1", "p_A": "Pa", "p_B": "Pa", "jerk": "m/s^3",
               "lower": "m/s", "upper": "m/s"}

@@ -25,6 +25,9 @@ from hydrosize.sim import implicit, rkc
 from hydrosize.sim.integrate import (METHOD_RK4, METHOD_RKC, STATUS_NO_CONVERGENCE, STATUS_OK, _check_state,
                                      _rk4_step, newton_culprit, workspace)
 
+__all__ = ["advance_loop", "closed_loop", "controller_step", "sos_step", "start_loop", "take_over",
+           "track_command"]
+
 
 @njit(cache=True)
 def sos_step(sos, state, x):

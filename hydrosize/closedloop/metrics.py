@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["step_metrics"]
+
 
 def step_metrics(t_s, reference_m_s, velocity_m_s, command_v, saturated, jerk_m_s3, step_time_s,
                  settling_band=0.02, envelope=None) -> dict:

@@ -4,6 +4,8 @@ from __future__ import annotations
 import matplotlib
 from matplotlib.figure import Figure
 
+__all__ = ["closed_loop_figure"]
+
 
 def closed_loop_figure(result) -> Figure:
     """Desired against actual velocity, error, command and displacement, all

@@ -9,6 +9,8 @@ import numpy as np
 from hydrosize.artefacts import StageResult
 from hydrosize.lti import DiscreteFilter, Zpk
 
+__all__ = ["REPORT_METRICS", "ClosedLoopResult", "ClosedLoopRun", "SampledController"]
+
 # The metrics the report's table shows, in its column order.
 REPORT_METRICS = ("rise_time_s", "settling_time_s", "overshoot_pct", "steady_state_error_m_s", "saturation_time_s",
                   "rms_jerk_m_s3", "inside_envelope")

@@ -29,6 +29,9 @@ from hydrosize.sim.chunks import CHUNK_TARGET_S, chunk_ends
 from hydrosize.sim.integrate import METHODS, STATUS_OK
 from hydrosize.specs import as_loaded_case
 
+__all__ = ["FIRST_CHUNK_SAMPLES", "RETRACTION_INPUT", "closed_loop_runs", "loop_settings",
+           "retraction_controller", "run_closed_loop", "run_loop", "sampled_controller"]
+
 
 def _envelope(system, t, step_time_s, size):
     after = t >= step_time_s

@@ -1,6 +1,8 @@
 """The ``closed-loop`` stage's registry entry (collected by :mod:`hydrosize.stages`)."""
 from hydrosize.entries import CIRCUIT_SECTIONS, Stage
 
+__all__ = ["STAGE"]
+
 STAGE = Stage(name="closed-loop", section="closed_loop", runner="hydrosize.closedloop:run_closed_loop",
               result="hydrosize.closedloop:ClosedLoopResult", artefact="closed_loop.h5", kind="closed_loop",
               inputs=("calibrate", "optimize", "qft-design"), reads=CIRCUIT_SECTIONS + ("closed_loop",),

@@ -16,6 +16,8 @@ from hydrosize.codesign.chain import ChainResult, Steps
 from hydrosize.codesign.result import CodesignResult
 from hydrosize.verify.artefact import fill_verification, read_verification
 
+__all__ = ["fill_codesign", "read_codesign"]
+
 
 def fill_codesign(f, result: CodesignResult):
     """The whole ``codesign.h5`` layout."""

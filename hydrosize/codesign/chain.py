@@ -26,6 +26,9 @@ from hydrosize.codesign.problem import ClosedLoopSizingProblem, closed_loop_scor
 from hydrosize.errors import UserError
 from hydrosize.specs import LoadedCase
 
+__all__ = ["DIRECTIONS", "ChainResult", "codesign_chain", "design", "design_on", "direction_score",
+           "grid_scores", "linearised_identify", "Loop", "on_verify_grid", "sequential_chain", "Steps"]
+
 DIRECTIONS = ("extension", "retraction")
 
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
+__all__ = ["comparison_figure"]
+
 
 def comparison_figure(result) -> Figure:
     """One panel per direction: the score of every (load, speed) point, a bar per chain, an

@@ -21,6 +21,9 @@ from hydrosize.errors import SpecError
 from hydrosize.optimize.problem import OBJECTIVES, ValveSizingProblem
 from hydrosize.specs import LoadedCase
 
+__all__ = ["EXCESS_WEIGHT", "SCORE_TOLERANCE", "closed_loop_score", "ClosedLoopSizingProblem",
+           "penalised_mean"]
+
 
 def closed_loop_score(run, weights, duration_s: float) -> float:
     """One run's score: the weighted sum of its metrics (``optimize.closed_loop_weights``).

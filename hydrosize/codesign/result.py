@@ -9,6 +9,8 @@ import numpy as np
 from hydrosize.artefacts import StageResult
 from hydrosize.codesign.problem import SCORE_TOLERANCE
 
+__all__ = ["CodesignResult"]
+
 
 
 @dataclass(eq=False)

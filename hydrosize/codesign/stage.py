@@ -1,6 +1,8 @@
 """The ``codesign`` stage's registry entry (collected by :mod:`hydrosize.stages`)."""
 from hydrosize.entries import CIRCUIT_SECTIONS, Stage
 
+__all__ = ["STAGE"]
+
 STAGE = Stage(name="codesign", section="codesign", runner="hydrosize.codesign:codesign",
               result="hydrosize.codesign:CodesignResult", artefact="codesign.h5", kind="codesign", inputs=("calibrate",),
               reads=CIRCUIT_SECTIONS + ("signal", "optimize", "identify", "qft", "closed_loop", "verify", "codesign"),

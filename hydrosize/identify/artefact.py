@@ -22,6 +22,9 @@ from hydrosize.identify.frf import FrequencyResponse
 from hydrosize.identify.result import CaseIdentification, IdentificationResult
 from hydrosize.lti import PlantFamily
 
+__all__ = ["OPTIONAL_SETTINGS", "fill_identification", "read_case", "read_family", "read_identification",
+           "write_case", "write_family"]
+
 # Record settings a measured file may not give: stored as NaN, read back as None.
 OPTIONAL_SETTINGS = ("attached_mass_kg", "amplitude_v", "negative_amplitude_v")
 

@@ -12,6 +12,10 @@ import numpy as np
 from hydrosize.errors import UserError
 from hydrosize.records import read_columns
 
+__all__ = ["STROKE_RESERVE", "case_name", "check_covers_band", "ExperimentRecord", "one_directional",
+           "OperatingCondition", "plan", "PlannedExperiment", "read_measured", "read_record",
+           "run_linearised", "run_planned", "write_record_csv"]
+
 
 @dataclass
 class ExperimentRecord:

@@ -8,6 +8,8 @@ import numpy as np
 
 from hydrosize.lti import PlantFamily
 
+__all__ = ["EXCLUDING_FLAGS", "build_family"]
+
 # Flags that keep a case out of the family whatever ``exclude_flagged`` says: its
 # fit does not stand for the band the family is used over.
 EXCLUDING_FLAGS = ("band not excited",)

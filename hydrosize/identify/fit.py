@@ -30,6 +30,12 @@ import numpy as np
 from hydrosize.identify.frf import FrequencyResponse
 from hydrosize.sim.metrics import theil_inequality
 
+__all__ = ["BOX_DECADES_FACTOR", "EXCITED_FRACTION", "INTERVAL_Z", "MINIMUM_PHASE_COST_RATIO",
+           "MINIMUM_PHASE_COST_SLACK", "PHASE_WEIGHT", "WELCH_SEGMENT", "coefficient_intervals",
+           "coefficient_names", "coherence_weight", "debiased", "excited", "fit_points",
+           "fit_transfer_function", "identify_response", "levy_sk", "model_response", "noise_covariance",
+           "refit", "time_domain_check", "TimeDomainCheck", "TransferFunctionFit"]
+
 BOX_DECADES_FACTOR = 1e3
 # The minimum-phase fit is kept while its J is within this factor (plus the slack) of the free fit's.
 MINIMUM_PHASE_COST_RATIO = 2.0

@@ -25,6 +25,9 @@ import numpy as np
 
 from hydrosize.errors import UserError
 
+__all__ = ["MIN_PERIODS_PER_WINDOW", "OVERSAMPLING", "decimated", "default_window_lengths_s", "estimate_frf",
+           "FrequencyResponse", "log_grid", "random_error", "uniform_record", "window_spectra"]
+
 # An averaged window estimates a frequency only if it holds this many periods
 # of it: with fewer, the sweep's spectrum changes across the Hann main lobe
 # and H1 is biased (0.5 dB, 10 deg at two periods on a 1 rad/s plant).

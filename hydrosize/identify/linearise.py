@@ -32,6 +32,9 @@ from hydrosize.circuits.parameters import initial_state, parameter_vector
 from hydrosize.circuits.rhs import circuit_rhs
 from hydrosize.errors import UserError
 
+__all__ = ["COMMAND_STEP_V", "RELATIVE_STEP", "STEADY_SPREAD", "STEADY_WINDOW_S", "TYPICAL_STATE",
+           "linearise", "LinearisedPlant", "operating_point", "OperatingPoint"]
+
 # Before the position, the velocity must have stayed within this share of its mean over
 # STEADY_WINDOW_S: otherwise the circuit is still accelerating or oscillates (a chattering
 # POCV) and a linearisation at one instant stands for nothing.

@@ -6,6 +6,9 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
+__all__ = ["FAMILY_OMEGA_RAD_S", "FAMILY_STEP_T_S", "all_cases_figure", "bode_axes", "bode_figure",
+           "family_figure", "time_check_figure"]
+
 # The family figure's frequency grid (rad/s) and unit-step time (s).
 FAMILY_OMEGA_RAD_S = np.geomspace(0.1, 100, 400)
 FAMILY_STEP_T_S = np.linspace(0, 5, 500)

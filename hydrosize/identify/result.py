@@ -13,6 +13,8 @@ from hydrosize.identify.fit import INTERVAL_Z, TimeDomainCheck, TransferFunction
 from hydrosize.identify.frf import FrequencyResponse
 from hydrosize.lti import PlantFamily
 
+__all__ = ["CaseIdentification", "IdentificationResult"]
+
 
 @dataclass
 class CaseIdentification:

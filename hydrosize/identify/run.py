@@ -26,6 +26,8 @@ from hydrosize.identify.frf import log_grid
 from hydrosize.identify.result import CaseIdentification, IdentificationResult
 from hydrosize.specs import as_loaded_case
 
+__all__ = ["MIN_EXCITED_SHARE", "case_flags", "identify", "identify_record", "identify_records"]
+
 
 # A case whose input excited less than this share of the band (of its log-spaced grid points,
 # so of its decades) is flagged: a family member must stand for the whole band it is used over.

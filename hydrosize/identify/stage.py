@@ -1,6 +1,8 @@
 """The ``identify`` stage's registry entry (collected by :mod:`hydrosize.stages`)."""
 from hydrosize.entries import CIRCUIT_SECTIONS, Stage
 
+__all__ = ["STAGE"]
+
 STAGE = Stage(name="identify", section="identify", runner="hydrosize.identify:identify",
               result="hydrosize.identify:IdentificationResult", artefact="identify.h5", kind="identification",
               inputs=("calibrate", "optimize"), reads=CIRCUIT_SECTIONS + ("identify",), docs="docs/identify.md",

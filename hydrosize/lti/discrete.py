@@ -11,6 +11,8 @@ import numpy as np
 
 from hydrosize.lti.zpk import Zpk
 
+__all__ = ["DiscreteFilter", "discretise"]
+
 
 @dataclass
 class DiscreteFilter:

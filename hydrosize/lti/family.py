@@ -8,6 +8,8 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+__all__ = ["coefficient_labels", "coefficient_ranges", "pad_left", "PlantFamily", "polyval_rows"]
+
 
 def coefficient_labels(numerator_order: int, denominator_order: int) -> list[str]:
     """Every coefficient, highest power first: ``b1, b0, a2, a1, a0`` for 1/2."""

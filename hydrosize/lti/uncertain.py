@@ -30,6 +30,8 @@ import numpy as np
 
 from hydrosize.lti.family import PlantFamily
 
+__all__ = ["MAX_EXPRESSION_CHARS", "Expression", "ExpressionError", "UncertainPlant"]
+
 _BINARY = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv}
 
 

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+__all__ = ["FORMS", "UNITY", "Zpk"]
+
 FORMS = ("time_constant", "roots")
 
 

@@ -14,6 +14,8 @@ import numpy as np
 from hydrosize.artefacts import put_dataset, spec_from_yaml, text, texts
 from hydrosize.opmap.result import OperatingMap, OperatingMaps
 
+__all__ = ["DATASETS", "METHOD", "fill_operating_maps", "read_operating_maps"]
+
 METHOD = ("open loop: constant command u = v_ref A / k_pmp from rest (A_a extending, A_b retracting); "
           "oscillation = sqrt(2) x RMS of v about a quadratic trend over the holding window")
 # Each map's datasets and their units (``oscillates`` is derived, stored for other readers).

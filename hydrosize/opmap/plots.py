@@ -5,6 +5,8 @@ import numpy as np
 from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 
+__all__ = ["operating_maps_figure"]
+
 
 def operating_maps_figure(maps) -> Figure:
     """Velocity-oscillation amplitude over load × velocity for each circuit,

@@ -8,6 +8,8 @@ import numpy as np
 
 from hydrosize.artefacts import StageResult, open_artefact
 
+__all__ = ["OperatingMap", "OperatingMaps"]
+
 
 @dataclass
 class OperatingMap:

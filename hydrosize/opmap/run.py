@@ -8,6 +8,9 @@ from hydrosize.errors import SimulationDiverged, UserError
 from hydrosize.opmap.result import OperatingMap, OperatingMaps
 from hydrosize.specs import CaseSpec, as_loaded_case
 
+__all__ = ["DEFAULT_LOADS_KG", "DEFAULT_VELOCITIES_M_S", "STEP_START_S", "map_operating_points",
+           "operating_map", "point_spec"]
+
 DEFAULT_LOADS_KG = (0.0, 41.0, 122.0, 245.0, 368.0)
 DEFAULT_VELOCITIES_M_S = (-0.045, -0.03, -0.015, 0.015, 0.03, 0.045)
 # When each point's step command starts, s.

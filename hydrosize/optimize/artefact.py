@@ -19,6 +19,9 @@ from hydrosize.simulation import SimulationResult
 from hydrosize.simulation.artefact import read_series, write_series
 from hydrosize.specs import CaseSpec
 
+__all__ = ["PER_PARAMETER", "SIMULATION_GROUPS", "fill_optimization", "read_optimised_spec",
+           "read_optimize_result", "read_simulations"]
+
 PER_PARAMETER = "per parameter (see names)"
 SIMULATION_GROUPS = ("baseline", "optimised")
 

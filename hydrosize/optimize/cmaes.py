@@ -15,6 +15,8 @@ import numpy as np
 
 from hydrosize.optimize.evaluator import Evaluator
 
+__all__ = ["BUDGET_RESTARTS", "DEFAULT_RESTARTS", "cma_seed", "cmaes"]
+
 
 def cma_seed(seed: int) -> int:
     """``cma``'s seed for ``seed``: distinct for distinct seeds in -(2^31 - 128)..2^31 - 1,

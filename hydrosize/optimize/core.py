@@ -12,6 +12,8 @@ from hydrosize.optimize.cmaes import cmaes
 from hydrosize.optimize.mnm import mnm
 from hydrosize.optimize.pso import pso
 
+__all__ = ["METHODS", "minimize", "OptimizeResult", "RunRecord"]
+
 METHODS = ("mnm", "pso", "cmaes")
 
 

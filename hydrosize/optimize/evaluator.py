@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["clear_stop", "Evaluator", "request_stop", "StopOptimisation"]
+
 
 class StopOptimisation(Exception):
     """Raised inside an optimiser to end the run; ``reason`` says why."""

@@ -60,6 +60,10 @@ import numpy as np
 
 from hydrosize.optimize.evaluator import Evaluator
 
+__all__ = ["COVER_CANDIDATES", "DEFAULT_RESTARTS", "LINE_BETA_B", "LINE_POINTS", "MAX_DIMENSIONS",
+           "RESTART_RULES", "SAME_MINIMUM", "box_vertices", "covering_point", "initial_simplex",
+           "line_points", "mnm", "nelder_mead_bounded", "project_onto_vertices"]
+
 MAX_DIMENSIONS = 16  # 2^n projections a restart: 65 536 at n = 16
 
 

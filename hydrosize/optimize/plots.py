@@ -7,6 +7,8 @@ from matplotlib.figure import Figure
 
 from hydrosize.simulation.plots import shade_quadrants
 
+__all__ = ["before_after_figure", "history_figure"]
+
 
 def history_figure(sized) -> Figure:
     """The best objective so far against evaluations, one line per

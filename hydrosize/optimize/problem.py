@@ -18,6 +18,8 @@ from hydrosize.simulation import SimulationResult, simulate
 from hydrosize.specs import CaseSpec, LoadedCase
 from hydrosize.specs.params import section_of, value_at, with_values
 
+__all__ = ["OBJECTIVES", "PROBLEM_TYPES", "objective_of", "problem_type_of", "ValveSizingProblem"]
+
 
 # objective -> (label, unit, what it is, the sweep's column stem)
 OBJECTIVES = {

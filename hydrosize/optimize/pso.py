@@ -30,6 +30,8 @@ import numpy as np
 from hydrosize.optimize.evaluator import Evaluator
 from hydrosize.optimize.mnm import nelder_mead_bounded
 
+__all__ = ["POLISH_SHARE", "pso"]
+
 # Under a budget, the share of it kept for the polish.
 POLISH_SHARE = 0.2
 

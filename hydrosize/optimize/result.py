@@ -14,6 +14,8 @@ from hydrosize.optimize.problem import ValveSizingProblem, objective_of
 from hydrosize.simulation import SimulationResult
 from hydrosize.specs import CaseSpec
 
+__all__ = ["optimised_x", "ValveSizingResult"]
+
 
 @dataclass(eq=False)
 class ValveSizingResult(StageResult):

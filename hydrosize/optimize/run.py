@@ -21,6 +21,8 @@ from hydrosize.optimize.problem import ValveSizingProblem, problem_type_of
 from hydrosize.optimize.result import ValveSizingResult, optimised_x
 from hydrosize.specs import CaseSpec, LoadedCase, as_loaded_case, parse_yaml_text
 
+__all__ = ["resumable_run", "size_valves", "with_optimised_circuit", "with_upstream_circuit"]
+
 
 def size_valves(case, *, workers: Optional[int] = None, progress=None, inputs=None,
                 resume: Optional[OptimizeResult] = None, problem_type=None) -> ValveSizingResult:

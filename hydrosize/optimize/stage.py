@@ -1,6 +1,8 @@
 """The ``optimize`` stage's registry entry (collected by :mod:`hydrosize.stages`)."""
 from hydrosize.entries import CIRCUIT_SECTIONS, Stage
 
+__all__ = ["STAGE"]
+
 STAGE = Stage(name="optimize", section="optimize", runner="hydrosize.optimize:size_valves",
               result="hydrosize.optimize:ValveSizingResult", artefact="optimize.h5", kind="optimization",
               inputs=("calibrate",),

@@ -16,6 +16,9 @@ import numpy as np
 from hydrosize.lti import PlantFamily, Zpk
 from hydrosize.qft.requirements import Requirement, Tracking
 
+__all__ = ["analyse", "Analysis", "closed_loop_poles", "family_step_responses", "LoopMetrics",
+           "max_real_pole", "spec_margins", "SpecMargin", "TableRow"]
+
 
 def _db(x):
     with np.errstate(divide="ignore"):

@@ -24,6 +24,8 @@ from hydrosize.qft.discretise import SampledAnalysis
 from hydrosize.qft.result import QftResult, SearchSummary
 from hydrosize.qft.templates import Template
 
+__all__ = ["fill_qft", "read_qft_group"]
+
 # Root datasets and groups of bounds/ that are not a spec's bound.
 _BOUNDS_OTHER = ("frequency_rad_s", "phase_deg", "composite", "design_margin_db")
 

@@ -19,6 +19,9 @@ import numpy as np
 from hydrosize.qft.requirements import Requirement, Tracking
 from hydrosize.qft.templates import Template
 
+__all__ = ["DEFAULT_PHASE_DEG", "Bound", "BoundSet", "compute_bounds", "MarginEvaluator", "merge_intervals",
+           "quadratic_forbidden", "tracking_points"]
+
 DEFAULT_PHASE_DEG = np.arange(-360.0, 0.0 + 1e-9, 1.0)
 
 

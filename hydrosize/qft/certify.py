@@ -41,6 +41,9 @@ from hydrosize.lti import Zpk
 from hydrosize.qft.requirements import Requirement, Tracking
 from hydrosize.lti.uncertain import UncertainPlant
 
+__all__ = ["EXACT", "SEARCH", "BoxEvaluator", "BoxExtremes", "Certificate", "certify", "characteristic",
+           "mobius_extremes", "robust_stability", "segment_crossing", "StabilityVerdict", "WorstCase"]
+
 EXACT = "edges (exact)"
 SEARCH = "search (not proven)"
 

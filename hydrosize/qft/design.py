@@ -23,6 +23,9 @@ from hydrosize.qft.templates import compute_template, default_design_frequencies
 from hydrosize.specs.qft import (GivenControllerSpec, IntervalFamilySpec, ListFamilySpec, MagnitudeSpec,
                                  ParametricFamilySpec, QftSpec)
 
+__all__ = ["analysis_grid", "build_box", "build_families", "build_requirements", "default_integrators",
+           "design_and_analyse", "design_frequencies"]
+
 
 def build_box(qft: QftSpec, family_path=None):
     """The parameter box of an interval or parametric ``family`` (None for a list, an frd

@@ -13,6 +13,8 @@ from hydrosize.qft.analysis import TableRow, spec_margins
 from hydrosize.qft.expm import expm_stack
 from hydrosize.qft.requirements import Requirement, Tracking
 
+__all__ = ["analyse_sampled", "SampledAnalysis"]
+
 
 def _zoh_plants(family: PlantFamily, sample_time_s: float):
     """ZOH equivalents of every plant: one stacked matrix exponential, then back to num/den."""

@@ -9,6 +9,8 @@ import numpy as np
 
 from hydrosize.lti.family import PlantFamily, pad_left
 
+__all__ = ["family_from_frd", "family_from_list"]
+
 
 def family_from_list(num: Sequence[Sequence[float]], den: Sequence[Sequence[float]],
                      nominal_index: int = 0) -> PlantFamily:

@@ -27,6 +27,9 @@ from hydrosize.qft.bounds import MarginEvaluator, compute_bounds, tracking_point
 from hydrosize.qft.requirements import Requirement, Tracking
 from hydrosize.qft.templates import Template, compute_template
 
+__all__ = ["CLIP_MARGIN_DECADES", "auto_design", "AutoDesign", "bound_margins_db", "ControllerStructure",
+           "limiting_cases", "Sampling"]
+
 
 @dataclass(frozen=True)
 class ControllerStructure:

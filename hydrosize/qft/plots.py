@@ -13,6 +13,12 @@ import numpy as np
 from matplotlib import colormaps
 from matplotlib.figure import Figure
 
+__all__ = ["FIGURES", "NICHOLS_LOOP_POINTS", "S_SPEC_KINDS", "STANDARD_M_CONTOURS_DB", "T_SPEC_KINDS",
+           "bounds_figure", "broken_at_wraps", "closed_loop_figure", "family_closed_loops",
+           "into_nichols_window", "loop_figure", "m_contour", "nichols_figure", "nichols_frequency_rad_s",
+           "nominal_loop", "sensitivity_figure", "templates_figure", "tracking_time_figure",
+           "wrap_phase_deg"]
+
 #: Closed-loop magnitudes |T| (dB) of the M-contours every Nichols chart shows, besides the spec's.
 STANDARD_M_CONTOURS_DB = (1.0, 3.0, 6.0, 12.0)
 #: Points of the dense frequency grid of the nominal loop drawn on the Nichols chart.

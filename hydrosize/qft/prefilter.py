@@ -16,6 +16,9 @@ from scipy import optimize
 from hydrosize.qft.requirements import Tracking
 from hydrosize.lti import Zpk
 
+__all__ = ["RETRIES_WHEN_OUTSIDE", "design_prefilter", "prefilter_window", "PrefilterDesign",
+           "PrefilterWindow"]
+
 
 # Further seeds of the prefilter search when the first leaves F outside the window.
 RETRIES_WHEN_OUTSIDE = 3

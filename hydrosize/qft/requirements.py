@@ -12,6 +12,8 @@ from typing import Optional
 
 import numpy as np
 
+__all__ = ["KINDS", "Requirement", "Tracking", "Weight"]
+
 KINDS = ("robust_stability", "sensitivity", "output_disturbance", "input_disturbance", "effort")
 
 

@@ -15,6 +15,8 @@ import numpy as np
 
 from hydrosize.artefacts import StageResult
 
+__all__ = ["QftResult", "SearchSummary"]
+
 if TYPE_CHECKING:  # for the annotations only
     from hydrosize.lti import DiscreteFilter, PlantFamily, Zpk
     from hydrosize.qft.analysis import Analysis

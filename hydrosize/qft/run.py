@@ -13,6 +13,8 @@ from hydrosize.qft.design import build_box, build_families, design_and_analyse
 from hydrosize.qft.result import QftResult
 from hydrosize.specs import as_loaded_case
 
+__all__ = ["design_qft"]
+
 
 def design_qft(case, *, workers=None, progress=None, inputs=None) -> QftResult:
     """Design or analyse a QFT controller and prefilter for a case.

@@ -7,6 +7,8 @@ import numpy as np
 
 from hydrosize.lti import PlantFamily
 
+__all__ = ["compute_template", "default_design_frequencies", "Template"]
+
 
 @dataclass
 class Template:

@@ -1,1 +1,3 @@
 """Simulation kernels and helpers: the fixed-step integrator, signals, metrics."""
+
+__all__ = []

@@ -12,6 +12,8 @@ import time
 
 from hydrosize import interrupts
 
+__all__ = ["CHUNK_TARGET_S", "FIRST_CHUNK", "MAX_GROWTH", "chunk_ends"]
+
 # The first chunk, in the kernel's units (steps, samples): small, since a step
 # may cost anything from 0.3 us (RK4) to about 1 ms (TR-BDF2 halving ten times).
 FIRST_CHUNK = 1024

@@ -42,6 +42,13 @@ from numba import njit
 
 from hydrosize.circuits.rhs import circuit_rhs, circuit_rhs_inlined
 
+__all__ = ["BASE", "C2", "C_ETA", "C_J_FRESH", "C_J_STALE", "C_LAST_ERROR", "C_LEVEL", "C_N_FACTOR",
+           "C_N_JACOBIAN", "C_N_REJECTED", "C_N_RHS", "C_RTOL", "C_SLOT_H", "C_U_K0", "D", "DELTA", "E1",
+           "E2", "E3", "F", "F_PROBE", "INV_C2", "INVERSE", "JAC", "K0", "K1", "K2", "K_SAVED", "MAX_DEPTH",
+           "N_CTL", "N_MATS", "N_ROWS", "NEWTON_KAPPA", "NEWTON_MAX_ITERATIONS", "PROBE", "ROUND_OFF",
+           "SCRATCH", "SLOPE", "SQRT2", "STAGE", "TYPICAL", "W", "WEIGHT", "Y_SAVED", "advance",
+           "refresh_first_derivative", "start"]
+
 SQRT2 = math.sqrt(2.0)
 D = 1.0 - 0.5 * SQRT2          # diagonal coefficient (gamma / 2)
 W = 0.25 * SQRT2               # BDF2-stage weights of the first two stages

@@ -48,6 +48,12 @@ from hydrosize.circuits import layout as L
 from hydrosize.circuits.rhs import circuit_rhs
 from hydrosize.sim import implicit, rkc
 
+__all__ = ["DOUBLING_ERROR", "METHOD_RK4", "METHOD_RKC", "METHOD_TRBDF2", "METHODS", "POS_ROW", "POS_STEP",
+           "POS_UNTIL_RECORD", "STATUS_NO_CONVERGENCE", "STATUS_NOT_FINITE", "STATUS_OK",
+           "STATUS_PRESSURE_HIGH", "STATUS_PRESSURE_LOW", "TYPICAL_STATE", "advance_run", "command_at",
+           "hermite_midpoint", "integrate", "newton_culprit", "rhs_at", "start_run", "step_once",
+           "workspace"]
+
 STATUS_OK = 0
 STATUS_NOT_FINITE = 1
 STATUS_PRESSURE_HIGH = 2

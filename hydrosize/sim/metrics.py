@@ -3,6 +3,8 @@ import numpy as np
 
 from hydrosize.sim.filters import butterworth_sos, sosfiltfilt
 
+__all__ = ["jerk", "oscillation_cycles", "overlap_time_s", "quadrants", "rms", "theil_inequality"]
+
 
 def jerk(acceleration_m_s2, sample_rate_hz, filter_kind="butterworth", cutoff_hz=50.0, order=2):
     """Jerk, m/s^3, from acceleration sampled at ``sample_rate_hz``.

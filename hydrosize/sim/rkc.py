@@ -42,6 +42,10 @@ from hydrosize.circuits.rhs import circuit_rhs, circuit_rhs_inlined
 from hydrosize.sim.implicit import (BASE, C_LAST_ERROR, C_LEVEL, C_N_REJECTED, C_N_RHS, C_RTOL, C_U_K0, DELTA, F, K0,
                                     K1, K_SAVED, STAGE, TYPICAL, Y_SAVED, refresh_first_derivative)
 
+__all__ = ["C", "COEFFICIENTS", "DAMPING", "GAMMA_T", "MAX_DEPTH", "MAX_STAGES", "MIN_STAGES", "MU", "MU_T",
+           "N_COEFFICIENTS", "NU", "SAFETY", "STABILITY_PER_STAGE", "advance", "spectral_radius_bound",
+           "stage_count", "start"]
+
 DAMPING = 2.0 / 13.0           # epsilon: keeps |R(z)| < 1 - epsilon/3 inside the interval
 STABILITY_PER_STAGE = 0.653    # beta(s) ~ 0.653 (s^2 - 1) for epsilon = 2/13
 SAFETY = 1.2                   # on the spectral-radius bound (area gradients, pilot coupling)

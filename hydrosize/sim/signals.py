@@ -11,6 +11,9 @@ import numpy as np
 from hydrosize.errors import SpecError
 from hydrosize.sim.filters import butterworth_sos, sosfilt
 
+__all__ = ["CHIRP_NOISE_RATE_HZ", "chirp", "chirp_envelope", "chirp_frequency_rad_s", "chirp_noise",
+           "chirp_phase_rad", "duration_s", "multistep_shape", "read_command_csv", "sample", "smoothstep5"]
+
 # Chirp noise is drawn at a fixed rate, independent of the solver step, so
 # halving the step does not change the excitation.
 CHIRP_NOISE_RATE_HZ = 200.0

@@ -7,6 +7,8 @@ import numpy as np
 
 from hydrosize.artefacts import put_dataset
 
+__all__ = ["SERIES_UNITS", "fill_simulation", "read_series", "write_series"]
+
 # Saved series and their units, in artefact order.
 SERIES_UNITS = {
     "t": "s", "u": "V", "x": "m", "v": "m/s", "a": "m/s^2", "jerk": "m/s^3",

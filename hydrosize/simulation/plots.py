@@ -3,6 +3,8 @@ from __future__ import annotations
 
 from matplotlib.figure import Figure
 
+__all__ = ["QUADRANT_COLOURS", "shade_quadrants", "simulation_figure"]
+
 QUADRANT_COLOURS = {1: "#d9ead3", 2: "#fff2cc", 3: "#f4cccc", 4: "#cfe2f3"}
 
 

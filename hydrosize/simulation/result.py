@@ -9,6 +9,8 @@ import numpy as np
 from hydrosize.artefacts import StageResult
 from hydrosize.simulation.artefact import SERIES_UNITS, fill_simulation, read_series
 
+__all__ = ["SimulationResult"]
+
 
 @dataclass(eq=False)
 class SimulationResult(StageResult):

@@ -22,6 +22,8 @@ from hydrosize.sim.integrate import (METHODS, POS_ROW, POS_STEP, STATUS_NO_CONVE
 from hydrosize.simulation.result import SimulationResult
 from hydrosize.specs import LoadedCase, as_loaded_case
 
+__all__ = ["VALVES", "command_grid", "run_kernel", "simulate"]
+
 # Valve opening areas saved per configuration: name -> aux index.
 VALVES = {
     1: {"pocv_a": L.AREA_POCV_A, "pocv_b": L.AREA_POCV_B,

@@ -4,6 +4,8 @@ from typing import Annotated
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
 
+__all__ = ["check_workers", "Section", "SpecDeprecationWarning", "unfit_for_a_path"]
+
 
 def _numeric(annotation) -> bool:
     """True for a number field (float, int, optional or in a list, or a choice of

@@ -10,6 +10,9 @@ from hydrosize.specs.base import Section, WorkerCount
 from hydrosize.specs.optimize import _distinct_paths
 from hydrosize.specs.params import parameter
 
+__all__ = ["CHANNELS", "COMMAND_LIMIT_V", "TIE_PREFIX", "CalibrateBounds", "CalibrateRecord",
+           "CalibrateSpec", "ChannelSpec"]
+
 # The channels a record may carry: the simulated series they are compared with.
 CHANNELS = ("x", "v", "p_A", "p_B")
 # A tie is written ``same_as <other path>``.

@@ -21,6 +21,8 @@ from hydrosize.specs.signal import MultistepSignal, SignalSpec, check_rates
 from hydrosize.specs.solver import (DEFAULT_METHOD, DEFAULT_RTOL, DEFAULT_STEP_S, SUBSTEPPING_METHODS,
                                     MetricsSpec, OutputSpec, SolverSpec)
 
+__all__ = ["SCHEMA_VERSION", "add_section", "CaseSpec", "check_case_name"]
+
 SCHEMA_VERSION = 1
 
 # The fields of each configuration's circuit: a parameter set fills only the valves a circuit has.

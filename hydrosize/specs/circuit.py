@@ -13,6 +13,10 @@ from pydantic import Field, model_validator
 from hydrosize.specs.parameter_sets import default_value
 from hydrosize.specs.base import Section
 
+__all__ = ["ActuatorSpec", "CbvCircuitSpec", "CbvSpec", "EndStopSpec", "FluidSpec", "FrictionSpec",
+           "InitialSpec", "LinesSpec", "LoadSpec", "OrificeSpec", "PocvCircuitSpec", "PocvSpec", "PumpSpec",
+           "ReliefSpec"]
+
 
 class ActuatorSpec(Section):
     """Single-rod cylinder (Table 4.2)."""

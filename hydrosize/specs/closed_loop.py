@@ -10,6 +10,8 @@ from pydantic import Field, model_validator
 from hydrosize.specs.base import Section, SpecDeprecationWarning, WorkerCount
 from hydrosize.specs.transfer_function import ProperTransferFunctionSpec, TransferFunctionSpec
 
+__all__ = ["ClosedLoopSpec", "RetractionPair"]
+
 
 
 def _thesis_tracking_lower():

@@ -8,6 +8,8 @@ from pydantic import Field
 
 from hydrosize.specs.base import Section, WorkerCount
 
+__all__ = ["CodesignSpec"]
+
 
 class CodesignSpec(Section):
     """Co-design: alternate sizing the valves for the closed loop (``optimize`` with the

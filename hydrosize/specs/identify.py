@@ -8,6 +8,8 @@ from pydantic import Field, model_validator
 from hydrosize.specs.base import Section, WorkerCount
 from hydrosize.specs.signal import ChirpSignal
 
+__all__ = ["AsymmetricChirp", "IdentifyChirp", "IdentifySpec", "MeasuredRecord", "MeasuredSpec"]
+
 class IdentifyChirp(ChirpSignal):
     """The identification chirp (eqs. 6.10-6.11); defaults are the thesis's.
 

@@ -15,6 +15,9 @@ from hydrosize.errors import SpecError
 from hydrosize.specs.base import SpecDeprecationWarning
 from hydrosize.specs.case import CaseSpec
 
+__all__ = ["MAX_SPEC_BYTES", "MAX_SPEC_NESTING", "MAX_SPEC_VALUES", "as_loaded_case", "case_json_schema",
+           "format_validation_error", "load_case", "LoadedCase", "parse_yaml_text"]
+
 # Limits on a spec file, far above any real case (the shipped ones are a few kB and
 # nest 7 levels): a 44 MB spec once parsed for 240 s in 4 GB, and PyYAML's composer
 # recurses once per level, so 600 levels end in a RecursionError.

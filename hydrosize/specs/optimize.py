@@ -9,6 +9,9 @@ from hydrosize.specs.base import Section, WorkerCount
 from hydrosize.specs.params import parameter
 from hydrosize.specs.signal import SignalSpec
 
+__all__ = ["TABLE_5_1_BOUNDS", "ClosedLoopWeights", "CmaesOptions", "MnmOptions", "OptimizeLoad",
+           "OptimizeSpec", "PsoOptions"]
+
 # Table 5.1: the search space of each configuration, by circuit parameter.
 TABLE_5_1_BOUNDS = {
     1: {"pocv_a.pilot_ratio": (1.0, 5.0), "pocv_b.pilot_ratio": (1.0, 5.0),

@@ -24,6 +24,9 @@ from typing import Optional
 
 from hydrosize.specs.params import PathError, parts_of, section_of, set_value
 
+__all__ = ["DEFAULT_PARAMETER_SET", "PARAMETER_SETS", "apply_parameter_set", "default_value", "ParameterSet",
+           "SetValue"]
+
 DEFAULT_PARAMETER_SET = "thesis_rig_2026"
 
 

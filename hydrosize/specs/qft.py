@@ -18,6 +18,11 @@ from hydrosize.specs.base import Section
 from hydrosize.specs.transfer_function import (ProperTransferFunctionSpec, TransferFunctionSpec,
                                                   _check_proper)
 
+__all__ = ["MAX_NONAFFINE_PARAMETERS", "MIN_TRACKING_SPREAD_DB", "AutoControllerSpec", "AutoPrefilterSpec",
+           "DiscretiseSpec", "FrdFamilySpec", "FrdPlantSpec", "GivenControllerSpec", "IntervalFamilySpec",
+           "ListFamilySpec", "MagnitudeSpec", "ParametricFamilySpec", "PlantTfSpec", "QftAnalysisSpec",
+           "QftSpec", "QftSpecsSpec", "TrackingSpec"]
+
 
 Coefficient = Union[float, tuple[float, float]]
 

@@ -8,6 +8,9 @@ from pydantic import Field, field_validator, model_validator
 
 from hydrosize.specs.base import Section
 
+__all__ = ["CHIRP_NOISE_RATE_HZ", "check_rates", "ChirpSignal", "CsvSignal", "MultistepSignal",
+           "SquareSignal", "StepSignal"]
+
 # The rate the chirp's noise is drawn at (hydrosize.sim.signals draws it there, independent of the
 # solver step); its low-pass at omega_max must lie below this rate's Nyquist frequency.
 CHIRP_NOISE_RATE_HZ = 200.0

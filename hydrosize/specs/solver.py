@@ -7,6 +7,9 @@ from pydantic import Field, field_validator
 
 from hydrosize.specs.base import Section, unfit_for_a_path
 
+__all__ = ["DEFAULT_METHOD", "DEFAULT_RTOL", "DEFAULT_STEP_S", "SUBSTEPPING_METHODS", "MetricsSpec",
+           "OutputSpec", "SolverSpec"]
+
 # Defaults per configuration, measured on the shipped cases (docs/benchmarks.md):
 # steps are the largest that pass the convergence test of tests/test_integrator.py.
 # Configuration 1 (stiff only along the real axis: a chamber relaxing through an

@@ -26,6 +26,8 @@ from pydantic import AfterValidator, Field, model_validator
 from hydrosize.lti import Zpk
 from hydrosize.specs.base import Section, SpecDeprecationWarning
 
+__all__ = ["ComplexPairSpec", "TransferFunctionSpec"]
+
 _OLD_FORMS = {"normalised": "time_constant", "zpk": "roots"}
 
 

@@ -7,6 +7,8 @@ from pydantic import Field, model_validator
 
 from hydrosize.specs.base import Section, WorkerCount
 
+__all__ = ["VerifySpec"]
+
 Direction = Literal["extension", "retraction"]
 
 

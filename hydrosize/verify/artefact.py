@@ -15,6 +15,8 @@ from hydrosize.artefacts import put_dataset, put_texts, texts
 from hydrosize.closedloop.artefact import fill_closed_loop, read_closed_loop
 from hydrosize.verify.result import GRID_METRICS, VerificationResult
 
+__all__ = ["fill_verification", "read_verification"]
+
 
 def fill_verification(f, result: VerificationResult):
     """The whole ``verify.h5`` layout."""

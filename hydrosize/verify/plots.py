@@ -4,6 +4,8 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
+__all__ = ["map_figure", "worst_figure"]
+
 
 def map_figure(result) -> Figure:
     """One panel per direction: envelope violation as a fraction of the settling tolerance,

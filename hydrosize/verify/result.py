@@ -9,6 +9,8 @@ import numpy as np
 from hydrosize.artefacts import StageResult
 from hydrosize.closedloop.result import ClosedLoopResult
 
+__all__ = ["GRID_METRICS", "NAMED_FAILURES", "VerificationResult"]
+
 # The grid's metrics, in the artefact and the report: name -> the run metric it is.
 GRID_METRICS = ("envelope_violation_m_s", "overshoot_pct", "settling_time_s", "saturation_time_s", "rms_jerk_m_s3")
 # How many failing points the console names.

@@ -18,6 +18,8 @@ from hydrosize.errors import SpecError
 from hydrosize.specs import LoadedCase, as_loaded_case
 from hydrosize.verify.result import VerificationResult
 
+__all__ = ["verify"]
+
 
 def verify(case, *, workers=None, progress=None, inputs=None, executor=None) -> VerificationResult:
     """Run the ``verify`` grid of a case.

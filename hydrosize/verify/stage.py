@@ -1,6 +1,8 @@
 """The ``verify`` stage's registry entry (collected by :mod:`hydrosize.stages`)."""
 from hydrosize.entries import CIRCUIT_SECTIONS, Stage
 
+__all__ = ["STAGE"]
+
 STAGE = Stage(name="verify", section="verify", runner="hydrosize.verify:verify",
               result="hydrosize.verify:VerificationResult", artefact="verify.h5", kind="verification",
               inputs=("calibrate", "optimize", "qft-design"), reads=CIRCUIT_SECTIONS + ("closed_loop", "verify"),
