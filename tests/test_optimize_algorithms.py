@@ -378,3 +378,13 @@ def test_workers_are_capped_at_the_cores_unless_the_variable_says_otherwise(monk
     monkeypatch.setenv("HYDROSIZE_MAX_WORKERS", "lots")
     with pytest.raises(UserError, match="HYDROSIZE_MAX_WORKERS='lots': give a positive number"):
         make_executor(2)
+
+
+def test_one_table_of_methods_on_each_side_of_the_spec_and_they_agree():
+    from hydrosize.optimize.core import METHODS
+    from hydrosize.specs.optimize import METHOD_OPTIONS, OptimizeSpec
+
+    assert list(METHODS) == list(METHOD_OPTIONS)
+    assert OptimizeSpec.model_fields["method"].annotation.__args__ == tuple(METHODS)
+    for name, options in METHOD_OPTIONS.items():  # each method's options section is named after it
+        assert OptimizeSpec.model_fields[name].annotation is options

@@ -14,7 +14,11 @@ from hydrosize.optimize.pso import pso
 
 __all__ = ["METHODS", "minimize", "OptimizeResult", "RunRecord"]
 
-METHODS = ("mnm", "pso", "cmaes")
+#: The methods, name -> ``method(evaluator, seed=..., **options) -> message``: the one table
+#: ``minimize`` dispatches on. The spec's ``optimize.method`` takes these names and its options
+#: section of the same name (:data:`hydrosize.specs.optimize.METHOD_OPTIONS`; a test holds the two
+#: tables to one another).
+METHODS = {"mnm": mnm, "pso": pso, "cmaes": cmaes}
 
 
 @dataclass
@@ -163,12 +167,7 @@ def minimize(fun, bounds, method="mnm", seed=None, max_evals=None, workers=1, ca
     started = time.perf_counter()
     incomplete, success = False, True
     try:
-        if method == "mnm":
-            message = mnm(evaluator, seed=seed, **options)
-        elif method == "pso":
-            message = pso(evaluator, seed=seed, **options)
-        else:
-            message = cmaes(evaluator, seed=seed, **options)
+        message = METHODS[method](evaluator, seed=seed, **options)
     except StopOptimisation as stop:
         message, success, incomplete = stop.reason, stop.success, stop.incomplete
     except KeyboardInterrupt:  # Ctrl-C in a notebook: keep what was found

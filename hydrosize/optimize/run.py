@@ -105,9 +105,7 @@ def _method_options(settings, n_parameters: int, baseline_x) -> dict:
         if options["adaptive"] is None:
             options["adaptive"] = n_parameters >= 5
         return options
-    if settings.method == "pso":
-        return settings.pso.model_dump()
-    return settings.cmaes.model_dump()
+    return getattr(settings, settings.method).model_dump()  # the method's own section (METHOD_OPTIONS)
 
 
 def _simulate_or_none(problem, x):

@@ -9,7 +9,8 @@ from hydrosize.specs.base import Section, WorkerCount
 from hydrosize.specs.params import parameter
 from hydrosize.specs.signal import SignalSpec
 
-__all__ = ["TABLE_5_1_BOUNDS", "ClosedLoopWeights", "CmaesOptions", "MnmOptions", "OptimizeLoad",
+__all__ = ["METHOD_OPTIONS", "TABLE_5_1_BOUNDS",
+           "ClosedLoopWeights", "CmaesOptions", "MnmOptions", "OptimizeLoad",
            "OptimizeSpec", "PsoOptions"]
 
 # Table 5.1: the search space of each configuration, by circuit parameter.
@@ -76,6 +77,11 @@ class ClosedLoopWeights(Section):
     saturation_time_s: float = Field(0.0, ge=0, description="Per second of saturated command.")
 
 
+#: Each optimiser method's options section, by the method's name: the spec's side of
+#: :data:`hydrosize.optimize.core.METHODS` (a new method is an entry in each).
+METHOD_OPTIONS = {"mnm": MnmOptions, "pso": PsoOptions, "cmaes": CmaesOptions}
+
+
 class OptimizeSpec(Section):
     """Valve sizing: minimise the weighted mean RMS jerk over free circuit parameters (chapter 5)."""
 
@@ -88,7 +94,7 @@ class OptimizeSpec(Section):
     loads: Optional[list[OptimizeLoad]] = Field(
         None, min_length=1, description="Loads of the objective with weights; default the case's load alone.")
     signal: Optional[SignalSpec] = Field(None, description="Command of every evaluation; default the case's signal.")
-    method: Literal["mnm", "pso", "cmaes"] = Field(
+    method: Literal[tuple(METHOD_OPTIONS)] = Field(
         "mnm", description="mnm: globalised bounded Nelder-Mead with deterministic restarts (the thesis's); "
                            "pso: particle swarm; cmaes: BIPOP-CMA-ES (fastest on the first guesses' 10-parameter problem, "
                            "docs/benchmarks.md).")
