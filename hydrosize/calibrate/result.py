@@ -30,7 +30,13 @@ class RecordFit:
     simulated: dict
 
     def residual(self, channel: str) -> np.ndarray:
-        """Simulated minus measured, in the channel's unit."""
+        """Simulated minus measured, in the channel's unit.
+
+        Parameters
+        ----------
+        channel : str
+            ``x``, ``v``, ``p_A`` or ``p_B``.
+        """
         return self.simulated[channel] - self.record.measured[channel]
 
     def metrics(self) -> dict:

@@ -53,6 +53,37 @@ class ClosedLoopRun:
     tracking bounds; ``metrics`` those of
     :func:`~hydrosize.closedloop.metrics.step_metrics`, empty for a run that
     diverged (``status="diverged"``, ``message`` says where).
+
+    Attributes
+    ----------
+    load_kg : float
+        The attached mass, kg.
+    reference_step_m_s : float
+        The reference velocity step, m/s (negative: retraction).
+    t : ndarray
+        Time, s, at the controller's samples.
+    reference, filtered_reference : ndarray
+        The reference and its prefiltered copy, m/s.
+    v, x : ndarray
+        Piston velocity (m/s) and position (m).
+    error : ndarray
+        The loop's error, m/s.
+    command : ndarray
+        The pump command, V.
+    saturated : ndarray of bool
+        Where the command hit ``closed_loop.saturation_v``.
+    p_A, p_B : ndarray
+        Chamber pressures, Pa.
+    jerk : ndarray
+        Jerk, m/s^3.
+    lower, upper : ndarray or None
+        The T_L, T_U envelope, m/s.
+    metrics : dict
+        Step-response metrics by name, with their unit in the name.
+    status : str
+        ``ok`` or ``diverged``.
+    message : str
+        Where and why a diverged run stopped.
     """
 
     load_kg: float

@@ -30,6 +30,15 @@ def closed_loop_score(run, weights, duration_s: float) -> float:
 
     The envelope violation counts in % of the step; a run that never settles counts
     ``duration_s`` of settling; a diverged run scores ``inf``.
+
+    Parameters
+    ----------
+    run : ClosedLoopRun
+        One run, with its step metrics.
+    weights : ClosedLoopWeights
+        Each metric's weight.
+    duration_s : float
+        The run's length, s: the settling time of a run that never settles.
     """
     if run.status != "ok":
         return float("inf")
@@ -84,11 +93,24 @@ class ClosedLoopSizingProblem(ValveSizingProblem):
     :class:`~hydrosize.optimize.ValveSizingProblem` (the free parameters and their bounds
     come from the ``optimize`` section; its ``loads`` and ``signal`` are not used).
 
+    Parameters
+    ----------
+    spec : CaseSpec
+        The case, with ``optimize`` and ``closed_loop`` sections.
+    base_dir : path-like, optional
+        Folder for the spec's relative paths.
+    reference_scores : array_like, optional
+        One score per run no candidate may exceed (the sequential chain's).
+    inputs : dict, optional
+        ``{"qft-design": QftResult or path}`` (and the retraction's,
+        :data:`~hydrosize.closedloop.run.RETRACTION_INPUT`): the pair(s) the loop runs where
+        the section names none (a chain's designs, in memory).
+
     Raises
     ------
     SpecError
-        No ``closed_loop`` section, no controller in it (the search needs a fixed one: given,
-        or its ``qft_artefact``), or ``target_rms_jerk_m_s3`` given.
+        No ``closed_loop`` section, no controller in it or in ``inputs`` (the search needs a
+        fixed one), or ``target_rms_jerk_m_s3`` given.
     """
 
     objective_label, objective_unit = OBJECTIVES["closed_loop"][:2]
@@ -111,7 +133,13 @@ class ClosedLoopSizingProblem(ValveSizingProblem):
         self.weights = spec.optimize.closed_loop_weights
 
     def run_scores(self, x) -> np.ndarray:
-        """Each run's score at ``x``, in the runs' order."""
+        """Each run's score at ``x``, in the runs' order.
+
+        Parameters
+        ----------
+        x : array_like
+            The free parameters' values, in :attr:`names` order.
+        """
         spec = self.spec_at(x)
         settings = loop_settings(spec)
         runs = closed_loop_runs(spec, self.sampled, self.retraction, settings)

@@ -38,7 +38,13 @@ class CodesignResult(StageResult):
     spec: Optional[object] = None
 
     def chain(self, name: str):
-        """The chain called ``name`` (``co-design`` or ``sequential``)."""
+        """The chain called ``name``.
+
+        Parameters
+        ----------
+        name : str
+            ``co-design`` or ``sequential``.
+        """
         return next(c for c in self.chains if c.name == name)
 
     @property

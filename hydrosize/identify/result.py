@@ -21,6 +21,19 @@ class CaseIdentification:
     """One case: its record, frequency response, fit, time-domain check and flags.
 
     ``frf``, ``fit`` and ``check`` are None where the experiment gave no record.
+
+    Attributes
+    ----------
+    record : ExperimentRecord
+        The chirp experiment (command and velocity) and its load and amplitude.
+    frf : FrequencyResponse or None
+        The composite H1 estimate with its coherence.
+    fit : TransferFunctionFit or None
+        The transfer function fitted to it.
+    check : TimeDomainCheck or None
+        The fit driven by the record's command, against the measured velocity.
+    flags : list of str
+        Why the case is kept out of the family (empty: it is in).
     """
 
     record: ExperimentRecord

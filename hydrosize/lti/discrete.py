@@ -47,7 +47,13 @@ class DiscreteFilter:
         return cls(num / den[0], den / den[0], sos, float(sample_time_s), str(method), prewarp_frequency_rad_s)
 
     def response(self, frequency_rad_s) -> np.ndarray:
-        """Frequency response at z = exp(j w T_s)."""
+        """Frequency response at z = exp(j w T_s).
+
+        Parameters
+        ----------
+        frequency_rad_s : array_like
+            Frequencies, rad/s (below Nyquist).
+        """
         z = np.exp(1j * np.asarray(frequency_rad_s, dtype=float) * self.sample_time_s)
         return np.polyval(self.num, z) / np.polyval(self.den, z)
 

@@ -12,13 +12,25 @@ __all__ = ["coefficient_labels", "coefficient_ranges", "pad_left", "PlantFamily"
 
 
 def coefficient_labels(numerator_order: int, denominator_order: int) -> list[str]:
-    """Every coefficient, highest power first: ``b1, b0, a2, a1, a0`` for 1/2."""
+    """Every coefficient, highest power first: ``b1, b0, a2, a1, a0`` for 1/2.
+
+    Parameters
+    ----------
+    numerator_order, denominator_order : int
+        The orders of the fitted transfer function.
+    """
     return ([f"b{k}" for k in range(numerator_order, -1, -1)]
             + [f"a{k}" for k in range(denominator_order, -1, -1)])
 
 
 def coefficient_ranges(num, den) -> dict:
-    """``{name: (min, max)}`` over the rows of ``num`` and ``den``."""
+    """``{name: (min, max)}`` over the rows of ``num`` and ``den``.
+
+    Parameters
+    ----------
+    num, den : array_like, shape (n, k) or None
+        Stacked coefficients, highest power first (None: no rational family, no ranges).
+    """
     if num is None:
         return {}
     num, den = np.atleast_2d(num), np.atleast_2d(den)
@@ -149,14 +161,26 @@ class PlantFamily:
         return 10 ** (out_mag / 20) * np.exp(1j * out_phase)
 
     def take(self, index) -> "PlantFamily":
-        """Only the plants at ``index`` (the first becomes the nominal)."""
+        """Only the plants at ``index`` (the first becomes the nominal).
+
+        Parameters
+        ----------
+        index : int or array_like of int
+            Rows of the family.
+        """
         index = np.atleast_1d(np.asarray(index, dtype=int))
         pick = (lambda a: None if a is None else a[index])
         return PlantFamily(pick(self.num), pick(self.den), 0, self.origin[index],
                            self.frd_frequency_rad_s, pick(self.frd_response), self._names(index))
 
     def merged(self, other: "PlantFamily") -> "PlantFamily":
-        """This family followed by the plants of ``other`` (same kind); nominal kept."""
+        """This family followed by the plants of ``other`` (same kind); nominal kept.
+
+        Parameters
+        ----------
+        other : PlantFamily
+            Rational if this one is, data if this one is.
+        """
         if self.is_rational:
             width_n = max(self.num.shape[1], other.num.shape[1])
             width_d = max(self.den.shape[1], other.den.shape[1])

@@ -261,11 +261,22 @@ class UncertainPlant:
         return all(e.multilinear for e in self.numerator + self.denominator)
 
     def unit_to_box(self, unit) -> np.ndarray:
-        """Map points of [0, 1]^p into the box."""
+        """Map points of [0, 1]^p into the box.
+
+        Parameters
+        ----------
+        unit : array_like, shape (..., p)
+            Points of the unit cube.
+        """
         return self.low + np.asarray(unit, dtype=float) * (self.high - self.low)
 
     def coefficients(self, q) -> tuple[np.ndarray, np.ndarray]:
         """Numerator and denominator coefficients at parameter points ``q`` (..., p).
+
+        Parameters
+        ----------
+        q : array_like, shape (..., p)
+            Parameter points, in the box's units.
 
         Returns
         -------
@@ -278,14 +289,32 @@ class UncertainPlant:
         return num, den
 
     def polynomials_at(self, q, s) -> tuple[np.ndarray, np.ndarray]:
-        """num(s, q) and den(s, q) for points q (n, p) and complex s (m,): two (n, m) arrays."""
+        """num(s, q) and den(s, q): two (n, m) arrays.
+
+        Parameters
+        ----------
+        q : array_like, shape (n, p)
+            Parameter points.
+        s : ndarray of complex, shape (m,)
+            Where the polynomials are evaluated.
+        """
         num, den = self.coefficients(np.atleast_2d(q))
         powers_n = np.power.outer(s, np.arange(num.shape[1] - 1, -1, -1))    # (m, nn)
         powers_d = np.power.outer(s, np.arange(den.shape[1] - 1, -1, -1))
         return num @ powers_n.T, den @ powers_d.T
 
     def family(self, q, origin: Optional[Sequence[str]] = None, nominal_index: int = 0) -> PlantFamily:
-        """The plants at parameter points ``q`` (n, p) as a :class:`PlantFamily`."""
+        """The plants at parameter points ``q`` as a :class:`PlantFamily`.
+
+        Parameters
+        ----------
+        q : array_like, shape (n, p)
+            Parameter points.
+        origin : sequence of str, optional
+            How each point was made (``vertex``, ``edge``, ...); default ``box``.
+        nominal_index : int
+            The row that is the nominal plant.
+        """
         q = np.atleast_2d(np.asarray(q, dtype=float))
         num, den = self.coefficients(q)
         labels = np.array(list(origin) if origin is not None else ["box"] * q.shape[0])
@@ -311,6 +340,13 @@ class UncertainPlant:
 
     def sample_points(self, edge_points: int = 3, grid_points: int = 3) -> tuple[np.ndarray, list]:
         """Parameter points of :meth:`sample` and how each was made.
+
+        Parameters
+        ----------
+        edge_points : int
+            Evenly spaced points strictly inside each edge.
+        grid_points : int
+            Points per parameter of the interior grid.
 
         Returns
         -------
@@ -362,7 +398,13 @@ class UncertainPlant:
         return self.family(q, origin)
 
     def describe(self, q) -> str:
-        """``name=value`` for each parameter (4 significant digits)."""
+        """``name=value`` for each parameter (5 significant digits).
+
+        Parameters
+        ----------
+        q : array_like, shape (p,)
+            One parameter point.
+        """
         return ", ".join(f"{n}={v:.5g}" for n, v in zip(self.names, np.asarray(q, dtype=float)))
 
     def check(self) -> None:

@@ -243,7 +243,13 @@ class Zpk:
         return g / s ** self.integrators
 
     def step(self, time_s) -> np.ndarray:
-        """Unit-step response on ``time_s`` (from 0), computed from the roots."""
+        """Unit-step response, computed from the roots.
+
+        Parameters
+        ----------
+        time_s : array_like
+            Times from 0, s, evenly spaced.
+        """
         from scipy import signal
 
         _, response = signal.step(signal.ZerosPolesGain(*self.roots_and_gain()), T=np.asarray(time_s, float))

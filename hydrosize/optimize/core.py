@@ -28,6 +28,23 @@ class RunRecord:
 
     ``history`` is the objective of each of the stage's evaluations, in
     order; ``first_eval`` its index in the whole run's history.
+
+    Attributes
+    ----------
+    kind : str
+        ``nelder-mead``, ``projection``, ``line``, ``swarm``, ``polish`` or ``cmaes``.
+    start : ndarray
+        Where the stage started.
+    x : ndarray
+        Its best point.
+    fun : float
+        Its best objective.
+    nit : int
+        Its iterations.
+    first_eval : int
+        The index of its first evaluation in the run's history.
+    history : ndarray
+        Its evaluations' objectives, in order.
     """
 
     kind: str
@@ -52,6 +69,35 @@ class OptimizeResult:
     every evaluation in order (``history_run`` the index of its stage in
     ``runs``). ``incomplete`` is True when the run was interrupted; pass the
     result as ``resume=`` to carry on.
+
+    Attributes
+    ----------
+    x : ndarray
+        The best point evaluated.
+    fun : float
+        Its objective.
+    nfev : int
+        Evaluations made.
+    nit : int
+        Iterations, over every stage.
+    success : bool
+        The method stopped by its own criterion (not the budget or a stop).
+    message : str
+        Why it stopped.
+    method : str
+        ``mnm``, ``pso`` or ``cmaes``.
+    runs : list of RunRecord
+        Its stages, in order.
+    history_x, history_f : ndarray
+        Every evaluation's point and objective, in order.
+    history_run : ndarray of int
+        Each evaluation's stage, an index into ``runs``.
+    incomplete : bool
+        Interrupted: resume it with ``resume=``.
+    wall_time_s : float
+        Wall time, s.
+    ncalls : int
+        Calls of the objective (a vectorized one takes a batch per call).
     """
 
     x: np.ndarray

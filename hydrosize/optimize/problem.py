@@ -100,15 +100,35 @@ class ValveSizingProblem:
         return np.array([float(value_at(self.spec, path)) for path in self.paths])
 
     def spec_at(self, x) -> CaseSpec:
-        """The case with the free parameters set to ``x`` (its own load and signal)."""
+        """The case with the free parameters set to ``x`` (its own load and signal).
+
+        Parameters
+        ----------
+        x : array_like
+            The free parameters' values, in :attr:`names` order.
+        """
         return with_values(self.spec, {path: float(value) for path, value in zip(self.paths, x)}, dumped=self._dumped)
 
     def circuit_at(self, x):
-        """The circuit spec with the free parameters set to ``x``."""
+        """The circuit spec with the free parameters set to ``x``.
+
+        Parameters
+        ----------
+        x : array_like
+            The free parameters' values, in :attr:`names` order.
+        """
         return self.spec_at(x).circuit
 
     def case_at(self, x, mass_kg: Optional[float] = None) -> CaseSpec:
-        """The case at ``x`` and one of the objective's loads (default the first)."""
+        """The case at ``x`` and one of the objective's loads.
+
+        Parameters
+        ----------
+        x : array_like
+            The free parameters' values, in :attr:`names` order.
+        mass_kg : float, optional
+            The attached mass, kg; default the objective's first load.
+        """
         return self._at_load(self.spec_at(x), self.masses_kg[0] if mass_kg is None else mass_kg)
 
     def _at_load(self, spec: CaseSpec, mass_kg: float) -> CaseSpec:
@@ -116,7 +136,15 @@ class ValveSizingProblem:
         return spec.model_copy(update={"load": load, "signal": self.signal})
 
     def simulate_at(self, x, mass_kg: Optional[float] = None) -> SimulationResult:
-        """One simulation of the objective's signal at ``x``."""
+        """One simulation of the objective's signal at ``x``.
+
+        Parameters
+        ----------
+        x : array_like
+            The free parameters' values, in :attr:`names` order.
+        mass_kg : float, optional
+            The attached mass, kg; default the objective's first load.
+        """
         return simulate(self.case_at(x, mass_kg), base_dir=self.base_dir)
 
     def __call__(self, x) -> float:

@@ -21,6 +21,35 @@ class SimulationResult(StageResult):
     drawn from the charge circuit, ``valves`` the opening area of each
     valve (m^2), ``quadrant`` 1-4 (section 4) or 0 at rest; ``spec`` the
     resolved case spec that ran.
+
+    Attributes
+    ----------
+    t : ndarray
+        Time, s.
+    u : ndarray
+        Pump command, V.
+    x, v, a, jerk : ndarray
+        Piston position from mid-stroke (m), velocity (m/s), acceleration (m/s^2), jerk (m/s^3).
+    p_A, p_B : ndarray
+        Cap- and rod-side chamber pressures, Pa (gauge).
+    p_a, p_b : ndarray
+        Pump port pressures, Pa.
+    Q_pump, Q_charge : ndarray
+        Net flow out of pump port a, and drawn from the charge circuit, m^3/s.
+    F_load : ndarray
+        External load, N (positive opposes extension).
+    quadrant : ndarray of int8
+        Operating quadrant, 1-4, 0 at rest.
+    valves : dict
+        Valve name -> opening area, m^2.
+    configuration : int
+        1 (POCVs) or 2 (counterbalance valves).
+    rms_jerk : float
+        RMS jerk, m/s^3 (eq. 5.4).
+    wall_time_s : float
+        The kernel's wall time, s.
+    spec : CaseSpec
+        The resolved spec that ran.
     """
 
     KIND = "simulation"

@@ -41,6 +41,15 @@ def command_grid(signal_spec, step_s, base_dir=None):
     once per signal and step and copied out: an optimiser simulates the same
     command thousands of times (a copy costs 1/50 of sampling it again, and a
     read-only array would make numba compile the kernels a second time).
+
+    Parameters
+    ----------
+    signal_spec : SignalSpec
+        The command.
+    step_s : float
+        The integration step, s.
+    base_dir : path-like, optional
+        Folder a CSV command's path is relative to.
     """
     if signal_spec.kind == "csv":
         return _sampled_grid(signal_spec, step_s, base_dir)
@@ -71,7 +80,33 @@ def run_kernel(params, y0, u_grid, step_s, n_steps, record_every, method="trbdf2
     (:class:`hydrosize.interrupts.Interrupted`). The answer is that of one call of
     :func:`hydrosize.sim.integrate.integrate`, bit for bit, whatever the chunks.
 
-    Returns the recorded ``(states, aux, u)`` arrays.
+    Parameters
+    ----------
+    params : ndarray
+        The parameter vector (:func:`hydrosize.circuits.parameters.parameter_vector`).
+    y0 : ndarray
+        The initial state.
+    u_grid : ndarray
+        The command on the step grid, V (:func:`command_grid`).
+    step_s : float
+        The integration step, s.
+    n_steps : int
+        Steps to take.
+    record_every : int
+        Steps per recorded sample.
+    method : {'trbdf2', 'rkc', 'rk4'}
+        The integrator.
+    rtol : float
+        The substepping methods' tolerance.
+    first_chunk_steps : int
+        Steps of the first chunk (the rest are sized by its wall time).
+    chunk_target_s : float or None
+        Wall time per chunk, s; None keeps every chunk at ``first_chunk_steps``.
+
+    Returns
+    -------
+    tuple of ndarray
+        The recorded ``(states, aux, u)``.
     """
     step_s, n_steps, record_every = float(step_s), int(n_steps), int(record_every)
     code = METHODS[method]

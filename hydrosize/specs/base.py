@@ -62,7 +62,18 @@ class SpecDeprecationWarning(FutureWarning):
 
 
 def check_workers(value: int) -> int:
-    """A worker count: a positive number of processes, or -1 for every core."""
+    """A worker count: a positive number of processes, or -1 for every core.
+
+    Parameters
+    ----------
+    value : int
+        The count given.
+
+    Raises
+    ------
+    ValueError
+        0, or below -1.
+    """
     if value == 0 or value < -1:
         raise ValueError("workers must be a positive number of processes, or -1 for every core")
     return value

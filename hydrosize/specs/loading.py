@@ -203,6 +203,13 @@ def format_validation_error(error: ValidationError, source: str) -> str:
 
     A value that fails every member of a union (a coefficient that is neither a
     number nor an interval) is one problem, its messages joined.
+
+    Parameters
+    ----------
+    error : pydantic.ValidationError
+        What the validation raised.
+    source : str
+        The file or option the spec came from, the lines' prefix.
     """
     items = error.errors()
     shown_at = [tuple(_walk(item["loc"])[0]) for item in items]
@@ -246,7 +253,15 @@ def _check_expanded(data, source: str):
 
 def parse_yaml_text(text: str, source: str) -> dict:
     """Parse YAML text into a mapping, raising :class:`SpecError` if it is not one
-    (or is nested or aliased beyond the limits a spec may reach)."""
+    (or is nested or aliased beyond the limits a spec may reach).
+
+    Parameters
+    ----------
+    text : str
+        The YAML.
+    source : str
+        Where it came from, for a message.
+    """
     try:
         data = yaml.load(text, Loader=_Loader)
     except _Refused as exc:
@@ -281,6 +296,15 @@ def _read_spec_text(path: Path) -> str:
 def load_case(path) -> "LoadedCase":
     """Read and validate a case spec file.
 
+    Parameters
+    ----------
+    path : path-like
+        The YAML spec.
+
+    Returns
+    -------
+    LoadedCase
+
     Raises
     ------
     SpecError
@@ -309,7 +333,12 @@ def load_case(path) -> "LoadedCase":
 
 def as_loaded_case(case) -> "LoadedCase":
     """A :class:`LoadedCase` from either a loaded case or a bare :class:`CaseSpec`
-    (whose relative paths are then taken from the working folder)."""
+    (whose relative paths are then taken from the working folder).
+
+    Parameters
+    ----------
+    case : LoadedCase or CaseSpec
+    """
     if isinstance(case, LoadedCase):
         return case
     if isinstance(case, CaseSpec):
@@ -318,7 +347,16 @@ def as_loaded_case(case) -> "LoadedCase":
 
 
 class LoadedCase:
-    """A validated spec together with the file it came from (for relative paths)."""
+    """A validated spec together with the file it came from (for relative paths).
+
+    Parameters
+    ----------
+    spec : CaseSpec
+        The validated spec.
+    path : Path, optional
+        The file it was read from; relative paths in the spec are taken from its
+        folder (without one, from the working folder).
+    """
 
     def __init__(self, spec: CaseSpec, path: Optional[Path] = None):
         self.spec = spec
@@ -337,6 +375,15 @@ class LoadedCase:
     def section(self, name: str, stage: str, docs_page: str):
         """The spec's section ``name``, which stage ``stage`` needs (user guide ``docs_page``).
 
+        Parameters
+        ----------
+        name : str
+            The section (``optimize``).
+        stage : str
+            The stage that needs it, for the message.
+        docs_page : str
+            Its user guide, for the message.
+
         Raises
         ------
         SpecError
@@ -351,6 +398,15 @@ class LoadedCase:
     def with_model_of(self, upstream: CaseSpec, names, source: str) -> "LoadedCase":
         """This case (same file, same other sections) on the model an upstream stage found: its
         circuit, and its values of the fitted ``names`` outside the circuit (``load.arm_mass_kg``).
+
+        Parameters
+        ----------
+        upstream : CaseSpec
+            The spec the upstream stage handed on (``optimised.yaml``, ``calibrated.yaml``).
+        names : iterable of str
+            The parameters it fitted, as its section names them.
+        source : str
+            Where ``upstream`` came from, for a message.
 
         Raises
         ------

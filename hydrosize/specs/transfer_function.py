@@ -110,7 +110,13 @@ class TransferFunctionSpec(Section):
         return tuple(num), tuple(den)
 
     def magnitude(self, frequency_rad_s) -> np.ndarray:
-        """|G(jw)| on the given frequencies, rad/s."""
+        """|G(jw)| on the given frequencies.
+
+        Parameters
+        ----------
+        frequency_rad_s : array_like
+            Frequencies, rad/s.
+        """
         num, den = self.polynomials()
         s = 1j * np.asarray(frequency_rad_s, dtype=float)
         return np.abs(np.polyval(num, s) / np.polyval(den, s))

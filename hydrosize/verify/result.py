@@ -52,7 +52,16 @@ class VerificationResult(StageResult):
         return len(self.directions), len(self.loads_kg), len(self.speeds_m_s)
 
     def run_at(self, direction: str, load_kg: float, speed_m_s: float):
-        """The run at one grid point."""
+        """The run at one grid point.
+
+        Parameters
+        ----------
+        direction : {'extension', 'retraction'}
+        load_kg : float
+            The attached mass, kg.
+        speed_m_s : float
+            The reference speed, m/s (positive; the direction gives the sign).
+        """
         sign = 1.0 if direction == "extension" else -1.0
         for run in self.closed_loop.runs:
             if run.load_kg == load_kg and run.reference_step_m_s == sign * speed_m_s:
@@ -60,7 +69,13 @@ class VerificationResult(StageResult):
         raise KeyError((direction, load_kg, speed_m_s))
 
     def grid(self, metric: str) -> np.ndarray:
-        """``metric`` of every run on the ``(directions, loads, speeds)`` grid; NaN for a diverged run."""
+        """``metric`` of every run on the ``(directions, loads, speeds)`` grid; NaN for a diverged run.
+
+        Parameters
+        ----------
+        metric : str
+            A name of :data:`GRID_METRICS`.
+        """
         values = np.full(self.shape, np.nan)
         for i, direction in enumerate(self.directions):
             for j, load in enumerate(self.loads_kg):
@@ -82,7 +97,13 @@ class VerificationResult(StageResult):
         return passed
 
     def worst_runs(self, count: Optional[int] = None) -> list:
-        """The runs ranked worst first: diverged, then by envelope violation as a fraction of the step."""
+        """The runs ranked worst first: diverged, then by envelope violation as a fraction of the step.
+
+        Parameters
+        ----------
+        count : int, optional
+            How many; default all.
+        """
         def badness(run):
             if run.status != "ok":
                 return np.inf
