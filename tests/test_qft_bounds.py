@@ -168,3 +168,14 @@ def test_large_templates_use_their_outer_hull_points_for_tracking():
             h = inside(hull.low_db[i, j], hull.high_db[i, j], gains_db)
             f = inside(full.low_db[i, j], full.high_db[i, j], gains_db)
             assert np.all(f[h])                      # the subset never forbids more than the template
+
+
+def test_one_table_gives_each_spec_its_function_of_the_loop():
+    # The spec section, the design's requirements and the figures all read KINDS.
+    from hydrosize.qft.plots import S_SPEC_KINDS, T_SPEC_KINDS
+    from hydrosize.qft.requirements import KINDS, numerator_of
+    from hydrosize.specs.qft import QftSpecsSpec
+
+    assert set(KINDS) <= set(QftSpecsSpec.model_fields) and set(KINDS.values()) == {"L", "1", "P", "G"}
+    assert numerator_of("tracking") == "L"
+    assert T_SPEC_KINDS == ("robust_stability",) and S_SPEC_KINDS == ("sensitivity", "output_disturbance")

@@ -14,7 +14,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from hydrosize.lti import PlantFamily, Zpk
-from hydrosize.qft.requirements import Requirement, Tracking
+from hydrosize.qft.requirements import KINDS, Requirement, Tracking
 
 __all__ = ["analyse", "Analysis", "closed_loop_poles", "family_step_responses", "LoopMetrics",
            "max_real_pole", "spec_margins", "SpecMargin", "TableRow"]
@@ -97,11 +97,12 @@ def spec_margins(frequency_rad_s, plant_response, controller_response, requireme
     out = []
     for req in requirements:
         weight_db = _db(req.weight.magnitude(w))[None, :]
-        if req.kind == "robust_stability":
+        numerator = KINDS[req.kind]
+        if numerator == "L":
             value = L / one_plus
-        elif req.kind in ("sensitivity", "output_disturbance"):
+        elif numerator == "1":
             value = 1 / one_plus
-        elif req.kind == "input_disturbance":
+        elif numerator == "P":
             value = P / one_plus
         else:
             value = G / one_plus

@@ -16,7 +16,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from hydrosize.qft.requirements import Requirement, Tracking
+from hydrosize.qft.requirements import KINDS, Requirement, Tracking
 from hydrosize.qft.templates import Template
 
 __all__ = ["DEFAULT_PHASE_DEG", "Bound", "BoundSet", "compute_bounds", "MarginEvaluator", "merge_intervals",
@@ -201,12 +201,13 @@ def _spec_coefficients(kind, weight, r, c, plant_mag):
 
     weight: (K, 1, 1) linear; r, c: (K, J, n); plant_mag: (K, 1, n) = |P_i|.
     """
-    if kind == "effort":
+    numerator = KINDS[kind]
+    if numerator == "G":    # |G S| = |T| / |P|
         weight = weight * plant_mag
-    elif kind == "input_disturbance":
+    elif numerator == "P":  # |P S| = |S| |P|
         weight = weight / plant_mag
     w2 = weight * weight
-    if kind in ("robust_stability", "effort"):
+    if numerator in ("L", "G"):
         # |L|^2 <= W^2 |1+L|^2
         return (1 - w2) * r * r, -2 * w2 * r * c, -w2 + 0 * r
     # |1/(1+L)| <= W: 1 <= W^2 |1+L|^2
@@ -381,11 +382,12 @@ class MarginEvaluator:
         self.specs = []
         for req in requirements:
             weight = req.weight.magnitude(w)[:, None]
-            if req.kind == "effort":
+            numerator = KINDS[req.kind]
+            if numerator == "G":
                 weight = weight * plant_mag
-            elif req.kind == "input_disturbance":
+            elif numerator == "P":
                 weight = weight / plant_mag
-            kind = "t" if req.kind in ("robust_stability", "effort") else "s"
+            kind = "t" if numerator in ("L", "G") else "s"
             self.specs.append((req.name, kind, weight * weight, req.applies(w)))
         self.tracking_on = None
         if tracking is not None:

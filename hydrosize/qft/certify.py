@@ -38,7 +38,7 @@ import numpy as np
 from scipy import optimize
 
 from hydrosize.lti import Zpk
-from hydrosize.qft.requirements import Requirement, Tracking
+from hydrosize.qft.requirements import Requirement, Tracking, numerator_of
 from hydrosize.lti.uncertain import UncertainPlant
 
 __all__ = ["EXACT", "SEARCH", "BoxEvaluator", "BoxExtremes", "Certificate", "certify", "characteristic",
@@ -96,22 +96,24 @@ def mobius_extremes(alpha, beta, gamma, delta):
 def _closed_loop_terms(kind: str, C, N0, N1, D0, D1):
     """(alpha, beta, gamma, delta) of f = (alpha + beta t)/(gamma + delta t) along an edge."""
     gamma, delta = D0 + C * N0, D1 + C * N1
-    if kind in ("robust_stability", "tracking"):
+    numerator = numerator_of(kind)
+    if numerator == "L":
         return C * N0, C * N1, gamma, delta
-    if kind in ("sensitivity", "output_disturbance"):
+    if numerator == "1":
         return D0, D1, gamma, delta
-    if kind == "input_disturbance":
+    if numerator == "P":
         return N0, N1, gamma, delta
-    return C * D0, C * D1, gamma, delta          # effort
+    return C * D0, C * D1, gamma, delta          # G
 
 
 def _closed_loop_value(kind: str, C, N, D):
     den = D + C * N
-    if kind in ("robust_stability", "tracking"):
+    numerator = numerator_of(kind)
+    if numerator == "L":
         return C * N / den
-    if kind in ("sensitivity", "output_disturbance"):
+    if numerator == "1":
         return D / den
-    if kind == "input_disturbance":
+    if numerator == "P":
         return N / den
     return C * D / den
 
@@ -192,7 +194,7 @@ class BoxEvaluator:
             # The smallest |f| is 0 where f's numerator (N for T and P S, D for S and C S) is 0
             # somewhere in the box: where 0 lies in that polynomial's polygon of vertex values.
             Nv, Dv = plant.polynomials_at(plant.vertices(), s)
-            top = Nv if kind in ("robust_stability", "tracking", "input_disturbance") else Dv
+            top = Nv if numerator_of(kind) in ("L", "P") else Dv
             low = np.where(_zero_in_polygon(top.T), 0.0, low)
             return BoxExtremes(_db(high), at_high, _db(low), at_low)
         N, D = plant.polynomials_at(self.points, s)

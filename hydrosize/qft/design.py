@@ -17,7 +17,7 @@ from hydrosize.qft.discretise import analyse_sampled
 from hydrosize.qft.family import family_from_frd, family_from_list
 from hydrosize.qft.loopshaping import ControllerStructure, Sampling, auto_design, bound_margins_db
 from hydrosize.qft.prefilter import design_prefilter, prefilter_window
-from hydrosize.qft.requirements import Requirement, Tracking, Weight
+from hydrosize.qft.requirements import KINDS, Requirement, Tracking, Weight
 from hydrosize.qft.result import QftResult, SearchSummary
 from hydrosize.qft.templates import compute_template, default_design_frequencies
 from hydrosize.specs.qft import (GivenControllerSpec, IntervalFamilySpec, ListFamilySpec, MagnitudeSpec,
@@ -89,7 +89,7 @@ def _weight(m: MagnitudeSpec) -> Weight:
 def build_requirements(qft: QftSpec) -> tuple[list, Optional[Tracking]]:
     """The library's requirements and tracking spec from the ``qft.specs`` section."""
     reqs = []
-    for kind in ("robust_stability", "sensitivity", "output_disturbance", "input_disturbance", "effort"):
+    for kind in KINDS:
         m = getattr(qft.specs, kind)
         if m is not None:
             reqs.append(Requirement(kind, _weight(m), m.frequency_min_rad_s, m.frequency_max_rad_s))

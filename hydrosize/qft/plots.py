@@ -13,6 +13,8 @@ import numpy as np
 from matplotlib import colormaps
 from matplotlib.figure import Figure
 
+from hydrosize.qft.requirements import KINDS
+
 __all__ = ["FIGURES", "NICHOLS_LOOP_POINTS", "S_SPEC_KINDS", "STANDARD_M_CONTOURS_DB", "T_SPEC_KINDS",
            "bounds_figure", "broken_at_wraps", "closed_loop_figure", "family_closed_loops",
            "into_nichols_window", "loop_figure", "m_contour", "nichols_figure", "nichols_frequency_rad_s",
@@ -24,8 +26,8 @@ STANDARD_M_CONTOURS_DB = (1.0, 3.0, 6.0, 12.0)
 #: Points of the dense frequency grid of the nominal loop drawn on the Nichols chart.
 NICHOLS_LOOP_POINTS = 800
 #: Kinds of spec drawn against |T| and against |S| in the sensitivity figure.
-T_SPEC_KINDS = ("robust_stability",)
-S_SPEC_KINDS = ("sensitivity", "output_disturbance")
+T_SPEC_KINDS = tuple(kind for kind, numerator in KINDS.items() if numerator == "L")
+S_SPEC_KINDS = tuple(kind for kind, numerator in KINDS.items() if numerator == "1")
 
 
 def _axes(rows=1, cols=1, size=(8, 5), layout=None):

@@ -12,9 +12,26 @@ from typing import Optional
 
 import numpy as np
 
-__all__ = ["KINDS", "Requirement", "Tracking", "Weight"]
+__all__ = ["KINDS", "Requirement", "Tracking", "Weight", "numerator_of"]
 
-KINDS = ("robust_stability", "sensitivity", "output_disturbance", "input_disturbance", "effort")
+#: Each closed-loop magnitude spec by the function of the loop it bounds, f = numerator / (1 + L)
+#: with L = G P: ``L`` (T, robust stability), ``1`` (S: sensitivity, output disturbance), ``P``
+#: (P S, input disturbance) or ``G`` (G S, control effort). The one table the bounds, the
+#: analysis, the certification and the figures read; a new kind is a row here and its field in
+#: the ``qft.specs`` section.
+KINDS = {"robust_stability": "L", "sensitivity": "1", "output_disturbance": "1", "input_disturbance": "P",
+         "effort": "G"}
+
+
+def numerator_of(kind: str) -> str:
+    """The numerator of the function a spec bounds (:data:`KINDS`); ``tracking`` bounds T, so ``L``.
+
+    Parameters
+    ----------
+    kind : str
+        A key of :data:`KINDS`, or ``tracking``.
+    """
+    return "L" if kind == "tracking" else KINDS[kind]
 
 
 @dataclass(frozen=True)
