@@ -241,6 +241,29 @@ def _allowed_gains(r, theta, m1, phase, kinds, w2, on, delta2, tracking_on, pair
 
 
 
+def _padded_sum(a, b) -> np.ndarray:
+    """``np.polyadd(a, b)`` for 1-D float arrays, without its checks (the same additions)."""
+    if a.size < b.size:
+        a, b = b, a
+    out = a.copy()
+    out[a.size - b.size:] += b
+    return out
+
+
+def _hurwitz_by_roots(char) -> bool:
+    """Every root of ``char`` in the open left half plane: ``np.roots(char).real.max() < 0`` on
+    the same companion matrix and eigenvalues, without its overhead (it ran 60 000 times a design)."""
+    nonzero = np.flatnonzero(char)
+    if nonzero.size == 0 or nonzero[-1] != char.size - 1:
+        return False          # no polynomial, or a root at 0
+    p = char[nonzero[0]:]
+    if p.size < 2:
+        return False          # np.roots gives no root, and max() of none raises: no stable loop
+    companion = np.diag(np.ones(p.size - 2), -1)
+    companion[0, :] = -p[1:] / p[0]
+    return bool(np.linalg.eigvals(companion).real.max() < 0)
+
+
 class _GainSearch:
     """The search's cost for one design template: for a shape (unit-gain controller)
     the least gain, at or above the search box's 10^-3, whose nominal loop clears every
@@ -299,12 +322,11 @@ class _GainSearch:
             den_g = np.concatenate([np.poly(-poles) / np.prod(poles), np.zeros(st.integrators)])
         gaps = _allowed_gains(self.r, self.theta, np.abs(loop), np.angle(loop), self.kinds, self.w2, self.on,
                               self.delta2, self.tracking_on, self.pairs, self.widen, 4, self.floor)
-        base = np.polyadd(np.convolve(den_g, self.den_p0), np.zeros(1))
+        base = np.convolve(den_g, self.den_p0)
         top = np.convolve(num_g, self.num_p0)
         for x in gaps[np.isfinite(gaps)]:
             x = float(x) + 1e-9
-            char = np.polyadd(base, 10 ** x * top)
-            if np.roots(np.trim_zeros(char, "f")).real.max() < 0:
+            if _hurwitz_by_roots(_padded_sum(base, 10 ** x * top)):
                 return x, hf_db + 20 * x
         return self.INFEASIBLE_LOG_GAIN, 1e4 + hf_db
 
