@@ -303,14 +303,23 @@ def _read(path):
                 f["history/objective"][()])
 
 
-@pytest.mark.parametrize("stop", [signal.SIGTERM, signal.SIGINT], ids=["sigterm", "ctrl-c"])
-def test_an_interrupted_run_saves_the_best_so_far_and_resumes_to_the_same_answer(tmp_path, stop):
-    # The uninterrupted run takes about 5 s; the signal comes 1.5 s into the search.
-    spec = tmp_path / "short.yaml"
-    spec.write_text(SHORT.format(method="pso", iterations=600))
-    whole = tmp_path / "whole" / "optimize.h5"
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    """The run both signals cut short, run whole once (about 5 s on two workers; a serial run,
+    as the one cut short is, lasts well past the signal's 1.5 s)."""
+    folder = tmp_path_factory.mktemp("whole")
+    spec = folder / "short.yaml"
+    spec.write_text(SHORT.format(method="pso", iterations=300))
+    whole = folder / "whole" / "optimize.h5"
     code, text = invoke("optimize", spec, "--out", whole, "--quiet", "--workers", "2")
     assert code == 0, text
+    return spec, whole
+
+
+@pytest.mark.parametrize("stop", [signal.SIGTERM, signal.SIGINT], ids=["sigterm", "ctrl-c"])
+def test_an_interrupted_run_saves_the_best_so_far_and_resumes_to_the_same_answer(tmp_path, stop, uninterrupted):
+    # The signal comes 1.5 s into the search.
+    spec, whole = uninterrupted
     cut = tmp_path / "cut" / "optimize.h5"
     process = _hydrosize("optimize", spec, "--out", cut, "--quiet")
     assert process.stdout.readline().startswith("optimizing 2 parameters")
