@@ -167,7 +167,8 @@ def add_section(name: str, section_type, description: str) -> None:
     """
     from pydantic.fields import FieldInfo
 
-    fields = CaseSpec.__pydantic_fields__
+    # pydantic keeps a model's fields in __pydantic_fields__ (model_fields reads it) from 2.10 on.
+    fields = getattr(CaseSpec, "__pydantic_fields__", None) or CaseSpec.model_fields
     if name in fields:
         if fields[name].annotation != Optional[section_type]:
             raise ValueError(f"section {name!r}: the case spec has it already, as {fields[name].annotation}")
