@@ -161,9 +161,17 @@ def grid(case_spec: CaseSpec, axes, case_name: str = "case") -> list:
 
 def run_point(task):
     """Run one ``(stage name, spec, base_dir)`` point (in a worker) and return
-    ``(status, result or message, wall_time_s)``; a user-caused failure (a
-    diverged simulation) is returned as ``"failed"``, not raised. The sweep
-    parallelises over points, so each point runs in one process."""
+    ``(status, result or message, wall_time_s)``. Any failure of the point is returned
+    as ``"failed"``, not raised, so the rest complete: a user-caused one (a diverged
+    simulation) with its message, any other exception with its type and where it was
+    raised (a bug: the message says so). A stop (Ctrl-C, SIGTERM) is not a failure and
+    propagates. The sweep parallelises over points, so each point runs in one process.
+
+    Parameters
+    ----------
+    task : tuple
+        ``(stage name, CaseSpec, base folder)``.
+    """
     name, spec, base_dir = task
     started = time.perf_counter()
     try:
@@ -172,6 +180,17 @@ def run_point(task):
         return "ok", payload, time.perf_counter() - started
     except UserError as error:
         return "failed", str(error), time.perf_counter() - started
+    except Exception as error:  # one point's bug is that point's failure (issue 29)
+        return "failed", _unexpected(error), time.perf_counter() - started
+
+
+def _unexpected(error: Exception) -> str:
+    """One line for an exception that is no user error: its type, message and where it was raised."""
+    import traceback
+
+    frames = traceback.extract_tb(error.__traceback__)
+    where = f" at {Path(frames[-1].filename).name}:{frames[-1].lineno}" if frames else ""
+    return f"{type(error).__name__}: {error}{where} (a bug in hydrosize, not in the spec: please report it)"
 
 
 def run_sweep(case, axes, stage: str, out_dir, executor=None, progress=None) -> SweepResult:
@@ -212,7 +231,14 @@ def run_sweep(case, axes, stage: str, out_dir, executor=None, progress=None) -> 
     outcomes = []
     for done, (point, (status, payload, wall)) in enumerate(zip(points, results), start=1):
         if status == "ok":
-            path = payload.write(out_dir / point.name / chosen.artefact)
+            try:
+                path = payload.write(out_dir / point.name / chosen.artefact)
+            except (UserError, OSError) as error:  # this point's artefact; the summary keeps the rest
+                outcomes.append(PointOutcome(point.name, point.overrides, "failed",
+                                             error=f"cannot write its artefact: {error}", wall_time_s=wall))
+                if progress is not None:
+                    progress(done, len(points))
+                continue
             # A result that failed in part (diverged closed-loop runs) is kept, and the point fails.
             failures = payload.failures()
             outcomes.append(PointOutcome(point.name, point.overrides, "failed" if failures else "ok",

@@ -127,3 +127,25 @@ def test_an_identify_sweep_over_the_pump_lag(tmp_path):
     assert [int(row["cases"]) for row in rows] == [1, 1]
     with h5py.File(tmp_path / "s" / "time_constant_s-0.05" / "identify.h5") as f:
         assert f.attrs["kind"] == "identification"
+
+
+def test_an_unexpected_exception_in_one_point_is_that_points_failure_and_the_rest_complete(base, tmp_path,
+                                                                                          monkeypatch):
+    import hydrosize.simulation
+    from hydrosize.sweep import run_sweep
+
+    simulate = hydrosize.simulation.simulate
+
+    def buggy(case, **options):
+        if case.spec.load.attached_mass_kg == 41:
+            raise ZeroDivisionError("a bug at 41 kg")
+        return simulate(case, **options)
+
+    monkeypatch.setattr(hydrosize.simulation, "simulate", buggy)
+    result = run_sweep(base, [SweepAxis.parse("load.attached_mass_kg=0,41,122")], "simulate", tmp_path / "s")
+    rows = _table(result.summary_csv)
+    assert [row["status"] for row in rows] == ["ok", "failed", "ok"]
+    assert rows[1]["error"].startswith("ZeroDivisionError: a bug at 41 kg at test_sweep.py:")
+    assert "a bug in hydrosize" in rows[1]["error"] and rows[1]["load.attached_mass_kg"] == "41"
+    assert (tmp_path / "s" / "attached_mass_kg-0" / "sim.h5").is_file()
+    assert (tmp_path / "s" / "attached_mass_kg-122" / "sim.h5").is_file()
