@@ -1,6 +1,7 @@
 """The search's least gain against the exact bounds, and the automatic
 loop shaping on the toolbox benchmark family with a sensitivity spec."""
 import numpy as np
+import pytest
 
 from hydrosize.qft.bounds import compute_bounds
 from hydrosize.qft.family import family_from_list
@@ -67,6 +68,12 @@ def test_the_least_gain_clears_the_exact_merged_bounds_and_no_lower_gain_of_its_
                 char = np.polyadd(np.convolve(den_g, den_p0), np.convolve(num_g, num_p0))
                 assert worst < margin_db + 1e-6 or np.roots(char).real.max() >= 0, (corners, x, worst)
     assert checked >= 15
+    # The compiled real-corner path is the general one (loop and polynomials built in Python).
+    for _ in range(30):
+        corners = np.log10([4.0, 4.0, 0.01, 70.0]) + rng.uniform(-1.0, 1.0, 4)
+        compiled = search.gain(corners)
+        general = search.gain_of_shape(structure.controller(np.r_[0.0, corners]))
+        assert compiled[0] == pytest.approx(general[0], abs=1e-9) and compiled[1] == pytest.approx(general[1], abs=1e-7)
 
 
 def test_automatic_design_meets_stability_and_sensitivity_on_the_benchmark_family():
@@ -90,3 +97,15 @@ def test_automatic_design_meets_stability_and_sensitivity_on_the_benchmark_famil
         assert np.all(np.abs(1 / (1 + L))[band] <= np.abs(2 * s / (s + 0.5))[band] * (1 + 1e-9))
         char = np.polyadd(np.polymul(den_g, den), np.polymul(num_g, num))
         assert np.roots(char).real.max() < 0
+
+
+def test_the_compiled_hurwitz_check_agrees_with_numpy_roots():
+    from hydrosize.qft.loopshaping import _hurwitz
+
+    rng = np.random.default_rng(5)
+    for degree in range(1, 8):
+        for _ in range(40):
+            char = rng.uniform(0.1, 3.0, degree + 1) * rng.choice([1.0, 1.0, 1.0, -1.0], degree + 1)
+            assert _hurwitz(char) == bool(np.roots(char).real.max() < 0), char
+    assert not _hurwitz(np.array([1.0, 2.0, 0.0]))      # a root at the origin
+    assert _hurwitz(np.array([0.0, 1.0, 2.0]))           # leading zeros are not roots

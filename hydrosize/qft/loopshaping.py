@@ -134,32 +134,33 @@ class AutoDesign:
     starts: list = None
 
 
-@numba.njit(cache=True)
-def _forbid(A, B, C, shift, widen, lo, hi, count):
-    """Append the forbidden log10 m intervals of A m^2 + B m + C > 0, moved by ``shift`` and
-    widened by ``widen`` on each side; return the new count."""
+@numba.njit(cache=True, inline="always")
+def _forbid(A, B, C, below, above, lo, hi, count):
+    """Append the forbidden gains of A m^2 + B m + C > 0 (an interval (r1, r2) of |L| = m
+    forbids the gains (r1 below, r2 above): ``below`` and ``above`` carry the loop's unit-gain
+    magnitude and the demanded margin); return the new count. Linear, not log10: no logarithm
+    per interval (there are ~10^4 a call)."""
     scale = abs(A) + abs(B) + abs(C)
-    big = 1e300
     if abs(A) <= 1e-13 * scale:
         if B > 0:
             r = -C / B
-            lo[count] = np.log10(r) - shift - widen if r > 0 else -big
-            hi[count] = big
+            lo[count] = r * below if r > 0 else 0.0
+            hi[count] = np.inf
             return count + 1
         if B < 0:
             r = -C / B
             if r > 0:
-                lo[count], hi[count] = -big, np.log10(r) - shift + widen
+                lo[count], hi[count] = 0.0, r * above
                 return count + 1
             return count
         if C > 0:
-            lo[count], hi[count] = -big, big
+            lo[count], hi[count] = 0.0, np.inf
             return count + 1
         return count
     disc = B * B - 4.0 * A * C
     if disc <= 0.0:
         if A > 0:
-            lo[count], hi[count] = -big, big
+            lo[count], hi[count] = 0.0, np.inf
             return count + 1
         return count
     sq = np.sqrt(disc)
@@ -169,14 +170,14 @@ def _forbid(A, B, C, shift, widen, lo, hi, count):
     r1, r2 = min(ra, rb), max(ra, rb)
     if A > 0:
         if r1 > 0:
-            lo[count], hi[count] = -big, np.log10(r1) - shift + widen
+            lo[count], hi[count] = 0.0, r1 * above
             count += 1
-        lo[count] = (np.log10(r2) - shift - widen) if r2 > 0 else -big
-        hi[count] = big
+        lo[count] = r2 * below if r2 > 0 else 0.0
+        hi[count] = np.inf
         return count + 1
     if r2 > 0:
-        lo[count] = (np.log10(r1) - shift - widen) if r1 > 0 else -big
-        hi[count] = np.log10(r2) - shift + widen
+        lo[count] = r1 * below if r1 > 0 else 0.0
+        hi[count] = r2 * above
         return count + 1
     return count
 
@@ -192,8 +193,9 @@ def _allowed_gains(r, theta, m1, phase, kinds, w2, on, delta2, tracking_on, pair
     hi = np.empty(size)
     count = 0
     cosines = np.empty(n)
+    clearance = 10.0 ** widen
     for k in range(K):
-        shift = np.log10(m1[k])
+        below, above = 1.0 / (m1[k] * clearance), clearance / m1[k]
         for i in range(n):
             cosines[i] = np.cos(phase[k] + theta[k, i])
         for s in range(kinds.size):
@@ -204,9 +206,9 @@ def _allowed_gains(r, theta, m1, phase, kinds, w2, on, delta2, tracking_on, pair
                 ww = w2[s, k, i]
                 ri = r[k, i]
                 if kinds[s] == 0:      # |L/(1+L)| <= W
-                    count = _forbid((1 - ww) * ri * ri, -2 * ww * ri * c, -ww, shift, widen, lo, hi, count)
+                    count = _forbid((1 - ww) * ri * ri, -2 * ww * ri * c, -ww, below, above, lo, hi, count)
                 else:                  # |1/(1+L)| <= W
-                    count = _forbid(-ww * ri * ri, -2 * ww * ri * c, 1 - ww, shift, widen, lo, hi, count)
+                    count = _forbid(-ww * ri * ri, -2 * ww * ri * c, 1 - ww, below, above, lo, hi, count)
         if tracking_on[k]:
             d2 = delta2[k]
             for p in range(pairs.shape[0]):
@@ -215,9 +217,10 @@ def _allowed_gains(r, theta, m1, phase, kinds, w2, on, delta2, tracking_on, pair
                 ci, cj = cosines[i], cosines[j]
                 # r_i^2 |1 + L_j|^2 <= delta^2 r_j^2 |1 + L_i|^2 (bounds._tracking_intervals)
                 count = _forbid(ri * ri * rj * rj * (1 - d2), 2 * ri * rj * (ri * cj - d2 * rj * ci),
-                                ri * ri - d2 * rj * rj, shift, widen, lo, hi, count)
+                                ri * ri - d2 * rj * rj, below, above, lo, hi, count)
     out = np.full(gaps, np.inf)
-    x = floor                 # the search box's least gain
+    x = 10.0 ** floor         # the search box's least gain
+    nudge = 10.0 ** 1e-12
     for g in range(gaps):
         # Push x past every interval that holds it (a fixed point: no sort).
         moved = True
@@ -227,41 +230,92 @@ def _allowed_gains(r, theta, m1, phase, kinds, w2, on, delta2, tracking_on, pair
                 if lo[t] < x < hi[t]:
                     x = hi[t]
                     moved = True
-        if x >= 1e299:
+        if x == np.inf:
             break
-        out[g] = x
-        nxt = 1e300
+        out[g] = np.log10(x)
+        nxt = np.inf
         for t in range(count):
             if x < lo[t] < nxt:
                 nxt = lo[t]
-        if nxt >= 1e299:
+        if nxt == np.inf:
             break
-        x = nxt + 1e-12
+        x = nxt * nudge
     return out
 
 
-
-def _padded_sum(a, b) -> np.ndarray:
-    """``np.polyadd(a, b)`` for 1-D float arrays, without its checks (the same additions)."""
-    if a.size < b.size:
-        a, b = b, a
-    out = a.copy()
-    out[a.size - b.size:] += b
-    return out
-
-
-def _hurwitz_by_roots(char) -> bool:
-    """Every root of ``char`` in the open left half plane: ``np.roots(char).real.max() < 0`` on
-    the same companion matrix and eigenvalues, without its overhead (it ran 60 000 times a design)."""
-    nonzero = np.flatnonzero(char)
-    if nonzero.size == 0 or nonzero[-1] != char.size - 1:
+@numba.njit(cache=True)
+def _hurwitz(char):
+    """Every root of ``char`` (highest power first) in the open left half plane, from the
+    eigenvalues of its companion matrix (as ``np.roots``)."""
+    first = -1
+    for i in range(char.size):
+        if char[i] != 0.0:
+            first = i
+            break
+    if first < 0 or char[-1] == 0.0:
         return False          # no polynomial, or a root at 0
-    p = char[nonzero[0]:]
-    if p.size < 2:
-        return False          # np.roots gives no root, and max() of none raises: no stable loop
-    companion = np.diag(np.ones(p.size - 2), -1)
-    companion[0, :] = -p[1:] / p[0]
-    return bool(np.linalg.eigvals(companion).real.max() < 0)
+    p = char[first:]
+    m = p.size - 1
+    if m < 1:
+        return False          # no root: no stable loop
+    companion = np.zeros((m, m), dtype=np.complex128)   # complex: numba's real eigvals refuses complex roots
+    for i in range(m):
+        companion[0, i] = -p[i + 1] / p[0]
+    for i in range(1, m):
+        companion[i, i - 1] = 1.0
+    return np.linalg.eigvals(companion).real.max() < 0
+
+
+@numba.njit(cache=True)
+def _least_stable_gain(gaps, base, top):
+    """The first allowed log10 gain (just past a gap's start) at which ``base + 10^x top``
+    is Hurwitz; NaN when none of ``gaps`` is."""
+    size = max(base.size, top.size)
+    for x in gaps:
+        if not np.isfinite(x):
+            break
+        x = x + 1e-9
+        char = np.zeros(size)
+        char[size - base.size:] += base
+        char[size - top.size:] += 10.0 ** x * top
+        if _hurwitz(char):
+            return x
+    return np.nan
+
+
+@numba.njit(cache=True)
+def _unit_dc_polynomial(corners):
+    """prod (s/c + 1) over ``corners``, highest power first."""
+    p = np.ones(1)
+    for c in corners:
+        q = np.zeros(p.size + 1)
+        q[:p.size] += p / c
+        q[1:] += p
+        p = q
+    return p
+
+
+@numba.njit(cache=True)
+def _real_corner_gain(s, p0, zeros, poles, integrators, num_p0, den_p0, r, theta, kinds, w2, on, delta2,
+                      tracking_on, pairs, widen, floor):
+    """:meth:`_GainSearch.gain` for a controller of real corners only, in one compiled call:
+    (log10 gain or NaN, high-frequency gain of the unit-gain shape in dB)."""
+    K = s.size
+    m1 = np.empty(K)
+    phase = np.empty(K)
+    for k in range(K):
+        shape = 1.0 + 0j
+        for z in zeros:
+            shape *= 1 + s[k] / z
+        for p in poles:
+            shape /= 1 + s[k] / p
+        loop = shape / s[k] ** integrators * p0[k]
+        m1[k], phase[k] = abs(loop), np.angle(loop)
+    hf_db = 20 * (np.sum(np.log10(poles)) - np.sum(np.log10(zeros)))
+    gaps = _allowed_gains(r, theta, m1, phase, kinds, w2, on, delta2, tracking_on, pairs, widen, 4, floor)
+    den_g = np.concatenate((_unit_dc_polynomial(poles), np.zeros(integrators)))
+    x = _least_stable_gain(gaps, np.convolve(den_g, den_p0), np.convolve(_unit_dc_polynomial(zeros), num_p0))
+    return x, hf_db
 
 
 class _GainSearch:
@@ -307,28 +361,30 @@ class _GainSearch:
         """(log10 gain, cost): the least feasible stable gain for these corners."""
         st = self.structure
         if st.complex_zero_pairs or st.complex_pole_pairs:
-            g = st.controller(np.r_[0.0, x_corners])
-            num_g, den_g = g.num_den()
-            loop = np.polyval(num_g, self.s) / np.polyval(den_g, self.s) * self.p0
-            hf_db = g.hf_gain_db
-        else:
-            # Real corners only (the usual structure): from the factors, without building a Zpk.
-            zeros = 10.0 ** np.asarray(x_corners[:st.real_zeros], dtype=float)
-            poles = 10.0 ** np.asarray(x_corners[st.real_zeros:st.real_zeros + st.real_poles], dtype=float)
-            loop = (np.prod(1 + self.s[:, None] / zeros, axis=1) / np.prod(1 + self.s[:, None] / poles, axis=1)
-                    / self.s ** st.integrators * self.p0)
-            hf_db = float(20 * (np.sum(np.log10(poles)) - np.sum(np.log10(zeros))))
-            num_g = np.poly(-zeros) / np.prod(zeros)
-            den_g = np.concatenate([np.poly(-poles) / np.prod(poles), np.zeros(st.integrators)])
+            return self.gain_of_shape(st.controller(np.r_[0.0, x_corners]))
+        # Real corners only (the usual structure): one compiled call, ~60 000 of them a design.
+        x_corners = np.asarray(x_corners, dtype=float)
+        zeros = 10.0 ** x_corners[:st.real_zeros]
+        poles = 10.0 ** x_corners[st.real_zeros:st.real_zeros + st.real_poles]
+        x, hf_db = _real_corner_gain(self.s, self.p0, zeros, poles, st.integrators, self.num_p0, self.den_p0,
+                                     self.r, self.theta, self.kinds, self.w2, self.on, self.delta2,
+                                     self.tracking_on, self.pairs, self.widen, self.floor)
+        return self._cost(x, hf_db)
+
+    def gain_of_shape(self, shape: Zpk):
+        """:meth:`gain` for any unit-gain controller ``shape`` (complex corners too), its loop
+        and polynomials built in Python."""
+        num_g, den_g = shape.num_den()
+        loop = np.polyval(num_g, self.s) / np.polyval(den_g, self.s) * self.p0
         gaps = _allowed_gains(self.r, self.theta, np.abs(loop), np.angle(loop), self.kinds, self.w2, self.on,
                               self.delta2, self.tracking_on, self.pairs, self.widen, 4, self.floor)
-        base = np.convolve(den_g, self.den_p0)
-        top = np.convolve(num_g, self.num_p0)
-        for x in gaps[np.isfinite(gaps)]:
-            x = float(x) + 1e-9
-            if _hurwitz_by_roots(_padded_sum(base, 10 ** x * top)):
-                return x, hf_db + 20 * x
-        return self.INFEASIBLE_LOG_GAIN, 1e4 + hf_db
+        x = _least_stable_gain(gaps, np.convolve(den_g, self.den_p0), np.convolve(num_g, self.num_p0))
+        return self._cost(x, shape.hf_gain_db)
+
+    def _cost(self, x, hf_db):
+        if np.isnan(x):
+            return self.INFEASIBLE_LOG_GAIN, 1e4 + hf_db
+        return float(x), hf_db + 20 * x
 
     def cost(self, x_corners) -> float:
         """The high-frequency gain (dB) at the least feasible gain."""
