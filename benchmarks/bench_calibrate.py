@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
-from hydrosize.calibrate import calibrate  # noqa: E402
+from hydrosize.calibrate import calibrate_model  # noqa: E402
 from test_calibrate import FIT, FIVE, HIDDEN, HIDDEN_VALUES, NOISE, _case, _write_records  # noqa: E402
 
 TARGET_S = 300.0
@@ -38,7 +38,7 @@ def main():
             for seed in range(1, args.seeds + 1):
                 paths = _write_records(Path(folder), HIDDEN, NOISE, seed=seed, configuration=configuration)
                 started = time.perf_counter()
-                fit = calibrate(_case(paths, FIVE, configuration=configuration, **{**FIT, "workers": args.workers}))
+                fit = calibrate_model(_case(paths, FIVE, configuration=configuration, **{**FIT, "workers": args.workers}))
                 wall = time.perf_counter() - started
                 error = np.array([fit.estimate[k] / HIDDEN_VALUES[n] - 1 for k, n in enumerate(fit.names)])
                 covered = np.array([fit.interval_low[k] <= HIDDEN_VALUES[n] <= fit.interval_high[k]

@@ -17,7 +17,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from hydrosize.codesign import codesign  # noqa: E402
+from hydrosize.codesign import run_codesign  # noqa: E402
 from hydrosize.executors import available_cores  # noqa: E402
 from hydrosize.specs import load_case  # noqa: E402
 
@@ -48,7 +48,7 @@ def main():
           f"{', '.join(f'{x:.1f}' for x in os.getloadavg())}")
     case = load_case(args.case)
     started = time.perf_counter()
-    result = codesign(case, workers=args.workers)
+    result = run_codesign(case, workers=args.workers)
     wall = time.perf_counter() - started
     if args.out:
         result.write(args.out)

@@ -17,7 +17,7 @@ sys.path.insert(0, str(ROOT))
 import yaml  # noqa: E402
 
 from hydrosize.executors import available_cores  # noqa: E402
-from hydrosize.identify import identify  # noqa: E402
+from hydrosize.identify import identify_plants  # noqa: E402
 from hydrosize.simulation import simulate  # noqa: E402
 from hydrosize.specs import load_case  # noqa: E402
 
@@ -37,7 +37,7 @@ def main():
         case = load_case(ROOT / "configs" / f"{name}.yaml")
         simulate(case)  # warm the numba cache outside the timing
         started = time.perf_counter()
-        result = identify(case, workers=args.workers)
+        result = identify_plants(case, workers=args.workers)
         wall = time.perf_counter() - started
         flagged = [c.name for c in result.cases if c.flags]
         costs = [c.fit.cost for c in result.cases if c.fit is not None]

@@ -1,9 +1,10 @@
 """hydrosize: size, identify and control pump-controlled single-rod hydraulic actuators.
 
-The library API (``load_case`` and the stages' run functions and results:
-``simulate``, ``size_valves``, ``design_qft``, ``run_closed_loop``;
-``hydrosize.identify.identify``) is imported lazily so the command line starts fast for
-``--version``, ``validate`` and ``schema``.
+The library API — ``load_case``, and every stage's run function and result:
+``simulate``, ``size_valves``, ``identify_plants``, ``design_qft``, ``run_closed_loop``,
+``verify_design``, ``calibrate_model``, ``run_codesign`` — is imported lazily, so the
+command line starts fast for ``--version``, ``validate`` and ``schema``. No run function
+has a module's name (``hydrosize.verify`` is the package, ``hydrosize.verify_design`` its runner).
 """
 # The command line's Ctrl-C and SIGTERM handler goes in first, before the imports
 # (importlib.metadata's alone take 35 ms): a signal during start-up is then
@@ -21,18 +22,13 @@ try:
 except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0.0.0+unknown"
 
-# Every stage's run function and result type, and the spec entry points
-# (identify's run function is hydrosize.identify.identify: the package has its name).
+# The spec entry points, and every registered stage's run function and result type: named by the
+# registry (``module:attribute``, loaded on first use, like its runners), as collecting it at import
+# would cost every import of a subpackage.
 from hydrosize.lazy import exports as _exports  # noqa: E402
 
-__getattr__, __dir__, _names = _exports(__name__, {
-    "CaseSpec": ".specs", "LoadedCase": ".specs", "load_case": ".specs",
-    "simulate": ".simulation", "SimulationResult": ".simulation",
-    "size_valves": ".optimize", "ValveSizingResult": ".optimize",
-    "IdentificationResult": ".identify",
-    "design_qft": ".qft", "QftResult": ".qft",
-    "run_closed_loop": ".closedloop", "ClosedLoopResult": ".closedloop"})
-__all__ = [*_names, "__version__"]
+__getattr__, __dir__, _ = _exports(__name__, {"CaseSpec": ".specs", "LoadedCase": ".specs", "load_case": ".specs"},
+                                   more="hydrosize.stages:exports")
 
 
 # numba's on-disk cache (``cache=True``) is keyed on each jitted function's own file, not on what it

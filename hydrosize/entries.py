@@ -108,6 +108,11 @@ class Stage:
                 extra.append(section)
         return self.reads + tuple(extra)
 
+    @property
+    def exports(self) -> dict:
+        """Its runner's and its result type's names -> their modules (``hydrosize`` exports them)."""
+        return dict(path.split(":")[::-1] for path in (self.runner, self.result))
+
     def run_function(self):
         """The stage's run function."""
         return attribute(self.runner)

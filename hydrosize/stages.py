@@ -22,8 +22,8 @@ from pathlib import Path
 
 from hydrosize.entries import CIRCUIT_SECTIONS, Stage, attribute
 
-__all__ = ["BY_NAME", "CIRCUIT_SECTIONS", "PIPELINE", "STAGES", "Stage", "attribute", "collect", "section_of",
-           "stage"]
+__all__ = ["BY_NAME", "CIRCUIT_SECTIONS", "PIPELINE", "STAGES", "Stage", "attribute", "collect", "exports",
+           "section_of", "stage"]
 
 
 def collect(packages=None) -> tuple:
@@ -70,6 +70,17 @@ STAGES = collect()
 
 BY_NAME = {stage.name: stage for stage in STAGES}
 PIPELINE = tuple(stage for stage in STAGES if stage.in_pipeline)
+
+
+def exports() -> dict:
+    """Every stage's runner and result type -> its module: what ``hydrosize`` exports
+    (``hydrosize.verify_design``, ``hydrosize.QftResult``).
+
+    Returns
+    -------
+    dict of str -> str
+    """
+    return {name: module for entry in STAGES for name, module in entry.exports.items()}
 
 
 def stage(name: str, option: str = "stage") -> Stage:

@@ -176,12 +176,12 @@ def fitted_poles(num, den) -> np.ndarray:
 def identified_family(configuration: int, parameter_set=DEFAULT_PARAMETER_SET, overrides=None,
                       workers=2) -> Finding:
     """Tables 6.1/6.2: every identified pole slower than 14.4 rad/s; b1 within the table's range."""
-    from hydrosize.identify import identify
+    from hydrosize.identify import identify_plants
 
     spec = case(configuration, 245, parameter_set, overrides,
                 identify={"loads_kg": list(IDENTIFY_LOADS_KG), "amplitudes_v": list(IDENTIFY_AMPLITUDES_V),
                           "asymmetric": None, "workers": workers})
-    result = identify(spec)
+    result = identify_plants(spec)
     low, high = TABLE_B1_RANGE[configuration]
     b1, fast, missing = [], [], []
     for item in result.cases:

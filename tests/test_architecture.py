@@ -160,6 +160,22 @@ def test_every_stage_has_a_command_a_readme_row_and_a_user_guide():
     assert stage_problems(STAGES, get_command(app).commands, README.read_text()) == []
 
 
+def test_every_stage_runner_and_result_is_exported_at_the_top_under_a_name_no_module_has():
+    import hydrosize
+
+    modules = {path.stem for path in PACKAGE.rglob("*.py")} | {path.name for path in PACKAGE.rglob("*")
+                                                               if path.is_dir() and (path / "__init__.py").is_file()}
+    for stage in STAGES:
+        runner = stage.runner.split(":")[1]
+        assert runner not in modules, f"stage {stage.name}'s runner {runner} has a module's name"
+        assert getattr(hydrosize, runner) is stage.run_function(), stage.name
+        result = stage.result.split(":")[1]
+        assert getattr(hydrosize, result) is stage.result_type(), stage.name
+        assert {runner, result} <= set(hydrosize.__all__), stage.name
+    with pytest.raises(AttributeError, match="no attribute 'size_valve'"):
+        hydrosize.size_valve
+
+
 def test_the_readme_command_table_lists_exactly_the_commands():
     from typer.main import get_command
 

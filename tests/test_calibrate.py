@@ -16,7 +16,7 @@ from matplotlib.figure import Figure
 from typer.testing import CliRunner
 
 from hydrosize.artefacts import same_contents
-from hydrosize.calibrate import CalibrationResult, calibrate, with_calibrated_circuit
+from hydrosize.calibrate import CalibrationResult, calibrate_model, with_calibrated_circuit
 from hydrosize.calibrate.fit import FitSpace, channel_metrics, statistics
 from hydrosize.calibrate.records import write_record_csv
 from hydrosize.cli import app
@@ -84,7 +84,7 @@ def rig(tmp_path_factory):
 @pytest.fixture(scope="module")
 def five2(tmp_path_factory):
     paths = _write_records(tmp_path_factory.mktemp("rig2"), HIDDEN, NOISE, seed=RIG_SEED[2], configuration=2)
-    return calibrate(_case(paths, FIVE, configuration=2, **FIT))
+    return calibrate_model(_case(paths, FIVE, configuration=2, **FIT))
 
 
 # The fit of the acceptance: four starts (the shipped defaults and three Latin-hypercube points).
@@ -93,7 +93,7 @@ FIT = {"max_nfev": 60, "starts": 4, "workers": 2}
 
 @pytest.fixture(scope="module")
 def five(rig):
-    return calibrate(_case(rig, FIVE, **FIT))
+    return calibrate_model(_case(rig, FIVE, **FIT))
 
 
 def test_the_synthetic_rig_fit_finds_the_pump_lag_and_leakage_from_the_shipped_defaults(five):
@@ -132,7 +132,7 @@ def test_a_parameter_the_records_cannot_move_is_flagged(rig):
     # Pressures never reach 15 MPa: the relief valves stay shut in every record.
     case = _case(rig[:1], {"pump.time_constant_s": [0.005, 1.0], "relief.setting_pa": [15e6, 30e6]},
                  channels={"v": 2e-3}, max_nfev=8)
-    result = calibrate(case)
+    result = calibrate_model(case)
     assert result.flagged.get("relief.setting_pa", "").startswith("the records do not move it")
     assert "relief setting" in result.flagged["relief.setting_pa"]
     assert np.isnan(result.interval_low[1]) and np.isinf(result.std[1])
@@ -179,7 +179,7 @@ def test_a_bad_record_is_one_clear_message_and_the_command_writes_nothing(tmp_pa
         "parameters": {"pump.time_constant_s": [0.01, 1.0]},
         "records": [{"path": path.name, "load_kg": 0, "channels": {"v": {"noise": 1e-3}}}], "workers": 1}}
     with pytest.raises(UserError, match=message):
-        calibrate(LoadedCase(CaseSpec.model_validate(spec), tmp_path / "case.yaml"))
+        calibrate_model(LoadedCase(CaseSpec.model_validate(spec), tmp_path / "case.yaml"))
     import yaml
     (tmp_path / "case.yaml").write_text(yaml.safe_dump(spec))
     out = tmp_path / "out" / "calibrate.h5"
@@ -219,7 +219,7 @@ def test_a_channel_needs_noise_or_weight():
 def test_a_fit_that_cannot_improve_says_so_and_exits_1_with_its_artefact(rig, tmp_path):
     import yaml
     case = _case(rig[:1], {"pump.time_constant_s": [0.005, 1.0]}, channels={"v": 2e-3}, max_nfev=1)
-    result = calibrate(case)
+    result = calibrate_model(case)
     assert not result.improved and not result.incomplete
     assert "did not improve on its start" in result.failures()[0]
     (tmp_path / "case.yaml").write_text(case.to_yaml())
@@ -250,10 +250,10 @@ def test_the_library_takes_a_loaded_case_with_relative_record_paths(rig, tmp_pat
     from pathlib import Path
     folder = Path(rig[0]).parent
     spec = _case([Path(rig[0]).name], {"pump.time_constant_s": [0.005, 1.0]}, channels={"v": 2e-3}, max_nfev=3)
-    result = calibrate(LoadedCase(spec, folder / "rig.yaml"))
+    result = calibrate_model(LoadedCase(spec, folder / "rig.yaml"))
     assert result.records[0].record.source == str(folder / "c1record0.csv")
     with pytest.raises(UserError, match="c1record0.csv: measured record not found"):
-        calibrate(LoadedCase(spec, tmp_path / "rig.yaml"))
+        calibrate_model(LoadedCase(spec, tmp_path / "rig.yaml"))
 
 
 def test_the_pipeline_runs_calibrate_first_and_later_stages_on_the_calibrated_circuit(tmp_path):

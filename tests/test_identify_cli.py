@@ -195,12 +195,12 @@ def test_an_infinite_value_and_an_uneven_step_are_named_with_their_row(tmp_path)
 
 def test_a_one_directional_experiment_keeps_the_velocitys_sign_and_names_its_direction():
     # Issue 18: a chirp about a mean speed, from the far end of the stroke, its run-up left out.
-    from hydrosize.identify import identify
+    from hydrosize.identify import identify_plants
     from hydrosize.specs import CaseSpec
 
     section = {"loads_kg": [0], "amplitudes_v": [0.3], "asymmetric": None, "direction": "extension",
                "mean_speed_m_s": 0.03, "chirp": {"omega_min_rad_s": 1.0}, "band_rad_s": [1.0, 7.5], "workers": 1}
-    result = identify(CaseSpec.model_validate({"circuit": {"configuration": 1}, "identify": section}))
+    result = identify_plants(CaseSpec.model_validate({"circuit": {"configuration": 1}, "identify": section}))
     case = result.cases[0]
     assert case.name == "m0kg_u0.3V_extension"
     record = case.record

@@ -57,7 +57,7 @@ def test_the_pump_lag_and_the_area_ratio_set_the_small_signal_plant():
 
 def test_a_chattering_circuit_has_no_operating_point_and_its_case_is_flagged():
     # Configuration 1 retracting under the arm's load: the POCV chatters at 0.03 m/s.
-    from hydrosize.identify import identify
+    from hydrosize.identify import identify_plants
 
     section = {"loads_kg": [245], "amplitudes_v": [0.5], "asymmetric": None, "linearised": True,
                "direction": "retraction", "mean_speed_m_s": 0.03, "workers": 1}
@@ -65,14 +65,14 @@ def test_a_chattering_circuit_has_no_operating_point_and_its_case_is_flagged():
                                     "identify": section})
     point = operating_point(spec, "retraction", 0.03)
     assert not point.steady
-    result = identify(spec)
+    result = identify_plants(spec)
     (case,) = result.cases
     assert case.name == "m245kg_retraction_linearised"
     assert case.flags and "no steady operating point" in case.flags[0] and "retraction at" in case.flags[0]
 
 
 def test_identify_fits_the_linearised_plants_of_both_directions(tmp_path):
-    from hydrosize.identify import identify
+    from hydrosize.identify import identify_plants
 
     case = load_case(CONFIGS / "cbv_high_load.yaml")
     spec = case.spec.model_copy(deep=True)
@@ -80,7 +80,7 @@ def test_identify_fits_the_linearised_plants_of_both_directions(tmp_path):
         {"loads_kg": [0, 368], "amplitudes_v": [0.5], "asymmetric": None, "linearised": True,
          "mean_speed_m_s": 0.03, "numerator_order": 0, "denominator_order": 1, "workers": 1,
          "chirp": {"duration_s": 30.0}})
-    result = identify(spec)
+    result = identify_plants(spec)
     assert [c.name for c in result.cases] == ["m0kg_extension_linearised", "m0kg_retraction_linearised",
                                              "m368kg_extension_linearised", "m368kg_retraction_linearised"]
     pump, actuator = spec.circuit.pump, spec.circuit.actuator

@@ -14,7 +14,7 @@ from scipy import signal as sps
 
 from hydrosize.artefacts import same_contents
 from hydrosize.errors import SpecError, UserError
-from hydrosize.identify import IdentificationResult, identify, identify_records, read_family
+from hydrosize.identify import IdentificationResult, identify_plants, identify_records, read_family
 from hydrosize.identify.experiments import ExperimentRecord, write_record_csv
 from hydrosize.sim.signals import chirp
 from hydrosize.specs import CaseSpec, IdentifyChirp, IdentifySpec, load_case
@@ -48,7 +48,7 @@ def rig(tmp_path_factory):
     write_records(folder)
     path = folder / "rig.yaml"
     path.write_text(spec_text(folder))
-    result = identify(load_case(path))
+    result = identify_plants(load_case(path))
     artefact = result.write(folder / "identify.h5")
     return folder, result, artefact
 
@@ -59,7 +59,7 @@ def test_a_loaded_case_and_a_bare_spec_give_results_with_their_spec(rig, tmp_pat
     # A bare spec takes relative paths from the working folder: give absolute ones.
     spec = CaseSpec.model_validate(yaml.safe_load(spec_text(folder, relative=False)))
     seen = []
-    bare = identify(spec, progress=lambda done, total, detail: seen.append((done, total, detail)))
+    bare = identify_plants(spec, progress=lambda done, total, detail: seen.append((done, total, detail)))
     assert bare.spec == spec and bare.source == "measured"
     assert seen == [(0, 3, "identifying rig: 3 measured records"), (1, 3, "rig_b"), (2, 3, "rig_a"),
                     (3, 3, "rig_noisy")]
@@ -69,11 +69,11 @@ def test_a_loaded_case_and_a_bare_spec_give_results_with_their_spec(rig, tmp_pat
 def test_a_missing_section_is_a_spec_error_naming_it(tmp_path):
     bare = CaseSpec.model_validate({"circuit": {"configuration": 1}})
     with pytest.raises(SpecError, match="no identify section; identify needs one"):
-        identify(bare)
+        identify_plants(bare)
     path = tmp_path / "plain.yaml"
     path.write_text("circuit: {configuration: 1}\n")
     with pytest.raises(SpecError, match=r"plain\.yaml: no identify section.*docs/identify\.md"):
-        identify(load_case(path))
+        identify_plants(load_case(path))
 
 
 def test_an_optimize_input_runs_on_the_optimised_circuit(rig, tmp_path):
@@ -87,7 +87,7 @@ def test_an_optimize_input_runs_on_the_optimised_circuit(rig, tmp_path):
         "optimize": {"parameters": {"pocv_a.pilot_ratio": [1, 5]}, "max_evals": 4, "workers": 1}})
     sized = size_valves(sizing)
     optimize_h5 = sized.write(tmp_path / "optimize.h5")
-    optimised = identify(load_case(folder / "rig.yaml"), inputs={"optimize": optimize_h5})
+    optimised = identify_plants(load_case(folder / "rig.yaml"), inputs={"optimize": optimize_h5})
     assert optimised.spec.circuit == sized.optimised_spec.circuit != result.spec.circuit
     assert optimised.spec.circuit.fluid.bulk_modulus_pa == 1.0e9
     assert optimised.spec.identify == result.spec.identify and optimised.spec.name == "rig"
@@ -176,7 +176,7 @@ def test_read_family_refuses_a_family_with_no_usable_member(rig, tmp_path):
     folder, _, _ = rig
     path = tmp_path / "strict.yaml"
     path.write_text(spec_text(folder, relative=False, extra="  max_tic: 0.001\n"))
-    strict = identify(load_case(path))
+    strict = identify_plants(load_case(path))
     assert len(strict.family.flagged) == 3 and strict.family.size == 3
     artefact = strict.write(tmp_path / "strict.h5")
     with pytest.raises(UserError, match=r"strict\.h5: no usable plant in family/: every member is flagged"):

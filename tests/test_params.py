@@ -13,7 +13,7 @@ from pydantic import ValidationError
 from typer.testing import CliRunner
 
 import hydrosize
-from hydrosize.calibrate import calibrate, with_calibrated_circuit
+from hydrosize.calibrate import calibrate_model, with_calibrated_circuit
 from hydrosize.calibrate.records import write_record_csv
 from hydrosize.cli import app
 from hydrosize.optimize import ValveSizingProblem, with_optimised_circuit
@@ -167,7 +167,7 @@ def test_calibrate_finds_a_hidden_arm_mass_and_cbv_screw_setting_and_hands_both_
                       "records": [{"path": str(record), "load_kg": 122, "initial_position_m": 0.0,
                                    "channels": {c: {"noise": n} for c, n in NOISE.items()}}],
                       "workers": 1, "starts": 1, "max_nfev": 40}}), tmp_path / "case.yaml")
-    fit = calibrate(case)
+    fit = calibrate_model(case)
     assert fit.improved
     found = dict(zip(fit.names, fit.estimate))
     assert found["load.arm_mass_kg"] == pytest.approx(60.0, rel=0.03)  # from the first guess's 0 kg

@@ -1,7 +1,7 @@
 """A new stage is its own package and its registry entry, nothing else: a toy stage
 (tests/data/toy_stage/toy: an entry, a section, a runner, a result, a layout) put in
 hydrosize's package path is seen by the registry, the case spec, the command line, the
-pipeline, sweeps, the report, the preflight checks and the README check.
+pipeline, sweeps, the report, the preflight checks, the top-level exports and the README check.
 
 It runs in a fresh process: the registry and the command line are built at import."""
 import csv
@@ -46,6 +46,7 @@ SCRIPT = textwrap.dedent('''
                                 "--out", str(folder / "sweep"), "--quiet"])
     seen["sweep"] = [sweep.exit_code, sweep.output, (folder / "sweep" / "summary.csv").read_text()]
     seen["preflight"] = [run.duration_s for run in preflight.planned_runs(load_case(spec), BY_NAME["toy"])]
+    seen["exported"] = [hydrosize.run_toy is BY_NAME["toy"].run_function(), "ToyResult" in hydrosize.__all__]
     seen["readme"] = stage_problems(STAGES, get_command(app).commands, (Path("README.md")).read_text())
     print(json.dumps(seen))
 ''')
@@ -69,6 +70,7 @@ def test_a_toy_stage_is_a_package_and_its_entry_and_every_orchestrator_sees_it(t
     assert code == 0 and [row["toy.gain"] for row in rows] == ["1", "3"], output
     first, second = (float(row["scaled_peak_m_s"]) for row in rows)
     assert abs(second / first - 3.0) < 1e-12  # the gain, and nothing else, changed between the points
+    assert seen["exported"] == [True, True]  # the top-level package exports its runner and result
     assert seen["preflight"] == [0.4]  # the toy's entry names the command's run as what it simulates
     assert seen["readme"] == ["README has no row for toy", "no user guide docs/toy.md",
                               "README does not link docs/toy.md"]

@@ -14,7 +14,7 @@ from hydrosize.cli import app
 from hydrosize.closedloop import run_closed_loop
 from hydrosize.specs import CaseSpec, load_case
 from hydrosize.sweep import SweepAxis
-from hydrosize.verify import VerificationResult, verify
+from hydrosize.verify import VerificationResult, verify_design
 
 runner = CliRunner()
 # T_L and T_U of eqs. 6.16-6.17 (closed_loop's defaults) as scipy systems.
@@ -40,7 +40,7 @@ def _spec(loop=None, grid=None):
 
 @pytest.fixture(scope="module")
 def checked():
-    return verify(_spec())
+    return verify_design(_spec())
 
 
 def test_every_point_is_the_closed_loop_stages_own_run_and_the_map_follows_its_metrics(checked):

@@ -1,6 +1,6 @@
 """``calibrate``: the circuit's unknown physical parameters (pump lag, line
 volumes, leakage, friction, bulk modulus, ...) estimated from rig records by
-weighted nonlinear least squares on the simulator (:func:`calibrate`), with
+weighted nonlinear least squares on the simulator (:func:`calibrate_model`), with
 intervals, correlations and identifiability flags; its result
 (:class:`CalibrationResult`), artefact (``calibrate.h5`` and
 ``calibrated.yaml``) and figures; :func:`with_calibrated_circuit` hands the
@@ -12,6 +12,6 @@ from hydrosize.lazy import exports
 __getattr__, __dir__, __all__ = exports(__name__, {
     "CalibrationResult": ".result",
     "RecordFit": ".result",
-    "calibrate": ".run",
+    "calibrate_model": ".run",
     "with_calibrated_circuit": ".run",
 })

@@ -1,9 +1,9 @@
-"""Run a case's ``calibrate`` section (:func:`calibrate`) and hand the calibrated
+"""Run a case's ``calibrate`` section (:func:`calibrate_model`) and hand the calibrated
 circuit to other stages (:func:`with_calibrated_circuit`).
 
 >>> from hydrosize.specs import load_case
->>> from hydrosize.calibrate import calibrate
->>> result = calibrate(load_case("rig.yaml"))     # doctest: +SKIP
+>>> from hydrosize.calibrate import calibrate_model
+>>> result = calibrate_model(load_case("rig.yaml"))     # doctest: +SKIP
 >>> result.estimates                               # doctest: +SKIP
 """
 from __future__ import annotations
@@ -24,10 +24,10 @@ from hydrosize.executors import make_executor
 from hydrosize.specs import CaseSpec, LoadedCase, as_loaded_case
 from hydrosize.specs.params import value_at, with_values
 
-__all__ = ["calibrate", "with_calibrated_circuit"]
+__all__ = ["calibrate_model", "with_calibrated_circuit"]
 
 
-def calibrate(case, *, workers: Optional[int] = None, progress=None, inputs=None) -> CalibrationResult:
+def calibrate_model(case, *, workers: Optional[int] = None, progress=None, inputs=None) -> CalibrationResult:
     """Fit the circuit's parameters named in ``calibrate`` to the rig records.
 
     Parameters

@@ -142,11 +142,11 @@ def design(case: LoadedCase, spec, label: str, direction=None):
 def design_on(case: LoadedCase, spec, identify_section: dict, name: str):
     """Identify with ``identify_section`` on ``spec``'s circuit and design on that family, in
     memory (the identification is the design's input as a result). Returns ``(QftResult, name)``."""
-    from hydrosize.identify import identify
+    from hydrosize.identify import identify_plants
     from hydrosize.qft import design_qft
 
     loaded = LoadedCase(_replaced(spec, identify=identify_section), case.path)
-    return design_qft(loaded, inputs={"identify": identify(loaded)}), name
+    return design_qft(loaded, inputs={"identify": identify_plants(loaded)}), name
 
 
 @dataclass(frozen=True)
@@ -207,9 +207,9 @@ def direction_score(case, spec, designed, direction: str, reference=None) -> flo
 
 
 def _verify(case, spec, loop: Loop, steps, what):
-    from hydrosize.verify import verify
+    from hydrosize.verify import verify_design
 
-    verification = _timed(steps, what, lambda: verify(LoadedCase(spec, case.path), workers=spec.codesign.workers,
+    verification = _timed(steps, what, lambda: verify_design(LoadedCase(spec, case.path), workers=spec.codesign.workers,
                                                       inputs=loop.inputs()))
     # Each pair by the design it is (the chain's designs have no file).
     closed = verification.closed_loop

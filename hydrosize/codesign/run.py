@@ -3,10 +3,10 @@ from __future__ import annotations
 
 from hydrosize.specs import as_loaded_case
 
-__all__ = ["codesign"]
+__all__ = ["run_codesign"]
 
 
-def codesign(case, *, workers=None, progress=None, inputs=None):
+def run_codesign(case, *, workers=None, progress=None, inputs=None):
     """Co-design a case's valves and scheduled controllers, and run the sequential chain beside it.
 
     Parameters

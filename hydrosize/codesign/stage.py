@@ -3,7 +3,7 @@ from hydrosize.entries import CIRCUIT_SECTIONS, Stage
 
 __all__ = ["STAGE"]
 
-STAGE = Stage(name="codesign", section="codesign", runner="hydrosize.codesign:codesign",
+STAGE = Stage(name="codesign", section="codesign", runner="hydrosize.codesign:run_codesign",
               result="hydrosize.codesign:CodesignResult", artefact="codesign.h5", kind="codesign", inputs=("calibrate",),
               reads=CIRCUIT_SECTIONS + ("signal", "optimize", "identify", "qft", "closed_loop", "verify", "codesign"),
               docs="docs/codesign.md", title="Co-design against the sequential chain",

@@ -1,7 +1,7 @@
 """``identify``: frequency-domain identification (chapter 6). Chirp experiments
 on the model or measured records, composite H1 frequency responses with
 coherence, transfer-function fits, time-domain checks, and the plant family
-handed to the QFT stage (:func:`identify`, :class:`IdentificationResult`,
+handed to the QFT stage (:func:`identify_plants`, :class:`IdentificationResult`,
 artefact ``identify.h5``, :func:`read_family`).
 
 Any record: here 0.2/(s + 2) driven by white noise, sampled at 100 Hz.
@@ -25,7 +25,7 @@ __getattr__, __dir__, __all__ = exports(__name__, {
     "CaseIdentification": ".result",
     "IdentificationResult": ".result",
     "case_flags": ".run",
-    "identify": ".run",
+    "identify_plants": ".run",
     "identify_record": ".run",
     "identify_records": ".run",
     "read_family": ".artefact",

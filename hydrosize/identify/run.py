@@ -3,12 +3,12 @@
 One 20 s chirp at 0 kg on configuration 1 (the thesis's grid is 13 of 70 s):
 
 >>> from hydrosize import load_case
->>> from hydrosize.identify import identify
+>>> from hydrosize.identify import identify_plants
 >>> from hydrosize.specs import IdentifySpec
 >>> case = load_case("configs/pocv_high_load.yaml")
 >>> case.spec.identify = IdentifySpec(loads_kg=[0], amplitudes_v=[2.68], asymmetric=None, workers=1,
 ...                                   chirp={"duration_s": 20, "omega_min_rad_s": 1.0})
->>> result = identify(case)
+>>> result = identify_plants(case)
 >>> [c.name for c in result.cases], result.family.size
 (['m0kg_u2.68V'], 1)
 """
@@ -26,7 +26,7 @@ from hydrosize.identify.frf import log_grid
 from hydrosize.identify.result import CaseIdentification, IdentificationResult
 from hydrosize.specs import as_loaded_case
 
-__all__ = ["MIN_EXCITED_SHARE", "case_flags", "identify", "identify_record", "identify_records"]
+__all__ = ["MIN_EXCITED_SHARE", "case_flags", "identify_plants", "identify_record", "identify_records"]
 
 
 # A case whose input excited less than this share of the band (of its log-spaced grid points,
@@ -112,7 +112,7 @@ def identify_records(records, settings, progress=None) -> IdentificationResult:
     Returns
     -------
     IdentificationResult
-        Without a spec (:func:`identify` sets it).
+        Without a spec (:func:`identify_plants` sets it).
     """
     started = time.perf_counter()
     cases = []
@@ -124,7 +124,7 @@ def identify_records(records, settings, progress=None) -> IdentificationResult:
     return IdentificationResult(cases, _family(cases, settings), source, time.perf_counter() - started)
 
 
-def identify(case, *, workers: Optional[int] = None, progress=None, inputs=None) -> IdentificationResult:
+def identify_plants(case, *, workers: Optional[int] = None, progress=None, inputs=None) -> IdentificationResult:
     """Run a case's identification: the model grid, or its measured records.
 
     Parameters

@@ -3,7 +3,7 @@ from hydrosize.entries import CIRCUIT_SECTIONS, Stage
 
 __all__ = ["STAGE"]
 
-STAGE = Stage(name="identify", section="identify", runner="hydrosize.identify:identify",
+STAGE = Stage(name="identify", section="identify", runner="hydrosize.identify:identify_plants",
               result="hydrosize.identify:IdentificationResult", artefact="identify.h5", kind="identification",
               inputs=("calibrate", "optimize"), reads=CIRCUIT_SECTIONS + ("identify",), docs="docs/identify.md",
               title="Identification",

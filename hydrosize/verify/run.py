@@ -3,11 +3,11 @@ run with the case's ``closed_loop`` settings (:func:`hydrosize.closedloop.run_cl
 
 >>> from hydrosize import load_case
 >>> from hydrosize.specs import CaseSpec
->>> from hydrosize.verify import verify
+>>> from hydrosize.verify import verify_design
 >>> case = load_case("configs/cbv_closed_loop.yaml")
 >>> data = case.spec.model_dump(mode="json")
 >>> data["verify"] = {"loads_kg": [245], "speeds_m_s": [0.03], "directions": ["retraction"]}
->>> result = verify(CaseSpec.model_validate(data), workers=1)
+>>> result = verify_design(CaseSpec.model_validate(data), workers=1)
 >>> result.passed.shape, [run.name for run in result.closed_loop.runs]
 ((1, 1, 1), ['245kg_-0.03m_s'])
 """
@@ -18,10 +18,10 @@ from hydrosize.errors import SpecError
 from hydrosize.specs import LoadedCase, as_loaded_case
 from hydrosize.verify.result import VerificationResult
 
-__all__ = ["verify"]
+__all__ = ["verify_design"]
 
 
-def verify(case, *, workers=None, progress=None, inputs=None, executor=None) -> VerificationResult:
+def verify_design(case, *, workers=None, progress=None, inputs=None, executor=None) -> VerificationResult:
     """Run the ``verify`` grid of a case.
 
     Parameters

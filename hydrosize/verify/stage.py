@@ -3,7 +3,7 @@ from hydrosize.entries import CIRCUIT_SECTIONS, Stage
 
 __all__ = ["STAGE"]
 
-STAGE = Stage(name="verify", section="verify", runner="hydrosize.verify:verify",
+STAGE = Stage(name="verify", section="verify", runner="hydrosize.verify:verify_design",
               result="hydrosize.verify:VerificationResult", artefact="verify.h5", kind="verification",
               inputs=("calibrate", "optimize", "qft-design"), reads=CIRCUIT_SECTIONS + ("closed_loop", "verify"),
               docs="docs/verify.md", title="Verification over the operating map",

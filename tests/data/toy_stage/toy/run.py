@@ -3,7 +3,7 @@ from hydrosize.specs import as_loaded_case
 from hydrosize.toy.result import ToyResult
 
 
-def run(case, *, workers=None, progress=None, inputs=None):
+def run_toy(case, *, workers=None, progress=None, inputs=None):
     """The case's peak velocity times ``toy.gain``."""
     from hydrosize.simulation import simulate
 
