@@ -88,7 +88,7 @@ def recording_writes():
     memory makes none but the artefacts asked for, and their atomic-write files beside them)."""
     import tempfile
 
-    import hydrosize.artefacts as artefacts
+    import hydrosize.artefacts.hdf5 as artefacts
 
     paths = []
     write, mkstemp, mkdtemp = artefacts.write_artefact, tempfile.mkstemp, tempfile.mkdtemp

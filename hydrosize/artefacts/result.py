@@ -1,0 +1,175 @@
+"""The base of every stage's result (:class:`StageResult`): it writes, reads back and
+draws itself from what the subclass declares."""
+from __future__ import annotations
+
+import importlib
+from abc import ABC, abstractmethod
+from pathlib import Path
+from typing import ClassVar
+
+from hydrosize.artefacts import hdf5
+from hydrosize.artefacts.files import atomic_path, file_sha256, save_figure
+from hydrosize.artefacts.hdf5 import open_artefact, read_spec
+
+__all__ = ["StageResult", "named"]
+
+
+def named(reference: str):
+    """The object a ``"module:name"`` reference names (a result's layout or figure function).
+
+    Parameters
+    ----------
+    reference : str
+        ``"module:name"``.
+    """
+    module, _, name = reference.partition(":")
+    return getattr(importlib.import_module(module), name)
+
+
+class StageResult(ABC):
+    """The base of every stage's result.
+
+    A subclass carries its resolved ``spec`` and declares :attr:`KIND`, its
+    :attr:`LAYOUT` (the functions that write and read its artefact) and its
+    :attr:`FIGURES`; it implements ``summary()`` (console lines, the headline
+    first), ``metrics()`` (a sweep's columns) and ``report_lines()``
+    (Markdown), and ``failures()`` where a run can fail in part.
+
+    The layout and the figures are named, ``"module:function"``, not imported:
+    the artefact module reads the result type back, so the result does not
+    import it (no import cycle), and matplotlib loads only when a figure is drawn.
+    """
+
+    KIND: ClassVar[str] = ""
+    #: ``("module:fill", "module:read")``: ``fill(f, result)`` writes the layout into the open
+    #: file, ``read(f, spec)`` reads the result back from the open, checked file.
+    LAYOUT: ClassVar[tuple] = ()
+    #: Figure name -> ``"module:function"``, ``function(result) -> Figure``, in the order drawn;
+    #: ``{"": ...}`` for a single figure.
+    FIGURES: ClassVar[dict] = {}
+    #: True for a run stopped before its end (saved so it can be resumed).
+    incomplete: ClassVar[bool] = False
+
+    @abstractmethod
+    def summary(self) -> list:
+        """Console lines, the headline first."""
+
+    def _fill(self, f):
+        """Write this kind's layout into the open file ``f``."""
+        named(self.LAYOUT[0])(f, self)
+
+    @classmethod
+    def _from_file(cls, f, spec):
+        """Read this kind's layout back from the open, checked file ``f``."""
+        return named(cls.LAYOUT[1])(f, spec)
+
+    def _figure(self, name):
+        """Draw figure ``name`` (one of :meth:`figure_names`)."""
+        return named(self.FIGURES[name])(self)
+
+    def failures(self) -> list:
+        """What failed, one line each; the command line prints them and exits 1."""
+        return []
+
+    def metrics(self) -> dict:
+        """Key numbers by name with their unit in the name: a sweep's summary columns."""
+        return {}
+
+    def report_lines(self) -> list:
+        """Markdown lines for ``report.md``; default the summary as a list."""
+        return [f"- {line}" for line in self.summary()]
+
+    def write(self, path, extra_attrs=None) -> Path:
+        """Write this result's artefact atomically and return its path; the
+        :meth:`handed_on_spec` (if any) goes beside it first, so a stamped
+        artefact never stands beside a missing or old one.
+
+        Parameters
+        ----------
+        path : path-like
+        extra_attrs : dict, optional
+            More root attributes (the pipeline's hashes).
+        """
+        path = Path(path)
+        attrs = dict(extra_attrs or {})
+        written = self.write_handed_on(path)
+        if written is not None:
+            attrs.update(handed_on_file=written.name, handed_on_sha256=file_sha256(written))
+        return hdf5.write_artefact(path, self.KIND, self._spec_yaml(), self._fill, attrs)
+
+    def write_handed_on(self, path):
+        """Write the :meth:`handed_on_spec` beside the artefact ``path`` (atomically);
+        return its path, or None when this result hands on no spec.
+
+        The artefact records the file's SHA-256 (root attributes
+        ``handed_on_file``, ``handed_on_sha256``), so the pair can be checked:
+        see :func:`handed_on_matches`.
+
+        Parameters
+        ----------
+        path : path-like
+            The artefact's path; the spec goes beside it under its own name.
+        """
+        handed_on = self.handed_on_spec()
+        if handed_on is None:
+            return None
+        name, header, spec = handed_on
+        target = Path(path).with_name(name)
+        with atomic_path(target) as tmp:
+            tmp.write_text(f"# {header}\n" + spec.to_yaml())
+        return target
+
+    def handed_on_spec(self):
+        """``(file name, header line, CaseSpec)`` of a case spec this stage hands on
+        beside its artefact (``optimised.yaml``, ``calibrated.yaml``), or None."""
+        return None
+
+    @classmethod
+    def read(cls, path):
+        """Read an artefact of this kind back into this type.
+
+        Raises
+        ------
+        UserError
+            Missing file, not HDF5, another kind or an unsupported version.
+        """
+        with open_artefact(path, cls.KIND) as f:
+            return cls._from_file(f, read_spec(f))
+
+    def plot(self, name=None):
+        """One of :meth:`figure_names` (default the first) as a matplotlib ``Figure``.
+
+        Parameters
+        ----------
+        name : str, optional
+            The figure's name (default the first of :meth:`figure_names`).
+        """
+        names = self.figure_names()
+        if not names:
+            raise ValueError(f"this {type(self).__name__} has nothing to draw")
+        name = names[0] if name is None else name
+        if name not in names:
+            raise ValueError(f"figure {name!r}: one of {', '.join(map(repr, names))}")
+        return self._figure(name)
+
+    def figure_names(self) -> list:
+        """The figures this result draws (``""``: the one main figure)."""
+        return list(self.FIGURES) or [""]
+
+    def save_figures(self, artefact_path) -> list:
+        """Every figure as ``<artefact stem>[_<name>].png`` beside the artefact; their paths.
+
+        Parameters
+        ----------
+        artefact_path : path-like
+            The artefact the figures go beside.
+        """
+        artefact_path = Path(artefact_path)
+        written = []
+        for name in self.figure_names():
+            stem = artefact_path.stem + (f"_{name}" if name else "")
+            written.append(save_figure(self.plot(name), artefact_path.with_name(stem + ".png")))
+        return written
+
+    def _spec_yaml(self) -> str:
+        return self.spec.to_yaml()
