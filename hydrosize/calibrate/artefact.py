@@ -28,7 +28,15 @@ CHANNEL_UNITS = {"x": "m", "v": "m/s", "p_A": "Pa", "p_B": "Pa"}
 
 
 def fill_calibration(f, result):
-    """The whole ``calibrate.h5`` layout of ``result`` (a :class:`~hydrosize.calibrate.CalibrationResult`)."""
+    """The whole ``calibrate.h5`` layout of ``result`` (a :class:`~hydrosize.calibrate.CalibrationResult`).
+
+    Parameters
+    ----------
+    f : h5py.File
+        The artefact, open for writing (root attributes, groups and datasets are added to it).
+    result : CalibrationResult
+        The calibration to write.
+    """
     f.attrs.update({
         "cost": result.cost, "start_cost": result.start_cost, "cost_units": "-",
         "cost_definition": "half the sum over records and channels of ((simulated - measured) / noise)^2",
@@ -82,7 +90,15 @@ def _write_record(group, fit: RecordFit):
 
 
 def read_calibration(f, spec) -> CalibrationResult:
-    """The :class:`~hydrosize.calibrate.CalibrationResult` in the open, checked file ``f``, of ``spec``."""
+    """The :class:`~hydrosize.calibrate.CalibrationResult` in the open, checked file ``f``, of ``spec``.
+
+    Parameters
+    ----------
+    f : h5py.File
+        A ``calibration`` artefact, open for reading and checked (kind and schema version).
+    spec : CaseSpec
+        The resolved case the artefact stores (its ``spec_yaml``), kept as the result's ``spec``.
+    """
     p = f["parameters"]
     a = f.attrs
     arrays = {key: np.asarray(p[key]) for key in ("lower", "upper", "start", "estimate", "std", "interval_low",

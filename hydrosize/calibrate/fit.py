@@ -75,27 +75,55 @@ class FitSpace:
         return low, high
 
     def to_unit(self, values) -> np.ndarray:
-        """Parameter values -> the unit box (``z`` in [0, 1] inside the bounds)."""
+        """Parameter values -> the unit box (``z`` in [0, 1] inside the bounds).
+
+        Parameters
+        ----------
+        values : array_like, shape (p,)
+            One value per parameter of :attr:`names`, each in its own unit.
+        """
         values = np.asarray(values, dtype=float)
         low, high = self._ends()
         transformed = np.where(self.log, np.log10(np.where(self.log, np.abs(values), 1.0)), values)
         return (transformed - low) / (high - low)
 
     def from_unit(self, z) -> np.ndarray:
-        """The unit box -> parameter values (extrapolating outside [0, 1])."""
+        """The unit box -> parameter values (extrapolating outside [0, 1]).
+
+        Parameters
+        ----------
+        z : array_like, shape (p,) or (k, p)
+            Point(s) in the unit box, one coordinate per parameter.
+        """
         low, high = self._ends()
         transformed = low + np.asarray(z, dtype=float) * (high - low)
         return np.where(self.log, 10.0 ** np.where(self.log, transformed, 0.0), transformed)
 
     def derivative(self, z) -> np.ndarray:
-        """d value / d z at ``z``, per parameter (unit per unit box)."""
+        """d value / d z at ``z``, per parameter (unit per unit box).
+
+        Parameters
+        ----------
+        z : array_like, shape (p,)
+            Point in the unit box.
+        """
         low, high = self._ends()
         values = self.from_unit(z)
         return np.where(self.log, values * np.log(10.0) * (high - low), high - low)
 
 
 def latin_hypercube(n_points: int, n_parameters: int, seed: int) -> np.ndarray:
-    """``n_points`` seeded Latin-hypercube points of the unit box, shape (n_points, n_parameters)."""
+    """``n_points`` seeded Latin-hypercube points of the unit box, shape (n_points, n_parameters).
+
+    Parameters
+    ----------
+    n_points : int
+        Points drawn; zero or fewer gives an empty (0, n_parameters) array.
+    n_parameters : int
+        Dimension of the unit box (fitted parameters).
+    seed : int
+        Seed of :class:`scipy.stats.qmc.LatinHypercube` (the same seed, the same points).
+    """
     from scipy.stats import qmc
 
     if n_points <= 0:
@@ -319,6 +347,11 @@ def flags(space: FitSpace, z, stats: Statistics, max_relative_interval: float, m
 
 def channel_metrics(measured, simulated) -> dict:
     """How well a simulated channel follows its measurement.
+
+    Parameters
+    ----------
+    measured, simulated : array_like, shape (n,)
+        The channel's measured and simulated samples at the same times, in the channel's unit.
 
     Returns
     -------

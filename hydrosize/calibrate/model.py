@@ -87,6 +87,14 @@ class BandLimit:
 def band_limit(record, bandwidth_hz) -> BandLimit:
     """The comparison of ``record`` at ``bandwidth_hz`` (None: every sample).
 
+    Parameters
+    ----------
+    record : Record
+        The record (its sample times and excluded windows are used).
+    bandwidth_hz : float or None
+        Cut-off of the zero-phase Butterworth low-pass, Hz; None: no filter, every sample
+        outside the excluded windows compared.
+
     Raises
     ------
     UserError
@@ -152,6 +160,13 @@ def simulate_task(task):
     """Simulate one record (a worker's task); ``{channel: samples}`` or the divergence's message.
 
     ``task`` is ``(params, y0, u_grid, step_s, n_steps, method, rtol, t_s, channels)``.
+
+    Parameters
+    ----------
+    task : tuple
+        In that order: the kernel's parameter vector and initial state, the command on the
+        step grid (V), the step (s) and the number of steps, the solver method and relative
+        tolerance, the record's sample times (s) and the channels to return.
     """
     params, y0, u_grid, step_s, n_steps, method, rtol, t_s, channels = task
     try:
@@ -226,18 +241,36 @@ class RecordModel:
         return sum(len(self._x_segments(i)) for i in range(len(self.records)))
 
     def values_with_ties(self, x) -> dict:
-        """The fitted values ``x`` (each parameter's unit) and the tied ones, by path."""
+        """The fitted values ``x`` (each parameter's unit) and the tied ones, by path.
+
+        Parameters
+        ----------
+        x : array_like, shape (p,)
+            Values of the fitted parameters (not the unit box), in the order of ``space.names``.
+        """
         values = dict(zip(self.space.names, map(float, x)))
         values.update({tie: values[target] for tie, target in self.ties.items()})
         return values
 
     def spec_at(self, x):
-        """The case with the fitted values ``x`` (and the tied ones) set."""
+        """The case with the fitted values ``x`` (and the tied ones) set.
+
+        Parameters
+        ----------
+        x : array_like, shape (p,)
+            Values of the fitted parameters (not the unit box), in the order of ``space.names``.
+        """
         return with_values(self.spec, {full_path(name, self.spec): value
                                        for name, value in self.values_with_ties(x).items()})
 
     def circuit(self, x):
-        """The circuit spec at ``x``."""
+        """The circuit spec at ``x``.
+
+        Parameters
+        ----------
+        x : array_like, shape (p,)
+            Values of the fitted parameters (not the unit box), in the order of ``space.names``.
+        """
         return self.spec_at(x).circuit
 
     def _tasks(self, z):
@@ -253,7 +286,13 @@ class RecordModel:
 
     def simulate_many(self, points) -> list:
         """Every record at each point of the unit box: a list (per point) of lists (per record) of
-        ``{channel: samples}`` or a divergence's message."""
+        ``{channel: samples}`` or a divergence's message.
+
+        Parameters
+        ----------
+        points : array_like, shape (k, p) or (p,)
+            Points in the unit box; one point may be given as a vector.
+        """
         points = np.atleast_2d(points)
         tasks = [task for x in points for task in self._tasks(x)]
         outputs = self.executor.map(simulate_task, tasks)
@@ -264,7 +303,14 @@ class RecordModel:
 
     def residuals_of(self, outputs) -> np.ndarray:
         """Weighted residuals of one point's simulations (one item of :meth:`simulate_many`);
-        a diverged simulation scores :data:`DIVERGED_RESIDUAL` on every residual."""
+        a diverged simulation scores :data:`DIVERGED_RESIDUAL` on every residual.
+
+        Parameters
+        ----------
+        outputs : list
+            Per record, ``{channel: samples}`` at the record's sample times, or the message of a
+            diverged simulation (str).
+        """
         if any(isinstance(item, str) for item in outputs):
             return np.full(self.size, DIVERGED_RESIDUAL)
         parts = []
@@ -279,5 +325,11 @@ class RecordModel:
         return np.concatenate(parts)
 
     def residuals_many(self, points) -> np.ndarray:
-        """Weighted residuals at each point, shape (k, n) (see :meth:`residuals_of`)."""
+        """Weighted residuals at each point, shape (k, n) (see :meth:`residuals_of`).
+
+        Parameters
+        ----------
+        points : array_like, shape (k, p) or (p,)
+            Points in the unit box; one point may be given as a vector.
+        """
         return np.array([self.residuals_of(outputs) for outputs in self.simulate_many(points)])

@@ -13,7 +13,13 @@ DISPLAY = {"x": (1e3, "x (mm)"), "v": (1e3, "v (mm/s)"), "p_A": (1e-5, "p_A (bar
 
 
 def records_figure(result) -> Figure:
-    """Per record (columns) and channel (row pairs): measured and simulated, then the residual."""
+    """Per record (columns) and channel (row pairs): measured and simulated, then the residual.
+
+    Parameters
+    ----------
+    result : CalibrationResult
+        The calibration; its records' measured and simulated channels are drawn.
+    """
     fits = result.records
     n_rows = 2 * max(len(fit.record.channels) for fit in fits)
     fig = Figure(figsize=(5 * len(fits) + 1, 1.8 * n_rows + 1), constrained_layout=True)
@@ -39,7 +45,13 @@ def records_figure(result) -> Figure:
 
 
 def parameters_figure(result) -> Figure:
-    """Start, estimate and 95 % interval of each parameter, placed in its bounds (the fit space)."""
+    """Start, estimate and 95 % interval of each parameter, placed in its bounds (the fit space).
+
+    Parameters
+    ----------
+    result : CalibrationResult
+        The calibration; its names, scales, bounds, start, estimate, interval and flags are drawn.
+    """
     from hydrosize.calibrate.fit import FitSpace
 
     space = FitSpace(result.names, result.lower, result.upper, np.array([s == "log" for s in result.scales]))
@@ -63,7 +75,13 @@ def parameters_figure(result) -> Figure:
 
 
 def correlation_figure(result) -> Figure:
-    """The estimates' correlation matrix, each entry written in."""
+    """The estimates' correlation matrix, each entry written in.
+
+    Parameters
+    ----------
+    result : CalibrationResult
+        The calibration; its correlation matrix and the spec's ``calibrate.max_correlation``.
+    """
     fig = Figure(figsize=(2 + 0.9 * len(result.names), 1.5 + 0.8 * len(result.names)), constrained_layout=True)
     ax = fig.subplots()
     image = ax.imshow(np.nan_to_num(result.correlation), vmin=-1, vmax=1, cmap="RdBu_r")

@@ -120,6 +120,15 @@ def rest_position(t_s, u_v, x_m) -> float:
     One noisy sample is a poor start: the circuit's valves switch at positions and pressures
     that a start some tens of micrometres off moves by a whole step.
 
+    Parameters
+    ----------
+    t_s : ndarray, shape (n,)
+        Sample times, s (increasing).
+    u_v : ndarray, shape (n,)
+        Pump command at those times, V.
+    x_m : ndarray, shape (n,)
+        Measured piston position at those times, m.
+
     >>> import numpy as np
     >>> t = np.arange(6) * 0.1
     >>> rest_position(t, np.array([0, 0, 0, 1, 1, 1.0]), np.array([1, 3, 2, 9, 9, 9.0]))
@@ -136,6 +145,15 @@ def rest_position(t_s, u_v, x_m) -> float:
 def read_records(settings, base_dir=None, default_position_m: float = 0.0) -> list:
     """Every record of a ``calibrate`` section, in order (see :func:`read_record`).
 
+    Parameters
+    ----------
+    settings : CalibrateSpec
+        The case's ``calibrate`` section; its ``records`` are read.
+    base_dir : path-like, optional
+        Folder for relative record paths (the spec's folder).
+    default_position_m : float
+        Start position of a record that neither gives one nor measures x, m.
+
     Raises
     ------
     UserError
@@ -151,7 +169,19 @@ def read_records(settings, base_dir=None, default_position_m: float = 0.0) -> li
 
 def write_record_csv(path, t_s, u_v, channels: dict):
     """Write a record as CSV with columns ``t, u`` and the channels (for the rig's
-    exchange, tests and benchmarks); return its path."""
+    exchange, tests and benchmarks); return its path.
+
+    Parameters
+    ----------
+    path : path-like
+        The CSV file written (overwritten if it exists).
+    t_s : array_like, shape (n,)
+        Sample times, s (column ``t``).
+    u_v : array_like, shape (n,)
+        Pump command, V (column ``u``).
+    channels : dict
+        Column name (a channel: ``x``, ``v``, ``p_A``, ``p_B``) -> its samples, shape (n,), in its unit.
+    """
     from pathlib import Path
 
     path = Path(path)

@@ -21,6 +21,20 @@ def orifice_flow(discharge_coeff, area_m2, dp_pa, sqrt_2_over_density, transitio
     ``C_d A sign(dp) sqrt(2|dp|/rho)`` for ``|dp| >> dp_tr`` and a laminar
     (linear) law near ``dp = 0``, so the slope stays finite and smooth.
     ``sqrt(2/rho)`` and ``dp_tr^2`` come precomputed (parameter vector).
+
+    Parameters
+    ----------
+    discharge_coeff : float
+        Discharge coefficient ``C_d``, dimensionless.
+    area_m2 : float
+        Opening area ``A``, m^2; at or below zero the orifice is closed (no flow).
+    dp_pa : float
+        Pressure drop across the orifice, Pa (its sign gives the flow's direction).
+    sqrt_2_over_density : float
+        ``sqrt(2 / rho)`` of the oil, (m^3/kg)^(1/2) (``layout.SQRT_2_OVER_DENSITY``).
+    transition_sq_pa2 : float
+        Square of the laminar/turbulent transition pressure ``dp_tr^2``, Pa^2
+        (``layout.ORIFICE_TRANSITION_SQ``).
     """
     if area_m2 <= 0.0:
         return 0.0
@@ -39,6 +53,17 @@ def pocv_effective_pressure(p_valve_pa, p_pilot_pa, p_charge_pa, pilot_ratio):
     eq. 3.9's "else p_c - p_i" drops. As printed, eq. 3.9 jumps from open to
     closed as ``p_i`` crosses ``p_c`` with the pilot up, which makes the
     valve chatter about charge pressure (docs/model.md).
+
+    Parameters
+    ----------
+    p_valve_pa : float
+        Pressure ``p_i`` of the node the valve sits on (its inlet), Pa.
+    p_pilot_pa : float
+        Pilot pressure (the opposite pump-side node), Pa.
+    p_charge_pa : float
+        Charge pressure ``p_c`` (the valve's outlet), Pa.
+    pilot_ratio : float
+        Pilot area ratio ``K_pilot``, dimensionless.
     """
     pilot = p_pilot_pa - p_charge_pa
     if pilot < 0.0:
@@ -58,6 +83,19 @@ def pocv_area(p_effective_pa, cracking_pa, full_open_pa, max_area_m2, area_gain_
     than its full stroke, and eq. 3.10 read literally lets the optimiser
     pick a ramp that reaches tens of times the valve's port area before
     dropping back to ``A_max`` at ``p_max`` (docs/model.md).
+
+    Parameters
+    ----------
+    p_effective_pa : float
+        Effective opening pressure ``p_e``, Pa (:func:`pocv_effective_pressure`).
+    cracking_pa : float
+        Cracking pressure ``p_cr``, Pa.
+    full_open_pa : float
+        Full-opening pressure ``p_max``, Pa.
+    max_area_m2 : float
+        Full-open area ``A_max``, m^2.
+    area_gain_m2_per_pa : float
+        Slope ``k`` of the opening ramp, m^2/Pa.
     """
     if p_effective_pa <= cracking_pa:
         return 0.0
@@ -68,7 +106,20 @@ def pocv_area(p_effective_pa, cracking_pa, full_open_pa, max_area_m2, area_gain_
 
 @njit(cache=True)
 def clipped_linear_area(p_effective_pa, cracking_pa, area_gain_m2_per_pa, max_area_m2):
-    """Area ``k (p_e - p_cr)`` clipped to ``[0, A_max]`` (eqs. 3.20-3.22), m^2."""
+    """Area ``k (p_e - p_cr)`` clipped to ``[0, A_max]`` (eqs. 3.20-3.22), m^2.
+
+    Parameters
+    ----------
+    p_effective_pa : float
+        Effective opening pressure ``p_e`` (for a CBV's check part: the
+        pressure drop across it), Pa.
+    cracking_pa : float
+        Cracking pressure ``p_cr``, Pa.
+    area_gain_m2_per_pa : float
+        Slope ``k`` of the opening ramp, m^2/Pa.
+    max_area_m2 : float
+        Full-open area ``A_max``, m^2.
+    """
     area = area_gain_m2_per_pa * (p_effective_pa - cracking_pa)
     if area <= 0.0:
         return 0.0
@@ -79,7 +130,17 @@ def clipped_linear_area(p_effective_pa, cracking_pa, area_gain_m2_per_pa, max_ar
 
 @njit(cache=True)
 def line_pressure_drop(flow_m3_s, viscous_pa_s_m3, drag_pa_s2_m6):
-    """Lumped line loss ``C_Tv Q + C_Tl Q|Q|`` (eq. 3.11), Pa, signed with Q."""
+    """Lumped line loss ``C_Tv Q + C_Tl Q|Q|`` (eq. 3.11), Pa, signed with Q.
+
+    Parameters
+    ----------
+    flow_m3_s : float
+        Flow ``Q`` through the line, m^3/s.
+    viscous_pa_s_m3 : float
+        Viscous (laminar) coefficient ``C_Tv``, Pa s/m^3.
+    drag_pa_s2_m6 : float
+        Quadratic (fitting) coefficient ``C_Tl``, Pa s^2/m^6.
+    """
     return viscous_pa_s_m3 * flow_m3_s + drag_pa_s2_m6 * flow_m3_s * abs(flow_m3_s)
 
 
@@ -91,6 +152,25 @@ def friction_force(v_m_s, p_a_pa, p_b_pa, viscous_n_s_m, coulomb_n_per_pa, prelo
     ``sign(v)`` is regularised as ``v / sqrt(v^2 + v_reg^2)`` so a fixed-step
     integrator sees a finite slope at rest (an algebraic sigmoid: the shape
     of ``tanh`` at a third of its cost).
+
+    Parameters
+    ----------
+    v_m_s : float
+        Piston velocity, m/s.
+    p_a_pa, p_b_pa : float
+        Cap-side and rod-side chamber pressures, Pa (their sum loads the seals).
+    viscous_n_s_m : float
+        Viscous coefficient ``f_v``, N s/m.
+    coulomb_n_per_pa : float
+        Pressure coefficient ``f_c`` of the Coulomb force, N/Pa.
+    preload_n : float
+        Seal preload ``f_c0``, N: the Coulomb force at zero pressure.
+    breakaway_ratio : float
+        Breakaway over Coulomb force ``k_br`` at rest, dimensionless.
+    stribeck_s_m : float
+        Stribeck decay coefficient ``c_va``, s/m.
+    reg_velocity_m_s : float
+        Regularisation velocity ``v_reg`` of ``sign(v)``, m/s.
     """
     coulomb = preload_n + coulomb_n_per_pa * (p_a_pa + p_b_pa)
     stribeck = 1.0 + (breakaway_ratio - 1.0) * math.exp(-stribeck_s_m * abs(v_m_s))
@@ -104,6 +184,20 @@ def load_force(x_m, law, stiffness_n_m, centre_m, constant_n):
 
     law 0: none; 1: the backhoe arm's position spring ``c_m M (x - x_c)``
     (Table 4.2 as read in docs/model.md); 2: a constant force.
+
+    Parameters
+    ----------
+    x_m : float
+        Piston position from mid-stroke, m.
+    law : int or float
+        Load law code (``parameters.LOAD_LAWS``): 0 none, 1 position spring,
+        2 constant; any other value gives no load.
+    stiffness_n_m : float
+        Slope of the position spring, N/m (law 1).
+    centre_m : float
+        Position ``x_c`` where the position spring's force is zero, m (law 1).
+    constant_n : float
+        The constant load, N (law 2).
     """
     if law == 1:
         return stiffness_n_m * (x_m - centre_m)
@@ -117,6 +211,19 @@ def end_stop_force(x_m, v_m_s, half_stroke_m, stiffness_n_m, damping_n_s_m):
     """Contact force of the cylinder's end stops, N (positive pushes to extend).
 
     A stiff spring-damper that only pushes the piston back into the stroke.
+
+    Parameters
+    ----------
+    x_m : float
+        Piston position from mid-stroke, m.
+    v_m_s : float
+        Piston velocity, m/s.
+    half_stroke_m : float
+        Half the stroke, m: the stops sit at ``x = +/- half_stroke_m``.
+    stiffness_n_m : float
+        Contact stiffness, N/m.
+    damping_n_s_m : float
+        Contact damping, N s/m.
     """
     if x_m > half_stroke_m:
         force = -stiffness_n_m * (x_m - half_stroke_m) - damping_n_s_m * v_m_s
@@ -131,7 +238,20 @@ def end_stop_force(x_m, v_m_s, half_stroke_m, stiffness_n_m, damping_n_s_m):
 def effective_bulk_modulus(p_pa, bulk_modulus_pa, cavitation_pa, inv_knee_per_pa):
     """Oil stiffness, Pa: ``K_oil`` above ``p_cav + knee``, falling linearly
     to 0.1 % of it at ``p_cav`` so a chamber cannot be pulled far below
-    vapour pressure (``inv_knee_per_pa = 1 / knee``)."""
+    vapour pressure (``inv_knee_per_pa = 1 / knee``).
+
+    Parameters
+    ----------
+    p_pa : float
+        Pressure of the oil volume, Pa (gauge).
+    bulk_modulus_pa : float
+        Bulk modulus ``K_oil`` of the oil, Pa.
+    cavitation_pa : float
+        Cavitation pressure ``p_cav`` (gauge), Pa, where the stiffness is down to 0.1 %.
+    inv_knee_per_pa : float
+        Inverse of the knee, the pressure band above ``p_cav`` over which the
+        stiffness falls, 1/Pa.
+    """
     fraction = (p_pa - cavitation_pa) * inv_knee_per_pa
     if fraction >= 1.0:
         return bulk_modulus_pa
@@ -142,7 +262,15 @@ def effective_bulk_modulus(p_pa, bulk_modulus_pa, cavitation_pa, inv_knee_per_pa
 
 @njit(cache=True)
 def dead_band(u_v, width_v):
-    """Input dead band: zero inside ``|u| <= width``, shifted linear outside."""
+    """Input dead band: zero inside ``|u| <= width``, shifted linear outside.
+
+    Parameters
+    ----------
+    u_v : float
+        Command, V.
+    width_v : float
+        Half-width of the dead band, V (0: none).
+    """
     if u_v > width_v:
         return u_v - width_v
     if u_v < -width_v:
@@ -154,7 +282,19 @@ def dead_band(u_v, width_v):
 def pump_displacement_flow(u_v, flow_gain_m3_s_per_v, dead_band_v, max_flow_m3_s):
     """Flow the swash plate is commanded to, m^3/s: ``k_pmp`` times the
     dead-banded command, saturated at the full displacement ``D omega``
-    (a swash plate cannot tilt past its stop; ``max_flow_m3_s = inf``: no limit)."""
+    (a swash plate cannot tilt past its stop; ``max_flow_m3_s = inf``: no limit).
+
+    Parameters
+    ----------
+    u_v : float
+        Pump command, V.
+    flow_gain_m3_s_per_v : float
+        Pump flow per volt ``k_pmp``, m^3/s/V.
+    dead_band_v : float
+        Half-width of the input dead band, V (:func:`dead_band`).
+    max_flow_m3_s : float
+        Flow at full displacement ``D omega``, m^3/s (``inf``: no limit).
+    """
     flow = flow_gain_m3_s_per_v * dead_band(u_v, dead_band_v)
     if flow > max_flow_m3_s:
         return max_flow_m3_s
@@ -170,6 +310,17 @@ def relief_area(p_pa, setting_pa, override_pa, max_area_m2):
     Divides rather than multiplying by a precomputed ``1 / override``: the
     area feeds the flow sums of the pressure derivatives, where a one-ulp
     change can be amplified by cancellation past round-off.
+
+    Parameters
+    ----------
+    p_pa : float
+        Pressure of the node the valve sits on, Pa.
+    setting_pa : float
+        Cracking pressure (the setting), Pa.
+    override_pa : float
+        Pressure rise from cracking to full opening, Pa.
+    max_area_m2 : float
+        Full-open area, m^2.
     """
     fraction = (p_pa - setting_pa) / override_pa
     if fraction <= 0.0:

@@ -18,7 +18,16 @@ STATE_NAMES = ("x", "v", "p_A", "p_B", "Q_pump", "p_a", "p_b")
 
 
 def parameter_vector(circuit, load) -> np.ndarray:
-    """Parameter vector (see :mod:`hydrosize.circuits.layout`) of a circuit and load spec."""
+    """Parameter vector (see :mod:`hydrosize.circuits.layout`) of a circuit and load spec.
+
+    Parameters
+    ----------
+    circuit : PocvCircuitSpec or CbvCircuitSpec
+        The circuit (configuration 1 or 2); configuration 1 counts its line
+        volumes into the chambers, configuration 2 fills the CBV blocks.
+    load : LoadSpec
+        The external load and the attached mass.
+    """
     p = np.zeros(L.N_PARAMS)
     act = circuit.actuator
     half = 0.5 * act.stroke_m
@@ -90,6 +99,12 @@ def derive_constants(p: np.ndarray) -> np.ndarray:
 
     :func:`parameter_vector` calls it; call it again after editing a primary
     entry in place, or the right-hand side keeps using the old value.
+
+    Parameters
+    ----------
+    p : ndarray
+        Parameter vector, length ``layout.N_PARAMS``, its primary entries
+        filled; modified in place.
     """
     with np.errstate(divide="ignore", invalid="ignore"):
         f = np.float64
@@ -111,6 +126,17 @@ def initial_state(circuit, load, initial) -> np.ndarray:
     (friction is zero at rest) with the lower of the two at charge
     pressure, so a run starts without a start-up transient; pump-side nodes
     sit at charge pressure.
+
+    Parameters
+    ----------
+    circuit : PocvCircuitSpec or CbvCircuitSpec
+        The circuit; its configuration sets the state's length
+        (``layout.N_STATES_CONFIG1`` or ``layout.N_STATES_CONFIG2``).
+    load : LoadSpec
+        The external load the equilibrium pressures balance.
+    initial : InitialSpec
+        Start position, m from mid-stroke, and how the chamber pressures
+        start (``'equilibrium'`` or ``'charge'``).
     """
     n = L.N_STATES_CONFIG1 if circuit.configuration == 1 else L.N_STATES_CONFIG2
     y = np.zeros(n)

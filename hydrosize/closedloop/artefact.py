@@ -30,7 +30,16 @@ RUN_ATTRS = ("load_kg", "reference_m_s", "direction", "status", "message")
 
 
 def write_run(group, run: ClosedLoopRun):
-    """One run's attributes, metrics and series into ``group``."""
+    """One run's attributes, metrics and series into ``group``.
+
+    Parameters
+    ----------
+    group : h5py.Group
+        The run's group (``runs/<name>``), open for writing.
+    run : ClosedLoopRun
+        The run; series that are None (``lower``, ``upper`` without tracking
+        bounds) are left out.
+    """
     group.attrs.update({"load_kg": run.load_kg, "reference_m_s": run.reference_step_m_s,
                         "direction": run.direction, "status": run.status, "message": run.message})
     group.attrs.update(run.metrics)
@@ -45,7 +54,13 @@ def _metric(value):
 
 
 def read_run(group) -> ClosedLoopRun:
-    """The :class:`ClosedLoopRun` a group written by :func:`write_run` holds."""
+    """The :class:`ClosedLoopRun` a group written by :func:`write_run` holds.
+
+    Parameters
+    ----------
+    group : h5py.Group
+        A run's group as :func:`write_run` wrote it, open for reading.
+    """
     series = {name: np.asarray(group[name]) if name in group else None for name in RUN_SERIES}
     metrics = {key: _metric(value) for key, value in group.attrs.items() if key not in RUN_ATTRS}
     return ClosedLoopRun(load_kg=float(group.attrs["load_kg"]), reference_step_m_s=float(group.attrs["reference_m_s"]),
@@ -54,7 +69,16 @@ def read_run(group) -> ClosedLoopRun:
 
 
 def write_metrics_table(group, table):
-    """One dataset per column of :meth:`ClosedLoopResult.table`, one row per run (NaN where a run has none)."""
+    """One dataset per column of :meth:`ClosedLoopResult.table`, one row per run (NaN where a run has none).
+
+    Parameters
+    ----------
+    group : h5py.Group
+        The ``metrics/`` group, open for writing.
+    table : list of dict
+        The rows of :meth:`ClosedLoopResult.table`, one per run; a column
+        whose values are all strings is written as text, any other as floats.
+    """
     group.attrs["description"] = "one row per run, in runs/ order"
     for column in sorted({k for row in table for k in row}):
         values = [row.get(column, np.nan) for row in table]
@@ -65,7 +89,16 @@ def write_metrics_table(group, table):
 
 
 def fill_closed_loop(f, result: ClosedLoopResult):
-    """The whole ``closed_loop.h5`` layout."""
+    """The whole ``closed_loop.h5`` layout.
+
+    Parameters
+    ----------
+    f : h5py.File or h5py.Group
+        The artefact open for writing (or the group a ``verify`` layout
+        writes it into), its provenance attributes already set.
+    result : ClosedLoopResult
+        The runs and the sampled controller(s) to write.
+    """
     sampled = result.sampled
     f.attrs["sample_rate_hz"] = result.sample_rate_hz
     f.attrs["wall_time_s"] = result.wall_time_s
@@ -86,7 +119,16 @@ def fill_closed_loop(f, result: ClosedLoopResult):
 
 
 def read_closed_loop(f, spec) -> ClosedLoopResult:
-    """Read ``closed_loop.h5`` (opened and checked) back."""
+    """Read ``closed_loop.h5`` (opened and checked) back.
+
+    Parameters
+    ----------
+    f : h5py.File or h5py.Group
+        A ``closed_loop`` artefact (or a ``verify`` one, which holds the same
+        layout), open for reading and checked (kind and schema version).
+    spec : CaseSpec
+        The resolved case the artefact stores (its ``spec_yaml``), kept as the result's ``spec``.
+    """
     controller, controller_discrete = read_transfer_function(f["controller"])
     prefilter, prefilter_discrete = read_transfer_function(f["prefilter"])
     sampled = SampledController(controller, prefilter, controller_discrete, prefilter_discrete,

@@ -31,7 +31,17 @@ __all__ = ["advance_loop", "closed_loop", "controller_step", "sos_step", "start_
 
 @njit(cache=True)
 def sos_step(sos, state, x):
-    """One sample through second-order sections (direct form II transposed)."""
+    """One sample through second-order sections (direct form II transposed).
+
+    Parameters
+    ----------
+    sos : ndarray, shape (n, 6)
+        Normalised sections (``b0 b1 b2 1 a1 a2`` rows).
+    state : ndarray, shape (n, 2)
+        The sections' states, updated in place.
+    x : float
+        The input sample.
+    """
     for i in range(sos.shape[0]):
         y = sos[i, 0] * x + state[i, 0]
         state[i, 0] = sos[i, 1] * x - sos[i, 4] * y + state[i, 1]
@@ -51,6 +61,27 @@ def controller_step(sos, state, scratch, error, feedthrough, saturation_v, dead_
     ``state`` with the error that would have produced the applied command,
     so the state never winds up; a strictly proper controller
     (``feedthrough == 0``) holds its state instead.
+
+    Parameters
+    ----------
+    sos : ndarray, shape (n, 6)
+        Second-order sections of C(z).
+    state : ndarray, shape (n, 2)
+        The controller's state, updated in place.
+    scratch : ndarray, shape (n, 2)
+        Scratch of the state's shape (the trial sample).
+    error : float
+        The loop error this sample, m/s.
+    feedthrough : float
+        C(z)'s direct feedthrough, V per m/s: the product of the sections'
+        ``b0`` (0 for a strictly proper controller).
+    saturation_v : float
+        The command is clipped to ``±saturation_v``, V.
+    dead_band_compensation_v : float
+        Added as ``sign(u) * value`` to a non-zero controller output, V.
+    anti_windup : bool
+        Condition the state on a saturated command (Hanus); without it the
+        state moves on the unclipped output.
     """
     scratch[:, :] = state
     u_c = sos_step(sos, scratch, error)
@@ -75,7 +106,25 @@ def track_command(sos, state, scratch, error, feedthrough, command, dead_band_co
     """Condition a controller that is not in force on the applied ``command``: its state
     moves as if its error had been the one that makes it output ``command`` (its output
     before the dead-band compensation being ``command - sign(command) * compensation``).
-    A strictly proper controller (``feedthrough == 0``) runs on ``error``."""
+    A strictly proper controller (``feedthrough == 0``) runs on ``error``.
+
+    Parameters
+    ----------
+    sos : ndarray, shape (n, 6)
+        Second-order sections of the controller not in force.
+    state : ndarray, shape (n, 2)
+        Its state, updated in place.
+    scratch : ndarray, shape (n, 2)
+        Scratch of the state's shape.
+    error : float
+        The loop error this sample, m/s.
+    feedthrough : float
+        Its direct feedthrough (the product of the sections' ``b0``), V per m/s.
+    command : float
+        The command applied this sample (the controller in force's, clipped), V.
+    dead_band_compensation_v : float
+        The dead-band compensation the command includes, V.
+    """
     if feedthrough == 0.0:
         sos_step(sos, state, error)
         return
@@ -92,7 +141,25 @@ def track_command(sos, state, scratch, error, feedthrough, command, dead_band_co
 @njit(cache=True)
 def take_over(sos_in, state_in, scratch_in, sos_out, state_out, scratch_out, error):
     """Shift the state of the incoming controller's last section so that its output now,
-    for ``error``, is the one the outgoing controller would give (the switch without a jump)."""
+    for ``error``, is the one the outgoing controller would give (the switch without a jump).
+
+    Parameters
+    ----------
+    sos_in : ndarray, shape (n_in, 6)
+        Second-order sections of the incoming controller.
+    state_in : ndarray, shape (n_in, 2)
+        Its state; the first state of its last section is shifted in place.
+    scratch_in : ndarray, shape (n_in, 2)
+        Scratch of ``state_in``'s shape.
+    sos_out : ndarray, shape (n_out, 6)
+        Second-order sections of the outgoing controller.
+    state_out : ndarray, shape (n_out, 2)
+        Its state (left as it is).
+    scratch_out : ndarray, shape (n_out, 2)
+        Scratch of ``state_out``'s shape.
+    error : float
+        The loop error this sample, m/s.
+    """
     scratch_out[:, :] = state_out
     wanted = sos_step(sos_out, scratch_out, error)
     scratch_in[:, :] = state_in
@@ -105,7 +172,25 @@ def start_loop(y0, p, n_samples, n_controller_sections, n_prefilter_sections, me
     """Everything a closed-loop run carries between chunks: ``(y, zc, zf, work,
     states, aux_out, filtered, error, command, saturated, position, zc_r, zf_r,
     active)``, with ``position[0]`` the next sample and ``active[0]`` the pair in
-    force (0 extension, 1 retraction; see :func:`advance_loop`)."""
+    force (0 extension, 1 retraction; see :func:`advance_loop`).
+
+    Parameters
+    ----------
+    y0 : ndarray
+        Initial circuit state; copied.
+    p : ndarray
+        Circuit parameter vector.
+    n_samples : int
+        Controller samples of the run: the rows of the recorded arrays.
+    n_controller_sections, n_prefilter_sections : int
+        Sections of C(z) and F(z) (the rows of ``zc`` and ``zf``).
+    method : int
+        ``METHOD_RKC``, ``METHOD_TRBDF2`` or ``METHOD_RK4``.
+    rtol : float
+        The substepping methods' tolerance (unused by RK4).
+    n_retraction_controller_sections, n_retraction_prefilter_sections : int
+        Sections of the retraction pair (the rows of ``zc_r`` and ``zf_r``).
+    """
     n = y0.shape[0]
     states = np.empty((n_samples, n))
     aux_out = np.empty((n_samples, L.N_AUX))
@@ -142,7 +227,52 @@ def advance_loop(y, p, reference, sos_controller, sos_prefilter, step_s, steps_p
     failed_state)`` as :func:`closed_loop` returns them. Every state the loop
     carries is in the arguments, so a run in chunks is one run, bit for bit.
     With ``scheduled``, ``sos_controller_r``/``sos_prefilter_r`` run where the
-    reference is negative (module docstring); ``active[k]`` records the pair."""
+    reference is negative (module docstring); ``active[k]`` records the pair.
+
+    Parameters
+    ----------
+    y : ndarray
+        Circuit state, advanced in place.
+    p : ndarray
+        Circuit parameter vector.
+    reference : ndarray
+        Reference velocity at each sample, m/s.
+    sos_controller, sos_prefilter : ndarray
+        ``(n, 6)`` second-order sections of C(z) and F(z) (extension's when scheduled).
+    step_s : float
+        Integration step, s.
+    steps_per_sample : int
+        Steps per controller sample.
+    saturation_v : float
+        The pump command is clipped to ``±saturation_v``, V.
+    dead_band_compensation_v : float
+        Added as ``sign(u) * value`` to every non-zero controller output, V.
+    anti_windup : bool
+        Hanus's conditioning (see :func:`controller_step`).
+    method : int
+        ``METHOD_RKC``, ``METHOD_TRBDF2`` or ``METHOD_RK4``.
+    zc, zf : ndarray
+        States of C(z) and F(z), updated in place.
+    work : tuple
+        The integrators' workspace (:func:`hydrosize.sim.integrate.workspace`).
+    states, aux_out : ndarray
+        Circuit state and auxiliary outputs at each sample, filled in place.
+    filtered, error, command, saturated : ndarray
+        Prefiltered reference (m/s), error (m/s), pump command (V) and whether
+        it saturated at each sample, filled in place.
+    position : ndarray of int64, shape (1,)
+        The next sample, updated in place.
+    sample_stop : int
+        The sample to stop at (this chunk's end).
+    sos_controller_r, sos_prefilter_r : ndarray
+        The retraction pair (used only with ``scheduled``).
+    scheduled : bool
+        Schedule the pairs by the reference's sign (module docstring).
+    zc_r, zf_r : ndarray
+        States of the retraction pair, updated in place.
+    active : ndarray of int8
+        The pair in force at each sample (0 extension, 1 retraction), filled in place.
+    """
     n = y.shape[0]
     zc_trial = np.zeros_like(zc)   # scratch of one sample
     zc_trial_r = np.zeros_like(zc_r)

@@ -51,7 +51,46 @@ def run_loop(y0, params, reference, sos_c, sos_f, step_s, steps_per_sample, satu
     """:func:`hydrosize.closedloop.kernel.closed_loop`'s run and answer, bit for bit,
     in chunks of about ``chunk_target_s`` of wall time (``None``: every chunk
     ``first_chunk_samples``), a pending Ctrl-C or SIGTERM acted on between them.
-    Without a retraction pair, the extension pair runs alone."""
+    Without a retraction pair, the extension pair runs alone.
+
+    Parameters
+    ----------
+    y0 : ndarray
+        Initial circuit state.
+    params : ndarray
+        Circuit parameter vector (:func:`hydrosize.circuits.parameters.parameter_vector`).
+    reference : ndarray
+        Reference velocity at each controller sample, m/s.
+    sos_c, sos_f : ndarray
+        ``(n, 6)`` second-order sections of C(z) and F(z).
+    step_s : float
+        Integration step, s.
+    steps_per_sample : int
+        Integration steps per controller sample.
+    saturation_v : float
+        The pump command is clipped to ``±saturation_v``, V.
+    dead_band_v : float
+        Dead-band compensation, V, added as ``sign(u) * value`` to every
+        non-zero controller output.
+    anti_windup : bool
+        Hanus's conditioning of a saturated controller
+        (:func:`hydrosize.closedloop.kernel.controller_step`).
+    method : int
+        ``METHOD_RKC``, ``METHOD_TRBDF2`` or ``METHOD_RK4``
+        (:data:`hydrosize.sim.integrate.METHODS`).
+    rtol : float
+        The substepping methods' tolerance (unused by RK4).
+    sos_c_retraction, sos_f_retraction : ndarray, optional
+        The retraction pair's sections; None (either): not scheduled.
+    scheduled : bool
+        Schedule the pairs by the reference's sign (retraction's on a
+        negative reference).
+    first_chunk_samples : int
+        Samples of the first chunk.
+    chunk_target_s : float or None
+        Wall time each later chunk aims at, s; None keeps every chunk at
+        ``first_chunk_samples``.
+    """
     step_s, steps_per_sample, rtol = float(step_s), int(steps_per_sample), float(rtol)
     if sos_c_retraction is None or sos_f_retraction is None:
         sos_c_retraction, sos_f_retraction, scheduled = sos_c, sos_f, False
@@ -177,7 +216,25 @@ def sampled_controller(section, base_dir=None, qft_path=None, source=None) -> Sa
 def retraction_controller(section, base_dir=None, design=None, source=None):
     """The sampled pair of ``section.retraction`` (:func:`sampled_controller` with the section's
     sampling), or of ``design`` (a ``qft.h5`` or a QftResult: a chain's retraction design in
-    memory, where the section schedules none); None for a loop that is not scheduled by direction."""
+    memory, where the section schedules none); None for a loop that is not scheduled by direction.
+
+    Parameters
+    ----------
+    section : ClosedLoopSpec
+        The ``closed_loop`` section (its sampling, and its ``retraction`` pair if any).
+    base_dir : path-like, optional
+        Folder a ``qft_artefact`` of the retraction pair is relative to.
+    design : path-like or QftResult, optional
+        A retraction design given from outside the section; refused when the
+        section has a ``retraction`` of its own.
+    source : str, optional
+        What ``design`` is called in messages and the artefact (see :func:`sampled_controller`).
+
+    Raises
+    ------
+    UserError
+        Both ``design`` and ``section.retraction``, or as :func:`sampled_controller`.
+    """
     if design is not None:
         if section.retraction is not None:
             raise UserError("closed_loop.retraction and a retraction design given from outside the section both "
@@ -193,7 +250,14 @@ def retraction_controller(section, base_dir=None, design=None, source=None):
 
 def loop_settings(spec) -> dict:
     """What every run of a case's ``closed_loop`` section shares: sampling, steps per sample,
-    saturation, the dead band compensated, anti-windup."""
+    saturation, the dead band compensated, anti-windup.
+
+    Parameters
+    ----------
+    spec : CaseSpec
+        A case with a ``closed_loop`` section; without a
+        ``closed_loop.dead_band_compensation_v`` the pump's input dead band is compensated.
+    """
     section = spec.closed_loop
     sample_s = 1.0 / section.sample_rate_hz
     dead_band = section.dead_band_compensation_v
@@ -208,7 +272,24 @@ def loop_settings(spec) -> dict:
 def closed_loop_runs(spec, sampled: SampledController, retraction, settings, executor=None, progress=None) -> list:
     """Every (load, reference step) run of ``spec.closed_loop`` with the sampled pair(s), their
     envelopes and metrics; serial without an ``executor``. ``progress(done, total, name)``
-    after each batch of one run per worker."""
+    after each batch of one run per worker.
+
+    Parameters
+    ----------
+    spec : CaseSpec
+        The case: its circuit, load, initial state, solver, metrics and
+        ``closed_loop`` section (loads, reference steps, envelope, settling band).
+    sampled : SampledController
+        The C(z), F(z) pair the runs use (extension's when scheduled).
+    retraction : SampledController or None
+        The pair in force on negative references; None: not scheduled.
+    settings : dict
+        What every run shares, from :func:`loop_settings`.
+    executor : executor, optional
+        Runs the runs (``map`` and ``workers``); None: serial in this process.
+    progress : callable, optional
+        ``progress(done, total, name)``: runs done, runs in all, the last run's name.
+    """
     section = spec.closed_loop
     sos_c, sos_f = sampled.controller_discrete.sos, sampled.prefilter_discrete.sos
     sos_retraction = None if retraction is None else (retraction.controller_discrete.sos,

@@ -30,7 +30,15 @@ OPTIONAL_SETTINGS = ("attached_mass_kg", "amplitude_v", "negative_amplitude_v")
 
 
 def write_case(group, case: CaseIdentification):
-    """One case's record, frequency response, fit, check and flags into ``group``."""
+    """One case's record, frequency response, fit, check and flags into ``group``.
+
+    Parameters
+    ----------
+    group : h5py.Group
+        The case's empty group (``cases/<case>``), open for writing.
+    case : CaseIdentification
+        The case; only its record and flags are written when it has no frequency response.
+    """
     record = case.record
     group.attrs["source"] = record.source
     for key in OPTIONAL_SETTINGS:
@@ -78,7 +86,15 @@ def write_case(group, case: CaseIdentification):
 
 
 def read_case(name: str, group) -> CaseIdentification:
-    """A case written by :func:`write_case`."""
+    """A case written by :func:`write_case`.
+
+    Parameters
+    ----------
+    name : str
+        The case name (the group's name under ``cases/``), given to its record.
+    group : h5py.Group
+        The case's group, open for reading.
+    """
     attrs = group.attrs
     settings = {key: None if np.isnan(attrs[key]) else float(attrs[key]) for key in OPTIONAL_SETTINGS}
     record = ExperimentRecord(name, group["t"][()], group["u"][()], group["v"][()], **settings,
@@ -107,7 +123,15 @@ def read_case(name: str, group) -> CaseIdentification:
 
 
 def write_family(group, family: PlantFamily):
-    """The family's members (stacked and per case), coefficient ranges, flagged and excluded cases."""
+    """The family's members (stacked and per case), coefficient ranges, flagged and excluded cases.
+
+    Parameters
+    ----------
+    group : h5py.Group
+        The empty ``family`` group, open for writing.
+    family : PlantFamily
+        The identified family (m/s per V, highest power first).
+    """
     group.attrs["description"] = ("the discrete set of fitted plants (m/s per V), highest power first; "
                                   "ranges as Tables 6.1/6.2")
     put_texts(group, "case_names", family.case_names)
@@ -125,7 +149,15 @@ def write_family(group, family: PlantFamily):
 
 
 def fill_identification(f, result: IdentificationResult):
-    """The whole ``identify.h5`` layout."""
+    """The whole ``identify.h5`` layout.
+
+    Parameters
+    ----------
+    f : h5py.File
+        The artefact, open for writing (root attributes, ``cases/`` and ``family/`` are added to it).
+    result : IdentificationResult
+        The identification to write.
+    """
     f.attrs.update({"source": result.source, "wall_time_s": result.wall_time_s, "n_cases": len(result.cases),
                     "model": "(b_m s^m + ... + b_0)/(s^n + ... + a_0) * exp(-s delay)", "H_units": "m/s per V"})
     # Creation order kept, so a read-back lists the cases in experiment order, not by name.
@@ -136,7 +168,15 @@ def fill_identification(f, result: IdentificationResult):
 
 
 def read_identification(f, spec) -> IdentificationResult:
-    """Read ``identify.h5`` (opened and checked) back, every case and the family as written."""
+    """Read ``identify.h5`` (opened and checked) back, every case and the family as written.
+
+    Parameters
+    ----------
+    f : h5py.File
+        An ``identification`` artefact, open for reading and checked (kind and schema version).
+    spec : CaseSpec
+        The resolved case the artefact stores (its ``spec_yaml``), kept as the result's ``spec``.
+    """
     cases = [read_case(name, group) for name, group in f["cases"].items()]
     g = f["family"]
     names = texts(g["case_names"])

@@ -48,7 +48,28 @@ class ExperimentRecord:
 
 @dataclass
 class PlannedExperiment:
-    """A chirp experiment on the model: the case spec to simulate and its labels."""
+    """A chirp experiment on the model: the case spec to simulate and its labels.
+
+    Attributes
+    ----------
+    name : str
+        Case name (:func:`case_name`, with ``_<direction>`` for a one-directional experiment,
+        or ``m<mass>kg_<direction>_linearised`` for a linearised one).
+    spec : CaseSpec
+        The case to simulate: the grid's load and chirp set, without the ``identify`` and
+        ``optimize`` sections.
+    attached_mass_kg : float
+        Attached mass of the experiment, kg.
+    amplitude_v : float
+        Chirp amplitude, V (the positive half-wave's for the asymmetric chirp).
+    negative_amplitude_v : float or None
+        Negative half-wave amplitude of the asymmetric chirp, V; None for a symmetric chirp.
+    skip_s : float
+        The record starts at this time, s: a one-directional experiment's run-up is left out
+        (0 otherwise).
+    operating : OperatingCondition or None
+        For a linearised experiment, where the model is frozen; None runs the nonlinear model.
+    """
 
     name: str
     spec: object
@@ -61,7 +82,19 @@ class PlannedExperiment:
 
 @dataclass(frozen=True)
 class OperatingCondition:
-    """Where a linearised experiment freezes the model (``identify.linearised``)."""
+    """Where a linearised experiment freezes the model (``identify.linearised``).
+
+    Attributes
+    ----------
+    direction : str
+        ``extension`` or ``retraction``.
+    position_m : float
+        Piston position of the linearisation, m from mid-stroke.
+    mean_speed_m_s : float
+        Mean speed the constant command aims to hold, m/s.
+    stroke_margin_m : float
+        The run to the position starts this far from the far end stop, m.
+    """
 
     direction: str
     position_m: float
@@ -70,7 +103,17 @@ class OperatingCondition:
 
 
 def case_name(mass_kg: float, amplitude_v: float, negative_amplitude_v: Optional[float] = None) -> str:
-    """``m<mass>kg_u<amplitude>V``, or ``m<mass>kg_u+<a>-<b>V`` for an asymmetric chirp."""
+    """``m<mass>kg_u<amplitude>V``, or ``m<mass>kg_u+<a>-<b>V`` for an asymmetric chirp.
+
+    Parameters
+    ----------
+    mass_kg : float
+        Attached mass, kg.
+    amplitude_v : float
+        Chirp amplitude, V (the positive half-wave's for an asymmetric chirp).
+    negative_amplitude_v : float, optional
+        Negative half-wave amplitude, V; None (default) for a symmetric chirp.
+    """
     if negative_amplitude_v is None:
         return f"m{mass_kg:g}kg_u{amplitude_v:g}V"
     return f"m{mass_kg:g}kg_u+{amplitude_v:g}-{negative_amplitude_v:g}V"
@@ -88,6 +131,16 @@ def one_directional(spec, settings, amplitude_v):
     band compensated; it starts ``stroke_margin_m`` from the far end stop and is cut to
     :data:`STROKE_RESERVE` of the time the stroke allows. The record leaves out the first ``run_up_s``, where the
     actuator accelerates from rest to the mean speed (under the chirp's fade-in).
+
+    Parameters
+    ----------
+    spec : CaseSpec
+        The case: its actuator's stroke and areas and its pump's flow gain.
+    settings : IdentifySpec
+        The case's ``identify`` section: ``direction``, ``mean_speed_m_s``, ``stroke_margin_m``
+        and the chirp's ``duration_s``.
+    amplitude_v : float
+        Chirp amplitude, V; must be below the offset command.
 
     Returns
     -------
@@ -188,6 +241,11 @@ def run_linearised(item: PlannedExperiment) -> ExperimentRecord:
 
     A motion that is not steady there (the circuit oscillates, or is still accelerating)
     gives no record: its error says so.
+
+    Parameters
+    ----------
+    item : PlannedExperiment
+        A linearised experiment (its ``operating`` is set).
     """
     from hydrosize.identify.linearise import linearise, operating_point
     from hydrosize.sim import signals
@@ -212,7 +270,14 @@ def run_linearised(item: PlannedExperiment) -> ExperimentRecord:
 
 
 def run_planned(item: PlannedExperiment) -> ExperimentRecord:
-    """Simulate one planned experiment (a worker's task); a diverged run is returned with its error."""
+    """Simulate one planned experiment (a worker's task); a diverged run is returned with its error.
+
+    Parameters
+    ----------
+    item : PlannedExperiment
+        The experiment; one with an ``operating`` condition runs on the linearised model
+        (:func:`run_linearised`).
+    """
     from hydrosize.simulation import simulate
 
     if item.operating is not None:
@@ -272,6 +337,13 @@ def check_covers_band(record: ExperimentRecord, band_rad_s) -> None:
     milliseconds fails the first (a 200 Hz record then looks sampled every
     5 s), and the message says so.
 
+    Parameters
+    ----------
+    record : ExperimentRecord
+        The measured record (time in s).
+    band_rad_s : (float, float)
+        The fit band (lower, upper), rad/s.
+
     Raises
     ------
     UserError
@@ -297,6 +369,13 @@ def check_covers_band(record: ExperimentRecord, band_rad_s) -> None:
 def read_measured(measured, base_dir=None) -> list[ExperimentRecord]:
     """Read every record of an ``identify.measured`` section, in file order.
 
+    Parameters
+    ----------
+    measured : MeasuredSpec
+        The ``identify.measured`` section: the files, their column names and HDF5 group.
+    base_dir : path-like, optional
+        Folder for relative file paths (the spec's folder).
+
     Raises
     ------
     UserError
@@ -316,7 +395,17 @@ def read_measured(measured, base_dir=None) -> list[ExperimentRecord]:
 
 
 def write_record_csv(path, record: ExperimentRecord, columns=("t", "u", "v")) -> Path:
-    """Write a record as CSV (for exchanging with the rig, and for tests)."""
+    """Write a record as CSV (for exchanging with the rig, and for tests).
+
+    Parameters
+    ----------
+    path : path-like
+        The CSV file written (overwritten if it exists).
+    record : ExperimentRecord
+        Its time (s), command (V) and velocity (m/s) are the three columns.
+    columns : sequence of three str
+        Header names of the time, command and velocity columns.
+    """
     path = Path(path)
     data = np.column_stack([record.t_s, record.u_v, record.v_m_s])
     np.savetxt(path, data, delimiter=",", header=",".join(columns), comments="", fmt="%.10g")

@@ -48,12 +48,25 @@ WELCH_SEGMENT = 128
 
 
 def coherence_weight(coherence):
-    """W_gamma = [1.58 (1 - exp(-gamma^2))]^2, the coherence weighting of J."""
+    """W_gamma = [1.58 (1 - exp(-gamma^2))]^2, the coherence weighting of J.
+
+    Parameters
+    ----------
+    coherence : array_like
+        Magnitude-squared coherence gamma^2 (0-1) of each point, as
+        :attr:`FrequencyResponse.coherence <hydrosize.identify.frf.FrequencyResponse.coherence>`.
+    """
     return (1.58 * (1 - np.exp(-np.asarray(coherence, dtype=float)))) ** 2
 
 
 def coefficient_names(numerator_order: int, denominator_order: int) -> list[str]:
-    """Names of the free coefficients, highest power first: b1, b0, a1, a0 for 1/2."""
+    """Names of the free coefficients, highest power first: b1, b0, a1, a0 for 1/2.
+
+    Parameters
+    ----------
+    numerator_order, denominator_order : int
+        Orders m and n of the model (the denominator is monic, so its leading coefficient is not free).
+    """
     return ([f"b{k}" for k in range(numerator_order, -1, -1)]
             + [f"a{k}" for k in range(denominator_order - 1, -1, -1)])
 
@@ -95,6 +108,18 @@ class TransferFunctionFit:
         The refinement converged.
     message : str
         The optimiser's message.
+    band_rad_s : (float, float)
+        The fit band (lower, upper), rad/s.
+    on_edge : ndarray of bool
+        Coefficients whose value lies on the search box's edge (default none; a delay at zero is
+        never on the edge).
+    point_index : ndarray of int or None
+        Indices, into the frequency response's grid, of the fitted points (None for a fit read
+        back from an artefact, or with no point in the band). Not stored in the artefact.
+    jacobian : ndarray or None
+        Jacobian of the weighted dB and degree residuals at the optimum, shape
+        ``(2 n_points, len(names))``, for the intervals (None as ``point_index``). Not stored
+        in the artefact.
     """
 
     num: np.ndarray
@@ -146,7 +171,13 @@ class TransferFunctionFit:
         return 100 * self.insensitivity / np.maximum(np.abs(self.values), 1e-300)
 
     def response(self, omega_rad_s) -> np.ndarray:
-        """The fitted model's frequency response at ``omega_rad_s``."""
+        """The fitted model's frequency response at ``omega_rad_s``.
+
+        Parameters
+        ----------
+        omega_rad_s : array_like
+            Frequencies, rad/s.
+        """
         return model_response(self.num, self.den, self.delay_s, omega_rad_s)
 
     def transfer_function(self):
@@ -157,7 +188,17 @@ class TransferFunctionFit:
 
 
 def model_response(num, den, delay_s, omega_rad_s):
-    """``N(jw)/D(jw) e^(-jw tau)``."""
+    """``N(jw)/D(jw) e^(-jw tau)``.
+
+    Parameters
+    ----------
+    num, den : array_like
+        Numerator and denominator coefficients, highest power first.
+    delay_s : float
+        Pure delay tau, s.
+    omega_rad_s : array_like
+        Frequencies, rad/s.
+    """
     s = 1j * np.asarray(omega_rad_s, dtype=float)
     return np.polyval(num, s) / np.polyval(den, s) * np.exp(-s * delay_s)
 
@@ -233,7 +274,16 @@ EXCITED_FRACTION = 1e-2
 
 def excited(frf: FrequencyResponse, band_rad_s=(0.37, 7.5)) -> np.ndarray:
     """Mask of the grid points the input excited: G_uu at least :data:`EXCITED_FRACTION`
-    of its peak inside the band."""
+    of its peak inside the band.
+
+    Parameters
+    ----------
+    frf : FrequencyResponse
+        The estimate; its ``G_uu`` is compared.
+    band_rad_s : (float, float)
+        The band (lower, upper) whose peak of G_uu sets the threshold, rad/s. No grid point
+        inside it: nothing is excited.
+    """
     w = frf.omega_rad_s
     in_band = (w >= band_rad_s[0]) & (w <= band_rad_s[1]) & np.isfinite(frf.G_uu)
     if not in_band.any():
@@ -250,7 +300,17 @@ def _on_box_edge(p, lower, upper) -> np.ndarray:
 
 def fit_points(frf: FrequencyResponse, band_rad_s=(0.37, 7.5), coherence_min=0.6):
     """Mask of the grid points the fit uses: inside the band, excited by the input
-    (:func:`excited`), coherence at or above the threshold."""
+    (:func:`excited`), coherence at or above the threshold.
+
+    Parameters
+    ----------
+    frf : FrequencyResponse
+        The estimate; points where ``H`` is zero or not finite are left out too.
+    band_rad_s : (float, float)
+        Fit band (lower, upper), rad/s.
+    coherence_min : float
+        Coherence (gamma^2) threshold.
+    """
     w = frf.omega_rad_s
     return (w >= band_rad_s[0]) & (w <= band_rad_s[1]) & (frf.coherence >= coherence_min) & np.isfinite(frf.H) \
         & (np.abs(frf.H) > 0) & excited(frf, band_rad_s)
@@ -486,7 +546,19 @@ def refit(fit: TransferFunctionFit, frf: FrequencyResponse, model_frf: Frequency
     """``fit`` refitted to ``model_frf`` (the same estimate of another output) from its own
     values: the same grid points and coherence weights as ``fit`` had on ``frf``, the same
     signs (denominator non-negative; the numerator's signs held where they agree), one
-    trust-region run. Only ``values``, ``on_edge`` and ``cost`` mean anything."""
+    trust-region run. Only ``values``, ``on_edge`` and ``cost`` mean anything.
+
+    Parameters
+    ----------
+    fit : TransferFunctionFit
+        A fit on ``frf`` (from :func:`fit_transfer_function`, with its ``point_index``): the
+        start, the orders and the points.
+    frf : FrequencyResponse
+        The estimate ``fit`` was fitted to; its grid and coherence give the points and weights.
+    model_frf : FrequencyResponse
+        The same estimate of another output (the fit's noise-free response), on the same grid;
+        its ``H`` is fitted.
+    """
     from dataclasses import replace
 
     from scipy.optimize import least_squares
@@ -532,6 +604,19 @@ def debiased(fit: TransferFunctionFit, refit: TransferFunctionFit, frf: Frequenc
       doubled the spread of ``b1`` on Table 6.1's low corner), and where the chain
       moves a known plant by 30-80 % (a pole far below and a pole-zero pair above
       the band) its coefficients are not determined, whatever the noise says.
+
+    Parameters
+    ----------
+    fit : TransferFunctionFit
+        The fit with its intervals (:func:`coefficient_intervals`); returned unchanged when it
+        has none.
+    refit : TransferFunctionFit
+        :func:`refit` of ``fit`` to the estimate of its own noise-free response.
+    frf : FrequencyResponse
+        The estimate ``fit`` was fitted to (for the corrected values' cost).
+    max_interval_percent : float
+        A coefficient whose widened 95 % interval's half-width exceeds this % of its value
+        is flagged as not determined.
 
     Returns
     -------

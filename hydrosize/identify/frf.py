@@ -56,6 +56,12 @@ class FrequencyResponse:
         Effective number of independent averages behind each point.
     window_lengths_s : ndarray
         Window lengths that were combined, s.
+    output_kernel : ndarray of complex or None
+        Shape (n_omega, N): the first-order change of ``H`` per sample of the decimated output
+        (``dH = output_kernel @ dy``, see :meth:`output_change`); None unless the estimate was
+        asked for it (``output_kernel=True``). Not stored in the artefact.
+    kernel_dt_s : float
+        Sample interval of the decimated output the kernel applies to, s (NaN without one).
     """
 
     omega_rad_s: np.ndarray
@@ -73,7 +79,13 @@ class FrequencyResponse:
     def output_change(self, dy) -> np.ndarray:
         """First-order change of ``H`` when the (decimated, ``kernel_dt_s``-sampled) output
         changes by ``dy``: ``H`` is linear in the output once the composite's weights are
-        held, ``dH = output_kernel @ dy``. None when the estimate kept no kernel."""
+        held, ``dH = output_kernel @ dy``. None when the estimate kept no kernel.
+
+        Parameters
+        ----------
+        dy : array_like, shape (N,)
+            Change of the decimated output, one value per ``kernel_dt_s`` sample, output units (m/s).
+        """
         return None if self.output_kernel is None else self.output_kernel @ np.asarray(dy, dtype=float)
 
     @property
@@ -88,17 +100,42 @@ class FrequencyResponse:
 
 
 def log_grid(omega_min_rad_s: float, omega_max_rad_s: float, points: int) -> np.ndarray:
-    """``points`` log-spaced frequencies from ``omega_min`` to ``omega_max``, rad/s."""
+    """``points`` log-spaced frequencies from ``omega_min`` to ``omega_max``, rad/s.
+
+    Parameters
+    ----------
+    omega_min_rad_s, omega_max_rad_s : float
+        First and last frequency of the grid (both included), rad/s.
+    points : int
+        Number of frequencies.
+    """
     return np.geomspace(omega_min_rad_s, omega_max_rad_s, int(points))
 
 
 def default_window_lengths_s(record_s: float, count: int = 5) -> np.ndarray:
-    """Five window lengths from half the record down to a tenth, s (CIFER's spread)."""
+    """Five window lengths from half the record down to a tenth, s (CIFER's spread).
+
+    Parameters
+    ----------
+    record_s : float
+        Record duration, s.
+    count : int
+        Number of window lengths, log-spaced (default 5).
+    """
     return np.geomspace(record_s / 2, record_s / 10, count)
 
 
 def uniform_record(t_s, u, y, source: str = "record"):
     """Check a record is usable and return ``(dt_s, u, y)`` as float arrays.
+
+    Parameters
+    ----------
+    t_s : array_like
+        Sample times, s.
+    u, y : array_like
+        Input (pump command, V) and output (piston velocity, m/s) at those times.
+    source : str
+        Name used in error messages.
 
     Raises
     ------
@@ -129,7 +166,18 @@ def uniform_record(t_s, u, y, source: str = "record"):
 
 def decimated(dt_s, x, omega_max_rad_s):
     """``(dt_s, x)`` low-passed and decimated as :func:`estimate_frf` does for a grid up to
-    ``omega_max_rad_s`` (zero phase, so nothing is delayed; the cut-off is well above the grid)."""
+    ``omega_max_rad_s`` (zero phase, so nothing is delayed; the cut-off is well above the grid).
+
+    Parameters
+    ----------
+    dt_s : float
+        Sample interval of ``x``, s.
+    x : array_like
+        Uniformly sampled signal.
+    omega_max_rad_s : float
+        Highest frequency of the grid, rad/s; the signal is kept as it is when decimating
+        by less than 2 would do.
+    """
     q = int(np.pi / dt_s / (OVERSAMPLING * omega_max_rad_s))
     if q < 2:
         return dt_s, np.asarray(x, dtype=float)
@@ -181,6 +229,8 @@ def window_spectra(dt_s, u, y, omega_rad_s, window_s, overlap=0.8, detrend="line
         What to remove from each window before the taper.
     taper : {"hann", "rectangular"}
         Window shape.
+    output_kernel : bool
+        Also return the kernel that maps the output to the cross-spectrum.
 
     Returns
     -------
@@ -232,7 +282,15 @@ def window_spectra(dt_s, u, y, omega_rad_s, window_s, overlap=0.8, detrend="line
 
 
 def random_error(coherence, n_averages):
-    """Normalised random error of |H1| (Bendat & Piersol): sqrt(1-g2)/(|g| sqrt(2 n_d))."""
+    """Normalised random error of |H1| (Bendat & Piersol): sqrt(1-g2)/(|g| sqrt(2 n_d)).
+
+    Parameters
+    ----------
+    coherence : array_like
+        Magnitude-squared coherence g2 (clipped to [1e-12, 1]).
+    n_averages : array_like
+        Effective number of independent averages n_d, broadcast with ``coherence``.
+    """
     coherence = np.clip(np.asarray(coherence, dtype=float), 1e-12, 1.0)
     return np.sqrt(1 - coherence) / (np.sqrt(coherence) * np.sqrt(2 * np.asarray(n_averages, dtype=float)))
 

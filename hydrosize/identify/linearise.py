@@ -111,14 +111,33 @@ class LinearisedPlant:
     point: OperatingPoint
 
     def response(self, omega_rad_s) -> np.ndarray:
-        """Velocity per command, ``C (j w I - A)^-1 B``, m/s per V."""
+        """Velocity per command, ``C (j w I - A)^-1 B``, m/s per V.
+
+        Parameters
+        ----------
+        omega_rad_s : float or array_like
+            Frequencies, rad/s.
+        """
         n = self.A.shape[0]
         return np.array([(self.C @ np.linalg.solve(1j * w * np.eye(n) - self.A, self.B)).item()
                          for w in np.atleast_1d(omega_rad_s)])
 
     def simulate(self, dt_s: float, du_v) -> np.ndarray:
         """The velocity's change under a command change sampled every ``dt_s``, held
-        between samples (zero-order hold), from the operating point."""
+        between samples (zero-order hold), from the operating point.
+
+        Parameters
+        ----------
+        dt_s : float
+            Sample interval of ``du_v``, s.
+        du_v : array_like
+            Command change from the operating point's command, V, one value per sample.
+
+        Returns
+        -------
+        ndarray
+            Velocity change from the operating point's velocity, m/s, at the same samples.
+        """
         n = self.A.shape[0]
         # The exact ZOH discretisation.
         augmented = np.zeros((n + 1, n + 1))

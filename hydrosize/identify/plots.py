@@ -15,7 +15,19 @@ FAMILY_STEP_T_S = np.linspace(0, 5, 500)
 
 
 def bode_axes(title: str):
-    """A figure with coherence, magnitude (dB) and phase (deg) against log frequency."""
+    """A figure with coherence, magnitude (dB) and phase (deg) against log frequency.
+
+    Parameters
+    ----------
+    title : str
+        The figure's title.
+
+    Returns
+    -------
+    fig : Figure
+    axes : ndarray of Axes
+        The coherence, magnitude and phase axes, top to bottom, sharing the frequency axis (rad/s).
+    """
     fig = Figure(figsize=(8, 9), constrained_layout=True)
     axes = fig.subplots(3, 1, sharex=True)
     fig.suptitle(title)
@@ -30,7 +42,13 @@ def bode_axes(title: str):
 
 
 def bode_figure(case) -> Figure:
-    """One case: coherence, measured H1 and the fit, the fit band shaded (figures 6.3-6.4)."""
+    """One case: coherence, measured H1 and the fit, the fit band shaded (figures 6.3-6.4).
+
+    Parameters
+    ----------
+    case : CaseIdentification
+        A case with a frequency response, a fit and its time-domain check.
+    """
     frf, fit = case.frf, case.fit
     fig, axes = bode_axes(f"{case.name}: J = {fit.cost:.3g}, TIC = {case.check.tic:.3f}"
                           + ("  (flagged)" if case.flags else ""))
@@ -54,7 +72,13 @@ def bode_figure(case) -> Figure:
 
 
 def all_cases_figure(cases) -> Figure:
-    """Every case's coherence, magnitude and phase together (figure 6.9)."""
+    """Every case's coherence, magnitude and phase together (figure 6.9).
+
+    Parameters
+    ----------
+    cases : sequence of CaseIdentification
+        Cases with a frequency response (the result's fitted cases).
+    """
     fig, axes = bode_axes("every case: measured frequency responses")
     for c in cases:
         w = c.frf.omega_rad_s
@@ -66,7 +90,15 @@ def all_cases_figure(cases) -> Figure:
 
 
 def time_check_figure(cases, columns: int = 3) -> Figure:
-    """Measured and predicted velocity of every case, means removed, with TIC (figure 6.10)."""
+    """Measured and predicted velocity of every case, means removed, with TIC (figure 6.10).
+
+    Parameters
+    ----------
+    cases : sequence of CaseIdentification
+        Cases with a time-domain check (the result's fitted cases).
+    columns : int
+        Panels per row of the grid.
+    """
     rows = int(np.ceil(len(cases) / columns))
     fig = Figure(figsize=(12, 2.2 * rows), constrained_layout=True)
     axes = fig.subplots(rows, columns, squeeze=False)
@@ -82,7 +114,13 @@ def time_check_figure(cases, columns: int = 3) -> Figure:
 
 
 def family_figure(family) -> Figure:
-    """The family's Bode plots and unit-step responses (figures 6.12-6.13)."""
+    """The family's Bode plots and unit-step responses (figures 6.12-6.13).
+
+    Parameters
+    ----------
+    family : PlantFamily
+        The identified family (m/s per V); each member is drawn, labelled by its case name.
+    """
     from scipy import signal as sps
 
     fig = Figure(figsize=(8, 10), constrained_layout=True)

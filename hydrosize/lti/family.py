@@ -42,7 +42,14 @@ def coefficient_ranges(num, den) -> dict:
 
 
 def pad_left(rows: Sequence[Sequence[float]]) -> np.ndarray:
-    """Rows of different lengths as one array, each right-aligned (leading zeros: the same polynomial)."""
+    """Rows of different lengths as one array, each right-aligned (leading zeros: the same polynomial).
+
+    Parameters
+    ----------
+    rows : sequence of sequence of float
+        Polynomial coefficients, highest power first, one polynomial per row;
+        at least one row.
+    """
     width = max(len(r) for r in rows)
     out = np.zeros((len(rows), width))
     for i, r in enumerate(rows):

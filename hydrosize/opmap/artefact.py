@@ -24,7 +24,15 @@ DATASETS = {"loads_kg": "kg", "velocities_m_s": "m/s", "oscillation_m_s": "m/s",
 
 
 def fill_operating_maps(f, result: OperatingMaps):
-    """The whole ``operating_map.h5`` layout."""
+    """The whole ``operating_map.h5`` layout.
+
+    Parameters
+    ----------
+    f : h5py.File
+        The artefact open for writing, its provenance attributes already set.
+    result : OperatingMaps
+        The maps to write, one group per circuit in their order.
+    """
     f.attrs["method"] = METHOD
     # Groups list alphabetically: keep the circuits' order.
     f.attrs["maps"] = [m.name for m in result.maps]
@@ -42,7 +50,16 @@ def _group_spec(group):
 
 
 def read_operating_maps(f, spec=None) -> OperatingMaps:
-    """Read ``operating_map.h5`` (opened and checked) back; each map carries its own spec (``spec`` unused)."""
+    """Read ``operating_map.h5`` (opened and checked) back; each map carries its own spec (``spec`` unused).
+
+    Parameters
+    ----------
+    f : h5py.File
+        An ``operating_map`` artefact, open for reading and checked (kind and schema version).
+    spec : object, optional
+        Unused: accepted for the ``read(f, spec)`` shape every layout shares
+        (each map's spec is read from its group's ``spec_yaml``).
+    """
     maps = []
     for name in texts(f.attrs["maps"]):
         g = f[name]

@@ -150,7 +150,15 @@ def closed_loop_poles(controller: Zpk, family: PlantFamily) -> list:
 
 
 def max_real_pole(controller: Zpk, family: PlantFamily) -> np.ndarray:
-    """Largest real part of the closed-loop poles of each plant, 1/s."""
+    """Largest real part of the closed-loop poles of each plant, 1/s.
+
+    Parameters
+    ----------
+    controller : Zpk
+        The continuous controller G(s).
+    family : PlantFamily
+        Must be rational; one value per plant, -inf for a plant whose closed loop has no pole.
+    """
     return np.array([r.real.max() if r.size else -np.inf for r in closed_loop_poles(controller, family)])
 
 
@@ -278,7 +286,13 @@ class Analysis:
         return bool(self.parameter_names)
 
     def describe_plant(self, row: TableRow) -> str:
-        """The worst plant of a row: its parameters (box) or its index in the plant set."""
+        """The worst plant of a row: its parameters (box) or its index in the plant set.
+
+        Parameters
+        ----------
+        row : TableRow
+            A row of this analysis; ``-`` where it names no plant.
+        """
         if row.worst_parameters:
             return ", ".join(f"{n}={v:.5g}" for n, v in zip(self.parameter_names, row.worst_parameters))
         return f"plant {row.worst_plant}" if row.worst_plant >= 0 else "-"
@@ -289,7 +303,14 @@ class Analysis:
         return all(r.met for r in self.rows if r.required)
 
     def row(self, spec: str) -> TableRow:
-        """The row of one spec."""
+        """The row of one spec.
+
+        Parameters
+        ----------
+        spec : str
+            The row's spec name: a requirement's name, ``closed_loop_stability``, ``tracking`` or
+            ``tracking_spread``, ``step_envelope`` (raises StopIteration if no row has it).
+        """
         return next(r for r in self.rows if r.spec == spec)
 
     def table(self) -> str:

@@ -117,7 +117,15 @@ def _read_family(group) -> PlantFamily:
 
 # --------------------------------------------------------------------------- the whole file
 def fill_qft(f, result: QftResult):
-    """The whole ``qft.h5`` layout of ``result`` into an open file."""
+    """The whole ``qft.h5`` layout of ``result`` into an open file.
+
+    Parameters
+    ----------
+    f : h5py.File
+        The artefact, open for writing (root attributes, groups and datasets are added to it).
+    result : QftResult
+        The design to write.
+    """
     a = result.analysis
     w = a.frequency_rad_s
     f.attrs["all_specs_met"] = result.all_specs_met  # the controller that runs (sampled if asked)
@@ -214,7 +222,16 @@ def _read_bounds(bg, requirements, tracking) -> BoundSet:
 
 
 def read_qft_group(f, spec) -> QftResult:
-    """Read ``qft.h5`` (opened and checked) back into a :class:`QftResult`."""
+    """Read ``qft.h5`` (opened and checked) back into a :class:`QftResult`.
+
+    Parameters
+    ----------
+    f : h5py.File
+        A ``qft_design`` artefact, open for reading and checked (kind and schema version).
+    spec : CaseSpec
+        The resolved case the artefact stores (its ``spec_yaml``); its ``qft`` section rebuilds
+        the requirements and the tracking spec.
+    """
     from hydrosize.qft.design import build_requirements
 
     requirements, tracking = build_requirements(spec.qft)

@@ -279,7 +279,14 @@ class Certificate:
     names: tuple = field(default_factory=tuple)
 
     def spec(self, name: str) -> WorstCase:
-        """One spec's worst case."""
+        """One spec's worst case.
+
+        Parameters
+        ----------
+        name : str
+            The spec's name: a requirement's, ``tracking`` or ``tracking_spread`` (raises
+            StopIteration if no spec has it).
+        """
         return next(s for s in self.specs if s.name == name)
 
 
@@ -448,7 +455,23 @@ def _per_plant_margins(name, evaluator, requirements, tracking, respond, f_at, w
 
 
 def characteristic(controller: Zpk, plant: UncertainPlant, q) -> np.ndarray:
-    """den_C den_P(q) + num_C num_P(q) for points q (n, p): coefficient rows (n, k)."""
+    """den_C den_P(q) + num_C num_P(q) for points q (n, p): coefficient rows (n, k).
+
+    Parameters
+    ----------
+    controller : Zpk
+        The continuous controller C(s).
+    plant : UncertainPlant
+        The parametric plant.
+    q : array_like, shape (n, p) or (p,)
+        Points of the parameter box, in the parameters' own values (``plant.names`` order).
+
+    Returns
+    -------
+    ndarray, shape (n, k)
+        The closed-loop characteristic polynomial at each point, highest power first, rows
+        zero-padded in front to one length.
+    """
     num_g, den_g = controller.num_den()
     num, den = plant.coefficients(np.atleast_2d(q))
     rows = [np.polyadd(np.polymul(den_g, d), np.polymul(num_g, n)) for n, d in zip(num, den)]

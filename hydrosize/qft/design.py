@@ -29,7 +29,16 @@ __all__ = ["analysis_grid", "build_box", "build_families", "build_requirements",
 
 def build_box(qft: QftSpec, family_path=None):
     """The parameter box of an interval or parametric ``family`` (None for a list, an frd
-    family or an identified one: their verdicts are on their plants)."""
+    family or an identified one: their verdicts are on their plants).
+
+    Parameters
+    ----------
+    qft : QftSpec
+        The case's ``qft`` section.
+    family_path : path-like or IdentificationResult, optional
+        An identification whose family replaces the section's (as in :func:`build_families`):
+        given, there is no box.
+    """
     if family_path is not None or qft.family_from is not None:
         return None
     if isinstance(qft.family, (IntervalFamilySpec, ParametricFamilySpec)):
@@ -87,7 +96,20 @@ def _weight(m: MagnitudeSpec) -> Weight:
 
 
 def build_requirements(qft: QftSpec) -> tuple[list, Optional[Tracking]]:
-    """The library's requirements and tracking spec from the ``qft.specs`` section."""
+    """The library's requirements and tracking spec from the ``qft.specs`` section.
+
+    Parameters
+    ----------
+    qft : QftSpec
+        The case's ``qft`` section; its ``specs`` are read.
+
+    Returns
+    -------
+    requirements : list of Requirement
+        One per magnitude spec given, in the order of :data:`~hydrosize.qft.requirements.KINDS`.
+    tracking : Tracking or None
+        None when the section has no tracking spec.
+    """
     reqs = []
     for kind in KINDS:
         m = getattr(qft.specs, kind)
@@ -111,7 +133,17 @@ def _band(qft: QftSpec, family: PlantFamily):
 
 
 def design_frequencies(qft: QftSpec, family: PlantFamily) -> np.ndarray:
-    """Design frequencies: in-band ones plus the stability-only ones, rad/s."""
+    """Design frequencies: in-band ones plus the stability-only ones, rad/s.
+
+    Parameters
+    ----------
+    qft : QftSpec
+        The case's ``qft`` section: ``design_frequencies_rad_s`` (default 8 across the band) and
+        ``stability_frequencies_rad_s`` (default 24 from twice the band's top up to 1e5 rad/s,
+        or to the top of an frd family's grid).
+    family : PlantFamily
+        The design plant set; without a tracking spec, an frd family's grid sets the band.
+    """
     band = _band(qft, family)
     inner = np.asarray(qft.design_frequencies_rad_s or default_design_frequencies(band, 8), dtype=float)
     extra = qft.stability_frequencies_rad_s
@@ -122,7 +154,15 @@ def design_frequencies(qft: QftSpec, family: PlantFamily) -> np.ndarray:
 
 
 def analysis_grid(qft: QftSpec, family: PlantFamily) -> np.ndarray:
-    """The dense analysis frequencies, rad/s."""
+    """The dense analysis frequencies, rad/s.
+
+    Parameters
+    ----------
+    qft : QftSpec
+        The case's ``qft`` section: its ``analysis`` range and number of points.
+    family : PlantFamily
+        The analysis plant set; an frd family's grid limits the range.
+    """
     band = _band(qft, family)
     low = qft.analysis.frequency_min_rad_s or band[0] / 100
     high = qft.analysis.frequency_max_rad_s or 1e6
@@ -152,7 +192,17 @@ def _check(qft: QftSpec, design_family: PlantFamily, design_frequency_rad_s):
 def default_integrators(qft: QftSpec, family: PlantFamily, box=None) -> int:
     """The controller's integrators when the spec leaves them out: a type-1 loop where
     the tracking bounds ask for zero steady-state error (T_L(0) = T_U(0) = 1), none
-    otherwise, less the poles at the origin every plant already has."""
+    otherwise, less the poles at the origin every plant already has.
+
+    Parameters
+    ----------
+    qft : QftSpec
+        The case's ``qft`` section; its ``controller.integrators``, when given, is returned as it is.
+    family : PlantFamily
+        The design plant set, whose denominators give the plants' type (when no ``box``).
+    box : UncertainPlant, optional
+        The parameter box: the plants' type is then that of every vertex.
+    """
     if qft.controller.integrators is not None:
         return qft.controller.integrators
     if box is not None:

@@ -11,7 +11,18 @@ __all__ = ["expm_stack"]
 def expm_stack(a):
     """e^{A} for a stack of small matrices (n, k, k): scaling and squaring with a
     degree-16 Taylor polynomial (scaled norm below 1/2: error below 1e-20), each
-    matrix on its own (scipy's stacked expm took 4 ms per 3 x 3 matrix here)."""
+    matrix on its own (scipy's stacked expm took 4 ms per 3 x 3 matrix here).
+
+    Parameters
+    ----------
+    a : ndarray of float, shape (n, k, k)
+        The matrices (real; the callers' augmented ``[[A dt, B dt], [0, 0]]`` blocks).
+
+    Returns
+    -------
+    ndarray, shape (n, k, k)
+        ``e^{a[i]}`` for each i.
+    """
     n, k = a.shape[0], a.shape[1]
     out = np.empty_like(a)
     for i in range(n):

@@ -54,7 +54,15 @@ class ControllerStructure:
         return 1 + self.real_zeros + self.real_poles + 2 * (self.complex_zero_pairs + self.complex_pole_pairs)
 
     def controller(self, x) -> Zpk:
-        """Decode search variables (log10 gain, log10 corners, zetas) into a :class:`Zpk`."""
+        """Decode search variables (log10 gain, log10 corners, zetas) into a :class:`Zpk`.
+
+        Parameters
+        ----------
+        x : array_like, shape (size,)
+            log10 of the gain; log10 of each real zero's, then each real pole's corner (rad/s);
+            then per complex zero pair and per complex pole pair, log10 of its natural frequency
+            (rad/s) and its damping ratio.
+        """
         x = np.asarray(x, dtype=float)
         i = 1
         zeros = tuple(10 ** x[i:i + self.real_zeros]); i += self.real_zeros
@@ -65,7 +73,21 @@ class ControllerStructure:
         return Zpk(float(10 ** x[0]), tuple(sorted(zeros)), tuple(sorted(poles)), cz, cp, self.integrators)
 
     def search_box(self, corner_range_rad_s, gain_range=(1e-3, 1e12)):
-        """Bounds of the search variables."""
+        """Bounds of the search variables.
+
+        Parameters
+        ----------
+        corner_range_rad_s : (float, float)
+            Lowest and highest corner (and natural) frequency, rad/s; the bounds are their log10.
+        gain_range : (float, float)
+            Lowest and highest gain (linear); the bounds are their log10.
+
+        Returns
+        -------
+        list of (float, float)
+            One (low, high) per variable, in the order :meth:`controller` decodes; damping
+            ratios between 0.05 and 1.5.
+        """
         lo, hi = np.log10(corner_range_rad_s)
         box = [tuple(np.log10(gain_range))] + [(lo, hi)] * (self.real_zeros + self.real_poles)
         box += [(lo, hi), (0.05, 1.5)] * (self.complex_zero_pairs + self.complex_pole_pairs)
@@ -431,7 +453,22 @@ def limiting_cases(structure: "ControllerStructure", box) -> list:
     a real zero at the top of its range (pushed out of the loop's band: Table 6.1's best
     design); a real pole at the bottom (a near second integrator: Table 6.1's other
     basin); none again. A global search finds a narrow basin on a range's end rarely; a start
-    that pins it searches the rest of the corners in fewer dimensions."""
+    that pins it searches the rest of the corners in fewer dimensions.
+
+    Parameters
+    ----------
+    structure : ControllerStructure
+        The controller's structure (its real zeros come first among the corners, then its real poles).
+    box : sequence of (float, float)
+        Bounds of the search variables without the gain (``structure.search_box(...)[1:]``),
+        log10 rad/s for the corners.
+
+    Returns
+    -------
+    list of tuple
+        Per case, the pinned ``(index, value)`` pairs (index among the variables without the
+        gain, value log10 rad/s); ``()`` for a free start.
+    """
     cases = [()]
     zero, pole = 0, structure.real_zeros
     if structure.real_zeros:
@@ -468,24 +505,55 @@ class Sampling:
         return np.pi / self.sample_time_s
 
     def warped(self, frequency_rad_s) -> np.ndarray:
-        """The continuous frequency at which C(s) gives C(z) at each w, rad/s."""
+        """The continuous frequency at which C(s) gives C(z) at each w, rad/s.
+
+        Parameters
+        ----------
+        frequency_rad_s : array_like
+            Frequencies w of the sampled loop, rad/s (below Nyquist).
+        """
         half = 0.5 * self.sample_time_s
         c = 1 / half if self.prewarp_rad_s is None else self.prewarp_rad_s / np.tan(self.prewarp_rad_s * half)
         return c * np.tan(np.asarray(frequency_rad_s, dtype=float) * half)
 
     def hold(self, frequency_rad_s) -> np.ndarray:
-        """The zero-order hold's factor on the plant at each w."""
+        """The zero-order hold's factor on the plant at each w.
+
+        Parameters
+        ----------
+        frequency_rad_s : array_like
+            Frequencies w, rad/s.
+        """
         x = 0.5 * np.asarray(frequency_rad_s, dtype=float) * self.sample_time_s
         return np.exp(-1j * x) * np.sinc(x / np.pi)
 
     def controller_response(self, controller: Zpk):
-        """``w -> C(z = e^{jwT})`` times the hold: the loop's controller factor."""
+        """``w -> C(z = e^{jwT})`` times the hold: the loop's controller factor.
+
+        Parameters
+        ----------
+        controller : Zpk
+            The continuous controller C(s) that Tustin samples.
+
+        Returns
+        -------
+        callable
+            ``f(w)``: the factor at frequencies ``w``, rad/s (for use with continuous plants).
+        """
         return lambda w: controller.response(self.warped(w)) * self.hold(w)
 
     def plant_response(self, family: PlantFamily, frequency_rad_s) -> np.ndarray:
         """Each plant's exact zero-order-hold equivalent at z = e^{jwT}, shape (n, m)
         (aliases included: a plant of relative degree one still has a fifth of its
-        gain folded back at half Nyquist)."""
+        gain folded back at half Nyquist).
+
+        Parameters
+        ----------
+        family : PlantFamily
+            Rational plants.
+        frequency_rad_s : array_like, shape (m,)
+            Frequencies w, rad/s.
+        """
         from hydrosize.qft.discretise import _zoh_plants
 
         z = np.exp(1j * np.asarray(frequency_rad_s, dtype=float) * self.sample_time_s)

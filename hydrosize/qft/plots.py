@@ -48,6 +48,14 @@ def into_nichols_window(phase_deg, reference_deg) -> np.ndarray:
     """``phase_deg`` shifted by the whole turns that bring ``reference_deg`` into (-360, 0]:
     a template moves as one, so it is never drawn detached from its own points.
 
+    Parameters
+    ----------
+    phase_deg : array_like
+        Phases, deg (e.g. one template's points).
+    reference_deg : float or array_like
+        The phase that sets the shift (e.g. the template's nominal point), deg; broadcast with
+        ``phase_deg``.
+
     >>> into_nichols_window(np.array([-375.0, -365.0, -350.0]), -365.0).tolist()
     [-15.0, -5.0, 10.0]
     """
@@ -60,6 +68,11 @@ def wrap_phase_deg(phase_deg) -> np.ndarray:
 
     The wrapped value of a point does not depend on how its curve was
     unwrapped, so a line and its markers wrapped here always agree.
+
+    Parameters
+    ----------
+    phase_deg : array_like
+        Phases, deg.
 
     >>> wrap_phase_deg(np.array([10.0, 0.0, -360.0, -370.0, -720.0])).tolist()
     [-350.0, 0.0, 0.0, -10.0, 0.0]
@@ -135,7 +148,13 @@ def _draw_bounds(ax, bound, colours, label=True):
 
 
 def nichols_frequency_rad_s(result) -> np.ndarray:
-    """The dense grid (rad/s) of the nominal loop on the Nichols chart: the analysis grid's span, log-spaced."""
+    """The dense grid (rad/s) of the nominal loop on the Nichols chart: the analysis grid's span, log-spaced.
+
+    Parameters
+    ----------
+    result : QftResult
+        The design; its analysis grid sets the span.
+    """
     grid = result.analysis.frequency_rad_s
     return np.geomspace(grid[0], grid[-1], NICHOLS_LOOP_POINTS)
 
@@ -183,7 +202,13 @@ def _draw_nominal_loop(ax, result, with_controller: bool, colours=None):
 
 
 def templates_figure(result) -> Figure:
-    """The plant templates at the in-band design frequencies, nominal marked (figure 6.14)."""
+    """The plant templates at the in-band design frequencies, nominal marked (figure 6.14).
+
+    Parameters
+    ----------
+    result : QftResult
+        The design; its templates, and its tracking spec's band (every design frequency without one).
+    """
     template = result.template
     w = template.frequency_rad_s
     in_band = result.tracking.applies(w) if result.tracking is not None else np.ones(w.size, bool)
@@ -204,7 +229,13 @@ def templates_figure(result) -> Figure:
 
 
 def tracking_time_figure(result) -> Figure:
-    """Step responses of the tracking bounds T_L and T_U (figure 6.15)."""
+    """Step responses of the tracking bounds T_L and T_U (figure 6.15).
+
+    Parameters
+    ----------
+    result : QftResult
+        The design; its analysis's step responses of the bounds (an empty chart without a tracking spec).
+    """
     a = result.analysis
     fig, ax = _axes()
     ax = ax[0, 0]
@@ -218,7 +249,13 @@ def tracking_time_figure(result) -> Figure:
 
 
 def bounds_figure(result) -> Figure:
-    """The composite bounds at every design frequency (figure 6.16)."""
+    """The composite bounds at every design frequency (figure 6.16).
+
+    Parameters
+    ----------
+    result : QftResult
+        The design; its composite bounds.
+    """
     composite = result.bounds.composite
     fig, ax = _axes(size=(9, 6))
     ax = ax[0, 0]
@@ -231,7 +268,13 @@ def bounds_figure(result) -> Figure:
 
 
 def loop_figure(result) -> Figure:
-    """The nominal loop against the bounds without and with the controller (figures 6.17-6.18)."""
+    """The nominal loop against the bounds without and with the controller (figures 6.17-6.18).
+
+    Parameters
+    ----------
+    result : QftResult
+        The design; its composite bounds, nominal plant and controller.
+    """
     composite = result.bounds.composite
     colours = _colours(composite.frequency_rad_s.size)
     fig, axes = _axes(1, 2, size=(14, 6))
@@ -269,7 +312,13 @@ def _robust_stability_contours(result) -> list:
 
 def nichols_figure(result) -> Figure:
     """The Nichols chart of the design: M-contours, the composite bounds at each design frequency
-    and the nominal loop L_0 = C P_0 with its design-frequency points in the bounds' colours."""
+    and the nominal loop L_0 = C P_0 with its design-frequency points in the bounds' colours.
+
+    Parameters
+    ----------
+    result : QftResult
+        The design; its composite bounds, nominal plant, controller and robust-stability spec.
+    """
     composite = result.bounds.composite
     colours = _colours(composite.frequency_rad_s.size)
     # Constrained layout: the legend (one entry per design frequency) sits beside the chart, not on it.
@@ -349,7 +398,13 @@ def _draw_specs(ax, result, w, kinds, prefix) -> list:
 
 
 def sensitivity_figure(result) -> Figure:
-    """|T_i| and |S_i| over the analysis family against the robust-stability and sensitivity specs."""
+    """|T_i| and |S_i| over the analysis family against the robust-stability and sensitivity specs.
+
+    Parameters
+    ----------
+    result : QftResult
+        The design; its controller, analysis family and requirements.
+    """
     w, t_db, s_db = family_closed_loops(result)
     nominal = result.analysis_family.nominal_index
     fig, axes = _axes(1, 2, size=(14, 5))
@@ -371,7 +426,13 @@ def sensitivity_figure(result) -> Figure:
 
 
 def closed_loop_figure(result) -> Figure:
-    """The family's closed-loop step and frequency envelopes against the tracking bounds (figures 6.19-6.20)."""
+    """The family's closed-loop step and frequency envelopes against the tracking bounds (figures 6.19-6.20).
+
+    Parameters
+    ----------
+    result : QftResult
+        The design; its analysis's envelopes and its tracking spec.
+    """
     a = result.analysis
     tracking = result.tracking
     fig, axes = _axes(1, 2, size=(14, 5))

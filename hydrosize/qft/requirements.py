@@ -51,7 +51,13 @@ class Weight:
     den: tuple = ()
 
     def magnitude(self, frequency_rad_s) -> np.ndarray:
-        """Linear magnitude of the weight at each frequency (rad/s)."""
+        """Linear magnitude of the weight at each frequency (rad/s).
+
+        Parameters
+        ----------
+        frequency_rad_s : array_like
+            Frequencies, rad/s.
+        """
         w = np.asarray(frequency_rad_s, dtype=float)
         if self.constant is not None:
             return np.full(w.shape, float(self.constant))
@@ -79,7 +85,13 @@ class Requirement:
     frequency_max_rad_s: float = np.inf
 
     def applies(self, frequency_rad_s) -> np.ndarray:
-        """Boolean mask of the frequencies inside the range."""
+        """Boolean mask of the frequencies inside the range.
+
+        Parameters
+        ----------
+        frequency_rad_s : array_like
+            Frequencies, rad/s.
+        """
         w = np.asarray(frequency_rad_s, dtype=float)
         return (w >= self.frequency_min_rad_s * (1 - 1e-12)) & (w <= self.frequency_max_rad_s * (1 + 1e-12))
 
@@ -111,26 +123,61 @@ class Tracking:
     name = "tracking"
 
     def lower(self, frequency_rad_s) -> np.ndarray:
-        """|T_L(jw)|, linear."""
+        """|T_L(jw)|, linear.
+
+        Parameters
+        ----------
+        frequency_rad_s : array_like
+            Frequencies, rad/s.
+        """
         s = 1j * np.asarray(frequency_rad_s, dtype=float)
         return np.abs(np.polyval(self.lower_num, s) / np.polyval(self.lower_den, s))
 
     def upper(self, frequency_rad_s) -> np.ndarray:
-        """|T_U(jw)|, linear."""
+        """|T_U(jw)|, linear.
+
+        Parameters
+        ----------
+        frequency_rad_s : array_like
+            Frequencies, rad/s.
+        """
         s = 1j * np.asarray(frequency_rad_s, dtype=float)
         return np.abs(np.polyval(self.upper_num, s) / np.polyval(self.upper_den, s))
 
     def spread_db(self, frequency_rad_s) -> np.ndarray:
-        """delta(w) = 20 log10 |T_U|/|T_L|: the closed-loop spread the loop must achieve."""
+        """delta(w) = 20 log10 |T_U|/|T_L|: the closed-loop spread the loop must achieve.
+
+        Parameters
+        ----------
+        frequency_rad_s : array_like
+            Frequencies, rad/s.
+        """
         return 20 * np.log10(self.upper(frequency_rad_s) / self.lower(frequency_rad_s))
 
     def applies(self, frequency_rad_s) -> np.ndarray:
-        """Boolean mask of the frequencies inside the band."""
+        """Boolean mask of the frequencies inside the band.
+
+        Parameters
+        ----------
+        frequency_rad_s : array_like
+            Frequencies, rad/s.
+        """
         w = np.asarray(frequency_rad_s, dtype=float)
         return (w >= self.frequency_min_rad_s * (1 - 1e-12)) & (w <= self.frequency_max_rad_s * (1 + 1e-12))
 
     def step_bounds(self, time_s) -> tuple[np.ndarray, np.ndarray]:
-        """Unit-step responses of T_L and T_U at ``time_s`` (the time-domain bounds)."""
+        """Unit-step responses of T_L and T_U at ``time_s`` (the time-domain bounds).
+
+        Parameters
+        ----------
+        time_s : array_like
+            Evenly spaced times, s; the step is applied at the first.
+
+        Returns
+        -------
+        low, high : ndarray
+            The responses of T_L and T_U at ``time_s``.
+        """
         from scipy import signal
 
         t = np.asarray(time_s, dtype=float)

@@ -73,6 +73,14 @@ def compute_template(family: PlantFamily, frequency_rad_s) -> Template:
 
 
 def default_design_frequencies(band_rad_s, count: int = 8) -> np.ndarray:
-    """``count`` log-spaced frequencies spanning the band (ends included), rad/s."""
+    """``count`` log-spaced frequencies spanning the band (ends included), rad/s.
+
+    Parameters
+    ----------
+    band_rad_s : (float, float)
+        The band's lower and upper frequency, rad/s.
+    count : int
+        Number of frequencies.
+    """
     low, high = band_rad_s
     return np.geomspace(low, high, count)

@@ -122,7 +122,17 @@ def _jitted_sosfilt():
 
 
 def sosfilt_python(sos, x, zi):
-    """:func:`sosfilt` in plain Python (the jitted path's source, for tests and debugging)."""
+    """:func:`sosfilt` in plain Python (the jitted path's source, for tests and debugging).
+
+    Parameters
+    ----------
+    sos : ndarray, shape (sections, 6)
+        Normalised sections (``a0 = 1``).
+    x : ndarray
+        The samples, 1-D floats.
+    zi : ndarray, shape (sections, 2)
+        The initial states; changed in place to the final states.
+    """
     y = np.empty_like(x)
     n_sections = sos.shape[0]
     for n in range(x.shape[0]):
@@ -137,7 +147,13 @@ def sosfilt_python(sos, x, zi):
 
 
 def sosfilt_zi(sos: np.ndarray) -> np.ndarray:
-    """The states of ``sos`` at rest under a unit input (scipy's ``sosfilt_zi``), shape (sections, 2)."""
+    """The states of ``sos`` at rest under a unit input (scipy's ``sosfilt_zi``), shape (sections, 2).
+
+    Parameters
+    ----------
+    sos : array_like, shape (sections, 6)
+        The sections, ``b0 b1 b2 a0 a1 a2`` rows (each is divided by its ``a0``).
+    """
     zi = np.empty((sos.shape[0], 2))
     scale = 1.0
     for s, section in enumerate(np.asarray(sos, dtype=float)):
@@ -154,6 +170,13 @@ def sosfiltfilt(sos: np.ndarray, x) -> np.ndarray:
     The ends are extended by odd reflection over ``3 (2 sections + 1)`` samples (less one per
     first-order section) and each pass starts in the steady state of its first sample, as
     scipy's ``sosfiltfilt`` does by default.
+
+    Parameters
+    ----------
+    sos : array_like, shape (sections, 6)
+        Normalised sections (``a0 = 1``), as :func:`butterworth_sos` gives them.
+    x : array_like
+        The samples, 1-D.
 
     Raises
     ------

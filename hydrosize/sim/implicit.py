@@ -172,7 +172,30 @@ def _invert(h, level, mats, ctl):
 
 @njit(cache=True)
 def start(y, u_v, p, rtol, vec, mats, aux, ctl):
-    """Prepare the workspace for a run from ``y``."""
+    """Prepare the workspace for a run from ``y``.
+
+    Fills the workspace in place: the Jacobian and the first derivative at ``y``.
+
+    Parameters
+    ----------
+    y : ndarray
+        The state the run starts from (``n`` states).
+    u_v : float
+        The command at the start, V.
+    p : ndarray
+        Parameter vector.
+    rtol : float
+        Relative tolerance on the embedded error estimate.
+    vec : ndarray, shape (N_ROWS, n)
+        The workspace's rows (stage derivatives, ``TYPICAL``, weights, ...);
+        its ``TYPICAL`` row already set (the Jacobian's probes are sized by it).
+    mats : ndarray, shape (N_MATS, n, n)
+        The Jacobian, the inversion's scratch and Newton's inverse per substep depth.
+    aux : ndarray
+        Scratch for the right-hand side's auxiliary outputs, length ``layout.N_AUX``.
+    ctl : ndarray, shape (N_CTL,)
+        The scalars carried between steps and the work counters (``C_*``).
+    """
     ctl[C_RTOL] = rtol
     ctl[C_ETA] = 1.0
     ctl[C_LEVEL] = 0.0
@@ -187,7 +210,23 @@ def start(y, u_v, p, rtol, vec, mats, aux, ctl):
 def refresh_first_derivative(y, u_v, p, vec, aux, ctl):
     """Re-evaluate ``vec[K0]`` (the derivative carried over from the last
     step) if the command jumped since: a zero-order-hold controller output
-    changes at each sample, and the carried value would lag it a step."""
+    changes at each sample, and the carried value would lag it a step.
+
+    Parameters
+    ----------
+    y : ndarray
+        The current state (``n`` states).
+    u_v : float
+        The command now, V.
+    p : ndarray
+        Parameter vector.
+    vec : ndarray, shape (N_ROWS, n)
+        The workspace's rows (stage derivatives, ``TYPICAL``, weights, ...).
+    aux : ndarray
+        Scratch for the right-hand side's auxiliary outputs, length ``layout.N_AUX``.
+    ctl : ndarray, shape (N_CTL,)
+        The scalars carried between steps and the work counters (``C_*``).
+    """
     if ctl[C_U_K0] != u_v:
         circuit_rhs(y, u_v, p, vec[K0], aux, False)
         ctl[C_N_RHS] += 1
@@ -202,6 +241,25 @@ def advance(y, h, u_start, u_end, p, vec, mats, aux, ctl):
 
     Returns True on success; on failure ``y`` is the state after the last
     substep that succeeded and ``vec[DELTA]`` the failed Newton update.
+
+    Parameters
+    ----------
+    y : ndarray
+        The state (``n`` states), advanced in place.
+    h : float
+        The step, s.
+    u_start, u_end : float
+        The command at the step's start and end, V, linear in between.
+    p : ndarray
+        Parameter vector.
+    vec : ndarray, shape (N_ROWS, n)
+        The workspace's rows (stage derivatives, ``TYPICAL``, weights, ...).
+    mats : ndarray, shape (N_MATS, n, n)
+        The Jacobian, the inversion's scratch and Newton's inverse per substep depth.
+    aux : ndarray
+        Scratch for the right-hand side's auxiliary outputs, length ``layout.N_AUX``.
+    ctl : ndarray, shape (N_CTL,)
+        The scalars carried between steps and the work counters (``C_*``).
     """
     n = y.shape[0]
     rtol = ctl[C_RTOL]

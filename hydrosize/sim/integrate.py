@@ -80,7 +80,17 @@ DOUBLING_ERROR = 0.1
 
 @njit(cache=True)
 def command_at(u_grid, step_s, t_s):
-    """Linear interpolation of the command sampled every ``step_s`` at time ``t_s``."""
+    """Linear interpolation of the command sampled every ``step_s`` at time ``t_s``.
+
+    Parameters
+    ----------
+    u_grid : ndarray
+        Command in volts at ``k * step_s``, ``k = 0, 1, ...``.
+    step_s : float
+        Spacing of ``u_grid``, s.
+    t_s : float
+        Time, s; before 0 and past the grid's end the end values hold.
+    """
     position = t_s / step_s
     k = int(position)
     if k >= u_grid.shape[0] - 1:
@@ -128,7 +138,27 @@ def _check_state(y, p):
 def workspace(y, u_v, p, method, rtol):
     """Scratch arrays of both methods for the state ``y``, the implicit
     method's started at ``y`` and the command ``u_v``: a tuple to pass to
-    :func:`step_once`."""
+    :func:`step_once`.
+
+    The tuple is ``(k1, k2, k3, k4, tmp, aux, vec, mats, ctl)``: five vectors of
+    the state's length (RK4's stages and scratch), the auxiliary outputs
+    (length ``layout.N_AUX``), and the substepping methods' rows, matrices and
+    scalars (:mod:`hydrosize.sim.implicit`'s ``vec``, ``mats``, ``ctl`` layout).
+
+    Parameters
+    ----------
+    y : ndarray
+        The state the run starts from; its length sets the arrays' size.
+    u_v : float
+        The command at the start, V.
+    p : ndarray
+        Parameter vector.
+    method : int
+        ``METHOD_RK4``, ``METHOD_TRBDF2`` or ``METHOD_RKC``; TR-BDF2 and RKC
+        start their part of the workspace at ``y``.
+    rtol : float
+        TR-BDF2's and RKC's relative tolerance (unused by RK4).
+    """
     n = y.shape[0]
     aux = np.empty(L.N_AUX)
     vec = np.zeros((implicit.N_ROWS, n))
@@ -147,7 +177,24 @@ def step_once(y, h, u0, u_half, u1, p, method, work):
     """Advance ``y`` in place by one step ``h`` of ``method``, the command
     going from ``u0`` through ``u_half`` to ``u1``; False when TR-BDF2's
     Newton failed even at the smallest substep (``y`` is then the state
-    after the last substep that succeeded)."""
+    after the last substep that succeeded).
+
+    Parameters
+    ----------
+    y : ndarray
+        The state, advanced in place.
+    h : float
+        The step, s.
+    u0, u_half, u1 : float
+        The command at the step's start, midpoint and end, V (``u_half`` is
+        RK4's; TR-BDF2 and RKC interpolate linearly from ``u0`` to ``u1``).
+    p : ndarray
+        Parameter vector.
+    method : int
+        ``METHOD_RK4``, ``METHOD_TRBDF2`` or ``METHOD_RKC``.
+    work : tuple
+        The workspace of :func:`workspace`, made for the same ``method``.
+    """
     k1, k2, k3, k4, tmp, aux, vec, mats, ctl = work
     if method == METHOD_TRBDF2:
         return implicit.advance(y, h, u0, u1, p, vec, mats, aux, ctl)
@@ -159,7 +206,14 @@ def step_once(y, h, u0, u_half, u1, p, method, work):
 
 @njit(cache=True)
 def newton_culprit(work):
-    """After a failed TR-BDF2 step: the state Newton moved most (scaled)."""
+    """After a failed TR-BDF2 step: the state Newton moved most (scaled).
+
+    Parameters
+    ----------
+    work : tuple
+        The workspace of :func:`workspace` the failed step ran in (its
+        ``vec`` holds Newton's last update and the error weights).
+    """
     vec = work[6]
     return np.argmax(np.abs(vec[implicit.DELTA]) * vec[implicit.WEIGHT])
 
@@ -182,6 +236,24 @@ def start_run(y0, p, u_grid, n_steps, record_every, method, rtol):
     holds the methods' adaptive state: substep level, Newton's rate, the last
     error estimate, the command the carried derivative was taken at), the
     recorded arrays and the counters indexed by ``POS_*``.
+
+    Parameters
+    ----------
+    y0 : ndarray
+        Initial state (length 5 or 7, by configuration); copied.
+    p : ndarray
+        Parameter vector.
+    u_grid : ndarray
+        Command in volts at ``k * step_s``, ``k = 0 .. n_steps``.
+    n_steps : int
+        Number of steps of the whole run.
+    record_every : int
+        Record every this many steps; the recorded arrays get
+        ``n_steps // record_every + 1`` rows.
+    method : int
+        ``METHOD_RK4``, ``METHOD_TRBDF2`` or ``METHOD_RKC``.
+    rtol : float
+        TR-BDF2's and RKC's relative tolerance (unused by RK4).
     """
     n = y0.shape[0]
     n_out = n_steps // record_every + 1
@@ -212,6 +284,34 @@ def advance_run(y, last_good, p, u_grid, step_s, n_steps, record_every, method, 
 
     Whether a step is doubled depends on ``n_steps``, never on ``step_stop``,
     so a run in chunks is the same, bit for bit, as one call to ``n_steps``.
+
+    Parameters
+    ----------
+    y : ndarray
+        The state, advanced in place.
+    last_good : ndarray
+        The state before the last step, updated in place.
+    p : ndarray
+        Parameter vector.
+    u_grid : ndarray
+        Command in volts at ``k * step_s``, ``k = 0 .. n_steps``.
+    step_s : float
+        Fixed step, s.
+    n_steps : int
+        Number of steps of the whole run.
+    record_every : int
+        Record every this many steps.
+    method : int
+        ``METHOD_RK4``, ``METHOD_TRBDF2`` or ``METHOD_RKC``.
+    work : tuple
+        The workspace :func:`start_run` returned.
+    states, aux_out, u_out : ndarray
+        The recorded states, auxiliary outputs and commands, filled in place.
+    position : ndarray of int64
+        The counters indexed by ``POS_ROW``, ``POS_UNTIL_RECORD`` and
+        ``POS_STEP``, updated in place.
+    step_stop : int
+        The step to stop at (this chunk's end).
 
     Returns
     -------
@@ -381,7 +481,19 @@ def integrate(y0, p, u_grid, step_s, n_steps, record_every, method=METHOD_RK4, r
 @njit(cache=True)
 def hermite_midpoint(y0, f0, y1, f1, h, out):
     """The cubic Hermite interpolant of a step ``h`` from ``(y0, f0)`` to
-    ``(y1, f1)`` (states and their derivatives) at its midpoint, into ``out``."""
+    ``(y1, f1)`` (states and their derivatives) at its midpoint, into ``out``.
+
+    Parameters
+    ----------
+    y0, f0 : ndarray
+        The state at the step's start and its time derivative.
+    y1, f1 : ndarray
+        The state at the step's end and its time derivative.
+    h : float
+        The step, s.
+    out : ndarray
+        Output: the state at the midpoint, same length as ``y0``.
+    """
     for i in range(y0.shape[0]):
         out[i] = 0.5 * (y0[i] + y1[i]) + 0.125 * h * (f0[i] - f1[i])
 
@@ -389,7 +501,21 @@ def hermite_midpoint(y0, f0, y1, f1, h, out):
 @njit(cache=True)
 def rhs_at(t_s, y, p, u_grid, step_s):
     """The circuit derivative at time ``t_s`` with the interpolated command,
-    for reference solvers such as ``scipy.integrate.solve_ivp``."""
+    for reference solvers such as ``scipy.integrate.solve_ivp``.
+
+    Parameters
+    ----------
+    t_s : float
+        Time, s.
+    y : ndarray
+        The state.
+    p : ndarray
+        Parameter vector.
+    u_grid : ndarray
+        Command in volts at ``k * step_s`` (:func:`command_at`).
+    step_s : float
+        Spacing of ``u_grid``, s.
+    """
     dydt = np.empty(y.shape[0])
     aux = np.empty(L.N_AUX)
     circuit_rhs(y, command_at(u_grid, step_s, t_s), p, dydt, aux)

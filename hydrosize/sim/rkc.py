@@ -62,6 +62,14 @@ def spectral_radius_bound(y, p):
     the regularised orifice law at zero pressure drop, ``C_d A_max
     sqrt(2/rho) / sqrt(dp_tr)``, the steepest it gets. Relief valves count
     only within two override bands of their setting.
+
+    Parameters
+    ----------
+    y : ndarray
+        The state: the position sets the chamber volumes, the node pressures
+        whether a relief valve counts.
+    p : ndarray
+        Parameter vector (configuration 1 or 2).
     """
     k_oil = p[L.BULK_MODULUS]
     slope = p[L.DISCHARGE_COEFF] * p[L.SQRT_2_OVER_DENSITY] / math.sqrt(p[L.ORIFICE_TRANSITION])
@@ -91,7 +99,17 @@ def spectral_radius_bound(y, p):
 
 @njit(cache=True)
 def stage_count(h, rho):
-    """Fewest stages (at least two) whose stability interval covers ``h rho``."""
+    """Fewest stages (at least two) whose stability interval covers ``h rho``.
+
+    ``MAX_STAGES + 1`` where more than ``MAX_STAGES`` would be needed.
+
+    Parameters
+    ----------
+    h : float
+        The substep, s.
+    rho : float
+        Bound on the spectral radius, 1/s (:func:`spectral_radius_bound`).
+    """
     root = math.sqrt(1.0 + h * rho / STABILITY_PER_STAGE)
     if not root < MAX_STAGES:
         return MAX_STAGES + 1
@@ -100,7 +118,27 @@ def stage_count(h, rho):
 
 @njit(cache=True)
 def start(y, u_v, p, rtol, vec, aux, ctl):
-    """Prepare the workspace for a run from ``y``."""
+    """Prepare the workspace for a run from ``y``.
+
+    Fills the workspace in place: the first derivative at ``y``.
+
+    Parameters
+    ----------
+    y : ndarray
+        The state the run starts from (``n`` states).
+    u_v : float
+        The command at the start, V.
+    p : ndarray
+        Parameter vector.
+    rtol : float
+        Relative tolerance on the embedded error estimate.
+    vec : ndarray, shape (implicit.N_ROWS, n)
+        The workspace's rows, laid out as :mod:`hydrosize.sim.implicit`'s.
+    aux : ndarray
+        Scratch for the right-hand side's auxiliary outputs, length ``layout.N_AUX``.
+    ctl : ndarray, shape (implicit.N_CTL,)
+        The scalars carried between steps and the work counters (``implicit.C_*``).
+    """
     ctl[C_RTOL] = rtol
     ctl[C_LEVEL] = 0.0
     ctl[C_LAST_ERROR] = math.inf
@@ -161,6 +199,23 @@ def advance(y, h, u_start, u_end, p, vec, aux, ctl):
     Each substep is one RKC step of ``s`` stages from ``y`` with ``vec[K0]``
     = f(y), written out here rather than called: a call and its row views
     of the workspace cost numba reference counts worth a fifth of a stage.
+
+    Parameters
+    ----------
+    y : ndarray
+        The state (``n`` states), advanced in place.
+    h : float
+        The step, s.
+    u_start, u_end : float
+        The command at the step's start and end, V, linear in between.
+    p : ndarray
+        Parameter vector.
+    vec : ndarray, shape (implicit.N_ROWS, n)
+        The workspace's rows, laid out as :mod:`hydrosize.sim.implicit`'s.
+    aux : ndarray
+        Scratch for the right-hand side's auxiliary outputs, length ``layout.N_AUX``.
+    ctl : ndarray, shape (implicit.N_CTL,)
+        The scalars carried between steps and the work counters (``implicit.C_*``).
     """
     n = y.shape[0]
     total = 1 << MAX_DEPTH

@@ -20,7 +20,16 @@ CHIRP_NOISE_RATE_HZ = 200.0
 
 
 def duration_s(spec, base_dir=None) -> float:
-    """Record length of a signal spec, s."""
+    """Record length of a signal spec, s.
+
+    Parameters
+    ----------
+    spec : signal spec
+        One of the ``signal`` section's kinds (step, square, multistep, chirp,
+        csv); a CSV command lasts until its last ``t``.
+    base_dir : path-like, optional
+        Folder a relative CSV path is taken from (default: the current directory).
+    """
     if spec.kind == "csv":
         t, _ = read_command_csv(spec.path, base_dir)
         return float(t[-1])
@@ -28,7 +37,17 @@ def duration_s(spec, base_dir=None) -> float:
 
 
 def sample(spec, t_s: np.ndarray, base_dir=None) -> np.ndarray:
-    """Command in volts at the times ``t_s`` (s) for a signal spec."""
+    """Command in volts at the times ``t_s`` (s) for a signal spec.
+
+    Parameters
+    ----------
+    spec : signal spec
+        One of the ``signal`` section's kinds (step, square, multistep, chirp, csv).
+    t_s : array_like
+        Sample times, s.
+    base_dir : path-like, optional
+        Folder a relative CSV path is taken from (default: the current directory).
+    """
     t_s = np.asarray(t_s, dtype=float)
     kind = spec.kind
     if kind == "step":
@@ -56,13 +75,32 @@ def _finish(spec, shaped: np.ndarray) -> np.ndarray:
 
 
 def smoothstep5(tau):
-    """Quintic ramp ``10 tau^3 - 15 tau^4 + 6 tau^5`` on [0, 1], clipped outside."""
+    """Quintic ramp ``10 tau^3 - 15 tau^4 + 6 tau^5`` on [0, 1], clipped outside.
+
+    Parameters
+    ----------
+    tau : float or ndarray
+        Normalised time through the ramp (0 at its start, 1 at its end).
+    """
     tau = np.clip(tau, 0.0, 1.0)
     return tau ** 3 * (10.0 - 15.0 * tau + 6.0 * tau ** 2)
 
 
 def multistep_shape(t_s, levels, hold_s, ramp_s):
-    """Normalised multistep polynomial: hold each level, quintic ramp to the next."""
+    """Normalised multistep polynomial: hold each level, quintic ramp to the next.
+
+    Parameters
+    ----------
+    t_s : ndarray
+        Sample times, s, from the start of the first hold; after the last
+        level's hold the shape stays at the last level.
+    levels : sequence of float
+        Normalised levels (-1..1), visited in order.
+    hold_s : float
+        Hold time at each level, s.
+    ramp_s : float
+        Ramp time from one level to the next, s.
+    """
     levels = np.asarray(levels, dtype=float)
     period = hold_s + ramp_s
     k = np.clip(np.floor(t_s / period).astype(int), 0, len(levels) - 1)
@@ -72,14 +110,30 @@ def multistep_shape(t_s, levels, hold_s, ramp_s):
 
 
 def chirp_frequency_rad_s(t_s, spec):
-    """Instantaneous frequency of eq. 6.10, rad/s."""
+    """Instantaneous frequency of eq. 6.10, rad/s.
+
+    Parameters
+    ----------
+    t_s : float or ndarray
+        Time from the chirp's start, s.
+    spec : ChirpSignal
+        The chirp: ``omega_min_rad_s``, ``omega_max_rad_s``, ``duration_s`` (T) and ``h1``.
+    """
     h2 = 1.0 / np.expm1(spec.h1)
     return spec.omega_min_rad_s + h2 * np.expm1(spec.h1 * t_s / spec.duration_s) * (
         spec.omega_max_rad_s - spec.omega_min_rad_s)
 
 
 def chirp_phase_rad(t_s, spec):
-    """Phase, the integral of eq. 6.10 from 0 (eq. 6.11), rad."""
+    """Phase, the integral of eq. 6.10 from 0 (eq. 6.11), rad.
+
+    Parameters
+    ----------
+    t_s : float or ndarray
+        Time from the chirp's start, s.
+    spec : ChirpSignal
+        The chirp: ``omega_min_rad_s``, ``omega_max_rad_s``, ``duration_s`` (T) and ``h1``.
+    """
     h2 = 1.0 / np.expm1(spec.h1)
     span = spec.omega_max_rad_s - spec.omega_min_rad_s
     big_t = spec.duration_s
@@ -87,7 +141,15 @@ def chirp_phase_rad(t_s, spec):
 
 
 def chirp_envelope(t_s, spec):
-    """Raised-cosine fade-in and fade-out over the given fractions of T."""
+    """Raised-cosine fade-in and fade-out over the given fractions of T.
+
+    Parameters
+    ----------
+    t_s : ndarray
+        Time from the chirp's start, s; the envelope is 0 outside ``[0, T]``.
+    spec : ChirpSignal
+        The chirp: ``duration_s`` (T), ``fade_in_fraction`` and ``fade_out_fraction``.
+    """
     big_t = spec.duration_s
     env = np.ones_like(t_s)
     t_in = spec.fade_in_fraction * big_t
@@ -109,6 +171,13 @@ def chirp(t_s, spec):
     scaled by ``amplitude_v`` and negative ones by ``negative_amplitude_v``;
     ``n`` is seeded white noise low-passed at ``omega_max`` (2nd-order
     Butterworth) and scaled to ``noise_fraction * amplitude_v`` RMS.
+
+    Parameters
+    ----------
+    t_s : ndarray
+        Time from the chirp's start, s.
+    spec : ChirpSignal
+        The chirp: frequencies, length, amplitudes, fades and noise.
     """
     wave = np.sin(chirp_phase_rad(t_s, spec))
     negative = spec.amplitude_v if spec.negative_amplitude_v is None else spec.negative_amplitude_v
@@ -119,7 +188,15 @@ def chirp(t_s, spec):
 
 
 def chirp_noise(t_s, spec):
-    """Unit-RMS low-passed noise of a chirp spec, interpolated to ``t_s``."""
+    """Unit-RMS low-passed noise of a chirp spec, interpolated to ``t_s``.
+
+    Parameters
+    ----------
+    t_s : float or ndarray
+        Time from the chirp's start, s; the noise holds its end values outside ``[0, T]``.
+    spec : ChirpSignal
+        The chirp: ``duration_s``, ``omega_max_rad_s`` (the low-pass) and ``noise_seed``.
+    """
     n = int(np.ceil(spec.duration_s * CHIRP_NOISE_RATE_HZ)) + 1
     rng = np.random.default_rng(spec.noise_seed)
     white = rng.standard_normal(n)
@@ -132,7 +209,16 @@ def chirp_noise(t_s, spec):
 
 
 def read_command_csv(path, base_dir=None):
-    """Read a ``t,u`` CSV (s, V); raise :class:`SpecError` naming the file if it is unusable."""
+    """Read a ``t,u`` CSV (s, V); raise :class:`SpecError` naming the file if it is unusable.
+
+    Parameters
+    ----------
+    path : path-like
+        The CSV file: header ``t,u``, at least two rows, ``t`` from 0 s or
+        later and strictly increasing.
+    base_dir : path-like, optional
+        Folder a relative ``path`` is taken from (default: the current directory).
+    """
     path = Path(path)
     if not path.is_absolute() and base_dir is not None:
         path = Path(base_dir) / path

@@ -18,7 +18,17 @@ SERIES_UNITS = {
 
 
 def write_series(group, result):
-    """Every series, the jerk's settings and the valve areas of ``result`` into ``group``."""
+    """Every series, the jerk's settings and the valve areas of ``result`` into ``group``.
+
+    Parameters
+    ----------
+    group : h5py.Group
+        Where to write: the root of ``sim.h5``, or a group of ``optimize.h5``;
+        open for writing.
+    result : SimulationResult
+        The run, with its resolved spec (the jerk's settings come from
+        ``spec.solver`` and ``spec.metrics``).
+    """
     spec = result.spec
     for name, unit in SERIES_UNITS.items():
         put_dataset(group, name, getattr(result, name), unit, compress=True)
@@ -38,7 +48,13 @@ def write_series(group, result):
 
 def read_series(group) -> dict:
     """The fields of a :class:`~hydrosize.simulation.SimulationResult` (all but
-    its spec) from a group written by :func:`write_series`."""
+    its spec) from a group written by :func:`write_series`.
+
+    Parameters
+    ----------
+    group : h5py.Group
+        A group as :func:`write_series` wrote it, open for reading.
+    """
     series = {name: np.asarray(group[name]) for name in SERIES_UNITS}
     valves = {name: np.asarray(data) for name, data in group["valves"].items()}
     return dict(series, valves=valves, configuration=int(group.attrs["configuration"]),
@@ -46,7 +62,16 @@ def read_series(group) -> dict:
 
 
 def fill_simulation(f, result):
-    """The whole ``sim.h5`` layout."""
+    """The whole ``sim.h5`` layout.
+
+    Parameters
+    ----------
+    f : h5py.File
+        The artefact open for writing, its provenance attributes already set.
+    result : SimulationResult
+        The run, with its resolved spec (the solver's method, tolerance,
+        step and output rate are written as root attributes).
+    """
     spec = result.spec
     f.attrs["solver_method"] = spec.method
     if spec.rtol is not None:

@@ -9,7 +9,17 @@ QUADRANT_COLOURS = {1: "#d9ead3", 2: "#fff2cc", 3: "#f4cccc", 4: "#cfe2f3"}
 
 
 def shade_quadrants(ax, t, quadrant):
-    """Background bands per operating quadrant (section 4)."""
+    """Background bands per operating quadrant (section 4).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes to shade.
+    t : ndarray
+        Time of each sample, s.
+    quadrant : ndarray of int
+        Operating quadrant per sample (1-4; 0, at rest, is not shaded).
+    """
     start = 0
     for i in range(1, len(t) + 1):
         if i == len(t) or quadrant[i] != quadrant[start]:
@@ -21,7 +31,16 @@ def shade_quadrants(ax, t, quadrant):
 
 def simulation_figure(result, title: str = "") -> Figure:
     """Command, displacement, velocity, acceleration, jerk, pressures and
-    valve areas against time (figures 5.5-5.12), quadrants shaded."""
+    valve areas against time (figures 5.5-5.12), quadrants shaded.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The run to plot (valves that never open are left out).
+    title : str
+        The top panel's title; empty: the case's name, configuration and
+        attached mass (from ``result.spec``; without a spec, the configuration).
+    """
     t = result.t
     fig = Figure(figsize=(9, 13), constrained_layout=True)
     axes = fig.subplots(7, 1, sharex=True)
