@@ -204,7 +204,27 @@ def _preflight(case, stage_names, path: Path, option: str, folder: bool = False)
 def run_stage_command(stage: Stage, spec: Path, out: Optional[Path] = None, plot: bool = False,
                       workers: Optional[int] = None, quiet: bool = False, resume: bool = False,
                       inputs: Optional[dict] = None):
-    """Everything a stage's command does: load, check, run, write, plot, report, exit code."""
+    """Everything a stage's command does: load, check, run, write, plot, report, exit code.
+
+    Parameters
+    ----------
+    stage : Stage
+        The registry entry of the command.
+    spec : Path
+        The case spec (YAML).
+    out : Path, optional
+        The artefact's path (default ``runs/<case>/<artefact>``).
+    plot : bool
+        Also write the stage's figures beside the artefact.
+    workers : int, optional
+        Worker processes (None: the stage's default; -1: every core).
+    quiet : bool
+        No progress display.
+    resume : bool
+        Carry on the interrupted run saved at ``out`` (a stage with a ``resume`` entry).
+    inputs : dict of str -> Path, optional
+        Upstream stage name -> the artefact its option named (``--optimize PATH``).
+    """
     progress = _Progress(stage.name, quiet)
     try:
         case = _load(spec, stage)

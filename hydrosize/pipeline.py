@@ -39,7 +39,15 @@ __all__ = ["FILE_KEYS", "LEDGER", "as_written", "chosen_stages", "enter_in_ledge
 
 
 def sections_sha256(spec: CaseSpec, sections) -> str:
-    """SHA-256 of the named sections of the resolved spec."""
+    """SHA-256 of the named sections of the resolved spec.
+
+    Parameters
+    ----------
+    spec : CaseSpec
+        The resolved spec.
+    sections : iterable of str
+        Section names (an absent section hashes as null).
+    """
     data = spec.model_dump(mode="json")
     chosen = {name: data.get(name) for name in sections}
     return hashlib.sha256(json.dumps(chosen, sort_keys=True).encode()).hexdigest()
@@ -49,7 +57,13 @@ def sections_sha256(spec: CaseSpec, sections) -> str:
 
 def recorded(path):
     """The ``(sections_sha256, inputs)`` an artefact recorded, or None (no such
-    file, not stamped, incomplete, or of an artefact schema this hydrosize does not read)."""
+    file, not stamped, incomplete, or of an artefact schema this hydrosize does not read).
+
+    Parameters
+    ----------
+    path : path-like
+        A stage's artefact.
+    """
     import h5py
 
     from hydrosize.artefacts import ARTEFACT_SCHEMA_VERSION
@@ -67,13 +81,34 @@ def recorded(path):
 
 
 def stamp(sections_hash: str, inputs: dict) -> dict:
-    """The root attributes that record the hashes a stage ran with."""
+    """The root attributes that record the hashes a stage ran with.
+
+    Parameters
+    ----------
+    sections_hash : str
+        :func:`sections_sha256` of the sections the stage reads.
+    inputs : dict of str -> str
+        Each input's name -> the SHA-256 of its file.
+    """
     return {"pipeline_sections_sha256": sections_hash, "pipeline_inputs": json.dumps(inputs, sort_keys=True)}
 
 
 @dataclass
 class StageOutcome:
-    """One stage of a pipeline run: ``ran`` or ``skipped`` (up to date)."""
+    """One stage of a pipeline run: ``ran`` or ``skipped`` (up to date).
+
+    Attributes
+    ----------
+    stage : str
+        The stage's name.
+    action : str
+        ``ran`` or ``skipped``.
+    artefact : Path
+        Its artefact.
+    detail : str
+        Ran: its summary's headline and why it ran; skipped: "up to date" (and a handed-on
+        spec rewritten, if one was).
+    """
 
     stage: str
     action: str
@@ -84,7 +119,17 @@ class StageOutcome:
 @dataclass
 class PipelineResult:
     """What a pipeline run did, stage by stage, and what failed in part
-    (a stage's ``failures()``, e.g. diverged closed-loop runs)."""
+    (a stage's ``failures()``, e.g. diverged closed-loop runs).
+
+    Attributes
+    ----------
+    case : str
+        The case's name.
+    outcomes : list of StageOutcome
+        One per stage, in chain order.
+    failures : list of str
+        ``"<stage>: <failure>"`` lines; any makes the command exit 1.
+    """
 
     case: str
     outcomes: list = field(default_factory=list)
@@ -99,6 +144,13 @@ class PipelineResult:
 def chosen_stages(case: LoadedCase, stages=None) -> list:
     """The pipeline stages to run, in order: those named (each needs its
     section), or every stage whose section the spec has.
+
+    Parameters
+    ----------
+    case : LoadedCase
+        The case (its spec, and the folder its relative paths are taken from).
+    stages : list of str, optional
+        Stage names (``--stages``); None: every pipeline stage the spec has a section for.
 
     Raises
     ------
@@ -129,7 +181,17 @@ def _own_value(spec, stage: Stage, key: str):
 
 def stage_inputs(case: LoadedCase, stage: Stage, folder: Path) -> dict:
     """The upstream artefacts ``stage`` takes: of stages the spec has a section
-    for, whose artefact is in ``folder`` (a leftover of an earlier spec is not used)."""
+    for, whose artefact is in ``folder`` (a leftover of an earlier spec is not used).
+
+    Parameters
+    ----------
+    case : LoadedCase
+        The case (its spec, and the folder its relative paths are taken from).
+    stage : Stage
+        The stage whose inputs are looked for.
+    folder : Path
+        The case's artefact folder (``runs/<case>/``).
+    """
     from hydrosize.stages import BY_NAME
 
     inputs = {}
@@ -150,7 +212,15 @@ FILE_KEYS = ("path", "family_from", "qft_artefact")
 
 def referenced_files(case: LoadedCase, sections) -> list:
     """The files the named sections point to (a CSV command, rig records, an
-    identify.h5 or qft.h5 given by path), resolved against the spec's folder."""
+    identify.h5 or qft.h5 given by path), resolved against the spec's folder.
+
+    Parameters
+    ----------
+    case : LoadedCase
+        The case (its spec, and the folder its relative paths are taken from).
+    sections : iterable of str
+        The sections whose file fields are read (:data:`FILE_KEYS`).
+    """
     found = []
 
     def walk(node):
@@ -175,7 +245,13 @@ LEDGER = "pipeline_ledger.json"
 
 
 def ledger(folder: Path) -> dict:
-    """The artefacts the pipeline wrote in ``folder`` and their SHA-256 (empty if none or unreadable)."""
+    """The artefacts the pipeline wrote in ``folder`` and their SHA-256 (empty if none or unreadable).
+
+    Parameters
+    ----------
+    folder : Path
+        The case's artefact folder (``runs/<case>/``).
+    """
     try:
         data = json.loads((Path(folder) / LEDGER).read_text())
     except (OSError, ValueError):
@@ -185,7 +261,15 @@ def ledger(folder: Path) -> dict:
 
 
 def enter_in_ledger(folder: Path, artefact: Path):
-    """Record ``artefact``'s SHA-256 in the folder's ledger (atomically)."""
+    """Record ``artefact``'s SHA-256 in the folder's ledger (atomically).
+
+    Parameters
+    ----------
+    folder : Path
+        The case's artefact folder (``runs/<case>/``).
+    artefact : Path
+        The artefact just written.
+    """
     entries = ledger(folder)
     entries[Path(artefact).name] = file_sha256(artefact)
     with atomic_path(Path(folder) / LEDGER) as tmp:
@@ -193,7 +277,14 @@ def enter_in_ledger(folder: Path, artefact: Path):
 
 
 def as_written(folder: Path, artefact: Path) -> bool:
-    """The artefact is the one the pipeline wrote (its ledger hash matches)."""
+    """The artefact is the one the pipeline wrote (its ledger hash matches).
+
+    Parameters
+    ----------
+    folder : Path
+        The case's artefact folder (``runs/<case>/``).
+    artefact : Path
+    """
     artefact = Path(artefact)
     return artefact.is_file() and ledger(folder).get(artefact.name) == file_sha256(artefact)
 
@@ -201,7 +292,16 @@ def as_written(folder: Path, artefact: Path) -> bool:
 def staleness(case: LoadedCase, stage: Stage, folder: Path):
     """``(up_to_date, sections_hash, input hashes)`` of one stage as the folder stands:
     the upstream artefacts it takes and every file its sections name are hashed,
-    and the stage's own artefact must be the one the pipeline wrote."""
+    and the stage's own artefact must be the one the pipeline wrote.
+
+    Parameters
+    ----------
+    case : LoadedCase
+        The case (its spec, and the folder its relative paths are taken from).
+    stage : Stage
+    folder : Path
+        The case's artefact folder (``runs/<case>/``).
+    """
     inputs = {name: file_sha256(path) for name, path in stage_inputs(case, stage, folder).items()}
     reads = stage.reads_of(case.spec)
     inputs.update({str(path): file_sha256(path) for path in referenced_files(case, reads) if path.is_file()})

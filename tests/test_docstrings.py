@@ -89,3 +89,32 @@ def test_the_package_api_documents_every_parameter():
     missing = {name: gaps for name, obj in _api() if (inspect.isclass(obj) or inspect.isfunction(obj)
                                                       or hasattr(obj, "py_func")) and (gaps := _undocumented(obj))}
     assert not missing, "\n".join(f"{name}: {gaps}" for name, gaps in missing.items())
+
+
+def _command_undocumented(function) -> list:
+    """A command's parameters without a help text in their ``typer.Option``/``typer.Argument``
+    (its docstring is the command's help; the options document themselves in ``--help``)."""
+    import typer.models
+
+    return [p.name for p in inspect.signature(function).parameters.values()
+            if p.annotation not in (typer.Context, "typer.Context")
+            and not (isinstance(p.default, typer.models.ParameterInfo) and p.default.help)]
+
+
+def _is_command(function) -> bool:
+    import typer.models
+
+    return any(isinstance(p.default, typer.models.ParameterInfo) for p in inspect.signature(function).parameters.values())
+
+
+def test_every_public_function_and_method_documents_every_parameter():
+    # Every module's, not only the package API's; a command's options carry their own help.
+    missing = {}
+    for name in MODULES:
+        for attr, obj in _public(importlib.import_module(name)):
+            function = getattr(obj, "py_func", obj)
+            gaps = (_command_undocumented(function) if inspect.isfunction(function) and _is_command(function)
+                    else _undocumented(obj))
+            if gaps:
+                missing[f"{name}.{attr}"] = gaps
+    assert not missing, "\n".join(f"{name}: {gaps}" for name, gaps in missing.items())
