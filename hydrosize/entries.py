@@ -95,7 +95,14 @@ class Stage:
 
     def reads_of(self, spec) -> tuple:
         """The sections this stage's result depends on for ``spec``: :attr:`reads`, and those of
-        :attr:`reads_when` whose condition holds."""
+        :attr:`reads_when` whose condition holds.
+
+        Parameters
+        ----------
+        spec : CaseSpec
+            The case whose fields decide the conditions (a condition on a section the spec
+            does not give does not hold).
+        """
         from hydrosize.specs.params import PathError, value_at
 
         extra = []
@@ -128,6 +135,12 @@ class Stage:
 
 
 def attribute(path: str):
-    """The object a ``module:attribute`` path names (imported on use)."""
+    """The object a ``module:attribute`` path names (imported on use).
+
+    Parameters
+    ----------
+    path : str
+        ``module:attribute`` (``hydrosize.preflight:signal_runs``).
+    """
     module, _, name = path.partition(":")
     return getattr(importlib.import_module(module), name)

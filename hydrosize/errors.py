@@ -16,6 +16,19 @@ class SpecError(UserError, ValueError):
 class SimulationDiverged(UserError):
     """The integration left the physical domain.
 
+    Parameters
+    ----------
+    time_s : float
+        Time of the step that failed, s.
+    state : str
+        Name of the offending state.
+    value : float
+        Its value at that step (may be nan).
+    reason : str
+        What limit was broken, as the message continues "state <state> ..." (``is not finite``).
+    last_state : dict of str to float
+        The last good state, each value by its state's name (in SI); the message lists it.
+
     Attributes
     ----------
     time_s : float
@@ -26,6 +39,8 @@ class SimulationDiverged(UserError):
         Its value at that step (may be nan).
     reason : str
         What limit was broken.
+    last_state : dict of str to float
+        The last good state by name.
     """
 
     def __init__(self, time_s, state, value, reason, last_state):

@@ -61,7 +61,15 @@ class SerialExecutor:
     workers = 1
 
     def map(self, function, items):
-        """``[function(item) for item in items]``."""
+        """``[function(item) for item in items]``.
+
+        Parameters
+        ----------
+        function : callable
+            Called on each item.
+        items : iterable
+            The inputs, each evaluated in turn.
+        """
         return [function(item) for item in items]
 
     def close(self):
@@ -99,6 +107,13 @@ def ensure_picklable(function, what: str = "the function"):
     A lambda or a function defined inside another cannot be pickled; sent to a
     process pool, it fails inside the pool's feeder thread, which can leave the
     pool hanging at shutdown.
+
+    Parameters
+    ----------
+    function : callable
+        The function to be sent.
+    what : str, optional
+        What the message calls it (``"the objective"``); default ``"the function"``.
     """
     import pickle
 
@@ -111,14 +126,35 @@ def ensure_picklable(function, what: str = "the function"):
 
 
 class ProcessExecutor:
-    """Evaluate in a pool of local worker processes (started on first use)."""
+    """Evaluate in a pool of local worker processes (started on first use).
+
+    Parameters
+    ----------
+    workers : int
+        Worker processes in the pool (not capped here: :func:`make_executor` caps it at
+        :func:`max_workers`).
+    """
 
     def __init__(self, workers: int):
         self.workers = int(workers)
         self._pool = None
 
     def map(self, function, items):
-        """``[function(item) for item in items]``, spread over the workers, in order."""
+        """``[function(item) for item in items]``, spread over the workers, in order.
+
+        Parameters
+        ----------
+        function : callable
+            Called on each item; it must pickle (:func:`ensure_picklable`), and so must
+            the items and results. Fewer than two items are evaluated in this process.
+        items : iterable
+            The inputs.
+
+        Raises
+        ------
+        UserError
+            A worker process ended abruptly.
+        """
         items = list(items)
         if len(items) <= 1:
             return [function(item) for item in items]
@@ -155,7 +191,18 @@ class ProcessExecutor:
 
 class DaskExecutor:
     """Evaluate on a Dask cluster: a scheduler address (``tcp://host:port``)
-    or a ``distributed`` cluster object such as ``LocalCluster``."""
+    or a ``distributed`` cluster object such as ``LocalCluster``.
+
+    Parameters
+    ----------
+    scheduler : str or distributed cluster
+        The scheduler's address or the cluster object, as ``distributed.Client`` takes it.
+
+    Raises
+    ------
+    UserError
+        The ``distributed`` package is missing, or the scheduler cannot be reached within 10 s.
+    """
 
     def __init__(self, scheduler):
         try:
@@ -175,7 +222,16 @@ class DaskExecutor:
         return max(1, len(self.client.scheduler_info().get("workers", {})))
 
     def map(self, function, items):
-        """``[function(item) for item in items]`` on the cluster, in order."""
+        """``[function(item) for item in items]`` on the cluster, in order.
+
+        Parameters
+        ----------
+        function : callable
+            Called on each item, on the cluster's workers (each call a separate task,
+            ``pure=False``: none is taken from a cache).
+        items : iterable
+            The inputs.
+        """
         futures = self.client.map(function, list(items), pure=False)
         return self.client.gather(futures)
 

@@ -45,6 +45,11 @@ class Interrupted(BaseException):
     A ``BaseException``, as ``KeyboardInterrupt`` is: no ``except Exception``
     (a failed sweep point, a failed evaluation) may take it for a failure.
 
+    Parameters
+    ----------
+    signum : int
+        The number of the signal acted on (the first received).
+
     Attributes
     ----------
     signum : int
@@ -67,7 +72,13 @@ class Interrupted(BaseException):
 
 
 def signal_name(signum: int) -> str:
-    """``SIGINT`` for 2, ``SIGTERM`` for 15."""
+    """``SIGINT`` for 2, ``SIGTERM`` for 15.
+
+    Parameters
+    ----------
+    signum : int
+        A signal's number (ValueError for one that names no signal).
+    """
     return signal.Signals(signum).name
 
 
@@ -172,7 +183,14 @@ def check():
 
 def launched_as_the_command(argv=None) -> bool:
     """True if this process is the ``hydrosize`` command (its console script,
-    or ``python -m hydrosize``), read off the interpreter's own arguments."""
+    or ``python -m hydrosize``), read off the interpreter's own arguments.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The interpreter's command line, the interpreter first (as ``sys.orig_argv``);
+        default ``sys.orig_argv`` (empty where Python has none).
+    """
     argv = list(getattr(sys, "orig_argv", []) if argv is None else argv)
     options_with_value = {"-X", "-W", "-Q"}
     i = 1
@@ -217,7 +235,13 @@ def command():
 def deferred(*hooks):
     """A stage that stops softly: inside, the first signal calls ``hooks``
     (e.g. the optimiser's ``request_stop``) and :func:`check` does not raise.
-    A signal that came before the block calls them on entry."""
+    A signal that came before the block calls them on entry.
+
+    Parameters
+    ----------
+    *hooks : callable
+        Called with no arguments on the first signal, in this block only.
+    """
     state = _STATE
     state.hooks = state.hooks + list(hooks)
     state.deferring += 1

@@ -171,7 +171,13 @@ def _solver(spec) -> tuple:
 
 
 def signal_runs(case) -> list:
-    """One run of the case's command (``simulate``, and every candidate of ``optimize``)."""
+    """One run of the case's command (``simulate``, and every candidate of ``optimize``).
+
+    Parameters
+    ----------
+    case : LoadedCase
+        The case, with a circuit (its folder locates a CSV command).
+    """
     spec = case.spec
     solver = _solver(spec)
     duration = signals.duration_s(spec.signal, case.base_dir)
@@ -180,7 +186,13 @@ def signal_runs(case) -> list:
 
 
 def chirp_runs(case) -> list:
-    """One chirp experiment on the model (``identify``; none for measured records)."""
+    """One chirp experiment on the model (``identify``; none for measured records).
+
+    Parameters
+    ----------
+    case : LoadedCase
+        The case, with a circuit; none planned without an ``identify`` section.
+    """
     spec = case.spec
     if spec.identify is None or spec.identify.measured is not None:
         return []
@@ -191,7 +203,14 @@ def chirp_runs(case) -> list:
 
 def record_runs(case) -> list:
     """One simulation per record, over its span, stored at its own rate (``calibrate``; the time
-    column only is read)."""
+    column only is read).
+
+    Parameters
+    ----------
+    case : LoadedCase
+        The case, with a circuit (its folder locates the records); none planned without a
+        ``calibrate`` section.
+    """
     from hydrosize.records import read_columns
 
     spec = case.spec
@@ -211,7 +230,13 @@ def record_runs(case) -> list:
 
 def loop_runs(case) -> list:
     """One closed-loop run (``closed-loop``, ``verify``): it records the reference, its filtered copy,
-    the error, the command and saturation too."""
+    the error, the command and saturation too.
+
+    Parameters
+    ----------
+    case : LoadedCase
+        The case, with a circuit; none planned without a ``closed_loop`` section.
+    """
     spec = case.spec
     if spec.closed_loop is None:
         return []

@@ -86,6 +86,13 @@ def exports() -> dict:
 def stage(name: str, option: str = "stage") -> Stage:
     """The stage called ``name``.
 
+    Parameters
+    ----------
+    name : str
+        The stage's name (``qft-design``).
+    option : str, optional
+        Where the name came from (``--stage``), for the message; default ``"stage"``.
+
     Raises
     ------
     UserError
@@ -100,7 +107,20 @@ def stage(name: str, option: str = "stage") -> Stage:
 
 def section_of(stage_: Stage, case):
     """The stage's section of a :class:`~hydrosize.specs.LoadedCase` (the one
-    missing-section check of every stage); None for a stage that needs none."""
+    missing-section check of every stage); None for a stage that needs none.
+
+    Parameters
+    ----------
+    stage_ : Stage
+        The stage's registry entry.
+    case : LoadedCase
+        The case.
+
+    Raises
+    ------
+    SpecError
+        The case has no such section; the message names the file and the stage's user guide.
+    """
     if stage_.section is None:
         return None
     return case.section(stage_.section, stage_.name, stage_.docs)

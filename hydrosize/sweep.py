@@ -39,7 +39,15 @@ __all__ = ["grid", "PointOutcome", "run_point", "run_sweep", "SweepAxis", "Sweep
 
 @dataclass
 class SweepAxis:
-    """One ``--over`` axis: a dotted spec path and its values."""
+    """One ``--over`` axis: a dotted spec path and its values.
+
+    Attributes
+    ----------
+    path : str
+        The dotted spec path from the root (``load.attached_mass_kg``).
+    values : list
+        The values the axis takes, in the field's unit (as YAML scalars read them).
+    """
 
     path: str
     values: list
@@ -79,7 +87,18 @@ def _top_level_split(text: str) -> list:
 
 @dataclass
 class SweepPoint:
-    """One grid point: its name, overrides and validated spec."""
+    """One grid point: its name, overrides and validated spec.
+
+    Attributes
+    ----------
+    name : str
+        ``<field>-<value>`` per axis, joined by ``__`` (the last name of each path): the
+        folder of its artefact.
+    overrides : dict
+        Dotted spec path -> the point's value.
+    spec : CaseSpec
+        The case with the overrides set, validated, named ``<case>__<name>``.
+    """
 
     name: str
     overrides: dict
@@ -89,7 +108,25 @@ class SweepPoint:
 @dataclass
 class PointOutcome:
     """What one point gave: ``status`` "ok" or "failed", the stage's key
-    numbers, the artefact written, or the failure message."""
+    numbers, the artefact written, or the failure message.
+
+    Attributes
+    ----------
+    name : str
+        The point's name (:attr:`SweepPoint.name`).
+    overrides : dict
+        Dotted spec path -> the point's value.
+    status : {"ok", "failed"}
+        "failed" also for a result that failed in part, or whose artefact could not be written.
+    metrics : dict
+        The result's key numbers by name (its ``metrics()``); empty where the stage failed.
+    error : str
+        The failure message(s), ``; ``-joined; empty for a point that passed.
+    wall_time_s : float
+        The point's run time, s (NaN where unknown).
+    artefact : str or None
+        The path of the artefact written; None where none was.
+    """
 
     name: str
     overrides: dict
@@ -102,7 +139,19 @@ class PointOutcome:
 
 @dataclass
 class SweepResult:
-    """Every point's outcome and where the summary went."""
+    """Every point's outcome and where the summary went.
+
+    Attributes
+    ----------
+    stage : str
+        The stage each point ran.
+    outcomes : list of PointOutcome
+        In the grid's order.
+    summary_csv, summary_h5 : Path
+        The summary table's files.
+    wall_time_s : float
+        The whole sweep's run time, s (points and writes).
+    """
 
     stage: str
     outcomes: list
@@ -123,6 +172,15 @@ def _slug(value) -> str:
 def grid(case_spec: CaseSpec, axes, case_name: str = "case") -> list:
     """The validated spec of every point of the grid (the product of the axes);
     each point's spec is named ``<case_name>__<point>``.
+
+    Parameters
+    ----------
+    case_spec : CaseSpec
+        The base case; it is not changed.
+    axes : list of SweepAxis
+        The axes, the first varying slowest.
+    case_name : str, optional
+        The prefix of each point's spec name; default ``"case"``.
 
     Raises
     ------
@@ -254,6 +312,17 @@ def run_sweep(case, axes, stage: str, out_dir, executor=None, progress=None) -> 
 
 def write_summary(out_dir, stage, outcomes, axis_paths):
     """Write ``summary.csv`` and ``summary.h5`` (``kind='sweep_summary'``) atomically.
+
+    Parameters
+    ----------
+    out_dir : path-like
+        The folder both go into.
+    stage : str
+        The stage the points ran (a root attribute of ``summary.h5``).
+    outcomes : list of PointOutcome
+        One row each, in order; their metrics are the columns.
+    axis_paths : list of str
+        The axes' dotted spec paths: a column each, every outcome's ``overrides`` holding them.
 
     Returns
     -------

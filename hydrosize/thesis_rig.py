@@ -50,7 +50,21 @@ CANCELLING_RELATIVE_DISTANCE = 0.1
 
 @dataclass
 class Finding:
-    """One thesis finding on the model."""
+    """One thesis finding on the model.
+
+    Attributes
+    ----------
+    name : str
+        The finding's name (a key of :data:`FINDINGS`).
+    thesis : str
+        What the thesis reports.
+    model : str
+        What the model gives.
+    reproduced : bool
+        Whether the model agrees with the thesis.
+    values : dict
+        The numbers behind the verdict, by name.
+    """
 
     name: str
     thesis: str
@@ -66,7 +80,23 @@ def case(configuration: int, mass_kg: float, parameter_set: str = DEFAULT_PARAME
          overrides: Optional[dict] = None, signal: Optional[dict] = None, **sections):
     """The case spec of the rig: ``configuration`` at ``mass_kg``, the multistep
     command unless ``signal`` says otherwise; ``overrides`` maps dotted paths
-    from the spec's root (``circuit.pump.time_constant_s``) to values."""
+    from the spec's root (``circuit.pump.time_constant_s``) to values.
+
+    Parameters
+    ----------
+    configuration : {1, 2}
+        The circuit's configuration.
+    mass_kg : float
+        The attached mass, kg.
+    parameter_set : str, optional
+        The parameter set; default :data:`~hydrosize.specs.parameter_sets.DEFAULT_PARAMETER_SET`.
+    overrides : dict, optional
+        Dotted spec paths -> values, set after the rest.
+    signal : dict, optional
+        The ``signal`` section; default ``{"kind": "multistep"}``.
+    **sections
+        Further sections of the spec, each as a dict (``optimize=``, ``identify=``).
+    """
     from hydrosize.specs.case import CaseSpec
     from hydrosize.specs.params import set_value
 
@@ -94,7 +124,19 @@ def _cycles(result, direction=-1) -> int:
 
 def cbv_baseline_near_optimal(parameter_set=DEFAULT_PARAMETER_SET, overrides=None, max_evals=400,
                               workers=2) -> Finding:
-    """Section 5.4.2: configuration 2's baseline is near optimal at 245 kg (MNM returns 2.01/1.53)."""
+    """Section 5.4.2: configuration 2's baseline is near optimal at 245 kg (MNM returns 2.01/1.53).
+
+    Parameters
+    ----------
+    parameter_set : str, optional
+        The parameter set the case runs on; default :data:`~hydrosize.specs.parameter_sets.DEFAULT_PARAMETER_SET`.
+    overrides : dict, optional
+        Dotted spec paths from the root -> values, set over the set's (see :func:`case`).
+    max_evals : int, optional
+        The MNM search's evaluation budget; default 400.
+    workers : int, optional
+        Processes for the search's batches; default 2.
+    """
     from hydrosize.optimize import size_valves
 
     spec = case(2, 245, parameter_set, overrides, optimize={"method": "mnm", "max_evals": max_evals})
@@ -110,7 +152,17 @@ def cbv_baseline_near_optimal(parameter_set=DEFAULT_PARAMETER_SET, overrides=Non
 
 
 def cbv_retraction_cycles(parameter_set=DEFAULT_PARAMETER_SET, overrides=None, max_cycles=15) -> Finding:
-    """Configuration 2's baseline at 245 kg: retraction oscillations (Fig. 5.13: a smooth retraction)."""
+    """Configuration 2's baseline at 245 kg: retraction oscillations (Fig. 5.13: a smooth retraction).
+
+    Parameters
+    ----------
+    parameter_set : str, optional
+        The parameter set the case runs on; default :data:`~hydrosize.specs.parameter_sets.DEFAULT_PARAMETER_SET`.
+    overrides : dict, optional
+        Dotted spec paths from the root -> values, set over the set's (see :func:`case`).
+    max_cycles : int, optional
+        The most retraction oscillations that still count as reproduced; default 15.
+    """
     r = _simulate(2, 245, parameter_set, overrides)
     n = _cycles(r)
     return Finding("cbv_retraction_cycles", "baseline retracts without a limit cycle (Fig. 5.13)",
@@ -119,7 +171,15 @@ def cbv_retraction_cycles(parameter_set=DEFAULT_PARAMETER_SET, overrides=None, m
 
 
 def pocv_pilot_ratio_cycles(parameter_set=DEFAULT_PARAMETER_SET, overrides=None) -> Finding:
-    """Section 5.5.1, Fig. 5.6: pilot ratios 4.99/3.65 cut the retraction oscillations at 245 kg from 17 to 10."""
+    """Section 5.5.1, Fig. 5.6: pilot ratios 4.99/3.65 cut the retraction oscillations at 245 kg from 17 to 10.
+
+    Parameters
+    ----------
+    parameter_set : str, optional
+        The parameter set the case runs on; default :data:`~hydrosize.specs.parameter_sets.DEFAULT_PARAMETER_SET`.
+    overrides : dict, optional
+        Dotted spec paths from the root -> values, set over the set's (see :func:`case`).
+    """
     before = _simulate(1, 245, parameter_set, overrides)
     after = _simulate(1, 245, parameter_set, {**(overrides or {}), **_circuit(FIGURE_5_6_PILOT_RATIOS)})
     n0, n1 = _cycles(before), _cycles(after)
@@ -129,7 +189,15 @@ def pocv_pilot_ratio_cycles(parameter_set=DEFAULT_PARAMETER_SET, overrides=None)
 
 
 def pocv_table52_overlap(parameter_set=DEFAULT_PARAMETER_SET, overrides=None) -> Finding:
-    """Fig. 5.9: Table 5.2's high-load set removes the POCVs' area overlap and the undesirable regions."""
+    """Fig. 5.9: Table 5.2's high-load set removes the POCVs' area overlap and the undesirable regions.
+
+    Parameters
+    ----------
+    parameter_set : str, optional
+        The parameter set the case runs on; default :data:`~hydrosize.specs.parameter_sets.DEFAULT_PARAMETER_SET`.
+    overrides : dict, optional
+        Dotted spec paths from the root -> values, set over the set's (see :func:`case`).
+    """
     before = _simulate(1, 245, parameter_set, overrides)
     after = _simulate(1, 245, parameter_set, {**(overrides or {}), **_circuit(TABLE_5_2_HIGH_LOAD)})
     overlap = [overlap_time_s(r.t, r.valves["pocv_a"], r.valves["pocv_b"]) for r in (before, after)]
@@ -142,7 +210,15 @@ def pocv_table52_overlap(parameter_set=DEFAULT_PARAMETER_SET, overrides=None) ->
 
 
 def pocv_low_load_vibration(parameter_set=DEFAULT_PARAMETER_SET, overrides=None) -> Finding:
-    """Sections 5.5 and 6.4: configuration 1 at low load vibrates retracting (RMS jerk ~80-110, simulated)."""
+    """Sections 5.5 and 6.4: configuration 1 at low load vibrates retracting (RMS jerk ~80-110, simulated).
+
+    Parameters
+    ----------
+    parameter_set : str, optional
+        The parameter set the case runs on; default :data:`~hydrosize.specs.parameter_sets.DEFAULT_PARAMETER_SET`.
+    overrides : dict, optional
+        Dotted spec paths from the root -> values, set over the set's (see :func:`case`).
+    """
     runs = {m: _simulate(1, m, parameter_set, overrides) for m in (0, 41)}
     cycles = {m: _cycles(r) for m, r in runs.items()}
     jerk = {m: r.rms_jerk for m, r in runs.items()}
@@ -154,7 +230,15 @@ def pocv_low_load_vibration(parameter_set=DEFAULT_PARAMETER_SET, overrides=None)
 
 def pocv_zero_load_drift(parameter_set=DEFAULT_PARAMETER_SET, overrides=None) -> Finding:
     """Section 6.2.1, Fig. 6.7: at 0 kg the bias force drives configuration 1 towards extension as the chirp's
-    frequency rises (at high frequency it cannot retract)."""
+    frequency rises (at high frequency it cannot retract).
+
+    Parameters
+    ----------
+    parameter_set : str, optional
+        The parameter set the case runs on; default :data:`~hydrosize.specs.parameter_sets.DEFAULT_PARAMETER_SET`.
+    overrides : dict, optional
+        Dotted spec paths from the root -> values, set over the set's (see :func:`case`).
+    """
     r = _simulate(1, 0, parameter_set, overrides, signal={"kind": "chirp", "amplitude_v": 1.18})
     late = r.t >= 0.5 * r.t[-1]
     drift_m = float(r.x[-1] - r.x[np.argmax(late)])
@@ -166,7 +250,13 @@ def pocv_zero_load_drift(parameter_set=DEFAULT_PARAMETER_SET, overrides=None) ->
 
 
 def fitted_poles(num, den) -> np.ndarray:
-    """Poles of a fit that a zero does not cancel (within :data:`CANCELLING_RELATIVE_DISTANCE`)."""
+    """Poles of a fit that a zero does not cancel (within :data:`CANCELLING_RELATIVE_DISTANCE`).
+
+    Parameters
+    ----------
+    num, den : array_like
+        The fit's numerator and denominator coefficients, highest power of s first.
+    """
     poles = np.roots(den)
     zeros = np.roots(num) if len(num) > 1 else np.array([])
     keep = [p for p in poles if not any(abs(p - z) <= CANCELLING_RELATIVE_DISTANCE * abs(p) for z in zeros)]
@@ -175,7 +265,19 @@ def fitted_poles(num, den) -> np.ndarray:
 
 def identified_family(configuration: int, parameter_set=DEFAULT_PARAMETER_SET, overrides=None,
                       workers=2) -> Finding:
-    """Tables 6.1/6.2: every identified pole slower than 14.4 rad/s; b1 within the table's range."""
+    """Tables 6.1/6.2: every identified pole slower than 14.4 rad/s; b1 within the table's range.
+
+    Parameters
+    ----------
+    configuration : {1, 2}
+        The circuit's configuration (and the table: 6.1 or 6.2).
+    parameter_set : str, optional
+        The parameter set the case runs on; default :data:`~hydrosize.specs.parameter_sets.DEFAULT_PARAMETER_SET`.
+    overrides : dict, optional
+        Dotted spec paths from the root -> values, set over the set's (see :func:`case`).
+    workers : int, optional
+        Processes for the identification's experiments; default 2.
+    """
     from hydrosize.identify import identify_plants
 
     spec = case(configuration, 245, parameter_set, overrides,
@@ -204,7 +306,15 @@ def identified_family(configuration: int, parameter_set=DEFAULT_PARAMETER_SET, o
 
 
 def pump_flow_limit(parameter_set=DEFAULT_PARAMETER_SET, overrides=None) -> Finding:
-    """Table 4.1: 28 cm^3/rev at 1775 rpm bounds the pump's flow at D*omega."""
+    """Table 4.1: 28 cm^3/rev at 1775 rpm bounds the pump's flow at D*omega.
+
+    Parameters
+    ----------
+    parameter_set : str, optional
+        The parameter set the case runs on; default :data:`~hydrosize.specs.parameter_sets.DEFAULT_PARAMETER_SET`.
+    overrides : dict, optional
+        Dotted spec paths from the root -> values, set over the set's (see :func:`case`).
+    """
     spec = case(1, 0, parameter_set, overrides)
     pump = spec.circuit.pump
     demanded = pump.flow_gain_m3_s_per_v * 10.0
@@ -249,7 +359,18 @@ def _score(finding: str, parameter_set: str, overrides: dict) -> tuple:
 
 @dataclass
 class StageOutcome:
-    """One stage of one sweep: the values it chose and every candidate's (values, passes, badness)."""
+    """One stage of one sweep: the values it chose and every candidate's (values, passes, badness).
+
+    Attributes
+    ----------
+    name : str
+        The stage's name in the search file.
+    chosen : dict
+        Dotted spec path -> the value the stage chose.
+    rows : list of tuple
+        ``(candidate, passes, badness)`` of each candidate tried, in order: its values by
+        dotted path, whether its finding passed, and how far it was from passing (lower is better).
+    """
 
     name: str
     chosen: dict
@@ -264,6 +385,13 @@ def search(path="configs/thesis_rig/search.yaml", progress=print) -> tuple[dict,
     it chooses the first candidate whose finding passes, or the one with the
     least badness when none does. The values chosen so far are held in later
     stages; ``sweeps`` repeats the whole sequence.
+
+    Parameters
+    ----------
+    path : path-like, optional
+        The search file; default ``configs/thesis_rig/search.yaml`` (relative to the working folder).
+    progress : callable, optional
+        Called with one line of text per candidate; default :func:`print`.
     """
     spec = yaml.safe_load(Path(path).read_text())
     start = spec["start"]
@@ -293,7 +421,16 @@ def search(path="configs/thesis_rig/search.yaml", progress=print) -> tuple[dict,
 
 
 def shipped_differences(chosen: dict, parameter_set=DEFAULT_PARAMETER_SET) -> list[str]:
-    """Where the search's choice differs from the shipped set (empty: it reproduces it)."""
+    """Where the search's choice differs from the shipped set (empty: it reproduces it).
+
+    Parameters
+    ----------
+    chosen : dict
+        Dotted spec path -> value, as :func:`search` returns it.
+    parameter_set : str, optional
+        The shipped set to compare with; default
+        :data:`~hydrosize.specs.parameter_sets.DEFAULT_PARAMETER_SET`.
+    """
     shipped = PARAMETER_SETS[parameter_set].values
     out = []
     for path, value in chosen.items():
@@ -304,7 +441,18 @@ def shipped_differences(chosen: dict, parameter_set=DEFAULT_PARAMETER_SET) -> li
 
 
 def main(argv=None) -> int:
-    """``python -m hydrosize.thesis_rig [search.yaml] [--findings-only]``: rerun the search, compare, check findings."""
+    """``python -m hydrosize.thesis_rig [search.yaml] [--findings-only]``: rerun the search, compare, check findings.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The command's arguments, without the program's name; default ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit status: 1 where the search's choice differs from the shipped set, else 0.
+    """
     import argparse
 
     parser = argparse.ArgumentParser(prog="python -m hydrosize.thesis_rig")

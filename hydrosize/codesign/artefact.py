@@ -20,7 +20,15 @@ __all__ = ["fill_codesign", "read_codesign"]
 
 
 def fill_codesign(f, result: CodesignResult):
-    """The whole ``codesign.h5`` layout."""
+    """The whole ``codesign.h5`` layout.
+
+    Parameters
+    ----------
+    f : h5py.File
+        The artefact, open for writing.
+    result : CodesignResult
+        The chains to write.
+    """
     f.attrs.update({"objective_label": result.objective_label, "objective_unit": result.objective_unit,
                     "wall_time_s": float(result.wall_time_s)})
     put_texts(f, "chains", [c.name for c in result.chains])
@@ -38,7 +46,15 @@ def fill_codesign(f, result: CodesignResult):
 
 
 def read_codesign(f, spec) -> CodesignResult:
-    """Read ``codesign.h5`` (opened and checked) back."""
+    """Read ``codesign.h5`` (opened and checked) back.
+
+    Parameters
+    ----------
+    f : h5py.File
+        The ``codesign.h5`` artefact, open for reading.
+    spec : CaseSpec
+        The resolved spec the artefact stores (each chain's verify grid is read with it).
+    """
     chains = []
     for name in texts(f["chains"]):
         group = f[name]

@@ -53,6 +53,11 @@ class ChainResult:
     steps : Steps
         What ran, and the wall time of each timed step.
     wall_time_s : float
+    final_spec : CaseSpec or None
+        The sequential chain's last spec (its sized circuit, the loop section without a
+        controller), for a co-design that starts from it; None otherwise. Not stored.
+    design : tuple or None
+        ``(QftResult, name)``: the sequential chain's design, for the same; not stored.
     """
 
     name: str
@@ -79,7 +84,17 @@ class ChainResult:
 
 
 def grid_scores(verification, weights, duration_s: float) -> np.ndarray:
-    """Each grid point's closed-loop score, ``(directions, loads, speeds)``."""
+    """Each grid point's closed-loop score, ``(directions, loads, speeds)``.
+
+    Parameters
+    ----------
+    verification : VerificationResult
+        The grid's runs.
+    weights : ClosedLoopWeights
+        Each metric's weight (``optimize.closed_loop_weights``).
+    duration_s : float
+        The runs' length, s: the settling time of a run that never settles.
+    """
     scores = np.empty(verification.shape)
     for i, direction in enumerate(verification.directions):
         for j, load in enumerate(verification.loads_kg):
@@ -105,7 +120,13 @@ def _timed(steps, what, call):
 
 class Steps(list):
     """What a chain did, in order (texts), and the wall time of the timed ones
-    (``seconds``: index -> s; the machine's, so kept apart from the texts)."""
+    (``seconds``: index -> s; the machine's, so kept apart from the texts).
+
+    Parameters
+    ----------
+    *args : iterable of str, optional
+        At most one: the steps' texts so far (as :class:`list` takes it), none of them timed.
+    """
 
     def __init__(self, *args):
         super().__init__(*args)
@@ -117,7 +138,20 @@ class Steps(list):
 
 
 def linearised_identify(spec, direction: str) -> dict:
-    """The ``identify`` section for one direction's linearised family (``codesign.mean_speed_m_s``)."""
+    """The ``identify`` section for one direction's linearised family (``codesign.mean_speed_m_s``).
+
+    Parameters
+    ----------
+    spec : CaseSpec
+        The case, with ``identify`` and ``codesign`` sections.
+    direction : {"extension", "retraction"}
+        The direction of the steady motion the model is linearised about.
+
+    Returns
+    -------
+    dict
+        The section as JSON-ready data.
+    """
     section = spec.identify.model_dump(mode="json")
     section.update(linearised=True, direction=direction, asymmetric=None, measured=None,
                    mean_speed_m_s=spec.codesign.mean_speed_m_s, workers=spec.codesign.workers)
@@ -130,6 +164,17 @@ def design(case: LoadedCase, spec, label: str, direction=None):
     ``direction`` None: the ``identify`` section's own experiments (the sequential chain's
     family); ``extension`` or ``retraction``: that direction's linearised family. Returns
     ``(QftResult, name)``, the name ``<label>_<direction or experiments>``.
+
+    Parameters
+    ----------
+    case : LoadedCase
+        The case (its file locates the spec's relative paths).
+    spec : CaseSpec
+        The spec in hand: its circuit, ``identify``, ``qft`` and ``codesign`` sections.
+    label : str
+        The chain and round the design is for (``sequential``, ``round1``, ``final``).
+    direction : {None, "extension", "retraction"}, optional
+        Which family, as above.
     """
     name = f"{label}_{direction or 'experiments'}"
     if direction is not None:
@@ -141,7 +186,19 @@ def design(case: LoadedCase, spec, label: str, direction=None):
 
 def design_on(case: LoadedCase, spec, identify_section: dict, name: str):
     """Identify with ``identify_section`` on ``spec``'s circuit and design on that family, in
-    memory (the identification is the design's input as a result). Returns ``(QftResult, name)``."""
+    memory (the identification is the design's input as a result). Returns ``(QftResult, name)``.
+
+    Parameters
+    ----------
+    case : LoadedCase
+        The case (its file locates the spec's relative paths).
+    spec : CaseSpec
+        The spec in hand: its circuit and ``qft`` section.
+    identify_section : dict
+        The ``identify`` section to identify with, replacing the spec's.
+    name : str
+        What the design is called; handed back beside it.
+    """
     from hydrosize.identify import identify_plants
     from hydrosize.qft import design_qft
 
@@ -152,7 +209,15 @@ def design_on(case: LoadedCase, spec, identify_section: dict, name: str):
 @dataclass(frozen=True)
 class Loop:
     """The designs a chain's closed loop runs: ``(QftResult, name)`` for both directions, or
-    for extension with ``retraction`` its own (a loop scheduled by direction)."""
+    for extension with ``retraction`` its own (a loop scheduled by direction).
+
+    Attributes
+    ----------
+    design : tuple
+        ``(QftResult, name)``: the design the loop runs (both directions, or extension).
+    retraction : tuple or None
+        ``(QftResult, name)`` of retraction's own design; None: ``design`` runs both ways.
+    """
 
     design: tuple
     retraction: tuple = None
@@ -185,7 +250,18 @@ def _loop_section(spec) -> dict:
 
 def on_verify_grid(spec) -> dict:
     """The ``closed_loop`` section with the ``verify`` grid's loads and steps: the co-design sizes
-    on the grid it is judged on."""
+    on the grid it is judged on.
+
+    Parameters
+    ----------
+    spec : CaseSpec
+        The case, with ``closed_loop`` and ``verify`` sections.
+
+    Returns
+    -------
+    dict
+        The section as JSON-ready data.
+    """
     section = spec.closed_loop.model_dump(mode="json")
     section.update(loads_kg=list(spec.verify.loads_kg), references_m_s=spec.verify.references_m_s())
     return section
@@ -193,7 +269,22 @@ def on_verify_grid(spec) -> dict:
 
 def direction_score(case, spec, designed, direction: str, reference=None) -> float:
     """One design's (a QftResult's) closed-loop objective over the ``closed_loop`` runs of one
-    direction (penalised where a run is worse than ``reference``, the runs' scores on the whole grid)."""
+    direction (penalised where a run is worse than ``reference``, the runs' scores on the whole grid).
+
+    Parameters
+    ----------
+    case : LoadedCase
+        The case (its folder locates the spec's relative paths).
+    spec : CaseSpec
+        The spec in hand: its circuit, ``optimize`` weights and ``closed_loop`` runs.
+    designed : QftResult
+        The design whose controller and prefilter the loop runs.
+    direction : {"extension", "retraction"}
+        The runs kept: the positive reference steps for extension, the negative for retraction.
+    reference : array_like, optional
+        One score per ``closed_loop`` run of both directions (loads outer, steps inner): the
+        scores no run of this direction may exceed without penalty; None: the plain mean.
+    """
     loop = _loop_section(spec)
     sign = 1.0 if direction == "extension" else -1.0
     keep = [sign * r > 0 for r in loop["references_m_s"]]
@@ -246,7 +337,16 @@ def _with_circuit(spec, sized):
 
 
 def sequential_chain(case: LoadedCase, progress=None) -> ChainResult:
-    """RMS-jerk sizing, the ``identify`` section's family on the sized circuit, one QFT design."""
+    """RMS-jerk sizing, the ``identify`` section's family on the sized circuit, one QFT design.
+
+    Parameters
+    ----------
+    case : LoadedCase
+        The case, with ``codesign``, ``optimize``, ``identify``, ``qft``, ``closed_loop`` and
+        ``verify`` sections.
+    progress : callable, optional
+        ``progress(0, None, detail)`` as each step starts.
+    """
     started, steps, spec = time.perf_counter(), Steps(), case.spec
     _say(progress, "sequential: sizing the valves for open-loop RMS jerk")
     sized = _sizing(case, spec, "rms_jerk", steps, "sizing for RMS jerk")
@@ -279,6 +379,22 @@ def codesign_chain(case: LoadedCase, progress=None, start=None) -> ChainResult:
     design is the first round's design on the experiments, and its scores are the reference
     no run may exceed (:func:`~hydrosize.codesign.problem.penalised_mean`): the co-design
     begins where the sequential chain ends and looks only for improvements on every point.
+
+    Parameters
+    ----------
+    case : LoadedCase
+        The case, with ``codesign``, ``optimize``, ``identify``, ``qft``, ``closed_loop`` and
+        ``verify`` sections.
+    progress : callable, optional
+        ``progress(0, None, detail)`` as each step starts.
+    start : ChainResult, optional
+        The sequential chain's result, as above; None: the co-design starts from the case's
+        own valves, with no reference.
+
+    Raises
+    ------
+    UserError
+        A direction on the verify grid for which no design could be made.
     """
     started, steps, spec = time.perf_counter(), Steps(), case.spec
     evaluations, parameters = 0, {}

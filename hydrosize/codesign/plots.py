@@ -9,7 +9,13 @@ __all__ = ["comparison_figure"]
 
 def comparison_figure(result) -> Figure:
     """One panel per direction: the score of every (load, speed) point, a bar per chain, an
-    open bar where the run left the envelope."""
+    open bar where the run left the envelope.
+
+    Parameters
+    ----------
+    result : CodesignResult
+        The chains; the ``co-design`` chain's verify grid gives the panels and points.
+    """
     grid = result.chain("co-design").verification
     fig = Figure(figsize=(max(6.0, 0.6 * len(grid.loads_kg) * len(grid.speeds_m_s) + 2), 3.2 * len(grid.directions)),
                  constrained_layout=True)

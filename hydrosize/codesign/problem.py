@@ -66,6 +66,15 @@ def penalised_mean(scores, reference=None, excess_weight: float = EXCESS_WEIGHT)
 
     So the order is lexicographic: a candidate worse nowhere has a mean at most the reference's,
     and beats every candidate worse somewhere, however much lower that one's mean is.
+
+    Parameters
+    ----------
+    scores : array_like
+        The candidate's score at each run.
+    reference : array_like, optional
+        One score per run, in the same order (the sequential chain's); None: the plain mean.
+    excess_weight : float, optional
+        Penalty per unit of total excess over the reference; default :data:`EXCESS_WEIGHT`.
     """
     scores = np.asarray(scores, dtype=float)
     value = float(np.mean(scores))

@@ -27,7 +27,15 @@ SIMULATION_GROUPS = ("baseline", "optimised")
 
 
 def fill_optimization(f, sized):
-    """The whole ``optimize.h5`` layout of ``sized`` (a :class:`~hydrosize.optimize.ValveSizingResult`)."""
+    """The whole ``optimize.h5`` layout of ``sized`` (a :class:`~hydrosize.optimize.ValveSizingResult`).
+
+    Parameters
+    ----------
+    f : h5py.File
+        The artefact, open for writing.
+    sized : ValveSizingResult
+        The valve-sizing run to write.
+    """
     result, problem = sized.result, sized.problem
     f.attrs.update({
         "best_objective": result.fun, "baseline_objective": sized.baseline_objective,
@@ -74,7 +82,13 @@ def _write_history(f, result: OptimizeResult, n_parameters: int, unit: str):
 
 def read_optimize_result(f) -> OptimizeResult:
     """The :class:`OptimizeResult` stored in an opened ``optimize.h5``: enough
-    to resume the run, to plot its history and to write it again."""
+    to resume the run, to plot its history and to write it again.
+
+    Parameters
+    ----------
+    f : h5py.File
+        The ``optimize.h5`` artefact, open for reading.
+    """
     n_parameters = f["parameters/names"].size
     fs = np.asarray(f["history/objective"])
     runs = f["runs"]
@@ -96,6 +110,11 @@ def read_optimize_result(f) -> OptimizeResult:
 def read_optimised_spec(f) -> CaseSpec:
     """The case with the optimised circuit, from an opened ``optimize.h5``.
 
+    Parameters
+    ----------
+    f : h5py.File
+        The ``optimize.h5`` artefact, open for reading.
+
     Raises
     ------
     UserError
@@ -107,6 +126,17 @@ def read_optimised_spec(f) -> CaseSpec:
 def read_simulations(f, problem, baseline_x, best_x) -> tuple:
     """The baseline and optimised :class:`~hydrosize.simulation.SimulationResult`
     (None where the group is absent: that simulation diverged), each with
-    the spec it ran (the problem's case at that point and the first load)."""
+    the spec it ran (the problem's case at that point and the first load).
+
+    Parameters
+    ----------
+    f : h5py.File
+        The ``optimize.h5`` artefact, open for reading.
+    problem : ValveSizingProblem
+        The objective; its :meth:`~ValveSizingProblem.case_at` gives each run's spec.
+    baseline_x, best_x : array_like
+        The free parameters (units per parameter, in ``problem.names`` order) of the
+        baseline and of the optimised circuit.
+    """
     return tuple(SimulationResult(**read_series(f[name]), spec=problem.case_at(x)) if name in f else None
                  for name, x in zip(SIMULATION_GROUPS, (baseline_x, best_x)))

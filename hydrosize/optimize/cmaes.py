@@ -23,6 +23,14 @@ def cma_seed(seed: int) -> int:
     never 0 (which ``cma`` takes as "draw one"), and with room below 2^32 for the one
     ``cma`` adds at each restart.
 
+    Parameters
+    ----------
+    seed : int
+        The caller's seed (taken through ``int``); distinct seeds in the range above
+        give distinct ``cma`` seeds.
+
+    Examples
+    --------
     >>> cma_seed(0), cma_seed(3), cma_seed(-3)
     (1, 4, 2147483714)
     """

@@ -14,7 +14,18 @@ __all__ = ["clear_stop", "Evaluator", "request_stop", "StopOptimisation"]
 
 
 class StopOptimisation(Exception):
-    """Raised inside an optimiser to end the run; ``reason`` says why."""
+    """Raised inside an optimiser to end the run; ``reason`` says why.
+
+    Parameters
+    ----------
+    reason : str
+        Why the run stopped (the result's ``message``).
+    success : bool
+        Whether the stop counts as success (a target or the callback: True; the
+        budget or an interruption: False).
+    incomplete : bool, optional
+        True for a run cut short that can be resumed (an interruption); default False.
+    """
 
     def __init__(self, reason: str, success: bool, incomplete: bool = False):
         super().__init__(reason)
@@ -57,6 +68,9 @@ class Evaluator:
         ``vectorized=True`` ``fun(X) -> (m,)`` for a batch ``X`` of shape ``(m, n)``.
     lower, upper : ndarray
         The box.
+    vectorized : bool, optional
+        ``fun`` takes a whole batch in one call (in this process, not through the
+        executor); default False.
     executor : object with ``map(function, items)`` and ``workers``
         Where non-vectorised batches are evaluated.
     max_evals : int, optional
@@ -106,12 +120,31 @@ class Evaluator:
 
     # ------------------------------------------------------------------ runs
     def begin_run(self, start, kind: str):
-        """Open a record for one local run (or the swarm) starting at ``start``."""
+        """Open a record for one local run (or the swarm) starting at ``start``.
+
+        Parameters
+        ----------
+        start : array_like
+            The run's starting point, shape ``(n,)``.
+        kind : str
+            What the run is: ``"nelder-mead"``, ``"projection"``, ``"line"``,
+            ``"swarm"``, ``"polish"`` or ``"cma-es"``.
+        """
         self.runs.append({"kind": kind, "start": np.array(start, dtype=float), "first_eval": self.nfev,
                           "x": None, "fun": np.inf, "nit": 0})
 
     def end_run(self, x, fun, nit):
-        """Close the current run's record with its local minimiser."""
+        """Close the current run's record with its local minimiser.
+
+        Parameters
+        ----------
+        x : array_like
+            The run's best point, shape ``(n,)``.
+        fun : float
+            The objective there.
+        nit : int
+            The run's iterations (0 for a single batch).
+        """
         run = self.runs[-1]
         run.update(x=np.array(x, dtype=float), fun=float(fun), nit=int(nit))
 
@@ -119,11 +152,36 @@ class Evaluator:
     def one(self, x, prefetch=()) -> float:
         """The objective at one point; ``prefetch`` points (the ones the
         algorithm may ask for next) are computed alongside on idle workers
-        but neither counted nor recorded until asked for."""
+        but neither counted nor recorded until asked for.
+
+        Parameters
+        ----------
+        x : array_like
+            The point, shape ``(n,)``, inside the box.
+        prefetch : array_like, optional
+            Points of shape ``(k, n)`` to compute ahead; at most :attr:`spare_workers`
+            of them are used, each clipped onto the box.
+        """
         return float(self.batch(np.asarray(x)[None, :], prefetch=prefetch)[0])
 
     def batch(self, points, prefetch=()) -> np.ndarray:
-        """The objective at every row of ``points``, in order."""
+        """The objective at every row of ``points``, in order.
+
+        Parameters
+        ----------
+        points : array_like
+            Shape ``(m, n)`` (one point of shape ``(n,)`` is taken as one row), every one
+            inside the box (a point outside is an optimiser bug: AssertionError).
+            Past the budget only the first points that fit are evaluated.
+        prefetch : array_like, optional
+            Points of shape ``(k, n)`` to compute ahead on idle workers, as in :meth:`one`.
+
+        Raises
+        ------
+        StopOptimisation
+            A stop was requested, the budget is spent, the target is reached or the
+            callback returned True.
+        """
         _check_stop()
         points = np.array(points, dtype=float, ndmin=2)
         outside = ~((points >= self.lower) & (points <= self.upper))  # NaN counts as outside

@@ -68,14 +68,28 @@ MAX_DIMENSIONS = 16  # 2^n projections a restart: 65 536 at n = 16
 
 
 def box_vertices(lower, upper) -> np.ndarray:
-    """The ``2^n`` vertices of the box, one per row (eq. 5.8)."""
+    """The ``2^n`` vertices of the box, one per row (eq. 5.8).
+
+    Parameters
+    ----------
+    lower, upper : array_like
+        The box's bounds, shape ``(n,)``.
+    """
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
     corners = np.array(list(itertools.product((0, 1), repeat=lower.size)), dtype=bool)
     return np.where(corners, upper, lower)
 
 
 def project_onto_vertices(x0, lower, upper) -> np.ndarray:
-    """The ``2^n`` projected points ``X_c + (V_k - x0)/2`` (eqs. 5.11–5.13)."""
+    """The ``2^n`` projected points ``X_c + (V_k - x0)/2`` (eqs. 5.11–5.13).
+
+    Parameters
+    ----------
+    x0 : array_like
+        The point projected (a local minimiser), shape ``(n,)``.
+    lower, upper : array_like
+        The box's bounds, shape ``(n,)``.
+    """
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
     centre = 0.5 * (lower + upper)
     points = centre + 0.5 * (box_vertices(lower, upper) - np.asarray(x0, float))
@@ -83,7 +97,20 @@ def project_onto_vertices(x0, lower, upper) -> np.ndarray:
 
 
 def initial_simplex(start, lower, upper, beta_b, first_run: bool) -> np.ndarray:
-    """Simplex of eqs. 5.9–5.10 (first run) or 5.9 with 5.14 (restarts)."""
+    """Simplex of eqs. 5.9–5.10 (first run) or 5.9 with 5.14 (restarts).
+
+    Parameters
+    ----------
+    start : array_like
+        Vertex 0, shape ``(n,)``.
+    lower, upper : array_like
+        The box's bounds, shape ``(n,)``; the simplex is clipped onto the box.
+    beta_b : float
+        Simplex-size coefficient beta_B (eq. 5.10): the edges are the box width over it.
+    first_run : bool
+        True: ``beta_1`` negative and the others positive (eq. 5.10); False: each
+        ``beta_i`` negative where ``start`` exceeds the centroid, positive elsewhere (eq. 5.14).
+    """
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
     centre = 0.5 * (lower + upper)
     steps = (upper - lower) / beta_b
@@ -198,7 +225,19 @@ RESTART_RULES = ("global", "thesis")
 
 def covering_point(rng, visited, lower, upper, n_candidates: int) -> np.ndarray:
     """Of ``n_candidates`` uniform points of the box, the one farthest from every row of
-    ``visited`` (maximin distance in the box scaled to the unit cube)."""
+    ``visited`` (maximin distance in the box scaled to the unit cube).
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        Draws the candidates.
+    visited : array_like
+        Points to keep away from (earlier starts and minima), shape ``(m, n)``.
+    lower, upper : ndarray
+        The box's bounds, shape ``(n,)``.
+    n_candidates : int
+        How many candidates to draw.
+    """
     width = upper - lower
     candidates = rng.random((n_candidates, lower.size))
     seen = (np.asarray(visited, dtype=float) - lower) / width
@@ -208,7 +247,21 @@ def covering_point(rng, visited, lower, upper, n_candidates: int) -> np.ndarray:
 
 def line_points(rng, through, k, lower, upper, count: int) -> np.ndarray:
     """``count`` points that differ from ``through`` in coordinate ``k`` only, one drawn
-    uniformly in each of ``count`` equal slices of that coordinate's range."""
+    uniformly in each of ``count`` equal slices of that coordinate's range.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        Draws the points within their slices.
+    through : array_like
+        The point the line passes through (the best minimum so far), shape ``(n,)``.
+    k : int
+        Index of the coordinate that varies.
+    lower, upper : ndarray
+        The box's bounds, shape ``(n,)``.
+    count : int
+        How many points (and slices).
+    """
     points = np.tile(np.asarray(through, dtype=float), (count, 1))
     points[:, k] = lower[k] + (np.arange(count) + rng.random(count)) / count * (upper[k] - lower[k])
     return points

@@ -12,7 +12,13 @@ __all__ = ["before_after_figure", "history_figure"]
 
 def history_figure(sized) -> Figure:
     """The best objective so far against evaluations, one line per
-    local run (projection and line batches left out), and the baseline."""
+    local run (projection and line batches left out), and the baseline.
+
+    Parameters
+    ----------
+    sized : ValveSizingResult
+        The valve-sizing run.
+    """
     result, baseline = sized.result, sized.baseline_objective
     fig = Figure(figsize=(9, 5), constrained_layout=True)
     ax = fig.subplots()
@@ -38,7 +44,13 @@ def history_figure(sized) -> Figure:
 
 def before_after_figure(sized) -> Figure:
     """Velocity (m/s), jerk (m/s^3) and the opening areas (mm^2) of the
-    non-relief valves of the baseline and the optimised circuit, quadrants shaded."""
+    non-relief valves of the baseline and the optimised circuit, quadrants shaded.
+
+    Parameters
+    ----------
+    sized : ValveSizingResult
+        The valve-sizing run (a simulation that diverged leaves its column empty).
+    """
     fig = Figure(figsize=(12, 9), constrained_layout=True)
     axes = fig.subplots(3, 2, sharex=True)
     for column, (name, simulation) in enumerate((("baseline", sized.baseline_simulation),

@@ -39,14 +39,26 @@ PROBLEM_TYPES = {
 
 
 def problem_type_of(objective: str):
-    """The problem type of an ``optimize.objective`` (:data:`PROBLEM_TYPES`)."""
+    """The problem type of an ``optimize.objective`` (:data:`PROBLEM_TYPES`).
+
+    Parameters
+    ----------
+    objective : {"rms_jerk", "closed_loop"}
+        The ``optimize`` section's ``objective``.
+    """
     from hydrosize.artefacts import named
 
     return named(PROBLEM_TYPES[objective])
 
 
 def objective_of(spec) -> tuple:
-    """``(label, unit, description, column stem)`` of a case's sizing objective."""
+    """``(label, unit, description, column stem)`` of a case's sizing objective.
+
+    Parameters
+    ----------
+    spec : CaseSpec
+        The case; its ``optimize.objective`` (``"rms_jerk"`` without an ``optimize`` section).
+    """
     return OBJECTIVES[spec.optimize.objective if spec.optimize is not None else "rms_jerk"]
 
 

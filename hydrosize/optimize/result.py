@@ -163,7 +163,20 @@ def optimised_x(result: OptimizeResult, baseline_x, baseline_objective: float = 
     """The point the optimised circuit takes: the best evaluated if it beats
     the baseline's objective, else the baseline (also when no evaluation was
     finite: every circuit tried diverged). With ``lower``/``upper``, a
-    baseline outside that box is no candidate (the box is a constraint)."""
+    baseline outside that box is no candidate (the box is a constraint).
+
+    Parameters
+    ----------
+    result : OptimizeResult
+        The search; its best point ``x`` and objective ``fun``.
+    baseline_x : array_like
+        The spec's own values of the free parameters (units per parameter).
+    baseline_objective : float, optional
+        The objective at ``baseline_x``; default inf (the best evaluated wins whenever
+        it is finite).
+    lower, upper : array_like, optional
+        The search's box, shape like ``baseline_x``; both or neither.
+    """
     baseline_x = np.asarray(baseline_x)
     if lower is not None and not np.all((baseline_x >= lower) & (baseline_x <= upper)):
         baseline_objective = float("inf")

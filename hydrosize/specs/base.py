@@ -49,7 +49,13 @@ def _holds_bool(value) -> bool:
 
 def unfit_for_a_path(text: str) -> bool:
     """True if ``text`` cannot be part of a file path: a control character (NUL ends a path
-    in the operating system) or a lone surrogate (no file system can encode it)."""
+    in the operating system) or a lone surrogate (no file system can encode it).
+
+    Parameters
+    ----------
+    text : str
+        The text to check (a case name, an output folder).
+    """
     try:
         text.encode("utf-8")
     except UnicodeEncodeError:

@@ -112,6 +112,11 @@ class CalibrateSpec(Section):
         (with bounds and scale), then the tied ones (``tie`` the path they take
         their value from).
 
+        Parameters
+        ----------
+        spec : CaseSpec
+            The case the parameters are paths into (its circuit decides which fields exist).
+
         Returns
         -------
         tuple of Parameter
@@ -149,5 +154,16 @@ class CalibrateSpec(Section):
         return tuple(free + ties)
 
     def check(self, spec):
-        """Every check of :meth:`free_parameters` on the case ``spec``."""
+        """Every check of :meth:`free_parameters` on the case ``spec``.
+
+        Parameters
+        ----------
+        spec : CaseSpec
+            The case to check the section against.
+
+        Raises
+        ------
+        ValueError
+            As :meth:`free_parameters`.
+        """
         self.free_parameters(spec)

@@ -32,7 +32,18 @@ _CIRCUIT_FIELDS = {spec.model_fields["configuration"].annotation.__args__[0]: se
 
 def check_case_name(name: str) -> str:
     """A case name: one folder name under ``runs/``, so no path separator, no ``.`` or ``..``
-    (each would put the artefacts elsewhere) and nothing a path cannot hold (NUL ends one)."""
+    (each would put the artefacts elsewhere) and nothing a path cannot hold (NUL ends one).
+
+    Parameters
+    ----------
+    name : str
+        The case name given.
+
+    Raises
+    ------
+    ValueError
+        Empty, ``.`` or ``..``, a ``/`` or ``\\``, a control character or a lone surrogate.
+    """
     if name in ("", ".", "..") or "/" in name or "\\" in name or unfit_for_a_path(name):
         raise ValueError("not a folder name under runs/: give letters, digits and punctuation, "
                          "no '/' or '\\', no control characters, not '.' or '..'")
@@ -159,6 +170,15 @@ class CaseSpec(Section):
 def add_section(name: str, section_type, description: str) -> None:
     """Give the case spec an optional section ``name`` of ``section_type`` (a stage's, declared in
     its registry entry: :attr:`hydrosize.entries.Stage.section_type`); the spec is rebuilt.
+
+    Parameters
+    ----------
+    name : str
+        The section's key in the case spec.
+    section_type : type
+        The section's pydantic model (the field is ``Optional[section_type]``, default None).
+    description : str
+        The field's description (the JSON schema's).
 
     Raises
     ------

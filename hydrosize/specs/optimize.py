@@ -115,6 +115,12 @@ class OptimizeSpec(Section):
     def free_parameters(self, spec) -> tuple:
         """The free parameters of the case ``spec`` (a :class:`~hydrosize.specs.CaseSpec`), checked.
 
+        Parameters
+        ----------
+        spec : CaseSpec
+            The case, with a circuit: its configuration picks Table 5.1's parameters and
+            bounds, and decides which fields exist.
+
         Returns
         -------
         tuple of Parameter

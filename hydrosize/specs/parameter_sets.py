@@ -32,7 +32,15 @@ DEFAULT_PARAMETER_SET = "thesis_rig_2026"
 
 @dataclass(frozen=True)
 class SetValue:
-    """One value of a set (SI, the spec field's unit; None where the field allows it) and why."""
+    """One value of a set (SI, the spec field's unit; None where the field allows it) and why.
+
+    Attributes
+    ----------
+    value : float or None
+        The value, in the spec field's unit (None: the field's "no limit").
+    evidence : str
+        Why this value: the thesis's evidence or the guess it is.
+    """
 
     value: Optional[float]
     evidence: str
@@ -40,7 +48,17 @@ class SetValue:
 
 @dataclass(frozen=True)
 class ParameterSet:
-    """A named set of values for dotted spec paths (``circuit.pump.time_constant_s``)."""
+    """A named set of values for dotted spec paths (``circuit.pump.time_constant_s``).
+
+    Attributes
+    ----------
+    name : str
+        The set's name, as a case's ``parameter_set`` gives it.
+    source : str
+        Where the values come from.
+    values : dict of str to SetValue
+        The values by dotted spec path.
+    """
 
     name: str
     source: str
@@ -92,7 +110,14 @@ PARAMETER_SETS = {
 
 
 def default_value(path: str):
-    """The default set's value at ``path`` (the spec field's default)."""
+    """The default set's value at ``path`` (the spec field's default).
+
+    Parameters
+    ----------
+    path : str
+        A dotted spec path the default set gives (``circuit.pump.time_constant_s``);
+        another is a KeyError.
+    """
     return PARAMETER_SETS[DEFAULT_PARAMETER_SET].values[path].value
 
 
@@ -108,6 +133,13 @@ def apply_parameter_set(data: dict, circuit_fields=None) -> dict:
     chosen one's) and comes back as an object of its own type, so a spec being
     validated on assignment keeps objects where it had them. An unknown set name
     is left for the field to report.
+
+    Parameters
+    ----------
+    data : dict
+        The raw case spec; it is not changed (a shallow copy comes back).
+    circuit_fields : dict of int to set of str, optional
+        Configuration -> the field names of its circuit spec.
     """
     name = data.get("parameter_set", DEFAULT_PARAMETER_SET)
     chosen = PARAMETER_SETS.get(name) if isinstance(name, str) else None  # a list, a mapping: the field's to name

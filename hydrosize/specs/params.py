@@ -53,6 +53,11 @@ class PathError(ValueError):
 def parts_of(path: str) -> list:
     """The names along ``path``.
 
+    Parameters
+    ----------
+    path : str
+        A dotted path (``load.arm_mass_kg``); anything not a str is refused like an empty one.
+
     Raises
     ------
     PathError
@@ -66,7 +71,18 @@ def parts_of(path: str) -> list:
 
 def section_of(path: str) -> tuple:
     """``(section, rest)`` of a path from the spec's root (``('load', 'arm_mass_kg')``); rest is
-    ``''`` for a section alone."""
+    ``''`` for a section alone.
+
+    Parameters
+    ----------
+    path : str
+        A dotted path from the spec's root.
+
+    Raises
+    ------
+    PathError
+        As :func:`parts_of`.
+    """
     parts = parts_of(path)
     return parts[0], ".".join(parts[1:])
 
@@ -74,7 +90,15 @@ def section_of(path: str) -> tuple:
 def full_path(name: str, spec) -> str:
     """The path from the spec's root of a search parameter's ``name``: itself where it starts with
     a section of ``spec`` (``load.arm_mass_kg``), else the circuit's field (``cbv_a.screw_turns``
-    is ``circuit.cbv_a.screw_turns``)."""
+    is ``circuit.cbv_a.screw_turns``).
+
+    Parameters
+    ----------
+    name : str
+        As a search section writes it (``load.arm_mass_kg``, ``cbv_a.screw_turns``).
+    spec : CaseSpec
+        The spec whose type's fields are its sections.
+    """
     head = parts_of(name)[0]
     return name if head in type(spec).model_fields else f"circuit.{name}"
 
@@ -89,6 +113,13 @@ def _fields(node) -> list:
 
 def value_at(node, path: str):
     """The value at ``path`` in a spec (or a section of one) or in a raw spec mapping: the one getter.
+
+    Parameters
+    ----------
+    node : pydantic.BaseModel or mapping
+        A validated spec or section, or a raw spec (or section) mapping.
+    path : str
+        Dotted path from ``node``'s root.
 
     Raises
     ------
@@ -231,7 +262,13 @@ _UNITS = (("_m3_s_per_pa", "m^3/(s Pa)"), ("_m2_per_pa", "m^2/Pa"), ("_m3_per_re
 
 
 def unit_of(path: str) -> str:
-    """The unit a field's name carries (``volume_a_m3``: ``m^3``); ``-`` where it names none."""
+    """The unit a field's name carries (``volume_a_m3``: ``m^3``); ``-`` where it names none.
+
+    Parameters
+    ----------
+    path : str
+        A dotted path (or a field name alone); its last name is read.
+    """
     leaf = parts_of(path)[-1]
     return next((unit for suffix, unit in _UNITS if leaf.endswith(suffix)), "-")
 
@@ -294,7 +331,21 @@ def parameter(spec, name: str, bounds, *, where: str, scale: Optional[str] = Non
 
 
 def number_field(spec, path: str):
-    """The pydantic field at ``path`` if it holds a number (float or int), else None."""
+    """The pydantic field at ``path`` if it holds a number (float or int), else None.
+
+    Parameters
+    ----------
+    spec : CaseSpec
+        The validated spec.
+    path : str
+        Dotted path from the spec's root.
+
+    Returns
+    -------
+    pydantic.fields.FieldInfo or None
+        None also where the path leads nowhere, or the field is no plain float or int
+        (an optional one, a list, a choice such as ``configuration``).
+    """
     parts = parts_of(path)
     try:
         model = value_at(spec, ".".join(parts[:-1]))
@@ -327,7 +378,18 @@ def _number_fields_near(spec, path: str) -> str:
 
 def checked_bounds(where: str, bounds, info) -> tuple:
     """``(lower, upper)`` of a search box, checked: ordered, and inside the physical range of the
-    field ``info``; ValueError naming ``where`` otherwise."""
+    field ``info``; ValueError naming ``where`` otherwise.
+
+    Parameters
+    ----------
+    where : str
+        The spec field the bounds came from, for messages.
+    bounds : (float, float)
+        The search box, in the field's unit.
+    info : pydantic.fields.FieldInfo
+        The field (:func:`number_field`); its ``gt``/``ge``/``lt``/``le`` limits are the
+        physical range.
+    """
     lower, upper = float(bounds[0]), float(bounds[1])
     if not lower < upper:
         raise ValueError(f"{where}: lower bound {lower:g} must be below upper bound {upper:g}")

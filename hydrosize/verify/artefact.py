@@ -19,7 +19,15 @@ __all__ = ["fill_verification", "read_verification"]
 
 
 def fill_verification(f, result: VerificationResult):
-    """The whole ``verify.h5`` layout."""
+    """The whole ``verify.h5`` layout.
+
+    Parameters
+    ----------
+    f : h5py.File or h5py.Group
+        The artefact open for writing, or a group of one (a ``codesign.h5`` chain's ``verify/``).
+    result : VerificationResult
+        The grid's runs.
+    """
     fill_closed_loop(f, result.closed_loop)
     grid = f.create_group("grid")
     grid.attrs["description"] = "every array is (directions, loads, speeds)"
@@ -35,7 +43,16 @@ def fill_verification(f, result: VerificationResult):
 
 
 def read_verification(f, spec) -> VerificationResult:
-    """Read ``verify.h5`` (opened and checked) back."""
+    """Read ``verify.h5`` (opened and checked) back.
+
+    Parameters
+    ----------
+    f : h5py.File or h5py.Group
+        The ``verify.h5`` artefact open for reading, or a group holding its layout (a
+        ``codesign.h5`` chain's ``verify/``).
+    spec : CaseSpec
+        The resolved spec the artefact stores.
+    """
     grid = f["grid"]
     return VerificationResult(closed_loop=read_closed_loop(f, spec), loads_kg=[float(v) for v in grid["loads_kg"][()]],
                               speeds_m_s=[float(v) for v in grid["speeds_m_s"][()]],

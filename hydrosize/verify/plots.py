@@ -9,7 +9,13 @@ __all__ = ["map_figure", "worst_figure"]
 
 def map_figure(result) -> Figure:
     """One panel per direction: envelope violation as a fraction of the settling tolerance,
-    loads against speeds, each cell marked pass or FAIL (diverged runs hatched)."""
+    loads against speeds, each cell marked pass or FAIL (diverged runs hatched).
+
+    Parameters
+    ----------
+    result : VerificationResult
+        The grid's runs.
+    """
     violation = result.grid("envelope_violation_m_s")
     speeds = np.asarray(result.speeds_m_s)
     tolerance = result.settling_band * speeds[None, None, :]
@@ -43,7 +49,13 @@ def map_figure(result) -> Figure:
 
 
 def worst_figure(result) -> Figure:
-    """The worst run of each direction: velocity against the envelope and the desired step, and the command."""
+    """The worst run of each direction: velocity against the envelope and the desired step, and the command.
+
+    Parameters
+    ----------
+    result : VerificationResult
+        The grid's runs.
+    """
     fig = Figure(figsize=(5 * len(result.directions), 6), constrained_layout=True)
     axes = fig.subplots(2, len(result.directions), sharex=True, squeeze=False)
     ranked = result.worst_runs()
