@@ -2,9 +2,10 @@
 
 The stages of :data:`hydrosize.stages.PIPELINE` (``calibrate → optimize →
 identify → qft-design → closed-loop``), every artefact in ``runs/<case>/``. A
-stage takes the artefacts of the upstream stages it names (its ``inputs``)
-that the case has sections for: the later stages run on the calibrated and
-optimised circuit, the QFT design on the identified family, the closed loop
+stage takes the upstream stages it names (its ``inputs``) that the case has
+sections for: in memory those that ran in the same run (what their artefacts
+hold), as artefacts those that were up to date. The later stages run on the
+calibrated and optimised circuit, the QFT design on the identified family, the closed loop
 on the QFT design. Each stage's artefact records the SHA-256 of the spec
 sections it reads and of its inputs' files (root attributes
 ``pipeline_sections_sha256`` and ``pipeline_inputs``). A stage whose
@@ -355,6 +356,7 @@ def run_pipeline(case: LoadedCase, stages=None, force: bool = False, report=None
     chosen = chosen_stages(case, stages)
     folder.mkdir(parents=True, exist_ok=True)
     result = PipelineResult(case.name)
+    ran = {}   # stage name -> its result: a stage downstream takes it in memory, not read back from disk
     for stage in chosen:
         artefact = folder / stage.artefact
         up_to_date, sections_hash, input_hashes = staleness(case, stage, folder)
@@ -366,7 +368,9 @@ def run_pipeline(case: LoadedCase, stages=None, force: bool = False, report=None
             outcome = StageOutcome(stage.name, "skipped", artefact, detail)
         else:
             why = _stale_detail(folder, artefact)
-            stage_result = stage.run_function()(case, inputs=stage_inputs(case, stage, folder))
+            inputs = {name: ran.get(name, path) for name, path in stage_inputs(case, stage, folder).items()}
+            stage_result = stage.run_function()(case, inputs=inputs)
+            ran[stage.name] = stage_result
             with interrupts.held():  # the artefact and its ledger entry, whatever signal comes
                 stage_result.write(artefact, stamp(sections_hash, input_hashes))
                 if stage_result.incomplete:  # saved, never up to date; the chain stops here

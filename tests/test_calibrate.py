@@ -227,8 +227,9 @@ def test_a_fit_that_cannot_improve_says_so_and_exits_1_with_its_artefact(rig, tm
     invoked = runner.invoke(app, ["calibrate", str(tmp_path / "case.yaml"), "--out", str(out), "--quiet"])
     assert invoked.exit_code == 1 and "did not improve" in invoked.output
     assert out.is_file() and (tmp_path / "calibrated.yaml").is_file()
-    with pytest.raises(UserError, match="did not improve on its start"):
-        with_calibrated_circuit(case, out)
+    for given in (out, result):   # the artefact, or the fit in memory (a chain's)
+        with pytest.raises(UserError, match="did not improve on its start"):
+            with_calibrated_circuit(case, given)
 
 
 def test_the_result_reads_back_draws_and_hands_on_its_circuit(five, rig, tmp_path):

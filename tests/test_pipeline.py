@@ -279,3 +279,40 @@ def test_a_stop_asked_for_during_a_stage_ends_the_chain_after_it(tmp_path):
     # The two stages that ran are kept; nothing after them started.
     assert [o.stage for o in done] == ["optimize", "identify"]
     assert (tmp_path / "runs" / "identify.h5").is_file() and not (tmp_path / "runs" / "qft.h5").exists()
+
+
+def test_a_stage_takes_upstream_results_in_memory_when_they_ran_and_artefacts_when_up_to_date(tmp_path, monkeypatch):
+    import importlib
+    from pathlib import Path
+
+    from hydrosize.artefacts import StageResult, same_contents
+    from hydrosize.pipeline import run_pipeline
+    from hydrosize.specs import load_case
+    from hydrosize.stages import BY_NAME
+
+    spec = tmp_path / "tiny.yaml"
+    out = tmp_path / "runs"
+    spec.write_text(CASE.format(out=out, evals=4, reference=0.03, amplitude=2.68, qft_gain=300))
+    received = {}
+    for name in ("identify", "qft-design", "closed-loop"):
+        module, function = BY_NAME[name].runner.split(":")
+        package = importlib.import_module(module)
+        original = getattr(package, function)
+
+        def recording(case, *, _name=name, _run=original, **kwargs):
+            received[_name] = {key: type(value) for key, value in (kwargs.get("inputs") or {}).items()}
+            return _run(case, **kwargs)
+        monkeypatch.setattr(package, function, recording)
+    run_pipeline(load_case(spec))
+    assert all(issubclass(kind, StageResult) for kinds in received.values() for kind in kinds.values()), received
+    assert set(received["closed-loop"]) == {"optimize", "qft-design"} and set(received["identify"]) == {"optimize"}
+    in_memory = tmp_path / "in_memory.h5"
+    (out / "closed_loop.h5").rename(in_memory)
+    received.clear()
+    run_pipeline(load_case(spec))   # only the closed loop (its artefact is gone): its inputs are artefacts
+    assert list(received) == ["closed-loop"] and all(issubclass(kind, Path) for kind in received["closed-loop"].values())
+    # The same loop, but for where it says its controller came from (this run's design, then qft.h5).
+    stamps = ("created_utc", "hydrosize_version", "controller_source")
+    assert same_contents(in_memory, out / "closed_loop.h5", ignore_attrs=stamps, timings=False) == []
+    with h5py.File(in_memory) as f, h5py.File(out / "closed_loop.h5") as g:
+        assert "qft-design result" in f.attrs["controller_source"] and str(g.attrs["controller_source"]).endswith("qft.h5")

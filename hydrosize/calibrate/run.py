@@ -148,8 +148,8 @@ def with_calibrated_circuit(case, calibrate_h5) -> LoadedCase:
     ----------
     case : LoadedCase or CaseSpec
         The case; its other sections are kept.
-    calibrate_h5 : path-like
-        A ``calibrate.h5`` whose fit improved on its start.
+    calibrate_h5 : path-like or CalibrationResult
+        A ``calibrate.h5`` whose fit improved on its start, or the fit in memory (a chain's).
 
     Returns
     -------
@@ -163,10 +163,14 @@ def with_calibrated_circuit(case, calibrate_h5) -> LoadedCase:
         start, or a circuit the rest of the case does not validate with.
     """
     case = as_loaded_case(case)
-    with open_artefact(calibrate_h5, CalibrationResult.KIND) as f:
-        if not f.attrs["improved"]:
-            raise UserError(f"{calibrate_h5}: the fit it holds did not improve on its start; "
-                            f"its circuit is no calibration")
-        calibrated = read_spec(f, "calibrated_spec_yaml")
+    if isinstance(calibrate_h5, CalibrationResult):
+        source = f"the calibration of {calibrate_h5.spec.name or 'the case'}"
+        improved, calibrated = calibrate_h5.improved, calibrate_h5.calibrated_spec
+    else:
+        source = str(calibrate_h5)
+        with open_artefact(calibrate_h5, CalibrationResult.KIND) as f:
+            improved, calibrated = bool(f.attrs["improved"]), read_spec(f, "calibrated_spec_yaml")
+    if not improved:
+        raise UserError(f"{source}: the fit it holds did not improve on its start; its circuit is no calibration")
     return case.with_model_of(calibrated, calibrated.calibrate.parameters,
-                              f"{case.path or case.name} with the calibrated circuit of {calibrate_h5}")
+                              f"{case.path or case.name} with the calibrated circuit of {source}")

@@ -15,6 +15,7 @@ One 20 s chirp at 0 kg on configuration 1 (the thesis's grid is 13 of 70 s):
 from __future__ import annotations
 
 import time
+from pathlib import Path
 from typing import Optional
 
 import numpy as np
@@ -162,8 +163,10 @@ def identify_plants(case, *, workers: Optional[int] = None, progress=None, input
     if inputs:
         from hydrosize.optimize import with_upstream_circuit
         loaded = with_upstream_circuit(loaded, inputs)
-        title += "".join(f" on the {kind} circuit of {inputs[name]}" for name, kind in
-                         (("calibrate", "calibrated"), ("optimize", "optimised")) if inputs.get(name) is not None)
+        title += "".join(f" on the {kind} circuit of " + (str(inputs[name]) if isinstance(inputs[name], (str, Path))
+                                                            else f"this run's {name}")
+                         for name, kind in (("calibrate", "calibrated"), ("optimize", "optimised"))
+                         if inputs.get(name) is not None)
     spec = loaded.spec
     settings = spec.identify
     if settings.measured is not None:

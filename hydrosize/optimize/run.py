@@ -161,8 +161,8 @@ def with_upstream_circuit(case, inputs=None) -> LoadedCase:
     Parameters
     ----------
     case : LoadedCase or CaseSpec
-    inputs : dict of str -> path-like, optional
-        A stage's inputs; other keys are left to the stage.
+    inputs : dict of str -> path-like or result, optional
+        A stage's inputs (artefacts, or results in memory); other keys are left to the stage.
 
     Returns
     -------
@@ -186,8 +186,9 @@ def with_optimised_circuit(case, optimize_h5) -> LoadedCase:
     ----------
     case : LoadedCase or CaseSpec
         The case; its other sections are kept.
-    optimize_h5 : path-like
-        A complete run's ``optimize.h5``; its optimised spec gives the circuit.
+    optimize_h5 : path-like or ValveSizingResult
+        A complete run's ``optimize.h5``, or the run in memory (a chain's); its optimised
+        spec gives the circuit.
 
     Returns
     -------
@@ -201,11 +202,14 @@ def with_optimised_circuit(case, optimize_h5) -> LoadedCase:
         the rest of the case does not validate with.
     """
     case = as_loaded_case(case)
-    with open_artefact(optimize_h5, ValveSizingResult.KIND) as f:
-        if f.attrs["incomplete"]:
-            raise UserError(f"{optimize_h5}: the run it holds was interrupted; finish it first "
-                            f"(hydrosize optimize --resume)")
-        optimised = read_optimised_spec(f)
+    if isinstance(optimize_h5, ValveSizingResult):
+        source = f"the valve sizing of {optimize_h5.spec.name or 'the case'}"
+        interrupted, optimised = optimize_h5.incomplete, optimize_h5.optimised_spec
+    else:
+        source = str(optimize_h5)
+        with open_artefact(optimize_h5, ValveSizingResult.KIND) as f:
+            interrupted, optimised = bool(f.attrs["incomplete"]), read_optimised_spec(f)
+    if interrupted:
+        raise UserError(f"{source}: the run it holds was interrupted; finish it first (hydrosize optimize --resume)")
     names = [p.name for p in optimised.optimize.free_parameters(optimised)]
-    return case.with_model_of(optimised, names,
-                              f"{case.path or case.name} with the optimised circuit of {optimize_h5}")
+    return case.with_model_of(optimised, names, f"{case.path or case.name} with the optimised circuit of {source}")
