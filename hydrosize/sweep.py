@@ -33,7 +33,7 @@ from hydrosize.specs import CaseSpec, LoadedCase, format_validation_error, parse
 from hydrosize.specs.params import PathError, parts_of, set_value, value_at
 from hydrosize.stages import stage as registered_stage
 
-__all__ = ["grid", "PointOutcome", "run_point", "run_sweep", "SweepAxis", "SweepPoint", "SweepResult",
+__all__ = ["grid", "PointOutcome", "run_point", "run_sweep", "SweepAxis", "SweepPoint", "SweepResult", "UNIT_ENDINGS", "unit_of",
            "write_summary"]
 
 
@@ -165,6 +165,27 @@ class SweepResult:
         return [o for o in self.outcomes if o.status != "ok"]
 
 
+# A metric's unit from its name's ending (names say their unit): the longest ending that matches.
+UNIT_ENDINGS = {"_m_s3": "m/s^3", "_mm_s": "mm/s", "_m_s": "m/s", "_rad_s": "rad/s", "_pa": "Pa", "_s": "s",
+                "_pct": "%", "_db": "dB", "_deg": "deg", "_kg": "kg"}
+
+
+def unit_of(metric: str) -> str:
+    """The unit a metric's name ends with (``crossover_rad_s`` -> ``rad/s``); ``"1"`` for none.
+
+    Parameters
+    ----------
+    metric : str
+        A metric's name (a sweep's summary column).
+
+    Returns
+    -------
+    str
+    """
+    endings = [ending for ending in UNIT_ENDINGS if metric.endswith(ending)]
+    return UNIT_ENDINGS[max(endings, key=len)] if endings else "1"
+
+
 def _slug(value) -> str:
     return re.sub(r"[^\w.+-]", "_", str(value))
 
@@ -185,8 +206,9 @@ def grid(case_spec: CaseSpec, axes, case_name: str = "case") -> list:
     Raises
     ------
     UserError
-        An axis names no field of the spec, or a point does not validate
-        (the message names the point and the field); nothing has run.
+        An axis names no field of the spec, a point does not validate
+        (the message names the point and the field), or two points would have one
+        name (one folder); nothing has run.
     """
     if any(axis.path == "parameter_set" for axis in axes):
         # A point starts from the resolved spec, every value explicit: another set would change its
@@ -213,6 +235,11 @@ def grid(case_spec: CaseSpec, axes, case_name: str = "case") -> list:
             if hasattr(error, "errors"):
                 raise SpecError(format_validation_error(error, f"sweep point {name}")) from None
             raise
+        same = next((p for p in points if p.name == name), None)
+        if same is not None:  # one folder for two points: the second would overwrite the first's artefact
+            raise UserError(f"--over: the points {same.overrides} and {overrides} have one name, {name!r} (a value's "
+                            f"characters other than letters, digits and . + - become _); give values that differ "
+                            f"in those")
         points.append(SweepPoint(name, overrides, spec))
     return points
 
@@ -363,8 +390,5 @@ def write_summary(out_dir, stage, outcomes, axis_paths):
             metrics = f.create_group("metrics")
             for name in metric_names:
                 data = np.array([o.metrics.get(name, np.nan) for o in outcomes], dtype=float)
-                unit = ("m/s^3" if name.endswith("m_s3") else "m/s" if name.endswith("m_s") else
-                        "Pa" if name.endswith("_pa") else "s" if name.endswith("_s") else
-                        "%" if name.endswith("_pct") else "1")
-                metrics.create_dataset(name, data=data).attrs["units"] = unit
+                metrics.create_dataset(name, data=data).attrs["units"] = unit_of(name)
     return csv_path, h5_path

@@ -88,6 +88,7 @@ def test_a_failing_point_is_recorded_and_the_rest_complete(base, tmp_path):
     ("load.mass_kg=0,41", "no field 'mass_kg' in load; fields there: attached_mass_kg"),
     ("load.attached_mass_kg", "expected section.field=value1,value2"),
     ("load.attached_mass_kg=0,-5", "sweep point attached_mass_kg--5: invalid spec"),
+    ("description=a b,a_b", "have one name, 'description-a_b'"),   # one folder for two points
 ])
 def test_bad_axes_fail_before_anything_runs(base, tmp_path, over, message):
     code, text = invoke("sweep", base.path, "--over", over, "--out", tmp_path / "s")
@@ -149,3 +150,12 @@ def test_an_unexpected_exception_in_one_point_is_that_points_failure_and_the_res
     assert "a bug in hydrosize" in rows[1]["error"] and rows[1]["load.attached_mass_kg"] == "41"
     assert (tmp_path / "s" / "attached_mass_kg-0" / "sim.h5").is_file()
     assert (tmp_path / "s" / "attached_mass_kg-122" / "sim.h5").is_file()
+
+
+def test_a_metrics_unit_is_the_longest_unit_ending_of_its_name():
+    from hydrosize.sweep import unit_of
+
+    assert [unit_of(name) for name in ("crossover_rad_s", "worst_violation_mm_s", "rms_jerk_m_s3", "rms_velocity_m_s",
+                                       "worst_settling_time_s", "hf_gain_db", "phase_margin_deg", "max_pressure_pa",
+                                       "worst_overshoot_pct", "s2")] == [
+        "rad/s", "mm/s", "m/s^3", "m/s", "s", "dB", "deg", "Pa", "%", "1"]
