@@ -15,12 +15,14 @@ import numpy as np
 
 from hydrosize.artefacts import put_dataset, read_spec, text, texts
 from hydrosize.optimize.core import OptimizeResult, RunRecord
+from hydrosize.optimize.problem import ValveSizingProblem
+from hydrosize.optimize.result import ValveSizingResult, optimised_x
 from hydrosize.simulation import SimulationResult
 from hydrosize.simulation.artefact import read_series, write_series
 from hydrosize.specs import CaseSpec
 
 __all__ = ["PER_PARAMETER", "SIMULATION_GROUPS", "fill_optimization", "read_optimised_spec",
-           "read_optimize_result", "read_simulations"]
+           "read_optimization", "read_optimize_result", "read_simulations"]
 
 PER_PARAMETER = "per parameter (see names)"
 SIMULATION_GROUPS = ("baseline", "optimised")
@@ -140,3 +142,29 @@ def read_simulations(f, problem, baseline_x, best_x) -> tuple:
     """
     return tuple(SimulationResult(**read_series(f[name]), spec=problem.case_at(x)) if name in f else None
                  for name, x in zip(SIMULATION_GROUPS, (baseline_x, best_x)))
+
+
+def read_optimization(f, spec) -> ValveSizingResult:
+    """The valve-sizing run an ``optimize.h5`` holds (complete or interrupted).
+
+    Parameters
+    ----------
+    f : h5py.File
+        The open, checked artefact.
+    spec : CaseSpec
+        Its resolved spec.
+
+    Returns
+    -------
+    ValveSizingResult
+    """
+    problem = ValveSizingProblem(spec)
+    result = read_optimize_result(f)
+    baseline_x = np.asarray(f["parameters/baseline"])
+    baseline_simulation, optimised_simulation = read_simulations(
+        f, problem, baseline_x, np.asarray(f["parameters/optimised"]) if "optimised" in f["parameters"]
+        else optimised_x(result, baseline_x))
+    return ValveSizingResult(spec=spec, problem=problem, result=result, baseline_x=baseline_x,
+                             baseline_objective=float(f.attrs["baseline_objective"]),
+                             baseline_simulation=baseline_simulation, optimised_simulation=optimised_simulation,
+                             optimised_spec=read_optimised_spec(f))

@@ -7,8 +7,6 @@ from typing import Optional
 import numpy as np
 
 from hydrosize.artefacts import StageResult
-from hydrosize.optimize.artefact import (fill_optimization, read_optimised_spec, read_optimize_result,
-                                         read_simulations)
 from hydrosize.optimize.core import OptimizeResult
 from hydrosize.optimize.problem import ValveSizingProblem, objective_of
 from hydrosize.simulation import SimulationResult
@@ -40,6 +38,7 @@ class ValveSizingResult(StageResult):
     """
 
     KIND = "optimization"
+    LAYOUT = ("hydrosize.optimize.artefact:fill_optimization", "hydrosize.optimize.artefact:read_optimization")
     FIGURES = {"history": "hydrosize.optimize.plots:history_figure", "before_after": "hydrosize.optimize.plots:before_after_figure"}
 
     spec: CaseSpec
@@ -140,22 +139,6 @@ class ValveSizingResult(StageResult):
                  "", "| parameter | baseline | optimised |", "|---|---|---|"]
         return lines + [f"| `{name}` | {b:.4g} | {x:.4g} |"
                         for name, b, x in zip(self.problem.names, self.baseline_x, self.best_x)]
-
-    def _fill(self, f):
-        fill_optimization(f, self)
-
-    @classmethod
-    def _from_file(cls, f, spec):
-        problem = ValveSizingProblem(spec)
-        result = read_optimize_result(f)
-        baseline_x = np.asarray(f["parameters/baseline"])
-        baseline_simulation, optimised_simulation = read_simulations(
-            f, problem, baseline_x, np.asarray(f["parameters/optimised"]) if "optimised" in f["parameters"]
-            else optimised_x(result, baseline_x))
-        return cls(spec=spec, problem=problem, result=result, baseline_x=baseline_x,
-                   baseline_objective=float(f.attrs["baseline_objective"]),
-                   baseline_simulation=baseline_simulation, optimised_simulation=optimised_simulation,
-                   optimised_spec=read_optimised_spec(f))
 
 
 def optimised_x(result: OptimizeResult, baseline_x, baseline_objective: float = float("inf"),

@@ -15,7 +15,7 @@ from matplotlib.figure import Figure
 
 from hydrosize.qft.requirements import KINDS
 
-__all__ = ["FIGURES", "NICHOLS_LOOP_POINTS", "S_SPEC_KINDS", "STANDARD_M_CONTOURS_DB", "T_SPEC_KINDS",
+__all__ = ["NICHOLS_LOOP_POINTS", "S_SPEC_KINDS", "STANDARD_M_CONTOURS_DB", "T_SPEC_KINDS",
            "bounds_figure", "broken_at_wraps", "closed_loop_figure", "family_closed_loops",
            "into_nichols_window", "loop_figure", "m_contour", "nichols_figure", "nichols_frequency_rad_s",
            "nominal_loop", "sensitivity_figure", "templates_figure", "tracking_time_figure",
@@ -461,6 +461,3 @@ def closed_loop_figure(result) -> Figure:
 
 
 # Figure name (file suffix beside the artefact) -> how it is drawn.
-FIGURES = {"templates": templates_figure, "tracking_time": tracking_time_figure, "bounds": bounds_figure,
-           "loop": loop_figure, "closed_loop": closed_loop_figure, "nichols": nichols_figure,
-           "sensitivity": sensitivity_figure}

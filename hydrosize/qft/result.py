@@ -89,6 +89,11 @@ class QftResult(StageResult):
 
     KIND = "qft_design"
     LAYOUT = ("hydrosize.qft.artefact:fill_qft", "hydrosize.qft.artefact:read_qft_group")
+    #: templates (figure 6.14), tracking_time (6.15), bounds (6.16), loop (6.17-6.18), closed_loop
+    #: (6.19-6.20), nichols (M-contours, bounds, L_0) and sensitivity (|T|, |S| over the family
+    #: against their specs).
+    FIGURES = {name: f"hydrosize.qft.plots:{name}_figure" for name in
+               ("templates", "tracking_time", "bounds", "loop", "closed_loop", "nichols", "sensitivity")}
 
     spec: CaseSpec
     analysis_family: PlantFamily
@@ -208,14 +213,3 @@ class QftResult(StageResult):
         return [f"- **{self.verdict()}**; high-frequency gain {m.hf_gain_db:.1f} dB; "
                 f"crossover {m.crossover_rad_s:.3g} rad/s; phase margin {m.phase_margin_deg:.1f}°; "
                 f"robust-stability peak {m.robust_stability_peak_db:.2f} dB over {a.plants} plants"]
-
-    def figure_names(self) -> list:
-        """templates (figure 6.14), tracking_time (6.15), bounds (6.16), loop (6.17-6.18),
-        closed_loop (6.19-6.20), nichols (M-contours, bounds, L_0) and sensitivity (|T|, |S|
-        over the family against their specs)."""
-        from hydrosize.qft.plots import FIGURES
-        return list(FIGURES)
-
-    def _figure(self, name):
-        from hydrosize.qft.plots import FIGURES
-        return FIGURES[name](self)

@@ -6,15 +6,9 @@ from __future__ import annotations
 import numpy as np
 
 from hydrosize.artefacts import put_dataset
+from hydrosize.simulation.result import SERIES_UNITS, SimulationResult
 
-__all__ = ["SERIES_UNITS", "fill_simulation", "read_series", "write_series"]
-
-# Saved series and their units, in artefact order.
-SERIES_UNITS = {
-    "t": "s", "u": "V", "x": "m", "v": "m/s", "a": "m/s^2", "jerk": "m/s^3",
-    "p_A": "Pa", "p_B": "Pa", "p_a": "Pa", "p_b": "Pa", "Q_pump": "m^3/s",
-    "Q_charge": "m^3/s", "F_load": "N", "quadrant": "1",
-}
+__all__ = ["fill_simulation", "read_series", "read_simulation", "write_series"]
 
 
 def write_series(group, result):
@@ -79,3 +73,20 @@ def fill_simulation(f, result):
     f.attrs["step_s"] = spec.step_s
     f.attrs["output_rate_hz"] = spec.solver.output_rate_hz
     write_series(f, result)
+
+
+def read_simulation(f, spec) -> SimulationResult:
+    """The run a ``sim.h5`` holds.
+
+    Parameters
+    ----------
+    f : h5py.File
+        The open, checked artefact.
+    spec : CaseSpec
+        Its resolved spec.
+
+    Returns
+    -------
+    SimulationResult
+    """
+    return SimulationResult(**read_series(f), spec=spec)

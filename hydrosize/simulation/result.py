@@ -7,9 +7,15 @@ from typing import Optional
 import numpy as np
 
 from hydrosize.artefacts import StageResult
-from hydrosize.simulation.artefact import SERIES_UNITS, fill_simulation, read_series
 
-__all__ = ["SimulationResult"]
+__all__ = ["SERIES_UNITS", "SimulationResult"]
+
+# Saved series and their units, in artefact order.
+SERIES_UNITS = {
+    "t": "s", "u": "V", "x": "m", "v": "m/s", "a": "m/s^2", "jerk": "m/s^3",
+    "p_A": "Pa", "p_B": "Pa", "p_a": "Pa", "p_b": "Pa", "Q_pump": "m^3/s",
+    "Q_charge": "m^3/s", "F_load": "N", "quadrant": "1",
+}
 
 
 @dataclass(eq=False)
@@ -53,6 +59,7 @@ class SimulationResult(StageResult):
     """
 
     KIND = "simulation"
+    LAYOUT = ("hydrosize.simulation.artefact:fill_simulation", "hydrosize.simulation.artefact:read_simulation")
     FIGURES = {"": "hydrosize.simulation.plots:simulation_figure"}
 
     t: np.ndarray
@@ -91,9 +98,3 @@ class SimulationResult(StageResult):
                 "max_abs_velocity_m_s": float(np.max(np.abs(self.v))),
                 "max_pressure_pa": float(max(self.p_A.max(), self.p_B.max()))}
 
-    def _fill(self, f):
-        fill_simulation(f, self)
-
-    @classmethod
-    def _from_file(cls, f, spec):
-        return cls(**read_series(f), spec=spec)
