@@ -329,16 +329,21 @@ def sweep(
     workers: int = typer.Option(-1, "--workers", help="Local worker processes (-1: every core)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address, tcp://host:port."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress display."),
+    require: Optional[list[str]] = typer.Option(
+        None, "--require", help="A condition every point must meet, 'COLUMN OP NUMBER' (a summary column; OP one "
+                                "of < <= > >= == !=), e.g. 'rms_jerk_m_s3 < 20'; repeat for several. One unmet: exit 1."),
 ):
     """Run one stage over a grid of spec values in parallel: an artefact per point, summary.csv and
-    summary.h5. A failed point is recorded and the rest complete; the exit code is then 1."""
+    summary.h5. A failed point is recorded and the rest complete; the exit code is then 1, as it is
+    when a point misses a --require condition (a CI gate)."""
     from hydrosize.executors import make_executor
-    from hydrosize.sweep import SweepAxis, grid, run_sweep
+    from hydrosize.sweep import Gate, SweepAxis, grid, run_sweep
 
     progress = _Progress(f"{stage} sweep", quiet)
     try:
         case = _load(spec)
         axes = [SweepAxis.parse(text) for text in over]
+        gates = [Gate.parse(text) for text in require or []]
         points = grid(case.spec, axes, case.name)  # every point validates before anything runs
         _check_workers(workers)
         folder = out or case.output_dir() / f"sweep-{stage}"
@@ -359,8 +364,19 @@ def sweep(
         typer.echo(f"  {outcome.status:6s} {outcome.name}: {detail}")
     typer.echo(f"wrote {result.summary_csv} and {result.summary_h5} "
                f"({len(result.outcomes)} points in {result.wall_time_s:.1f} s)")
+    unmet = 0
+    for gate in gates:
+        try:
+            failing = gate.failing(result.outcomes)
+        except UserError as error:
+            _fail(error)
+        unmet += bool(failing)
+        verdict = "met by every point" if not failing else f"not met by {len(failing)} of {len(result.outcomes)}: " + \
+            ", ".join(f"{o.name} ({'failed' if o.status != 'ok' else f'{v:.4g}'})" for o, v in failing)
+        typer.echo(f"require {gate}: {verdict}", err=bool(failing))
     if result.failed:
         typer.echo(f"{len(result.failed)} of {len(result.outcomes)} points failed", err=True)
+    if result.failed or unmet:
         raise typer.Exit(code=1)
 
 

@@ -33,7 +33,7 @@ from hydrosize.specs import CaseSpec, LoadedCase, format_validation_error, parse
 from hydrosize.specs.params import PathError, parts_of, set_value, value_at
 from hydrosize.stages import stage as registered_stage
 
-__all__ = ["grid", "PointOutcome", "run_point", "run_sweep", "SweepAxis", "SweepPoint", "SweepResult", "UNIT_ENDINGS", "unit_of",
+__all__ = ["GATE_OPERATORS", "Gate", "grid", "PointOutcome", "run_point", "run_sweep", "SweepAxis", "SweepPoint", "SweepResult", "UNIT_ENDINGS", "unit_of",
            "write_summary"]
 
 
@@ -163,6 +163,101 @@ class SweepResult:
     def failed(self) -> list:
         """The outcomes that failed."""
         return [o for o in self.outcomes if o.status != "ok"]
+
+
+# --require's comparisons, longest first (so "<=" is not read as "<").
+GATE_OPERATORS = {"<=": np.less_equal, ">=": np.greater_equal, "==": np.equal, "!=": np.not_equal,
+                  "<": np.less, ">": np.greater}
+
+
+@dataclass(frozen=True)
+class Gate:
+    """A condition every point of a sweep must meet (``--require 'rms_jerk_m_s3 < 20'``): a CI gate.
+
+    Attributes
+    ----------
+    column : str
+        A summary column: a metric of the stage, an axis (its spec path) or ``wall_time_s``.
+    operator : str
+        One of :data:`GATE_OPERATORS`.
+    limit : float
+        The number the column is compared with.
+    """
+
+    column: str
+    operator: str
+    limit: float
+
+    @classmethod
+    def parse(cls, text: str) -> "Gate":
+        """A gate from ``"COLUMN OP NUMBER"``.
+
+        Parameters
+        ----------
+        text : str
+            The ``--require`` option's value.
+
+        Returns
+        -------
+        Gate
+
+        Raises
+        ------
+        UserError
+            Not of that form.
+        """
+        match = re.fullmatch(r"\s*([\w.]+)\s*(<=|>=|==|!=|<|>)\s*(\S+)\s*", text)
+        try:
+            if match is None:
+                raise ValueError
+            limit = float(match.group(3))
+        except ValueError:
+            raise UserError(f"--require {text!r}: expected 'COLUMN OP NUMBER', OP one of "
+                            f"{' '.join(GATE_OPERATORS)} (e.g. 'rms_jerk_m_s3 < 20')") from None
+        return cls(match.group(1), match.group(2), limit)
+
+    def __str__(self) -> str:
+        return f"{self.column} {self.operator} {self.limit:g}"
+
+    def value(self, outcome: PointOutcome) -> float:
+        """The point's value of :attr:`column` (NaN where the point has none: it failed).
+
+        Parameters
+        ----------
+        outcome : PointOutcome
+        """
+        value = (outcome.metrics.get(self.column) if self.column in outcome.metrics
+                 else outcome.overrides.get(self.column) if self.column in outcome.overrides
+                 else outcome.wall_time_s if self.column == "wall_time_s" else None)
+        try:
+            return float(value)
+        except (TypeError, ValueError):  # none, or a text axis
+            return float("nan")
+
+    def failing(self, outcomes) -> list:
+        """The outcomes that do not meet the gate, each with its value: a failed point (no
+        value) and a NaN never do.
+
+        Parameters
+        ----------
+        outcomes : list of PointOutcome
+            A sweep's points.
+
+        Returns
+        -------
+        list of (PointOutcome, float)
+
+        Raises
+        ------
+        UserError
+            :attr:`column` is no column of the summary (the message lists them).
+        """
+        columns = {"wall_time_s"} | {name for o in outcomes for name in (*o.metrics, *o.overrides)}
+        if self.column not in columns:
+            raise UserError(f"--require {self}: no column {self.column!r} in the summary; columns: "
+                            f"{', '.join(sorted(columns))}")
+        values = [(outcome, self.value(outcome)) for outcome in outcomes]
+        return [(o, v) for o, v in values if not (np.isfinite(v) and GATE_OPERATORS[self.operator](v, self.limit))]
 
 
 # A metric's unit from its name's ending (names say their unit): the longest ending that matches.

@@ -71,9 +71,10 @@ def test_a_failing_point_is_recorded_and_the_rest_complete(base, tmp_path):
     # A 5 ms step is far beyond the explicit integrator's stability limit on
     # configuration 2: that point diverges.
     code, text = invoke("sweep", base.path, "--over", "solver.step_s=2e-5,5e-3,1e-5", "--out", tmp_path / "s",
-                        "--workers", "2", "--quiet")
+                        "--workers", "2", "--quiet", "--require", "rms_jerk_m_s3 < 1e9")
     assert code == 1, text
     assert "1 of 3 points failed" in text
+    assert "require rms_jerk_m_s3 < 1e+09: not met by 1 of 3: step_s-0.005 (failed)" in text, text  # no value: unmet
     rows = _table(tmp_path / "s" / "summary.csv")
     assert [row["status"] for row in rows] == ["ok", "failed", "ok"]
     assert "diverged" in rows[1]["error"] or "not finite" in rows[1]["error"]
@@ -159,3 +160,26 @@ def test_a_metrics_unit_is_the_longest_unit_ending_of_its_name():
                                        "worst_settling_time_s", "hf_gain_db", "phase_margin_deg", "max_pressure_pa",
                                        "worst_overshoot_pct", "s2")] == [
         "rad/s", "mm/s", "m/s^3", "m/s", "s", "dB", "deg", "Pa", "%", "1"]
+
+
+def test_require_gates_ci_naming_the_points_that_miss_it_and_refuses_a_bad_condition(base, tmp_path):
+    over = ["--over", "load.attached_mass_kg=0,245", "--workers", "1", "--quiet"]
+    code, text = invoke("sweep", base.path, *over, "--out", tmp_path / "s")
+    assert code == 0, text
+    jerk = {row["load.attached_mass_kg"]: float(row["rms_jerk_m_s3"]) for row in _table(tmp_path / "s" / "summary.csv")}
+    between = sum(jerk.values()) / 2
+    assert min(jerk.values()) < between < max(jerk.values())
+    worse = max(jerk, key=jerk.get)
+    code, text = invoke("sweep", base.path, *over, "--out", tmp_path / "gate", "--require", f"rms_jerk_m_s3 < {between}",
+                        "--require", "load.attached_mass_kg <= 245")
+    assert code == 1, text
+    assert f"require rms_jerk_m_s3 < {between:g}: not met by 1 of 2: attached_mass_kg-{worse} " in text, text
+    assert "require load.attached_mass_kg <= 245: met by every point" in text
+    assert (tmp_path / "gate" / "summary.csv").is_file()          # the sweep is kept
+    code, text = invoke("sweep", base.path, *over, "--out", tmp_path / "pass", "--require", f"rms_jerk_m_s3<={1e9}")
+    assert code == 0 and "met by every point" in text, text
+    code, text = invoke("sweep", base.path, *over, "--out", tmp_path / "bad", "--require", "rms_jerk_m_s3 < fast")
+    assert code == 2 and "--require 'rms_jerk_m_s3 < fast': expected 'COLUMN OP NUMBER'" in text, text
+    assert not (tmp_path / "bad").exists()                        # refused before anything ran
+    code, text = invoke("sweep", base.path, *over, "--out", tmp_path / "name", "--require", "jerk < 1")
+    assert code == 2 and "no column 'jerk' in the summary; columns:" in text and "rms_jerk_m_s3" in text, text
