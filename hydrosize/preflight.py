@@ -19,7 +19,7 @@ from hydrosize.entries import attribute
 from hydrosize.errors import UserError
 from hydrosize.sim import signals
 
-__all__ = ["BYTES_PER_VALUE", "FALLBACK_MEMORY_BYTES", "MEMORY_SHARE", "VALUES_PER_STEP", "check_memory",
+__all__ = ["BYTES_PER_VALUE", "FALLBACK_MEMORY_BYTES", "HDF5_SIGNATURE", "MEMORY_SHARE", "VALUES_PER_STEP", "check_memory",
            "check_output_path", "chirp_runs", "loop_runs", "memory_limit_bytes", "planned_runs",
            "PlannedRun", "record_runs", "run_memory_bytes", "signal_runs"]
 
@@ -277,7 +277,8 @@ def check_memory(case, stage, limit_bytes: int | None = None):
 
 def check_output_path(path, option: str, folder: bool = False):
     """Refuse, before any work, an artefact path (or with ``folder``, an output folder)
-    that cannot be written: a folder where the artefact file should go, a file where a
+    that cannot be written: a folder where the artefact file should go, a file that is
+    no artefact where it should go (a spec, a CSV: never overwritten), a file where a
     folder is needed on the way, or a folder the user may not write into.
 
     Nothing is left behind: the write test makes a file in the nearest existing folder
@@ -304,6 +305,9 @@ def check_output_path(path, option: str, folder: bool = False):
             raise UserError(f"{where}: is a folder; give the artefact's file path (e.g. {path / 'name.h5'})")
         if path.exists() and not path.is_dir() and folder:
             raise UserError(f"{where}: is a file; give a folder for the artefacts")
+        if path.is_file() and not folder and not _is_hdf5(path):
+            raise UserError(f"{where}: is a file that is no artefact (not HDF5), and an artefact would replace it; "
+                            f"give another path (e.g. {path.with_suffix('.h5')})")
         nearest = path if path.is_dir() else path.parent
         while not nearest.exists() and not nearest.is_symlink() and nearest.parent != nearest:
             nearest = nearest.parent
@@ -314,6 +318,26 @@ def check_output_path(path, option: str, folder: bool = False):
                         "not a folder")
     _check_name_lengths(path, nearest, where)
     _check_writable(nearest, where)
+
+
+HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+
+
+def _is_hdf5(path: Path) -> bool:
+    """The file starts with HDF5's signature, at 0 or after a user block (512, 1024, 2048 ... bytes)."""
+    try:
+        with open(path, "rb") as handle:
+            offset = 0
+            while True:
+                handle.seek(offset)
+                head = handle.read(len(HDF5_SIGNATURE))
+                if head == HDF5_SIGNATURE:
+                    return True
+                if len(head) < len(HDF5_SIGNATURE) or offset > 1 << 24:
+                    return False
+                offset = 512 if offset == 0 else offset * 2
+    except OSError:
+        return True   # unreadable: the write test says what is wrong
 
 
 def _check_name_lengths(path: Path, nearest: Path, where: str):

@@ -79,6 +79,10 @@ CASES = {
                                    ["--out", "file.txt is a file, not a folder"]),
     "--out onto a folder": ("simulate", ONE_CIRCUIT + SHORT_STEP, ["--out", "{tmp}/folder"],
                             ["--out", "is a folder; give the artefact's file path"]),
+    "--out onto the spec itself": ("simulate", ONE_CIRCUIT + SHORT_STEP, ["--out", "{tmp}/case.yaml"],
+                                   ["--out", "case.yaml: is a file that is no artefact (not HDF5)"]),
+    "optimize --out onto a CSV": ("optimize", ONE_CIRCUIT + SHORT_STEP + TINY_OPTIMIZE, ["--out", "{tmp}/rig.csv"],
+                                  ["--out", "rig.csv: is a file that is no artefact"]),
     "optimize --out onto a folder": ("optimize", ONE_CIRCUIT + SHORT_STEP + TINY_OPTIMIZE, ["--out", "{tmp}/folder"],
                                      ["--out", "is a folder"]),
     "pipeline output.directory under a file": (
