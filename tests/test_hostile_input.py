@@ -95,6 +95,14 @@ CASES = {
     "absolute name": ("simulate", ONE_CIRCUIT + SHORT_STEP + "name: '{tmp}/abs'\n", [], ["name:", "no '/'"]),
     "name ..": ("simulate", ONE_CIRCUIT + SHORT_STEP + "name: '..'\n", [], ["name:", "not '.' or '..'"]),
     "name with a separator": ("simulate", ONE_CIRCUIT + SHORT_STEP + "name: a/b\n", [], ["name:", "no '/'"]),
+    "blank name": ("simulate", ONE_CIRCUIT + SHORT_STEP + "name: '   '\n", [], ["name:", "not blank"]),
+    "name with blanks around it": ("simulate", ONE_CIRCUIT + SHORT_STEP + "name: ' run'\n", [],
+                                   ["name:", "no blanks around it"]),
+    "name with a bidi override": ("simulate", ONE_CIRCUIT + SHORT_STEP + 'name: "run\\u202Eexe.txt"\n', [],
+                                  ["name:", "invisible formatting characters"]),
+    "output.directory with a bidi override": (
+        "simulate", ONE_CIRCUIT + SHORT_STEP + 'output: {directory: "r\\u202Es"}\n', [],
+        ["output.directory", "bidi override"]),
     "output.directory with a NUL": ("simulate", ONE_CIRCUIT + SHORT_STEP + 'output: {directory: "r\\0s"}\n', [],
                                     ["output.directory", "no control characters"]),
     # 5. runs too large for memory

@@ -1,5 +1,6 @@
 """The base of every spec section, and the small types the sections share."""
 import typing
+import unicodedata
 from typing import Annotated
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
@@ -49,7 +50,9 @@ def _holds_bool(value) -> bool:
 
 def unfit_for_a_path(text: str) -> bool:
     """True if ``text`` cannot be part of a file path: a control character (NUL ends a path
-    in the operating system) or a lone surrogate (no file system can encode it).
+    in the operating system), a lone surrogate (no file system can encode it), or an
+    invisible formatting character (a bidi override such as U+202E shows a name reversed
+    in a listing: ``runs/txt.exe``).
 
     Parameters
     ----------
@@ -60,7 +63,7 @@ def unfit_for_a_path(text: str) -> bool:
         text.encode("utf-8")
     except UnicodeEncodeError:
         return True
-    return any(ord(c) < 32 or ord(c) == 127 for c in text)
+    return any(unicodedata.category(c) in ("Cc", "Cf") for c in text)
 
 
 class SpecDeprecationWarning(FutureWarning):

@@ -42,11 +42,14 @@ def check_case_name(name: str) -> str:
     Raises
     ------
     ValueError
-        Empty, ``.`` or ``..``, a ``/`` or ``\\``, a control character or a lone surrogate.
+        Blank, blanks around it, ``.`` or ``..``, a ``/`` or ``\\``, a control or invisible
+        formatting character (a bidi override) or a lone surrogate.
     """
-    if name in ("", ".", "..") or "/" in name or "\\" in name or unfit_for_a_path(name):
+    if name.strip() in ("", ".", "..") or name != name.strip() or "/" in name or "\\" in name \
+            or unfit_for_a_path(name):
         raise ValueError("not a folder name under runs/: give letters, digits and punctuation, "
-                         "no '/' or '\\', no control characters, not '.' or '..'")
+                         "no '/' or '\\', no control or invisible formatting characters, not blank, no blanks "
+                         "around it, not '.' or '..'")
     return name
 
 

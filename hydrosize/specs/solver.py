@@ -67,7 +67,8 @@ class OutputSpec(Section):
     def _a_path(cls, directory):
         # A NUL cannot reach the file system; other control characters are a pasting slip.
         if directory is not None and unfit_for_a_path(directory):
-            raise ValueError("a folder path holds no control characters (such as NUL)")
+            raise ValueError("a folder path holds no control characters (such as NUL) and no invisible formatting "
+                             "characters (such as the bidi override U+202E)")
         return directory
 
 
