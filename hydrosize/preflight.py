@@ -299,8 +299,9 @@ def check_output_path(path, option: str, folder: bool = False):
         Naming the option, the path and what is wrong.
     """
     path = Path(path)
-    where = f"{option} {path}"
+    where = f"{option} {str(path) if len(str(path)) <= 200 else str(path)[:100] + '...'}"
     try:
+        _check_name_lengths(path, Path(path.anchor or "."), where)   # os.stat refuses them before anything else
         if path.is_dir() and not folder:
             raise UserError(f"{where}: is a folder; give the artefact's file path (e.g. {path / 'name.h5'})")
         if path.exists() and not path.is_dir() and folder:
@@ -313,6 +314,8 @@ def check_output_path(path, option: str, folder: bool = False):
             nearest = nearest.parent
     except ValueError:  # a NUL in the path (os.stat refuses it)
         raise UserError(f"{where}: a path holds no NUL character") from None
+    except OSError as error:  # ENAMETOOLONG for the whole path (PATH_MAX), ELOOP, EACCES on the way
+        raise UserError(f"{where}: {error.strerror.lower()}") from None
     if not nearest.is_dir():
         raise UserError(f"{where}: {nearest} is {'a broken link' if nearest.is_symlink() else 'a file'}, "
                         "not a folder")

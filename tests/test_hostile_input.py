@@ -95,6 +95,14 @@ CASES = {
     "absolute name": ("simulate", ONE_CIRCUIT + SHORT_STEP + "name: '{tmp}/abs'\n", [], ["name:", "no '/'"]),
     "name ..": ("simulate", ONE_CIRCUIT + SHORT_STEP + "name: '..'\n", [], ["name:", "not '.' or '..'"]),
     "name with a separator": ("simulate", ONE_CIRCUIT + SHORT_STEP + "name: a/b\n", [], ["name:", "no '/'"]),
+    "output.directory past PATH_MAX": (
+        "simulate", ONE_CIRCUIT + SHORT_STEP + "output: {directory: " + "/".join(["d" * 200] * 25) + "}\n", [],
+        ["output.directory", "file name too long"]),
+    "output.directory with a name past NAME_MAX": (
+        "simulate", ONE_CIRCUIT + SHORT_STEP + "output: {directory: " + "d" * 5000 + "}\n", [],
+        ["output.directory", "is longer than this file system's"]),
+    "a YAML merge key": ("simulate", "circuit:\n  <<: {configuration: 1}\n", [],
+                         ["case.yaml", "line 2", "merge key (<<) is not supported"]),
     "blank name": ("simulate", ONE_CIRCUIT + SHORT_STEP + "name: '   '\n", [], ["name:", "not blank"]),
     "name with blanks around it": ("simulate", ONE_CIRCUIT + SHORT_STEP + "name: ' run'\n", [],
                                    ["name:", "no blanks around it"]),

@@ -271,6 +271,10 @@ def parse_yaml_text(text: str, source: str) -> dict:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = " ".join(str(getattr(exc, "problem", None) or exc).split())
+        if "tag:yaml.org,2002:merge" in problem:
+            # The loader is the safe one without merge keys: say so, not "no constructor for a tag".
+            raise SpecError(f"{source}: line {mark.line + 1}: a YAML merge key (<<) is not supported in a spec; "
+                            f"write the fields out (an anchor and alias of a whole value, &a and *a, work)") from None
         raise SpecError(f"{source}: not valid YAML{where}: {problem}") from None
     if not isinstance(data, dict):
         raise SpecError(f"{source}: a spec must be a YAML mapping of sections (circuit, load, signal, ...)")
