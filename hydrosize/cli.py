@@ -329,13 +329,16 @@ def sweep(
     workers: int = typer.Option(-1, "--workers", help="Local worker processes (-1: every core)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address, tcp://host:port."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress display."),
+    resume: bool = typer.Option(False, "--resume", help="Keep the points the folder already holds (finished, "
+                                                        "passed, of the same spec); run only the missing and failed."),
     require: Optional[list[str]] = typer.Option(
         None, "--require", help="A condition every point must meet, 'COLUMN OP NUMBER' (a summary column; OP one "
                                 "of < <= > >= == !=), e.g. 'rms_jerk_m_s3 < 20'; repeat for several. One unmet: exit 1."),
 ):
     """Run one stage over a grid of spec values in parallel: an artefact per point, summary.csv and
-    summary.h5. A failed point is recorded and the rest complete; the exit code is then 1, as it is
-    when a point misses a --require condition (a CI gate)."""
+    summary.h5, each written as a point finishes. A failed point is recorded and the rest complete;
+    the exit code is then 1, as it is when a point misses a --require condition (a CI gate).
+    Ctrl-C or SIGTERM keeps the finished points (--resume runs the rest)."""
     from hydrosize.executors import make_executor
     from hydrosize.sweep import Gate, SweepAxis, grid, run_sweep
 
@@ -353,9 +356,16 @@ def sweep(
     except UserError as error:
         _fail(error)
     try:
-        result = run_sweep(case, axes, stage, folder, executor, progress)
+        result = run_sweep(case, axes, stage, folder, executor, progress, resume=resume)
     except UserError as error:
         _fail(error)
+    except Interrupted as stop:
+        progress.close()
+        _acted_on()
+        finished = _summary_rows(folder / "summary.csv")
+        typer.echo(f"interrupted by {stop.name}: {finished} of {len(points)} points finished, their summary in "
+                   f"{folder / 'summary.csv'}; --resume runs the rest", err=True)
+        raise typer.Exit(code=stop.exit_code)
     finally:
         executor.close()
         progress.close()
@@ -378,6 +388,17 @@ def sweep(
         typer.echo(f"{len(result.failed)} of {len(result.outcomes)} points failed", err=True)
     if result.failed or unmet:
         raise typer.Exit(code=1)
+
+
+def _summary_rows(path: Path) -> int:
+    """The points a sweep's ``summary.csv`` holds (0 if there is none)."""
+    import csv
+
+    try:
+        with open(path, encoding="utf-8", newline="") as handle:
+            return max(0, sum(1 for row in csv.reader(handle) if row) - 1)
+    except OSError:
+        return 0
 
 
 def _preflight_points(case, points, stage: str):

@@ -72,6 +72,19 @@ class SerialExecutor:
         """
         return [function(item) for item in items]
 
+    def as_completed(self, function, items):
+        """``(index, function(item))`` for each item, as each finishes (here: in order).
+
+        Parameters
+        ----------
+        function : callable
+            Called on each item.
+        items : iterable
+            The inputs.
+        """
+        for index, item in enumerate(items):
+            yield index, function(item)
+
     def close(self):
         """Nothing to release."""
 
@@ -173,6 +186,47 @@ class ProcessExecutor:
                             "and its results so far are lost") from None
         return results
 
+    def as_completed(self, function, items):
+        """``(index, function(item))`` for each item as each finishes, in the order they finish;
+        the items not started when the caller stops (a signal, a closed generator) are cancelled.
+
+        Parameters
+        ----------
+        function : callable
+            Called on each item; it must pickle, and so must the items and results.
+        items : iterable
+            The inputs.
+
+        Raises
+        ------
+        UserError
+            A worker process ended abruptly (the results yielded before stand).
+        """
+        from concurrent.futures import FIRST_COMPLETED, wait
+
+        items = list(items)
+        ensure_picklable(function)
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_worker_init)
+        futures = {self._pool.submit(function, item): index for index, item in enumerate(items)}
+        pending = set(futures)
+        try:
+            while pending:
+                # A short wait, so a signal is acted on while every worker is busy.
+                done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+                for future in sorted(done, key=futures.get):
+                    try:
+                        result = future.result()
+                    except BrokenProcessPool:
+                        from hydrosize.errors import UserError
+                        raise UserError("a worker process ended abruptly (killed, or out of memory); the run "
+                                        "cannot go on") from None
+                    yield futures[future], result
+                interrupts.check()
+        finally:
+            for future in pending:
+                future.cancel()
+
     def close(self):
         """Shut the pool down; a worker still busy after :data:`SHUTDOWN_TIMEOUT_S` is terminated."""
         if self._pool is None:
@@ -234,6 +288,37 @@ class DaskExecutor:
         """
         futures = self.client.map(function, list(items), pure=False)
         return self.client.gather(futures)
+
+    def as_completed(self, function, items):
+        """``(index, function(item))`` for each item as each finishes on the cluster; a task
+        whose worker was lost past Dask's retries yields the exception it raised
+        (``distributed``'s ``KilledWorker``) in place of a result, for the caller to record.
+
+        Parameters
+        ----------
+        function : callable
+            Called on each item on the cluster's workers (``pure=False``).
+        items : iterable
+            The inputs.
+        """
+        from distributed import as_completed
+
+        futures = self.client.map(function, list(items), pure=False)
+        index = {future.key: i for i, future in enumerate(futures)}
+        remaining = set(index)
+        try:
+            for future in as_completed(futures):
+                remaining.discard(future.key)
+                try:
+                    result = future.result()
+                except Exception as error:  # a lost worker (KilledWorker), or the task's own exception
+                    result = error
+                yield index[future.key], result
+                interrupts.check()
+        finally:
+            for future in futures:
+                if future.key in remaining:
+                    future.cancel()
 
     def close(self):
         """Disconnect from the scheduler (the cluster keeps running)."""

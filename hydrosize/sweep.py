@@ -373,8 +373,13 @@ def _unexpected(error: Exception) -> str:
     return f"{type(error).__name__}: {error}{where} (a bug in hydrosize, not in the spec: please report it)"
 
 
-def run_sweep(case, axes, stage: str, out_dir, executor=None, progress=None) -> SweepResult:
-    """Run ``stage`` at every point of the grid and write the summary.
+def run_sweep(case, axes, stage: str, out_dir, executor=None, progress=None, resume: bool = False) -> SweepResult:
+    """Run ``stage`` at every point of the grid, writing each point's artefact and the
+    summary as each point finishes.
+
+    A stop (Ctrl-C, SIGTERM) ends the sweep with the summary of the points that had
+    finished written, and propagates; ``resume=True`` then runs only the points that
+    are missing or failed.
 
     Parameters
     ----------
@@ -391,11 +396,15 @@ def run_sweep(case, axes, stage: str, out_dir, executor=None, progress=None) -> 
         From :func:`hydrosize.executors.make_executor`; default serial.
     progress : callable, optional
         ``progress(done, total)`` as points finish.
+    resume : bool
+        Keep every point whose artefact in ``out_dir`` is complete, passed and of the
+        point's own spec (read back for its row); run the others.
 
     Returns
     -------
     SweepResult
     """
+    from hydrosize import interrupts
     from hydrosize.executors import SerialExecutor
 
     chosen = registered_stage(stage, "--stage")
@@ -404,32 +413,69 @@ def run_sweep(case, axes, stage: str, out_dir, executor=None, progress=None) -> 
     points = grid(case.spec, axes, case.name)
     executor = executor or SerialExecutor()
     out_dir = Path(out_dir)
+    axis_paths = [axis.path for axis in axes]
     started = time.perf_counter()
-    base_dir = str(case.base_dir)
-    tasks = [(stage, point.spec, base_dir) for point in points]
-    results = executor.map(run_point, tasks)
-    outcomes = []
-    for done, (point, (status, payload, wall)) in enumerate(zip(points, results), start=1):
-        if status == "ok":
-            try:
-                path = payload.write(out_dir / point.name / chosen.artefact)
-            except (UserError, OSError) as error:  # this point's artefact; the summary keeps the rest
-                outcomes.append(PointOutcome(point.name, point.overrides, "failed",
-                                             error=f"cannot write its artefact: {error}", wall_time_s=wall))
-                if progress is not None:
-                    progress(done, len(points))
-                continue
-            # A result that failed in part (diverged closed-loop runs) is kept, and the point fails.
-            failures = payload.failures()
-            outcomes.append(PointOutcome(point.name, point.overrides, "failed" if failures else "ok",
-                                         payload.metrics(), error="; ".join(failures), wall_time_s=wall,
-                                         artefact=str(path)))
-        else:
-            outcomes.append(PointOutcome(point.name, point.overrides, "failed", error=payload, wall_time_s=wall))
-        if progress is not None:
-            progress(done, len(points))
-    csv_path, h5_path = write_summary(out_dir, stage, outcomes, [axis.path for axis in axes])
+    outcomes = [(_kept(point, out_dir / point.name / chosen.artefact, chosen) if resume else None)
+                for point in points]
+    todo = [i for i, outcome in enumerate(outcomes) if outcome is None]
+    tasks = [(stage, points[i].spec, str(case.base_dir)) for i in todo]
+
+    def summary():
+        with interrupts.held():   # the summary whole, whatever signal comes
+            return write_summary(out_dir, stage, [o for o in outcomes if o is not None], axis_paths)
+
+    done = len(points) - len(todo)
+    if progress is not None and done:
+        progress(done, len(points))
+    try:
+        for k, result in executor.as_completed(run_point, tasks):
+            i = todo[k]
+            outcomes[i] = _outcome(points[i], result, out_dir, chosen)
+            summary()
+            done += 1
+            if progress is not None:
+                progress(done, len(points))
+    except BaseException:   # a stop, or the pool lost: what finished is kept, then the stop goes on
+        summary()
+        raise
+    csv_path, h5_path = summary()
     return SweepResult(stage, outcomes, csv_path, h5_path, time.perf_counter() - started)
+
+
+def _outcome(point: SweepPoint, result, out_dir: Path, chosen) -> PointOutcome:
+    """One point's row: its artefact written (a write that fails fails the point alone)."""
+    if isinstance(result, BaseException):   # a task the cluster lost (distributed's KilledWorker)
+        return PointOutcome(point.name, point.overrides, "failed", error=f"{type(result).__name__}: {result}")
+    status, payload, wall = result
+    if status != "ok":
+        return PointOutcome(point.name, point.overrides, "failed", error=payload, wall_time_s=wall)
+    from hydrosize import interrupts
+
+    try:
+        with interrupts.held():
+            path = payload.write(out_dir / point.name / chosen.artefact)
+    except (UserError, OSError) as error:  # this point's artefact; the summary keeps the rest
+        return PointOutcome(point.name, point.overrides, "failed", error=f"cannot write its artefact: {error}",
+                            wall_time_s=wall)
+    # A result that failed in part (diverged closed-loop runs) is kept, and the point fails.
+    failures = payload.failures()
+    return PointOutcome(point.name, point.overrides, "failed" if failures else "ok", payload.metrics(),
+                        error="; ".join(failures), wall_time_s=wall, artefact=str(path))
+
+
+def _kept(point: SweepPoint, artefact: Path, chosen) -> Optional[PointOutcome]:
+    """The outcome of a point an earlier run finished (``--resume``): its artefact there,
+    readable, complete, passed and of this point's spec; None: run it."""
+    if not artefact.is_file():
+        return None
+    try:
+        result = chosen.result_type().read(artefact)
+    except UserError:
+        return None
+    if (result.incomplete or result.failures()
+            or result.spec.model_dump(mode="json") != point.spec.model_dump(mode="json")):
+        return None
+    return PointOutcome(point.name, point.overrides, "ok", result.metrics(), artefact=str(artefact))
 
 
 def write_summary(out_dir, stage, outcomes, axis_paths):

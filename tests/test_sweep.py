@@ -183,3 +183,47 @@ def test_require_gates_ci_naming_the_points_that_miss_it_and_refuses_a_bad_condi
     assert not (tmp_path / "bad").exists()                        # refused before anything ran
     code, text = invoke("sweep", base.path, *over, "--out", tmp_path / "name", "--require", "jerk < 1")
     assert code == 2 and "no column 'jerk' in the summary; columns:" in text and "rms_jerk_m_s3" in text, text
+
+
+SLOW = """
+circuit: {configuration: 2}
+load: {attached_mass_kg: 245}
+signal: {kind: step, amplitude_v: 2.0, start_s: 0.05, duration_s: 1.0}
+solver: {output_rate_hz: 100, method: rk4, step_s: 2.0e-6}
+metrics: {jerk_cutoff_hz: 20}
+"""
+
+
+def test_sigterm_keeps_the_finished_points_and_resume_runs_only_the_rest_to_the_uninterrupted_summary(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    spec = tmp_path / "slow.yaml"
+    spec.write_text(SLOW)   # each point about 0.4 s, so the signal lands inside the third
+    loads = "load.attached_mass_kg=0,41,82,122,245,368"
+
+    def sweep(out, *extra):
+        return [sys.executable, "-m", "hydrosize", "sweep", str(spec), "--over", loads, "--workers", "1", "--quiet",
+                "--out", str(out), *extra]
+
+    code, text = invoke(*sweep(tmp_path / "whole")[3:])   # uninterrupted, in this process
+    assert code == 0, text
+    out = tmp_path / "cut"
+    running = subprocess.Popen(sweep(out), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not (out / "attached_mass_kg-41" / "sim.h5").is_file() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    running.send_signal(signal.SIGTERM)
+    _, stderr = running.communicate(timeout=120)
+    assert running.returncode == 128 + signal.SIGTERM, stderr
+    kept = _table(out / "summary.csv")
+    assert 2 <= len(kept) < 6 and all(row["status"] == "ok" for row in kept), kept
+    assert f"interrupted by SIGTERM: {len(kept)} of 6 points finished" in stderr and "--resume" in stderr, stderr
+    written = {row["point"]: (out / row["point"] / "sim.h5").stat().st_mtime_ns for row in kept}
+    resumed = subprocess.run(sweep(out, "--resume"), capture_output=True, text=True, timeout=300)
+    assert resumed.returncode == 0, resumed.stderr
+    assert all((out / point / "sim.h5").stat().st_mtime_ns == mtime for point, mtime in written.items())  # not rerun
+    strip = lambda rows: [{k: v for k, v in row.items() if k != "wall_time_s"} for row in rows]  # noqa: E731
+    assert strip(_table(out / "summary.csv")) == strip(_table(tmp_path / "whole" / "summary.csv"))
