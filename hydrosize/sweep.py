@@ -504,7 +504,7 @@ def write_summary(out_dir, stage, outcomes, axis_paths):
     metric_names = sorted({name for o in outcomes for name in o.metrics})
     header = ["point", *axis_paths, "status", *metric_names, "wall_time_s", "error"]
     rows = [[o.name, *[o.overrides[p] for p in axis_paths], o.status,
-             *[o.metrics.get(m, "") for m in metric_names], f"{o.wall_time_s:.3f}", o.error]
+             *[o.metrics.get(m, "") for m in metric_names], (f"{o.wall_time_s:.3f}" if np.isfinite(o.wall_time_s) else ""), o.error]
             for o in outcomes]
     csv_path = out_dir / "summary.csv"
     with atomic_path(csv_path) as tmp:
