@@ -1,13 +1,13 @@
 # Two commands do all set-up on a fresh machine with only python3:
 #   make demo   create .venv, install hydrosize, run the whole pipeline on a shipped case
-#   make test   the test suite (what CI runs)
+#   make check  the whole test suite (what CI runs; make test: all but the long end-to-end runs)
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 DEMO_SPEC ?= configs/demo.yaml
 
-.PHONY: install demo test bench bench-optimize pipeline thesis-rig clean
+.PHONY: install demo test check bench bench-optimize pipeline thesis-rig clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -22,7 +22,12 @@ demo: $(STAMP)
 	$(BIN)/hydrosize report $(DEMO_SPEC)
 
 # Two processes, each test file whole in one (module fixtures run once): about half the wall time.
+# make test: every test but the few long end-to-end runs (marked long), while working;
+# make check: all of them, what CI runs (.ci/run).
 test: $(STAMP)
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "not long"
+
+check: $(STAMP)
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 # make pipeline CASE=configs/cbv_high_load.yaml: the whole chain, rerun incrementally.

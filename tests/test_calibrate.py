@@ -96,12 +96,14 @@ def five(rig):
     return calibrate_model(_case(rig, FIVE, **FIT))
 
 
+@pytest.mark.long
 def test_the_synthetic_rig_fit_finds_the_pump_lag_and_leakage_from_the_shipped_defaults(five):
     assert five.improved and five.cost < 0.01 * five.start_cost
     for name in ("pump.time_constant_s", "pump.leakage_m3_s_per_pa"):
         assert abs(five.estimates[name] / HIDDEN_VALUES[name] - 1) < 0.10, name
 
 
+@pytest.mark.long
 def test_the_synthetic_rig_finds_what_it_can_and_says_why_not_for_the_rest(five):
     # Issue 13's acceptance on configuration 1: within 10 % and inside its own 95 % interval, or flagged
     # with a reason; the residual variance near 1 (the noise levels are the records' own).
@@ -119,6 +121,7 @@ def test_the_synthetic_rig_finds_what_it_can_and_says_why_not_for_the_rest(five)
     assert "fluid.bulk_modulus_pa" in five.flagged.get("lines.volume_a_m3", "fluid.bulk_modulus_pa")
 
 
+@pytest.mark.long
 def test_the_counterbalance_rig_finds_all_five(five2):
     # Configuration 2's chirps limit-cycle briefly in every lobe, which separates the line volume
     # from the bulk modulus: nothing is flagged and all five are within 10 % and inside their intervals.
@@ -232,6 +235,7 @@ def test_a_fit_that_cannot_improve_says_so_and_exits_1_with_its_artefact(rig, tm
             with_calibrated_circuit(case, given)
 
 
+@pytest.mark.long
 def test_the_result_reads_back_draws_and_hands_on_its_circuit(five, rig, tmp_path):
     path = five.write(tmp_path / "calibrate.h5")
     back = CalibrationResult.read(path)

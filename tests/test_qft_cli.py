@@ -44,6 +44,7 @@ def runs(tmp_path_factory):
     return out
 
 
+@pytest.mark.long
 @pytest.mark.parametrize("name", ["qft_table61_published", "qft_table62_published", "qft_table61_auto", "qft_table62_auto"])
 def test_shipped_configs_write_a_self_describing_artefact(runs, name):
     code, text, path = runs[name]
@@ -79,6 +80,7 @@ def test_shipped_configs_write_a_self_describing_artefact(runs, name):
         assert spec.to_yaml() == f.attrs["spec_yaml"]
 
 
+@pytest.mark.long
 @pytest.mark.parametrize("name", ["qft_table61_published", "qft_table62_auto"])
 def test_a_written_design_reads_back_and_writes_the_same_artefact(runs, name, tmp_path):
     from hydrosize.artefacts import same_contents
@@ -89,6 +91,7 @@ def test_a_written_design_reads_back_and_writes_the_same_artefact(runs, name, tm
     assert back.summary()[0] in text
 
 
+@pytest.mark.long
 def test_plot_writes_the_thesis_figures(runs):
     code, text, path = runs["qft_table61_published"]
     assert code == 0, text
@@ -126,6 +129,7 @@ def independent_check(config, controller, prefilter, levels=4):
     return peak, worst_track, worst_pole
 
 
+@pytest.mark.long
 @pytest.mark.parametrize("family", ["61", "62"])
 def test_automatic_designs_meet_every_spec_at_a_fraction_of_the_published_gain(runs, family):
     code, text, path = runs[f"qft_table{family}_auto"]
@@ -209,6 +213,7 @@ def dense_check(config, controller, prefilter, levels=20):
     return peak, worst_track, worst_pole
 
 
+@pytest.mark.long
 @pytest.mark.parametrize("family", ["61", "62"])
 def test_the_shipped_automatic_designs_pass_an_independent_dense_check_with_a_worst_case_search(runs, family):
     # Issue 15's acceptance: >= 20^4 plants over the box plus a worst-case search, on the continuous loop
