@@ -6,6 +6,7 @@ the same shape, and the orchestrators: ``sweep``, ``operating-map``,
 """
 from __future__ import annotations
 
+import errno
 import functools
 import inspect
 import json
@@ -74,6 +75,9 @@ def _interruptible(command):
             _acted_on()
             typer.echo(f"interrupted by {stop.name}", err=True)
             raise typer.Exit(code=stop.exit_code)
+        except OSError as error:   # a figure, a summary, a ledger the disk would not take
+            interrupts.settle()
+            _os_error_exit(error, f"{error.filename}: cannot write it" if error.filename else "cannot write a file")
         except BaseException:
             interrupts.settle()  # the exit code is decided (typer.Exit, a bug's traceback)
             raise
@@ -178,11 +182,24 @@ def _exit_if_signalled(received, path):
         raise typer.Exit(code=128 + received[0])
 
 
+# Errors of the path the user gave (exit 2); any other of the system (a full disk, a quota, a
+# read-only file system) is the environment's, after the run (exit 1).
+BAD_PATH_ERRNOS = (errno.ENAMETOOLONG, errno.ENOTDIR, errno.EISDIR, errno.EINVAL, errno.ELOOP)
+
+
+def _os_error_exit(error: OSError, what: str):
+    """One line for an error of the file system, and its exit code (2: the path; 1: the system)."""
+    typer.echo(f"error: {what}: {error.strerror or error}"
+               + (" (nothing was replaced)" if error.errno in (errno.ENOSPC, errno.EDQUOT, errno.EROFS) else ""),
+               err=True)
+    raise typer.Exit(code=2 if error.errno in BAD_PATH_ERRNOS else 1)
+
+
 def _write(result, path: Path) -> Path:
     try:
         return result.write(path)
     except OSError as error:
-        raise UserError(f"{path}: cannot write the artefact ({error.strerror or error})") from None
+        _os_error_exit(error, f"{path}: cannot write the artefact")
 
 
 def _output_option(case, out: Optional[Path]) -> str:

@@ -13,7 +13,7 @@ from hydrosize.lazy import exports
 
 __getattr__, __dir__, __all__ = exports(__name__, {
     "atomic_path": ".files", "file_sha256": ".files", "remove_stray_temporaries": ".files", "save_figure": ".files",
-    "ARTEFACT_SCHEMA_VERSION": ".hdf5", "PROVENANCE_ONLY": ".hdf5", "contents": ".hdf5",
+    "ARTEFACT_SCHEMA_VERSION": ".hdf5", "artefact_image": ".hdf5", "PROVENANCE_ONLY": ".hdf5", "contents": ".hdf5",
     "handed_on_matches": ".hdf5", "open_artefact": ".hdf5", "provenance": ".hdf5", "put_dataset": ".hdf5",
     "put_texts": ".hdf5", "read_spec": ".hdf5", "same_contents": ".hdf5", "spec_from_yaml": ".hdf5",
     "text": ".hdf5", "texts": ".hdf5", "write_artefact": ".hdf5",

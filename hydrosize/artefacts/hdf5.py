@@ -9,6 +9,7 @@ and ``spec_sha256``; every dataset has a ``units`` attribute.
 from __future__ import annotations
 
 import hashlib
+import io
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -19,7 +20,7 @@ from hydrosize import __version__
 from hydrosize.artefacts.files import atomic_path, file_sha256
 from hydrosize.errors import UserError
 
-__all__ = ["ARTEFACT_SCHEMA_VERSION", "PROVENANCE_ONLY", "contents", "handed_on_matches", "open_artefact",
+__all__ = ["ARTEFACT_SCHEMA_VERSION", "PROVENANCE_ONLY", "artefact_image", "contents", "handed_on_matches", "open_artefact",
            "provenance", "put_dataset", "put_texts", "read_spec", "same_contents", "spec_from_yaml", "text", "texts",
            "write_artefact"]
 
@@ -69,8 +70,39 @@ def provenance(kind: str, spec_yaml: str) -> dict:
     }
 
 
+def artefact_image(kind: str, spec_yaml: str, fill, extra_attrs=None) -> bytes:
+    """An artefact's bytes, built in memory: provenance, ``extra_attrs``, then ``fill(file)``.
+
+    HDF5 then never writes to a disk that can fail it: on a full disk the library's error
+    paths crashed the process (a segfault when the file was closed); plain writes of the
+    image fail with an ``OSError`` instead.
+
+    Parameters
+    ----------
+    kind : str
+        The artefact kind (``simulation``, ``optimization``, ...).
+    spec_yaml : str
+        The resolved spec as YAML text.
+    fill : callable
+        ``fill(h5py.File)`` writes the stage's own layout.
+    extra_attrs : dict, optional
+        More root attributes (the pipeline's hashes).
+
+    Returns
+    -------
+    bytes
+    """
+    buffer = io.BytesIO()
+    with h5py.File(buffer, "w") as f:
+        f.attrs.update(provenance(kind, spec_yaml))
+        f.attrs.update(extra_attrs or {})
+        fill(f)
+    return buffer.getvalue()
+
+
 def write_artefact(path, kind: str, spec_yaml: str, fill, extra_attrs=None) -> Path:
-    """Write an HDF5 artefact atomically: provenance, ``extra_attrs``, then ``fill(file)``.
+    """Write an HDF5 artefact atomically: its image built in memory (:func:`artefact_image`),
+    then written beside ``path`` and moved onto it.
 
     Parameters
     ----------
@@ -87,13 +119,16 @@ def write_artefact(path, kind: str, spec_yaml: str, fill, extra_attrs=None) -> P
     Returns
     -------
     Path
+
+    Raises
+    ------
+    OSError
+        The file cannot be written (a full disk, a read-only one); nothing is left behind.
     """
     path = Path(path)
+    image = artefact_image(kind, spec_yaml, fill, extra_attrs)
     with atomic_path(path) as tmp:
-        with h5py.File(tmp, "w") as f:
-            f.attrs.update(provenance(kind, spec_yaml))
-            f.attrs.update(extra_attrs or {})
-            fill(f)
+        tmp.write_bytes(image)
     return path
 
 

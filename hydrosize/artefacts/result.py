@@ -2,13 +2,14 @@
 draws itself from what the subclass declares."""
 from __future__ import annotations
 
+import hashlib
 import importlib
 from abc import ABC, abstractmethod
 from pathlib import Path
 from typing import ClassVar
 
 from hydrosize.artefacts import hdf5
-from hydrosize.artefacts.files import atomic_path, file_sha256, save_figure
+from hydrosize.artefacts.files import atomic_path, save_figure
 from hydrosize.artefacts.hdf5 import open_artefact, read_spec
 
 __all__ = ["StageResult", "named"]
@@ -80,22 +81,33 @@ class StageResult(ABC):
         return [f"- {line}" for line in self.summary()]
 
     def write(self, path, extra_attrs=None) -> Path:
-        """Write this result's artefact atomically and return its path; the
-        :meth:`handed_on_spec` (if any) goes beside it first, so a stamped
-        artefact never stands beside a missing or old one.
+        """Write this result's artefact atomically and return its path, with the
+        :meth:`handed_on_spec` (if any) beside it: the two are moved into place together
+        or not at all (the artefact first, then the spec; a failed write of either leaves
+        both as they were).
 
         Parameters
         ----------
         path : path-like
         extra_attrs : dict, optional
             More root attributes (the pipeline's hashes).
+
+        Raises
+        ------
+        OSError
+            A file cannot be written (a full or read-only disk); neither is replaced.
         """
         path = Path(path)
         attrs = dict(extra_attrs or {})
-        written = self.write_handed_on(path)
-        if written is not None:
-            attrs.update(handed_on_file=written.name, handed_on_sha256=file_sha256(written))
-        return hdf5.write_artefact(path, self.KIND, self._spec_yaml(), self._fill, attrs)
+        handed_on = self._handed_on_text(path)
+        if handed_on is None:
+            return hdf5.write_artefact(path, self.KIND, self._spec_yaml(), self._fill, attrs)
+        target, text = handed_on
+        attrs.update(handed_on_file=target.name, handed_on_sha256=hashlib.sha256(text.encode("utf-8")).hexdigest())
+        with atomic_path(target) as spec_tmp:      # moved into place after the artefact, if it was
+            spec_tmp.write_text(text, encoding="utf-8")
+            hdf5.write_artefact(path, self.KIND, self._spec_yaml(), self._fill, attrs)
+        return path
 
     def write_handed_on(self, path):
         """Write the :meth:`handed_on_spec` beside the artefact ``path`` (atomically);
@@ -110,14 +122,21 @@ class StageResult(ABC):
         path : path-like
             The artefact's path; the spec goes beside it under its own name.
         """
+        handed_on = self._handed_on_text(path)
+        if handed_on is None:
+            return None
+        target, text = handed_on
+        with atomic_path(target) as tmp:
+            tmp.write_text(text, encoding="utf-8")
+        return target
+
+    def _handed_on_text(self, path):
+        """``(path beside the artefact, text)`` of the handed-on spec, or None."""
         handed_on = self.handed_on_spec()
         if handed_on is None:
             return None
         name, header, spec = handed_on
-        target = Path(path).with_name(name)
-        with atomic_path(target) as tmp:
-            tmp.write_text(f"# {header}\n" + spec.to_yaml())
-        return target
+        return Path(path).with_name(name), f"# {header}\n" + spec.to_yaml()
 
     def handed_on_spec(self):
         """``(file name, header line, CaseSpec)`` of a case spec this stage hands on
