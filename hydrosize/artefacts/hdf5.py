@@ -149,20 +149,54 @@ def open_artefact(path, kind: str) -> h5py.File:
         f = h5py.File(path, "r")
     except OSError:
         raise UserError(f"{path}: not an HDF5 file") from None
-    found = f.attrs.get("kind")
-    version = f.attrs.get("schema_version")
-    if found != kind:
+    try:
+        found = f.attrs.get("kind")
+        version = f.attrs.get("schema_version")
+    except (OSError, TypeError, ValueError):   # an attribute h5py cannot read back
+        f.close()
+        raise UserError(f"{path}: its root attributes cannot be read; a damaged artefact") from None
+    if not isinstance(found, (str, bytes)) or text(found) != kind:
         f.close()
         raise UserError(f"{path}: expected a '{kind}' artefact, found kind={_plain(found)!r}")
-    if version != ARTEFACT_SCHEMA_VERSION:
+    if not isinstance(version, (int, np.integer)) or version != ARTEFACT_SCHEMA_VERSION:
         f.close()
         raise UserError(f"{path}: artefact schema_version {_plain(version)!r} is not supported "
                         f"(this hydrosize reads {ARTEFACT_SCHEMA_VERSION}); run its stage again")
+    foreign = _foreign_storage(f)
+    if foreign:
+        f.close()
+        raise UserError(f"{path}: {foreign}; an artefact holds its data itself (hydrosize never writes "
+                        f"links, external or virtual storage), so this one is refused")
     return f
+
+
+def _foreign_storage(f) -> str:
+    """What in an open file points outside its own data (empty: nothing): a link (external,
+    soft), a dataset stored in another file (external raw storage) or a virtual dataset."""
+    found = []
+
+    def visit(name, link):
+        if isinstance(link, h5py.ExternalLink):
+            found.append(f"/{name} is an external link to {link.filename}:{link.path}")
+        elif isinstance(link, h5py.SoftLink):
+            found.append(f"/{name} is a soft link to {link.path}")
+        else:
+            item = f.get(name)
+            if isinstance(item, h5py.Dataset):
+                if item.external:
+                    found.append(f"/{name} is stored in {item.external[0][0]!r} (external raw storage)")
+                elif item.is_virtual:
+                    found.append(f"/{name} is a virtual dataset")
+        return None if len(found) < 1 else True   # the first is enough
+
+    f.visititems_links(visit)
+    return found[0] if found else ""
 
 
 def _plain(value):
     """An HDF5 attribute as a plain Python value, for messages (numpy 2 prints ``np.int64(1)``)."""
+    if isinstance(value, np.ndarray):
+        return value.tolist() if value.size <= 8 else f"an array of shape {value.shape}"
     return value.item() if isinstance(value, np.generic) else text(value) if isinstance(value, bytes) else value
 
 

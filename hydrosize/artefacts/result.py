@@ -11,8 +11,15 @@ from typing import ClassVar
 from hydrosize.artefacts import hdf5
 from hydrosize.artefacts.files import atomic_path, save_figure
 from hydrosize.artefacts.hdf5 import open_artefact, read_spec
+from hydrosize.errors import UserError
 
 __all__ = ["StageResult", "named"]
+
+
+def _what(error: Exception) -> str:
+    """A reader's error as a short phrase (h5py's KeyError names the object that is missing)."""
+    message = " ".join(str(error).split())[:200]
+    return f"{type(error).__name__}: {message}" if message else type(error).__name__
 
 
 def named(reference: str):
@@ -147,13 +154,27 @@ class StageResult(ABC):
     def read(cls, path):
         """Read an artefact of this kind back into this type.
 
+        Parameters
+        ----------
+        path : path-like
+            The artefact.
+
         Raises
         ------
         UserError
-            Missing file, not HDF5, another kind or an unsupported version.
+            Missing file, not HDF5, another kind or an unsupported version, storage
+            outside the file (links, external or virtual datasets), or a layout the
+            reader cannot take (a dataset or attribute missing, reshaped or retyped).
         """
         with open_artefact(path, cls.KIND) as f:
-            return cls._from_file(f, read_spec(f))
+            try:
+                return cls._from_file(f, read_spec(f))
+            except UserError:
+                raise
+            except (KeyError, ValueError, TypeError, IndexError, AttributeError, OSError) as error:
+                # A dataset or attribute missing, reshaped or retyped: the layout's reader met it.
+                raise UserError(f"{path}: a damaged {cls.KIND} artefact ({_what(error)}); write it again with "
+                                f"its stage") from None
 
     def plot(self, name=None):
         """One of :meth:`figure_names` (default the first) as a matplotlib ``Figure``.

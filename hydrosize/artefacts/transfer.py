@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from hydrosize.artefacts.hdf5 import put_dataset, text
+from hydrosize.errors import UserError
 
 __all__ = ["put_transfer_function", "read_transfer_function"]
 
@@ -59,6 +60,12 @@ def read_transfer_function(group):
     """
     from hydrosize.lti import DiscreteFilter, Zpk
 
+    # A controller is run: a NaN or inf in any coefficient would run as a NaN command.
+    for name in ("gain", "zeros_rad_s", "poles_rad_s", "complex_zeros", "complex_poles", "num", "den", "discrete/sos",
+                 "discrete/num", "discrete/den"):
+        if name in group and not np.all(np.isfinite(np.asarray(group[name][()], dtype=float))):
+            raise UserError(f"{group.file.filename}: {group.name}/{name} holds a NaN or an infinity; a damaged "
+                            f"artefact (write it again with its stage)")
     system = Zpk(float(group["gain"][()]), tuple(float(z) for z in group["zeros_rad_s"][()]),
                  tuple(float(p) for p in group["poles_rad_s"][()]),
                  tuple((float(w), float(z)) for w, z in group["complex_zeros"][()]),

@@ -172,5 +172,9 @@ def with_calibrated_circuit(case, calibrate_h5) -> LoadedCase:
             improved, calibrated = bool(f.attrs["improved"]), read_spec(f, "calibrated_spec_yaml")
     if not improved:
         raise UserError(f"{source}: the fit it holds did not improve on its start; its circuit is no calibration")
+    if calibrated.circuit.configuration != case.spec.circuit.configuration:
+        raise UserError(f"{source}: it calibrated a configuration {calibrated.circuit.configuration} circuit, and "
+                        f"{case.path or case.name} is configuration {case.spec.circuit.configuration}; give the "
+                        f"calibrate.h5 of this circuit")
     return case.with_model_of(calibrated, calibrated.calibrate.parameters,
                               f"{case.path or case.name} with the calibrated circuit of {source}")

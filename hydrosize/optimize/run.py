@@ -211,5 +211,9 @@ def with_optimised_circuit(case, optimize_h5) -> LoadedCase:
             interrupted, optimised = bool(f.attrs["incomplete"]), read_optimised_spec(f)
     if interrupted:
         raise UserError(f"{source}: the run it holds was interrupted; finish it first (hydrosize optimize --resume)")
+    if optimised.circuit.configuration != case.spec.circuit.configuration:
+        raise UserError(f"{source}: it sized a configuration {optimised.circuit.configuration} circuit, and "
+                        f"{case.path or case.name} is configuration {case.spec.circuit.configuration}; give the "
+                        f"optimize.h5 of this circuit")
     names = [p.name for p in optimised.optimize.free_parameters(optimised)]
     return case.with_model_of(optimised, names, f"{case.path or case.name} with the optimised circuit of {source}")

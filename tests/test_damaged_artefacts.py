@@ -1,0 +1,130 @@
+"""A damaged artefact is refused, never used: every artefact kind of the cheap stages
+(tests/test_stages.py's case), damaged at random — a dataset dropped, reshaped or
+retyped, an external or soft link or a virtual dataset in its place, the spec or the
+kind attribute taken away or made an array — is read back by its stage's reader into
+one UserError naming the file, or into a result (a damage the layout does not read);
+never another exception. A controller with a NaN coefficient is refused before it runs,
+and an optimize.h5 of another configuration is refused naming both."""
+import shutil
+
+import h5py
+import numpy as np
+import pytest
+
+from hydrosize.errors import UserError
+from hydrosize.specs import CaseSpec, parse_yaml_text
+from hydrosize.stages import BY_NAME
+from test_stages import CASE
+
+KINDS = ("simulate", "optimize", "qft-design", "closed-loop")
+DAMAGES = ("drop", "reshape", "retype", "external link", "soft link", "virtual")
+PER_KIND = 40
+
+
+@pytest.fixture(scope="module")
+def artefacts(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("good")
+    spec = CaseSpec.model_validate(parse_yaml_text(CASE.replace("RECORD", "unused.csv"), "shape"))
+    return {name: BY_NAME[name].run_function()(spec).write(folder / BY_NAME[name].artefact) for name in KINDS}
+
+
+def _datasets(path) -> list:
+    names = []
+    with h5py.File(path, "r") as f:
+        f.visititems(lambda name, obj: names.append(name) if isinstance(obj, h5py.Dataset) else None)
+    return sorted(names)
+
+
+def _damage(path, name, damage, elsewhere):
+    with h5py.File(path, "r+") as f:
+        data = f[name][()]
+        del f[name]
+        if damage == "reshape":
+            f[name] = np.stack([np.atleast_1d(data)] * 3) if np.ndim(data) < 2 else np.ravel(data)
+        elif damage == "retype":
+            f[name] = np.array(["x"] * max(np.size(data), 1), dtype=h5py.string_dtype())
+        elif damage == "external link":
+            f[name] = h5py.ExternalLink(str(elsewhere), "/data")
+        elif damage == "soft link":
+            f[name] = h5py.SoftLink("/" + name.split("/")[0])
+        elif damage == "virtual":
+            layout = h5py.VirtualLayout(shape=(4,), dtype=float)
+            layout[:] = h5py.VirtualSource(str(elsewhere), "data", shape=(4,))
+            f.create_virtual_dataset(name, layout)
+
+
+@pytest.mark.parametrize("stage", KINDS)
+def test_a_damaged_artefact_is_refused_in_one_message_or_read_and_never_a_traceback(artefacts, stage, tmp_path):
+    elsewhere = tmp_path / "elsewhere.h5"
+    with h5py.File(elsewhere, "w") as f:
+        f["data"] = np.arange(4.0)
+    good = artefacts[stage]
+    names = _datasets(good)
+    rng = np.random.default_rng(29)
+    cases = [(str(rng.choice(names)), str(rng.choice(DAMAGES))) for _ in range(PER_KIND)]
+    cases += [("@spec_yaml", "drop"), ("@kind", "array")]
+    refused = 0
+    for number, (name, damage) in enumerate(cases):
+        path = tmp_path / f"{number}_{good.name}"
+        shutil.copy(good, path)
+        if name.startswith("@"):
+            with h5py.File(path, "r+") as f:
+                if damage == "drop":
+                    del f.attrs[name[1:]]
+                else:
+                    f.attrs[name[1:]] = np.array([1.0, 2.0])
+        else:
+            _damage(path, name, damage, elsewhere)
+        try:
+            BY_NAME[stage].result_type().read(path)
+        except UserError as error:
+            assert str(error).startswith(str(path)), (name, damage, error)
+            assert "\n" not in str(error), (name, damage, error)
+            refused += 1
+        except Exception as error:   # anything else is a reader that met damage unguarded
+            pytest.fail(f"{stage}: {damage} of {name}: {type(error).__name__}: {error}")
+    assert refused >= len(cases) // 2, refused      # most damage is met by the reader
+
+
+def test_links_and_foreign_storage_are_always_refused(artefacts, tmp_path):
+    elsewhere = tmp_path / "elsewhere.h5"
+    with h5py.File(elsewhere, "w") as f:
+        f["data"] = np.arange(4.0)
+    good = artefacts["simulate"]
+    for damage, words in (("external link", "external link"), ("soft link", "soft link"), ("virtual", "virtual")):
+        path = tmp_path / f"{damage.replace(' ', '_')}.h5"
+        shutil.copy(good, path)
+        _damage(path, "F_load", damage, elsewhere)   # a series the reader does not check
+        with pytest.raises(UserError, match=words):
+            BY_NAME["simulate"].result_type().read(path)
+    path = tmp_path / "external_storage.h5"
+    shutil.copy(good, path)
+    with h5py.File(path, "r+") as f:
+        del f["F_load"]
+        f.create_dataset("F_load", shape=(4,), dtype=float, external=[(str(elsewhere), 0, 32)])
+    with pytest.raises(UserError, match="external raw storage"):
+        BY_NAME["simulate"].result_type().read(path)
+
+
+def test_a_nan_in_a_controller_is_refused_before_the_loop_runs(artefacts, tmp_path):
+    from hydrosize.closedloop import run_closed_loop
+
+    path = tmp_path / "qft.h5"
+    shutil.copy(artefacts["qft-design"], path)
+    with h5py.File(path, "r+") as f:
+        sos = f["controller/discrete/sos"]
+        values = sos[()]
+        values[0, 1] = np.nan
+        sos[...] = values
+    spec = CaseSpec.model_validate(parse_yaml_text(CASE.replace("RECORD", "unused.csv"), "shape"))
+    loop = spec.model_copy(update={"closed_loop": spec.closed_loop.model_copy(update={"controller": None})})
+    with pytest.raises(UserError, match=r"controller/discrete/sos holds a NaN"):
+        run_closed_loop(loop, inputs={"qft-design": path})
+
+
+def test_an_optimize_artefact_of_another_configuration_is_refused_naming_both(artefacts):
+    from hydrosize.optimize import with_optimised_circuit
+
+    other = CaseSpec.model_validate({"circuit": {"configuration": 2}})
+    with pytest.raises(UserError, match="sized a configuration 1 circuit, and .* is configuration 2"):
+        with_optimised_circuit(other, artefacts["optimize"])
