@@ -227,3 +227,36 @@ def test_sigterm_keeps_the_finished_points_and_resume_runs_only_the_rest_to_the_
     assert all((out / point / "sim.h5").stat().st_mtime_ns == mtime for point, mtime in written.items())  # not rerun
     strip = lambda rows: [{k: v for k, v in row.items() if k != "wall_time_s"} for row in rows]  # noqa: E731
     assert strip(_table(out / "summary.csv")) == strip(_table(tmp_path / "whole" / "summary.csv"))
+
+
+def test_six_points_one_with_a_bug_keep_five_artefacts_and_the_failed_row_locally_and_on_dask(base, tmp_path,
+                                                                                              monkeypatch):
+    distributed = pytest.importorskip("distributed")
+    import hydrosize.simulation
+    from hydrosize.executors import make_executor
+    from hydrosize.sweep import run_sweep
+
+    simulate = hydrosize.simulation.simulate
+
+    def buggy(case, **options):
+        if case.spec.load.attached_mass_kg == 122:
+            raise KeyError("a bug at 122 kg")
+        return simulate(case, **options)
+
+    monkeypatch.setattr(hydrosize.simulation, "simulate", buggy)   # forked workers and Dask's threads see it
+    axes = [SweepAxis.parse("load.attached_mass_kg=0,41,82,122,245,368")]
+    runs = {"local": make_executor(2)}
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        runs["dask"] = make_executor(scheduler=cluster)
+        for where, executor in runs.items():
+            try:
+                result = run_sweep(base, axes, "simulate", tmp_path / where, executor)
+            finally:
+                executor.close()
+            rows = _table(result.summary_csv)
+            assert [row["status"] for row in rows] == ["ok", "ok", "ok", "failed", "ok", "ok"], where
+            assert rows[3]["error"].startswith("KeyError: 'a bug at 122 kg'"), rows[3]["error"]
+            assert len(list((tmp_path / where).glob("*/sim.h5"))) == 5, where
+    strip = lambda rows: [{k: v for k, v in row.items() if k != "wall_time_s"} for row in rows]  # noqa: E731
+    assert strip(_table(tmp_path / "local" / "summary.csv")) == strip(_table(tmp_path / "dask" / "summary.csv"))
