@@ -1,10 +1,14 @@
-"""A damaged artefact is refused, never used: every artefact kind of the cheap stages
-(tests/test_stages.py's case), damaged at random — a dataset dropped, reshaped or
-retyped, an external or soft link or a virtual dataset in its place, the spec or the
-kind attribute taken away or made an array — is read back by its stage's reader into
-one UserError naming the file, or into a result (a damage the layout does not read);
-never another exception. A controller with a NaN coefficient is refused before it runs,
-and an optimize.h5 of another configuration is refused naming both."""
+"""A damaged artefact is refused, never used: every artefact kind of the stages but the
+co-design (tests/test_stages.py's case, tiny budgets), damaged at random — a dataset
+dropped, reshaped or retyped, a NaN written into it, an external or soft link or a
+virtual dataset in its place, the spec or the kind attribute taken away or made an
+array — is read back by its stage's reader into one UserError naming the file, or into
+a result (a damage the layout does not read); never another exception, and never a NaN
+read where the kind declares every value finite (``FINITE``). The stages that take an
+artefact in refuse a damaged one too: a controller with a NaN coefficient before the
+loop runs, a family with one before the QFT design, an optimize.h5 of another
+configuration naming both."""
+import fnmatch
 import shutil
 
 import h5py
@@ -14,17 +18,17 @@ import pytest
 from hydrosize.errors import UserError
 from hydrosize.specs import CaseSpec, parse_yaml_text
 from hydrosize.stages import BY_NAME
-from test_stages import CASE
+from test_stages import CASE, case_text  # noqa: F401 (a fixture: the case with its calibrate record)
 
-KINDS = ("simulate", "optimize", "qft-design", "closed-loop")
-DAMAGES = ("drop", "reshape", "retype", "external link", "soft link", "virtual")
+KINDS = ("simulate", "optimize", "identify", "qft-design", "closed-loop", "verify", "calibrate")
+DAMAGES = ("drop", "reshape", "retype", "nan", "external link", "soft link", "virtual")
 PER_KIND = 40
 
 
 @pytest.fixture(scope="module")
-def artefacts(tmp_path_factory):
+def artefacts(tmp_path_factory, case_text):
     folder = tmp_path_factory.mktemp("good")
-    spec = CaseSpec.model_validate(parse_yaml_text(CASE.replace("RECORD", "unused.csv"), "shape"))
+    spec = CaseSpec.model_validate(parse_yaml_text(case_text, "shape"))
     return {name: BY_NAME[name].run_function()(spec).write(folder / BY_NAME[name].artefact) for name in KINDS}
 
 
@@ -36,8 +40,16 @@ def _datasets(path) -> list:
 
 
 def _damage(path, name, damage, elsewhere):
+    """Damage dataset ``name``; False if this damage cannot apply to it (a NaN in text)."""
     with h5py.File(path, "r+") as f:
         data = f[name][()]
+        if damage == "nan":
+            if f[name].dtype.kind not in "fc" or np.size(data) == 0:
+                return False
+            values = np.array(data, dtype=f[name].dtype, ndmin=1)
+            values.flat[len(values.flat) // 2] = np.nan
+            f[name][...] = values.reshape(np.shape(data))
+            return True
         del f[name]
         if damage == "reshape":
             f[name] = np.stack([np.atleast_1d(data)] * 3) if np.ndim(data) < 2 else np.ravel(data)
@@ -51,6 +63,7 @@ def _damage(path, name, damage, elsewhere):
             layout = h5py.VirtualLayout(shape=(4,), dtype=float)
             layout[:] = h5py.VirtualSource(str(elsewhere), "data", shape=(4,))
             f.create_virtual_dataset(name, layout)
+    return True
 
 
 @pytest.mark.parametrize("stage", KINDS)
@@ -73,16 +86,20 @@ def test_a_damaged_artefact_is_refused_in_one_message_or_read_and_never_a_traceb
                     del f.attrs[name[1:]]
                 else:
                     f.attrs[name[1:]] = np.array([1.0, 2.0])
-        else:
-            _damage(path, name, damage, elsewhere)
+        elif not _damage(path, name, damage, elsewhere):
+            continue
+        kind = BY_NAME[stage].result_type()
+        must_be_finite = any(fnmatch.fnmatchcase(name, pattern) for pattern in kind.FINITE)
         try:
-            BY_NAME[stage].result_type().read(path)
+            kind.read(path)
         except UserError as error:
             assert str(error).startswith(str(path)), (name, damage, error)
             assert "\n" not in str(error), (name, damage, error)
             refused += 1
         except Exception as error:   # anything else is a reader that met damage unguarded
             pytest.fail(f"{stage}: {damage} of {name}: {type(error).__name__}: {error}")
+        else:
+            assert not (damage == "nan" and must_be_finite), f"{stage}: a NaN in {name} was read"
     assert refused >= len(cases) // 2, refused      # most damage is met by the reader
 
 
@@ -122,9 +139,30 @@ def test_a_nan_in_a_controller_is_refused_before_the_loop_runs(artefacts, tmp_pa
         run_closed_loop(loop, inputs={"qft-design": path})
 
 
+def test_a_nan_in_an_identified_family_is_refused_before_the_qft_design(artefacts, tmp_path):
+    from hydrosize.qft import design_qft
+
+    path = tmp_path / "identify.h5"
+    shutil.copy(artefacts["identify"], path)
+    with h5py.File(path, "r+") as f:
+        f["family/den"][0, -1] = np.nan
+    spec = CaseSpec.model_validate(parse_yaml_text(CASE.replace("RECORD", "unused.csv"), "shape"))
+    with pytest.raises(UserError, match=r"family/num or family/den holds a NaN"):
+        design_qft(spec, inputs={"identify": path})
+
+
 def test_an_optimize_artefact_of_another_configuration_is_refused_naming_both(artefacts):
     from hydrosize.optimize import with_optimised_circuit
 
     other = CaseSpec.model_validate({"circuit": {"configuration": 2}})
     with pytest.raises(UserError, match="sized a configuration 1 circuit, and .* is configuration 2"):
         with_optimised_circuit(other, artefacts["optimize"])
+
+
+@pytest.mark.parametrize("stage, name", [("simulate", "v"), ("optimize", "optimised/p_A"), ("identify", "family/num")])
+def test_a_nan_where_every_value_is_finite_is_refused_naming_the_dataset(artefacts, tmp_path, stage, name):
+    path = tmp_path / BY_NAME[stage].artefact
+    shutil.copy(artefacts[stage], path)
+    assert _damage(path, name, "nan", None)
+    with pytest.raises(UserError, match=f"/{name} holds a NaN or an infinity where every value is finite"):
+        BY_NAME[stage].result_type().read(path)

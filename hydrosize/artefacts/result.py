@@ -16,6 +16,29 @@ from hydrosize.errors import UserError
 __all__ = ["StageResult", "named"]
 
 
+def _not_finite(f, patterns) -> str:
+    """The first dataset matching ``patterns`` that holds a non-finite number ("" if none)."""
+    if not patterns:
+        return ""
+    import fnmatch
+
+    import h5py
+    import numpy as np
+
+    found = []
+
+    def visit(name, item):
+        if (isinstance(item, h5py.Dataset) and item.dtype.kind in "fc"
+                and any(fnmatch.fnmatchcase(name, pattern) for pattern in patterns)
+                and not np.all(np.isfinite(item[()]))):
+            found.append("/" + name)
+            return True
+        return None
+
+    f.visititems(visit)
+    return found[0] if found else ""
+
+
 def _what(error: Exception) -> str:
     """A reader's error as a short phrase (h5py's KeyError names the object that is missing)."""
     message = " ".join(str(error).split())[:200]
@@ -55,6 +78,10 @@ class StageResult(ABC):
     #: Figure name -> ``"module:function"``, ``function(result) -> Figure``, in the order drawn;
     #: ``{"": ...}`` for a single figure.
     FIGURES: ClassVar[dict] = {}
+    #: Datasets (``fnmatch`` patterns of their paths) whose every value must be finite: the
+    #: reader refuses an artefact with a NaN or an infinity there (a damaged one), rather than
+    #: carry it into a report or the next stage.
+    FINITE: ClassVar[tuple] = ()
     #: True for a run stopped before its end (saved so it can be resumed).
     incomplete: ClassVar[bool] = False
 
@@ -167,6 +194,10 @@ class StageResult(ABC):
             reader cannot take (a dataset or attribute missing, reshaped or retyped).
         """
         with open_artefact(path, cls.KIND) as f:
+            not_finite = _not_finite(f, cls.FINITE)
+            if not_finite:
+                raise UserError(f"{path}: {not_finite} holds a NaN or an infinity where every value is finite; a "
+                                f"damaged {cls.KIND} artefact (write it again with its stage)")
             try:
                 return cls._from_file(f, read_spec(f))
             except UserError:

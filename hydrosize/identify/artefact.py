@@ -225,6 +225,9 @@ def read_family(source, *, skip_flagged: bool = True) -> PlantFamily:
             raise UserError(f"{path}: no family/ group with case_names; write it with hydrosize identify")
         g = f["family"]
         names, num, den = texts(g["case_names"]), g["num"][()], g["den"][()]
+        if not (np.all(np.isfinite(num)) and np.all(np.isfinite(den))):
+            raise UserError(f"{path}: family/num or family/den holds a NaN or an infinity; a damaged artefact "
+                            f"(write it again with hydrosize identify)")
         flagged = texts(g["flagged_cases"])
         excluded = texts(g["excluded_cases"])
         nominal = text(g.attrs["nominal"]) if "nominal" in g.attrs else None

@@ -69,6 +69,8 @@ class IdentificationResult(StageResult):
 
     KIND = "identification"
     LAYOUT = ("hydrosize.identify.artefact:fill_identification", "hydrosize.identify.artefact:read_identification")
+    # The family the QFT stage designs on.
+    FINITE = ("family/num", "family/den")
 
     cases: list
     family: PlantFamily

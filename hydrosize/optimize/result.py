@@ -39,6 +39,8 @@ class ValveSizingResult(StageResult):
 
     KIND = "optimization"
     LAYOUT = ("hydrosize.optimize.artefact:fill_optimization", "hydrosize.optimize.artefact:read_optimization")
+    # The baseline's and the optimised circuit's runs (``optimize.artefact.SIMULATION_GROUPS``) completed.
+    FINITE = ("baseline/*", "optimised/*", "parameters/baseline")
     FIGURES = {"history": "hydrosize.optimize.plots:history_figure", "before_after": "hydrosize.optimize.plots:before_after_figure"}
 
     spec: CaseSpec

@@ -60,6 +60,8 @@ class SimulationResult(StageResult):
 
     KIND = "simulation"
     LAYOUT = ("hydrosize.simulation.artefact:fill_simulation", "hydrosize.simulation.artefact:read_simulation")
+    # A run that completed is finite everywhere (a diverged one raises, it is never written).
+    FINITE = (*SERIES_UNITS, "valves/*")
     FIGURES = {"": "hydrosize.simulation.plots:simulation_figure"}
 
     t: np.ndarray
