@@ -166,3 +166,12 @@ def test_a_nan_where_every_value_is_finite_is_refused_naming_the_dataset(artefac
     assert _damage(path, name, "nan", None)
     with pytest.raises(UserError, match=f"/{name} holds a NaN or an infinity where every value is finite"):
         BY_NAME[stage].result_type().read(path)
+
+
+@pytest.mark.parametrize("stage, name", [("simulate", "v"), ("simulate", "valves/pocv_a"), ("optimize", "baseline/x")])
+def test_a_series_reshaped_is_refused_not_computed_on(artefacts, tmp_path, stage, name):
+    path = tmp_path / BY_NAME[stage].artefact
+    shutil.copy(artefacts[stage], path)
+    assert _damage(path, name, "reshape", None)
+    with pytest.raises(UserError, match=f"{name} has shape .* every series is one number per sample of t"):
+        BY_NAME[stage].result_type().read(path)

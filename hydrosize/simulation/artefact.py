@@ -48,9 +48,21 @@ def read_series(group) -> dict:
     ----------
     group : h5py.Group
         A group as :func:`write_series` wrote it, open for reading.
+
+    Raises
+    ------
+    ValueError
+        A series not one number per sample of ``t`` (a damaged file; the result's
+        reader makes it one message naming the file).
     """
     series = {name: np.asarray(group[name]) for name in SERIES_UNITS}
     valves = {name: np.asarray(data) for name, data in group["valves"].items()}
+    samples = series["t"].shape
+    for name, values in [*series.items(), *((f"valves/{v}", a) for v, a in valves.items())]:
+        if values.ndim != 1 or values.shape != samples or values.dtype.kind not in "fiu":
+            # A reader that took it would compute on garbage: the file is damaged.
+            raise ValueError(f"{group.name.rstrip('/')}/{name} has shape {values.shape} and dtype {values.dtype}; "
+                             f"every series is one number per sample of t {samples}")
     return dict(series, valves=valves, configuration=int(group.attrs["configuration"]),
                 rms_jerk=float(group.attrs["rms_jerk"]), wall_time_s=float(group.attrs["wall_time_s"]))
 
