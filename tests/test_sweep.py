@@ -260,3 +260,36 @@ def test_six_points_one_with_a_bug_keep_five_artefacts_and_the_failed_row_locall
             assert len(list((tmp_path / where).glob("*/sim.h5"))) == 5, where
     strip = lambda rows: [{k: v for k, v in row.items() if k != "wall_time_s"} for row in rows]  # noqa: E731
     assert strip(_table(tmp_path / "local" / "summary.csv")) == strip(_table(tmp_path / "dask" / "summary.csv"))
+
+
+def test_sigterm_on_a_dask_cluster_keeps_the_finished_points_and_resume_completes_them(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    spec = tmp_path / "slow.yaml"
+    spec.write_text(SLOW)
+    loads = "load.attached_mass_kg=0,41,82,122,245,368"
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        def sweep(out, *extra):
+            return [sys.executable, "-m", "hydrosize", "sweep", str(spec), "--over", loads, "--quiet",
+                    "--scheduler", cluster.scheduler_address, "--out", str(out), *extra]
+
+        out = tmp_path / "cut"
+        running = subprocess.Popen(sweep(out), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 120
+        while not (out / "attached_mass_kg-41" / "sim.h5").is_file() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        running.send_signal(signal.SIGTERM)
+        _, stderr = running.communicate(timeout=120)
+        assert running.returncode == 128 + signal.SIGTERM, stderr
+        kept = _table(out / "summary.csv")
+        assert 2 <= len(kept) < 6 and all(row["status"] == "ok" for row in kept), kept
+        resumed = subprocess.run(sweep(out, "--resume"), capture_output=True, text=True, timeout=300)
+        assert resumed.returncode == 0, resumed.stderr
+    rows = _table(out / "summary.csv")
+    assert [row["status"] for row in rows] == ["ok"] * 6
+    assert [row["load.attached_mass_kg"] for row in rows] == ["0", "41", "82", "122", "245", "368"]
