@@ -146,7 +146,7 @@ def cbv_baseline_near_optimal(parameter_set=DEFAULT_PARAMETER_SET, overrides=Non
     return Finding("cbv_baseline_near_optimal", "4-parameter MNM returns 2.01/1.53 turns, pilot ratios 1: "
                    "within a few % of the baseline",
                    f"RMS jerk {sized.baseline_objective:.3g} -> {sized.best_objective:.3g} m/s^3 "
-                   f"(ratio {ratio:.2f}) in {max_evals} evaluations, at {x}",
+                   f"(ratio {ratio:.2f}) in {sized.result.nfev} evaluations, at {x}",
                    ratio >= 0.9, {"baseline": sized.baseline_objective, "best": sized.best_objective,
                                   "ratio": ratio, "best_parameters": sized.best_parameters})
 

@@ -309,9 +309,17 @@ class Analysis:
         ----------
         spec : str
             The row's spec name: a requirement's name, ``closed_loop_stability``, ``tracking`` or
-            ``tracking_spread``, ``step_envelope`` (raises StopIteration if no row has it).
+            ``tracking_spread``, ``step_envelope``.
+
+        Raises
+        ------
+        KeyError
+            No row has that name (the message lists the rows there are).
         """
-        return next(r for r in self.rows if r.spec == spec)
+        for row in self.rows:
+            if row.spec == spec:
+                return row
+        raise KeyError(f"no row {spec!r}; rows: {', '.join(r.spec for r in self.rows)}")
 
     def table(self) -> str:
         """The pass/fail table as aligned text."""

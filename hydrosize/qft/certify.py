@@ -284,10 +284,17 @@ class Certificate:
         Parameters
         ----------
         name : str
-            The spec's name: a requirement's, ``tracking`` or ``tracking_spread`` (raises
-            StopIteration if no spec has it).
+            The spec's name: a requirement's, ``tracking`` or ``tracking_spread``.
+
+        Raises
+        ------
+        KeyError
+            No spec has that name (the message lists the specs there are).
         """
-        return next(s for s in self.specs if s.name == name)
+        for spec in self.specs:
+            if spec.name == name:
+                return spec
+        raise KeyError(f"no spec {name!r}; specs: {', '.join(s.name for s in self.specs)}")
 
 
 def _margin_rows(evaluator: BoxEvaluator, w, C, requirements, tracking, prefilter_response,

@@ -26,10 +26,14 @@ def write_series(group, result):
     spec = result.spec
     for name, unit in SERIES_UNITS.items():
         put_dataset(group, name, getattr(result, name), unit, compress=True)
+    # As sim.metrics.jerk does it: a record of at most 3 (order + 1) samples is not filtered.
+    filtered = (spec.metrics.jerk_filter == "butterworth"
+                and np.size(result.a) > 3 * (spec.metrics.jerk_filter_order + 1))
     group["jerk"].attrs.update({
-        "sample_rate_hz": spec.solver.output_rate_hz, "filter": spec.metrics.jerk_filter,
+        "sample_rate_hz": spec.solver.output_rate_hz, "filter": spec.metrics.jerk_filter if filtered else "none",
         "cutoff_hz": spec.metrics.jerk_cutoff_hz, "filter_order": spec.metrics.jerk_filter_order,
-        "method": "zero-phase Butterworth on a(t), then central differences"})
+        "method": ("zero-phase Butterworth on a(t), then central differences" if filtered
+                   else "central differences of a(t), unfiltered")})
     valves = group.create_group("valves")
     valves.attrs["description"] = "opening area of each valve"
     for name, area in result.valves.items():

@@ -9,7 +9,7 @@ __all__ = ["map_figure", "worst_figure"]
 
 def map_figure(result) -> Figure:
     """One panel per direction: envelope violation as a fraction of the settling tolerance,
-    loads against speeds, each cell marked pass or FAIL (diverged runs hatched).
+    loads against speeds, each cell marked pass or FAIL (a diverged run in the scale's top colour, marked "diverged").
 
     Parameters
     ----------
