@@ -244,6 +244,10 @@ def test_printed_thesis_tracking_spec_is_rejected_naming_the_frequency(tmp_path)
     (lambda q: q["specs"]["robust_stability"].update(max=-1), "robust_stability.max"),
     (lambda q: q["family"].update(numerator=[[0.5, 0.1], 1]), "low > high"),
     (lambda q: q.update(controller={"mode": "auto", "real_zeros": 4, "real_poles": 1, "integrators": 0}), "improper"),
+    # Issue 30: |T(0)| = 1 with integral action, so a bound below 1 there was searched for a minute in vain.
+    (lambda q: q["specs"]["robust_stability"].update(max=0.9) or q.update(
+        controller={"mode": "auto", "integrators": 1, "real_zeros": 1, "real_poles": 1}),
+     "qft.specs.robust_stability: its bound is 0.9 at 0 rad/s, below 1"),
     (lambda q: q.update(family_from="missing.h5", family=None) or q.pop("family"), "artefact not found"),
     # Issue 15: a zero denominator was a traceback, an improper plant was called stable, T_U = T_L wrote
     # a degenerate design with exit 0.

@@ -225,6 +225,30 @@ def default_integrators(qft: QftSpec, family: PlantFamily, box=None) -> int:
     return max(wanted - plant_type, 0)
 
 
+def _refuse_unreachable(requirements, integrators: int):
+    """Refuse, before any search, a bound no controller of the structure can meet: with integral
+    action every plant's |T(0)| is 1, and a proper loop's |S| tends to 1 at high frequency."""
+    from hydrosize.qft.requirements import numerator_of
+
+    for requirement in requirements:
+        kind = numerator_of(requirement.kind)
+        with np.errstate(divide="ignore", invalid="ignore"):   # a weight with a pole at 0: inf, no bound
+            at_zero = float(requirement.weight.magnitude(np.array([0.0]))[0])
+            at_top = float(requirement.weight.magnitude(np.array([1e12]))[0])
+        if kind == "L" and integrators >= 1 and requirement.frequency_min_rad_s == 0:
+            limit, where = at_zero, "0 rad/s"
+            why = f"with {integrators} integrator(s) every plant's |T(0)| is 1"
+        elif kind == "1" and not np.isfinite(requirement.frequency_max_rad_s):
+            limit, where = at_top, "high frequency"
+            why = "a proper loop's |S| tends to 1"
+        else:
+            continue
+        if np.isfinite(limit) and limit < 1 - 1e-9:
+            raise UserError(f"qft.specs.{requirement.kind}: its bound is {limit:.4g} at {where}, below 1, and {why}: "
+                            f"no controller can meet it (searching would fail after minutes); raise the bound "
+                            f"to at least 1 there, or limit the spec's frequency range")
+
+
 def design_and_analyse(spec, design_family: PlantFamily, analysis_family: PlantFamily,
                        progress=None, box=None, workers: int = 1) -> QftResult:
     """Design (or analyse) a QFT controller and prefilter for the given families.
@@ -264,6 +288,8 @@ def design_and_analyse(spec, design_family: PlantFamily, analysis_family: PlantF
     grid = analysis_grid(qft, analysis_family)
     given = isinstance(qft.controller, GivenControllerSpec)
     _check(qft, design_family, freqs)
+    if not given:  # before any work is announced: a bound the structure cannot meet
+        _refuse_unreachable(requirements, default_integrators(qft, design_family, box))
     doing = "analysing the given controller" if given else "designing"
     report(0, steps, f"qft-design: {doing} on {design_family.size} design plants at {freqs.size} frequencies, "
                      f"checked on {analysis_family.size} plants")
