@@ -10,6 +10,10 @@ from hydrosize.closedloop import run_closed_loop
 from hydrosize.pipeline import run_pipeline
 from hydrosize.specs import LoadedCase, parse_yaml_text, CaseSpec
 
+# Identification, an automatic QFT design and the closed loops at the thesis's loads, per circuit:
+# a long end-to-end run (make check and CI run it, make test does not).
+pytestmark = pytest.mark.long
+
 CASE = """
 name: thesis_{configuration}
 circuit: {{configuration: {configuration}}}
