@@ -166,3 +166,31 @@ def test_the_pipeline_gives_verify_the_qft_design_only_where_closed_loop_names_n
     given = LoadedCase(CaseSpec.model_validate({"circuit": {"configuration": 2}, "qft": qft,
                                                 "closed_loop": {}, "verify": {}}))
     assert stage_inputs(given, BY_NAME["verify"], tmp_path) == {"qft-design": tmp_path / "qft.h5"}
+
+
+def test_the_map_never_draws_a_failing_cell_green_however_far_the_worst_cell_fails(checked):
+    from types import SimpleNamespace
+
+    from hydrosize.verify.plots import map_figure
+
+    # The grid as run, and one whose worst cell fails by 19x its tolerance beside one failing by 1.3x
+    # (on a scale from 0 to the worst, 1.3 was drawn green), and one failing inside its tolerance.
+    speeds = np.asarray(checked.speeds_m_s)
+    ratio = np.array([[[0.5, 1.3]], [[19.0, 0.8]]])
+    passed = np.array([[[True, False]], [[False, False]]])
+    crafted = SimpleNamespace(speeds_m_s=speeds, settling_band=checked.settling_band, loads_kg=[0],
+                              directions=checked.directions, passed=passed, spec=checked.spec,
+                              grid=lambda name: ratio * checked.settling_band * speeds[None, None, :])
+    for result in (checked, crafted):
+        figure = map_figure(result)
+        images = [ax.images[0] for ax in figure.axes if ax.images]
+        assert len(images) == len(result.directions)
+        for i, image in enumerate(images):
+            colours = image.cmap(image.norm(image.get_array()))
+            for j in range(len(result.loads_kg)):
+                for k in range(len(result.speeds_m_s)):
+                    red, green = colours[j, k, 0], colours[j, k, 1]
+                    if result.passed[i, j, k]:
+                        assert green > red, (i, j, k, colours[j, k])
+                    else:
+                        assert red >= green, (i, j, k, colours[j, k])   # yellow at worst, never green

@@ -24,11 +24,18 @@ def map_figure(result) -> Figure:
     fig = Figure(figsize=(4.5 * len(result.directions) + 1, 0.45 * len(result.loads_kg) + 2.5),
                  constrained_layout=True)
     axes = fig.subplots(1, len(result.directions), squeeze=False)[0]
+    from matplotlib.colors import TwoSlopeNorm
+    from matplotlib.patches import Rectangle
+
     finite = ratio[np.isfinite(ratio)]
     top = max(2.0, float(finite.max()) if finite.size else 2.0)
+    # The scale turns at the limit (1: yellow), green below and red above however far the worst
+    # cell is, so no failure is drawn green; a cell failing on another criterion is drawn just past it.
+    shown = np.where(np.isfinite(ratio), ratio, top)
+    shown = np.where(~passed & (shown <= 1.0), 1.0 + 0.15 * (top - 1.0), shown)
+    norm = TwoSlopeNorm(vmin=0.0, vcenter=1.0, vmax=top)
     for i, (ax, direction) in enumerate(zip(axes, result.directions)):
-        image = ax.imshow(np.nan_to_num(ratio[i], nan=top), origin="lower", aspect="auto", cmap="RdYlGn_r",
-                          vmin=0, vmax=top)
+        image = ax.imshow(shown[i], origin="lower", aspect="auto", cmap="RdYlGn_r", norm=norm)
         for j in range(len(result.loads_kg)):
             for k in range(len(speeds)):
                 if not np.isfinite(ratio[i, j, k]):
@@ -36,6 +43,9 @@ def map_figure(result) -> Figure:
                 else:
                     label = ("pass" if passed[i, j, k] else "FAIL") + f"\n{1e3 * violation[i, j, k]:.2g} mm/s"
                 ax.text(k, j, label, ha="center", va="center", fontsize=7)
+                if not passed[i, j, k]:   # a failure framed, whatever its colour
+                    ax.add_patch(Rectangle((k - 0.5, j - 0.5), 1, 1, fill=False, edgecolor="darkred",
+                                           linewidth=2.5))
         ax.set_xticks(range(len(speeds)), [f"{s:g}" for s in speeds])
         ax.set_yticks(range(len(result.loads_kg)), [f"{m:g}" for m in result.loads_kg])
         ax.set_xlabel("reference step (m/s)")
