@@ -28,11 +28,14 @@ def comparison_figure(result) -> Figure:
             scores = chain.scores[i].ravel()
             passed = chain.verification.passed[i].ravel()
             colour = f"C{c}"
+            # This direction's mean (the overall mean of both directions is in the summary).
             ax.bar(x + (c - (len(result.chains) - 1) / 2) * width, np.where(np.isfinite(scores), scores, 0), width,
                    color=[colour if p else "none" for p in passed], edgecolor=colour, label=f"{chain.name} "
-                   f"(mean {chain.mean_score:.3g})")
+                   f"({direction} mean {float(np.mean(scores)):.3g}, {int(passed.sum())} of {passed.size} inside)")
         ax.set_xticks(x, labels, fontsize=7)
-        ax.set_ylabel(f"{result.objective_label} ({result.objective_unit})")
+        unit = result.objective_unit
+        ax.set_ylabel(result.objective_label + ("" if unit in ("1", "-", "") else f" ({unit})")
+                      + ", lower is better")
         ax.set_title(f"{direction} (open bars: outside the envelope)")
         ax.grid(alpha=0.3, axis="y")
         ax.legend(fontsize=7)
