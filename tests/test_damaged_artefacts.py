@@ -1,5 +1,5 @@
-"""A damaged artefact is refused, never used: every artefact kind of the stages but the
-co-design (tests/test_stages.py's case, tiny budgets), damaged at random — a dataset
+"""A damaged artefact is refused, never used: every stage's artefact kind
+(tests/test_stages.py's case, tiny budgets), damaged at random — a dataset
 dropped, reshaped or retyped, a NaN written into it, an external or soft link or a
 virtual dataset in its place, the spec or the kind attribute taken away or made an
 array — is read back by its stage's reader into one UserError naming the file, or into
@@ -20,7 +20,7 @@ from hydrosize.specs import CaseSpec, parse_yaml_text
 from hydrosize.stages import BY_NAME
 from test_stages import CASE, case_text  # noqa: F401 (a fixture: the case with its calibrate record)
 
-KINDS = ("simulate", "optimize", "identify", "qft-design", "closed-loop", "verify", "calibrate")
+KINDS = ("simulate", "optimize", "identify", "qft-design", "closed-loop", "verify", "calibrate", "codesign")
 DAMAGES = ("drop", "reshape", "retype", "nan", "external link", "soft link", "virtual")
 PER_KIND = 40
 
