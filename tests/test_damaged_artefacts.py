@@ -175,3 +175,19 @@ def test_a_series_reshaped_is_refused_not_computed_on(artefacts, tmp_path, stage
     assert _damage(path, name, "reshape", None)
     with pytest.raises(UserError, match=f"{name} has shape .* every series is one number per sample of t"):
         BY_NAME[stage].result_type().read(path)
+
+
+@pytest.mark.parametrize("stage, name", [("optimize", "baseline/v"), ("calibrate", None)])
+def test_an_upstream_artefact_is_read_whole_so_its_damage_is_refused_not_its_spec_taken(artefacts, tmp_path,
+                                                                                        stage, name):
+    from hydrosize.calibrate import with_calibrated_circuit
+    from hydrosize.optimize import with_optimised_circuit
+
+    path = tmp_path / BY_NAME[stage].artefact
+    shutil.copy(artefacts[stage], path)
+    name = name or next(n for n in _datasets(path) if n.startswith("records/"))
+    assert _damage(path, name, "drop", None)
+    hand_on = with_optimised_circuit if stage == "optimize" else with_calibrated_circuit
+    spec = CaseSpec.model_validate(parse_yaml_text(CASE.replace("RECORD", "unused.csv"), "shape"))
+    with pytest.raises(UserError, match=f"{path}: a damaged"):
+        hand_on(spec, path)

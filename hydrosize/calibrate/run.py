@@ -13,7 +13,6 @@ from typing import Optional
 
 import numpy as np
 
-from hydrosize.artefacts import open_artefact, read_spec
 from hydrosize.calibrate.fit import (IMPROVEMENT, STATISTICS_STEP, FitSpace, best_of_starts, central_jacobian,
                                      flags, latin_hypercube, statistics)
 from hydrosize.calibrate.model import RecordModel
@@ -164,12 +163,10 @@ def with_calibrated_circuit(case, calibrate_h5) -> LoadedCase:
     """
     case = as_loaded_case(case)
     if isinstance(calibrate_h5, CalibrationResult):
-        source = f"the calibration of {calibrate_h5.spec.name or 'the case'}"
-        improved, calibrated = calibrate_h5.improved, calibrate_h5.calibrated_spec
-    else:
-        source = str(calibrate_h5)
-        with open_artefact(calibrate_h5, CalibrationResult.KIND) as f:
-            improved, calibrated = bool(f.attrs["improved"]), read_spec(f, "calibrated_spec_yaml")
+        source, fit = f"the calibration of {calibrate_h5.spec.name or 'the case'}", calibrate_h5
+    else:   # read whole, so a damaged artefact is refused, not used for the one spec it holds
+        source, fit = str(calibrate_h5), CalibrationResult.read(calibrate_h5)
+    improved, calibrated = fit.improved, fit.calibrated_spec
     if not improved:
         raise UserError(f"{source}: the fit it holds did not improve on its start; its circuit is no calibration")
     if calibrated.circuit.configuration != case.spec.circuit.configuration:

@@ -15,7 +15,7 @@ from typing import Optional
 
 from hydrosize.artefacts import open_artefact, text
 from hydrosize.errors import SimulationDiverged, UserError
-from hydrosize.optimize.artefact import read_optimised_spec, read_optimize_result
+from hydrosize.optimize.artefact import read_optimize_result
 from hydrosize.optimize.core import OptimizeResult, minimize
 from hydrosize.optimize.problem import ValveSizingProblem, problem_type_of
 from hydrosize.optimize.result import ValveSizingResult, optimised_x
@@ -203,12 +203,10 @@ def with_optimised_circuit(case, optimize_h5) -> LoadedCase:
     """
     case = as_loaded_case(case)
     if isinstance(optimize_h5, ValveSizingResult):
-        source = f"the valve sizing of {optimize_h5.spec.name or 'the case'}"
-        interrupted, optimised = optimize_h5.incomplete, optimize_h5.optimised_spec
-    else:
-        source = str(optimize_h5)
-        with open_artefact(optimize_h5, ValveSizingResult.KIND) as f:
-            interrupted, optimised = bool(f.attrs["incomplete"]), read_optimised_spec(f)
+        source, sized = f"the valve sizing of {optimize_h5.spec.name or 'the case'}", optimize_h5
+    else:   # read whole, so a damaged artefact is refused, not used for the one spec it holds
+        source, sized = str(optimize_h5), ValveSizingResult.read(optimize_h5)
+    interrupted, optimised = sized.incomplete, sized.optimised_spec
     if interrupted:
         raise UserError(f"{source}: the run it holds was interrupted; finish it first (hydrosize optimize --resume)")
     if optimised.circuit.configuration != case.spec.circuit.configuration:
