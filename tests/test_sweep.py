@@ -192,26 +192,24 @@ signal: {kind: step, amplitude_v: 2.0, start_s: 0.05, duration_s: 1.0}
 solver: {output_rate_hz: 100, method: rk4, step_s: 2.0e-6}
 metrics: {jerk_cutoff_hz: 20}
 """
+SLOW_LOADS = "load.attached_mass_kg=0,41,82,122,245,368"
 
 
-def test_sigterm_keeps_the_finished_points_and_resume_runs_only_the_rest_to_the_uninterrupted_summary(tmp_path):
+def _sweep_command(spec, out, *extra):
+    import sys
+
+    return [sys.executable, "-m", "hydrosize", "sweep", str(spec), "--over", SLOW_LOADS, "--quiet", "--out", str(out),
+            *extra]
+
+
+def _stopped_after_the_second_point(command, out) -> tuple:
+    """Run a sweep command, SIGTERM it once the second point's artefact is there: its exit code,
+    stderr and the summary rows it kept."""
     import signal
     import subprocess
-    import sys
     import time
 
-    spec = tmp_path / "slow.yaml"
-    spec.write_text(SLOW)   # each point about 0.4 s, so the signal lands inside the third
-    loads = "load.attached_mass_kg=0,41,82,122,245,368"
-
-    def sweep(out, *extra):
-        return [sys.executable, "-m", "hydrosize", "sweep", str(spec), "--over", loads, "--workers", "1", "--quiet",
-                "--out", str(out), *extra]
-
-    code, text = invoke(*sweep(tmp_path / "whole")[3:])   # uninterrupted, in this process
-    assert code == 0, text
-    out = tmp_path / "cut"
-    running = subprocess.Popen(sweep(out), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    running = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
     while not (out / "attached_mass_kg-41" / "sim.h5").is_file() and time.monotonic() < deadline:
         time.sleep(0.02)
@@ -220,9 +218,22 @@ def test_sigterm_keeps_the_finished_points_and_resume_runs_only_the_rest_to_the_
     assert running.returncode == 128 + signal.SIGTERM, stderr
     kept = _table(out / "summary.csv")
     assert 2 <= len(kept) < 6 and all(row["status"] == "ok" for row in kept), kept
+    return stderr, kept
+
+
+def test_sigterm_keeps_the_finished_points_and_resume_runs_only_the_rest_to_the_uninterrupted_summary(tmp_path):
+    import subprocess
+
+    spec = tmp_path / "slow.yaml"
+    spec.write_text(SLOW)   # each point about 0.4 s, so the signal lands inside the third
+    code, text = invoke(*_sweep_command(spec, tmp_path / "whole", "--workers", "1")[3:])   # uninterrupted, here
+    assert code == 0, text
+    out = tmp_path / "cut"
+    stderr, kept = _stopped_after_the_second_point(_sweep_command(spec, out, "--workers", "1"), out)
     assert f"interrupted by SIGTERM: {len(kept)} of 6 points finished" in stderr and "--resume" in stderr, stderr
     written = {row["point"]: (out / row["point"] / "sim.h5").stat().st_mtime_ns for row in kept}
-    resumed = subprocess.run(sweep(out, "--resume"), capture_output=True, text=True, timeout=300)
+    resumed = subprocess.run(_sweep_command(spec, out, "--workers", "1", "--resume"), capture_output=True, text=True,
+                             timeout=300)
     assert resumed.returncode == 0, resumed.stderr
     assert all((out / point / "sim.h5").stat().st_mtime_ns == mtime for point, mtime in written.items())  # not rerun
     strip = lambda rows: [{k: v for k, v in row.items() if k != "wall_time_s"} for row in rows]  # noqa: E731
@@ -264,31 +275,17 @@ def test_six_points_one_with_a_bug_keep_five_artefacts_and_the_failed_row_locall
 
 def test_sigterm_on_a_dask_cluster_keeps_the_finished_points_and_resume_completes_them(tmp_path):
     distributed = pytest.importorskip("distributed")
-    import signal
     import subprocess
-    import sys
-    import time
 
     spec = tmp_path / "slow.yaml"
     spec.write_text(SLOW)
-    loads = "load.attached_mass_kg=0,41,82,122,245,368"
+    out = tmp_path / "cut"
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
-        def sweep(out, *extra):
-            return [sys.executable, "-m", "hydrosize", "sweep", str(spec), "--over", loads, "--quiet",
-                    "--scheduler", cluster.scheduler_address, "--out", str(out), *extra]
-
-        out = tmp_path / "cut"
-        running = subprocess.Popen(sweep(out), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        deadline = time.monotonic() + 120
-        while not (out / "attached_mass_kg-41" / "sim.h5").is_file() and time.monotonic() < deadline:
-            time.sleep(0.02)
-        running.send_signal(signal.SIGTERM)
-        _, stderr = running.communicate(timeout=120)
-        assert running.returncode == 128 + signal.SIGTERM, stderr
-        kept = _table(out / "summary.csv")
-        assert 2 <= len(kept) < 6 and all(row["status"] == "ok" for row in kept), kept
-        resumed = subprocess.run(sweep(out, "--resume"), capture_output=True, text=True, timeout=300)
+        on_dask = ("--scheduler", cluster.scheduler_address)
+        _stopped_after_the_second_point(_sweep_command(spec, out, *on_dask), out)
+        resumed = subprocess.run(_sweep_command(spec, out, *on_dask, "--resume"), capture_output=True, text=True,
+                                 timeout=300)
         assert resumed.returncode == 0, resumed.stderr
     rows = _table(out / "summary.csv")
     assert [row["status"] for row in rows] == ["ok"] * 6
