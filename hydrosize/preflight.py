@@ -128,8 +128,8 @@ class PlannedRun:
 
 def _stored_values(spec, extra: int = 0) -> int:
     # The recorded states, auxiliary outputs and command, then as many again in the result.
-    states = L.N_STATES_CONFIG1 if spec.circuit.configuration == 1 else L.N_STATES_CONFIG2
-    return 2 * (states + L.N_AUX + 1 + extra)
+    from hydrosize.circuits.parameters import state_count   # numba's: only when a run is sized
+    return 2 * (state_count(spec.circuit) + L.N_AUX + 1 + extra)
 
 
 def _signal_duration_field(signal) -> str:

@@ -10,7 +10,16 @@ from numba import njit
 
 __all__ = ["clipped_linear_area", "dead_band", "effective_bulk_modulus", "end_stop_force", "friction_force",
            "line_pressure_drop", "load_force", "orifice_flow", "pocv_area", "pocv_effective_pressure",
-           "pump_displacement_flow", "relief_area"]
+           "poppet_acceleration", "poppet_equilibrium_lift", "pump_displacement_flow", "relief_area"]
+
+#: The seat and the stroke stop of a dynamic poppet are spring-dampers this many times
+#: stiffer (in natural frequency) than the poppet's own spring, critically damped: a
+#: poppet pressed shut by a pressure ten times its opening range sinks a tenth of its
+#: stroke into the seat, quasi-statically (it lifts off as soon as the balance turns),
+#: and does not bounce. Stiffer contacts cost RKC 14x more rejected substeps (ratio 20).
+CONTACT_FREQUENCY_RATIO = 10.0
+#: Penetration (fraction of the stroke) over which a contact's damping grows in.
+CONTACT_DEPTH = 0.01
 
 
 @njit(cache=True)
@@ -328,3 +337,69 @@ def relief_area(p_pa, setting_pa, override_pa, max_area_m2):
     if fraction >= 1.0:
         return max_area_m2
     return fraction * max_area_m2
+
+
+@njit(cache=True)
+def poppet_equilibrium_lift(static_area_m2, p_effective_pa, cracking_pa, area_gain_m2_per_pa, max_area_m2):
+    """Where a dynamic poppet's forces balance, as a fraction of its full stroke.
+
+    Above cracking, the static law's area over ``A_max`` (so a poppet at rest
+    opens exactly as the static valve does, eqs. 3.10 and 3.20-3.22). Below
+    cracking, the force balance continued: ``k (p_e - p_cr) / A_max``, negative,
+    so the closing force grows with the pressure holding the poppet shut and
+    the seat (:func:`poppet_acceleration`) takes it.
+
+    Parameters
+    ----------
+    static_area_m2 : float
+        The static law's area at ``p_effective_pa``, m^2.
+    p_effective_pa : float
+        Effective opening pressure ``p_e``, Pa.
+    cracking_pa : float
+        Cracking pressure ``p_cr``, Pa.
+    area_gain_m2_per_pa : float
+        Slope ``k`` of the opening ramp, m^2/Pa.
+    max_area_m2 : float
+        Full-open area ``A_max``, m^2: the full stroke.
+    """
+    if p_effective_pa <= cracking_pa:
+        return area_gain_m2_per_pa * (p_effective_pa - cracking_pa) / max_area_m2
+    return static_area_m2 / max_area_m2
+
+
+@njit(cache=True)
+def poppet_acceleration(lift, lift_rate_per_s, equilibrium_lift, omega_rad_s, damping_ratio):
+    """Acceleration of a poppet's lift, 1/s^2 (lift as a fraction of full stroke).
+
+    A damped mass on its spring, ``z'' = w^2 (z_eq - z) - 2 zeta w z'``, with
+    the seat at ``z = 0`` and the stroke stop at ``z = 1``: spring-dampers
+    ``CONTACT_FREQUENCY_RATIO`` times stiffer, critically damped once
+    ``CONTACT_DEPTH`` in, that only push the poppet back.
+
+    Parameters
+    ----------
+    lift : float
+        Lift ``z``, fraction of the full stroke (0 seated, 1 fully open).
+    lift_rate_per_s : float
+        ``dz/dt``, 1/s.
+    equilibrium_lift : float
+        Where the forces on the poppet balance, fraction of the stroke
+        (:func:`poppet_equilibrium_lift`).
+    omega_rad_s : float
+        Natural frequency of the poppet on its spring, rad/s.
+    damping_ratio : float
+        Damping ratio of its motion, -.
+    """
+    acceleration = omega_rad_s * (omega_rad_s * (equilibrium_lift - lift) - 2.0 * damping_ratio * lift_rate_per_s)
+    if lift < 0.0 or lift > 1.0:
+        contact = CONTACT_FREQUENCY_RATIO * omega_rad_s
+        penetration = lift if lift < 0.0 else lift - 1.0
+        # The contact's damping grows in over the first CONTACT_DEPTH of penetration
+        # (Hunt and Crossley's idea): at first touch the force is zero, not a jump
+        # that no step can straddle.
+        engaged = min(abs(penetration) / CONTACT_DEPTH, 1.0)
+        push = -contact * (contact * penetration + 2.0 * engaged * lift_rate_per_s)
+        # A contact only pushes the poppet out of the seat or the stop, never holds it there.
+        if (lift < 0.0 and push > 0.0) or (lift > 1.0 and push < 0.0):
+            acceleration += push
+    return acceleration

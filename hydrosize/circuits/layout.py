@@ -9,18 +9,19 @@ __all__ = ["ACCELERATION", "AREA_CBV_A_CHECK", "AREA_CBV_A_PILOT", "AREA_CBV_B_C
            "AREA_POCV_A", "AREA_POCV_B", "AREA_RELIEF_A", "AREA_RELIEF_B", "BULK_MODULUS", "CAP_AREA",
            "CAVITATION_KNEE", "CAVITATION_PRESSURE", "CBV_A", "CBV_AMAX", "CBV_B", "CBV_CHECK_AMAX",
            "CBV_CHECK_CRACK", "CBV_CHECK_GAIN", "CBV_CRACK", "CBV_GAIN", "CBV_PILOT", "CHARGE_PRESSURE",
-           "CONFIGURATION", "DENSITY", "DISCHARGE_COEFF", "END_STOP_DAMPING", "END_STOP_STIFFNESS",
-           "FRICTION", "FRICTION_BREAKAWAY_RATIO", "FRICTION_COULOMB_PRESSURE", "FRICTION_PRELOAD",
-           "FRICTION_REG_VELOCITY", "FRICTION_STRIBECK", "FRICTION_VISCOUS", "HALF_STROKE",
-           "HYDRAULIC_FORCE", "INV_CAVITATION_KNEE", "INV_LINE_VOLUME_A", "INV_LINE_VOLUME_B", "INV_MASS",
-           "INV_PUMP_TAU", "LINE_DRAG", "LINE_VISCOUS", "LINE_VOLUME_A", "LINE_VOLUME_B", "LOAD",
-           "LOAD_CENTRE", "LOAD_FORCE", "LOAD_LAW", "LOAD_STIFFNESS", "MASS", "N_AUX", "N_PARAMS",
-           "N_STATES_CONFIG1", "N_STATES_CONFIG2", "ORIFICE_TRANSITION", "ORIFICE_TRANSITION_SQ", "P_A",
-           "P_B", "P_NA", "P_NB", "P_PORT_A", "P_PORT_B", "POCV_A", "POCV_AMAX", "POCV_B", "POCV_CRACK",
-           "POCV_FULL", "POCV_GAIN", "POCV_PILOT", "PRESSURE_LIMIT_HIGH", "PRESSURE_LIMIT_LOW",
-           "PUMP_DEAD_BAND", "PUMP_GAIN", "PUMP_LEAKAGE", "PUMP_MAX_FLOW", "PUMP_TAU", "Q_CHARGE",
-           "Q_PORT_A", "Q_PUMP", "RELIEF_AMAX", "RELIEF_OVERRIDE", "RELIEF_SETTING", "ROD_AREA",
-           "SQRT_2_OVER_DENSITY", "STROKE", "V", "VOLUME_A_MID", "VOLUME_B_MID", "X"]
+           "CONFIGURATION", "DENSITY", "DISCHARGE_COEFF", "DYN_BLOCKS", "DYN_CBV_A", "DYN_CBV_B",
+           "DYN_INV_PILOT_TAU", "DYN_LIFT_STATE", "DYN_OMEGA", "DYN_PILOT_STATE", "DYN_POCV_A", "DYN_POCV_B",
+           "DYN_ZETA", "END_STOP_DAMPING", "END_STOP_STIFFNESS", "FRICTION", "FRICTION_BREAKAWAY_RATIO",
+           "FRICTION_COULOMB_PRESSURE", "FRICTION_PRELOAD", "FRICTION_REG_VELOCITY", "FRICTION_STRIBECK",
+           "FRICTION_VISCOUS", "HALF_STROKE", "HYDRAULIC_FORCE", "INV_CAVITATION_KNEE", "INV_LINE_VOLUME_A",
+           "INV_LINE_VOLUME_B", "INV_MASS", "INV_PUMP_TAU", "LINE_DRAG", "LINE_VISCOUS", "LINE_VOLUME_A",
+           "LINE_VOLUME_B", "LOAD", "LOAD_CENTRE", "LOAD_FORCE", "LOAD_LAW", "LOAD_STIFFNESS", "MASS",
+           "N_AUX", "N_PARAMS", "N_STATES_CONFIG1", "N_STATES_CONFIG2", "ORIFICE_TRANSITION",
+           "ORIFICE_TRANSITION_SQ", "POCV_A", "POCV_AMAX", "POCV_B", "POCV_CRACK", "POCV_FULL", "POCV_GAIN",
+           "POCV_PILOT", "PRESSURE_LIMIT_HIGH", "PRESSURE_LIMIT_LOW", "PUMP_DEAD_BAND", "PUMP_GAIN",
+           "PUMP_LEAKAGE", "PUMP_MAX_FLOW", "PUMP_TAU", "P_A", "P_B", "P_NA", "P_NB", "P_PORT_A", "P_PORT_B",
+           "Q_CHARGE", "Q_PORT_A", "Q_PUMP", "RELIEF_AMAX", "RELIEF_OVERRIDE", "RELIEF_SETTING", "ROD_AREA",
+           "SQRT_2_OVER_DENSITY", "STROKE", "V", "VALVE_DYNAMICS", "VOLUME_A_MID", "VOLUME_B_MID", "X"]
 
 # --- state vector -----------------------------------------------------------
 # Configuration 1 uses the first five entries, configuration 2 all seven.
@@ -33,6 +34,7 @@ P_NA = 5     # configuration 2: pump-side line node 'a' (volume V_03), Pa
 P_NB = 6     # configuration 2: pump-side line node 'b' (volume V_04), Pa
 N_STATES_CONFIG1 = 5
 N_STATES_CONFIG2 = 7
+# Then the states of dynamic valves, if any (see DYN_POCV_A below).
 
 # --- parameter vector ---------------------------------------------------------
 CONFIGURATION = 0
@@ -96,7 +98,21 @@ INV_MASS = 68                # 1 / m, 1/kg
 INV_CAVITATION_KNEE = 69     # 1 / knee, 1/Pa
 INV_LINE_VOLUME_A = 70       # 1 / V_03, 1/m^3
 INV_LINE_VOLUME_B = 71       # 1 / V_04, 1/m^3
-N_PARAMS = 72
+# Valve dynamics (docs/model.md, "Valve dynamics"): one block per valve with a
+# poppet that may move (the POCVs, the CBVs' main poppets). A static valve
+# (the default) has LIFT_STATE = -1 and carries no state. A dynamic one
+# carries its lift (fraction of full stroke, -) and lift rate (1/s) at
+# LIFT_STATE and LIFT_STATE + 1, and, with a pilot lag, the lagged pilot
+# pressure (Pa) at PILOT_STATE; its states follow the circuit's own
+# (N_STATES_CONFIG1 or N_STATES_CONFIG2 of them), in block order.
+DYN_POCV_A = 72
+DYN_POCV_B = 77
+DYN_CBV_A = 82
+DYN_CBV_B = 87
+DYN_BLOCKS = (DYN_POCV_A, DYN_POCV_B, DYN_CBV_A, DYN_CBV_B)
+(DYN_LIFT_STATE, DYN_PILOT_STATE, DYN_OMEGA, DYN_ZETA, DYN_INV_PILOT_TAU) = 0, 1, 2, 3, 4
+VALVE_DYNAMICS = 92          # 1 when any valve is dynamic (the right-hand side's one test), else 0
+N_PARAMS = 93
 
 # --- auxiliary outputs, computed alongside the derivative ----------------------
 ACCELERATION = 0

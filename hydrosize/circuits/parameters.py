@@ -4,9 +4,10 @@ import numpy as np
 
 from hydrosize.circuits import layout as L
 from hydrosize.circuits.components import load_force
+from hydrosize.circuits.rhs import circuit_rhs
 
-__all__ = ["LOAD_LAWS", "PRESSURE_LIMIT_HIGH_PA", "PRESSURE_LIMIT_LOW_PA", "STATE_NAMES", "derive_constants",
-           "initial_state", "parameter_vector"]
+__all__ = ["LOAD_LAWS", "PRESSURE_LIMIT_HIGH_PA", "PRESSURE_LIMIT_LOW_PA", "VALVE_BLOCKS", "derive_constants",
+           "dynamic_valves", "initial_state", "parameter_vector", "state_count", "state_names"]
 
 LOAD_LAWS = {"none": 0, "position_spring": 1, "constant": 2}
 # Guard against a diverged run: far beyond any relief setting, and below
@@ -14,7 +15,60 @@ LOAD_LAWS = {"none": 0, "position_spring": 1, "constant": 2}
 PRESSURE_LIMIT_HIGH_PA = 1.0e8
 PRESSURE_LIMIT_LOW_PA = -1.5e5
 
-STATE_NAMES = ("x", "v", "p_A", "p_B", "Q_pump", "p_a", "p_b")
+_CIRCUIT_STATE_NAMES = ("x", "v", "p_A", "p_B", "Q_pump", "p_a", "p_b")
+#: The valves that may move, each with its dynamics block in the parameter vector, in state order.
+VALVE_BLOCKS = {"pocv_a": L.DYN_POCV_A, "pocv_b": L.DYN_POCV_B, "cbv_a": L.DYN_CBV_A, "cbv_b": L.DYN_CBV_B}
+
+
+def dynamic_valves(circuit) -> dict:
+    """The circuit's valves whose ``dynamics.model`` is not static, name -> valve spec, in state order.
+
+    Parameters
+    ----------
+    circuit : PocvCircuitSpec or CbvCircuitSpec
+        The circuit.
+    """
+    return {name: getattr(circuit, name) for name in VALVE_BLOCKS
+            if hasattr(circuit, name) and getattr(circuit, name).dynamics.model != "static"}
+
+
+def _valve_states(valve) -> int:
+    return 3 if valve.dynamics.pilot_time_constant_s > 0.0 else 2
+
+
+def state_count(circuit) -> int:
+    """Length of the circuit's state: its own states, then two or three per dynamic valve.
+
+    Parameters
+    ----------
+    circuit : PocvCircuitSpec or CbvCircuitSpec
+        The circuit.
+    """
+    own = L.N_STATES_CONFIG1 if circuit.configuration == 1 else L.N_STATES_CONFIG2
+    return own + sum(_valve_states(valve) for valve in dynamic_valves(circuit).values())
+
+
+def state_names(p) -> tuple:
+    """The names of the states a parameter vector's circuit carries, in order
+    (``x``, ``v``, ``p_A``, ... then ``pocv_a.lift``, ``pocv_a.lift_rate``,
+    ``pocv_a.pilot_pressure`` for each dynamic valve).
+
+    Parameters
+    ----------
+    p : ndarray
+        Parameter vector of :func:`parameter_vector`.
+    """
+    own = L.N_STATES_CONFIG1 if p[L.CONFIGURATION] == 1 else L.N_STATES_CONFIG2
+    names = {i: name for i, name in enumerate(_CIRCUIT_STATE_NAMES[:own])}
+    for valve, block in VALVE_BLOCKS.items():
+        lift = int(p[block + L.DYN_LIFT_STATE])
+        if lift >= 0:
+            names[lift] = f"{valve}.lift"
+            names[lift + 1] = f"{valve}.lift_rate"
+        pilot = int(p[block + L.DYN_PILOT_STATE])
+        if pilot >= 0:
+            names[pilot] = f"{valve}.pilot_pressure"
+    return tuple(names[i] for i in range(len(names)))
 
 
 def parameter_vector(circuit, load) -> np.ndarray:
@@ -90,7 +144,27 @@ def parameter_vector(circuit, load) -> np.ndarray:
     p[L.RELIEF_AMAX] = circuit.relief.max_area_m2
     p[L.PRESSURE_LIMIT_HIGH] = PRESSURE_LIMIT_HIGH_PA
     p[L.PRESSURE_LIMIT_LOW] = PRESSURE_LIMIT_LOW_PA
+    _fill_valve_dynamics(p, circuit)
     return derive_constants(p)
+
+
+def _fill_valve_dynamics(p, circuit):
+    # Static valves: no states. Dynamic ones: their states after the circuit's, in VALVE_BLOCKS order.
+    for block in VALVE_BLOCKS.values():
+        p[block + L.DYN_LIFT_STATE] = p[block + L.DYN_PILOT_STATE] = -1.0
+    index = L.N_STATES_CONFIG1 if circuit.configuration == 1 else L.N_STATES_CONFIG2
+    for name, valve in dynamic_valves(circuit).items():
+        block = VALVE_BLOCKS[name]
+        dynamics = valve.dynamics
+        p[block + L.DYN_LIFT_STATE] = index
+        p[block + L.DYN_OMEGA] = 2.0 * np.pi * dynamics.natural_frequency_hz
+        p[block + L.DYN_ZETA] = dynamics.damping_ratio
+        index += 2
+        if dynamics.pilot_time_constant_s > 0.0:
+            p[block + L.DYN_PILOT_STATE] = index
+            p[block + L.DYN_INV_PILOT_TAU] = 1.0 / dynamics.pilot_time_constant_s
+            index += 1
+        p[L.VALVE_DYNAMICS] = 1.0
 
 
 def derive_constants(p: np.ndarray) -> np.ndarray:
@@ -130,20 +204,20 @@ def initial_state(circuit, load, initial) -> np.ndarray:
     Parameters
     ----------
     circuit : PocvCircuitSpec or CbvCircuitSpec
-        The circuit; its configuration sets the state's length
-        (``layout.N_STATES_CONFIG1`` or ``layout.N_STATES_CONFIG2``).
+        The circuit; its configuration and its dynamic valves set the
+        state's length (:func:`state_count`). A dynamic valve starts at rest
+        where its static law would be, its lagged pilot at the pilot pressure.
     load : LoadSpec
         The external load the equilibrium pressures balance.
     initial : InitialSpec
         Start position, m from mid-stroke, and how the chamber pressures
         start (``'equilibrium'`` or ``'charge'``).
     """
-    n = L.N_STATES_CONFIG1 if circuit.configuration == 1 else L.N_STATES_CONFIG2
-    y = np.zeros(n)
+    y = np.zeros(state_count(circuit))
     pc = circuit.charge_pressure_pa
     y[L.X] = initial.position_m
     y[L.P_A] = y[L.P_B] = pc
-    if n > L.N_STATES_CONFIG1:
+    if circuit.configuration == 2:
         y[L.P_NA] = y[L.P_NB] = pc
     if initial.pressures == "equilibrium":
         a_cap = circuit.actuator.cap_area_m2
@@ -155,5 +229,30 @@ def initial_state(circuit, load, initial) -> np.ndarray:
             y[L.P_A] = (force + pc * a_rod) / a_cap
         else:
             y[L.P_B] = (pc * a_cap - force) / a_rod
+    if dynamic_valves(circuit):
+        _rest_valves(y, circuit, load)
     return y
 
+
+def _rest_valves(y, circuit, load):
+    # At rest the lagged pilot equals the pilot, so each poppet rests where the static law puts it.
+    p = parameter_vector(circuit, load)
+    static = p.copy()
+    static[L.VALVE_DYNAMICS] = 0.0
+    aux = np.empty(L.N_AUX)
+    circuit_rhs(y, 0.0, static, np.empty(y.shape[0]), aux)
+    node_a, node_b = (L.P_NA, L.P_NB) if circuit.configuration == 2 else (L.P_A, L.P_B)
+    for name, block in VALVE_BLOCKS.items():
+        area, max_area = _AREAS[name]
+        lift = int(p[block + L.DYN_LIFT_STATE])
+        if lift >= 0:
+            y[lift] = aux[area] / p[max_area]
+        pilot = int(p[block + L.DYN_PILOT_STATE])
+        if pilot >= 0:
+            # Cross-piloted: a valve on side a by node b, on side b by node a.
+            y[pilot] = y[node_b] if name.endswith("_a") else y[node_a]
+
+
+# Each valve's area output and the parameter of its full-open area.
+_AREAS = {"pocv_a": (L.AREA_POCV_A, L.POCV_A + L.POCV_AMAX), "pocv_b": (L.AREA_POCV_B, L.POCV_B + L.POCV_AMAX),
+          "cbv_a": (L.AREA_CBV_A_PILOT, L.CBV_A + L.CBV_AMAX), "cbv_b": (L.AREA_CBV_B_PILOT, L.CBV_B + L.CBV_AMAX)}

@@ -16,8 +16,8 @@ from numba import njit
 from hydrosize.circuits import layout as L
 from hydrosize.circuits.components import (
     clipped_linear_area, effective_bulk_modulus, end_stop_force,
-    friction_force, line_pressure_drop, load_force, orifice_flow,
-    pocv_area, pocv_effective_pressure, pump_displacement_flow, relief_area,
+    friction_force, line_pressure_drop, load_force, orifice_flow, pocv_area, pocv_effective_pressure,
+    poppet_acceleration, poppet_equilibrium_lift, pump_displacement_flow, relief_area,
 )
 
 __all__ = ["circuit_rhs"]
@@ -31,6 +31,53 @@ def _pocv(p_valve, p_pilot, p, block, pc, cd, s2r, dp_tr_sq):
                      p[block + L.POCV_AMAX], p[block + L.POCV_GAIN])
     flow = orifice_flow(cd, area, p_valve - pc, s2r, dp_tr_sq)
     return area, flow
+
+
+@njit(cache=True, inline="always")
+def _lagged_pilot(y, p, dyn, p_pilot):
+    """The pilot pressure a dynamic valve's poppet sees, and its derivative
+    (the pressure itself and 0 without a pilot lag)."""
+    j = int(p[dyn + L.DYN_PILOT_STATE])
+    if j < 0:
+        return p_pilot, 0.0
+    return y[j], (p_pilot - y[j]) * p[dyn + L.DYN_INV_PILOT_TAU]
+
+
+@njit(cache=True, inline="always")
+def _poppet(y, p, dyn, static_area, p_effective, cracking, gain, max_area):
+    """Area, lift rate and lift acceleration of a dynamic valve's poppet."""
+    i = int(p[dyn + L.DYN_LIFT_STATE])
+    lift = y[i]
+    rate = y[i + 1]
+    balance = poppet_equilibrium_lift(static_area, p_effective, cracking, gain, max_area)
+    acceleration = poppet_acceleration(lift, rate, balance, p[dyn + L.DYN_OMEGA], p[dyn + L.DYN_ZETA])
+    return max_area * min(max(lift, 0.0), 1.0), rate, acceleration
+
+
+@njit(cache=True, inline="always")
+def _pocv_dynamic(y, p_valve, p_pilot, p, block, dyn, pc, cd, s2r, dp_tr_sq):
+    """Area, flow, lift rate, lift acceleration and pilot-lag derivative of a dynamic POCV."""
+    pilot, d_pilot = _lagged_pilot(y, p, dyn, p_pilot)
+    pe = pocv_effective_pressure(p_valve, pilot, pc, p[block + L.POCV_PILOT])
+    static = pocv_area(pe, p[block + L.POCV_CRACK], p[block + L.POCV_FULL],
+                       p[block + L.POCV_AMAX], p[block + L.POCV_GAIN])
+    area, rate, acceleration = _poppet(y, p, dyn, static, pe, p[block + L.POCV_CRACK], p[block + L.POCV_GAIN],
+                                       p[block + L.POCV_AMAX])
+    flow = orifice_flow(cd, area, p_valve - pc, s2r, dp_tr_sq)
+    return area, flow, rate, acceleration, d_pilot
+
+
+@njit(cache=True, inline="always")
+def _store_valve(dydt, p, dyn, rate, acceleration, d_pilot):
+    """Write a dynamic valve's state derivatives (nothing for a static valve)."""
+    i = int(p[dyn + L.DYN_LIFT_STATE])
+    if i < 0:
+        return
+    dydt[i] = rate
+    dydt[i + 1] = acceleration
+    j = int(p[dyn + L.DYN_PILOT_STATE])
+    if j >= 0:
+        dydt[j] = d_pilot
 
 
 @njit(cache=True, inline="always")
@@ -51,6 +98,20 @@ def _cbv_areas(p_load, p_pilot, p_check_dp, p, block):
     check_area = clipped_linear_area(p_check_dp, p[block + L.CBV_CHECK_CRACK],
                                      p[block + L.CBV_CHECK_GAIN], p[block + L.CBV_CHECK_AMAX])
     return pilot_area, check_area
+
+
+@njit(cache=True, inline="always")
+def _cbv_areas_dynamic(y, p_load, p_pilot, p_check_dp, p, block, dyn):
+    """As :func:`_cbv_areas` with the main poppet dynamic: its area, the check
+    area, the poppet's lift rate and acceleration and the pilot-lag derivative."""
+    pilot, d_pilot = _lagged_pilot(y, p, dyn, p_pilot)
+    pe = p[block + L.CBV_PILOT] * pilot + p_load
+    static = clipped_linear_area(pe, p[block + L.CBV_CRACK], p[block + L.CBV_GAIN], p[block + L.CBV_AMAX])
+    pilot_area, rate, acceleration = _poppet(y, p, dyn, static, pe, p[block + L.CBV_CRACK], p[block + L.CBV_GAIN],
+                                             p[block + L.CBV_AMAX])
+    check_area = clipped_linear_area(p_check_dp, p[block + L.CBV_CHECK_CRACK],
+                                     p[block + L.CBV_CHECK_GAIN], p[block + L.CBV_CHECK_AMAX])
+    return pilot_area, check_area, rate, acceleration, d_pilot
 
 
 @njit(cache=True)
@@ -103,8 +164,21 @@ def circuit_rhs(y, u_v, p, dydt, aux, with_aux=True):
     q_port = q_pump - p[L.PUMP_LEAKAGE] * (p_node_a - p_node_b)
 
     # POCVs and relief valves sit on the pump-side nodes, piloted crosswise.
-    area_pocv_a, q_pocv_a = _pocv(p_node_a, p_node_b, p, L.POCV_A, pc, cd, s2r, dp_tr_sq)
-    area_pocv_b, q_pocv_b = _pocv(p_node_b, p_node_a, p, L.POCV_B, pc, cd, s2r, dp_tr_sq)
+    # A dynamic valve's poppet has states of its own; the static law (the
+    # default) has none, and its arithmetic is the same as without the option.
+    dynamic = p[L.VALVE_DYNAMICS] != 0.0
+    rate_pocv_a = acc_pocv_a = dpilot_pocv_a = rate_pocv_b = acc_pocv_b = dpilot_pocv_b = 0.0
+    rate_cbv_a = acc_cbv_a = dpilot_cbv_a = rate_cbv_b = acc_cbv_b = dpilot_cbv_b = 0.0
+    if dynamic and p[L.DYN_POCV_A + L.DYN_LIFT_STATE] >= 0.0:
+        area_pocv_a, q_pocv_a, rate_pocv_a, acc_pocv_a, dpilot_pocv_a = _pocv_dynamic(
+            y, p_node_a, p_node_b, p, L.POCV_A, L.DYN_POCV_A, pc, cd, s2r, dp_tr_sq)
+    else:
+        area_pocv_a, q_pocv_a = _pocv(p_node_a, p_node_b, p, L.POCV_A, pc, cd, s2r, dp_tr_sq)
+    if dynamic and p[L.DYN_POCV_B + L.DYN_LIFT_STATE] >= 0.0:
+        area_pocv_b, q_pocv_b, rate_pocv_b, acc_pocv_b, dpilot_pocv_b = _pocv_dynamic(
+            y, p_node_b, p_node_a, p, L.POCV_B, L.DYN_POCV_B, pc, cd, s2r, dp_tr_sq)
+    else:
+        area_pocv_b, q_pocv_b = _pocv(p_node_b, p_node_a, p, L.POCV_B, pc, cd, s2r, dp_tr_sq)
     area_rv_a, q_rv_a = _relief(p_node_a, p, pc, cd, s2r, dp_tr_sq)
     area_rv_b, q_rv_b = _relief(p_node_b, p, pc, cd, s2r, dp_tr_sq)
 
@@ -119,8 +193,16 @@ def circuit_rhs(y, u_v, p, dydt, aux, with_aux=True):
 
     if config2:
         # CBVs between the pump-side lines and the actuator (eqs. 3.13-3.24).
-        a3, a5 = _cbv_areas(p_cap, p_node_b, p_node_a - p_cap, p, L.CBV_A)
-        a4, a6 = _cbv_areas(p_rod, p_node_a, p_node_b - p_rod, p, L.CBV_B)
+        if dynamic and p[L.DYN_CBV_A + L.DYN_LIFT_STATE] >= 0.0:
+            a3, a5, rate_cbv_a, acc_cbv_a, dpilot_cbv_a = _cbv_areas_dynamic(
+                y, p_cap, p_node_b, p_node_a - p_cap, p, L.CBV_A, L.DYN_CBV_A)
+        else:
+            a3, a5 = _cbv_areas(p_cap, p_node_b, p_node_a - p_cap, p, L.CBV_A)
+        if dynamic and p[L.DYN_CBV_B + L.DYN_LIFT_STATE] >= 0.0:
+            a4, a6, rate_cbv_b, acc_cbv_b, dpilot_cbv_b = _cbv_areas_dynamic(
+                y, p_rod, p_node_a, p_node_b - p_rod, p, L.CBV_B, L.DYN_CBV_B)
+        else:
+            a4, a6 = _cbv_areas(p_rod, p_node_a, p_node_b - p_rod, p, L.CBV_B)
         q_cbv_a = orifice_flow(cd, a3 + a5, p_node_a - p_cap, s2r, dp_tr_sq)
         q_cbv_b = orifice_flow(cd, a4 + a6, p_rod - p_node_b, s2r, dp_tr_sq)
         dp_cap = k_cap / volume_cap * (q_cbv_a - a_cap * v)
@@ -156,6 +238,11 @@ def circuit_rhs(y, u_v, p, dydt, aux, with_aux=True):
     if config2:
         dydt[L.P_NA] = dp_na
         dydt[L.P_NB] = dp_nb
+    if dynamic:
+        _store_valve(dydt, p, L.DYN_POCV_A, rate_pocv_a, acc_pocv_a, dpilot_pocv_a)
+        _store_valve(dydt, p, L.DYN_POCV_B, rate_pocv_b, acc_pocv_b, dpilot_pocv_b)
+        _store_valve(dydt, p, L.DYN_CBV_A, rate_cbv_a, acc_cbv_a, dpilot_cbv_a)
+        _store_valve(dydt, p, L.DYN_CBV_B, rate_cbv_b, acc_cbv_b, dpilot_cbv_b)
     if not with_aux:
         return
     aux[L.ACCELERATION] = acceleration

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from hydrosize.circuits import layout as L
-from hydrosize.circuits.parameters import STATE_NAMES, initial_state, parameter_vector
+from hydrosize.circuits.parameters import initial_state, parameter_vector, state_names
 from hydrosize.closedloop.kernel import advance_loop, start_loop
 from hydrosize.closedloop.metrics import step_metrics
 from hydrosize.closedloop.result import ClosedLoopResult, ClosedLoopRun, SampledController
@@ -124,7 +124,7 @@ def _run_one(task):
         spec.rtol or 0.0, *(sos_retraction or (None, None)), sos_retraction is not None)
     message = ""
     if status != STATUS_OK:
-        message = (f"diverged at t = {rows / rate:.4g} s in state {STATE_NAMES[bad]} "
+        message = (f"diverged at t = {rows / rate:.4g} s in state {state_names(params)[bad]} "
                    f"(status {status}); the loop is unstable or the step too large")
     t = t[:rows]
     m = spec.metrics

@@ -31,6 +31,7 @@ from hydrosize.circuits import layout as L
 from hydrosize.circuits.parameters import initial_state, parameter_vector
 from hydrosize.circuits.rhs import circuit_rhs
 from hydrosize.errors import UserError
+from hydrosize.sim.integrate import typical_state
 
 __all__ = ["COMMAND_STEP_V", "RELATIVE_STEP", "STEADY_SPREAD", "STEADY_WINDOW_S", "TYPICAL_STATE",
            "linearise", "LinearisedPlant", "operating_point", "OperatingPoint"]
@@ -100,7 +101,7 @@ class LinearisedPlant:
     Attributes
     ----------
     A, B, C : ndarray
-        State-space matrices; the state is the circuit's (``STATE_NAMES``), the
+        State-space matrices; the state is the circuit's (``parameters.state_names``), the
         input the pump command (V), the output the piston velocity (m/s).
     point : OperatingPoint
     """
@@ -238,9 +239,13 @@ def linearise(point: OperatingPoint) -> LinearisedPlant:
         circuit_rhs(y_minus, u_minus, point.parameters, dydt_minus, aux, False)
         return (dydt_plus - dydt_minus) / (2 * step)
 
+    # The circuit's own states by TYPICAL_STATE, a dynamic valve's by the integrators' scales.
+    own = L.N_STATES_CONFIG2 if point.parameters[L.CONFIGURATION] == 2 else L.N_STATES_CONFIG1
+    typical = typical_state(point.parameters, n)
+    typical[:own] = TYPICAL_STATE[:own]
     A = np.empty((n, n))
     for j in range(n):
-        step = RELATIVE_STEP * max(abs(y[j]), TYPICAL_STATE[j])
+        step = RELATIVE_STEP * max(abs(y[j]), typical[j])
         plus, minus = y.copy(), y.copy()
         plus[j] += step
         minus[j] -= step

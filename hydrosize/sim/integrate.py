@@ -51,7 +51,7 @@ from hydrosize.sim import implicit, rkc
 __all__ = ["DOUBLING_ERROR", "METHOD_RK4", "METHOD_RKC", "METHOD_TRBDF2", "METHODS", "POS_ROW", "POS_STEP",
            "POS_UNTIL_RECORD", "STATUS_NO_CONVERGENCE", "STATUS_NOT_FINITE", "STATUS_OK",
            "STATUS_PRESSURE_HIGH", "STATUS_PRESSURE_LOW", "TYPICAL_STATE", "advance_run", "command_at",
-           "hermite_midpoint", "integrate", "newton_culprit", "rhs_at", "start_run", "step_once",
+           "hermite_midpoint", "integrate", "newton_culprit", "rhs_at", "start_run", "step_once", "typical_state",
            "workspace"]
 
 STATUS_OK = 0
@@ -119,19 +119,66 @@ def _rk4_step(y, u0, u_half, u1, h, p, k1, k2, k3, k4, tmp, aux):
 
 
 @njit(cache=True)
+def _pressure_status(y, p, i):
+    if y[i] > p[L.PRESSURE_LIMIT_HIGH]:
+        return STATUS_PRESSURE_HIGH
+    if y[i] < p[L.PRESSURE_LIMIT_LOW]:
+        return STATUS_PRESSURE_LOW
+    return STATUS_OK
+
+
+@njit(cache=True)
 def _check_state(y, p):
-    """(status, index of the offending state) of a state after a step."""
+    """(status, index of the offending state) of a state after a step: every
+    state finite, every pressure (the chambers, the line nodes, the lagged
+    pilots of dynamic valves) within the divergence guard."""
     for i in range(y.shape[0]):
         if not math.isfinite(y[i]):
             return STATUS_NOT_FINITE, i
-    for i in range(L.P_A, y.shape[0]):
+    own = L.N_STATES_CONFIG2 if p[L.CONFIGURATION] == 2.0 else L.N_STATES_CONFIG1
+    for i in range(L.P_A, own):
         if i == L.Q_PUMP:
             continue
-        if y[i] > p[L.PRESSURE_LIMIT_HIGH]:
-            return STATUS_PRESSURE_HIGH, i
-        if y[i] < p[L.PRESSURE_LIMIT_LOW]:
-            return STATUS_PRESSURE_LOW, i
+        status = _pressure_status(y, p, i)
+        if status != STATUS_OK:
+            return status, i
+    if p[L.VALVE_DYNAMICS] != 0.0:
+        for block in L.DYN_BLOCKS:
+            i = int(p[block + L.DYN_PILOT_STATE])
+            if i >= 0:
+                status = _pressure_status(y, p, i)
+                if status != STATUS_OK:
+                    return status, i
     return STATUS_OK, -1
+
+
+@njit(cache=True)
+def typical_state(p, n):
+    """A typical magnitude of each of the ``n`` states of ``p``'s circuit:
+    ``TYPICAL_STATE`` for the circuit's own, and for a dynamic valve's a full
+    stroke (lift), the poppet's natural frequency (lift rate) and 1 MPa (its
+    lagged pilot, as the chambers).
+
+    Parameters
+    ----------
+    p : ndarray
+        Parameter vector.
+    n : int
+        The state's length.
+    """
+    own = L.N_STATES_CONFIG2 if p[L.CONFIGURATION] == 2.0 else L.N_STATES_CONFIG1
+    typical = np.ones(n)
+    for i in range(min(own, n)):
+        typical[i] = TYPICAL_STATE[i]
+    for block in L.DYN_BLOCKS:
+        lift = int(p[block + L.DYN_LIFT_STATE])
+        if lift >= 0:
+            typical[lift] = 1.0
+            typical[lift + 1] = p[block + L.DYN_OMEGA]
+        pilot = int(p[block + L.DYN_PILOT_STATE])
+        if pilot >= 0:
+            typical[pilot] = 1e6
+    return typical
 
 
 @njit(cache=True)
@@ -162,7 +209,7 @@ def workspace(y, u_v, p, method, rtol):
     n = y.shape[0]
     aux = np.empty(L.N_AUX)
     vec = np.zeros((implicit.N_ROWS, n))
-    vec[implicit.TYPICAL] = TYPICAL_STATE[:n]
+    vec[implicit.TYPICAL] = typical_state(p, n)
     mats = np.zeros((implicit.N_MATS, n, n))
     ctl = np.zeros(implicit.N_CTL)
     if method == METHOD_TRBDF2:
@@ -240,7 +287,7 @@ def start_run(y0, p, u_grid, n_steps, record_every, method, rtol):
     Parameters
     ----------
     y0 : ndarray
-        Initial state (length 5 or 7, by configuration); copied.
+        Initial state (5 or 7 by configuration, then the dynamic valves'); copied.
     p : ndarray
         Parameter vector.
     u_grid : ndarray
@@ -430,7 +477,7 @@ def integrate(y0, p, u_grid, step_s, n_steps, record_every, method=METHOD_RK4, r
     Parameters
     ----------
     y0 : ndarray
-        Initial state (length 5 or 7, by configuration).
+        Initial state (5 or 7 by configuration, then the dynamic valves').
     p : ndarray
         Parameter vector.
     u_grid : ndarray

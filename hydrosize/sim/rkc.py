@@ -38,13 +38,14 @@ import numpy as np
 from numba import njit
 
 from hydrosize.circuits import layout as L
+from hydrosize.circuits.components import CONTACT_FREQUENCY_RATIO
 from hydrosize.circuits.rhs import circuit_rhs, circuit_rhs_inlined
 from hydrosize.sim.implicit import (BASE, C_LAST_ERROR, C_LEVEL, C_N_REJECTED, C_N_RHS, C_RTOL, C_U_K0, DELTA, F, K0,
                                     K1, K_SAVED, STAGE, TYPICAL, Y_SAVED, refresh_first_derivative)
 
 __all__ = ["C", "COEFFICIENTS", "DAMPING", "GAMMA_T", "MAX_DEPTH", "MAX_STAGES", "MIN_STAGES", "MU", "MU_T",
            "N_COEFFICIENTS", "NU", "SAFETY", "STABILITY_PER_STAGE", "advance", "spectral_radius_bound",
-           "stage_count", "start"]
+           "stage_count", "start", "valve_spectral_radius"]
 
 DAMPING = 2.0 / 13.0           # epsilon: keeps |R(z)| < 1 - epsilon/3 inside the interval
 STABILITY_PER_STAGE = 0.653    # beta(s) ~ 0.653 (s^2 - 1) for epsilon = 2/13
@@ -94,7 +95,33 @@ def spectral_radius_bound(y, p):
         area_a = pocv_a + (p[L.RELIEF_AMAX] if y[L.P_A] > relief_near else 0.0)
         area_b = pocv_b + (p[L.RELIEF_AMAX] if y[L.P_B] > relief_near else 0.0)
         rho = max(area_a / volume_cap, area_b / volume_rod)
+    if p[L.VALVE_DYNAMICS] != 0.0:
+        return max(k_oil * slope * rho, valve_spectral_radius(p))
     return k_oil * slope * rho
+
+
+@njit(cache=True)
+def valve_spectral_radius(p):
+    """Bound on the eigenvalues of the dynamic valves' own states, 1/s.
+
+    A poppet in contact with its seat or stop has the characteristic
+    polynomial ``s^2 + 2 (zeta w + w_c) s + w^2 + w_c^2`` (``w_c`` the
+    contact's natural frequency), whose roots are at most ``2 (zeta w + w_c)``
+    in magnitude; a pilot lag adds ``1 / tau``.
+
+    Parameters
+    ----------
+    p : ndarray
+        Parameter vector.
+    """
+    bound = 0.0
+    for block in L.DYN_BLOCKS:
+        if p[block + L.DYN_LIFT_STATE] >= 0.0:
+            omega = p[block + L.DYN_OMEGA]
+            bound = max(bound, 2.0 * omega * (p[block + L.DYN_ZETA] + CONTACT_FREQUENCY_RATIO))
+        if p[block + L.DYN_PILOT_STATE] >= 0.0:
+            bound = max(bound, p[block + L.DYN_INV_PILOT_TAU])
+    return bound
 
 
 @njit(cache=True)

@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from hydrosize.circuits import layout as L
-from hydrosize.circuits.parameters import (STATE_NAMES, initial_state, parameter_vector)
+from hydrosize.circuits.parameters import initial_state, parameter_vector, state_names
 from hydrosize.errors import SimulationDiverged
 from hydrosize.sim import metrics, signals
 from hydrosize.sim.chunks import CHUNK_TARGET_S, FIRST_CHUNK, chunk_ends
@@ -124,8 +124,8 @@ def run_kernel(params, y0, u_grid, step_s, n_steps, record_every, method="trbdf2
                   STATUS_PRESSURE_HIGH: f"exceeds {params[L.PRESSURE_LIMIT_HIGH]:.3g} Pa",
                   STATUS_NO_CONVERGENCE: "stopped Newton's iterations converging"}.get(
             status, f"is below {params[L.PRESSURE_LIMIT_LOW]:.3g} Pa")
-        named = dict(zip(STATE_NAMES, last))
-        raise SimulationDiverged(t_fail, STATE_NAMES[bad], y[bad], reason, named)
+        names = state_names(params)
+        raise SimulationDiverged(t_fail, names[bad], y[bad], reason, dict(zip(names, last)))
     rows = position[POS_ROW]
     return states[:rows], aux[:rows], u[:rows]
 

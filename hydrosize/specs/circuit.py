@@ -15,7 +15,7 @@ from hydrosize.specs.base import Section
 
 __all__ = ["ActuatorSpec", "CbvCircuitSpec", "CbvSpec", "EndStopSpec", "FluidSpec", "FrictionSpec",
            "InitialSpec", "LinesSpec", "LoadSpec", "OrificeSpec", "PocvCircuitSpec", "PocvSpec", "PumpSpec",
-           "ReliefSpec"]
+           "ReliefSpec", "ValveDynamicsSpec"]
 
 
 class ActuatorSpec(Section):
@@ -111,6 +111,28 @@ class OrificeSpec(Section):
     transition_pressure_pa: float = Field(1e4, gt=0, le=1e6, description="Laminar/turbulent transition dp_tr, Pa (docs/model.md).")
 
 
+class ValveDynamicsSpec(Section):
+    """How a valve's poppet moves (docs/model.md, "Valve dynamics").
+
+    ``static``: the thesis's laws, the area follows the pressures at once.
+    ``second_order``: the poppet is a damped mass on its spring, driven by the
+    force balance the static law writes (its equilibrium is the static area),
+    stopped by its seat and its full stroke; the pilot pressure reaches it
+    through a first-order lag (the pilot line's orifice).
+    """
+
+    model: Literal["static", "second_order"] = Field(
+        "static", description="static: the area follows the static law at once (the thesis's equations); "
+                              "second_order: a damped poppet with a lagged pilot.")
+    natural_frequency_hz: float = Field(100.0, gt=0.1, le=5000,
+                                        description="Undamped natural frequency of the poppet on its spring, Hz "
+                                                    "(second_order; small cartridge poppets: 50-300 Hz).")
+    damping_ratio: float = Field(0.7, gt=0, le=20, description="Damping ratio of the poppet's motion, - (second_order).")
+    pilot_time_constant_s: float = Field(0.002, ge=0, le=1,
+                                         description="Lag of the pilot pressure reaching the poppet, s "
+                                                     "(second_order; 0: none).")
+
+
 class PocvSpec(Section):
     """Pilot-operated check valve (eqs. 3.7-3.10). Defaults: section 5.2, before optimisation."""
 
@@ -122,6 +144,8 @@ class PocvSpec(Section):
                     "valve snaps fully open at cracking (eq. 3.10 as written; Table 5.1 searches both).")
     max_area_m2: float = Field(0.44e-4, gt=0, le=1e-2, description="A_max, m^2 (44 mm^2, section 5.2).")
     area_gain_m2_per_pa: float = Field(8.33e-11, gt=0, le=1e-6, description="k, m^2/Pa (constants list).")
+    dynamics: ValveDynamicsSpec = Field(default_factory=ValveDynamicsSpec,
+                                        description="The poppet's motion: static (eq. 3.10 at once) or second order.")
 
 
 
@@ -143,6 +167,10 @@ class CbvSpec(Section):
     check_cracking_pressure_pa: float = Field(0.3e5, ge=0, le=1e7, description="Cracking of the check part A_5/A_6, Pa (not given; docs/model.md).")
     check_area_gain_m2_per_pa: float = Field(1.935e-10, gt=0, le=1e-6, description="k_5/k_6, m^2/Pa: full open 2 bar above cracking.")
     check_max_area_m2: float = Field(38.7e-6, gt=0, le=1e-2, description="Full-open area of the check part, m^2.")
+    dynamics: ValveDynamicsSpec = Field(
+        default_factory=ValveDynamicsSpec,
+        description="The main (pilot-assisted) poppet's motion: static (eqs. 3.20-3.21 at once) or second "
+                    "order; the check part stays static.")
 
     @property
     def cracking_pressure_pa(self) -> float:
