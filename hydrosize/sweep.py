@@ -498,7 +498,8 @@ def write_summary(out_dir, stage, outcomes, axis_paths):
     """
     import h5py
 
-    from hydrosize.artefacts import atomic_path, provenance
+    from hydrosize.artefacts import atomic_path
+    from hydrosize.artefacts.hdf5 import write_artefact
 
     out_dir = Path(out_dir)
     metric_names = sorted({name for o in outcomes for name in o.metrics})
@@ -513,23 +514,24 @@ def write_summary(out_dir, stage, outcomes, axis_paths):
             writer.writerow(header)
             writer.writerows(rows)
     h5_path = out_dir / "summary.h5"
-    with atomic_path(h5_path) as tmp:
-        with h5py.File(tmp, "w") as f:
-            f.attrs.update(provenance("sweep_summary", ""))
-            f.attrs["stage"] = stage
-            text = h5py.string_dtype()
-            f.create_dataset("point", data=np.array([o.name for o in outcomes], dtype=text))
-            f.create_dataset("status", data=np.array([o.status for o in outcomes], dtype=text))
-            f.create_dataset("error", data=np.array([o.error for o in outcomes], dtype=text))
-            f.create_dataset("wall_time_s", data=[o.wall_time_s for o in outcomes]).attrs["units"] = "s"
-            axes = f.create_group("axes")
-            for path in axis_paths:
-                values = [o.overrides[path] for o in outcomes]
-                numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
-                data = np.array(values, dtype=float) if numeric else np.array([str(v) for v in values], dtype=text)
-                axes.create_dataset(path, data=data).attrs["units"] = "as the spec field"
-            metrics = f.create_group("metrics")
-            for name in metric_names:
-                data = np.array([o.metrics.get(name, np.nan) for o in outcomes], dtype=float)
-                metrics.create_dataset(name, data=data).attrs["units"] = unit_of(name)
+
+    def fill(f):
+        text = h5py.string_dtype()
+        f.create_dataset("point", data=np.array([o.name for o in outcomes], dtype=text))
+        f.create_dataset("status", data=np.array([o.status for o in outcomes], dtype=text))
+        f.create_dataset("error", data=np.array([o.error for o in outcomes], dtype=text))
+        f.create_dataset("wall_time_s", data=[o.wall_time_s for o in outcomes]).attrs["units"] = "s"
+        axes = f.create_group("axes")
+        for path in axis_paths:
+            values = [o.overrides[path] for o in outcomes]
+            numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+            data = np.array(values, dtype=float) if numeric else np.array([str(v) for v in values], dtype=text)
+            axes.create_dataset(path, data=data).attrs["units"] = "as the spec field"
+        metrics = f.create_group("metrics")
+        for name in metric_names:
+            data = np.array([o.metrics.get(name, np.nan) for o in outcomes], dtype=float)
+            metrics.create_dataset(name, data=data).attrs["units"] = unit_of(name)
+
+    # Built in memory like every artefact, so a full disk fails the plain write, not HDF5.
+    write_artefact(h5_path, "sweep_summary", "", fill, {"stage": stage})
     return csv_path, h5_path

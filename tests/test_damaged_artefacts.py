@@ -2,9 +2,10 @@
 (tests/test_stages.py's case, tiny budgets), damaged at random — a dataset
 dropped, reshaped or retyped, a NaN written into it, an external or soft link or a
 virtual dataset in its place, the spec or the kind attribute taken away or made an
-array — is read back by its stage's reader into one UserError naming the file, or into
-a result (a damage the layout does not read); never another exception, and never a NaN
-read where the kind declares every value finite (``FINITE``). The stages that take an
+array — is read back by its stage's reader into one UserError naming the file; never
+another exception. The one damage read is a NaN where the kind allows one: never where
+it declares every value finite (``FINITE``), and nothing that its writer would not
+write back the same (the kind's schema is its own writer). The stages that take an
 artefact in refuse a damaged one too: a controller with a NaN coefficient before the
 loop runs, a family with one before the QFT design, an optimize.h5 of another
 configuration naming both."""
@@ -16,11 +17,13 @@ import numpy as np
 import pytest
 
 from hydrosize.errors import UserError
+from hydrosize.opmap import OperatingMaps, map_operating_points
 from hydrosize.specs import CaseSpec, parse_yaml_text
 from hydrosize.stages import BY_NAME
 from test_stages import CASE, case_text  # noqa: F401 (a fixture: the case with its calibrate record)
 
-KINDS = ("simulate", "optimize", "identify", "qft-design", "closed-loop", "verify", "calibrate", "codesign")
+KINDS = ("simulate", "optimize", "identify", "qft-design", "closed-loop", "verify", "calibrate", "codesign",
+         "operating-map")
 DAMAGES = ("drop", "reshape", "retype", "nan", "external link", "soft link", "virtual")
 PER_KIND = 40
 
@@ -29,7 +32,15 @@ PER_KIND = 40
 def artefacts(tmp_path_factory, case_text):
     folder = tmp_path_factory.mktemp("good")
     spec = CaseSpec.model_validate(parse_yaml_text(case_text, "shape"))
-    return {name: BY_NAME[name].run_function()(spec).write(folder / BY_NAME[name].artefact) for name in KINDS}
+    made = {name: BY_NAME[name].run_function()(spec).write(folder / BY_NAME[name].artefact)
+            for name in KINDS if name in BY_NAME}
+    made["operating-map"] = map_operating_points([spec], [0.0], [0.03], settle_s=0.2, hold_s=0.3).write(
+        folder / "operating_map.h5")
+    return made
+
+
+def _kind(stage):
+    return OperatingMaps if stage == "operating-map" else BY_NAME[stage].result_type()
 
 
 def _datasets(path) -> list:
@@ -88,7 +99,7 @@ def test_a_damaged_artefact_is_refused_in_one_message_or_read_and_never_a_traceb
                     f.attrs[name[1:]] = np.array([1.0, 2.0])
         elif not _damage(path, name, damage, elsewhere):
             continue
-        kind = BY_NAME[stage].result_type()
+        kind = _kind(stage)
         must_be_finite = any(fnmatch.fnmatchcase(name, pattern) for pattern in kind.FINITE)
         try:
             kind.read(path)
@@ -99,8 +110,10 @@ def test_a_damaged_artefact_is_refused_in_one_message_or_read_and_never_a_traceb
         except Exception as error:   # anything else is a reader that met damage unguarded
             pytest.fail(f"{stage}: {damage} of {name}: {type(error).__name__}: {error}")
         else:
-            assert not (damage == "nan" and must_be_finite), f"{stage}: a NaN in {name} was read"
-    assert refused >= len(cases) // 2, refused      # most damage is met by the reader
+            # The only damage read is a NaN where the kind allows one (a metric that is undefined):
+            # every other change of what the kind's writer writes is refused.
+            assert damage == "nan" and not must_be_finite, f"{stage}: {damage} of {name} was read"
+    assert refused >= len(cases) // 2, refused
 
 
 def test_links_and_foreign_storage_are_always_refused(artefacts, tmp_path):

@@ -190,3 +190,20 @@ def test_a_diverged_valve_state_is_named():
         run_kernel(params, y0, u_grid, spec.step_s, n_steps, 1, "rkc", 1e-6)
     assert failure.value.state == "pocv_b.pilot_pressure"
     assert "pocv_b.lift" in str(failure.value)
+
+
+@pytest.mark.parametrize("method", ["rkc", "trbdf2"])
+def test_the_closed_loop_carries_dynamic_valves_and_tracks(method):
+    from hydrosize.closedloop import run_closed_loop
+    from hydrosize.specs import CaseSpec
+
+    spec = dynamic_spec(2)
+    data = spec.model_dump(mode="json")
+    data.update(solver={"method": method},
+                closed_loop={"controller": {"gain": 300, "zeros_rad_s": [10], "integrators": 1}, "workers": 1,
+                             "duration_s": 3.0, "loads_kg": [0], "references_m_s": [0.03, -0.03]})
+    result = run_closed_loop(CaseSpec.model_validate(data))
+    for loop in result.runs:
+        assert loop.status == "ok"
+        assert abs(loop.metrics["steady_state_error_m_s"]) < 0.02 * 0.03
+        assert np.allclose(np.gradient(loop.x, loop.t)[10:-10], loop.v[10:-10], atol=2e-3)

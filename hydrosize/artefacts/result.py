@@ -39,6 +39,56 @@ def _not_finite(f, patterns) -> str:
     return found[0] if found else ""
 
 
+def _rewritten_differs(f, result) -> str:
+    """The first dataset or attribute (below the root) where the open artefact ``f`` and
+    ``result`` written again differ ("" if nowhere): a reshaped, retyped, added or edited
+    item that the reader took without noticing. Root attributes (provenance, the
+    pipeline's hashes) and wall times are not compared."""
+    import io
+
+    import h5py
+
+    image = h5py.File(io.BytesIO(hdf5.artefact_image(result.KIND, result._spec_yaml(), result._fill)), "r")
+    with image:
+        have, want = _items(f), _items(image)
+        for key in sorted(set(have) | set(want)):
+            if key not in have or key not in want or not _same_value(have[key], want[key]):
+                return key
+    return ""
+
+
+def _items(f) -> dict:
+    """Every dataset and every attribute below the root, ``{"/path": value, "/path@name": value}``."""
+    import h5py
+
+    out = {}
+
+    def visit(name, item):
+        for key, value in item.attrs.items():
+            if not key.endswith("wall_time_s"):
+                out[f"/{name}@{key}"] = value
+        if isinstance(item, h5py.Dataset):
+            out["/" + name] = item[()]
+
+    f.visititems(visit)
+    return out
+
+
+def _same_value(a, b) -> bool:
+    import numpy as np
+
+    a, b = np.asarray(a), np.asarray(b)
+    if a.shape != b.shape:
+        return False
+    texts = {"O", "S", "U"}
+    if a.dtype.kind in texts or b.dtype.kind in texts:
+        decode = np.vectorize(lambda v: v.decode("utf-8") if isinstance(v, bytes) else str(v), otypes=[object])
+        return a.dtype.kind in texts and b.dtype.kind in texts and (a.size == 0 or bool(np.all(decode(a) == decode(b))))
+    if a.dtype.kind != b.dtype.kind:
+        return False
+    return bool(np.array_equal(a, b, equal_nan=a.dtype.kind in "fc"))
+
+
 def _what(error: Exception) -> str:
     """A reader's error as a short phrase (h5py's KeyError names the object that is missing)."""
     message = " ".join(str(error).split())[:200]
@@ -199,13 +249,19 @@ class StageResult(ABC):
                 raise UserError(f"{path}: {not_finite} holds a NaN or an infinity where every value is finite; a "
                                 f"damaged {cls.KIND} artefact (write it again with its stage)")
             try:
-                return cls._from_file(f, read_spec(f))
+                result = cls._from_file(f, read_spec(f))
+                differs = _rewritten_differs(f, result)
             except UserError:
                 raise
             except (KeyError, ValueError, TypeError, IndexError, AttributeError, OSError) as error:
                 # A dataset or attribute missing, reshaped or retyped: the layout's reader met it.
                 raise UserError(f"{path}: a damaged {cls.KIND} artefact ({_what(error)}); write it again with "
                                 f"its stage") from None
+        if differs:
+            # The kind's schema is its own writer: what was read must write back to the same file.
+            raise UserError(f"{path}: {differs} is not what a {cls.KIND} artefact holds there (a damaged "
+                            f"artefact, or one another hydrosize version wrote); write it again with its stage")
+        return result
 
     def plot(self, name=None):
         """One of :meth:`figure_names` (default the first) as a matplotlib ``Figure``.
