@@ -24,12 +24,13 @@ import yaml
 from hydrosize.specs.parameter_sets import DEFAULT_PARAMETER_SET, PARAMETER_SETS
 from hydrosize.sim.metrics import oscillation_cycles, overlap_time_s
 
-__all__ = ["CANCELLING_RELATIVE_DISTANCE", "FIGURE_5_6_PILOT_RATIOS", "FINDINGS", "IDENTIFY_AMPLITUDES_V",
+__all__ = ["CANCELLING_RELATIVE_DISTANCE", "DYNAMIC_SOLVER", "DYNAMICS_FINDINGS", "DYNAMICS_GRID",
+           "FIGURE_5_6_PILOT_RATIOS", "FINDINGS", "IDENTIFY_AMPLITUDES_V",
            "IDENTIFY_LOADS_KG", "SLOW_POLE_RAD_S", "TABLE_5_2_HIGH_LOAD", "TABLE_B1_RANGE", "case",
            "cbv_baseline_near_optimal", "cbv_retraction_cycles", "Finding", "fitted_poles",
            "identified_family", "main", "pocv_low_load_vibration", "pocv_pilot_ratio_cycles",
-           "pocv_table52_overlap", "pocv_zero_load_drift", "pump_flow_limit", "search",
-           "shipped_differences", "StageOutcome"]
+           "pocv_dynamics", "pocv_table52_overlap", "pocv_zero_load_drift", "pump_flow_limit", "search",
+           "shipped_differences", "StageOutcome", "dynamics_sweep_line", "valve_dynamics_sweep"]
 
 # Table 5.2's high-load set and Fig. 5.6's pilot ratios (configuration 1, 245 kg).
 TABLE_5_2_HIGH_LOAD = {
@@ -230,7 +231,8 @@ def pocv_low_load_vibration(parameter_set=DEFAULT_PARAMETER_SET, overrides=None)
 
 def pocv_zero_load_drift(parameter_set=DEFAULT_PARAMETER_SET, overrides=None) -> Finding:
     """Section 6.2.1, Fig. 6.7: at 0 kg the bias force drives configuration 1 towards extension as the chirp's
-    frequency rises (at high frequency it cannot retract).
+    frequency rises: it retracts in the chirp's first third (low frequency), and in its last third (high
+    frequency) it retracts less than a tenth of the time.
 
     Parameters
     ----------
@@ -242,11 +244,12 @@ def pocv_zero_load_drift(parameter_set=DEFAULT_PARAMETER_SET, overrides=None) ->
     r = _simulate(1, 0, parameter_set, overrides, signal={"kind": "chirp", "amplitude_v": 1.18})
     late = r.t >= 0.5 * r.t[-1]
     drift_m = float(r.x[-1] - r.x[np.argmax(late)])
-    v_late = r.v[late]
-    retracting = float(np.mean(v_late < -1e-3))
-    return Finding("pocv_zero_load_drift", "displacement drifts towards extension; at high frequency no retraction",
-                   f"drift {drift_m * 1e3:+.0f} mm over the second half; retracting {retracting:.0%} of it",
-                   drift_m > 0 and retracting < 0.05, {"drift_m": drift_m, "retracting_share": retracting})
+    thirds = np.array_split(r.v, 3)
+    first, last = (float(np.mean(part < -1e-3)) for part in (thirds[0], thirds[-1]))
+    return Finding("pocv_zero_load_drift", "drifts towards extension; retracts at low frequency, not at high",
+                   f"drift {drift_m * 1e3:+.0f} mm over the second half; retracting {first:.0%} of the first "
+                   f"third, {last:.0%} of the last", drift_m > 0 and first > 0.1 and last < 0.1,
+                   {"drift_m": drift_m, "retracting_first_third": first, "retracting_last_third": last})
 
 
 def fitted_poles(num, den) -> np.ndarray:
@@ -334,6 +337,91 @@ FINDINGS = {
     "identified_family_2": lambda s=DEFAULT_PARAMETER_SET, o=None: identified_family(2, s, o),
     "pump_flow_limit": pump_flow_limit,
 }
+
+
+# --- the valve-dynamics sweep ---------------------------------------------------------------------
+
+#: The physical ranges the valve-dynamics sweep walks for both POCVs (docs/model.md, "Valve dynamics"):
+#: small cartridge poppets ring at 50-300 Hz; a pilot orifice lags by up to tens of milliseconds.
+DYNAMICS_GRID = {"natural_frequency_hz": (50.0, 100.0, 200.0, 300.0), "damping_ratio": (0.3, 0.7, 1.0, 2.0),
+                 "pilot_time_constant_s": (0.0, 0.002, 0.01, 0.03)}
+#: Configuration 1 with dynamic valves runs TR-BDF2 at 0.25 ms (RKC at its 1 ms default is ~1 % off).
+DYNAMIC_SOLVER = {"solver.method": "trbdf2", "solver.step_s": 2.5e-4}
+#: The findings the sweep checks at each setting.
+DYNAMICS_FINDINGS = ("pocv_pilot_ratio_cycles", "pocv_table52_overlap", "pocv_zero_load_drift",
+                     "pocv_low_load_vibration")
+
+
+def pocv_dynamics(natural_frequency_hz: float, damping_ratio: float, pilot_time_constant_s: float) -> dict:
+    """Overrides (dotted paths from the root) that give both POCVs second-order dynamics.
+
+    Parameters
+    ----------
+    natural_frequency_hz : float
+        The poppets' natural frequency, Hz.
+    damping_ratio : float
+        Their damping ratio, -.
+    pilot_time_constant_s : float
+        Their pilot lag, s (0: none).
+    """
+    out = {}
+    for valve in ("pocv_a", "pocv_b"):
+        out.update({f"circuit.{valve}.dynamics.model": "second_order",
+                    f"circuit.{valve}.dynamics.natural_frequency_hz": natural_frequency_hz,
+                    f"circuit.{valve}.dynamics.damping_ratio": damping_ratio,
+                    f"circuit.{valve}.dynamics.pilot_time_constant_s": pilot_time_constant_s})
+    return out
+
+
+def valve_dynamics_sweep(grid=None, findings=DYNAMICS_FINDINGS, parameter_set=DEFAULT_PARAMETER_SET,
+                         overrides=None, progress=None) -> list:
+    """Configuration 1's findings at every point of a grid of POCV dynamics (both valves alike).
+
+    Parameters
+    ----------
+    grid : dict, optional
+        ``natural_frequency_hz``, ``damping_ratio``, ``pilot_time_constant_s`` -> the values to walk;
+        default :data:`DYNAMICS_GRID`.
+    findings : sequence of str, optional
+        Names in :data:`FINDINGS` to check at each point; default :data:`DYNAMICS_FINDINGS`.
+    parameter_set : str, optional
+        The parameter set the cases run on.
+    overrides : dict, optional
+        More dotted paths -> values, held at every point.
+    progress : callable, optional
+        Called with each row as it is done.
+
+    Returns
+    -------
+    list of dict
+        One row per point: its three settings, then each finding by name.
+    """
+    grid = {**DYNAMICS_GRID, **(grid or {})}
+    rows = []
+    for values in itertools.product(*(grid[name] for name in DYNAMICS_GRID)):
+        settings = dict(zip(DYNAMICS_GRID, values))
+        held = {**(overrides or {}), **DYNAMIC_SOLVER, **pocv_dynamics(**settings)}
+        row = {**settings, **{name: FINDINGS[name](parameter_set, held) for name in findings}}
+        rows.append(row)
+        if progress is not None:
+            progress(row)
+    return rows
+
+
+def dynamics_sweep_line(row: dict) -> str:
+    """One row of :func:`valve_dynamics_sweep` as a line of a Markdown table.
+
+    Parameters
+    ----------
+    row : dict
+        A row: the three settings and :class:`Finding` values by name.
+    """
+    cells = [f"{row['natural_frequency_hz']:g}", f"{row['damping_ratio']:g}",
+             f"{row['pilot_time_constant_s'] * 1e3:g}"]
+    for name, value in row.items():
+        if isinstance(value, Finding):
+            cells.append(f"{'yes' if value.reproduced else 'no'}: {value.model}")
+    return "| " + " | ".join(cells) + " |"
 
 
 # --- the stated search ------------------------------------------------------------------------
@@ -441,7 +529,8 @@ def shipped_differences(chosen: dict, parameter_set=DEFAULT_PARAMETER_SET) -> li
 
 
 def main(argv=None) -> int:
-    """``python -m hydrosize.thesis_rig [search.yaml] [--findings-only]``: rerun the search, compare, check findings.
+    """``python -m hydrosize.thesis_rig [search.yaml] [--findings-only | --dynamics-sweep]``: rerun the search,
+    compare, check findings (or walk :data:`DYNAMICS_GRID`).
 
     Parameters
     ----------
@@ -458,7 +547,14 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m hydrosize.thesis_rig")
     parser.add_argument("search", nargs="?", default="configs/thesis_rig/search.yaml")
     parser.add_argument("--findings-only", action="store_true")
+    parser.add_argument("--dynamics-sweep", action="store_true",
+                        help="check configuration 1's findings over DYNAMICS_GRID's POCV dynamics instead")
     args = parser.parse_args(argv)
+    if args.dynamics_sweep:
+        print("| f_n (Hz) | zeta | tau_pilot (ms) | " + " | ".join(DYNAMICS_FINDINGS) + " |")
+        print("|---" * (3 + len(DYNAMICS_FINDINGS)) + "|")
+        valve_dynamics_sweep(progress=lambda row: print(dynamics_sweep_line(row), flush=True))
+        return 0
     status = 0
     if not args.findings_only:
         chosen, _ = search(args.search)

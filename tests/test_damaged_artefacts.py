@@ -63,7 +63,9 @@ def _damage(path, name, damage, elsewhere):
             return True
         del f[name]
         if damage == "reshape":
-            f[name] = np.stack([np.atleast_1d(data)] * 3) if np.ndim(data) < 2 else np.ravel(data)
+            reshaped = np.stack([np.atleast_1d(data)] * 3) if np.ndim(data) < 2 else np.ravel(data)
+            text = reshaped.dtype.kind == "O"       # h5py reads text as objects; it writes it as strings
+            f.create_dataset(name, data=reshaped, dtype=h5py.string_dtype() if text else None)
         elif damage == "retype":
             f[name] = np.array(["x"] * max(np.size(data), 1), dtype=h5py.string_dtype())
         elif damage == "external link":
@@ -204,3 +206,23 @@ def test_an_upstream_artefact_is_read_whole_so_its_damage_is_refused_not_its_spe
     spec = CaseSpec.model_validate(parse_yaml_text(CASE.replace("RECORD", "unused.csv"), "shape"))
     with pytest.raises(UserError, match=f"{path}: a damaged"):
         hand_on(spec, path)
+
+
+@pytest.mark.long
+@pytest.mark.parametrize("stage", KINDS)
+def test_every_dataset_dropped_reshaped_or_retyped_is_refused(artefacts, stage, tmp_path):
+    # The random test above, exhaustively for the structural damages: none is ever read.
+    good = artefacts[stage]
+    read = []
+    for damage in ("drop", "reshape", "retype"):
+        for number, name in enumerate(_datasets(good)):
+            path = tmp_path / f"{damage.replace(' ', '_')}_{number}.h5"
+            shutil.copy(good, path)
+            _damage(path, name, damage, None)
+            try:
+                _kind(stage).read(path)
+            except UserError as error:
+                assert str(error).startswith(str(path)) and "\n" not in str(error), (name, damage, error)
+            else:
+                read.append((damage, name))
+    assert not read, read

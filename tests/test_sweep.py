@@ -290,3 +290,44 @@ def test_sigterm_on_a_dask_cluster_keeps_the_finished_points_and_resume_complete
     rows = _table(out / "summary.csv")
     assert [row["status"] for row in rows] == ["ok"] * 6
     assert [row["load.attached_mass_kg"] for row in rows] == ["0", "41", "82", "122", "245", "368"]
+
+
+def test_workers_lost_mid_point_on_dask_fail_those_points_keep_the_rest_and_resume_completes_them(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    import os
+    import signal
+
+    import dask
+
+    from hydrosize.executors import make_executor
+    from hydrosize.sweep import run_sweep
+
+    spec = tmp_path / "slow.yaml"
+    spec.write_text(SLOW)   # each point about 0.4 s: both workers are inside a point when they are killed
+    case, axes, out = load_case(spec), [SweepAxis.parse(SLOW_LOADS)], tmp_path / "lost"
+    # No retries: a task whose worker dies is lost at once (Dask's KilledWorker), as after its retries.
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}), distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        killed = []
+
+        def kill_the_workers(done, total):
+            if done == 1 and not killed:
+                killed.extend(nanny.pid for nanny in cluster.workers.values())
+                for pid in killed:
+                    os.kill(pid, signal.SIGKILL)     # their nannies start new ones
+
+        executor = make_executor(scheduler=cluster)
+        try:
+            first = run_sweep(case, axes, "simulate", out, executor, progress=kill_the_workers)
+            rows = _table(first.summary_csv)
+            lost = [row for row in rows if row["status"] == "failed"]
+            assert killed and lost and len(lost) < 6, rows
+            assert all("KilledWorker" in row["error"] for row in lost), lost
+            kept = {row["point"]: (out / row["point"] / "sim.h5").stat().st_mtime_ns
+                    for row in rows if row["status"] == "ok"}
+            assert len(kept) + len(lost) == 6
+            resumed = run_sweep(case, axes, "simulate", out, executor, resume=True)
+        finally:
+            executor.close()
+    assert [row["status"] for row in _table(resumed.summary_csv)] == ["ok"] * 6
+    assert all((out / point / "sim.h5").stat().st_mtime_ns == mtime for point, mtime in kept.items())  # not rerun

@@ -51,8 +51,15 @@ def test_configuration_1_vibrates_retracting_at_low_load_because_of_the_arms_wei
 def test_configuration_1_at_zero_load_drifts_towards_extension_as_the_chirp_speeds_up():
     found = rig.pocv_zero_load_drift()
     assert found.values["drift_m"] > 0.01, found.line()
-    # It still retracts part of the time (the thesis: not at all at high frequency).
-    assert 0.05 < found.values["retracting_share"] < 0.5
+    assert found.values["retracting_first_third"] > 0.1, found.line()
+    # It still retracts in the last third (the thesis: not at all at high frequency), because neither
+    # POCV switches: POCV_A is held open by the rod side's pressure and POCV_B stays shut, so no
+    # valve dynamics can change it (docs/model.md, "Valve dynamics").
+    assert found.values["retracting_last_third"] > 0.1, "Fig. 6.7 reproduced: update docs/model.md and this test"
+    from hydrosize.simulation.run import simulate
+    r = simulate(rig.case(1, 0, signal={"kind": "chirp", "amplitude_v": 1.18}))
+    pocv_a, pocv_b = r.valves["pocv_a"], r.valves["pocv_b"]
+    assert np.all(pocv_a > 0.0) and np.all(pocv_b == 0.0)
 
 
 @pytest.mark.parametrize("configuration", [1, 2])

@@ -148,6 +148,11 @@ class StageResult(ABC):
         """Read this kind's layout back from the open, checked file ``f``."""
         return named(cls.LAYOUT[1])(f, spec)
 
+    @classmethod
+    def _read_spec(cls, f):
+        """The resolved spec the open artefact ``f`` was made from (its ``spec_yaml``)."""
+        return read_spec(f)
+
     def _figure(self, name):
         """Draw figure ``name`` (one of :meth:`figure_names`)."""
         return named(self.FIGURES[name])(self)
@@ -249,7 +254,7 @@ class StageResult(ABC):
                 raise UserError(f"{path}: {not_finite} holds a NaN or an infinity where every value is finite; a "
                                 f"damaged {cls.KIND} artefact (write it again with its stage)")
             try:
-                result = cls._from_file(f, read_spec(f))
+                result = cls._from_file(f, cls._read_spec(f))
                 differs = _rewritten_differs(f, result)
             except UserError:
                 raise

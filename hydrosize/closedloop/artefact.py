@@ -19,12 +19,13 @@ import numpy as np
 from hydrosize.artefacts import put_dataset, put_texts, put_transfer_function, read_transfer_function, text
 from hydrosize.closedloop.result import ClosedLoopResult, ClosedLoopRun, SampledController
 
-__all__ = ["RUN_ATTRS", "RUN_SERIES", "fill_closed_loop", "read_closed_loop", "read_run",
+__all__ = ["OPTIONAL_SERIES", "RUN_ATTRS", "RUN_SERIES", "fill_closed_loop", "read_closed_loop", "read_run",
            "write_metrics_table", "write_run"]
 
 RUN_SERIES = {"t": "s", "reference": "m/s", "filtered_reference": "m/s", "v": "m/s", "x": "m", "error": "m/s",
               "command": "V", "saturated": "1", "p_A": "Pa", "p_B": "Pa", "jerk": "m/s^3",
               "lower": "m/s", "upper": "m/s"}
+OPTIONAL_SERIES = ("lower", "upper")
 # Run attributes that are not metrics.
 RUN_ATTRS = ("load_kg", "reference_m_s", "direction", "status", "message")
 
@@ -53,15 +54,19 @@ def _metric(value):
     return bool(value) if isinstance(value, np.bool_) else float(value)
 
 
-def read_run(group) -> ClosedLoopRun:
+def read_run(group, tracked: bool = False) -> ClosedLoopRun:
     """The :class:`ClosedLoopRun` a group written by :func:`write_run` holds.
 
     Parameters
     ----------
     group : h5py.Group
         A run's group as :func:`write_run` wrote it, open for reading.
+    tracked : bool
+        The loop had tracking bounds, so the run must hold ``lower`` and ``upper``
+        (``OPTIONAL_SERIES``); without them they are read if there.
     """
-    series = {name: np.asarray(group[name]) if name in group else None for name in RUN_SERIES}
+    required = RUN_SERIES if tracked else [name for name in RUN_SERIES if name not in OPTIONAL_SERIES]
+    series = {name: np.asarray(group[name]) if name in group or name in required else None for name in RUN_SERIES}
     metrics = {key: _metric(value) for key, value in group.attrs.items() if key not in RUN_ATTRS}
     return ClosedLoopRun(load_kg=float(group.attrs["load_kg"]), reference_step_m_s=float(group.attrs["reference_m_s"]),
                          **series, metrics=metrics, status=text(group.attrs["status"]),
@@ -139,6 +144,8 @@ def read_closed_loop(f, spec) -> ClosedLoopResult:
         prefilter, prefilter_discrete = read_transfer_function(f["retraction_prefilter"])
         retraction = SampledController(controller, prefilter, controller_discrete, prefilter_discrete,
                                        text(f.attrs["retraction_source"]))
-    return ClosedLoopResult(runs=[read_run(g) for g in f["runs"].values()], sampled=sampled,
+    loop = spec.closed_loop
+    tracked = loop is not None and loop.tracking_lower is not None and loop.tracking_upper is not None
+    return ClosedLoopResult(runs=[read_run(g, tracked) for g in f["runs"].values()], sampled=sampled,
                             sample_rate_hz=float(f.attrs["sample_rate_hz"]), wall_time_s=float(f.attrs["wall_time_s"]),
                             spec=spec, retraction=retraction)

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hydrosize.artefacts import StageResult, open_artefact
+from hydrosize.artefacts import StageResult
 
 __all__ = ["OperatingMap", "OperatingMaps"]
 
@@ -76,16 +76,11 @@ class OperatingMaps(StageResult):
         return [m.summary() for m in self.maps]
 
     @classmethod
-    def read(cls, path) -> "OperatingMaps":
-        """Read ``operating_map.h5`` back (each circuit's spec from its group).
-
-        Raises
-        ------
-        UserError
-            Missing file, not HDF5, another kind or an unsupported version.
-        """
-        with open_artefact(path, cls.KIND) as f:
-            return cls._from_file(f, None)
+    def _read_spec(cls, f):
+        # Each circuit's spec is in its own group, read with its map; the root holds them all.
+        if "spec_yaml" not in f.attrs:
+            raise KeyError("the root attribute spec_yaml is missing")
+        return None
 
     def _spec_yaml(self) -> str:
         # One YAML document per circuit.

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from hydrosize.artefacts import put_dataset
-from hydrosize.simulation.result import SERIES_UNITS, SimulationResult
+from hydrosize.simulation.result import SERIES_UNITS, VALVE_NAMES, SimulationResult
 
 __all__ = ["fill_simulation", "read_series", "read_simulation", "write_series"]
 
@@ -60,14 +60,15 @@ def read_series(group) -> dict:
         reader makes it one message naming the file).
     """
     series = {name: np.asarray(group[name]) for name in SERIES_UNITS}
-    valves = {name: np.asarray(data) for name, data in group["valves"].items()}
+    configuration = int(group.attrs["configuration"])
+    valves = {name: np.asarray(group["valves"][name]) for name in VALVE_NAMES[configuration]}
     samples = series["t"].shape
     for name, values in [*series.items(), *((f"valves/{v}", a) for v, a in valves.items())]:
         if values.ndim != 1 or values.shape != samples or values.dtype.kind not in "fiu":
             # A reader that took it would compute on garbage: the file is damaged.
             raise ValueError(f"{group.name.rstrip('/')}/{name} has shape {values.shape} and dtype {values.dtype}; "
                              f"every series is one number per sample of t {samples}")
-    return dict(series, valves=valves, configuration=int(group.attrs["configuration"]),
+    return dict(series, valves=valves, configuration=configuration,
                 rms_jerk=float(group.attrs["rms_jerk"]), wall_time_s=float(group.attrs["wall_time_s"]))
 
 

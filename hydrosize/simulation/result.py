@@ -8,13 +8,18 @@ import numpy as np
 
 from hydrosize.artefacts import StageResult
 
-__all__ = ["SERIES_UNITS", "SimulationResult"]
+__all__ = ["SERIES_UNITS", "SimulationResult", "VALVE_NAMES"]
 
 # Saved series and their units, in artefact order.
 SERIES_UNITS = {
     "t": "s", "u": "V", "x": "m", "v": "m/s", "a": "m/s^2", "jerk": "m/s^3",
     "p_A": "Pa", "p_B": "Pa", "p_a": "Pa", "p_b": "Pa", "Q_pump": "m^3/s",
     "Q_charge": "m^3/s", "F_load": "N", "quadrant": "1",
+}
+# The valves whose opening area a run saves, by configuration, in artefact order.
+VALVE_NAMES = {
+    1: ("pocv_a", "pocv_b", "relief_a", "relief_b"),
+    2: ("pocv_a", "pocv_b", "cbv_a_pilot", "cbv_a_check", "cbv_b_pilot", "cbv_b_check", "relief_a", "relief_b"),
 }
 
 

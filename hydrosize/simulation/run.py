@@ -19,20 +19,16 @@ from hydrosize.sim import metrics, signals
 from hydrosize.sim.chunks import CHUNK_TARGET_S, FIRST_CHUNK, chunk_ends
 from hydrosize.sim.integrate import (METHODS, POS_ROW, POS_STEP, STATUS_NO_CONVERGENCE, STATUS_NOT_FINITE,
                                      STATUS_OK, STATUS_PRESSURE_HIGH, advance_run, start_run)
-from hydrosize.simulation.result import SimulationResult
+from hydrosize.simulation.result import VALVE_NAMES, SimulationResult
 from hydrosize.specs import LoadedCase, as_loaded_case
 
 __all__ = ["VALVES", "command_grid", "run_kernel", "simulate"]
 
 # Valve opening areas saved per configuration: name -> aux index.
-VALVES = {
-    1: {"pocv_a": L.AREA_POCV_A, "pocv_b": L.AREA_POCV_B,
-        "relief_a": L.AREA_RELIEF_A, "relief_b": L.AREA_RELIEF_B},
-    2: {"pocv_a": L.AREA_POCV_A, "pocv_b": L.AREA_POCV_B,
-        "cbv_a_pilot": L.AREA_CBV_A_PILOT, "cbv_a_check": L.AREA_CBV_A_CHECK,
-        "cbv_b_pilot": L.AREA_CBV_B_PILOT, "cbv_b_check": L.AREA_CBV_B_CHECK,
-        "relief_a": L.AREA_RELIEF_A, "relief_b": L.AREA_RELIEF_B},
-}
+_AREA_OUTPUT = {"pocv_a": L.AREA_POCV_A, "pocv_b": L.AREA_POCV_B, "cbv_a_pilot": L.AREA_CBV_A_PILOT,
+                "cbv_a_check": L.AREA_CBV_A_CHECK, "cbv_b_pilot": L.AREA_CBV_B_PILOT,
+                "cbv_b_check": L.AREA_CBV_B_CHECK, "relief_a": L.AREA_RELIEF_A, "relief_b": L.AREA_RELIEF_B}
+VALVES = {configuration: {name: _AREA_OUTPUT[name] for name in names} for configuration, names in VALVE_NAMES.items()}
 
 def command_grid(signal_spec, step_s, base_dir=None):
     """The command sampled on the step grid, and the number of steps.
