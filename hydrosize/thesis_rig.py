@@ -24,7 +24,7 @@ import yaml
 from hydrosize.specs.parameter_sets import DEFAULT_PARAMETER_SET, PARAMETER_SETS
 from hydrosize.sim.metrics import oscillation_cycles, overlap_time_s
 
-__all__ = ["CANCELLING_RELATIVE_DISTANCE", "DYNAMIC_SOLVER", "DYNAMICS_FINDINGS", "DYNAMICS_GRID",
+__all__ = ["CANCELLING_RELATIVE_DISTANCE", "DYNAMICS_FINDINGS", "DYNAMICS_GRID",
            "FIGURE_5_6_PILOT_RATIOS", "FINDINGS", "IDENTIFY_AMPLITUDES_V",
            "IDENTIFY_LOADS_KG", "SLOW_POLE_RAD_S", "TABLE_5_2_HIGH_LOAD", "TABLE_B1_RANGE", "case",
            "cbv_baseline_near_optimal", "cbv_retraction_cycles", "Finding", "fitted_poles",
@@ -345,8 +345,6 @@ FINDINGS = {
 #: small cartridge poppets ring at 50-300 Hz; a pilot orifice lags by up to tens of milliseconds.
 DYNAMICS_GRID = {"natural_frequency_hz": (50.0, 100.0, 200.0, 300.0), "damping_ratio": (0.3, 0.7, 1.0, 2.0),
                  "pilot_time_constant_s": (0.0, 0.002, 0.01, 0.03)}
-#: Configuration 1 with dynamic valves runs TR-BDF2 at 0.25 ms (RKC at its 1 ms default is ~1 % off).
-DYNAMIC_SOLVER = {"solver.method": "trbdf2", "solver.step_s": 2.5e-4}
 #: The findings the sweep checks at each setting.
 DYNAMICS_FINDINGS = ("pocv_pilot_ratio_cycles", "pocv_table52_overlap", "pocv_zero_load_drift",
                      "pocv_low_load_vibration")
@@ -400,7 +398,7 @@ def valve_dynamics_sweep(grid=None, findings=DYNAMICS_FINDINGS, parameter_set=DE
     rows = []
     for values in itertools.product(*(grid[name] for name in DYNAMICS_GRID)):
         settings = dict(zip(DYNAMICS_GRID, values))
-        held = {**(overrides or {}), **DYNAMIC_SOLVER, **pocv_dynamics(**settings)}
+        held = {**(overrides or {}), **pocv_dynamics(**settings)}
         row = {**settings, **{name: FINDINGS[name](parameter_set, held) for name in findings}}
         rows.append(row)
         if progress is not None:

@@ -32,6 +32,19 @@ def test_figure_5_6s_pilot_ratios_reduce_the_retraction_oscillations_but_by_less
     assert after > 0.75 * before, found.line()
 
 
+def test_no_poppet_dynamics_in_the_physical_range_gives_figure_5_6s_cut():
+    # docs/model.md, "Valve dynamics": the corners of the sweep's range, both POCVs alike. A cut of
+    # 30 % (the bar for 17 -> 10) would mean the model reproduces the row: update the docs.
+    grid = {"natural_frequency_hz": (50.0, 300.0), "damping_ratio": (0.3, 2.0), "pilot_time_constant_s": (0.0, 0.01)}
+    rows = rig.valve_dynamics_sweep(grid=grid, findings=("pocv_pilot_ratio_cycles",))
+    assert len(rows) == 8
+    for row in rows:
+        found = row["pocv_pilot_ratio_cycles"]
+        before, after = found.values["before"], found.values["after"]
+        assert after < before and after > 0.7 * before, rig.dynamics_sweep_line(row)
+        assert not found.reproduced
+
+
 def test_table_5_2s_set_halves_the_pocv_overlap_and_leaves_some_oscillation():
     # A characterisation test, as above (docs/model.md, "What it does not reproduce").
     found = rig.pocv_table52_overlap()

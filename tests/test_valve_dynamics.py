@@ -207,3 +207,11 @@ def test_the_closed_loop_carries_dynamic_valves_and_tracks(method):
         assert loop.status == "ok"
         assert abs(loop.metrics["steady_state_error_m_s"]) < 0.02 * 0.03
         assert np.allclose(np.gradient(loop.x, loop.t)[10:-10], loop.v[10:-10], atol=2e-3)
+
+
+def test_a_dynamic_valve_makes_trbdf2_configuration_1s_default_method():
+    assert make_spec(1).method == "rkc" and make_spec(1).step_s == pytest.approx(1e-3)
+    spec = dynamic_spec(1)
+    assert spec.has_dynamic_valves and spec.method == "trbdf2" and spec.step_s == pytest.approx(2.5e-4)
+    assert dynamic_spec(1, solver={"method": "rkc"}).method == "rkc"     # the user's choice stands
+    assert dynamic_spec(2).method == "trbdf2"

@@ -93,8 +93,20 @@ class CaseSpec(Section):
 
     @property
     def method(self) -> str:
-        """The integration method in force (the solver's, or the configuration's default)."""
-        return self.solver.method or DEFAULT_METHOD[self.configuration]
+        """The integration method in force (the solver's, or the configuration's default:
+        TR-BDF2 for a configuration 1 circuit with a dynamic valve, whose poppet-chamber
+        modes are oscillatory, where RKC's stability reaches along the real axis only)."""
+        if self.solver.method:
+            return self.solver.method
+        if self.configuration == 1 and self.has_dynamic_valves:
+            return "trbdf2"
+        return DEFAULT_METHOD[self.configuration]
+
+    @property
+    def has_dynamic_valves(self) -> bool:
+        """Whether any valve of the circuit has ``dynamics.model`` other than static."""
+        valves = [getattr(self.circuit, name, None) for name in ("pocv_a", "pocv_b", "cbv_a", "cbv_b")]
+        return any(v is not None and v.dynamics.model != "static" for v in valves)
 
     @property
     def rtol(self) -> Optional[float]:

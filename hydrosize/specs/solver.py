@@ -31,7 +31,8 @@ class SolverSpec(Section):
         description="rkc: explicit second-order Runge-Kutta-Chebyshev, its stage count set by the stiffness, "
                     "halving its step locally where its error estimate asks; trbdf2: L-stable implicit "
                     "TR-BDF2 with Newton iterations and the same local halving; rk4: classical explicit "
-                    "Runge-Kutta. Default rkc for configuration 1, trbdf2 for configuration 2.")
+                    "Runge-Kutta. Default rkc for configuration 1, trbdf2 for configuration 2 and for "
+                    "configuration 1 with a dynamic valve (docs/model.md, Integration).")
     step_s: Optional[float] = Field(
         None, gt=0, le=0.01,
         description="Integration step, s. Default for rkc 1e-3; for trbdf2 2.5e-4 (configuration 1) or 1e-3 "
