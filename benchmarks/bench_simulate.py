@@ -13,7 +13,11 @@ for seconds at a time. "Equal accuracy": LSODA's ``rtol`` is tightened
 until its errors in RMS velocity and in RMS jerk are both no larger than
 the method's (or below 1e-6).
 
-Run: make bench   (or .venv/bin/python benchmarks/bench_simulate.py [case ...])
+With ``--valve-dynamics`` every case runs with its valves second order (the
+spec's defaults: 100 Hz, damping 0.7, a 2 ms pilot lag on the POCVs; the CBVs'
+pilots unlagged, docs/model.md "Valve dynamics"), at each method's default step.
+
+Run: make bench   (or .venv/bin/python benchmarks/bench_simulate.py [--valve-dynamics] [case ...])
 Results go in docs/benchmarks.md.
 """
 import os
@@ -29,7 +33,7 @@ from scipy.integrate import solve_ivp
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from hydrosize.circuits.parameters import initial_state, parameter_vector  # noqa: E402
+from hydrosize.circuits.parameters import initial_state, parameter_vector, state_names  # noqa: E402
 from hydrosize.sim import metrics  # noqa: E402
 from hydrosize.sim.integrate import METHODS as METHOD_CODES, integrate, rhs_at  # noqa: E402
 from hydrosize.simulation import command_grid, simulate  # noqa: E402
@@ -75,7 +79,8 @@ def lsoda(spec, rtol, t_out):
     params = parameter_vector(spec.circuit, spec.load)
     y0 = initial_state(spec.circuit, spec.load, spec.initial)
     u_grid, _ = command_grid(spec.signal, spec.step_s)
-    atol = np.array([1e-9, 1e-9, 1.0, 1.0, 1e-12, 1.0, 1.0])[: y0.size] * (rtol / 1e-9)
+    scale = {"x": 1e-9, "v": 1e-9, "Q_pump": 1e-12}     # pressures 1 Pa; a poppet's lift and lift rate 1e-9
+    atol = np.array([scale.get(n, 1e-9 if ".lift" in n else 1.0) for n in state_names(params)]) * (rtol / 1e-9)
     started = time.perf_counter()
     sol = solve_ivp(lambda t, y: rhs_at(t, y, params, u_grid, spec.step_s), (0.0, t_out[-1]), y0,
                     method="LSODA", rtol=rtol, atol=atol, t_eval=t_out, max_step=5e-3)
@@ -96,9 +101,22 @@ def rms(values):
     return float(np.sqrt(np.mean(np.square(values))))
 
 
+def with_dynamic_valves(spec):
+    """``spec`` with every valve's poppet second order (the POCVs' pilots lagged by the default, the CBVs' not)."""
+    data = spec.model_dump(mode="json")
+    for name in ("pocv_a", "pocv_b", "cbv_a", "cbv_b"):
+        if name in data["circuit"]:
+            lag = data["circuit"][name]["dynamics"]["pilot_time_constant_s"] if name.startswith("pocv") else 0.0
+            data["circuit"][name]["dynamics"].update(model="second_order", pilot_time_constant_s=lag)
+    data["solver"]["method"] = None       # the defaults for dynamic valves
+    return type(spec).model_validate(data)
+
+
 def main():
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
-    cases = sys.argv[1:] or CASES
+    arguments = sys.argv[1:]
+    dynamic = "--valve-dynamics" in arguments
+    cases = [a for a in arguments if a != "--valve-dynamics"] or CASES
     print(f"python {sys.version.split()[0]}, numpy {np.__version__}, machine {os.uname().machine}, "
           f"{os.cpu_count()} cores\n")
     print("| case | method | step (s) | rtol | RHS / ms | wall (s) | x real time | RMS-v error | RMS-jerk error | "
@@ -107,6 +125,8 @@ def main():
     runs = []          # (name, method, spec, v_ref, jerk_ref)
     for name in cases:
         case = load_case(ROOT / "configs" / f"{name}.yaml").spec
+        if dynamic:
+            case = with_dynamic_valves(case)
         # Reference: RK4 at an eighth of its default step.
         rk4_step = with_solver(case, method="rk4").step_s
         reference = simulate(with_solver(case, method="rk4", step_s=rk4_step / 8))

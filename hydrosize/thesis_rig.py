@@ -123,7 +123,7 @@ def _cycles(result, direction=-1) -> int:
     return oscillation_cycles(result.t, result.v, result.u, direction)
 
 
-def cbv_baseline_near_optimal(parameter_set=DEFAULT_PARAMETER_SET, overrides=None, max_evals=400,
+def cbv_baseline_near_optimal(parameter_set=DEFAULT_PARAMETER_SET, overrides=None, max_evals=None,
                               workers=2) -> Finding:
     """Section 5.4.2: configuration 2's baseline is near optimal at 245 kg (MNM returns 2.01/1.53).
 
@@ -134,13 +134,15 @@ def cbv_baseline_near_optimal(parameter_set=DEFAULT_PARAMETER_SET, overrides=Non
     overrides : dict, optional
         Dotted spec paths from the root -> values, set over the set's (see :func:`case`).
     max_evals : int, optional
-        The MNM search's evaluation budget; default 400.
+        The MNM search's evaluation budget; default none: the 15 local runs of ``hydrosize optimize
+        configs/cbv_high_load.yaml``, the budget a user runs.
     workers : int, optional
         Processes for the search's batches; default 2.
     """
     from hydrosize.optimize import size_valves
 
-    spec = case(2, 245, parameter_set, overrides, optimize={"method": "mnm", "max_evals": max_evals})
+    budget = {} if max_evals is None else {"max_evals": max_evals}
+    spec = case(2, 245, parameter_set, overrides, optimize={"method": "mnm", **budget})
     sized = size_valves(spec, workers=workers)
     ratio = sized.best_objective / sized.baseline_objective
     x = ", ".join(f"{name} {value:.3g}" for name, value in sized.best_parameters.items())

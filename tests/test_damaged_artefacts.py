@@ -166,6 +166,21 @@ def test_a_nan_in_an_identified_family_is_refused_before_the_qft_design(artefact
         design_qft(spec, inputs={"identify": path})
 
 
+@pytest.mark.parametrize("name, damage", [("family/num", "reshape"), ("family/den", "reshape"),
+                                          ("family/case_names", "reshape"), ("family/flagged_cases", "reshape"),
+                                          ("family/num", "retype"), ("family/den", "retype")])
+def test_an_identified_family_reshaped_or_retyped_is_refused_by_the_qft_design(artefacts, tmp_path, name, damage):
+    # The part of identify.h5 the design reads is checked as its writer lays it out.
+    from hydrosize.qft import design_qft
+
+    path = tmp_path / "identify.h5"
+    shutil.copy(artefacts["identify"], path)
+    assert _damage(path, name, damage, None)
+    spec = CaseSpec.model_validate(parse_yaml_text(CASE.replace("RECORD", "unused.csv"), "shape"))
+    with pytest.raises(UserError, match=f"{path}: family/"):
+        design_qft(spec, inputs={"identify": path})
+
+
 def test_an_optimize_artefact_of_another_configuration_is_refused_naming_both(artefacts):
     from hydrosize.optimize import with_optimised_circuit
 

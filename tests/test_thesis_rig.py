@@ -13,14 +13,22 @@ from hydrosize.specs.parameter_sets import DEFAULT_PARAMETER_SET, PARAMETER_SETS
 from hydrosize.specs.case import CaseSpec
 
 
-def test_configuration_2s_baseline_is_near_optimal_and_was_not_before_calibration():
-    # Section 5.4.2: the 4-parameter MNM returns the baseline (2.01/1.53).
-    found = rig.cbv_baseline_near_optimal(max_evals=150)
-    assert found.values["ratio"] >= 0.9, found.line()
+def test_configuration_2s_baseline_retracts_without_a_limit_cycle_and_did_not_before_calibration():
     assert rig.cbv_retraction_cycles().reproduced
     # The first guesses limit-cycle through every retraction lobe.
     before = rig.cbv_retraction_cycles("first_guess_2025")
     assert before.values["cycles"] > 50, before.line()
+
+
+@pytest.mark.long
+def test_configuration_2s_optimum_at_the_users_budget_is_not_the_baseline():
+    # Section 5.4.2: the 4-parameter MNM returns the baseline (2.01/1.53 turns, pilot ratios 1). A
+    # characterisation test at the budget `hydrosize optimize configs/cbv_high_load.yaml` runs (15
+    # local runs): the model's optimum is a third below the baseline with CBV_A's pilot ratio on the
+    # box's edge (docs/model.md; the CBV dynamics do not move it, docs/model.md "Valve dynamics").
+    found = rig.cbv_baseline_near_optimal()
+    assert found.values["ratio"] < 0.8, "Section 5.4.2 reproduced: update docs/model.md and this test"
+    assert found.values["best_parameters"]["cbv_a.pilot_ratio"] == pytest.approx(0.5), found.line()
 
 
 def test_figure_5_6s_pilot_ratios_reduce_the_retraction_oscillations_but_by_less_than_the_thesis():

@@ -224,6 +224,7 @@ def read_family(source, *, skip_flagged: bool = True) -> PlantFamily:
         if "family" not in f or "case_names" not in f["family"]:
             raise UserError(f"{path}: no family/ group with case_names; write it with hydrosize identify")
         g = f["family"]
+        _check_family_layout(path, g)
         names, num, den = texts(g["case_names"]), g["num"][()], g["den"][()]
         if not (np.all(np.isfinite(num)) and np.all(np.isfinite(den))):
             raise UserError(f"{path}: family/num or family/den holds a NaN or an infinity; a damaged artefact "
@@ -233,6 +234,29 @@ def read_family(source, *, skip_flagged: bool = True) -> PlantFamily:
         nominal = text(g.attrs["nominal"]) if "nominal" in g.attrs else None
         reasons = {name: texts(f[f"cases/{name}/flags"]) for name in flagged if f"cases/{name}/flags" in f}
     return _usable_family(str(path), names, num, den, flagged, excluded, nominal, reasons, skip_flagged)
+
+
+def _check_family_layout(path, g):
+    """Refuse a ``family/`` group not laid out as :func:`write_family` writes it: the one part of an
+    identify.h5 the QFT design reads, so a damage there cannot reach its output."""
+    import h5py
+
+    def is_text(name):
+        item = g.get(name)
+        return isinstance(item, h5py.Dataset) and item.ndim == 1 and h5py.check_string_dtype(item.dtype) is not None
+
+    for name in ("case_names", "flagged_cases", "excluded_cases"):
+        if not is_text(name):
+            raise UserError(f"{path}: family/{name} is not a list of names; a damaged artefact (write it again "
+                            f"with hydrosize identify)")
+    rows = g["case_names"].shape[0]
+    for name in ("num", "den"):
+        item = g.get(name)
+        if not (isinstance(item, h5py.Dataset) and item.ndim == 2 and item.shape[0] == rows
+                and item.dtype.kind in "fiu"):
+            shape = getattr(item, "shape", None)
+            raise UserError(f"{path}: family/{name} has shape {shape}, not one row of coefficients per case "
+                            f"({rows}); a damaged artefact (write it again with hydrosize identify)")
 
 
 def _usable_family(where, names, num, den, flagged, excluded, nominal, reasons, skip_flagged) -> PlantFamily:

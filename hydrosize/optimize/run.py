@@ -139,6 +139,7 @@ def resumable_run(path, spec: CaseSpec) -> OptimizeResult:
         No such artefact, another kind, a different spec, or a complete run.
     """
     path = Path(path)
+    ValveSizingResult.read(path)          # the kind's whole checks first: a damaged artefact is refused
     with open_artefact(path, ValveSizingResult.KIND) as f:
         stored = parse_yaml_text(text(f.attrs["spec_yaml"]), f"{path} (spec_yaml)")
         previous = read_optimize_result(f)
