@@ -268,14 +268,18 @@ def test_the_pipeline_runs_calibrate_first_and_later_stages_on_the_calibrated_ci
     from hydrosize.pipeline import run_pipeline
     from hydrosize.specs import load_case
 
-    # One record of a rig whose pump lags 0.12 s; the case starts from the shipped 0.03 s.
+    # One record of a rig whose pump lags 0.12 s; the case starts from the shipped 0.03 s, on the rig's
+    # parameter set, with the multistep's retracting limit cycle (9.7-12.1 s) left out as an engineer
+    # would: a cycle's phase is no model error the verdict should take it for.
     (path,) = _write_records(tmp_path, {"pump": {"time_constant_s": 0.12}}, {"v": 2e-3},
                              records=[(245.0, {"kind": "multistep"})])
     spec = tmp_path / "rig.yaml"
     spec.write_text(yaml.safe_dump({
-        "name": "rig", "circuit": {"configuration": 1}, "output": {"directory": str(tmp_path / "runs")},
+        "name": "rig", "parameter_set": RIG_PARAMETER_SET, "circuit": {"configuration": 1},
+        "output": {"directory": str(tmp_path / "runs")},
         "calibrate": {"parameters": {"pump.time_constant_s": [0.005, 1.0]}, "max_nfev": 20, "workers": 1,
-                      "records": [{"path": path, "load_kg": 245, "channels": {"v": {"noise": 2e-3}}}]},
+                      "records": [{"path": path, "load_kg": 245, "channels": {"v": {"noise": 2e-3}},
+                                   "exclude_s": [[9.6, 12.2]]}]},
         "identify": {"loads_kg": [0], "amplitudes_v": [2.68], "asymmetric": None, "workers": 1,
                      "chirp": {"duration_s": 20, "omega_min_rad_s": 1.0}}}))
     case = load_case(spec)
@@ -354,3 +358,45 @@ def test_a_held_command_is_no_rest_and_a_low_bandwidth_is_cheap():
     assert time.perf_counter() - started < 5.0 and band.keep.size >= 1
     with pytest.raises(UserError, match="too short for calibrate.bandwidth_hz"):
         band_limit(_record(np.arange(80) / 1000.0), 5.0)
+
+
+def _one_parameter_case(paths, configuration, arm_mass_kg=None):
+    # The hidden circuit but its pump lag, which is fitted; the arm's weight as the records had it
+    # (the rig's parameter set: none) unless given.
+    circuit = {section: dict(values) for section, values in HIDDEN.items()}
+    circuit["pump"].pop("time_constant_s")
+    records = [{"path": p, "load_kg": m, "initial_position_m": 0.0,
+                "exclude_s": LIMIT_CYCLE_S[configuration].get(index, []),
+                "channels": {c: {"noise": n} for c, n in NOISE.items()}}
+               for index, (p, (m, _)) in enumerate(zip(paths, RECORDS))]
+    load = {} if arm_mass_kg is None else {"arm_mass_kg": arm_mass_kg}
+    return CaseSpec.model_validate({"name": "rig", "parameter_set": RIG_PARAMETER_SET,
+                                    "circuit": {"configuration": configuration, **circuit}, "load": load,
+                                    "calibrate": {"parameters": {"pump.time_constant_s": [0.005, 1.0]},
+                                                  "records": records, "workers": 1, "max_nfev": 10}})
+
+
+@pytest.mark.parametrize("configuration", [1, 2])
+def test_a_fit_on_the_wrong_model_says_so_names_the_records_exits_1_and_hands_nothing_on(tmp_path, configuration):
+    paths = _write_records(tmp_path, HIDDEN, NOISE, seed=2, configuration=configuration)
+    right = calibrate_model(_one_parameter_case(paths, configuration))
+    assert right.model_adequate and right.failures() == [], right.summary()
+    assert right.estimate[0] == pytest.approx(0.12, rel=0.01)
+    assert right.verdict.s2 < 1.5 and not right.verdict.structured
+    # The records were made without the arm's weight in the load; the model counts 80 kg of it.
+    wrong_case = _one_parameter_case(paths, configuration, arm_mass_kg=80.0)
+    (tmp_path / "case.yaml").write_text(wrong_case.to_yaml())
+    out = tmp_path / "calibrate.h5"
+    invoked = runner.invoke(app, ["calibrate", str(tmp_path / "case.yaml"), "--out", str(out), "--quiet"])
+    assert invoked.exit_code == 1, invoked.output
+    assert "the model does not fit the records" in invoked.output
+    assert f"c{configuration}record1 x (lag-1" in invoked.output      # the records and channels named
+    wrong = CalibrationResult.read(out)
+    assert not wrong.model_adequate and wrong.verdict.s2 > 100
+    import h5py
+    with h5py.File(out) as f:
+        assert not f.attrs["model_adequate"]
+    for given in (out, wrong):
+        with pytest.raises(UserError, match="the model does not fit its records"):
+            with_calibrated_circuit(wrong_case, given)
+    assert "MODEL DOES NOT FIT" in (tmp_path / "calibrated.yaml").read_text().splitlines()[0]

@@ -2,9 +2,10 @@
 
 Root attributes: ``cost`` and ``start_cost`` (half the sum of squared
 weighted residuals, -), ``s2``, ``dof``, ``nfev``, ``simulations``,
-``wall_time_s``, ``message``, ``improved``, ``incomplete`` (always False: a
-fit is not resumable) and ``calibrated_spec_yaml`` (the case with the
-estimates). ``parameters/`` holds per fitted parameter its name, scale,
+``wall_time_s``, ``message``, ``improved``, ``model_adequate`` (the model
+explains the records: s^2 within its range, no residual with structure),
+``incomplete`` (always False: a fit is not resumable) and
+``calibrated_spec_yaml`` (the case with the estimates). ``parameters/`` holds per fitted parameter its name, scale,
 bounds, start, estimate, standard deviation, 95 % interval and flag, and the
 covariance and correlation matrices; ``ties/`` the tied paths and their
 targets; ``starts/`` where each start began and ended and its cost;
@@ -43,6 +44,7 @@ def fill_calibration(f, result):
         "s2": result.s2, "dof": result.dof, "nfev": result.nfev, "simulations": result.simulations,
         "wall_time_s": result.wall_time_s, "message": result.message, "improved": bool(result.improved),
         "incomplete": False, "calibrated_spec_yaml": result.calibrated_spec.to_yaml(),
+        "model_adequate": bool(result.model_adequate),
     })
     parameters = f.create_group("parameters")
     put_texts(parameters, "names", result.names)

@@ -24,9 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["AT_BOUND", "FAST", "IMPROVEMENT", "INSENSITIVE", "JACOBIAN_STEP", "LOAD_SENSITIVE",
-           "PRESSURE_SENSITIVE", "STATISTICS_STEP", "best_of_starts", "central_jacobian", "channel_metrics",
-           "FitSpace", "flags", "latin_hypercube", "Statistics", "statistics"]
+__all__ = ["AT_BOUND", "FAST", "IMPROVEMENT", "INSENSITIVE", "JACOBIAN_STEP", "LAG1_LIMIT", "LOAD_SENSITIVE",
+           "PRESSURE_SENSITIVE", "S2_TOLERANCE", "STATISTICS_STEP", "best_of_starts", "central_jacobian",
+           "channel_metrics", "FitSpace", "flags", "latin_hypercube", "ModelVerdict", "model_verdict", "Statistics",
+           "statistics"]
 
 # A column of the Jacobian below this fraction of the largest one: the
 # parameter does not move the residuals (the records cannot see it).
@@ -48,6 +49,14 @@ STATISTICS_STEP = 1e-2
 AT_BOUND = 1e-4
 # The fit improved on the start when its cost fell by more than this fraction.
 IMPROVEMENT = 1e-6
+#: The model fits when s^2 is within its chi-square range (99.9 %) or at most this, whichever is larger:
+#: the records' noise levels are an engineer's estimates, and a right model fitted to synthetic records
+#: with the exact noise gives 1.2-1.3 (its residuals where valves switch are not only noise).
+S2_TOLERANCE = 2.0
+#: A channel's residual is structure the noise does not explain when its lag-1 autocorrelation is above
+#: this (white noise: |lag-1| ~ 1/sqrt(n); a right model on synthetic records: at most 0.05; a model one
+#: load parameter off: 0.3-1.0).
+LAG1_LIMIT = 0.5
 
 
 @dataclass(frozen=True)
@@ -371,3 +380,60 @@ def channel_metrics(measured, simulated) -> dict:
     power = float(centred @ centred)
     lag1 = float(centred[1:] @ centred[:-1] / power) if power > 0 else 0.0
     return {"nrmse": nrmse, "tic": theil_inequality(measured, simulated), "lag1": lag1}
+
+
+@dataclass
+class ModelVerdict:
+    """Whether the model explains the records (:func:`model_verdict`).
+
+    Attributes
+    ----------
+    adequate : bool
+        s^2 within its range and every channel's residual white enough.
+    s2, s2_limit : float
+        The residual variance and the most it may be.
+    structured : list of tuple
+        ``(record, channel, lag1)`` of each channel whose residual has structure.
+    """
+
+    adequate: bool
+    s2: float
+    s2_limit: float
+    structured: list
+
+    def lines(self) -> list:
+        """What fails, one line each (none for an adequate model)."""
+        out = []
+        if self.s2 > self.s2_limit:
+            out.append(f"s^2 {self.s2:.3g} is above {self.s2_limit:.3g}: the residuals are {np.sqrt(self.s2):.3g} "
+                       f"times the records' noise, more than the noise explains")
+        if self.structured:
+            cells = ", ".join(f"{record} {channel} (lag-1 {lag1:+.2f})" for record, channel, lag1 in self.structured)
+            out.append(f"residuals with structure the noise does not explain (lag-1 autocorrelation above "
+                       f"{LAG1_LIMIT:g}): {cells}")
+        return out
+
+
+def model_verdict(s2, dof, channel_lag1) -> ModelVerdict:
+    """The verdict on a fit: does the model explain the records as noise would?
+
+    It fails when s^2 is above the larger of its chi-square range at 99.9 % and
+    :data:`S2_TOLERANCE`, or when any channel's residual has a lag-1
+    autocorrelation above :data:`LAG1_LIMIT`. A fit that fails has intervals that
+    do not hold (they assume residuals that are white noise).
+
+    Parameters
+    ----------
+    s2 : float
+        The residual variance of the weighted residuals.
+    dof : int
+        Its degrees of freedom, n - p.
+    channel_lag1 : iterable of tuple
+        ``(record name, channel, lag-1 autocorrelation of its residual)``.
+    """
+    from scipy.stats import chi2
+
+    limit = max(float(chi2.ppf(0.999, max(dof, 1)) / max(dof, 1)), S2_TOLERANCE)
+    structured = [(record, channel, float(lag1)) for record, channel, lag1 in channel_lag1 if lag1 > LAG1_LIMIT]
+    adequate = bool(np.isfinite(s2) and s2 <= limit and not structured)
+    return ModelVerdict(adequate, float(s2), limit, structured)

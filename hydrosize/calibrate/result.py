@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hydrosize.artefacts import StageResult
-from hydrosize.calibrate.fit import channel_metrics
+from hydrosize.calibrate.fit import channel_metrics, model_verdict
 from hydrosize.calibrate.records import Record
 from hydrosize.specs import CaseSpec
 
@@ -137,6 +137,19 @@ class CalibrationResult(StageResult):
         return {**values, **{tie: values[target] for tie, target in self.ties.items()}}
 
     @property
+    def verdict(self):
+        """Whether the model explains the records (:func:`hydrosize.calibrate.fit.model_verdict`):
+        s^2 against its range, each record's channels' residuals for structure."""
+        lag1 = [(fit.record.name, channel, m["lag1"]) for fit in self.records for channel, m in fit.metrics().items()]
+        return model_verdict(self.s2, self.dof, lag1)
+
+    @property
+    def model_adequate(self) -> bool:
+        """The model explains the records (the artefact's ``model_adequate``); where it does not, the
+        intervals do not hold and the calibrated circuit is not handed on."""
+        return self.verdict.adequate
+
+    @property
     def flagged(self) -> dict:
         """Parameter -> why it is not identifiable from these records (only those flagged)."""
         return {name: reason for name, reason in zip(self.names, self.flags) if reason}
@@ -144,6 +157,8 @@ class CalibrationResult(StageResult):
     def handed_on_spec(self):
         """``calibrated.yaml``: the case with the estimates (the start values where the fit did not improve)."""
         note = "" if self.improved else "; it did not improve on the start, so these are the start values"
+        if not self.model_adequate:
+            note += "; THE MODEL DOES NOT FIT THE RECORDS (see calibrate.h5): no later stage takes this circuit"
         return ("calibrated.yaml", f"Calibrated by hydrosize calibrate ({len(self.names)} parameters, "
                 f"{len(self.records)} records, cost {self.start_cost:.6g} -> {self.cost:.6g}{note})",
                 self.calibrated_spec)
@@ -154,6 +169,10 @@ class CalibrationResult(StageResult):
         lines = [f"calibrated {len(self.names)} parameters on {len(self.records)} records: cost "
                  f"{self.start_cost:.5g} -> {self.cost:.5g} (s^2 {self.s2:.3g}) after {self.nfev} evaluations, "
                  f"{self.simulations} simulations in {self.wall_time_s:.1f} s; {self.message}"]
+        verdict = self.verdict
+        lines.append("  the model fits the records (s^2 within its range, residuals without structure)"
+                     if verdict.adequate else
+                     "  THE MODEL DOES NOT FIT THE RECORDS: the intervals below do not hold; " + "; ".join(verdict.lines()))
         for k, name in enumerate(self.names):
             interval = (f"[{self.interval_low[k]:.4g}, {self.interval_high[k]:.4g}]"
                         if np.isfinite(self.interval_low[k]) else "[not seen]")
@@ -167,16 +186,24 @@ class CalibrationResult(StageResult):
         return lines
 
     def failures(self) -> list:
-        """The line saying the fit did not improve on its start (the command exits 1); none otherwise."""
-        if self.improved:
-            return []
-        return [f"the fit did not improve on its start (cost {self.start_cost:.6g} -> {self.cost:.6g} after "
-                f"{self.nfev} evaluations; {self.message}): calibrated.yaml holds the start values; raise "
-                f"calibrate.max_nfev, add starts, or check the records"]
+        """Why the fit is no calibration (the command exits 1): it did not improve on its start, or
+        the model does not explain the records; none otherwise."""
+        out = []
+        if not self.improved:
+            out.append(f"the fit did not improve on its start (cost {self.start_cost:.6g} -> {self.cost:.6g} after "
+                       f"{self.nfev} evaluations; {self.message}): calibrated.yaml holds the start values; raise "
+                       f"calibrate.max_nfev, add starts, or check the records")
+        verdict = self.verdict
+        if not verdict.adequate:
+            out.append("the model does not fit the records: " + "; ".join(verdict.lines())
+                       + ". Its intervals do not hold; free the value the model gets wrong (or exclude what it "
+                         "cannot model) and fit again")
+        return out
 
     def metrics(self) -> dict:
         """The sweep's numbers: costs, s^2, evaluations, flagged count and the estimates by path."""
-        return {"start_cost": self.start_cost, "cost": self.cost, "s2": self.s2, "nfev": self.nfev,
+        return {"start_cost": self.start_cost, "cost": self.cost, "s2": self.s2,
+                "model_adequate": float(self.model_adequate), "nfev": self.nfev,
                 "simulations": self.simulations, "flagged": len(self.flagged), **self.estimates}
 
     def report_lines(self) -> list:

@@ -148,7 +148,8 @@ def with_calibrated_circuit(case, calibrate_h5) -> LoadedCase:
     case : LoadedCase or CaseSpec
         The case; its other sections are kept.
     calibrate_h5 : path-like or CalibrationResult
-        A ``calibrate.h5`` whose fit improved on its start, or the fit in memory (a chain's).
+        A ``calibrate.h5`` whose fit improved on its start and whose model fits its records, or the
+        fit in memory (a chain's).
 
     Returns
     -------
@@ -159,7 +160,8 @@ def with_calibrated_circuit(case, calibrate_h5) -> LoadedCase:
     ------
     UserError
         No such artefact, another kind, a fit that did not improve on its
-        start, or a circuit the rest of the case does not validate with.
+        start or whose model does not fit its records, or a circuit the rest
+        of the case does not validate with.
     """
     case = as_loaded_case(case)
     if isinstance(calibrate_h5, CalibrationResult):
@@ -169,6 +171,9 @@ def with_calibrated_circuit(case, calibrate_h5) -> LoadedCase:
     improved, calibrated = fit.improved, fit.calibrated_spec
     if not improved:
         raise UserError(f"{source}: the fit it holds did not improve on its start; its circuit is no calibration")
+    if not fit.model_adequate:
+        raise UserError(f"{source}: the model does not fit its records ({'; '.join(fit.verdict.lines())}); its "
+                        f"circuit is no calibration")
     if calibrated.circuit.configuration != case.spec.circuit.configuration:
         raise UserError(f"{source}: it calibrated a configuration {calibrated.circuit.configuration} circuit, and "
                         f"{case.path or case.name} is configuration {case.spec.circuit.configuration}; give the "
