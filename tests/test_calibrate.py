@@ -45,13 +45,13 @@ FIVE = {"pump.time_constant_s": [0.005, 1.0], "lines.volume_a_m3": [2e-5, 2e-3],
         "friction.viscous_n_s_per_m": [100, 3e4], "fluid.bulk_modulus_pa": [2e8, 3e9]}
 
 
-def _write_records(folder, circuit, noise, seed=1, records=RECORDS, configuration=1):
+def _write_records(folder, circuit, noise, seed=1, records=RECORDS, configuration=1, load=None):
     rng = np.random.default_rng(seed)
     paths = []
     for index, (mass, signal) in enumerate(records):
         spec = CaseSpec.model_validate({"parameter_set": RIG_PARAMETER_SET,
                                         "circuit": {"configuration": configuration, **circuit},
-                                        "load": {"attached_mass_kg": mass},
+                                        "load": {**(load or {}), "attached_mass_kg": mass},
                                         "signal": signal, "solver": {"output_rate_hz": 200}})
         run = simulate(spec)
         channels = {c: getattr(run, c) + n * rng.standard_normal(run.t.size) for c, n in noise.items()}
@@ -360,9 +360,9 @@ def test_a_held_command_is_no_rest_and_a_low_bandwidth_is_cheap():
         band_limit(_record(np.arange(80) / 1000.0), 5.0)
 
 
-def _one_parameter_case(paths, configuration, arm_mass_kg=None):
-    # The hidden circuit but its pump lag, which is fitted; the arm's weight as the records had it
-    # (the rig's parameter set: none) unless given.
+def _one_parameter_case(paths, configuration, arm_mass_kg=None, **parameters):
+    # The hidden circuit but its pump lag, which is fitted (with any more ``parameters``); the arm's
+    # weight as the records had it (the rig's parameter set: none) unless given.
     circuit = {section: dict(values) for section, values in HIDDEN.items()}
     circuit["pump"].pop("time_constant_s")
     records = [{"path": p, "load_kg": m, "initial_position_m": 0.0,
@@ -372,7 +372,7 @@ def _one_parameter_case(paths, configuration, arm_mass_kg=None):
     load = {} if arm_mass_kg is None else {"arm_mass_kg": arm_mass_kg}
     return CaseSpec.model_validate({"name": "rig", "parameter_set": RIG_PARAMETER_SET,
                                     "circuit": {"configuration": configuration, **circuit}, "load": load,
-                                    "calibrate": {"parameters": {"pump.time_constant_s": [0.005, 1.0]},
+                                    "calibrate": {"parameters": {"pump.time_constant_s": [0.005, 1.0], **parameters},
                                                   "records": records, "workers": 1, "max_nfev": 10}})
 
 
@@ -400,3 +400,29 @@ def test_a_fit_on_the_wrong_model_says_so_names_the_records_exits_1_and_hands_no
         with pytest.raises(UserError, match="the model does not fit its records"):
             with_calibrated_circuit(wrong_case, given)
     assert "MODEL DOES NOT FIT" in (tmp_path / "calibrated.yaml").read_text().splitlines()[0]
+
+
+@pytest.mark.parametrize("configuration", [1, 2])
+def test_the_value_the_model_got_wrong_is_fitted_through_its_path_and_the_fit_then_passes(tmp_path, configuration):
+    # Records of a rig whose arm weighs 40 kg; a model that counts 80 does not fit them.
+    paths = _write_records(tmp_path, HIDDEN, NOISE, seed=2, configuration=configuration, load={"arm_mass_kg": 40.0})
+    fixed = calibrate_model(_one_parameter_case(paths, configuration, arm_mass_kg=80.0))
+    assert not fixed.model_adequate
+    free_arm = {"load.arm_mass_kg": {"bounds": [0.0, 200.0], "scale": "linear"}}
+    case = _one_parameter_case(paths, configuration, arm_mass_kg=80.0, **free_arm)
+    if configuration == 1:
+        # From the case's own values the fit stops in a valley (the arm near 128 kg, s^2 ~1e4): the
+        # verdict says so rather than hand it on. Eight starts find the truth (two of them did).
+        valley = calibrate_model(case)
+        assert not valley.model_adequate and abs(valley.estimates["load.arm_mass_kg"] - 40.0) > 20.0
+        data = case.model_dump(mode="json")
+        data["calibrate"].update(starts=8, max_nfev=20)
+        case = CaseSpec.model_validate(data)
+    freed = calibrate_model(case)
+    assert freed.model_adequate and freed.failures() == [], freed.summary()
+    assert freed.estimates["load.arm_mass_kg"] == pytest.approx(40.0, rel=0.1)
+    assert freed.estimates["pump.time_constant_s"] == pytest.approx(0.12, rel=0.1)
+    low, high = freed.interval_low[1], freed.interval_high[1]
+    assert low < 40.0 < high
+    handed = with_calibrated_circuit(_one_parameter_case(paths, configuration, arm_mass_kg=80.0), freed)
+    assert handed.spec.load.arm_mass_kg == pytest.approx(freed.estimates["load.arm_mass_kg"])
