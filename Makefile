@@ -7,7 +7,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 DEMO_SPEC ?= configs/demo.yaml
 
-.PHONY: install demo test check bench bench-optimize pipeline thesis-rig clean
+.PHONY: install demo test check bench bench-optimize pipeline thesis-rig calibrate-demo clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -43,6 +43,12 @@ bench-optimize: $(STAMP)
 	$(BIN)/python benchmarks/bench_optimize.py
 
 # The stated search that calibrated the default parameter set, then the thesis's findings on it (~2 min).
+# The shipped calibration examples: records of two synthetic rigs, then a fit of each (~1 min).
+calibrate-demo: $(STAMP)
+	$(BIN)/python -m hydrosize.calibrate.demo runs/calibrate_demo
+	$(BIN)/hydrosize calibrate configs/calibrate_rig1.yaml --plot
+	$(BIN)/hydrosize calibrate configs/calibrate_rig2.yaml --plot
+
 thesis-rig: $(STAMP)
 	$(BIN)/python -m hydrosize.thesis_rig configs/thesis_rig/search.yaml
 

@@ -15,6 +15,7 @@ import pytest
 from matplotlib.figure import Figure
 from typer.testing import CliRunner
 
+from conftest import CONFIGS
 from hydrosize.artefacts import same_contents
 from hydrosize.calibrate import CalibrationResult, calibrate_model, with_calibrated_circuit
 from hydrosize.calibrate.fit import FitSpace, channel_metrics, statistics
@@ -426,3 +427,26 @@ def test_the_value_the_model_got_wrong_is_fitted_through_its_path_and_the_fit_th
     assert low < 40.0 < high
     handed = with_calibrated_circuit(_one_parameter_case(paths, configuration, arm_mass_kg=80.0), freed)
     assert handed.spec.load.arm_mass_kg == pytest.approx(freed.estimates["load.arm_mass_kg"])
+
+
+@pytest.mark.long
+@pytest.mark.parametrize("configuration", [1, 2])
+def test_the_shipped_example_finds_its_rigs_values_and_passes_its_verdict(tmp_path, configuration):
+    # `make calibrate-demo`: the demo's records, the shipped case as it is but for where the records are.
+    import yaml
+
+    from hydrosize.calibrate import demo
+    from hydrosize.specs import load_case
+    from hydrosize.specs.params import value_at
+
+    demo.write_demo_records(tmp_path / "runs" / "calibrate_demo", configuration)
+    (tmp_path / "configs").mkdir()
+    shipped = (CONFIGS / f"calibrate_rig{configuration}.yaml").read_text()
+    (tmp_path / "configs" / "rig.yaml").write_text(shipped)
+    case = load_case(tmp_path / "configs" / "rig.yaml")         # ../runs/calibrate_demo/... from there
+    result = calibrate_model(case, workers=2)
+    assert result.model_adequate and result.failures() == [], result.summary()
+    for path, hidden in demo.HIDDEN.items():
+        assert result.estimates[path.removeprefix("circuit.")] == pytest.approx(hidden, rel=0.1), path
+        assert value_at(result.calibrated_spec, path) == pytest.approx(hidden, rel=0.1)
+    assert yaml.safe_load(shipped)["calibrate"]["records"][0]["path"].startswith("../runs/calibrate_demo/")
