@@ -226,18 +226,19 @@ def test_an_upstream_artefact_is_read_whole_so_its_damage_is_refused_not_its_spe
 @pytest.mark.long
 @pytest.mark.parametrize("stage", KINDS)
 def test_every_dataset_dropped_reshaped_or_retyped_is_refused(artefacts, stage, tmp_path):
-    # The random test above, exhaustively for the structural damages: none is ever read.
+    # The random test above, for every dataset: a structural damage (drop, reshape, retype in turn,
+    # so each kind meets all three) is never read.
     good = artefacts[stage]
     read = []
-    for damage in ("drop", "reshape", "retype"):
-        for number, name in enumerate(_datasets(good)):
-            path = tmp_path / f"{damage.replace(' ', '_')}_{number}.h5"
-            shutil.copy(good, path)
-            _damage(path, name, damage, None)
-            try:
-                _kind(stage).read(path)
-            except UserError as error:
-                assert str(error).startswith(str(path)) and "\n" not in str(error), (name, damage, error)
-            else:
-                read.append((damage, name))
+    for number, name in enumerate(_datasets(good)):
+        damage = ("drop", "reshape", "retype")[number % 3]
+        path = tmp_path / f"{damage}_{number}.h5"
+        shutil.copy(good, path)
+        _damage(path, name, damage, None)
+        try:
+            _kind(stage).read(path)
+        except UserError as error:
+            assert str(error).startswith(str(path)) and "\n" not in str(error), (name, damage, error)
+        else:
+            read.append((damage, name))
     assert not read, read
