@@ -317,6 +317,16 @@ def test_the_headline_is_the_verdict_on_the_controller_that_runs():
     assert sampled.summary()[0].startswith("all specs met: False (the controller that runs, sampled every 0.2 s: "
                                            "sampling breaks ")
     assert "; continuous: True, on the 2 plants of the family" in sampled.summary()[0]
+    # The table under the headline is the sampled controller's, with its margins; the continuous one follows.
+    lines = sampled.summary()
+    first = lines.index("the controller that runs, sampled every 0.2 s:")
+    then = lines.index("the continuous design:")
+    assert first < then
+    sampled_row = next(line for line in lines[first:then] if line.startswith("robust_stability"))
+    continuous_row = next(line for line in lines[then:] if line.startswith("robust_stability"))
+    assert sampled_row.split()[1] == "NO" and continuous_row.split()[1] == "yes"
+    margin = next(r for r in sampled.sampled.rows if r.spec == "robust_stability").worst_margin
+    assert float(sampled_row.split()[2]) == pytest.approx(margin, rel=1e-3)
 
 
 def test_an_unstable_sampled_loop_meets_no_frequency_domain_spec_either():

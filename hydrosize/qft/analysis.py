@@ -17,7 +17,7 @@ from hydrosize.lti import PlantFamily, Zpk
 from hydrosize.qft.requirements import KINDS, Requirement, Tracking
 
 __all__ = ["analyse", "Analysis", "closed_loop_poles", "family_step_responses", "LoopMetrics",
-           "max_real_pole", "spec_margins", "SpecMargin", "TableRow"]
+           "max_real_pole", "rows_table", "spec_margins", "SpecMargin", "TableRow"]
 
 
 def _db(x):
@@ -323,13 +323,7 @@ class Analysis:
 
     def table(self) -> str:
         """The pass/fail table as aligned text."""
-        lines = [f"{'spec':<24}{'met':<6}{'worst margin':>16}  {'at':>14}  plant"]
-        for r in self.rows:
-            where = (f"{r.worst_frequency_rad_s:.4g} rad/s" if np.isfinite(r.worst_frequency_rad_s)
-                     else f"{r.worst_time_s:.3g} s" if np.isfinite(r.worst_time_s) else "-")
-            tag = ("yes" if r.met else "NO") + ("" if r.required else "*")
-            lines.append(f"{r.spec:<24}{tag:<6}{r.worst_margin:>11.4g} {r.margin_units:<4} {where:>14}  {r.worst_plant}")
-        lines.append("(* informational: not part of all_specs_met)")
+        lines = rows_table(self.rows).splitlines()
         if self.over_box:
             lines.append("worst cases over the whole parameter box (plant -1: found in the box):")
             for r in self.rows:
@@ -340,6 +334,24 @@ class Analysis:
             lines.append(f"(the closed loop with {self.describe_plant(stability[0])} is unstable: no "
                          f"frequency-domain spec holds, whatever its margin)")
         return "\n".join(lines)
+
+
+def rows_table(rows) -> str:
+    """Pass/fail rows as an aligned text table: spec, met, worst margin, where, plant.
+
+    Parameters
+    ----------
+    rows : sequence of TableRow
+        An analysis's rows (the continuous :class:`Analysis`'s or a sampled one's).
+    """
+    lines = [f"{'spec':<24}{'met':<6}{'worst margin':>16}  {'at':>14}  plant"]
+    for r in rows:
+        where = (f"{r.worst_frequency_rad_s:.4g} rad/s" if np.isfinite(r.worst_frequency_rad_s)
+                 else f"{r.worst_time_s:.3g} s" if np.isfinite(r.worst_time_s) else "-")
+        tag = ("yes" if r.met else "NO") + ("" if r.required else "*")
+        lines.append(f"{r.spec:<24}{tag:<6}{r.worst_margin:>11.4g} {r.margin_units:<4} {where:>14}  {r.worst_plant}")
+    lines.append("(* informational: not part of all_specs_met)")
+    return "\n".join(lines)
 
 
 def _crossings(frequency_rad_s, loop):

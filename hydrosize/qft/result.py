@@ -123,12 +123,21 @@ class QftResult(StageResult):
 
     def summary(self) -> list:
         """Console lines: the verdict (the headline), C(s), F(s), the pass/fail
-        table, the bound margins, the loop's numbers and the sampled verdict."""
+        table of the controller that runs (the sampled one's first, where there is
+        one, then the continuous design's), the bound margins, the loop's numbers
+        and the sampled verdict."""
         a, m = self.analysis, self.analysis.metrics
         lines = [f"{self.verdict()}; high-frequency gain {m.hf_gain_db:.1f} dB, "
                  f"crossover {m.crossover_rad_s:.3g} rad/s ({self.wall_time_s:.3g} s)",
                  f"C(s) = {self.controller.describe()}",
                  f"F(s) = {self.prefilter.describe()}"]
+        if self.sampled is not None:
+            from hydrosize.qft.analysis import rows_table
+
+            # The table of the controller that runs first: the headline is its verdict.
+            lines.append(f"the controller that runs, sampled every {self.controller_discrete.sample_time_s:g} s:")
+            lines += rows_table(self.sampled.rows).splitlines()
+            lines.append("the continuous design:")
         lines += a.table().splitlines()
         margins = ", ".join(f"{name} {np.min(values):.3g} dB" for name, values in self.bound_margins_db.items())
         lines.append(f"nominal loop's smallest margin from each bound at the design frequencies: {margins}")
@@ -212,4 +221,6 @@ class QftResult(StageResult):
         a, m = self.analysis, self.analysis.metrics
         return [f"- **{self.verdict()}**; high-frequency gain {m.hf_gain_db:.1f} dB; "
                 f"crossover {m.crossover_rad_s:.3g} rad/s; phase margin {m.phase_margin_deg:.1f}°; "
-                f"robust-stability peak {m.robust_stability_peak_db:.2f} dB over {a.plants} plants"]
+                f"robust-stability peak {m.robust_stability_peak_db:.2f} dB over {a.plants} plants"
+                + (" (the continuous design's; the verdict is the sampled controller's)"
+                   if self.sampled is not None else "")]
