@@ -233,3 +233,26 @@ def test_qft_design_plot_writes_every_figure(tmp_path):
         data = (out.parent / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000, name
         assert f"wrote {out.parent / name}" in result.output
+
+
+def test_the_sensitivity_figure_of_a_sampled_design_draws_the_loop_that_runs():
+    # Issue 30: it drew only the continuous |T| under a sampled verdict.
+    from hydrosize.qft import design_qft
+    from hydrosize.specs import CaseSpec
+
+    qft = {"family": {"kind": "list", "plants": [{"num": [2.0], "den": [1.0, 1.0]}, {"num": [4.0], "den": [1.0, 2.0]}]},
+           "specs": {"robust_stability": {"max": 1.3}},
+           "controller": {"mode": "given", "gain": 5.0}, "prefilter": {"mode": "given", "gain": 1.0},
+           "discretise": {"sample_time_s": 0.05, "method": "tustin"}}
+    result = design_qft(CaseSpec.model_validate({"qft": qft}))
+    t_axes, s_axes = result.plot("sensitivity").axes[:2]
+    line = lines_by_gid(t_axes, "T_sampled")["T_sampled"]
+    w, t_db = line.get_xdata(), line.get_ydata()
+    assert w.max() < np.pi / 0.05                                     # below Nyquist only
+    # Its peak is what the sampled verdict measured: the bound (1.3) less the sampled row's margin.
+    margin = next(r for r in result.sampled.rows if r.spec == "robust_stability").worst_margin
+    assert np.max(t_db) == pytest.approx(20 * np.log10(1.3) - margin, abs=0.05)
+    # Near Nyquist the sampled loop is far from the continuous one (|T| -0.02 dB against about -30 dB).
+    continuous = lines_by_gid(t_axes, "T_plant:")
+    assert np.max(t_db) > max(np.interp(w[-1], c.get_xdata(), c.get_ydata()) for c in continuous.values()) + 10
+    assert "S_sampled" in lines_by_gid(s_axes, "S_sampled")

@@ -18,7 +18,7 @@ from hydrosize.qft.requirements import KINDS
 __all__ = ["NICHOLS_LOOP_POINTS", "S_SPEC_KINDS", "STANDARD_M_CONTOURS_DB", "T_SPEC_KINDS",
            "bounds_figure", "broken_at_wraps", "closed_loop_figure", "family_closed_loops",
            "into_nichols_window", "loop_figure", "m_contour", "nichols_figure", "nichols_frequency_rad_s",
-           "nominal_loop", "sensitivity_figure", "templates_figure", "tracking_time_figure",
+           "nominal_loop", "sampled_closed_loops", "sensitivity_figure", "templates_figure", "tracking_time_figure",
            "wrap_phase_deg"]
 
 #: Closed-loop magnitudes |T| (dB) of the M-contours every Nichols chart shows, besides the spec's.
@@ -375,6 +375,34 @@ def family_closed_loops(result) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return w, _db(loops / (1 + loops)), _db(1 / (1 + loops))
 
 
+def sampled_closed_loops(result) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """|T_i| and |S_i| of the loop that runs: C(z) on each analysis plant's zero-order-hold
+    equivalent, on the analysis grid below the Nyquist frequency.
+
+    Parameters
+    ----------
+    result : QftResult
+        A design with ``discretise`` (its ``controller_discrete``).
+
+    Returns
+    -------
+    frequency_rad_s : ndarray, shape (m,)
+        The analysis grid below Nyquist, rad/s.
+    complementary_db, sensitivity_db : ndarray, shape (n, m)
+        20 log10 |L_i/(1+L_i)| and 20 log10 |1/(1+L_i)|, dB, L_i = C(z) P_i(z), z = e^(j w T).
+    """
+    from hydrosize.qft.discretise import _zoh_plants
+
+    controller = result.controller_discrete
+    ts = controller.sample_time_s
+    w = result.analysis.frequency_rad_s
+    w = w[w < np.pi / ts * (1 - 1e-9)]
+    z = np.exp(1j * w * ts)
+    plants = np.array([np.polyval(n, z) / np.polyval(d, z) for n, d in _zoh_plants(result.analysis_family, ts)])
+    loops = controller.response(w)[None, :] * plants
+    return w, _db(loops / (1 + loops)), _db(1 / (1 + loops))
+
+
 def _draw_family(ax, w, values_db, nominal, prefix, name):
     """One thin line per plant, the nominal's bold on top."""
     others = [i for i in range(values_db.shape[0]) if i != nominal]
@@ -406,16 +434,23 @@ def sensitivity_figure(result) -> Figure:
         The design; its controller, analysis family and requirements.
     """
     w, t_db, s_db = family_closed_loops(result)
+    sampled = sampled_closed_loops(result) if result.sampled is not None else None
     nominal = result.analysis_family.nominal_index
     fig, axes = _axes(1, 2, size=(14, 5))
-    for ax, values_db, prefix, name, kinds in ((axes[0, 0], t_db, "T", "|T|", T_SPEC_KINDS),
-                                               (axes[0, 1], s_db, "S", "|S|", S_SPEC_KINDS)):
+    for k, (ax, values_db, prefix, name, kinds) in enumerate(((axes[0, 0], t_db, "T", "|T|", T_SPEC_KINDS),
+                                                              (axes[0, 1], s_db, "S", "|S|", S_SPEC_KINDS))):
         _draw_family(ax, w, values_db, nominal, prefix, name)
+        if sampled is not None:
+            # The loop that runs (its verdict is the headline's): the worst plant at each frequency.
+            ts = result.controller_discrete.sample_time_s
+            ax.semilogx(sampled[0], np.max(sampled[1 + k], axis=0), color="tab:orange", lw=1.6, ls="--",
+                        gid=f"{prefix}_sampled", label=f"sampled every {ts:g} s: worst plant (the loop that runs)")
         drawn = _draw_specs(ax, result, w, kinds, prefix)
         # Far below the peak the roll-off says nothing about a spec; keep the peak region and the specs in view.
         specs_db = np.concatenate(drawn) if drawn else np.zeros(0)
         specs_db = specs_db[np.isfinite(specs_db)]
-        peak = float(np.max(np.append(specs_db, np.nanmax(values_db))))
+        shown_db = values_db if sampled is None else np.concatenate([values_db.ravel(), sampled[1 + k].ravel()])
+        peak = float(np.max(np.append(specs_db, np.nanmax(shown_db))))
         bottom = float(np.min(np.append(specs_db, max(float(np.nanmin(values_db)), peak - 80.0))))
         unbounded = "" if drawn else f" (no {name} spec)"
         ax.set(xlabel="frequency (rad/s)", ylabel=f"{name} (dB)", ylim=(bottom - 3, peak + 6),
