@@ -2,10 +2,12 @@
 360 phases x a 1000-plant template (robust stability and a sensitivity bound;
 and the exact pairwise tracking bound on a 64-plant template), and the
 automatic design of each thesis family (search with its cutting-plane
-rounds, and the whole run with prefilter, analysis and sampled analysis).
+rounds, and the whole run with prefilter, analysis and sampled analysis), on
+the default workers, with the noise-band gain of the controller that runs
+(the search's cost) and the classic high-frequency gain beside it.
 With ``--seeds N``: each automatic design (shipped, sampled at 1 kHz, and the
-same without ``discretise``) from N seeds, with the spread of the gains and
-whether every one is certified (the worst case over the whole box).
+same without ``discretise``) from N seeds, with the spread of the noise-band
+gains and whether every one is certified (the worst case over the whole box).
 
 Run: .venv/bin/python benchmarks/bench_qft.py [--seeds 10]
 Results go in docs/benchmarks.md and docs/qft.md.
@@ -59,7 +61,7 @@ def seeds_benchmark(count: int):
 
     from hydrosize.specs import CaseSpec
 
-    print("| design | seeds | HF gain (dB): best, worst, spread | all certified and met | wall (s): median, max |")
+    print("| design | seeds | noise-band gain (dB): best, worst, spread | all certified and met | wall (s): median, max |")
     print("|---|---|---|---|---|")
     for name in ("qft_table61_auto", "qft_table62_auto"):
         for sampled in (True, False):
@@ -72,7 +74,7 @@ def seeds_benchmark(count: int):
                 start = time.perf_counter()
                 result = design_qft(CaseSpec.model_validate(data))
                 walls.append(time.perf_counter() - start)
-                gains.append(result.controller.hf_gain_db)
+                gains.append(result.noise_band.gain_db)
                 met.append(result.all_specs_met and result.analysis.over_box and result.search.converged)
             label = f"{name} ({'sampled 1 kHz' if sampled else 'continuous'})"
             print(f"| {label} | {count} | {min(gains):.2f}, {max(gains):.2f}, {max(gains) - min(gains):.2f} | "
@@ -90,7 +92,7 @@ def main():
     seconds, tracking_s = bounds_benchmark()
     print(f"bounds, 10 frequencies x 360 phases x 1000 plants (|T| <= 1.2, |S| <= 2): {seconds:.3f} s (target < 2 s)")
     print(f"bounds with the exact pairwise tracking bound, 64-plant template: {tracking_s:.3f} s")
-    print("| family | search (s) | rounds | whole run (s) | HF gain (dB) | crossover (rad/s) | all specs met |")
+    print("| family | search (s) | rounds | whole run (s) | noise-band gain (dB) | HF gain (dB) | crossover (rad/s) | all specs met |")
     for name in ("qft_table61_auto", "qft_table62_auto"):
         case = load_case(ROOT / "configs" / f"{name}.yaml")
         start = time.perf_counter()
@@ -98,7 +100,8 @@ def main():
         whole = time.perf_counter() - start
         m = result.analysis.metrics
         print(f"| {name} | {result.search.wall_time_s:.1f} | {result.search.rounds} | {whole:.1f} | "
-              f"{m.hf_gain_db:.1f} | {m.crossover_rad_s:.3g} | {result.analysis.all_specs_met} |")
+              f"{result.noise_band.gain_db:.1f} | {m.hf_gain_db:.1f} | {m.crossover_rad_s:.3g} | "
+              f"{result.all_specs_met} |")
         print(f"   C = {result.controller.describe()}; F = {result.prefilter.describe()}; "
               f"sampling breaks: {', '.join(result.sampled.broken) or 'nothing'}")
 

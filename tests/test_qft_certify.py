@@ -171,14 +171,14 @@ def test_the_parametric_benchmark_designs_to_the_published_optimum_and_passes_a_
 @pytest.mark.parametrize("name, ceiling_db", [("qft_table61_auto", 75.0), ("qft_table62_auto", 105.0)])
 def test_the_continuous_table_designs_are_certified_below_their_targets(name, ceiling_db):
     # Issue 15's targets are for the continuous loop (sampled at 1 kHz the same box costs more: the
-    # shipped configs' sampled designs, docs/qft.md).
+    # shipped configs' sampled designs, docs/qft.md), on the classic high-frequency gain.
     import yaml
 
     from hydrosize.qft import design_qft
     from hydrosize.specs import CaseSpec
     data = yaml.safe_load((CONFIGS / f"{name}.yaml").read_text())
     data["qft"].pop("discretise")
-    data["qft"]["controller"]["restarts"] = 4        # each limiting case once: half the default's time
+    data["qft"]["controller"]["cost"] = "high_frequency_gain"
     result = design_qft(CaseSpec.model_validate(data))
     assert result.all_specs_met and result.analysis.over_box and result.search.converged
     assert result.controller.hf_gain_db <= ceiling_db

@@ -141,10 +141,13 @@ def test_automatic_designs_meet_every_spec_at_a_fraction_of_the_published_gain(r
         assert auto.analysis.row(spec).met, spec
     peak, track, pole = independent_check(CONFIGS / f"qft_table{family}_auto.yaml", auto.controller, auto.prefilter)
     assert peak <= 1.6 and track >= 0 and pole < 0, (peak, track, pole)
-    # The cost of feedback: at least 15 dB below C1 and 25 dB below C2, for a design that holds
-    # sampled at 1 kHz over the whole box (the published ones break stability when sampled).
+    # The cost of feedback, the gain where sensor noise reaches the command (the automatic loop's
+    # band, crossover to Nyquist): at least 15 dB below C1 and 25 dB below C2, for a design that
+    # holds sampled at 1 kHz over the whole box (the published ones break stability when sampled).
+    from hydrosize.qft.noise import noise_band_gain
     needed = 15.0 if family == "61" else 25.0
-    assert published.controller.hf_gain_db - auto.controller.hf_gain_db >= needed
+    band = auto.noise_band.band_rad_s
+    assert noise_band_gain(published.controller.response, band).gain_db - auto.noise_band.gain_db >= needed
     assert auto.analysis.metrics.crossover_rad_s < published.analysis.metrics.crossover_rad_s
 
 

@@ -17,7 +17,7 @@ from hydrosize.lti import PlantFamily, Zpk
 from hydrosize.qft.requirements import KINDS, Requirement, Tracking
 
 __all__ = ["analyse", "Analysis", "closed_loop_poles", "family_step_responses", "LoopMetrics",
-           "max_real_pole", "rows_table", "spec_margins", "SpecMargin", "TableRow"]
+           "max_real_pole", "measure_noise_band", "rows_table", "spec_margins", "SpecMargin", "TableRow"]
 
 
 def _db(x):
@@ -222,6 +222,14 @@ class LoopMetrics:
     hf_gain_db : float
         |lim s^r G| of the controller, dB (r = relative degree).
     relative_degree : int
+    noise_band_gain_db : float
+        The controller's peak gain over the noise band, dB (:mod:`hydrosize.qft.noise`):
+        what sensor noise reaches the command with; NaN without a crossover.
+    noise_band_peak_rad_s : float
+        Where that peak is, rad/s.
+    noise_band_rad_s : (float, float)
+        The band, rad/s: from the nominal crossover to two decades above it, or as stated
+        (``qft.noise_band_rad_s``).
     """
 
     crossover_rad_s: float
@@ -233,6 +241,9 @@ class LoopMetrics:
     robust_stability_peak_db: float
     hf_gain_db: float
     relative_degree: int
+    noise_band_gain_db: float = np.nan
+    noise_band_peak_rad_s: float = np.nan
+    noise_band_rad_s: tuple = (np.nan, np.nan)
 
 
 @dataclass
@@ -354,6 +365,33 @@ def rows_table(rows) -> str:
     return "\n".join(lines)
 
 
+def measure_noise_band(controller_response, crossover_rad_s: float, sample_time_s=None, stated_rad_s=None):
+    """The noise-band gain of a controller (:mod:`hydrosize.qft.noise`) whose nominal loop
+    crosses over at ``crossover_rad_s``.
+
+    Parameters
+    ----------
+    controller_response : callable
+        ``w -> C`` at frequencies ``w`` (rad/s): C(jw), or C(e^{jwT}) for a sampled controller.
+    crossover_rad_s : float
+        The nominal loop's crossover (last 0 dB crossing), rad/s; NaN: none.
+    sample_time_s : float, optional
+        The controller runs sampled: the band ends at the Nyquist frequency.
+    stated_rad_s : (float, float), optional
+        The band stated in the spec (``qft.noise_band_rad_s``).
+
+    Returns
+    -------
+    NoiseBandGain
+        NaNs without a crossover or a stated band (nothing to measure).
+    """
+    from hydrosize.qft.noise import NoiseBandGain, noise_band, noise_band_gain
+
+    if stated_rad_s is None and not np.isfinite(crossover_rad_s):
+        return NoiseBandGain(np.nan, np.nan, (np.nan, np.nan))
+    return noise_band_gain(controller_response, noise_band(crossover_rad_s, sample_time_s, stated_rad_s))
+
+
 def _crossings(frequency_rad_s, loop):
     """Per plant: crossover (last 0 dB crossing), PM (deg) and GM (dB) from a dense grid."""
     mag_db = _db(loop)
@@ -431,7 +469,7 @@ def family_step_responses(controller: Zpk, prefilter: Zpk, family: PlantFamily, 
 
 
 def analyse(controller: Zpk, prefilter: Zpk, family: PlantFamily, requirements: Sequence[Requirement],
-            tracking: Optional[Tracking], frequency_rad_s, time_s, box=None) -> Analysis:
+            tracking: Optional[Tracking], frequency_rad_s, time_s, box=None, noise_band_rad_s=None) -> Analysis:
     """Check a continuous controller and prefilter on every plant of ``family``,
     or, given the parameter ``box`` the family was sampled from, over the whole box.
 
@@ -450,6 +488,9 @@ def analyse(controller: Zpk, prefilter: Zpk, family: PlantFamily, requirements: 
         With it, the stability and frequency rows are the worst case over the
         whole box (:func:`hydrosize.qft.certify.certify`); the step envelope
         stays on the plants of ``family``.
+    noise_band_rad_s : (float, float), optional
+        The noise band stated in the spec; default from the nominal crossover
+        (:func:`hydrosize.qft.noise.noise_band`).
 
     Returns
     -------
@@ -507,13 +548,15 @@ def analyse(controller: Zpk, prefilter: Zpk, family: PlantFamily, requirements: 
     else:
         gm_n_db, pm_n = float(gm[nominal]), float(pm[nominal])
     crossed = crossover[np.isfinite(crossover)]  # a loop below 0 dB everywhere has no crossover
+    noise = measure_noise_band(controller.response, float(crossover[nominal]), None, noise_band_rad_s)
     metrics = LoopMetrics(
         crossover_rad_s=float(crossover[nominal]),
         crossover_range_rad_s=(float(crossed.min()), float(crossed.max())) if crossed.size else (np.nan, np.nan),
         gain_margin_db=gm_n_db, phase_margin_deg=float(pm_n),
         worst_gain_margin_db=float(np.min(gm)), worst_phase_margin_deg=float(np.min(pm)),
         robust_stability_peak_db=float(_db(T).max()), hf_gain_db=controller.hf_gain_db,
-        relative_degree=controller.relative_degree)
+        relative_degree=controller.relative_degree, noise_band_gain_db=noise.gain_db,
+        noise_band_peak_rad_s=noise.frequency_rad_s, noise_band_rad_s=noise.band_rad_s)
     return Analysis(rows, margins, metrics, w, closed_min_db, closed_max_db, t, step.min(axis=0),
                     step.max(axis=0), step_lo, step_hi, poles, family.size, names)
 

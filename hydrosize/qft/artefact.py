@@ -21,6 +21,7 @@ from hydrosize.lti import PlantFamily
 from hydrosize.qft.analysis import Analysis, LoopMetrics, SpecMargin, TableRow
 from hydrosize.qft.bounds import Bound, BoundSet
 from hydrosize.qft.discretise import SampledAnalysis
+from hydrosize.qft.noise import NoiseBandGain
 from hydrosize.qft.result import QftResult, SearchSummary
 from hydrosize.qft.templates import Template
 
@@ -174,8 +175,8 @@ def fill_qft(f, result: QftResult):
         cg.attrs["search_converged"] = result.search.converged
         cg.attrs["search_wall_time_s"] = result.search.wall_time_s
         cg.attrs["search_added_plants"] = result.search.added_plants
-        _put(cg, "search_starts_hf_gain_db", np.asarray(result.search.starts_hf_gain_db, dtype=float), "dB",
-             description="each start's high-frequency gain after its first global search")
+        _put(cg, "search_starts_cost_db", np.asarray(result.search.starts_cost_db, dtype=float), "dB",
+             description="each start's cost (noise-band or high-frequency gain) after its first global search")
 
     an = f.create_group("analysis")
     an.attrs["all_specs_met"] = a.all_specs_met
@@ -204,6 +205,10 @@ def fill_qft(f, result: QftResult):
         sg.attrs["sample_time_s"] = result.controller_discrete.sample_time_s
         _write_table(sg, sampled.rows)
         _put(sg, "max_pole_magnitude", sampled.max_pole_magnitude, "-")
+        noise = sampled.noise_band
+        sg.attrs["noise_band_gain_db"] = float(noise.gain_db)
+        sg.attrs["noise_band_peak_rad_s"] = float(noise.frequency_rad_s)
+        sg.attrs["noise_band_rad_s"] = np.asarray(noise.band_rad_s, dtype=float)
         _put(sg, "frequency_rad_s", sampled.frequency_rad_s, "rad/s", description="the analysis grid below Nyquist")
         _write_margins(sg, sampled.margins)
 
@@ -246,7 +251,7 @@ def read_qft_group(f, spec) -> QftResult:
     if "search_rounds" in cg.attrs:
         search = SearchSummary(int(cg.attrs["search_rounds"]), bool(cg.attrs["search_converged"]),
                                float(cg.attrs["search_wall_time_s"]), int(cg.attrs["search_added_plants"]),
-                               tuple(float(v) for v in _floats(cg["search_starts_hf_gain_db"])))
+                               tuple(float(v) for v in _floats(cg["search_starts_cost_db"])))
 
     an = f["analysis"]
     w = _floats(an["frequency_rad_s"])
@@ -259,7 +264,9 @@ def read_qft_group(f, spec) -> QftResult:
         worst_gain_margin_db=float(metric["worst_gain_margin_db"]),
         worst_phase_margin_deg=float(metric["worst_phase_margin_deg"]),
         robust_stability_peak_db=float(metric["robust_stability_peak_db"]), hf_gain_db=float(metric["hf_gain_db"]),
-        relative_degree=int(metric["relative_degree"]))
+        relative_degree=int(metric["relative_degree"]), noise_band_gain_db=float(metric["noise_band_gain_db"]),
+        noise_band_peak_rad_s=float(metric["noise_band_peak_rad_s"]),
+        noise_band_rad_s=tuple(float(v) for v in metric["noise_band_rad_s"]))
     analysis = Analysis(rows, _read_margins(an, w, rows), metrics, w, *(_floats(an[name]) for name in (
         "closed_loop_min_db", "closed_loop_max_db", "time_s", "step_min", "step_max", "step_lower", "step_upper",
         "max_real_pole")), int(an.attrs["plants"]), tuple(texts(an["parameter_names"])))
@@ -270,8 +277,10 @@ def read_qft_group(f, spec) -> QftResult:
         sampled_rows = _read_table(sg)
         sampled_w = _floats(sg["frequency_rad_s"])
         broken = text(sg.attrs["broken"])
+        noise = NoiseBandGain(float(sg.attrs["noise_band_gain_db"]), float(sg.attrs["noise_band_peak_rad_s"]),
+                              tuple(float(v) for v in sg.attrs["noise_band_rad_s"]))
         sampled = SampledAnalysis(sampled_rows, _read_margins(sg, sampled_w, sampled_rows), sampled_w,
-                                  _floats(sg["max_pole_magnitude"]), broken.split(", ") if broken else [])
+                                  _floats(sg["max_pole_magnitude"]), broken.split(", ") if broken else [], noise)
 
     controller, controller_discrete = read_transfer_function(cg)
     prefilter, prefilter_discrete = read_transfer_function(f["prefilter"])

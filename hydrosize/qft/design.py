@@ -15,7 +15,7 @@ from hydrosize.qft.analysis import analyse
 from hydrosize.qft.bounds import compute_bounds
 from hydrosize.qft.discretise import analyse_sampled
 from hydrosize.qft.family import family_from_frd, family_from_list
-from hydrosize.qft.loopshaping import ControllerStructure, Sampling, auto_design, bound_margins_db
+from hydrosize.qft.loopshaping import ControllerStructure, Sampling, auto_design, bound_margins_db, search_tracking_points
 from hydrosize.qft.prefilter import design_prefilter, prefilter_window
 from hydrosize.qft.requirements import KINDS, Requirement, Tracking, Weight
 from hydrosize.qft.result import QftResult, SearchSummary
@@ -250,7 +250,7 @@ def _refuse_unreachable(requirements, integrators: int):
 
 
 def design_and_analyse(spec, design_family: PlantFamily, analysis_family: PlantFamily,
-                       progress=None, box=None, workers: int = 1) -> QftResult:
+                       progress=None, box=None, workers: int = 1, warm_start=None) -> QftResult:
     """Design (or analyse) a QFT controller and prefilter for the given families.
 
     Parameters
@@ -268,6 +268,8 @@ def design_and_analyse(spec, design_family: PlantFamily, analysis_family: PlantF
         automatic design's check) is then the worst case over all of it.
     workers : int
         Processes for the automatic design's starts.
+    warm_start : Zpk, optional
+        The automatic search starts from this controller (``auto_design``'s ``warm_start``).
 
     Returns
     -------
@@ -313,7 +315,8 @@ def design_and_analyse(spec, design_family: PlantFamily, analysis_family: PlantF
                            check_frequency_rad_s=grid, corner_range_rad_s=c.corner_range_rad_s,
                            margin_db=c.margin_db, tracking_slack_fraction=c.tracking_slack_fraction,
                            max_rounds=c.max_rounds, seed=c.seed, maxiter=c.generations,
-                           restarts=c.restarts, box=box, sampling=sampling, workers=workers)
+                           restarts=c.restarts, box=box, sampling=sampling, noise_band_rad_s=qft.noise_band_rad_s,
+                           cost=c.cost, warm_start=warm_start, workers=workers)
         controller = auto.controller
         freqs = auto.design_frequency_rad_s
         search = SearchSummary(auto.rounds, auto.converged, auto.wall_time_s, auto.added_plants,
@@ -321,7 +324,10 @@ def design_and_analyse(spec, design_family: PlantFamily, analysis_family: PlantF
     report(1, steps, "controller")
     template = compute_template(design_family, freqs)
     phase = np.arange(-360.0, 1e-9, qft.phase_step_deg)
-    bounds = compute_bounds(template, requirements, tracking, phase_deg=phase, tracking_slack_fraction=0.0)
+    # The search's tracking pairs (the template's outer hulls): over every pair of a large
+    # template the phase grid's bounds took longer than the controller's search.
+    bounds = compute_bounds(template, requirements, tracking, phase_deg=phase, tracking_slack_fraction=0.0,
+                            tracking_index=search_tracking_points(template))
     margins = bound_margins_db(controller, template, requirements, tracking)
     report(2, steps, "bounds")
     if isinstance(qft.prefilter, GivenControllerSpec):
@@ -353,7 +359,8 @@ def design_and_analyse(spec, design_family: PlantFamily, analysis_family: PlantF
                                      dc_gain=dc_gain).prefilter
     report(3, steps, "prefilter")
     time_s = np.linspace(0.0, qft.analysis.step_duration_s, qft.analysis.step_points)
-    analysis = analyse(controller, prefilter, analysis_family, requirements, tracking, grid, time_s, box=box)
+    analysis = analyse(controller, prefilter, analysis_family, requirements, tracking, grid, time_s, box=box,
+                       noise_band_rad_s=qft.noise_band_rad_s)
     report(4, steps, "analysis")
     c_d = f_d = sampled = None
     if qft.discretise is not None:
@@ -365,7 +372,8 @@ def design_and_analyse(spec, design_family: PlantFamily, analysis_family: PlantF
             prewarp = float(min(crossover, 0.5 * np.pi / d.sample_time_s)) if np.isfinite(crossover) else None
         c_d = discretise(controller, d.sample_time_s, d.method, prewarp)
         f_d = discretise(prefilter, d.sample_time_s, d.method, prewarp)
-        sampled = analyse_sampled(c_d, f_d, analysis_family, requirements, tracking, grid, analysis.rows, box=box)
+        sampled = analyse_sampled(c_d, f_d, analysis_family, requirements, tracking, grid, analysis.rows, box=box,
+                                  noise_band_rad_s=qft.noise_band_rad_s)
         report(5, steps, "sampled analysis")
     return QftResult(spec, analysis_family, requirements, tracking, template, bounds, controller, prefilter,
                      search, margins, analysis, c_d, f_d, sampled, time.perf_counter() - start)

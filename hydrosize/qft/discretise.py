@@ -9,8 +9,9 @@ from typing import Optional, Sequence
 import numpy as np
 
 from hydrosize.lti import DiscreteFilter, PlantFamily
-from hydrosize.qft.analysis import TableRow, spec_margins
+from hydrosize.qft.analysis import TableRow, _crossings, measure_noise_band, spec_margins
 from hydrosize.qft.expm import expm_stack
+from hydrosize.qft.noise import NoiseBandGain
 from hydrosize.qft.requirements import Requirement, Tracking
 
 __all__ = ["analyse_sampled", "SampledAnalysis"]
@@ -49,6 +50,9 @@ class SampledAnalysis:
         Largest |z| of each plant's closed loop.
     broken : list of str
         Specs met by the continuous design but not by the sampled one.
+    noise_band : NoiseBandGain
+        C(z)'s peak gain from the sampled nominal loop's crossover to Nyquist (or over
+        the stated band): the sensor noise the command carries.
     """
 
     rows: list
@@ -56,6 +60,7 @@ class SampledAnalysis:
     frequency_rad_s: np.ndarray
     max_pole_magnitude: np.ndarray
     broken: list
+    noise_band: Optional[NoiseBandGain] = None
 
     @property
     def all_specs_met(self) -> bool:
@@ -65,7 +70,7 @@ class SampledAnalysis:
 
 def analyse_sampled(controller: DiscreteFilter, prefilter: DiscreteFilter, family: PlantFamily,
                     requirements: Sequence[Requirement], tracking: Optional[Tracking], frequency_rad_s,
-                    continuous_rows: Sequence[TableRow] = (), box=None) -> SampledAnalysis:
+                    continuous_rows: Sequence[TableRow] = (), box=None, noise_band_rad_s=None) -> SampledAnalysis:
     """Repeat the stability and frequency checks with C(z), F(z) and ZOH plants.
 
     Stability is checked from the poles of the sampled plants' closed loops. Each
@@ -87,6 +92,9 @@ def analyse_sampled(controller: DiscreteFilter, prefilter: DiscreteFilter, famil
         The continuous analysis, to name what sampling breaks.
     box : UncertainPlant, optional
         The parameter box the family was sampled from.
+    noise_band_rad_s : (float, float), optional
+        The noise band stated in the spec; default from the sampled nominal loop's
+        crossover to Nyquist.
 
     Returns
     -------
@@ -129,4 +137,7 @@ def analyse_sampled(controller: DiscreteFilter, prefilter: DiscreteFilter, famil
                              worst_parameters=parameters, method=method))
     met_before = {r.spec for r in continuous_rows if r.met}
     broken = [r.spec for r in rows if not r.met and r.spec in met_before]
-    return SampledAnalysis(rows, margins, w, radius, broken)
+    nominal = family.nominal_index
+    crossover = _crossings(w, controller.response(w)[None, :] * P[nominal:nominal + 1])[0][0]
+    noise = measure_noise_band(controller.response, float(crossover), ts, noise_band_rad_s)
+    return SampledAnalysis(rows, margins, w, radius, broken, noise)

@@ -1,5 +1,6 @@
 """Loop shaping: score a controller against the bounds, and search a fixed
-controller structure for the least high-frequency gain that meets them.
+controller structure for the least noise-band gain (:mod:`hydrosize.qft.noise`)
+that meets them.
 
 For a controller shape (its corners), the least gain whose nominal loop clears
 every design frequency's bound (exactly, at the loop's own phase) and is
@@ -8,7 +9,7 @@ nominally stable is found from the bounds' forbidden gain intervals
 starts over the structure's limiting cases, then Nelder-Mead) is over the
 corners only. Then the loop is checked, over the whole parameter box where
 there is one (:mod:`hydrosize.qft.certify`); the worst plants and frequencies
-found join the design set and the search is repeated (cutting planes) until
+found join the design set and the search is polished again (cutting planes) until
 the check passes.
 """
 from __future__ import annotations
@@ -24,11 +25,12 @@ from scipy import optimize
 from hydrosize.lti import PlantFamily, Zpk
 from hydrosize.qft.analysis import max_real_pole, spec_margins
 from hydrosize.qft.bounds import MarginEvaluator, compute_bounds, tracking_points
+from hydrosize.qft.noise import CONTINUOUS_BAND_DECADES, band_peak_db, noise_grid
 from hydrosize.qft.requirements import Requirement, Tracking
 from hydrosize.qft.templates import Template, compute_template
 
 __all__ = ["CLIP_MARGIN_DECADES", "auto_design", "AutoDesign", "bound_margins_db", "ControllerStructure",
-           "limiting_cases", "Sampling"]
+           "limiting_cases", "NoiseCost", "Sampling", "search_tracking_points"]
 
 
 @dataclass(frozen=True)
@@ -94,6 +96,25 @@ class ControllerStructure:
         return box
 
 
+def search_tracking_points(template: Template) -> list:
+    """The template points whose pairs the search's tracking bound uses, per design frequency:
+    its two outer convex hulls (every point of a template of at most 24), as
+    :func:`~hydrosize.qft.bounds.tracking_points`. The extremes of |T_i| lie on them in
+    practice; a pair they miss is found by the dense check and cut in.
+
+    Parameters
+    ----------
+    template : Template
+        The design template.
+
+    Returns
+    -------
+    list of ndarray of int
+        One index array per design frequency.
+    """
+    return tracking_points(template, layers=2, all_below=24)
+
+
 def bound_margins_db(controller: Zpk, template: Template, requirements, tracking=None,
                      tracking_slack_fraction: float = 0.0, tracking_index=None) -> dict:
     """Margin of the nominal loop from each spec's bound at each design frequency.
@@ -141,8 +162,11 @@ class AutoDesign:
     converged : bool
         The dense check passed.
     starts : list of float
-        Every start's high-frequency gain (dB) from its first global search (the
-        spread over starts); the cutting planes then refine the best of them.
+        Every start's cost (dB: the noise-band gain, or the high-frequency gain) from its
+        first global search (the spread over starts); the cutting planes then refine the
+        best of them.
+    cost_db : float
+        The design's cost, dB: its noise-band gain (or high-frequency gain).
     """
 
     controller: Zpk
@@ -154,6 +178,7 @@ class AutoDesign:
     wall_time_s: float
     converged: bool
     starts: list = None
+    cost_db: float = np.nan
 
 
 @numba.njit(cache=True, inline="always")
@@ -318,10 +343,26 @@ def _unit_dc_polynomial(corners):
 
 
 @numba.njit(cache=True)
+def _shape_db(s, zeros, poles, integrators):
+    """20 log10 |prod(1 + s/z) / (prod(1 + s/p) s^integrators)| at each ``s``."""
+    out = np.empty(s.size)
+    for k in range(s.size):
+        shape = 1.0 + 0j
+        for z in zeros:
+            shape *= 1 + s[k] / z
+        for p in poles:
+            shape /= 1 + s[k] / p
+        out[k] = 20 * np.log10(abs(shape / s[k] ** integrators))
+    return out
+
+
+@numba.njit(cache=True)
 def _real_corner_gain(s, p0, zeros, poles, integrators, num_p0, den_p0, r, theta, kinds, w2, on, delta2,
-                      tracking_on, pairs, widen, floor):
+                      tracking_on, pairs, widen, floor, noise_s, noise_logw, noise_plant_db, noise_low,
+                      noise_decades, noise_cost):
     """:meth:`_GainSearch.gain` for a controller of real corners only, in one compiled call:
-    (log10 gain or NaN, high-frequency gain of the unit-gain shape in dB)."""
+    (log10 gain or NaN, high-frequency gain of the unit-gain shape in dB, the cost in dB:
+    the noise-band gain at that gain, or with ``noise_cost`` false the high-frequency gain)."""
     K = s.size
     m1 = np.empty(K)
     phase = np.empty(K)
@@ -337,15 +378,96 @@ def _real_corner_gain(s, p0, zeros, poles, integrators, num_p0, den_p0, r, theta
     gaps = _allowed_gains(r, theta, m1, phase, kinds, w2, on, delta2, tracking_on, pairs, widen, 4, floor)
     den_g = np.concatenate((_unit_dc_polynomial(poles), np.zeros(integrators)))
     x = _least_stable_gain(gaps, np.convolve(den_g, den_p0), np.convolve(_unit_dc_polynomial(zeros), num_p0))
-    return x, hf_db
+    if np.isnan(x) or not noise_cost:
+        return x, hf_db, hf_db + 20 * x
+    shape_db = _shape_db(noise_s, zeros, poles, integrators)
+    return x, hf_db, band_peak_db(noise_logw, shape_db + noise_plant_db, shape_db, x, noise_low, noise_decades)[0]
+
+
+@numba.njit(cache=True)
+def _population_cost(corners, real_zeros, s, p0, integrators, num_p0, den_p0, r, theta, kinds, w2, on, delta2,
+                     tracking_on, pairs, widen, floor, noise_s, noise_logw, noise_plant_db, noise_low,
+                     noise_decades, noise_cost):
+    """:meth:`_GainSearch.cost` of every column of ``corners`` (log10 rad/s, real zeros first):
+    one compiled call a generation of the global search."""
+    out = np.empty(corners.shape[1])
+    for m in range(corners.shape[1]):
+        zeros = 10.0 ** corners[:real_zeros, m]
+        poles = 10.0 ** corners[real_zeros:, m]
+        x, hf_db, cost_db = _real_corner_gain(s, p0, zeros, poles, integrators, num_p0, den_p0, r, theta, kinds,
+                                              w2, on, delta2, tracking_on, pairs, widen, floor, noise_s,
+                                              noise_logw, noise_plant_db, noise_low, noise_decades, noise_cost)
+        out[m] = INFEASIBLE_COST_DB + hf_db if np.isnan(x) else cost_db
+    return out
+
+
+@dataclass(frozen=True)
+class NoiseCost:
+    """What the search's cost needs of the noise band (:mod:`hydrosize.qft.noise`): a grid
+    over it, the nominal plant there, and how its ends are found.
+
+    Attributes
+    ----------
+    s : ndarray of complex
+        j times the grid's frequencies, warped for a sampled controller (C(z) at w is
+        C(s) at the warped frequency).
+    log_frequency : ndarray
+        log10 of the grid's frequencies (rad/s).
+    plant_db : ndarray
+        The nominal plant there (its hold equivalent when sampled), dB.
+    low_log_w : float
+        log10 of a stated low end; NaN: the nominal crossover.
+    band_decades : float
+        The band's width above its low end; NaN: to the grid's end.
+    enabled : bool
+        False: the cost is the classic high-frequency gain (``cost: high_frequency_gain``).
+    """
+
+    s: np.ndarray
+    log_frequency: np.ndarray
+    plant_db: np.ndarray
+    low_log_w: float
+    band_decades: float
+    enabled: bool = True
+
+    @classmethod
+    def build(cls, family: PlantFamily, design_frequency_rad_s, sampling: Optional["Sampling"] = None,
+              band_rad_s=None, enabled: bool = True) -> "NoiseCost":
+        """The grid for ``family``'s nominal plant: the stated band, else from a decade below the
+        design frequencies to the Nyquist frequency (sampled) or three decades above them."""
+        w_design = np.asarray(design_frequency_rad_s, dtype=float)
+        if band_rad_s is not None:
+            w = noise_grid(*band_rad_s)
+            low, decades = float(np.log10(band_rad_s[0])), np.nan
+        elif sampling is not None:
+            w = noise_grid(min(w_design.min() / 10, 0.01 * sampling.nyquist_rad_s), sampling.nyquist_rad_s)
+            low, decades = np.nan, np.nan
+        else:
+            w = noise_grid(w_design.min() / 10, w_design.max() * 10 ** (CONTINUOUS_BAND_DECADES + 1))
+            low, decades = np.nan, CONTINUOUS_BAND_DECADES
+        nominal = family.take([family.nominal_index])
+        plant = nominal.response(w)[0] if sampling is None else sampling.plant_response(nominal, w)[0]
+        s = 1j * (w if sampling is None else sampling.warped(w))
+        return cls(s, np.log10(w), 20 * np.log10(np.abs(plant)), low, decades, enabled)
+
+
+# The cost of a shape with no stable feasible gain: this plus the shape's high-frequency gain
+# (so that the global search still sees a slope), far above every feasible one.
+INFEASIBLE_COST_DB = 1e4
+
+
+def _feasible(cost_db: float) -> bool:
+    """A cost of a shape with a stable feasible gain (an infeasible one's is ~1e4 dB)."""
+    return cost_db < 0.5 * INFEASIBLE_COST_DB
 
 
 class _GainSearch:
     """The search's cost for one design template: for a shape (unit-gain controller)
     the least gain, at or above the search box's 10^-3, whose nominal loop clears every
     bound by ``margin_db``; of the first four such gaps between forbidden intervals, the
-    start of the first whose nominal closed loop is stable, returned as the
-    controller's high-frequency gain (dB); none stable: a cost above 10^4.
+    start of the first whose nominal closed loop is stable. The cost is the controller's
+    noise-band gain at that gain (:class:`NoiseCost`; or its high-frequency gain), dB;
+    none stable: a cost above 10^4.
 
     Eliminating the gain exactly (it moves |L_0| and not its phase, so each
     bound forbids intervals of it) leaves the global search the corners only.
@@ -356,7 +478,7 @@ class _GainSearch:
 
     def __init__(self, template: Template, requirements, tracking, structure: ControllerStructure,
                  num_p0, den_p0, margin_db: float, tracking_slack_fraction: float,
-                 sampling: Optional[Sampling] = None):
+                 sampling: Optional[Sampling] = None, noise: Optional[NoiseCost] = None):
         evaluator = MarginEvaluator(template, requirements, tracking, tracking_slack_fraction)
         self.structure = structure
         w = template.frequency_rad_s
@@ -368,19 +490,18 @@ class _GainSearch:
         self.delta2 = 10 ** (np.maximum(evaluator._delta_db, 0.0) / 10)
         n = self.r.shape[1]
         if tracking is not None:
-            # The extremes of |T_i| lie on the template's outer hulls in practice; a pair the
-            # hulls miss is found by the dense check and cut in.
-            keep = np.unique(np.concatenate(tracking_points(template, layers=2, all_below=24)))
+            keep = np.unique(np.concatenate(search_tracking_points(template)))
             self.pairs = np.array([(i, j) for i in keep for j in keep if i != j], dtype=np.int64).reshape(-1, 2)
         else:
             self.pairs = np.zeros((0, 2), dtype=np.int64)
         self.widen = margin_db / 20.0
         self.floor = float(structure.search_box((1.0, 10.0))[0][0])   # log10 of the least gain searched
         self.num_p0, self.den_p0 = num_p0, den_p0
+        self.noise = noise or NoiseCost(np.ones(1, dtype=complex), np.zeros(1), np.zeros(1), np.nan, np.nan, False)
         del n
 
     def gain(self, x_corners):
-        """(log10 gain, cost): the least feasible stable gain for these corners."""
+        """(log10 gain, cost dB): the least feasible stable gain for these corners."""
         st = self.structure
         if st.complex_zero_pairs or st.complex_pole_pairs:
             return self.gain_of_shape(st.controller(np.r_[0.0, x_corners]))
@@ -388,10 +509,12 @@ class _GainSearch:
         x_corners = np.asarray(x_corners, dtype=float)
         zeros = 10.0 ** x_corners[:st.real_zeros]
         poles = 10.0 ** x_corners[st.real_zeros:st.real_zeros + st.real_poles]
-        x, hf_db = _real_corner_gain(self.s, self.p0, zeros, poles, st.integrators, self.num_p0, self.den_p0,
-                                     self.r, self.theta, self.kinds, self.w2, self.on, self.delta2,
-                                     self.tracking_on, self.pairs, self.widen, self.floor)
-        return self._cost(x, hf_db)
+        nc = self.noise
+        x, hf_db, cost_db = _real_corner_gain(
+            self.s, self.p0, zeros, poles, st.integrators, self.num_p0, self.den_p0, self.r, self.theta,
+            self.kinds, self.w2, self.on, self.delta2, self.tracking_on, self.pairs, self.widen, self.floor,
+            nc.s, nc.log_frequency, nc.plant_db, nc.low_log_w, nc.band_decades, nc.enabled)
+        return self._cost(x, hf_db, cost_db)
 
     def gain_of_shape(self, shape: Zpk):
         """:meth:`gain` for any unit-gain controller ``shape`` (complex corners too), its loop
@@ -401,15 +524,34 @@ class _GainSearch:
         gaps = _allowed_gains(self.r, self.theta, np.abs(loop), np.angle(loop), self.kinds, self.w2, self.on,
                               self.delta2, self.tracking_on, self.pairs, self.widen, 4, self.floor)
         x = _least_stable_gain(gaps, np.convolve(den_g, self.den_p0), np.convolve(num_g, self.num_p0))
-        return self._cost(x, shape.hf_gain_db)
+        nc = self.noise
+        if np.isnan(x) or not nc.enabled:
+            return self._cost(x, shape.hf_gain_db, shape.hf_gain_db + 20 * x)
+        with np.errstate(divide="ignore"):
+            shape_db = 20 * np.log10(np.abs(np.polyval(num_g, nc.s) / np.polyval(den_g, nc.s)))
+        peak = band_peak_db(nc.log_frequency, shape_db + nc.plant_db, shape_db, x, nc.low_log_w, nc.band_decades)
+        return self._cost(x, shape.hf_gain_db, peak[0])
 
-    def _cost(self, x, hf_db):
+    def _cost(self, x, hf_db, cost_db):
         if np.isnan(x):
-            return self.INFEASIBLE_LOG_GAIN, 1e4 + hf_db
-        return float(x), hf_db + 20 * x
+            return self.INFEASIBLE_LOG_GAIN, INFEASIBLE_COST_DB + hf_db
+        return float(x), float(cost_db)
+
+    def costs(self, corners) -> np.ndarray:
+        """:meth:`cost` of every column of ``corners``, shape (variables, members): one compiled
+        call for a real-corner structure."""
+        st = self.structure
+        corners = np.asarray(corners, dtype=float)
+        if st.complex_zero_pairs or st.complex_pole_pairs:
+            return np.array([self.cost(corners[:, m]) for m in range(corners.shape[1])])
+        nc = self.noise
+        return _population_cost(np.ascontiguousarray(corners), st.real_zeros, self.s, self.p0, st.integrators,
+                                self.num_p0, self.den_p0, self.r, self.theta, self.kinds, self.w2, self.on,
+                                self.delta2, self.tracking_on, self.pairs, self.widen, self.floor, nc.s,
+                                nc.log_frequency, nc.plant_db, nc.low_log_w, nc.band_decades, nc.enabled)
 
     def cost(self, x_corners) -> float:
-        """The high-frequency gain (dB) at the least feasible gain."""
+        """The cost (dB) at the least feasible gain."""
         return self.gain(x_corners)[1]
 
 
@@ -417,6 +559,10 @@ class _GainSearch:
 # clipped margin gives a corner resting on its range's end (a zero pushed out of the
 # band, Table 6.1's best design) a real chance in the global search.
 CLIP_MARGIN_DECADES = 1.0
+
+
+# The Nelder-Mead polish: 1e-5 decades is 0.002 % of a corner frequency, 1e-5 dB of the cost.
+POLISH_OPTIONS = {"xatol": 1e-5, "fatol": 1e-5, "maxiter": 2000, "maxfev": 2000}
 
 
 def _global_search(search: "_GainSearch", box, seed, maxiter, x0=None, pinned=()):
@@ -427,25 +573,46 @@ def _global_search(search: "_GainSearch", box, seed, maxiter, x0=None, pinned=()
     free = [i for i in range(len(box)) if i not in fixed]
 
     def full(y):
-        x = np.empty(len(box))
+        # One point (shape (free,)) or a generation (shape (free, members)).
+        x = np.empty((len(box),) + np.shape(y)[1:])
+        x[free] = y
+        for i, v in fixed.items():
+            x[i] = v
+        return np.clip(x, box[:, 0, None], box[:, 1, None]) if x.ndim > 1 else np.clip(x, box[:, 0], box[:, 1])
+
+    wide = [(lo - CLIP_MARGIN_DECADES, hi + CLIP_MARGIN_DECADES) if hi - lo > 2 else (lo, hi) for lo, hi in box[free]]
+    # A generation at a time (one compiled call for all its members).
+    found = optimize.differential_evolution(lambda y: search.costs(full(y)), wide, seed=seed, popsize=15, tol=1e-4,
+                                            maxiter=maxiter, polish=False, init="sobol", vectorized=True,
+                                            updating="deferred", x0=None if x0 is None else np.asarray(x0)[free])
+    starts = [full(found.x)] + ([np.asarray(x0)] if x0 is not None else [])
+    best = None
+    for x in starts:
+        x = optimize.minimize(search.cost, x, method="Nelder-Mead", bounds=box,
+                              options=POLISH_OPTIONS).x
+        value = search.cost(x)
+        if best is None or value < best[0]:
+            best = (value, np.asarray(x))
+    return best
+
+
+def _local_search(search: "_GainSearch", box, x0, pinned=()):
+    """Nelder-Mead from ``x0`` with the ``pinned`` corners held at their values: (cost, corners)."""
+    box = np.asarray(box, dtype=float)
+    x0 = np.clip(np.asarray(x0, dtype=float), box[:, 0], box[:, 1])
+    fixed = dict(pinned)
+    free = [i for i in range(len(box)) if i not in fixed]
+
+    def full(y):
+        x = x0.copy()
         x[free] = y
         for i, v in fixed.items():
             x[i] = v
         return np.clip(x, box[:, 0], box[:, 1])
 
-    wide = [(lo - CLIP_MARGIN_DECADES, hi + CLIP_MARGIN_DECADES) if hi - lo > 2 else (lo, hi) for lo, hi in box[free]]
-    found = optimize.differential_evolution(lambda y: search.cost(full(y)), wide, seed=seed, popsize=15, tol=1e-4,
-                                            maxiter=maxiter, polish=False, init="sobol",
-                                            x0=None if x0 is None else np.asarray(x0)[free])
-    starts = [full(found.x)] + ([np.asarray(x0)] if x0 is not None else [])
-    best = None
-    for x in starts:
-        x = optimize.minimize(search.cost, x, method="Nelder-Mead", bounds=box,
-                              options={"xatol": 1e-7, "fatol": 1e-7, "maxiter": 2000, "maxfev": 2000}).x
-        value = search.cost(x)
-        if best is None or value < best[0]:
-            best = (value, np.asarray(x))
-    return best
+    y = optimize.minimize(lambda y: search.cost(full(y)), x0[free], method="Nelder-Mead", bounds=box[free],
+                          options=POLISH_OPTIONS).x
+    return search.cost(full(y)), full(y)
 
 
 def limiting_cases(structure: "ControllerStructure", box) -> list:
@@ -583,6 +750,7 @@ class _Problem:
     max_rounds: int
     maxiter: int
     sampling: Optional[Sampling]
+    noise: NoiseCost
     verbose: bool
 
     def search(self, family, freqs) -> "_GainSearch":
@@ -590,15 +758,33 @@ class _Problem:
         den_p0 = self.family.den[self.family.nominal_index]
         return _GainSearch(_template(family, freqs, self.sampling), self.requirements, self.tracking,
                            self.structure, num_p0, den_p0, self.margin_db, self.tracking_slack_fraction,
-                           self.sampling)
+                           self.sampling, self.noise)
 
     @property
     def box(self):
         return self.structure.search_box(self.corner_range_rad_s)[1:]
 
     def first(self, seed: int, pinned=()):
-        """One start's global search on the initial design set: (hf gain dB, corners)."""
+        """One start's global search on the initial design set: (cost dB, corners)."""
         return _global_search(self.search(self.family, self.freqs), self.box, seed, self.maxiter, pinned=pinned)
+
+    def warm(self, controller: Zpk, seed: int) -> Optional[AutoDesign]:
+        """Nelder-Mead from ``controller``'s corners, then its cutting planes; None when its
+        structure is not this one's or no feasible shape is near it."""
+        st = self.structure
+        if (controller.integrators, len(controller.zeros_rad_s), len(controller.poles_rad_s),
+                len(controller.complex_zeros), len(controller.complex_poles)) != (
+                st.integrators, st.real_zeros, st.real_poles, st.complex_zero_pairs, st.complex_pole_pairs):
+            return None
+        x0 = np.log10(np.r_[controller.zeros_rad_s, controller.poles_rad_s])
+        for wn, zeta in tuple(controller.complex_zeros) + tuple(controller.complex_poles):
+            x0 = np.r_[x0, np.log10(wn), zeta]
+        cost, x = _local_search(self.search(self.family, self.freqs), self.box, x0)
+        if not _feasible(cost):
+            return None
+        design = self.refine((x, seed, ()))
+        design.starts = [float(cost)]
+        return design
 
     def refine(self, job) -> AutoDesign:
         """Cutting planes from one start: check, add the worst plants and frequencies, search
@@ -609,10 +795,15 @@ class _Problem:
         for rounds in range(1, self.max_rounds + 1):
             search = self.search(design_family, freqs)
             if rounds > 1:
-                # Free and (where the start pinned corners) pinned again: the cuts can move the
-                # optimum off the range's end, or keep it there.
-                found = [_global_search(search, self.box, seed + rounds, max(self.maxiter // 3, 10), x0=x,
-                                        pinned=p) for p in ({(), tuple(pinned)})]
+                # A cut moves the optimum a little: polish from where it was, free and (where the
+                # start pinned corners) pinned again, as the cuts can move it off the range's end
+                # or keep it there. The other basins are the other starts' refinements.
+                found = [_local_search(search, self.box, x, pinned=p) for p in ({(), tuple(pinned)})]
+                if not _feasible(min(f[0] for f in found)):
+                    # The cut left the old design infeasible with no feasible shape nearby: search
+                    # globally again (from it).
+                    found = [_global_search(search, self.box, seed + rounds, self.maxiter, x0=x, pinned=p)
+                             for p in ({(), tuple(pinned)})]
                 x = min(found, key=lambda f: f[0])[1]
             log_gain, cost = search.gain(x)
             g = self.structure.controller(np.r_[log_gain, x])
@@ -629,7 +820,7 @@ class _Problem:
         final = bound_margins_db(g, compute_template(design_family, freqs), self.requirements, self.tracking,
                                  self.tracking_slack_fraction)
         return AutoDesign(g, self.structure, freqs, design_family.size - self.family.size, final, rounds,
-                          time.perf_counter() - start, converged)
+                          time.perf_counter() - start, converged, cost_db=cost)
 
 
 class _Checker:
@@ -718,17 +909,19 @@ def auto_design(family: PlantFamily, design_frequency_rad_s, requirements: Seque
                 tracking: Optional[Tracking] = None, structure: ControllerStructure = ControllerStructure(),
                 check_family: Optional[PlantFamily] = None, check_frequency_rad_s=None,
                 corner_range_rad_s=(1e-3, 1e5), margin_db: float = 0.2, tracking_slack_fraction: float = 0.15,
-                max_rounds: int = 6, seed: int = 0, maxiter: int = 150, restarts: int = 8, box=None,
-                sampling: Optional[Sampling] = None, workers: int = 1, verbose: bool = False) -> AutoDesign:
-    """Search ``structure`` for the least high-frequency gain meeting every bound.
+                max_rounds: int = 6, seed: int = 0, maxiter: int = 60, restarts: int = 4, box=None,
+                sampling: Optional[Sampling] = None, noise_band_rad_s=None, cost: str = "noise_band",
+                warm_start: Optional[Zpk] = None, workers: int = 1, verbose: bool = False) -> AutoDesign:
+    """Search ``structure`` for the least noise-band gain meeting every bound.
 
     Each start: a global search over the corners (differential evolution, the
     gain eliminated exactly, see :class:`_GainSearch`) polished by
     Nelder-Mead; then the dense check (the worst case over ``box`` when given,
     else the sampled ``check_family``); the worst plants and frequencies it
-    finds join the design set and the search repeats (cutting planes) until the
-    check passes. ``restarts`` starts from different seeds; the lowest gain
-    among those that passed wins.
+    finds join the design set and the search is polished again from where it
+    was (cutting planes) until the check passes. ``restarts`` starts from
+    different seeds; the best start and the best of another basin go on to the
+    cutting planes, and the lowest cost among those that passed wins.
 
     Parameters
     ----------
@@ -744,7 +937,8 @@ def auto_design(family: PlantFamily, design_frequency_rad_s, requirements: Seque
     check_frequency_rad_s : array_like, optional
         Dense check grid (default 400 log-spaced points around the design set).
     corner_range_rad_s : (float, float)
-        Range of every searched pole, zero and natural frequency.
+        Range of every searched pole, zero and natural frequency (for a sampled design
+        capped at the Nyquist frequency).
     margin_db : float
         Clearance demanded from every bound, dB.
     tracking_slack_fraction : float
@@ -754,7 +948,7 @@ def auto_design(family: PlantFamily, design_frequency_rad_s, requirements: Seque
     seed : int
         Seed of the first start (start i uses ``seed + 7919 i``).
     maxiter : int
-        Generations of the global search in the first round (later rounds: a third).
+        Generations of each start's global search (the later rounds polish locally).
     restarts : int
         Independent starts; they cycle through :func:`limiting_cases`.
     box : UncertainPlant, optional
@@ -762,6 +956,17 @@ def auto_design(family: PlantFamily, design_frequency_rad_s, requirements: Seque
     sampling : Sampling, optional
         The controller will run sampled: the search and the check shape the
         sampled loop (design and check frequencies below Nyquist only).
+    noise_band_rad_s : (float, float), optional
+        The band of the noise-band gain; default from the nominal crossover to the
+        Nyquist frequency (sampled) or two decades above crossover.
+    cost : {"noise_band", "high_frequency_gain"}
+        What is minimised: the controller's peak gain over the noise band, or the
+        classic |lim s^r C| (the QFT literature's measure, for comparing with it).
+    warm_start : Zpk, optional
+        A controller of this structure designed for a nearby problem (the previous
+        candidate of a co-design): the search polishes its corners and runs the cutting
+        planes from there, and falls back to the whole search only if that does not
+        pass the check. ``starts`` then holds the one polished cost.
     workers : int
         Processes for the starts.
     verbose : bool
@@ -781,11 +986,24 @@ def auto_design(family: PlantFamily, design_frequency_rad_s, requirements: Seque
         check_frequency_rad_s = np.geomspace(freqs.min() / 10, freqs.max() * 10, 400)
     if sampling is not None:
         freqs = freqs[freqs < sampling.nyquist_rad_s * 0.98]
+        # A sampled controller has nothing above Nyquist to shape: no corner there either.
+        low, high = corner_range_rad_s
+        corner_range_rad_s = (low, max(min(high, sampling.nyquist_rad_s), low * 10))
     check = _Checker(requirements, tracking, check_family, np.asarray(check_frequency_rad_s, dtype=float), box,
                      sampling, tracking_slack_fraction)
+    if cost not in ("noise_band", "high_frequency_gain"):
+        raise ValueError(f"cost must be 'noise_band' or 'high_frequency_gain', not {cost!r}")
+    noise = NoiseCost.build(family, freqs, sampling, noise_band_rad_s, enabled=cost == "noise_band")
     problem = _Problem(family, freqs, list(requirements), tracking, structure, check, tuple(corner_range_rad_s),
-                       margin_db, tracking_slack_fraction, max_rounds, maxiter, sampling, verbose)
+                       margin_db, tracking_slack_fraction, max_rounds, maxiter, sampling, noise, verbose)
     seeds = [seed + 7919 * i for i in range(restarts)]
+    if warm_start is not None:
+        # A design one small change away (a co-design's next candidate): polish it and run its
+        # cutting planes; only if that fails, the whole search.
+        warm = problem.warm(warm_start, seed)
+        if warm is not None and warm.converged:
+            warm.wall_time_s = time.perf_counter() - start
+            return warm
     executor = make_executor(min(workers, restarts))
     try:
         cases = limiting_cases(structure, problem.box)
@@ -794,14 +1012,14 @@ def auto_design(family: PlantFamily, design_frequency_rad_s, requirements: Seque
         order = np.argsort([f[0] for f in firsts])
         chosen = [int(order[0])]
         for i in order[1:]:
-            if firsts[i][0] > firsts[chosen[0]][0] + 0.5 and firsts[i][0] < 1e4:
+            if firsts[i][0] > firsts[chosen[0]][0] + 0.5 and _feasible(firsts[i][0]):
                 chosen.append(int(i))
                 break
         results = executor.map(_refine, [(problem, firsts[i][1], seeds[i], cases[i % len(cases)]) for i in chosen])
     finally:
         executor.close()
     passed = [r for r in results if r.converged]
-    best = min(passed or results, key=lambda r: r.controller.hf_gain_db)
+    best = min(passed or results, key=lambda r: r.cost_db)
     best.starts = [float(f[0]) for f in firsts]
     best.wall_time_s = time.perf_counter() - start
     return best

@@ -123,17 +123,30 @@ def design_prefilter(window: PrefilterWindow, zeros: int = 1, poles: int = 2,
             return Zpk(float(dc_gain), tuple(sorted(10 ** x[:zeros])), tuple(sorted(10 ** x[zeros:])))
         return Zpk(float(10 ** x[0]), tuple(sorted(10 ** x[1:1 + zeros])), tuple(sorted(10 ** x[1 + zeros:])))
 
+    log_w2 = np.log10(w)[:, None] * 2
+
     def score(x):
-        f_db = _db(make(x).response(w))
-        margin = np.minimum(window.upper_db - f_db, f_db - window.lower_db)
-        return -float(np.min(margin / half))
+        # |F| of real corners in closed form, for one point (shape (N,)) or, as differential
+        # evolution's vectorised call passes them, a population (shape (N, S)): one numpy call
+        # a generation, not one Zpk a member.
+        x = np.asarray(x, dtype=float)
+        members = x.reshape(x.shape[0], -1)
+        gain_db = np.full(members.shape[1], 20 * np.log10(dc_gain)) if dc_gain is not None else 20 * members[0]
+        corners = members[0 if dc_gain is not None else 1:]
+        rise = 10 * np.log10(1 + 10 ** (log_w2[:, :, None] - 2 * corners[None, :zeros, :])).sum(axis=1)
+        fall = 10 * np.log10(1 + 10 ** (log_w2[:, :, None] - 2 * corners[None, zeros:, :])).sum(axis=1)
+        f_db = gain_db[None, :] + rise - fall
+        margin = np.minimum(window.upper_db[:, None] - f_db, f_db - window.lower_db[:, None])
+        worst = -np.min(margin / half[:, None], axis=0)
+        return worst if x.ndim > 1 else float(worst[0])
 
     best = None
     # The window can be a narrow valley (a lead pair just below the band when F(0) is held): a
     # search that misses it is retried from other seeds, deterministically, up to four in all.
     for attempt in range(RETRIES_WHEN_OUTSIDE + 1):
         result = optimize.differential_evolution(score, box, seed=seed + attempt, maxiter=200, popsize=15,
-                                                 tol=1e-10, polish=False, init="sobol")
+                                                 tol=1e-10, polish=False, init="sobol", vectorized=True,
+                                                 updating="deferred")
         local = optimize.minimize(score, result.x, method="Nelder-Mead", bounds=box,
                                   options={"xatol": 1e-8, "fatol": 1e-10, "maxfev": 4000})
         x = local.x if local.fun <= result.fun else result.x

@@ -41,16 +41,17 @@ class SearchSummary:
         Time of the search, s.
     added_plants : int
         Plants the cuts added to the design template.
-    starts_hf_gain_db : tuple of float
-        Each start's high-frequency gain after its first global search, dB (the
-        spread over starts; the best goes on to the cutting planes).
+    starts_cost_db : tuple of float
+        Each start's cost after its first global search, dB (the noise-band gain, or
+        the high-frequency gain under ``cost: high_frequency_gain``; the spread over
+        starts: the best goes on to the cutting planes).
     """
 
     rounds: int
     converged: bool
     wall_time_s: float
     added_plants: int
-    starts_hf_gain_db: tuple = ()
+    starts_cost_db: tuple = ()
 
 
 @dataclass(eq=False)
@@ -127,7 +128,7 @@ class QftResult(StageResult):
         one, then the continuous design's), the bound margins, the loop's numbers
         and the sampled verdict."""
         a, m = self.analysis, self.analysis.metrics
-        lines = [f"{self.verdict()}; high-frequency gain {m.hf_gain_db:.1f} dB, "
+        lines = [f"{self.verdict()}; {self.noise_band.describe()}, high-frequency gain {m.hf_gain_db:.1f} dB, "
                  f"crossover {m.crossover_rad_s:.3g} rad/s ({self.wall_time_s:.3g} s)",
                  f"C(s) = {self.controller.describe()}",
                  f"F(s) = {self.prefilter.describe()}"]
@@ -142,6 +143,7 @@ class QftResult(StageResult):
         margins = ", ".join(f"{name} {np.min(values):.3g} dB" for name, values in self.bound_margins_db.items())
         lines.append(f"nominal loop's smallest margin from each bound at the design frequencies: {margins}")
         lines.append(f"high-frequency gain {m.hf_gain_db:.1f} dB (relative degree {m.relative_degree}); "
+                     f"continuous {self.continuous_noise_band.describe()}; "
                      f"nominal crossover {m.crossover_rad_s:.4g} rad/s; PM {m.phase_margin_deg:.1f} deg")
         if self.sampled is not None:
             broken = ", ".join(self.sampled.broken) or "nothing"
@@ -149,6 +151,22 @@ class QftResult(StageResult):
                          f"({self.controller_discrete.method}): all specs met: {self.sampled.all_specs_met}; "
                          f"sampling breaks: {broken}")
         return lines
+
+    @property
+    def continuous_noise_band(self):
+        """The continuous design C(s)'s noise-band gain (:class:`~hydrosize.qft.noise.NoiseBandGain`)."""
+        from hydrosize.qft.noise import NoiseBandGain
+
+        m = self.analysis.metrics
+        return NoiseBandGain(m.noise_band_gain_db, m.noise_band_peak_rad_s, tuple(m.noise_band_rad_s))
+
+    @property
+    def noise_band(self):
+        """The noise-band gain of the controller that runs (C(z) up to Nyquist when sampled):
+        what the automatic search minimises (:mod:`hydrosize.qft.noise`)."""
+        if self.sampled is not None and self.sampled.noise_band is not None:
+            return self.sampled.noise_band
+        return self.continuous_noise_band
 
     @property
     def all_specs_met(self) -> bool:
@@ -209,17 +227,19 @@ class QftResult(StageResult):
 
     def metrics(self) -> dict:
         """Key numbers: all_specs_met (1 or 0: the controller that runs, see
-        :attr:`all_specs_met`), continuous_specs_met, hf_gain_db (dB),
-        crossover_rad_s (rad/s) and phase_margin_deg (deg) of the nominal loop."""
+        :attr:`all_specs_met`), continuous_specs_met, noise_band_gain_db (dB, the controller
+        that runs, :attr:`noise_band`), hf_gain_db (dB), crossover_rad_s (rad/s) and
+        phase_margin_deg (deg) of the nominal loop."""
         m = self.analysis.metrics
         return {"all_specs_met": float(self.all_specs_met), "continuous_specs_met": float(self.analysis.all_specs_met),
-                "hf_gain_db": m.hf_gain_db, "crossover_rad_s": m.crossover_rad_s,
+                "noise_band_gain_db": self.noise_band.gain_db, "hf_gain_db": m.hf_gain_db,
+                "crossover_rad_s": m.crossover_rad_s,
                 "phase_margin_deg": m.phase_margin_deg}
 
     def report_lines(self) -> list:
         """The case report's Markdown lines for this stage."""
         a, m = self.analysis, self.analysis.metrics
-        return [f"- **{self.verdict()}**; high-frequency gain {m.hf_gain_db:.1f} dB; "
+        return [f"- **{self.verdict()}**; {self.noise_band.describe()}; high-frequency gain {m.hf_gain_db:.1f} dB; "
                 f"crossover {m.crossover_rad_s:.3g} rad/s; phase margin {m.phase_margin_deg:.1f}°; "
                 f"robust-stability peak {m.robust_stability_peak_db:.2f} dB over {a.plants} plants"
                 + (" (the continuous design's; the verdict is the sampled controller's)"

@@ -10,13 +10,14 @@ True
 from __future__ import annotations
 
 from hydrosize.qft.design import build_box, build_families, design_and_analyse
+from hydrosize.lti import Zpk
 from hydrosize.qft.result import QftResult
 from hydrosize.specs import as_loaded_case
 
 __all__ = ["design_qft"]
 
 
-def design_qft(case, *, workers=None, progress=None, inputs=None) -> QftResult:
+def design_qft(case, *, workers=None, progress=None, inputs=None, warm_start=None) -> QftResult:
     """Design or analyse a QFT controller and prefilter for a case.
 
     Parameters
@@ -35,6 +36,11 @@ def design_qft(case, *, workers=None, progress=None, inputs=None) -> QftResult:
         ``inputs["identify"]``: an ``identify.h5``, or an
         :class:`~hydrosize.identify.IdentificationResult` in memory, whose unflagged
         plants are the family, replacing the section's ``family``/``family_from``.
+    warm_start : QftResult or Zpk, optional
+        A design for a nearby case (a co-design's previous candidate): an automatic
+        search of the same structure starts from its controller
+        (:func:`~hydrosize.qft.loopshaping.auto_design`), the whole search only if that
+        fails the check. The verdict is certified as ever.
 
     Returns
     -------
@@ -58,4 +64,7 @@ def design_qft(case, *, workers=None, progress=None, inputs=None) -> QftResult:
     design_family, analysis_family = build_families(qft, loaded.base_dir, identified)
     box = build_box(qft, identified)
     workers = max_workers() if workers is None else (max_workers() if workers == -1 else workers)
-    return design_and_analyse(loaded.spec, design_family, analysis_family, progress, box=box, workers=workers)
+    if warm_start is not None and not isinstance(warm_start, Zpk):
+        warm_start = warm_start.controller
+    return design_and_analyse(loaded.spec, design_family, analysis_family, progress, box=box, workers=workers,
+                              warm_start=warm_start)

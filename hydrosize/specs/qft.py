@@ -270,12 +270,13 @@ class AutoControllerSpec(Section):
     real_poles: int = Field(2, ge=0, le=4, description="Real poles searched.")
     complex_zero_pairs: int = Field(0, ge=0, le=2, description="Complex zero pairs searched.")
     complex_pole_pairs: int = Field(0, ge=0, le=2, description="Complex pole pairs searched.")
-    corner_range_rad_s: tuple[float, float] = Field((1e-3, 1e5), description="Range of every corner frequency searched, rad/s.")
+    corner_range_rad_s: tuple[float, float] = Field((1e-3, 1e5), description="Range of every corner frequency searched, rad/s; a sampled design's corners stay at or below the Nyquist frequency pi/T.")
+    cost: Literal["noise_band", "high_frequency_gain"] = Field("noise_band", description="What the search minimises: noise_band, the controller's peak gain over the band where sensor noise reaches the command (qft.noise_band_rad_s), or high_frequency_gain, the classic |lim s^r C| of the QFT literature (a corner pushed past the band lowers it while the gain in the band stays).")
     margin_db: float = Field(0.2, ge=0, le=20, description="Clearance demanded from every bound, dB.")
     tracking_slack_fraction: float = Field(0.15, ge=0, lt=1, description="Fraction of the tracking spread (dB) left to the prefilter.")
     max_rounds: int = Field(8, ge=1, le=30, description="Cutting-plane rounds (search, dense check, add the worst frequency and plant).")
-    generations: int = Field(150, ge=10, le=5000, description="Generations of the first global search (later rounds: a third).")
-    restarts: int = Field(8, ge=1, le=64, description="Independent starts of the global search (run in parallel on the cores); the best goes on to the cutting planes, with the best of another basin.")
+    generations: int = Field(60, ge=10, le=5000, description="Generations of each start's global search (differential evolution, then Nelder-Mead); the cutting-plane rounds after it polish locally.")
+    restarts: int = Field(4, ge=1, le=64, description="Independent starts of the global search (run in parallel on the cores), cycling through the structure's limiting cases; the best goes on to the cutting planes, with the best of another basin.")
     seed: int = Field(0, ge=0, description="Seed of the global search.")
 
     @model_validator(mode="after")
@@ -345,6 +346,7 @@ class QftSpec(Section):
         None, description="Design frequencies inside the band; default 8 log-spaced across the tracking band, rad/s.")
     stability_frequencies_rad_s: Optional[list[float]] = Field(
         None, description="Extra design frequencies for the stability-type specs; default 24 log-spaced from 2x band high to 1e5 rad/s.")
+    noise_band_rad_s: Optional[tuple[float, float]] = Field(None, description="Band where sensor noise reaches the pump command, [low, high] rad/s: the controller's peak gain over it is reported and is the automatic search's cost. Default: from the nominal loop's crossover to the Nyquist frequency (sampled) or to two decades above crossover (continuous).")
     phase_step_deg: float = Field(1.0, gt=0, le=30, description="Phase grid of the stored and plotted bounds, degrees.")
     controller: ControllerSpec = Field(default_factory=lambda: AutoControllerSpec(mode="auto"),
                                        description="given (gain, zeros, poles) or auto (structure searched).")
@@ -363,4 +365,11 @@ class QftSpec(Section):
                 raise ValueError(f"{name} must be positive frequencies")
         if isinstance(self.family, FrdFamilySpec) and self.discretise is not None:
             raise ValueError("discretise needs a rational family (transfer functions), not frd")
+        band = self.noise_band_rad_s
+        if band is not None:
+            if not 0 < band[0] < band[1] < float("inf"):
+                raise ValueError("noise_band_rad_s must be [low, high] with 0 < low < high rad/s")
+            if self.discretise is not None and band[1] > np.pi / self.discretise.sample_time_s:
+                raise ValueError(f"noise_band_rad_s: its top {band[1]:g} rad/s is above the Nyquist frequency "
+                                 f"{np.pi / self.discretise.sample_time_s:.6g} rad/s of the sampled controller")
         return self
