@@ -104,3 +104,38 @@ def test_a_case_the_chains_cannot_run_exits_2_before_any_work(tmp_path, edit, me
     result = runner.invoke(app, ["codesign", str(path), "--out", str(tmp_path / "x.h5")])
     assert result.exit_code == 2 and message in result.output and "Traceback" not in result.output, result.output
     assert not (tmp_path / "x.h5").exists()
+
+
+def test_the_sizing_designs_the_controllers_for_every_candidate(ran):
+    _, out, _ = ran
+    steps = CodesignResult.read(out).chain("co-design").steps
+    assert any(s.startswith("round 1: sizing for the closed loop (a design per candidate)") for s in steps), steps
+
+
+def test_a_candidates_redesign_is_its_own_circuits_design_started_from_the_rounds(tmp_path):
+    # CandidateRedesign: the candidate's family identified on its own circuit, the QFT search
+    # started from the round's pair (one polished start, not the global search), certified.
+    from hydrosize.codesign.chain import CandidateRedesign, _replaced, design
+    from hydrosize.specs import load_case
+
+    case = load_case(_small_case(tmp_path))
+    qft = case.spec.qft.model_dump(mode="json")
+    qft["controller"].update(restarts=4, max_rounds=8)       # the default search, cold
+    spec = _replaced(case.spec, qft=qft)
+    round_design, _ = design(case, spec, "round1", "extension")
+    circuit = spec.circuit.model_dump(mode="json")
+    circuit["cbv_b"]["pilot_ratio"] = 6.0          # the candidate: another CBV_B
+    candidate = _replaced(spec, circuit=circuit)
+    redesign = CandidateRedesign(case.path, {"extension": "linearised", "retraction": None},
+                                 {"extension": (round_design.controller, round_design.prefilter)})
+    made = redesign.designs(candidate)["extension"]
+    cold, _ = design(case, candidate, "cold", "extension")
+    assert len(made.search.starts_cost_db) == 1 and len(cold.search.starts_cost_db) == 4   # warm: one start
+    assert made.search.converged and made.all_specs_met == cold.all_specs_met
+    # The candidate's own family (not the round's), and a design no worse than a cold one's by more
+    # than the search's own spread.
+    assert not np.allclose(made.analysis_family.den[0], round_design.analysis_family.den[0])
+    assert made.noise_band.gain_db <= cold.noise_band.gain_db + 0.5
+    pair = redesign(candidate)
+    assert pair is not None and pair[1] is None                # one design runs both ways
+    np.testing.assert_allclose(pair[0].controller_discrete.sos, made.controller_discrete.sos)

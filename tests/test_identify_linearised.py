@@ -71,6 +71,28 @@ def test_a_chattering_circuit_has_no_operating_point_and_its_case_is_flagged():
     assert case.flags and "no steady operating point" in case.flags[0] and "retraction at" in case.flags[0]
 
 
+def test_an_unstable_linearisation_gives_no_plant_and_says_why(monkeypatch):
+    # A steady motion whose linear model has a growing mode: simulating it would overflow (a
+    # co-design's candidate circuit met one); its case is flagged instead.
+    from hydrosize.identify import identify_plants
+    from hydrosize.identify import linearise as module
+
+    real = module.linearise
+
+    def unstable(point):
+        model = real(point)
+        model.A = model.A + 0.5 * np.eye(model.A.shape[0])     # every mode grows at 0.5 1/s or faster
+        return model
+
+    monkeypatch.setattr(module, "linearise", unstable)
+    section = {"loads_kg": [245], "amplitudes_v": [0.5], "asymmetric": None, "linearised": True,
+               "direction": "extension", "mean_speed_m_s": 0.03, "workers": 1}
+    spec = CaseSpec.model_validate({"circuit": {"configuration": 2}, "load": {"attached_mass_kg": 245},
+                                    "identify": section})
+    (case,) = identify_plants(spec).cases
+    assert case.flags and "is unstable (a mode growing at" in case.flags[0] and "extension at" in case.flags[0]
+
+
 def test_identify_fits_the_linearised_plants_of_both_directions(tmp_path):
     from hydrosize.identify import identify_plants
 

@@ -158,3 +158,9 @@ def test_the_prefilter_search_finds_the_known_optimum_of_its_closed_form_score()
     assert design.worst_margin_db == pytest.approx(1.25, abs=1e-3)
     assert design.prefilter.gain == pytest.approx(10 ** (0.25 / 20), rel=1e-3)
     np.testing.assert_allclose(sorted(design.prefilter.poles_rad_s), [3.0, 5.0], rtol=1e-2)
+
+
+def test_a_loop_without_a_crossover_says_it_has_no_noise_band_gain():
+    # C1 sampled at 1 kHz: its loop is above 0 dB up to Nyquist (crossover 3.8e4 rad/s).
+    gain = measure_noise_band(Zpk(1.0).response, np.nan, 1e-3)
+    assert "none" in gain.describe() and "nan" not in gain.describe()

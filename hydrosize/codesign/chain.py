@@ -26,7 +26,7 @@ from hydrosize.codesign.problem import ClosedLoopSizingProblem, closed_loop_scor
 from hydrosize.errors import UserError
 from hydrosize.specs import LoadedCase
 
-__all__ = ["DIRECTIONS", "ChainResult", "codesign_chain", "design", "design_on", "direction_score",
+__all__ = ["DIRECTIONS", "CandidateRedesign", "ChainResult", "codesign_chain", "design", "design_on", "direction_score",
            "grid_scores", "linearised_identify", "Loop", "on_verify_grid", "sequential_chain", "Steps"]
 
 DIRECTIONS = ("extension", "retraction")
@@ -184,7 +184,7 @@ def design(case: LoadedCase, spec, label: str, direction=None):
     return design_on(case, spec, section, name)
 
 
-def design_on(case: LoadedCase, spec, identify_section: dict, name: str):
+def design_on(case: LoadedCase, spec, identify_section: dict, name: str, warm_start=None):
     """Identify with ``identify_section`` on ``spec``'s circuit and design on that family, in
     memory (the identification is the design's input as a result). Returns ``(QftResult, name)``.
 
@@ -198,12 +198,89 @@ def design_on(case: LoadedCase, spec, identify_section: dict, name: str):
         The ``identify`` section to identify with, replacing the spec's.
     name : str
         What the design is called; handed back beside it.
+    warm_start : QftResult or (Zpk, Zpk), optional
+        A design for nearby valves: the QFT searches start from it (``design_qft``).
     """
     from hydrosize.identify import identify_plants
     from hydrosize.qft import design_qft
 
     loaded = LoadedCase(_replaced(spec, identify=identify_section), case.path)
-    return design_qft(loaded, inputs={"identify": identify_plants(loaded)}), name
+    return design_qft(loaded, inputs={"identify": identify_plants(loaded)}, warm_start=warm_start), name
+
+
+class CandidateRedesign:
+    """The controller pair(s) designed for a candidate circuit of the co-design's sizing
+    (``codesign.redesign: candidate``): each direction's family of the round's kind (the
+    circuit linearised in that direction, or the ``identify`` section's experiments) identified
+    on the candidate, and its QFT design started from the round's design (``warm_start``).
+
+    A picklable callable for :class:`~hydrosize.codesign.problem.ClosedLoopSizingProblem`'s
+    ``redesign``: it holds the case's file, each direction's kind and the round's controllers
+    and prefilters, not the designs.
+
+    Parameters
+    ----------
+    case_path : path-like or None
+        The case's file (its folder locates the spec's relative paths).
+    kinds : dict
+        ``direction -> "linearised" | "experiments" | None`` (None: no design, the direction
+        is not run).
+    warm : dict
+        ``direction -> (controller, prefilter)`` (:class:`~hydrosize.lti.Zpk`): the round's pair.
+    """
+
+    def __init__(self, case_path, kinds: dict, warm: dict):
+        self.case_path, self.kinds, self.warm = case_path, dict(kinds), dict(warm)
+
+    def designs(self, spec) -> dict:
+        """``direction -> QftResult`` (or None) for the candidate ``spec``: one design per family,
+        shared by the directions of the experiments.
+
+        Parameters
+        ----------
+        spec : CaseSpec
+            The candidate: its circuit, ``identify``, ``qft``, ``codesign`` sections.
+
+        Raises
+        ------
+        UserError
+            A family that cannot be identified on this circuit, or a design that cannot be made.
+        """
+        case, made, out = LoadedCase(spec, self.case_path), {}, {}
+        for direction in DIRECTIONS:
+            kind = self.kinds.get(direction)
+            if kind is None:
+                out[direction] = None
+                continue
+            key = "experiments" if kind == "experiments" else direction
+            if key not in made:
+                section = (linearised_identify(spec, direction) if kind == "linearised"
+                           else spec.identify.model_dump(mode="json"))
+                section["workers"] = 1    # the candidates are the parallel work
+                made[key] = design_on(case, spec, section, f"candidate_{key}", warm_start=self.warm[direction])[0]
+            out[direction] = made[key]
+        return out
+
+    def __call__(self, spec):
+        """``(sampled, retraction)`` pairs for the candidate ``spec`` as the round's loop runs them
+        (retraction None where one design runs both ways); None where no design could be made.
+
+        Parameters
+        ----------
+        spec : CaseSpec
+            The candidate (its ``closed_loop`` section names no controller).
+        """
+        from hydrosize.closedloop.run import retraction_controller, sampled_controller
+
+        try:
+            designed = self.designs(spec)
+        except UserError:
+            return None
+        ext, ret = designed["extension"], designed["retraction"]
+        section = spec.closed_loop
+        sampled = sampled_controller(section, None, ext if ext is not None else ret)
+        retraction = retraction_controller(section, None, ret) if ext is not None and ret is not None else None
+        return sampled, retraction
 
 
 @dataclass(frozen=True)
@@ -311,7 +388,7 @@ def _verify(case, spec, loop: Loop, steps, what):
     return verification
 
 
-def _sizing(case, spec, objective, steps, what, reference=None, loop=None):
+def _sizing(case, spec, objective, steps, what, reference=None, loop=None, redesign=None):
     from functools import partial
 
     from hydrosize.optimize import size_valves
@@ -327,7 +404,8 @@ def _sizing(case, spec, objective, steps, what, reference=None, loop=None):
                          f"in hand); the valves in hand stay unless it finds better")
     options = {}
     if objective == "closed_loop":
-        options["problem_type"] = partial(ClosedLoopSizingProblem, reference_scores=reference, inputs=loop.inputs())
+        options["problem_type"] = partial(ClosedLoopSizingProblem, reference_scores=reference, inputs=loop.inputs(),
+                                          redesign=redesign)
     return _timed(steps, what, lambda: size_valves(LoadedCase(_replaced(spec, optimize=optimize), case.path),
                                                    **options))
 
@@ -371,9 +449,10 @@ def codesign_chain(case: LoadedCase, progress=None, start=None) -> ChainResult:
     The loop is sized and judged on the ``verify`` grid. In each round, every direction takes
     the better, by the closed-loop objective over that direction's runs, of the design on its
     linearised family and the design on the ``identify`` section's experiments; the valves are
-    then sized for the scheduled loop (MNM starting from the valves in hand). The last designs
-    are made on the final valves, and again each direction keeps the best of them and the pair
-    it was sized with.
+    then sized for the scheduled loop (MNM starting from the valves in hand), with the pair
+    redesigned for every candidate (:class:`CandidateRedesign`) under ``codesign.redesign:
+    candidate``. The last designs are made on the final valves, and again each direction keeps
+    the best of them, the sized candidate's own design and the pair the round began with.
 
     ``start``: the sequential chain's result. Its valves are where the sizing starts, its
     design is the first round's design on the experiments, and its scores are the reference
@@ -440,11 +519,20 @@ def codesign_chain(case: LoadedCase, progress=None, start=None) -> ChainResult:
             steps.append(f"{label}: {direction} takes the design on {options[best][2]} (objective {scores[best]:.4g}; "
                          + ", ".join(f"{o[2]} {v:.4g}" for o, v in zip(options, scores)) + ")")
 
+    redesign = None    # the last sizing's CandidateRedesign (codesign.redesign: candidate)
     for round_ in range(1, spec.codesign.rounds + 2):
         final = round_ == spec.codesign.rounds + 1
         label = "final" if final else f"round {round_}"
         tag = "final" if final else f"round{round_}"
         experiments = designed(label, tag)
+        own = {}
+        if final and redesign is not None:
+            # The designs the sized candidate was scored with (the same families, started from the
+            # same pair): the final choice holds them beside the cold designs.
+            try:
+                own = _timed(steps, f"{label}: the sized candidate's own designs", lambda: redesign.designs(spec))
+            except UserError as error:
+                steps.append(f"{label}: no design of the sized candidate's own: {error}")
         candidates = {}
         for direction in DIRECTIONS:
             on_grid = direction in spec.verify.directions
@@ -452,6 +540,8 @@ def codesign_chain(case: LoadedCase, progress=None, start=None) -> ChainResult:
             linearised = designed(label, tag, direction) if on_grid else None
             options = [(*linearised, f"the linearised {direction}")] if linearised is not None else []
             options += [(*experiments, "the experiments")] if experiments is not None else []
+            if own.get(direction) is not None:
+                options.append((own[direction], f"final_candidate_{direction}", "the sized candidate's own design"))
             if final and pair[direction][1] not in [o[1] for o in options]:
                 options.append((*pair[direction][:2], "the last sizing's pair"))
             if not options and not on_grid:
@@ -466,8 +556,15 @@ def codesign_chain(case: LoadedCase, progress=None, start=None) -> ChainResult:
         spec = _replaced(spec, closed_loop=_loop_section(spec))
         if final:
             break
-        _say(progress, f"co-design {label}: sizing the valves for the scheduled closed loop")
-        sized = _sizing(case, spec, "closed_loop", steps, f"{label}: sizing for the closed loop", reference, loop)
+        if spec.codesign.redesign == "candidate":
+            kinds = {d: (None if pair[d][0] is None else
+                         "experiments" if pair[d][2] == "the experiments" else "linearised") for d in DIRECTIONS}
+            warm = {d: (pair[d][0].controller, pair[d][0].prefilter) for d in DIRECTIONS if pair[d][0] is not None}
+            redesign = CandidateRedesign(case.path, kinds, warm)
+        _say(progress, f"co-design {label}: sizing the valves for the scheduled closed loop"
+                       + (", its controllers designed for every candidate" if redesign is not None else ""))
+        sized = _sizing(case, spec, "closed_loop", steps, f"{label}: sizing for the closed loop"
+                        + (" (a design per candidate)" if redesign is not None else ""), reference, loop, redesign)
         evaluations += int(sized.result.nfev)
         parameters = sized.best_parameters
         spec = _with_circuit(spec, sized)

@@ -114,6 +114,11 @@ class ClosedLoopSizingProblem(ValveSizingProblem):
         ``{"qft-design": QftResult or path}`` (and the retraction's,
         :data:`~hydrosize.closedloop.run.RETRACTION_INPUT`): the pair(s) the loop runs where
         the section names none (a chain's designs, in memory).
+    redesign : callable, optional
+        ``redesign(spec) -> (sampled, retraction)``: the pair(s) designed for each candidate
+        circuit (picklable; a co-design's :class:`~hydrosize.codesign.chain.CandidateRedesign`),
+        None where no design could be made (the candidate then scores inf). Without it the
+        pair(s) of ``inputs`` run every candidate.
 
     Raises
     ------
@@ -124,8 +129,9 @@ class ClosedLoopSizingProblem(ValveSizingProblem):
 
     objective_label, objective_unit = OBJECTIVES["closed_loop"][:2]
 
-    def __init__(self, spec, base_dir=None, reference_scores=None, inputs=None):
+    def __init__(self, spec, base_dir=None, reference_scores=None, inputs=None, redesign=None):
         super().__init__(spec, base_dir)
+        self.redesign = redesign
         self.reference_scores = None if reference_scores is None else np.asarray(reference_scores, dtype=float)
         inputs = inputs or {}
         case = LoadedCase(spec)
@@ -151,7 +157,13 @@ class ClosedLoopSizingProblem(ValveSizingProblem):
         """
         spec = self.spec_at(x)
         settings = loop_settings(spec)
-        runs = closed_loop_runs(spec, self.sampled, self.retraction, settings)
+        sampled, retraction = self.sampled, self.retraction
+        if self.redesign is not None:
+            designed = self.redesign(spec)
+            if designed is None:   # no controller could be designed for this circuit
+                return np.full(len(spec.closed_loop.loads_kg) * len(spec.closed_loop.references_m_s), np.inf)
+            sampled, retraction = designed
+        runs = closed_loop_runs(spec, sampled, retraction, settings)
         duration = spec.closed_loop.duration_s
         return np.array([closed_loop_score(run, self.weights, duration) for run in runs])
 

@@ -264,8 +264,15 @@ def run_linearised(item: PlannedExperiment) -> ExperimentRecord:
                                 f"nothing (a faster mean_speed_m_s may hold the motion)")
     dt_s = 1.0 / spec.solver.output_rate_hz
     t_s = np.arange(int(round(signals.duration_s(spec.signal) / dt_s)) + 1) * dt_s
+    model = linearise(point)
+    growth = float(np.linalg.eigvals(model.A).real.max())
+    if growth * t_s[-1] > 1.0:   # a mode that grows by e or more over the chirp: no linear plant
+        empty = np.zeros(0)
+        return ExperimentRecord(item.name, empty, empty, empty, *labels,
+                                f"the circuit linearised at {point.describe()} is unstable (a mode growing at "
+                                f"{growth:.3g} 1/s): no linear family there")
     du_v = signals.sample(spec.signal, t_s)
-    dv_m_s = linearise(point).simulate(dt_s, du_v)
+    dv_m_s = model.simulate(dt_s, du_v)
     return ExperimentRecord(item.name, t_s, point.command_v + du_v, point.velocity_m_s + dv_m_s, *labels)
 
 

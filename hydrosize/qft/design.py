@@ -268,8 +268,9 @@ def design_and_analyse(spec, design_family: PlantFamily, analysis_family: PlantF
         automatic design's check) is then the worst case over all of it.
     workers : int
         Processes for the automatic design's starts.
-    warm_start : Zpk, optional
-        The automatic search starts from this controller (``auto_design``'s ``warm_start``).
+    warm_start : (Zpk, Zpk), optional
+        A design for a nearby case, its controller and prefilter: the automatic searches
+        start from them (``auto_design``'s and ``design_prefilter``'s ``warm_start``).
 
     Returns
     -------
@@ -316,7 +317,8 @@ def design_and_analyse(spec, design_family: PlantFamily, analysis_family: PlantF
                            margin_db=c.margin_db, tracking_slack_fraction=c.tracking_slack_fraction,
                            max_rounds=c.max_rounds, seed=c.seed, maxiter=c.generations,
                            restarts=c.restarts, box=box, sampling=sampling, noise_band_rad_s=qft.noise_band_rad_s,
-                           cost=c.cost, warm_start=warm_start, workers=workers)
+                           cost=c.cost, warm_start=None if warm_start is None else warm_start[0],
+                           workers=workers)
         controller = auto.controller
         freqs = auto.design_frequency_rad_s
         search = SearchSummary(auto.rounds, auto.converged, auto.wall_time_s, auto.added_plants,
@@ -355,8 +357,8 @@ def design_and_analyse(spec, design_family: PlantFamily, analysis_family: PlantF
                 low, high = (float(g(np.array([0.0]))[0]) for g in (tracking.lower, tracking.upper))
             if np.isfinite(low) and low > 0 and abs(high - low) <= 1e-6 * low:
                 dc_gain = low
-        prefilter = design_prefilter(window, p.real_zeros, p.real_poles, p.corner_range_rad_s,
-                                     dc_gain=dc_gain).prefilter
+        prefilter = design_prefilter(window, p.real_zeros, p.real_poles, p.corner_range_rad_s, dc_gain=dc_gain,
+                                     warm_start=None if warm_start is None else warm_start[1]).prefilter
     report(3, steps, "prefilter")
     time_s = np.linspace(0.0, qft.analysis.step_duration_s, qft.analysis.step_points)
     analysis = analyse(controller, prefilter, analysis_family, requirements, tracking, grid, time_s, box=box,

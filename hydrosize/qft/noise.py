@@ -51,8 +51,11 @@ class NoiseBandGain:
     band_rad_s: tuple
 
     def describe(self) -> str:
-        """One phrase: ``noise-band gain 62.3 dB (at 3141 rad/s; band 108-3142 rad/s)``."""
+        """One phrase: ``noise-band gain 62.3 dB (at 3141 rad/s; band 108-3142 rad/s)``, or that
+        there is none (a loop that does not cross 0 dB where it is measured)."""
         lo, hi = self.band_rad_s
+        if not np.isfinite(self.gain_db):
+            return "noise-band gain: none (the nominal loop does not cross 0 dB below the band's top)"
         return (f"noise-band gain {self.gain_db:.1f} dB (at {self.frequency_rad_s:.4g} rad/s; band "
                 f"{lo:.4g}-{hi:.4g} rad/s)")
 

@@ -87,7 +87,8 @@ class PrefilterDesign:
 
 
 def design_prefilter(window: PrefilterWindow, zeros: int = 1, poles: int = 2,
-                     corner_range_rad_s=(1e-2, 1e4), seed: int = 0, dc_gain=None) -> PrefilterDesign:
+                     corner_range_rad_s=(1e-2, 1e4), seed: int = 0, dc_gain=None,
+                     warm_start=None) -> PrefilterDesign:
     """Search F = g prod(s/z+1)/prod(s/p+1) to sit inside the window.
 
     Parameters
@@ -102,6 +103,10 @@ def design_prefilter(window: PrefilterWindow, zeros: int = 1, poles: int = 2,
     dc_gain : float, optional
         Hold F(0) = g at this value (the corners alone are searched); None
         searches g too.
+    warm_start : Zpk, optional
+        A prefilter of this structure for a nearby window (a co-design's previous
+        candidate): Nelder-Mead from it, kept if it puts F inside the window; the
+        global search only otherwise.
 
     Returns
     -------
@@ -140,6 +145,15 @@ def design_prefilter(window: PrefilterWindow, zeros: int = 1, poles: int = 2,
         worst = -np.min(margin / half[:, None], axis=0)
         return worst if x.ndim > 1 else float(worst[0])
 
+    if warm_start is not None and (len(warm_start.zeros_rad_s), len(warm_start.poles_rad_s)) == (zeros, poles):
+        x0 = np.log10(np.r_[warm_start.zeros_rad_s, warm_start.poles_rad_s])
+        if dc_gain is None:
+            x0 = np.r_[np.log10(abs(warm_start.gain)), x0]
+        x0 = np.clip(x0, [b[0] for b in box], [b[1] for b in box])
+        local = optimize.minimize(score, x0, method="Nelder-Mead", bounds=box,
+                                  options={"xatol": 1e-8, "fatol": 1e-10, "maxfev": 4000})
+        if local.fun <= 0:
+            return _design(make(local.x), window)
     best = None
     # The window can be a narrow valley (a lead pair just below the band when F(0) is held): a
     # search that misses it is retried from other seeds, deterministically, up to four in all.
@@ -154,7 +168,10 @@ def design_prefilter(window: PrefilterWindow, zeros: int = 1, poles: int = 2,
             best = x
         if score(best) <= 0:  # inside the window everywhere
             break
-    f = make(best)
-    f_db = _db(f.response(w))
+    return _design(make(best), window)
+
+
+def _design(f: Zpk, window: PrefilterWindow) -> PrefilterDesign:
+    f_db = _db(f.response(window.frequency_rad_s))
     worst = float(np.min(np.minimum(window.upper_db - f_db, f_db - window.lower_db)))
     return PrefilterDesign(f, window, worst)

@@ -10,7 +10,6 @@ True
 from __future__ import annotations
 
 from hydrosize.qft.design import build_box, build_families, design_and_analyse
-from hydrosize.lti import Zpk
 from hydrosize.qft.result import QftResult
 from hydrosize.specs import as_loaded_case
 
@@ -36,9 +35,9 @@ def design_qft(case, *, workers=None, progress=None, inputs=None, warm_start=Non
         ``inputs["identify"]``: an ``identify.h5``, or an
         :class:`~hydrosize.identify.IdentificationResult` in memory, whose unflagged
         plants are the family, replacing the section's ``family``/``family_from``.
-    warm_start : QftResult or Zpk, optional
-        A design for a nearby case (a co-design's previous candidate): an automatic
-        search of the same structure starts from its controller
+    warm_start : QftResult or (Zpk, Zpk), optional
+        A design (or its controller and prefilter) for a nearby case (a co-design's previous candidate): the automatic
+        searches of the same structure start from its controller and prefilter
         (:func:`~hydrosize.qft.loopshaping.auto_design`), the whole search only if that
         fails the check. The verdict is certified as ever.
 
@@ -64,7 +63,7 @@ def design_qft(case, *, workers=None, progress=None, inputs=None, warm_start=Non
     design_family, analysis_family = build_families(qft, loaded.base_dir, identified)
     box = build_box(qft, identified)
     workers = max_workers() if workers is None else (max_workers() if workers == -1 else workers)
-    if warm_start is not None and not isinstance(warm_start, Zpk):
-        warm_start = warm_start.controller
+    if warm_start is not None and not isinstance(warm_start, tuple):
+        warm_start = (warm_start.controller, warm_start.prefilter)
     return design_and_analyse(loaded.spec, design_family, analysis_family, progress, box=box, workers=workers,
                               warm_start=warm_start)

@@ -2,7 +2,7 @@
 against the sequential thesis chain (issue 18)."""
 from __future__ import annotations
 
-from typing import Optional
+from typing import Literal, Optional
 
 from pydantic import Field
 
@@ -19,7 +19,8 @@ class CodesignSpec(Section):
     ``identify`` section's experiments, one ``qft`` design)."""
 
     mean_speed_m_s: float = Field(0.03, gt=0, le=1, description="The steady motion each direction's family is linearised about, m/s.")
-    rounds: int = Field(1, ge=1, le=5, description="Alternations of sizing (controllers fixed) and design (valves fixed); the last design is made on the final valves.")
+    rounds: int = Field(1, ge=1, le=5, description="Alternations of sizing and design (valves fixed); the last design is made on the final valves.")
+    redesign: Literal["candidate", "round"] = Field("candidate", description="When the controllers are designed while the valves are sized: candidate, for every candidate circuit (each direction's family identified on it, its QFT design started from the round's); round, once per round (the sizing holds the round's pair fixed).")
     max_evals: Optional[int] = Field(None, ge=1, le=1_000_000, description="Each sizing round's evaluation budget; default optimize.max_evals.")
     sequential: bool = Field(True, description="Also run the sequential chain, and compare.")
     workers: WorkerCount = Field(-1, description="Worker processes for the sizing and the experiments; -1: every core.")
