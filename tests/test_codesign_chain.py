@@ -31,7 +31,7 @@ def _small_case(tmp_path):
     data["qft"]["family"] = {"kind": "list", "plants": [{"num": [0.1], "den": [1, 3]}]}  # replaced by each chain's
     data["closed_loop"].update(loads_kg=[245], references_m_s=[0.03, -0.03], duration_s=3.0)
     data["verify"] = {"loads_kg": [245], "speeds_m_s": [0.03]}
-    data["codesign"] = {"mean_speed_m_s": 0.03, "rounds": 1, "workers": 2}
+    data["codesign"] = {"mean_speed_m_s": 0.03, "rounds": 1, "workers": 2, "redesign": "candidate"}
     data["output"] = {"directory": str(tmp_path / "runs")}
     path = tmp_path / "codesign.yaml"
     path.write_text(yaml.safe_dump(data))

@@ -565,20 +565,28 @@ CLIP_MARGIN_DECADES = 1.0
 POLISH_OPTIONS = {"xatol": 1e-5, "fatol": 1e-5, "maxiter": 2000, "maxfev": 2000}
 
 
-def _global_search(search: "_GainSearch", box, seed, maxiter, x0=None, pinned=()):
-    """Differential evolution over the clipped-wide box (the ``pinned`` corners held at
-    their values), then Nelder-Mead over every corner: (cost, corners)."""
-    box = np.asarray(box, dtype=float)
+def _pinned(box, pinned):
+    """The free variables' indices, and ``full(y)``: every corner from the free ones (one point,
+    shape (free,), or a generation, shape (free, members)), the ``pinned`` ones at their values,
+    clipped to ``box``."""
     fixed = dict(pinned)
     free = [i for i in range(len(box)) if i not in fixed]
 
     def full(y):
-        # One point (shape (free,)) or a generation (shape (free, members)).
         x = np.empty((len(box),) + np.shape(y)[1:])
         x[free] = y
         for i, v in fixed.items():
             x[i] = v
         return np.clip(x, box[:, 0, None], box[:, 1, None]) if x.ndim > 1 else np.clip(x, box[:, 0], box[:, 1])
+
+    return free, full
+
+
+def _global_search(search: "_GainSearch", box, seed, maxiter, x0=None, pinned=()):
+    """Differential evolution over the clipped-wide box (the ``pinned`` corners held at
+    their values), then Nelder-Mead over every corner: (cost, corners)."""
+    box = np.asarray(box, dtype=float)
+    free, full = _pinned(box, pinned)
 
     wide = [(lo - CLIP_MARGIN_DECADES, hi + CLIP_MARGIN_DECADES) if hi - lo > 2 else (lo, hi) for lo, hi in box[free]]
     # A generation at a time (one compiled call for all its members).
@@ -600,16 +608,7 @@ def _local_search(search: "_GainSearch", box, x0, pinned=()):
     """Nelder-Mead from ``x0`` with the ``pinned`` corners held at their values: (cost, corners)."""
     box = np.asarray(box, dtype=float)
     x0 = np.clip(np.asarray(x0, dtype=float), box[:, 0], box[:, 1])
-    fixed = dict(pinned)
-    free = [i for i in range(len(box)) if i not in fixed]
-
-    def full(y):
-        x = x0.copy()
-        x[free] = y
-        for i, v in fixed.items():
-            x[i] = v
-        return np.clip(x, box[:, 0], box[:, 1])
-
+    free, full = _pinned(box, pinned)
     y = optimize.minimize(lambda y: search.cost(full(y)), x0[free], method="Nelder-Mead", bounds=box[free],
                           options=POLISH_OPTIONS).x
     return search.cost(full(y)), full(y)

@@ -20,7 +20,7 @@ class CodesignSpec(Section):
 
     mean_speed_m_s: float = Field(0.03, gt=0, le=1, description="The steady motion each direction's family is linearised about, m/s.")
     rounds: int = Field(1, ge=1, le=5, description="Alternations of sizing and design (valves fixed); the last design is made on the final valves.")
-    redesign: Literal["candidate", "round"] = Field("candidate", description="When the controllers are designed while the valves are sized: candidate, for every candidate circuit (each direction's family identified on it, its QFT design started from the round's); round, once per round (the sizing holds the round's pair fixed).")
+    redesign: Literal["round", "candidate"] = Field("round", description="When the controllers are designed while the valves are sized: round, once per round (the sizing holds the round's pair fixed, the final choice may switch each direction's family); candidate, for every candidate circuit (each direction's family of the round's kind identified on it, its QFT design started from the round's): about 3 times the time, and worse on both shipped cases (docs/codesign.md).")
     max_evals: Optional[int] = Field(None, ge=1, le=1_000_000, description="Each sizing round's evaluation budget; default optimize.max_evals.")
     sequential: bool = Field(True, description="Also run the sequential chain, and compare.")
     workers: WorkerCount = Field(-1, description="Worker processes for the sizing and the experiments; -1: every core.")
