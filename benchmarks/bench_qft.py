@@ -2,8 +2,8 @@
 360 phases x a 1000-plant template (robust stability and a sensitivity bound;
 and the exact pairwise tracking bound on a 64-plant template), and the
 automatic design of each thesis family (search with its cutting-plane
-rounds, and the whole run with prefilter, analysis and sampled analysis), on
-the default workers, with the noise-band gain of the controller that runs
+rounds, and the whole run with prefilter, analysis and sampled analysis; best
+of two after a warm-up), on the default workers, with the noise-band gain of the controller that runs
 (the search's cost) and the classic high-frequency gain beside it.
 With ``--seeds N``: each automatic design (shipped, sampled at 1 kHz, and the
 same without ``discretise``) from N seeds, with the spread of the noise-band
@@ -88,16 +88,20 @@ def main():
         return
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
           f"numpy {np.__version__}; load average {os.getloadavg()[0]:.1f}")
-    design_qft(load_case(ROOT / "configs" / "qft_table62_published.yaml"))   # warm caches (numba, imports)
+    # Warm caches (numba's compiled kernels, imports): a given design and an automatic one.
+    design_qft(load_case(ROOT / "configs" / "qft_table62_published.yaml"))
+    design_qft(load_case(ROOT / "configs" / "qft_benchmark_parametric.yaml"))
     seconds, tracking_s = bounds_benchmark()
     print(f"bounds, 10 frequencies x 360 phases x 1000 plants (|T| <= 1.2, |S| <= 2): {seconds:.3f} s (target < 2 s)")
     print(f"bounds with the exact pairwise tracking bound, 64-plant template: {tracking_s:.3f} s")
     print("| family | search (s) | rounds | whole run (s) | noise-band gain (dB) | HF gain (dB) | crossover (rad/s) | all specs met |")
     for name in ("qft_table61_auto", "qft_table62_auto"):
         case = load_case(ROOT / "configs" / f"{name}.yaml")
-        start = time.perf_counter()
-        result = design_qft(case)
-        whole = time.perf_counter() - start
+        whole = np.inf
+        for _ in range(2):  # best of two
+            start = time.perf_counter()
+            result = design_qft(case)
+            whole = min(whole, time.perf_counter() - start)
         m = result.analysis.metrics
         print(f"| {name} | {result.search.wall_time_s:.1f} | {result.search.rounds} | {whole:.1f} | "
               f"{result.noise_band.gain_db:.1f} | {m.hf_gain_db:.1f} | {m.crossover_rad_s:.3g} | "

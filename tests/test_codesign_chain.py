@@ -139,3 +139,23 @@ def test_a_candidates_redesign_is_its_own_circuits_design_started_from_the_round
     pair = redesign(candidate)
     assert pair is not None and pair[1] is None                # one design runs both ways
     np.testing.assert_allclose(pair[0].controller_discrete.sos, made.controller_discrete.sos)
+
+
+def test_the_comparison_figure_says_each_directions_own_mean_and_draws_failures_open(ran):
+    # Issue 30's figure defects: the unit read "(1)", and every panel's legend gave the overall mean.
+    from hydrosize.codesign.plots import comparison_figure
+
+    _, out, _ = ran
+    result = CodesignResult.read(out)
+    figure = comparison_figure(result)
+    for i, ax in enumerate(figure.axes):
+        assert "(1)" not in ax.get_ylabel() and "lower is better" in ax.get_ylabel()
+        labels = [t.get_text() for t in ax.get_legend().get_texts()]
+        direction = result.chain("co-design").verification.directions[i]
+        for chain, label in zip(result.chains, labels):
+            assert f"{direction} mean {float(np.mean(chain.scores[i])):.3g}" in label, label
+        # A bar per point and chain, open (no face) exactly where that run left the envelope.
+        bars = [p for p in ax.patches]
+        passed = np.concatenate([chain.verification.passed[i].ravel() for chain in result.chains])
+        assert len(bars) == passed.size
+        assert [b.get_facecolor()[3] > 0 for b in bars] == list(passed)
