@@ -194,3 +194,5 @@ def test_the_map_never_draws_a_failing_cell_green_however_far_the_worst_cell_fai
                         assert green > red, (i, j, k, colours[j, k])
                     else:
                         assert red >= green, (i, j, k, colours[j, k])   # yellow at worst, never green
+        # The case is named (issue 30: the map had no case name).
+        assert figure._suptitle.get_text().startswith(f"{result.spec.name or 'case'}: ")
