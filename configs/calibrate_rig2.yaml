@@ -13,7 +13,6 @@ calibrate:
     pump.leakage_m3_s_per_pa: [1.0e-13, 1.0e-10]
     friction.viscous_n_s_per_m: [100, 30000]
     fluid.bulk_modulus_pa: [2.0e+8, 3.0e+9]
-  starts: 4
   records:
     - path: ../runs/calibrate_demo/rig2_chirp_0kg.csv
       load_kg: 0

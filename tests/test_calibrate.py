@@ -6,9 +6,9 @@ values of five parameters (pump lag, line volumes tied A = B, pump leakage,
 viscous friction, bulk modulus) and sensor noise of 50 um (x), 2 mm/s (v)
 and 0.2 bar (p_A, p_B): two 16 s chirps (0 and 245 kg) and a 19 s multistep
 at 245 kg. The multistep's retraction at -1.5 V limit-cycles at ~30 Hz for
-1.5 s (9.7-11.2 s); its case leaves that window out (``exclude_s``), as an
-engineer would on seeing the cycle in the record. The rig starts at rest at
-mid-stroke, which its case says (``initial_position_m: 0``).
+1.5 s (9.7-11.2 s); the fit finds that window itself (no ``exclude_s``) and
+leaves it out. The rig starts at rest at mid-stroke, which its case says
+(``initial_position_m: 0``).
 """
 import numpy as np
 import pytest
@@ -39,7 +39,8 @@ NOISE = {"x": 5e-5, "v": 2e-3, "p_A": 2e4, "p_B": 2e4}
 CHIRP = {"kind": "chirp", "amplitude_v": 3.0, "duration_s": 16, "omega_min_rad_s": 1.0, "omega_max_rad_s": 40.0,
          "noise_fraction": 0.0}
 RECORDS = [(0.0, CHIRP), (245.0, CHIRP), (245.0, {"kind": "multistep"})]
-# Where the multistep's retraction limit-cycles at the hidden values, per configuration and record.
+# Where the multistep's retraction limit-cycles at the hidden values, per configuration and record, as an
+# engineer reads it off the records figure (the fit finds it itself: no case below names it).
 LIMIT_CYCLE_S = {1: {2: [[9.6, 11.4]]}, 2: {2: [[7.2, 9.0]]}}
 FIVE = {"pump.time_constant_s": [0.005, 1.0], "lines.volume_a_m3": [2e-5, 2e-3],
         "lines.volume_b_m3": "same_as lines.volume_a_m3", "pump.leakage_m3_s_per_pa": [1e-13, 1e-10],
@@ -60,8 +61,8 @@ def _write_records(folder, circuit, noise, seed=1, records=RECORDS, configuratio
     return paths
 
 
-def _case(paths, parameters, channels=NOISE, configuration=1, **fit):
-    windows = LIMIT_CYCLE_S[configuration]
+def _case(paths, parameters, channels=NOISE, configuration=1, exclude=None, **fit):
+    windows = exclude or {}
     records = [{"path": p, "load_kg": m, "initial_position_m": 0.0, "exclude_s": windows.get(index, []),
                 "channels": {c: {"noise": n} for c, n in channels.items()}}
                for index, (p, (m, _)) in enumerate(zip(paths, RECORDS))]
@@ -83,13 +84,18 @@ def rig(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def five2(tmp_path_factory):
-    paths = _write_records(tmp_path_factory.mktemp("rig2"), HIDDEN, NOISE, seed=RIG_SEED[2], configuration=2)
-    return calibrate_model(_case(paths, FIVE, configuration=2, **FIT))
+def rig2(tmp_path_factory):
+    return _write_records(tmp_path_factory.mktemp("rig2"), HIDDEN, NOISE, seed=RIG_SEED[2], configuration=2)
 
 
-# The fit of the acceptance: four starts (the shipped defaults and three Latin-hypercube points).
-FIT = {"max_nfev": 60, "starts": 4, "workers": 2}
+@pytest.fixture(scope="module")
+def five2(rig2):
+    return calibrate_model(_case(rig2, FIVE, configuration=2, **FIT))
+
+
+# The fit of the acceptance: the section's defaults (a global pass of 80 Sobol points, then local fits
+# from the first guesses and the best three), no window named.
+FIT = {"workers": 2}
 
 
 @pytest.fixture(scope="module")
@@ -120,16 +126,27 @@ def test_the_synthetic_rig_finds_what_it_can_and_says_why_not_for_the_rest(five)
         assert five.interval_low[k] <= HIDDEN_VALUES[name] <= five.interval_high[k], name
     # The line volume and the bulk modulus set the oil's stiffness together: flagged as a pair.
     assert "fluid.bulk_modulus_pa" in five.flagged.get("lines.volume_a_m3", "fluid.bulk_modulus_pa")
+    _found_the_cycle(five, 1)
+
+
+def _found_the_cycle(fit, configuration):
+    """The multistep's limit cycle found and left out, where an engineer would name it; nothing else."""
+    (named,) = LIMIT_CYCLE_S[configuration][2]
+    windows = [fit.records[i].record.windows_s for i in range(3)]
+    assert windows[0] == windows[1] == [] and len(windows[2]) == 1, windows
+    assert abs(windows[2][0][0] - named[0]) < 0.3 and abs(windows[2][0][1] - named[1]) < 0.3, windows
+    assert fit.records[2].record.exclude_s == []
 
 
 @pytest.mark.long
 def test_the_counterbalance_rig_finds_all_five(five2):
     # Configuration 2's chirps limit-cycle briefly in every lobe, which separates the line volume
     # from the bulk modulus: nothing is flagged and all five are within 10 % and inside their intervals.
-    assert five2.improved and 0.8 < five2.s2 < 1.3 and not five2.flagged
+    assert five2.improved and 0.8 < five2.s2 < 1.3 and not five2.flagged and five2.model_adequate
     for k, name in enumerate(five2.names):
         assert abs(five2.estimate[k] / HIDDEN_VALUES[name] - 1) < 0.10, (name, five2.estimate[k])
         assert five2.interval_low[k] <= HIDDEN_VALUES[name] <= five2.interval_high[k], name
+    _found_the_cycle(five2, 2)
 
 
 def test_a_parameter_the_records_cannot_move_is_flagged(rig):
@@ -222,7 +239,7 @@ def test_a_channel_needs_noise_or_weight():
 
 def test_a_fit_that_cannot_improve_says_so_and_exits_1_with_its_artefact(rig, tmp_path):
     import yaml
-    case = _case(rig[:1], {"pump.time_constant_s": [0.005, 1.0]}, channels={"v": 2e-3}, max_nfev=1)
+    case = _case(rig[:1], {"pump.time_constant_s": [0.005, 1.0]}, channels={"v": 2e-3}, max_nfev=1, starts=1)
     result = calibrate_model(case)
     assert not result.improved and not result.incomplete
     assert "did not improve on its start" in result.failures()[0]
@@ -367,14 +384,16 @@ def _one_parameter_case(paths, configuration, arm_mass_kg=None, **parameters):
     circuit = {section: dict(values) for section, values in HIDDEN.items()}
     circuit["pump"].pop("time_constant_s")
     records = [{"path": p, "load_kg": m, "initial_position_m": 0.0,
-                "exclude_s": LIMIT_CYCLE_S[configuration].get(index, []),
                 "channels": {c: {"noise": n} for c, n in NOISE.items()}}
-               for index, (p, (m, _)) in enumerate(zip(paths, RECORDS))]
+               for p, (m, _) in zip(paths, RECORDS)]
     load = {} if arm_mass_kg is None else {"arm_mass_kg": arm_mass_kg}
     return CaseSpec.model_validate({"name": "rig", "parameter_set": RIG_PARAMETER_SET,
                                     "circuit": {"configuration": configuration, **circuit}, "load": load,
                                     "calibrate": {"parameters": {"pump.time_constant_s": [0.005, 1.0], **parameters},
-                                                  "records": records, "workers": 1, "max_nfev": 10}})
+                                                  "records": records, "workers": 1, "max_nfev": 10,
+                                                  # One or two parameters: the case's values and the
+                                                  # global pass's best point are enough.
+                                                  "starts": 2}})
 
 
 @pytest.mark.parametrize("configuration", [1, 2])
@@ -411,14 +430,6 @@ def test_the_value_the_model_got_wrong_is_fitted_through_its_path_and_the_fit_th
     assert not fixed.model_adequate
     free_arm = {"load.arm_mass_kg": {"bounds": [0.0, 200.0], "scale": "linear"}}
     case = _one_parameter_case(paths, configuration, arm_mass_kg=80.0, **free_arm)
-    if configuration == 1:
-        # From the case's own values the fit stops in a valley (the arm near 128 kg, s^2 ~1e4): the
-        # verdict says so rather than hand it on. Eight starts find the truth (two of them did).
-        valley = calibrate_model(case)
-        assert not valley.model_adequate and abs(valley.estimates["load.arm_mass_kg"] - 40.0) > 20.0
-        data = case.model_dump(mode="json")
-        data["calibrate"].update(starts=8, max_nfev=20)
-        case = CaseSpec.model_validate(data)
     freed = calibrate_model(case)
     assert freed.model_adequate and freed.failures() == [], freed.summary()
     assert freed.estimates["load.arm_mass_kg"] == pytest.approx(40.0, rel=0.1)
@@ -450,3 +461,22 @@ def test_the_shipped_example_finds_its_rigs_values_and_passes_its_verdict(tmp_pa
         assert result.estimates[path.removeprefix("circuit.")] == pytest.approx(hidden, rel=0.1), path
         assert value_at(result.calibrated_spec, path) == pytest.approx(hidden, rel=0.1)
     assert yaml.safe_load(shipped)["calibrate"]["records"][0]["path"].startswith("../runs/calibrate_demo/")
+
+
+@pytest.mark.parametrize("configuration", [1, 2])
+def test_the_limit_cycle_of_each_rig_is_found_where_an_engineer_would_name_it(rig, rig2, configuration):
+    from hydrosize.calibrate.cycles import find_record_cycles
+    from hydrosize.calibrate.records import read_records
+
+    case = _case(rig if configuration == 1 else rig2, {"pump.time_constant_s": [0.005, 1.0]},
+                 configuration=configuration)
+    records = read_records(case.calibrate)
+    floors = find_record_cycles(records, case.calibrate.bandwidth_hz)
+    (named,) = LIMIT_CYCLE_S[configuration][2]
+    assert [r.cycles_s for r in records[:2]] == [[], []]      # the chirps' valve chatter is no cycle
+    (found,) = records[2].cycles_s
+    assert abs(found[0] - named[0]) < 0.3 and abs(found[1] - named[1]) < 0.3, found
+    # The floors are the sensors' noise in the band (white noise above 20 Hz of a 200 Hz record keeps
+    # sqrt(0.6) of its standard deviation), within the spread of a median.
+    for channel, sigma in NOISE.items():
+        assert floors[2][channel] == pytest.approx(sigma * np.sqrt(0.6), rel=0.2), channel

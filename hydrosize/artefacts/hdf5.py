@@ -26,7 +26,8 @@ __all__ = ["ARTEFACT_SCHEMA_VERSION", "PROVENANCE_ONLY", "artefact_image", "cont
 
 # 2: every stage's artefact reads back into its result (spectra, fit settings,
 # templates' responses, the analysed family, the controller's source were added).
-ARTEFACT_SCHEMA_VERSION = 4
+# 5: a calibration stores its limit-cycle windows, its intervals' method and the block-robust ratios.
+ARTEFACT_SCHEMA_VERSION = 5
 
 # Root attributes that say when and by what a file was made, not what it holds.
 PROVENANCE_ONLY = ("created_utc", "hydrosize_version")

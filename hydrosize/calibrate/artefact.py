@@ -6,11 +6,13 @@ weighted residuals, -), ``s2``, ``dof``, ``nfev``, ``simulations``,
 explains the records: s^2 within its range, no residual with structure),
 ``incomplete`` (always False: a fit is not resumable) and
 ``calibrated_spec_yaml`` (the case with the estimates). ``parameters/`` holds per fitted parameter its name, scale,
-bounds, start, estimate, standard deviation, 95 % interval and flag, and the
+bounds, start, estimate, standard deviation, 95 % interval, its method (jacobian or
+profile), the block-robust ratio and flag, and the
 covariance and correlation matrices; ``ties/`` the tied paths and their
 targets; ``starts/`` where each start began and ended and its cost;
 ``records/<i>/`` each record (attributes name, source, load, start
-position), its time and command, and per channel ``measured/``,
+position; the windows left out: ``exclude_s``, the limit cycles found in the
+record ``cycles_s`` and in the simulation only ``model_cycles_s``), its time and command, and per channel ``measured/``,
 ``simulated/``, ``residual/`` (simulated - measured) and ``metrics/``
 (NRMSE, TIC, lag-1 autocorrelation of the residual).
 """
@@ -52,6 +54,9 @@ def fill_calibration(f, result):
     for key in ("lower", "upper", "start", "estimate", "std", "interval_low", "interval_high"):
         put_dataset(parameters, key, np.asarray(getattr(result, key), dtype=float), PER_PARAMETER)
     put_texts(parameters, "flags", result.flags)
+    put_texts(parameters, "interval_method", result.interval_method)
+    put_dataset(parameters, "robust_ratio", np.asarray(result.robust_ratio, dtype=float), "1",
+                description="block-robust over classic standard deviation (the larger is used)")
     put_dataset(parameters, "covariance", result.covariance, "product of the two parameters' units",
                 description="s^2 (J^T J)^-1 in the fit space, mapped by the delta method")
     put_dataset(parameters, "correlation", result.correlation, "1")
@@ -73,7 +78,11 @@ def _write_record(group, fit: RecordFit):
                         "initial_position_m": record.initial_position_m,
                         "position_given": bool(record.position_given)})
     put_dataset(group, "exclude_s", np.array(record.exclude_s, dtype=float).reshape(-1, 2), "s",
-                description="time windows left out of the fit (start, end)")
+                description="time windows the section left out of the fit (start, end)")
+    put_dataset(group, "cycles_s", np.array(record.cycles_s, dtype=float).reshape(-1, 2), "s",
+                description="where the record limit-cycles, found and left out (start, end)")
+    put_dataset(group, "model_cycles_s", np.array(record.model_cycles_s, dtype=float).reshape(-1, 2), "s",
+                description="where the simulation limit-cycles and the record does not, found and left out")
     put_dataset(group, "t", record.t_s, "s", compress=True, description="from the record's first sample")
     put_dataset(group, "u", record.u_v, "V", compress=True)
     put_texts(group, "channels", record.channels)
@@ -114,7 +123,8 @@ def read_calibration(f, spec) -> CalibrationResult:
         message=text(a["message"]), start_points=np.asarray(f["starts/start"]),
         start_estimates=np.asarray(f["starts/estimate"]), start_costs=np.asarray(f["starts/cost"]),
         s2=float(a["s2"]), dof=int(a["dof"]), flags=tuple(texts(p["flags"])), records=records,
-        calibrated_spec=read_spec(f, "calibrated_spec_yaml"), **arrays)
+        calibrated_spec=read_spec(f, "calibrated_spec_yaml"), interval_method=tuple(texts(p["interval_method"])),
+        robust_ratio=np.asarray(p["robust_ratio"]), **arrays)
 
 
 def _read_record(group) -> RecordFit:
@@ -126,5 +136,7 @@ def _read_record(group) -> RecordFit:
                     measured={c: np.asarray(group["measured"][c]) for c in channels},
                     scales={c: float(s) for c, s in zip(channels, scales)},
                     position_given=bool(group.attrs["position_given"]),
-                    exclude_s=[tuple(map(float, window)) for window in np.asarray(group["exclude_s"])])
+                    exclude_s=[tuple(map(float, window)) for window in np.asarray(group["exclude_s"])],
+                    cycles_s=[tuple(map(float, window)) for window in np.asarray(group["cycles_s"])],
+                    model_cycles_s=[tuple(map(float, window)) for window in np.asarray(group["model_cycles_s"])])
     return RecordFit(record=record, simulated={c: np.asarray(group["simulated"][c]) for c in channels})

@@ -3,7 +3,7 @@
 The fit runs in the *unit box*: each parameter is mapped to ``z`` in [0, 1]
 between its bounds, through log10 of the value (scale ``log``) or the value
 itself (``linear``), so every direction of the trust region has the same
-size and a Latin hypercube of starts covers the box evenly. The residual
+size and a Sobol sample (the global first pass) covers the box evenly. The residual
 vector stacks, over every record and channel, ``scale * (simulated -
 measured)`` (``scale`` = 1/noise or the weight). At the optimum
 
@@ -24,9 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["AT_BOUND", "FAST", "IMPROVEMENT", "INSENSITIVE", "JACOBIAN_STEP", "LAG1_LIMIT", "LOAD_SENSITIVE",
-           "PRESSURE_SENSITIVE", "S2_TOLERANCE", "STATISTICS_STEP", "best_of_starts", "central_jacobian",
-           "channel_metrics", "FitSpace", "flags", "latin_hypercube", "ModelVerdict", "model_verdict", "Statistics",
+__all__ = ["AT_BOUND", "FAST", "IMPROVEMENT", "INSENSITIVE", "JACOBIAN_STEP", "LAG1_LIMIT", "least_squares_from", "LOAD_SENSITIVE",
+           "PRESSURE_SENSITIVE", "PROFILE_BISECTIONS", "PROFILE_DOUBLINGS", "PROFILE_FLAT", "Profile", "profile_intervals",
+           "S2_TOLERANCE", "sobol_points", "STATISTICS_STEP", "best_of_starts", "central_jacobian",
+           "channel_metrics", "distinct_starts", "FitSpace", "START_SEPARATION", "flags", "ModelVerdict", "model_verdict", "Statistics",
            "statistics"]
 
 # A column of the Jacobian below this fraction of the largest one: the
@@ -121,23 +122,33 @@ class FitSpace:
         return np.where(self.log, values * np.log(10.0) * (high - low), high - low)
 
 
-def latin_hypercube(n_points: int, n_parameters: int, seed: int) -> np.ndarray:
-    """``n_points`` seeded Latin-hypercube points of the unit box, shape (n_points, n_parameters).
+#: Starts of the local fits are at least this far apart in the unit box (else they find the same minimum).
+START_SEPARATION = 0.1
+
+
+def distinct_starts(first, ranked, n_starts: int) -> np.ndarray:
+    """``first``, then the earliest points of ``ranked`` at least :data:`START_SEPARATION` from every
+    start chosen before, ``n_starts`` in all (fewer if ``ranked`` runs out).
 
     Parameters
     ----------
-    n_points : int
-        Points drawn; zero or fewer gives an empty (0, n_parameters) array.
-    n_parameters : int
-        Dimension of the unit box (fitted parameters).
-    seed : int
-        Seed of :class:`scipy.stats.qmc.LatinHypercube` (the same seed, the same points).
-    """
-    from scipy.stats import qmc
+    first : ndarray, shape (p,)
+        The first start (the case's own values, in the unit box).
+    ranked : ndarray, shape (k, p)
+        Candidates, best first (the global pass's points by cost).
+    n_starts : int
+        Starts wanted.
 
-    if n_points <= 0:
-        return np.zeros((0, n_parameters))
-    return qmc.LatinHypercube(d=n_parameters, seed=seed).random(n_points)
+    >>> distinct_starts(np.array([0.5]), np.array([[0.52], [0.9], [0.95], [0.1]]), 3).ravel().tolist()
+    [0.5, 0.9, 0.1]
+    """
+    chosen = [np.asarray(first, dtype=float)]
+    for point in np.atleast_2d(ranked):
+        if len(chosen) >= n_starts:
+            break
+        if min(np.linalg.norm(point - c) for c in chosen) >= START_SEPARATION:
+            chosen.append(point)
+    return np.vstack(chosen)
 
 
 def central_jacobian(evaluate_many, z, step: float = JACOBIAN_STEP) -> np.ndarray:
@@ -186,16 +197,57 @@ def best_of_starts(fun, jac, starts, max_nfev: int, on_evaluation=None) -> tuple
     (best, runs)
         The best :class:`scipy.optimize.OptimizeResult` (least cost) and every start's, in order.
     """
-    from scipy.optimize import least_squares
-
     runs = []
     for index, start in enumerate(np.atleast_2d(starts)):
         if on_evaluation is not None:
             on_evaluation(index)
-        runs.append(least_squares(fun, np.clip(start, 0.0, 1.0), jac=jac, bounds=(0.0, 1.0), method="trf",
-                                  max_nfev=max_nfev))
+        runs.append(least_squares_from(fun, jac, start, max_nfev))
     best = min(runs, key=lambda run: run.cost)
     return best, runs
+
+
+def least_squares_from(fun, jac, start, max_nfev: int):
+    """Trust-region reflective least squares in the unit box from ``start`` (clipped into it).
+
+    Parameters
+    ----------
+    fun, jac : callable
+        Residuals (n,) and their Jacobian (n, p) at a point of the unit box.
+    start : ndarray
+        The start point, shape (p,).
+    max_nfev : int
+        Residual evaluations at most.
+
+    Returns
+    -------
+    scipy.optimize.OptimizeResult
+    """
+    from scipy.optimize import least_squares
+
+    return least_squares(fun, np.clip(start, 0.0, 1.0), jac=jac, bounds=(0.0, 1.0), method="trf", max_nfev=max_nfev)
+
+
+def sobol_points(n_points: int, n_parameters: int, seed: int) -> np.ndarray:
+    """A scrambled Sobol sample of the unit box (the global first pass), shape (m, n_parameters),
+    ``m`` the power of two at or above ``n_points`` (a Sobol sample is balanced at powers of two).
+
+    Parameters
+    ----------
+    n_points : int
+        Points wanted at least; zero or fewer gives an empty (0, n_parameters) array.
+    n_parameters : int
+        Dimension of the unit box.
+    seed : int
+        Seed of the scrambling (the same seed, the same points).
+
+    >>> sobol_points(5, 2, 0).shape
+    (8, 2)
+    """
+    from scipy.stats import qmc
+
+    if n_points <= 0:
+        return np.zeros((0, n_parameters))
+    return qmc.Sobol(d=n_parameters, scramble=True, seed=seed).random_base2(int(np.ceil(np.log2(n_points))))
 
 
 @dataclass
@@ -219,6 +271,14 @@ class Statistics:
         (p, p), -1 to 1 (NaN rows for unseen parameters).
     sensitive : ndarray of bool
         False for a parameter that does not move the residuals.
+    robust_ratio : ndarray
+        Per parameter, the block-robust standard deviation over the one from ``s^2 (J^T J)^-1``
+        (1 without blocks; above 1 where the residuals are correlated within blocks). The
+        larger of the two is used.
+    sigma_z : ndarray
+        Standard deviation in the unit box (the larger of the two; inf where unseen).
+    t_quantile : float
+        Student's t of the intervals' confidence and the degrees of freedom used.
     """
 
     s2: float
@@ -229,10 +289,23 @@ class Statistics:
     covariance: np.ndarray
     correlation: np.ndarray
     sensitive: np.ndarray
+    robust_ratio: np.ndarray = None
+    sigma_z: np.ndarray = None
+    t_quantile: float = float("nan")
 
 
-def statistics(jacobian, residuals, z, space: FitSpace, confidence: float = 0.95, nuisance: int = 0) -> Statistics:
+def statistics(jacobian, residuals, z, space: FitSpace, confidence: float = 0.95, nuisance: int = 0,
+               blocks=None) -> Statistics:
     """Covariance, intervals and correlations of the estimate at ``z``.
+
+    With ``blocks`` each standard deviation is the larger of the classic one,
+    ``s^2 (J^T J)^-1``, and the block-robust (sandwich) one,
+    ``(J^T J)^-1 [G/(G-1) sum_b g_b g_b^T] (J^T J)^-1`` with ``g_b = J_b^T r_b``
+    summed over each block ``b`` of ``G``: residuals correlated inside a block
+    (a valve's switching shows in every channel at once, and for a while)
+    widen it, white residuals leave the classic one. The correlations are the
+    classic ones, and the intervals use Student's t with the smaller of
+    n - p - nuisance and G - 1 degrees of freedom.
 
     Parameters
     ----------
@@ -247,6 +320,9 @@ def statistics(jacobian, residuals, z, space: FitSpace, confidence: float = 0.95
         Of the intervals (Student's t with n - p - nuisance degrees of freedom).
     nuisance : int
         Constants already removed from the residuals (each costs a degree of freedom).
+    blocks : ndarray of int, optional
+        (n,) block of each residual (:meth:`hydrosize.calibrate.model.RecordModel.blocks`); None: the
+        classic covariance only.
 
     Returns
     -------
@@ -261,13 +337,27 @@ def statistics(jacobian, residuals, z, space: FitSpace, confidence: float = 0.95
     norms = np.linalg.norm(J, axis=0)
     sensitive = norms > INSENSITIVE * max(norms.max(), np.finfo(float).tiny)
     cov_z = np.full((p, p), np.nan)
+    ratio = np.ones(p)
+    t_dof = dof
     seen = np.flatnonzero(sensitive)
     if seen.size:
         # Scale the columns so the inverse is as well conditioned as the problem allows.
         Js = J[:, seen] / norms[seen]
-        cov_z[np.ix_(seen, seen)] = s2 * np.linalg.pinv(Js.T @ Js) / np.outer(norms[seen], norms[seen])
+        bread = np.linalg.pinv(Js.T @ Js)
+        classic = s2 * bread
+        if blocks is not None:
+            labels, index = np.unique(np.asarray(blocks), return_inverse=True)
+            g = np.zeros((labels.size, seen.size))
+            np.add.at(g, index, Js * np.asarray(residuals, dtype=float)[:, None])
+            groups = labels.size
+            meat = g.T @ g * groups / max(groups - 1, 1)
+            robust = bread @ meat @ bread
+            ratio[seen] = np.maximum(np.sqrt(np.abs(np.diag(robust)) / np.diag(classic)), 1.0)
+            t_dof = max(min(dof, groups - 1), 1)
+        cov_z[np.ix_(seen, seen)] = classic * np.outer(ratio[seen], ratio[seen]) / np.outer(norms[seen], norms[seen])
     sigma_z = np.sqrt(np.where(sensitive, np.diag(cov_z), np.inf))
-    half = student.ppf(0.5 + confidence / 2, dof) * sigma_z
+    t_quantile = float(student.ppf(0.5 + confidence / 2, t_dof))
+    half = t_quantile * sigma_z
     with np.errstate(over="ignore"):  # an interval far beyond the box: inf, and flagged as wide
         low = np.where(sensitive, space.from_unit(z - np.where(sensitive, half, 0.0)), np.nan)
         high = np.where(sensitive, space.from_unit(z + np.where(sensitive, half, 0.0)), np.nan)
@@ -278,7 +368,136 @@ def statistics(jacobian, residuals, z, space: FitSpace, confidence: float = 0.95
         correlation = np.clip(cov_z / np.outer(scale, scale), -1.0, 1.0)
     std = np.where(sensitive, np.sqrt(np.abs(np.diag(covariance))), np.inf)
     return Statistics(s2=s2, dof=dof, std=std, interval_low=low, interval_high=high, covariance=covariance,
-                      correlation=correlation, sensitive=sensitive)
+                      correlation=correlation, sensitive=sensitive, robust_ratio=ratio, sigma_z=sigma_z,
+                      t_quantile=t_quantile)
+
+
+@dataclass
+class Profile:
+    """The intervals checked against the cost itself (:func:`profile_intervals`).
+
+    Attributes
+    ----------
+    interval_low, interval_high : ndarray
+        95 % interval, each parameter's unit: the Jacobian's where the cost rose as its quadratic
+        model says, else the profile's.
+    method : tuple of str
+        Per parameter: ``"jacobian"``, ``"profile"`` (the cost is flatter than quadratic on a side,
+        and that side is where the profile reaches the threshold) or ``""`` (unseen).
+    rise_ratio : ndarray
+        (p, 2) the cost's rise at the Jacobian's lower and upper endpoint over the rise the quadratic
+        model predicts there (1 for a quadratic cost; NaN unseen).
+    evaluations : int
+        Points of the unit box evaluated.
+    """
+
+    interval_low: np.ndarray
+    interval_high: np.ndarray
+    method: tuple
+    rise_ratio: np.ndarray
+    evaluations: int
+
+
+#: A side of an interval is the profile's where the cost rose less than this fraction of the quadratic
+#: model's prediction at the Jacobian's endpoint (the cost is flatter there than the Jacobian says).
+PROFILE_FLAT = 0.5
+#: Doublings of a flat side's span looking for the threshold, then bisections of the bracket.
+PROFILE_DOUBLINGS, PROFILE_BISECTIONS = 4, 3
+
+
+def profile_intervals(cost_many, z, cost: float, stats: Statistics, space: FitSpace) -> Profile:
+    """Check each interval against the cost: the profile along the linearised path where it is flatter.
+
+    For each parameter ``k`` and side, the point at the interval's end moves the
+    other parameters along ``d_j = rho_jk sigma_j / sigma_k`` (where the
+    quadratic model says they re-optimise) and the cost there is compared with
+    the rise the quadratic model predicts, ``s^2 t^2 r_k^2 / 2`` (``r_k`` the
+    block-robust ratio). Where the cost rose less than :data:`PROFILE_FLAT` of
+    that, the side's end is moved out (doubling, then bisecting) to where the
+    cost reaches the threshold: the profile likelihood's interval along the path,
+    which the quadratic model underestimates on a plateau or over a valve's jump.
+    A side that rose more is kept (a steeper cost makes the Jacobian's interval
+    conservative). The other parameters are not re-fitted, so the profile is an
+    upper bound of the true one.
+
+    Parameters
+    ----------
+    cost_many : callable
+        ``cost_many(points) -> costs``: half the sum of squared residuals at each point (k, p) of the
+        unit box.
+    z : ndarray
+        The estimate in the unit box.
+    cost : float
+        The cost at ``z``.
+    stats : Statistics
+        The statistics at ``z`` (:func:`statistics`).
+    space : FitSpace
+
+    Returns
+    -------
+    Profile
+    """
+    z = np.asarray(z, dtype=float)
+    p = z.size
+    sigma_z, ratio = stats.sigma_z, stats.robust_ratio
+    seen = [k for k in range(p) if stats.sensitive[k] and np.isfinite(sigma_z[k])]
+    sigma_classic = sigma_z / ratio
+    correlation = np.nan_to_num(stats.correlation)
+    finite = np.where(np.isfinite(sigma_classic), sigma_classic, 0.0)   # an unseen parameter does not move
+    direction = {k: correlation[:, k] * finite / finite[k] for k in seen}
+    for k in seen:
+        direction[k][k] = 1.0
+    sides = [(k, side) for k in seen for side in (-1, 1)]
+    span = {key: stats.t_quantile * sigma_z[key[0]] for key in sides}
+    target = {key: 0.5 * stats.s2 * (stats.t_quantile * ratio[key[0]]) ** 2 for key in sides}
+    # The span at which a side leaves the box in its own coordinate.
+    edge = {(k, side): (1.0 - z[k]) if side > 0 else z[k] for k, side in sides}
+    counter = [0]
+
+    def rises(trials):
+        if not trials:
+            return []
+        points = [np.clip(z + side * a * direction[k], 0.0, 1.0) for (k, side), a in trials]
+        counter[0] += len(points)
+        return list(np.asarray(cost_many(np.array(points)), dtype=float) - cost)
+
+    rise_ratio = np.full((p, 2), np.nan)
+    first = rises([(key, min(span[key], edge[key])) for key in sides])
+    # Per flat side: the span and rise below the threshold, then above it (None until found).
+    bracket = {}
+    for key, rise in zip(sides, first):
+        rise_ratio[key[0], (key[1] + 1) // 2] = rise / target[key]
+        if rise < PROFILE_FLAT * target[key] and span[key] < edge[key]:
+            bracket[key] = [span[key], rise, None, None]
+
+    def settle(trials):
+        for (key, a), rise in zip(trials, rises(trials)):
+            if rise < target[key]:
+                bracket[key][0:2] = [a, rise]
+            else:
+                bracket[key][2:4] = [a, rise]
+
+    for _ in range(PROFILE_DOUBLINGS):
+        settle([(key, min(2.0 * b[0], edge[key])) for key, b in bracket.items() if b[2] is None and b[0] < edge[key]])
+    for _ in range(PROFILE_BISECTIONS):
+        settle([(key, 0.5 * (b[0] + b[2])) for key, b in bracket.items() if b[2] is not None])
+    low, high = stats.interval_low.copy(), stats.interval_high.copy()
+    method = ["jacobian" if k in seen else "" for k in range(p)]
+    for (k, side), (below, rise_below, above, rise_above) in bracket.items():
+        end = z.copy()
+        if above is None:   # the cost never reached the threshold inside the box: the interval runs to it
+            end[k] = 1.0 if side > 0 else 0.0
+        else:               # between the bracket's ends, where the root of the rise is (exact if quadratic)
+            roots = np.sqrt(np.maximum([rise_below, target[(k, side)], rise_above], 0.0))
+            fraction = (roots[1] - roots[0]) / (roots[2] - roots[0]) if roots[2] > roots[0] else 1.0
+            end[k] = z[k] + side * (below + float(np.clip(fraction, 0.0, 1.0)) * (above - below))
+        value = float(space.from_unit(end)[k])
+        if side < 0:
+            low[k] = min(low[k], value)
+        else:
+            high[k] = max(high[k], value)
+        method[k] = "profile"
+    return Profile(low, high, tuple(method), rise_ratio, counter[0])
 
 
 # What each kind of parameter needs of an experiment to show, for the flags' hints.

@@ -133,7 +133,7 @@ def band_limit(record, bandwidth_hz) -> BandLimit:
 
 
 def _outside(record, indices, widen_s: float) -> tuple:
-    """The ``indices`` of samples outside the record's excluded windows, each widened by
+    """The ``indices`` of samples outside the record's windows (:attr:`Record.windows_s`), each widened by
     ``widen_s``, and for each the number of windows before it.
 
     Raises
@@ -142,16 +142,18 @@ def _outside(record, indices, widen_s: float) -> tuple:
         The windows leave fewer than two samples.
     """
     t = record.t_s[indices]
+    windows = record.windows_s
     inside = np.zeros(t.size, dtype=bool)
-    for start, end in record.exclude_s:
+    for start, end in windows:
         inside |= (t >= start - widen_s) & (t <= end + widen_s)
     if (~inside).sum() < 2:
-        if not record.exclude_s:
+        if not windows:
             raise UserError(f"{record.source}: too short for calibrate.bandwidth_hz: fewer than two samples "
                             f"remain one noise correlation time apart; give a higher bandwidth_hz, or null")
-        raise UserError(f"{record.source}: calibrate exclude_s leaves fewer than two samples of the record "
-                        f"to compare")
-    segment = np.array([sum(1 for start, _ in record.exclude_s if start - widen_s <= time) for time in t[~inside]],
+        raise UserError(f"{record.source}: the windows left out of the fit (exclude_s {record.exclude_s}, limit "
+                        f"cycles found {record.cycles_s + record.model_cycles_s}) leave fewer than two samples of "
+                        f"the record to compare")
+    segment = np.array([sum(1 for start, _ in windows if start - widen_s <= time) for time in t[~inside]],
                        dtype=int)
     return indices[~inside], segment
 
@@ -219,12 +221,34 @@ class RecordModel:
             n_steps = max(1, int(np.ceil(record.t_s[-1] / self.step_s - 1e-9)))
             # The command on the step grid, linearly interpolated as a CSV signal is.
             self._grids.append((np.interp(np.arange(n_steps + 1) * self.step_s, record.t_s, record.u_v), n_steps))
-        self.bands = [band_limit(record, bandwidth_hz) for record in records]
+        self.bandwidth_hz = bandwidth_hz
         self.free_x_offset = (list(free_x_offset) if free_x_offset is not None else [False] * len(records))
+        self.refresh()
+
+    def refresh(self):
+        """Compare the records again after their windows changed (limit cycles found)."""
+        self.bands = [band_limit(record, self.bandwidth_hz) for record in self.records]
         # The compared measurement, weighted, in the order of the residual vector.
         self._measured = [{channel: record.scales[channel] * band(record.measured[channel])
-                           for channel in record.channels} for record, band in zip(records, self.bands)]
-        self.size = sum(band.keep.size * len(record.channels) for record, band in zip(records, self.bands))
+                           for channel in record.channels} for record, band in zip(self.records, self.bands)]
+        self.size = sum(band.keep.size * len(record.channels) for record, band in zip(self.records, self.bands))
+
+    def blocks(self, block_s: float) -> np.ndarray:
+        """Per residual, its time block: the record and the ``block_s``-long stretch of it the sample
+        lies in, every channel of a record at the same time in the same block (for the statistics'
+        block-robust covariance, :func:`hydrosize.calibrate.fit.statistics`).
+
+        Parameters
+        ----------
+        block_s : float
+            Length of a block, s.
+        """
+        parts, first = [], 0
+        for record, band in zip(self.records, self.bands):
+            block = first + np.floor(record.t_s[band.keep] / block_s).astype(int)
+            parts += [block] * len(record.channels)
+            first = int(block.max()) + 1
+        return np.concatenate(parts)
 
     def _x_segments(self, index) -> list:
         """The groups of record ``index``'s compared x samples that are each compared up to a constant."""

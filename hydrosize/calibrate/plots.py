@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-__all__ = ["DISPLAY", "correlation_figure", "parameters_figure", "records_figure"]
+__all__ = ["DISPLAY", "WINDOWS", "correlation_figure", "parameters_figure", "records_figure"]
 
 # Channels drawn in these units: name -> (factor, label).
 DISPLAY = {"x": (1e3, "x (mm)"), "v": (1e3, "v (mm/s)"), "p_A": (1e-5, "p_A (bar)"), "p_B": (1e-5, "p_B (bar)")}
@@ -36,12 +36,25 @@ def records_figure(result) -> Figure:
             bottom.set_ylabel("residual")
             for ax in (top, bottom):
                 ax.grid(alpha=0.3)
+                _shade_windows(ax, fit.record, label=(row == 0 and ax is top))
         axes[0, column].set_title(f"{fit.record.name} ({fit.record.load_kg:g} kg)")
         axes[0, column].legend(fontsize=7, loc="upper right")
         axes[2 * len(fit.record.channels) - 1, column].set_xlabel("time (s)")
         for ax in axes[2 * len(fit.record.channels):, column]:
             ax.set_visible(False)
     return fig
+
+
+# The windows left out of the fit, by where they come from: (attribute, colour, legend label).
+WINDOWS = (("exclude_s", "0.6", "left out (exclude_s)"), ("cycles_s", "C1", "limit cycle found"),
+           ("model_cycles_s", "C4", "the model's limit cycle"))
+
+
+def _shade_windows(ax, record, label: bool):
+    """Shade the record's windows left out of the fit, each kind in its colour."""
+    for attribute, colour, text in WINDOWS:
+        for index, (start, end) in enumerate(getattr(record, attribute)):
+            ax.axvspan(start, end, color=colour, alpha=0.2, lw=0, label=text if label and index == 0 else None)
 
 
 def parameters_figure(result) -> Figure:

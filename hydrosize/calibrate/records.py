@@ -44,7 +44,11 @@ class Record:
     position_given : bool
         The section gave ``initial_position_m`` (else the first x sample, or the case's).
     exclude_s : list of (float, float)
-        Time windows left out of the fit, s.
+        Time windows the section leaves out of the fit, s.
+    cycles_s : list of (float, float)
+        Windows where the record limit-cycles, found by the fit (:mod:`hydrosize.calibrate.cycles`), s.
+    model_cycles_s : list of (float, float)
+        Windows where the simulation limit-cycles and the record does not, found by the fit, s.
     """
 
     name: str
@@ -57,6 +61,15 @@ class Record:
     scales: dict = field(default_factory=dict)
     position_given: bool = False
     exclude_s: list = field(default_factory=list)
+    cycles_s: list = field(default_factory=list)
+    model_cycles_s: list = field(default_factory=list)
+
+    @property
+    def windows_s(self) -> list:
+        """Every window left out of the fit: the section's, and the cycles found, merged."""
+        from hydrosize.calibrate.cycles import merge_windows
+
+        return merge_windows([*self.exclude_s, *self.cycles_s, *self.model_cycles_s])
 
     @property
     def channels(self) -> list:

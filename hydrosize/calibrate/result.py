@@ -40,11 +40,11 @@ class RecordFit:
         return self.simulated[channel] - self.record.measured[channel]
 
     def metrics(self) -> dict:
-        """Channel -> ``{nrmse, tic, lag1}`` over the samples outside the excluded windows (see
+        """Channel -> ``{nrmse, tic, lag1}`` over the samples outside the windows left out (the section's and the cycles found) (see
         :func:`hydrosize.calibrate.fit.channel_metrics`)."""
         t = self.record.t_s
         kept = np.ones(t.size, dtype=bool)
-        for start, end in self.record.exclude_s:
+        for start, end in self.record.windows_s:
             kept &= ~((t >= start) & (t <= end))
         return {channel: channel_metrics(self.record.measured[channel][kept], self.simulated[channel][kept])
                 for channel in self.record.channels}
@@ -87,6 +87,12 @@ class CalibrationResult(StageResult):
         n - p.
     std, interval_low, interval_high : ndarray
         Standard deviation and 95 % interval of each estimate (inf/NaN: not seen).
+    interval_method : tuple of str
+        Per parameter, where its interval comes from: ``jacobian`` (the cost is quadratic over it),
+        ``profile`` (flatter on a side, the profile along the linearised path gives that side) or
+        ``""`` (not seen); see :func:`hydrosize.calibrate.fit.profile_intervals`.
+    robust_ratio : ndarray
+        Per parameter, the block-robust standard deviation over the classic one (the larger is used).
     covariance, correlation : ndarray
         (p, p): in the parameters' units, and -1 to 1.
     flags : tuple of str
@@ -129,6 +135,8 @@ class CalibrationResult(StageResult):
     flags: tuple
     records: list
     calibrated_spec: CaseSpec
+    interval_method: tuple = ()
+    robust_ratio: np.ndarray = None
 
     @property
     def estimates(self) -> dict:
@@ -176,13 +184,20 @@ class CalibrationResult(StageResult):
         for k, name in enumerate(self.names):
             interval = (f"[{self.interval_low[k]:.4g}, {self.interval_high[k]:.4g}]"
                         if np.isfinite(self.interval_low[k]) else "[not seen]")
-            line = f"  {name} = {self.estimate[k]:.5g} {interval} (start {self.start[k]:.4g})"
+            method = self.interval_method[k] if k < len(self.interval_method) else ""
+            source = {"profile": ", interval from the profile: the cost is flatter than quadratic"}.get(method, "")
+            line = f"  {name} = {self.estimate[k]:.5g} {interval} (start {self.start[k]:.4g}{source})"
             lines.append(line + (f"  NOT IDENTIFIABLE: {self.flags[k]}" if self.flags[k] else ""))
         lines += [f"  {tie} = {target}" for tie, target in self.ties.items()]
         for fit in self.records:
             lines.append(f"  record {fit.record.name}: " + ", ".join(
                 f"{channel} NRMSE {m['nrmse']:.3g} TIC {m['tic']:.3g} lag-1 {m['lag1']:+.2f}"
                 for channel, m in fit.metrics().items()))
+            for label, windows in (("limit-cycles (left out)", fit.record.cycles_s),
+                                   ("the model limit-cycles and the record does not (left out)",
+                                    fit.record.model_cycles_s)):
+                if windows:
+                    lines.append(f"    {label}: " + ", ".join(f"{a:.2f}-{b:.2f} s" for a, b in windows))
         return lines
 
     def failures(self) -> list:

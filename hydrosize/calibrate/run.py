@@ -13,8 +13,9 @@ from typing import Optional
 
 import numpy as np
 
+from hydrosize.calibrate.cycles import find_model_cycles, find_record_cycles
 from hydrosize.calibrate.fit import (IMPROVEMENT, STATISTICS_STEP, FitSpace, best_of_starts, central_jacobian,
-                                     flags, latin_hypercube, statistics)
+                                     distinct_starts, flags, least_squares_from, profile_intervals, sobol_points, statistics)
 from hydrosize.calibrate.model import RecordModel
 from hydrosize.calibrate.records import read_records
 from hydrosize.calibrate.result import CalibrationResult, RecordFit
@@ -23,7 +24,15 @@ from hydrosize.executors import make_executor
 from hydrosize.specs import CaseSpec, LoadedCase, as_loaded_case
 from hydrosize.specs.params import value_at, with_values
 
-__all__ = ["calibrate_model", "with_calibrated_circuit"]
+__all__ = ["BLOCK_S", "GLOBAL_POINTS_PER_PARAMETER", "MODEL_CYCLE_ROUNDS", "calibrate_model", "with_calibrated_circuit"]
+
+#: Residuals within this long of a record form one block of the block-robust covariance, s: a valve's
+#: switching shows in every channel at once and for some tenths of a second.
+BLOCK_S = 1.0
+#: Points of the global first pass per fitted parameter, by default.
+GLOBAL_POINTS_PER_PARAMETER = 16
+#: Refits after limit cycles of the model at the estimate are left out (each may find more).
+MODEL_CYCLE_ROUNDS = 2
 
 
 def calibrate_model(case, *, workers: Optional[int] = None, progress=None, inputs=None) -> CalibrationResult:
@@ -69,49 +78,71 @@ def calibrate_model(case, *, workers: Optional[int] = None, progress=None, input
                      np.array([p.log for p in free]))
     records = read_records(settings, case.base_dir, spec.initial.position_m)
     start = np.array([float(value_at(spec, p.path)) for p in free])
-    starts = np.vstack([space.to_unit(start), latin_hypercube(settings.starts - 1, len(names), settings.seed)])
+    floors = find_record_cycles(records, settings.bandwidth_hz) if settings.detect_cycles else []
     executor = make_executor(settings.workers if workers is None else workers)
     started = time.perf_counter()
     try:
         model = RecordModel(spec, records, space, ties, executor, settings.bandwidth_hz,
                             [not record.position_given for record in records])
-        first = model.simulate_many(starts[:1])[0]
+        z_start = space.to_unit(start)
+        first = model.simulate_many([z_start])[0]
         diverged = [item for item in first if isinstance(item, str)]
         if diverged:
             raise UserError(f"calibrate: the case's own circuit (the fit's start) diverges on a record: "
                             f"{diverged[0]}")
         r_start = model.residuals_of(first)
-        start_cost = 0.5 * float(r_start @ r_start)
-        fun, jac, counter = _objective(model, progress, settings.starts * settings.max_nfev)
+        total = settings.starts * settings.max_nfev
         if progress is not None:
-            progress(0, settings.starts * settings.max_nfev,
-                     f"calibrating {len(names)} parameters on {len(records)} records ({model.size} residuals) "
-                     f"from a start cost of {start_cost:.5g}")
+            found = sum(len(record.cycles_s) for record in records)
+            progress(0, total, f"calibrating {len(names)} parameters on {len(records)} records ({model.size} "
+                               f"residuals) from a start cost of {0.5 * float(r_start @ r_start):.5g}"
+                               + (f"; {found} limit-cycle windows found in the records, left out" if found else ""))
+        n_global = GLOBAL_POINTS_PER_PARAMETER * len(names) if settings.global_points is None else settings.global_points
+        points = sobol_points(max(n_global, settings.starts - 1), len(names), settings.seed)
+        if n_global and settings.starts > 1:    # the global first pass: every point's cost in one batch
+            costs = 0.5 * np.sum(model.residuals_many(points) ** 2, axis=1)
+            points = points[np.argsort(costs, kind="stable")]
+        starts = distinct_starts(z_start, points, settings.starts)
+        fun, jac, counter = _objective(model, progress, total)
         best, runs = best_of_starts(fun, jac, starts, settings.max_nfev)
-        z = np.asarray(best.x)
+        z, message = np.asarray(best.x), str(best.message)
         outputs = model.simulate_many([z])[0]
+        # Where the model limit-cycles at the estimate and the records do not: left out, and fitted again.
+        for _ in range(MODEL_CYCLE_ROUNDS if settings.detect_cycles else 0):
+            if not find_model_cycles(records, outputs, floors, settings.bandwidth_hz):
+                break
+            model.refresh()
+            again = least_squares_from(fun, jac, z, settings.max_nfev)
+            z, message = np.asarray(again.x), str(again.message)
+            outputs = model.simulate_many([z])[0]
         r = model.residuals_of(outputs)
         J = central_jacobian(model.residuals_many, z, STATISTICS_STEP)
+        cost = 0.5 * float(r @ r)
+        stats = statistics(J, r, z, space, nuisance=model.offsets, blocks=model.blocks(BLOCK_S))
+        profile = profile_intervals(lambda pts: 0.5 * np.sum(model.residuals_many(pts) ** 2, axis=1), z, cost,
+                                    stats, space)
+        r_start = model.residuals_of(first)   # on the windows finally left out, so the two costs compare
+        start_cost = 0.5 * float(r_start @ r_start)
     finally:
         executor.close()
     wall = time.perf_counter() - started
-    stats = statistics(J, r, z, space, nuisance=model.offsets)
+    stats.interval_low, stats.interval_high = profile.interval_low, profile.interval_high
     has_pressure = any(channel in record.measured for record in records for channel in ("p_A", "p_B"))
     reasons = flags(space, z, stats, settings.max_relative_interval, settings.max_correlation, has_pressure,
                     len({record.load_kg for record in records}))
     estimate = space.from_unit(z)
-    cost = 0.5 * float(r @ r)
     calibrated = _calibrated_spec(spec, model.values_with_ties(estimate), case.name)
     fits = [RecordFit(record=record, simulated=output) for record, output in zip(records, outputs)]
     return CalibrationResult(
         spec=spec, names=names, scales=tuple("log" if log else "linear" for log in space.log),
         lower=space.lower, upper=space.upper, ties=ties, start=start, estimate=estimate,
         start_cost=start_cost, cost=cost, improved=bool(cost < start_cost * (1 - IMPROVEMENT)),
-        nfev=counter["nfev"], simulations=model.simulations, wall_time_s=wall, message=str(best.message),
+        nfev=counter["nfev"], simulations=model.simulations, wall_time_s=wall, message=message,
         start_points=space.from_unit(starts), start_estimates=np.array([space.from_unit(run.x) for run in runs]),
         start_costs=np.array([run.cost for run in runs]), s2=stats.s2, dof=stats.dof, std=stats.std,
         interval_low=stats.interval_low, interval_high=stats.interval_high, covariance=stats.covariance,
-        correlation=stats.correlation, flags=tuple(reasons), records=fits, calibrated_spec=calibrated)
+        correlation=stats.correlation, flags=tuple(reasons), records=fits, calibrated_spec=calibrated,
+        interval_method=profile.method, robust_ratio=stats.robust_ratio)
 
 
 def _objective(model: RecordModel, progress, total: int):

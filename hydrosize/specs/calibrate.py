@@ -93,8 +93,10 @@ class CalibrateSpec(Section):
                                "simulated alike, then one sample per noise correlation time): a valve's limit cycle "
                                "above it is compared by its mean, not its phase. null: every sample as it is.")
     max_nfev: int = Field(100, ge=1, le=100_000, description="Residual evaluations per start at most (the Jacobian's not counted).")
-    starts: int = Field(1, ge=1, le=1000, description="Starts: the case's circuit values, then starts - 1 points of a seeded Latin hypercube in the fit space.")
-    seed: int = Field(0, ge=0, description="Seed of the Latin hypercube.")
+    starts: int = Field(4, ge=1, le=1000, description="Local fits: from the case's circuit values, then from the best starts - 1 points of the global pass.")
+    global_points: Optional[int] = Field(None, ge=0, le=65536, description="Points of the global first pass: a scrambled Sobol sample of the fit space (rounded up to a power of two), each scored by its cost, the best ones at least 0.1 apart (in the unit box) starting the local fits; default 16 per fitted parameter; 0: none, the local fits start from Sobol points unscored.")
+    seed: int = Field(0, ge=0, description="Seed of the Sobol sample's scrambling.")
+    detect_cycles: bool = Field(True, description="Find the stretches where a record or the simulation limit-cycles (energy above 4 times bandwidth_hz) and leave them out, as exclude_s does (docs/calibrate.md).")
     max_relative_interval: float = Field(1.0, gt=0, description="Flag a parameter whose 95 % interval is wider than this times its estimate.")
     max_correlation: float = Field(0.95, gt=0, lt=1, description="Flag two parameters whose estimates correlate above this in magnitude.")
     workers: WorkerCount = Field(-1, description="Worker processes for the records' simulations; -1: every core. The result does not depend on it.")
