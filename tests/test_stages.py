@@ -25,6 +25,7 @@ calibrate:
   parameters: {pump.time_constant_s: [0.01, 1.0]}
   records: [{path: RECORD, load_kg: 245, channels: {v: {noise: 0.002}}}]
   max_nfev: 2
+  starts: 1
   workers: 1
 optimize:
   parameters: {pocv_a.pilot_ratio: [1, 5]}
