@@ -219,7 +219,8 @@ def record_runs(case) -> list:
     solver = _solver(spec)
     planned = []
     for k, item in enumerate(spec.calibrate.records):
-        path, data = read_columns(item.path, [item.time_column], item.hdf5_group, case.base_dir)
+        path, data = read_columns(item.path, [item.time_column], item.hdf5_group, case.base_dir,
+                                  missing_hint=item.missing_hint)
         t = data[item.time_column]
         span = float(t[-1] - t[0]) if t.size > 1 else 0.0
         rate = (t.size - 1) / span if span > 0 else 1.0

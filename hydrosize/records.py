@@ -91,7 +91,7 @@ def _read_hdf5_columns(path: Path, wanted: list[str], group: str) -> dict:
         return out
 
 
-def read_columns(path, columns, hdf5_group="/", base_dir=None) -> tuple:
+def read_columns(path, columns, hdf5_group="/", base_dir=None, missing_hint: str = "") -> tuple:
     """Read and check named columns of a measured record (CSV or HDF5 by extension).
 
     Parameters
@@ -104,6 +104,8 @@ def read_columns(path, columns, hdf5_group="/", base_dir=None) -> tuple:
         HDF5 group holding the datasets.
     base_dir : path-like, optional
         Folder for a relative ``path``.
+    missing_hint : str, optional
+        Said after "not found" when the file is missing (how to make it).
 
     Returns
     -------
@@ -119,7 +121,7 @@ def read_columns(path, columns, hdf5_group="/", base_dir=None) -> tuple:
     """
     path = _resolve(path, base_dir)
     if not path.is_file():
-        raise UserError(f"{path}: measured record not found")
+        raise UserError(f"{path}: measured record not found" + (f"; {missing_hint}" if missing_hint else ""))
     wanted = list(dict.fromkeys(columns))
     if path.suffix.lower() in (".h5", ".hdf5"):
         data = _read_hdf5_columns(path, wanted, hdf5_group)

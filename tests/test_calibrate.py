@@ -93,8 +93,8 @@ def five2(rig2):
     return calibrate_model(_case(rig2, FIVE, configuration=2, **FIT))
 
 
-# The fit of the acceptance: the section's defaults (a global pass of 80 Sobol points, then local fits
-# from the first guesses and the best three), no window named.
+# The fit of the acceptance: the section's defaults (a global pass of 64 Sobol points, then local fits
+# from the first guesses and the best two), no window named.
 FIT = {"workers": 2}
 
 
@@ -480,3 +480,14 @@ def test_the_limit_cycle_of_each_rig_is_found_where_an_engineer_would_name_it(ri
     # sqrt(0.6) of its standard deviation), within the spread of a median.
     for channel, sigma in NOISE.items():
         assert floors[2][channel] == pytest.approx(sigma * np.sqrt(0.6), rel=0.2), channel
+
+
+def test_the_shipped_example_without_its_records_says_how_to_make_them(tmp_path):
+    (tmp_path / "configs").mkdir()
+    spec = tmp_path / "configs" / "rig.yaml"
+    spec.write_text((CONFIGS / "calibrate_rig1.yaml").read_text())
+    invoked = runner.invoke(app, ["calibrate", str(spec), "--quiet"])
+    assert invoked.exit_code == 2 and "Traceback" not in invoked.output
+    assert "rig1_chirp_0kg.csv: measured record not found" in invoked.output
+    assert "make calibrate-demo" in invoked.output
+    assert not (tmp_path / "runs").exists()

@@ -69,7 +69,9 @@ def main(argv=None) -> int:
         The command's arguments; default ``sys.argv[1:]``.
     """
     argv = sys.argv[1:] if argv is None else argv
-    folder = Path(argv[0] if argv else "runs/calibrate_demo")
+    from hydrosize.specs.calibrate import DEMO_FOLDER
+
+    folder = Path(argv[0] if argv else f"runs/{DEMO_FOLDER}")
     for configuration in (1, 2):
         for path in write_demo_records(folder, configuration):
             print(f"wrote {path}")

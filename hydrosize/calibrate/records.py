@@ -102,8 +102,8 @@ def read_record(item, base_dir=None, default_position_m: float = 0.0) -> Record:
         beyond +/-10 V (with the data row).
     """
     names = {channel: spec.column or channel for channel, spec in item.channels.items()}
-    path, data = read_columns(item.path, [item.time_column, item.input_column, *names.values()],
-                              item.hdf5_group, base_dir)
+    path, data = read_columns(item.path, [item.time_column, item.input_column, *names.values()], item.hdf5_group,
+                              base_dir, missing_hint=item.missing_hint)
     t = data[item.time_column]
     if t.size < MIN_SAMPLES:
         raise UserError(f"{path}: need at least {MIN_SAMPLES} samples, got {t.size}")

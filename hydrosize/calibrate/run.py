@@ -30,7 +30,7 @@ __all__ = ["BLOCK_S", "GLOBAL_POINTS_PER_PARAMETER", "MODEL_CYCLE_ROUNDS", "cali
 #: switching shows in every channel at once and for some tenths of a second.
 BLOCK_S = 1.0
 #: Points of the global first pass per fitted parameter, by default.
-GLOBAL_POINTS_PER_PARAMETER = 16
+GLOBAL_POINTS_PER_PARAMETER = 8
 #: Refits after limit cycles of the model at the estimate are left out (each may find more).
 MODEL_CYCLE_ROUNDS = 2
 

@@ -10,13 +10,15 @@ from hydrosize.specs.base import Section, WorkerCount
 from hydrosize.specs.optimize import _distinct_paths
 from hydrosize.specs.params import parameter
 
-__all__ = ["CHANNELS", "COMMAND_LIMIT_V", "TIE_PREFIX", "CalibrateBounds", "CalibrateRecord",
+__all__ = ["CHANNELS", "COMMAND_LIMIT_V", "DEMO_FOLDER", "TIE_PREFIX", "CalibrateBounds", "CalibrateRecord",
            "CalibrateSpec", "ChannelSpec"]
 
 # The channels a record may carry: the simulated series they are compared with.
 CHANNELS = ("x", "v", "p_A", "p_B")
 # A tie is written ``same_as <other path>``.
 TIE_PREFIX = "same_as "
+# The folder of the shipped examples' records (hydrosize.calibrate.demo writes them into runs/<it>).
+DEMO_FOLDER = "calibrate_demo"
 # The command a pump takes, V (the signals' range).
 COMMAND_LIMIT_V = 10.0
 
@@ -70,6 +72,17 @@ class CalibrateRecord(Section):
     hdf5_group: str = Field("/", description="HDF5 group holding the datasets.")
 
 
+    @property
+    def missing_hint(self) -> str:
+        """How to make the record when it is missing: the shipped examples' records are written by
+        ``make calibrate-demo`` (``python -m hydrosize.calibrate.demo``); "" for any other record."""
+        from pathlib import PurePath
+
+        if DEMO_FOLDER in PurePath(self.path).parts:
+            return (f"the shipped examples' records are written by `make calibrate-demo` (or python -m "
+                    f"hydrosize.calibrate.demo runs/{DEMO_FOLDER}) from the repository's root")
+        return ""
+
     @model_validator(mode="after")
     def _windows(self):
         for start, end in self.exclude_s:
@@ -93,8 +106,8 @@ class CalibrateSpec(Section):
                                "simulated alike, then one sample per noise correlation time): a valve's limit cycle "
                                "above it is compared by its mean, not its phase. null: every sample as it is.")
     max_nfev: int = Field(100, ge=1, le=100_000, description="Residual evaluations per start at most (the Jacobian's not counted).")
-    starts: int = Field(4, ge=1, le=1000, description="Local fits: from the case's circuit values, then from the best starts - 1 points of the global pass.")
-    global_points: Optional[int] = Field(None, ge=0, le=65536, description="Points of the global first pass: a scrambled Sobol sample of the fit space (rounded up to a power of two), each scored by its cost, the best ones at least 0.1 apart (in the unit box) starting the local fits; default 16 per fitted parameter; 0: none, the local fits start from Sobol points unscored.")
+    starts: int = Field(3, ge=1, le=1000, description="Local fits: from the case's circuit values, then from the best starts - 1 points of the global pass.")
+    global_points: Optional[int] = Field(None, ge=0, le=65536, description="Points of the global first pass: a scrambled Sobol sample of the fit space (rounded up to a power of two), each scored by its cost, the best ones at least 0.1 apart (in the unit box) starting the local fits; default 8 per fitted parameter; 0: none, the local fits start from Sobol points unscored.")
     seed: int = Field(0, ge=0, description="Seed of the Sobol sample's scrambling.")
     detect_cycles: bool = Field(True, description="Find the stretches where a record or the simulation limit-cycles (energy above 4 times bandwidth_hz) and leave them out, as exclude_s does (docs/calibrate.md).")
     max_relative_interval: float = Field(1.0, gt=0, description="Flag a parameter whose 95 % interval is wider than this times its estimate.")
