@@ -9,6 +9,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+import yaml
 from typer.testing import CliRunner
 
 from conftest import CONFIGS
@@ -132,6 +133,28 @@ def test_bad_input_exits_2_with_one_clear_message_and_writes_nothing(tmp_path, c
         assert fragment in message, (fragment, message)
     assert not out.exists()
     assert not any((tmp_path / "out").glob("*")) if (tmp_path / "out").exists() else True
+
+
+@pytest.mark.parametrize("loader", range(2), ids=["libyaml", "pure-python"])
+def test_both_yaml_loaders_read_a_spec_alike_and_keep_its_rules(monkeypatch, loader):
+    # The spec rules (1e5 a float, a key given twice, the nesting limit) on libyaml's events and
+    # on PyYAML's own scanner, which a PyYAML built without libyaml falls back to.
+    from hydrosize.errors import SpecError
+    from hydrosize.specs import loading
+
+    if loader >= len(loading._LOADERS):
+        pytest.skip("PyYAML is built without libyaml here")
+    reference = loading._LOADERS[-1]
+    monkeypatch.setattr(loading, "_Loader", loading._LOADERS[loader])
+    for path in sorted(CONFIGS.glob("*.yaml")):
+        text = path.read_text()
+        assert loading.parse_yaml_text(text, path.name) == yaml.load(text, Loader=reference), path.name
+    assert loading.parse_yaml_text("a: 1e5\nb: [2E-3]\n", "x") == {"a": 1e5, "b": [2e-3]}
+    for text, words in (("a:\n  b: 1\n  b: 2\n", "'b' is given twice (lines 2 and 3)"),
+                        ("a: " + "[" * 40 + "]" * 40 + "\n", "line 1: nested deeper than 32 levels"),
+                        ("a: [1\n", "not valid YAML at line 2")):
+        with pytest.raises(SpecError, match=re.escape(words)):
+            loading.parse_yaml_text(text, "x.yaml")
 
 
 def test_missing_spec_file(tmp_path):

@@ -184,9 +184,11 @@ def _foreign_storage(f) -> str:
         else:
             item = f.get(name)
             if isinstance(item, h5py.Dataset):
-                if item.external:
-                    found.append(f"/{name} is stored in {item.external[0][0]!r} (external raw storage)")
-                elif item.is_virtual:
+                storage = item.id.get_create_plist()   # one property list, not one per question
+                if storage.get_external_count():
+                    where = storage.get_external(0)[0].decode("utf-8", "replace")
+                    found.append(f"/{name} is stored in {where!r} (external raw storage)")
+                elif storage.get_layout() == h5py.h5d.VIRTUAL:
                     found.append(f"/{name} is a virtual dataset")
         return None if len(found) < 1 else True   # the first is enough
 

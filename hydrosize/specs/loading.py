@@ -31,8 +31,8 @@ class _Refused(yaml.MarkedYAMLError):
     """Valid YAML, but beyond what a spec may hold (too deep, too many values)."""
 
 
-class _Loader(yaml.SafeLoader):
-    """PyYAML's safe loader, reading ``1e5`` as a float as an engineer means it
+class _SpecRules:
+    """PyYAML's safe loading, reading ``1e5`` as a float as an engineer means it
     (YAML 1.1 only takes ``1.0e+5``), refusing a key given twice in one
     mapping (PyYAML keeps the last one without a word), and refusing nesting
     deeper than :data:`MAX_SPEC_NESTING` before its recursion runs out."""
@@ -62,11 +62,37 @@ class _Loader(yaml.SafeLoader):
         return super().construct_mapping(node, deep=deep)
 
 
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"""^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"""),
-    list("-+0123456789"),
-)
+class _PureLoader(_SpecRules, yaml.SafeLoader):
+    """The spec rules on PyYAML's own scanner (where PyYAML is built without libyaml)."""
+
+
+if yaml.__with_libyaml__:
+    from yaml.composer import Composer
+    from yaml.constructor import SafeConstructor
+    from yaml.cyaml import CParser
+    from yaml.resolver import Resolver
+
+    class _LibyamlLoader(_SpecRules, Composer, CParser, SafeConstructor, Resolver):
+        """The spec rules on libyaml's events, 5x faster (an artefact's resolved spec is parsed at
+        every read); composed here, not in C, so that the nesting limit still holds."""
+
+        def __init__(self, stream):
+            CParser.__init__(self, stream)
+            Composer.__init__(self)
+            SafeConstructor.__init__(self)
+            Resolver.__init__(self)
+
+    _LOADERS = (_LibyamlLoader, _PureLoader)
+else:  # pragma: no cover - PyYAML built without libyaml
+    _LOADERS = (_PureLoader,)
+_Loader = _LOADERS[0]
+
+for _loader in _LOADERS:
+    _loader.add_implicit_resolver(
+        "tag:yaml.org,2002:float",
+        re.compile(r"""^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"""),
+        list("-+0123456789"),
+    )
 
 
 def _unwrap(annotation):
