@@ -24,13 +24,16 @@ import yaml
 from hydrosize.specs.parameter_sets import DEFAULT_PARAMETER_SET, PARAMETER_SETS
 from hydrosize.sim.metrics import oscillation_cycles, overlap_time_s
 
-__all__ = ["CANCELLING_RELATIVE_DISTANCE", "DYNAMICS_FINDINGS", "DYNAMICS_GRID",
-           "FIGURE_5_6_PILOT_RATIOS", "FINDINGS", "IDENTIFY_AMPLITUDES_V",
-           "IDENTIFY_LOADS_KG", "SLOW_POLE_RAD_S", "TABLE_5_2_HIGH_LOAD", "TABLE_B1_RANGE", "case",
-           "cbv_baseline_near_optimal", "cbv_retraction_cycles", "Finding", "fitted_poles",
-           "identified_family", "main", "pocv_low_load_vibration", "pocv_pilot_ratio_cycles",
-           "pocv_dynamics", "pocv_table52_overlap", "pocv_zero_load_drift", "pump_flow_limit", "search",
-           "shipped_differences", "StageOutcome", "dynamics_sweep_line", "valve_dynamics_sweep"]
+__all__ = ["CANCELLING_RELATIVE_DISTANCE", "case", "cbv_baseline_near_optimal",
+           "cbv_published_optimum", "cbv_retraction_cycles", "DYNAMICS_FINDINGS", "DYNAMICS_GRID",
+           "dynamics_sweep_line", "FIGURE_5_14_HIGH_LOAD", "FIGURE_5_16_LOW_LOAD",
+           "FIGURE_5_6_PILOT_RATIOS", "Finding", "FINDINGS", "fitted_poles", "identified_family",
+           "IDENTIFY_AMPLITUDES_V", "IDENTIFY_LOADS_KG", "jerk_share_after_starts", "main",
+           "pocv_dynamics", "pocv_low_load_vibration", "pocv_pilot_ratio_cycles",
+           "pocv_table52_overlap", "pocv_zero_load_drift", "pump_flow_limit", "search",
+           "SECTION_5_4_2_HIGH_LOAD_RATIO", "shipped_differences", "SLOW_POLE_RAD_S", "StageOutcome",
+           "TABLE_5_2_HIGH_LOAD", "TABLE_6_2_FASTEST_POLE_RAD_S", "table_6_coefficients",
+           "TABLE_6_RANGES", "TABLE_6_WIDENING", "TABLE_B1_RANGE", "valve_dynamics_sweep"]
 
 # Table 5.2's high-load set and Fig. 5.6's pilot ratios (configuration 1, 245 kg).
 TABLE_5_2_HIGH_LOAD = {
@@ -40,8 +43,26 @@ TABLE_5_2_HIGH_LOAD = {
     "pocv_a.max_area_m2": 0.31e-4, "pocv_b.max_area_m2": 0.27e-4,
     "pocv_a.area_gain_m2_per_pa": 3.42e-10, "pocv_b.area_gain_m2_per_pa": 3.35e-10}
 FIGURE_5_6_PILOT_RATIOS = {"pocv_a.pilot_ratio": 4.99, "pocv_b.pilot_ratio": 3.65}
-# Tables 6.1/6.2: b1 of the identified 1/2 families.
-TABLE_B1_RANGE = {1: (0.11748, 0.41138), 2: (0.010828, 0.137649)}
+# Section 5.4.2's 4-parameter optima of configuration 2 (Figs. 5.14 and 5.16; Table 5.3 is the
+# 2-parameter screw search in [1.5, 5] turns, 2.01/1.53 at 245 kg) and the objectives it prints:
+# 100.1 at 245 kg and 93.49 at 41 kg, against 106.68 for the screw search that returns the baseline.
+FIGURE_5_14_HIGH_LOAD = {"cbv_a.pilot_ratio": 1.04, "cbv_b.pilot_ratio": 0.80,
+                         "cbv_a.screw_turns": 2.07, "cbv_b.screw_turns": 0.99}
+FIGURE_5_16_LOW_LOAD = {"cbv_a.pilot_ratio": 1.9, "cbv_b.pilot_ratio": 1.02,
+                        "cbv_a.screw_turns": 1.5, "cbv_b.screw_turns": 1.2}
+SECTION_5_4_2_HIGH_LOAD_RATIO = 100.1 / 106.68
+# Tables 6.1/6.2: the printed range of each coefficient of the identified 1/2 families,
+# (b1 s + b0)/(s^2 + a1 s + a0), over the 12 runs of each configuration.
+TABLE_6_RANGES = {
+    1: {"b1": (0.11748, 0.41138), "b0": (0.0014723, 1.2564), "a1": (3.56, 14.39), "a0": (0.3638, 47.45)},
+    2: {"b1": (0.010828, 0.137649), "b0": (0.070368, 0.873781), "a1": (3.73427, 8.48604), "a0": (2.46266, 32.9731)},
+}
+TABLE_B1_RANGE = {c: ranges["b1"] for c, ranges in TABLE_6_RANGES.items()}
+# Issue 27's bar: each end of a printed range moved out by a quarter of its value (the coefficients
+# span decades, so a share of the width would put most lower ends below zero), and no configuration 2
+# pole faster than Table 6.2's largest a1.
+TABLE_6_WIDENING = 0.25
+TABLE_6_2_FASTEST_POLE_RAD_S = 8.5
 IDENTIFY_LOADS_KG = (0, 122, 245, 368)
 IDENTIFY_AMPLITUDES_V = (1.18, 2.68, 4.18)
 SLOW_POLE_RAD_S = 15.0
@@ -125,7 +146,11 @@ def _cycles(result, direction=-1) -> int:
 
 def cbv_baseline_near_optimal(parameter_set=DEFAULT_PARAMETER_SET, overrides=None, max_evals=None,
                               workers=2) -> Finding:
-    """Section 5.4.2: configuration 2's baseline is near optimal at 245 kg (MNM returns 2.01/1.53).
+    """Section 5.4.2: configuration 2's 4-parameter MNM at 245 kg ends within a few per cent of the baseline.
+
+    The thesis's ends at 100.1 m/s^3 (Fig. 5.14: pilot ratios 1.04/0.80, 2.07/0.99 turns) against
+    106.68 for its screw search, which returns the baseline's 2.01/1.53 turns (Table 5.3): ratio 0.94.
+    Reproduced where the model's search ends at a ratio of at least 0.9.
 
     Parameters
     ----------
@@ -146,12 +171,60 @@ def cbv_baseline_near_optimal(parameter_set=DEFAULT_PARAMETER_SET, overrides=Non
     sized = size_valves(spec, workers=workers)
     ratio = sized.best_objective / sized.baseline_objective
     x = ", ".join(f"{name} {value:.3g}" for name, value in sized.best_parameters.items())
-    return Finding("cbv_baseline_near_optimal", "4-parameter MNM returns 2.01/1.53 turns, pilot ratios 1: "
-                   "within a few % of the baseline",
+    return Finding("cbv_baseline_near_optimal", "4-parameter MNM ends at 100.1 against 106.68 at the "
+                   "baseline's screws (ratio 0.94)",
                    f"RMS jerk {sized.baseline_objective:.3g} -> {sized.best_objective:.3g} m/s^3 "
                    f"(ratio {ratio:.2f}) in {sized.result.nfev} evaluations, at {x}",
                    ratio >= 0.9, {"baseline": sized.baseline_objective, "best": sized.best_objective,
                                   "ratio": ratio, "best_parameters": sized.best_parameters})
+
+
+def cbv_published_optimum(parameter_set=DEFAULT_PARAMETER_SET, overrides=None) -> Finding:
+    """Section 5.4.2, Fig. 5.14: the 4-parameter optimum at 245 kg beats the baseline by a few per cent.
+
+    The thesis prints 100.1 m/s^3 for it against 106.68 for the screw search that returns the baseline
+    (ratio :data:`SECTION_5_4_2_HIGH_LOAD_RATIO`, 0.94). Reproduced where Fig. 5.14's set, run on the
+    model, is below the baseline by no more than twice the thesis's margin (ratio 0.88-1).
+
+    Parameters
+    ----------
+    parameter_set : str, optional
+        The parameter set the case runs on; default :data:`~hydrosize.specs.parameter_sets.DEFAULT_PARAMETER_SET`.
+    overrides : dict, optional
+        Dotted spec paths from the root -> values, set over the set's (see :func:`case`).
+    """
+    before = _simulate(2, 245, parameter_set, overrides)
+    after = _simulate(2, 245, parameter_set, {**(overrides or {}), **_circuit(FIGURE_5_14_HIGH_LOAD)})
+    ratio = after.rms_jerk / before.rms_jerk
+    margin = 1.0 - SECTION_5_4_2_HIGH_LOAD_RATIO
+    return Finding("cbv_published_optimum", f"Fig. 5.14's set: RMS jerk 100.1 against 106.68 "
+                   f"(ratio {SECTION_5_4_2_HIGH_LOAD_RATIO:.2f})",
+                   f"RMS jerk {before.rms_jerk:.3g} -> {after.rms_jerk:.3g} m/s^3 (ratio {ratio:.2f})",
+                   1.0 - 2.0 * margin <= ratio < 1.0,
+                   {"baseline": before.rms_jerk, "published": after.rms_jerk, "ratio": ratio})
+
+
+def jerk_share_after_starts(result, window_s=1.0) -> float:
+    """Share of a run's squared jerk within ``window_s`` after each start of motion.
+
+    A start is where the command leaves zero (the multistep's three: extend, retract, extend); where
+    the share is near 1, the RMS jerk measures how the circuit breaks away, not how it moves.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The run (its ``t``, ``u`` and ``jerk``).
+    window_s : float, optional
+        How long after each start counts, s; default 1.
+    """
+    t, u, j2 = np.asarray(result.t), np.asarray(result.u), np.asarray(result.jerk) ** 2
+    moving = np.abs(u) > 1e-9
+    starts = t[1:][moving[1:] & ~moving[:-1]]
+    near = np.zeros(t.shape, dtype=bool)
+    for start in starts:
+        near |= (t >= start) & (t < start + window_s)
+    total = float(np.sum(j2))
+    return float(np.sum(j2[near])) / total if total > 0 else 0.0
 
 
 def cbv_retraction_cycles(parameter_set=DEFAULT_PARAMETER_SET, overrides=None, max_cycles=15) -> Finding:
@@ -268,9 +341,28 @@ def fitted_poles(num, den) -> np.ndarray:
     return np.array(keep)
 
 
+def table_6_coefficients(num, den) -> dict:
+    """A fit's coefficients as Tables 6.1/6.2 print them: ``b1, b0, a1, a0`` with ``a2 = 1``.
+
+    Parameters
+    ----------
+    num, den : array_like
+        The 1/2 fit's numerator and denominator coefficients, highest power of s first.
+    """
+    num, den = np.asarray(num, dtype=float) / den[0], np.asarray(den, dtype=float) / den[0]
+    return {"b1": float(num[0]) if num.size > 1 else 0.0, "b0": float(num[-1]),
+            "a1": float(den[1]), "a0": float(den[2])}
+
+
 def identified_family(configuration: int, parameter_set=DEFAULT_PARAMETER_SET, overrides=None,
                       workers=2) -> Finding:
-    """Tables 6.1/6.2: every identified pole slower than 14.4 rad/s; b1 within the table's range.
+    """Tables 6.1/6.2: the identified 1/2 family inside the printed ranges.
+
+    Reproduced where every coefficient of the 12 fits lies in its printed range widened by
+    :data:`TABLE_6_WIDENING` at each end and, for configuration 2, no pole is faster than
+    :data:`TABLE_6_2_FASTEST_POLE_RAD_S` (issue 27's bar). ``values`` also hold the calibration's
+    looser bar (``fast``: a pole no zero cancels at or above :data:`SLOW_POLE_RAD_S`; ``b1``, which
+    it wants within a factor of 2 of Table 6.x's range; ``configs/thesis_rig/search.yaml``).
 
     Parameters
     ----------
@@ -289,25 +381,37 @@ def identified_family(configuration: int, parameter_set=DEFAULT_PARAMETER_SET, o
                 identify={"loads_kg": list(IDENTIFY_LOADS_KG), "amplitudes_v": list(IDENTIFY_AMPLITUDES_V),
                           "asymmetric": None, "workers": workers})
     result = identify_plants(spec)
-    low, high = TABLE_B1_RANGE[configuration]
-    b1, fast, missing = [], [], []
+    ranges = TABLE_6_RANGES[configuration]
+    b1, fast, missing, outside, too_fast = [], [], [], {}, []
     for item in result.cases:
         if item.fit is None:
             missing.append(item.name)
             continue
-        b1.append(item.fit.num[0] if len(item.fit.num) > 1 else 0.0)
+        coefficients = table_6_coefficients(item.fit.num, item.fit.den)
+        b1.append(coefficients["b1"])
         poles = fitted_poles(item.fit.num, item.fit.den)
         if poles.size and np.max(np.abs(poles)) >= SLOW_POLE_RAD_S:
             fast.append(item.name)
+        out = [name for name, (low, high) in ranges.items()
+               if not (1 - TABLE_6_WIDENING) * low <= coefficients[name] <= (1 + TABLE_6_WIDENING) * high]
+        if out:
+            outside[item.name] = out
+        every_pole = np.roots(np.asarray(item.fit.den, dtype=float))
+        if configuration == 2 and np.max(np.abs(every_pole)) > TABLE_6_2_FASTEST_POLE_RAD_S:
+            too_fast.append(item.name)
     b1 = np.array(b1)
-    inside = bool(b1.size) and bool(np.all((b1 >= low / 2) & (b1 <= 2 * high)))
-    return Finding(f"identified_family_{configuration}",
-                   f"Table 6.{configuration}: poles slower than 14.4 rad/s, b1 {low:.3g}-{high:.3g}",
+    reproduced = bool(b1.size) and not missing and not outside and not too_fast
+    bar = f"coefficients within {TABLE_6_WIDENING:.0%} of Table 6.{configuration}'s ranges" + (
+        f", poles at most {TABLE_6_2_FASTEST_POLE_RAD_S:g} rad/s" if configuration == 2 else "")
+    return Finding(f"identified_family_{configuration}", bar,
                    f"{len(b1)} fits, b1 {b1.min() if b1.size else float('nan'):.3g}-"
-                   f"{b1.max() if b1.size else float('nan'):.3g}, fast poles in {fast or 'none'}"
-                   + (f", no fit for {missing}" if missing else ""),
-                   inside and not fast and not missing,
-                   {"b1": b1.tolist(), "fast": fast, "missing": missing})
+                   f"{b1.max() if b1.size else float('nan'):.3g}; outside: "
+                   + (", ".join(f"{name} ({'/'.join(out)})" for name, out in outside.items()) or "none")
+                   + (f"; poles above {TABLE_6_2_FASTEST_POLE_RAD_S:g} rad/s in {too_fast}" if too_fast else "")
+                   + (f"; no fit for {missing}" if missing else ""),
+                   reproduced,
+                   {"b1": b1.tolist(), "fast": fast, "missing": missing, "outside": outside,
+                    "too_fast": too_fast})
 
 
 def pump_flow_limit(parameter_set=DEFAULT_PARAMETER_SET, overrides=None) -> Finding:
@@ -330,6 +434,7 @@ def pump_flow_limit(parameter_set=DEFAULT_PARAMETER_SET, overrides=None) -> Find
 
 FINDINGS = {
     "cbv_baseline_near_optimal": cbv_baseline_near_optimal,
+    "cbv_published_optimum": cbv_published_optimum,
     "cbv_retraction_cycles": cbv_retraction_cycles,
     "pocv_pilot_ratio_cycles": pocv_pilot_ratio_cycles,
     "pocv_table52_overlap": pocv_table52_overlap,
@@ -438,7 +543,8 @@ def _score(finding: str, parameter_set: str, overrides: dict) -> tuple:
             low, high = TABLE_B1_RANGE[c]
             b1 = np.array(f.values["b1"])
             bad += int(np.sum((b1 < low / 2) | (b1 > 2 * high)))
-        return all(f.reproduced for f in fits), bad, fits
+        # The calibration's own bar (b1 within 2x, no uncancelled pole from 15 rad/s), not the finding's.
+        return bad == 0, bad, fits
     if finding == "pocv_low_load_vibration":
         f = pocv_low_load_vibration(parameter_set, overrides)
         return f.reproduced, -min(f.values["cycles"].values()), f

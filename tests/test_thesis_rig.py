@@ -22,13 +22,44 @@ def test_configuration_2s_baseline_retracts_without_a_limit_cycle_and_did_not_be
 
 @pytest.mark.long
 def test_configuration_2s_optimum_at_the_users_budget_is_not_the_baseline():
-    # Section 5.4.2: the 4-parameter MNM returns the baseline (2.01/1.53 turns, pilot ratios 1). A
+    # Section 5.4.2: the 4-parameter MNM ends 6 % below the baseline (100.1 against 106.68). A
     # characterisation test at the budget `hydrosize optimize configs/cbv_high_load.yaml` runs (15
     # local runs): the model's optimum is a third below the baseline with CBV_A's pilot ratio on the
-    # box's edge (docs/model.md; the CBV dynamics do not move it, docs/model.md "Valve dynamics").
+    # box's edge; with CBV dynamics too (docs/model.md, "Configuration 2's RMS jerk").
     found = rig.cbv_baseline_near_optimal()
     assert found.values["ratio"] < 0.8, "Section 5.4.2 reproduced: update docs/model.md and this test"
     assert found.values["best_parameters"]["cbv_a.pilot_ratio"] == pytest.approx(0.5), found.line()
+
+
+def test_figure_5_14s_optimum_beats_the_baseline_by_far_more_than_the_thesis_and_figure_5_16s_limit_cycles():
+    # A characterisation test (docs/model.md, "Configuration 2's RMS jerk"). Section 5.4.2's
+    # 4-parameter optimum at 245 kg is 6 % below the baseline (100.1 against 106.68); on the model
+    # Fig. 5.14's set is below it too, the direction, but by about 30 %, near the model's own optimum.
+    found = rig.cbv_published_optimum()
+    assert not found.reproduced
+    assert 0.6 < found.values["ratio"] < 0.8, found.line()
+    # Fig. 5.16's low-load optimum puts CBV_B's screw at 1.2 turns, below the [1.5, 5] that section
+    # 5.4.2 says low loads need (the bias force dominates): on the model it limit-cycles retracting.
+    baseline = rig._simulate(2, 41)
+    published = rig._simulate(2, 41, overrides=rig._circuit(rig.FIGURE_5_16_LOW_LOAD))
+    assert rig._cycles(baseline) < 15 and rig._cycles(published) > 50
+    assert published.rms_jerk > 10 * baseline.rms_jerk
+
+
+@pytest.mark.parametrize("mass_kg", [41, 245])
+def test_configuration_2s_rms_jerk_is_its_three_starts(mass_kg):
+    # docs/model.md, "Configuration 2's RMS jerk": on the calibrated model almost all of the multistep's
+    # squared jerk lies in the second after each of its three starts, where the line has pressurised
+    # until the rod lets go and it rings at the ~30 Hz hydraulic mode; the 13 s of motion between
+    # them add almost nothing. The windows are 3 s of the 19 s run: a jerk spread over the motion
+    # would put ~16 % there.
+    run = rig._simulate(2, mass_kg)
+    assert rig.jerk_share_after_starts(run) > 0.9
+    # Static friction above Coulomb (k_br = 1.5, a chosen value) makes half of it; without it the
+    # starts still hold all of what is left.
+    no_breakaway = rig._simulate(2, mass_kg, overrides={"circuit.friction.breakaway_ratio": 1.0})
+    assert no_breakaway.rms_jerk < 0.6 * run.rms_jerk
+    assert rig.jerk_share_after_starts(no_breakaway) > 0.9
 
 
 def test_figure_5_6s_pilot_ratios_reduce_the_retraction_oscillations_but_by_less_than_the_thesis():
@@ -84,13 +115,22 @@ def test_configuration_1_at_zero_load_drifts_towards_extension_as_the_chirp_spee
 
 
 @pytest.mark.parametrize("configuration", [1, 2])
-def test_the_identified_family_matches_tables_6_1_and_6_2(configuration, written):
+def test_the_identified_family_has_tables_6_1_and_6_2s_b1_and_slow_poles_but_not_every_coefficient(
+        configuration, written):
     found = rig.identified_family(configuration)
     assert written == []  # the rig's chain runs in memory
+    # The calibration's bar holds: b1 within 2x of the printed range, no uncancelled pole from 15 rad/s.
     low, high = rig.TABLE_B1_RANGE[configuration]
     b1 = np.array(found.values["b1"])
     assert b1.size == 12 and not found.values["fast"], found.line()
     assert np.all(b1 >= low / 2) and np.all(b1 <= 2 * high), found.line()
+    # Issue 27's does not (a characterisation, docs/model.md "What it reproduces"): at 122 kg the
+    # leakage and the arm's load put a pole at the origin (a0 and b0 near 0, which neither table
+    # prints), and configuration 2's 1.18 V fits at 0 and 245 kg a pole-zero pair near 11 rad/s.
+    assert not found.reproduced, "Tables 6.1/6.2 reproduced: update docs/model.md and this test"
+    assert {"b0", "a0"} <= set(found.values["outside"]["m122kg_u2.68V"]), found.line()
+    if configuration == 2:
+        assert set(found.values["too_fast"]) == {"m0kg_u1.18V", "m245kg_u1.18V"}, found.line()
 
 
 @pytest.mark.parametrize("flow_limit", [pump_displacement_flow, pump_displacement_flow.py_func])
