@@ -20,6 +20,7 @@ pilots unlagged, docs/model.md "Valve dynamics"), at each method's default step.
 Run: make bench   (or .venv/bin/python benchmarks/bench_simulate.py [--valve-dynamics] [case ...])
 Results go in docs/benchmarks.md.
 """
+import argparse
 import os
 import subprocess
 import sys
@@ -114,9 +115,15 @@ def with_dynamic_valves(spec):
 
 def main():
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
-    arguments = sys.argv[1:]
-    dynamic = "--valve-dynamics" in arguments
-    cases = [a for a in arguments if a != "--valve-dynamics"] or CASES
+    parser = argparse.ArgumentParser(description="Speed of simulate on the shipped cases (docs/benchmarks.md).")
+    parser.add_argument("cases", nargs="*", metavar="case",
+                        help=f"shipped cases to run (default all: {', '.join(CASES)})")
+    parser.add_argument("--valve-dynamics", action="store_true", help="every valve second order")
+    args = parser.parse_args()
+    unknown = [name for name in args.cases if name not in CASES]
+    if unknown:
+        parser.error(f"no shipped case {', '.join(unknown)}; the cases are {', '.join(CASES)}")
+    dynamic, cases = args.valve_dynamics, args.cases or CASES
     print(f"python {sys.version.split()[0]}, numpy {np.__version__}, machine {os.uname().machine}, "
           f"{os.cpu_count()} cores\n")
     print("| case | method | step (s) | rtol | RHS / ms | wall (s) | x real time | RMS-v error | RMS-jerk error | "
