@@ -316,3 +316,26 @@ def test_a_stage_takes_upstream_results_in_memory_when_they_ran_and_artefacts_wh
     assert same_contents(in_memory, out / "closed_loop.h5", ignore_attrs=stamps, timings=False) == []
     with h5py.File(in_memory) as f, h5py.File(out / "closed_loop.h5") as g:
         assert "qft-design result" in f.attrs["controller_source"] and str(g.attrs["controller_source"]).endswith("qft.h5")
+
+
+@pytest.mark.long
+@pytest.mark.parametrize("name", ["cbv_pipeline", "pocv_pipeline"])
+def test_the_shipped_pipelines_design_a_controller_that_meets_every_spec_and_settles(tmp_path, name):
+    # make pipeline CASE=configs/<name>.yaml as a user runs it, its artefacts in tmp_path: the automatic
+    # design on the 13-plant family meets every spec as the 1 kHz controller that runs (pocv_pipeline once
+    # parked its PI zero at 1e-3 rad/s and was refused by a sampled check that misread z-poles near 1).
+    import yaml
+
+    from conftest import CONFIGS
+
+    data = yaml.safe_load((CONFIGS / f"{name}.yaml").read_text())
+    data["output"] = {"directory": str(tmp_path / "runs")}
+    data["qft"]["family_from"] = str(tmp_path / "runs" / "identify.h5")
+    spec = tmp_path / f"{name}.yaml"
+    spec.write_text(yaml.safe_dump(data))
+    result = runner.invoke(app, ["pipeline", str(spec)])
+    assert result.exit_code == 0, result.output
+    lines = {line.split()[0]: line for line in result.output.splitlines() if line.strip()}
+    assert "all specs met: True" in lines["qft-design"], lines["qft-design"]
+    settled = int(lines["closed-loop"].split(" of ")[0].split()[-1])
+    assert settled >= 19, lines["closed-loop"]

@@ -187,6 +187,47 @@ def test_sampled_analysis_finds_instability_from_too_slow_sampling():
     assert np.abs(control.poles(control.feedback(cd * pd))).max() > 1
 
 
+
+def test_a_slow_pi_zero_on_a_plant_with_a_pole_at_the_origin_is_judged_stable_when_sampled():
+    # The shipped pocv_pipeline's automatic design on its 122 kg plant: the integrator, the zero at
+    # 1e-3 rad/s and the plant's pole at the origin put closed-loop z-poles within 1e-6 of z = 1,
+    # where the roots of the characteristic polynomial came out at +0.0016 1/s and refused the design.
+    num, den = [0.1472559, 0.00017383], [1.0, 3.49255, 0.0]
+    g = Zpk(0.511574, (0.001, 45.26), (0.892, 3142.0), integrators=1)
+    ts = 1e-3
+    w = np.geomspace(0.01, 1e3, 60)
+    sampled = analyse_sampled(discretise(g, ts, "tustin"), discretise(Zpk(1.0), ts), family_from_list([num], [den]),
+                              [], None, w)
+    row = sampled.rows[0]
+    assert row.spec == "closed_loop_stability" and row.met
+    # Independently: the eigenvalues of python-control's sampled loop, and the continuous loop's,
+    # whose slowest pole a 1 kHz sampling barely moves.
+    loop = control.ss(discretise(g, ts, "tustin").to_tf()) * control.ss(control.sample_system(control.tf(num, den), ts))
+    sampled_decay = -np.log(np.abs(np.linalg.eigvals(control.feedback(loop, 1).A)).max()) / ts
+    continuous = control.feedback(control.ss(g.to_tf()) * control.ss(control.tf(num, den)), 1)
+    continuous_decay = -np.linalg.eigvals(continuous.A).real.max()
+    assert row.worst_margin == pytest.approx(sampled_decay, rel=1e-6)
+    assert row.worst_margin == pytest.approx(continuous_decay, rel=1e-3)
+    assert 5e-4 < row.worst_margin < 2e-3
+
+
+def test_an_integrator_cancelled_by_a_plant_zero_at_the_origin_is_left_out_of_both_stability_checks():
+    # An identified plant whose velocity has no DC gain (leakage against the position load: b0 = 0)
+    # cancels the controller's integrator: a closed-loop pole at s = 0 that rounding puts at +/-1e-13.
+    # Both analyses leave it out and judge the loop on the poles it has, alike.
+    from hydrosize.qft.analysis import analyse
+
+    num, den = [0.123077, 0.0], [1.0, 3.17161, 0.02968]
+    family = family_from_list([num], [den])
+    g = Zpk(588.128, (6.94, 7.013), (2.678, 2591.0), integrators=1)
+    ts, w = 1e-3, np.geomspace(0.01, 1e3, 60)
+    continuous = analyse(g, Zpk(1.0), family, [], None, w, np.linspace(0, 5, 50)).rows[0]
+    sampled = analyse_sampled(discretise(g, ts, "tustin"), discretise(Zpk(1.0), ts), family, [], None, w).rows[0]
+    assert continuous.met and sampled.met
+    assert continuous.worst_margin > 1e-3
+    # The slowest pole left, ~2.5 1/s, which a 1 kHz sampling moves by 0.2 %.
+    assert sampled.worst_margin == pytest.approx(continuous.worst_margin, rel=1e-2)
+
 def frd_spec(controller):
     w = list(np.geomspace(0.01, 1e4, 120))
     plants = []

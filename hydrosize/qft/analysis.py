@@ -16,8 +16,14 @@ import numpy as np
 from hydrosize.lti import PlantFamily, Zpk
 from hydrosize.qft.requirements import KINDS, Requirement, Tracking
 
-__all__ = ["analyse", "Analysis", "closed_loop_poles", "family_step_responses", "LoopMetrics",
-           "max_real_pole", "measure_noise_band", "rows_table", "spec_margins", "SpecMargin", "TableRow"]
+__all__ = ["analyse", "Analysis", "CANCELLED_POLE_PER_S", "closed_loop_poles", "family_step_responses",
+           "LoopMetrics", "max_real_pole", "measure_noise_band", "rows_table", "spec_margins", "SpecMargin", "TableRow"]
+
+# A closed-loop pole this close to the imaginary axis, 1/s (a time constant of 30 years), is an exact
+# pole-zero cancellation on it: the controller's integrator against an identified plant's zero at
+# s = 0 (leakage against the position load makes the velocity's DC gain zero). It neither grows nor is
+# driven by the error, so stability is judged without it; what rounding leaves of it is +/-1e-13.
+CANCELLED_POLE_PER_S = 1e-9
 
 
 def _db(x):
@@ -150,16 +156,18 @@ def closed_loop_poles(controller: Zpk, family: PlantFamily) -> list:
 
 
 def max_real_pole(controller: Zpk, family: PlantFamily) -> np.ndarray:
-    """Largest real part of the closed-loop poles of each plant, 1/s.
+    """Largest real part of the closed-loop poles of each plant, 1/s, leaving out a pole within
+    :data:`CANCELLED_POLE_PER_S` of the imaginary axis (an exact cancellation on it).
 
     Parameters
     ----------
     controller : Zpk
         The continuous controller G(s).
     family : PlantFamily
-        Must be rational; one value per plant, -inf for a plant whose closed loop has no pole.
+        Must be rational; one value per plant, -inf for a plant whose closed loop has no other pole.
     """
-    return np.array([r.real.max() if r.size else -np.inf for r in closed_loop_poles(controller, family)])
+    kept = [r[np.abs(r.real) > CANCELLED_POLE_PER_S] for r in closed_loop_poles(controller, family)]
+    return np.array([r.real.max() if r.size else -np.inf for r in kept])
 
 
 @dataclass

@@ -9,16 +9,20 @@ from typing import Optional, Sequence
 import numpy as np
 
 from hydrosize.lti import DiscreteFilter, PlantFamily
-from hydrosize.qft.analysis import TableRow, _crossings, measure_noise_band, spec_margins
+from hydrosize.qft.analysis import CANCELLED_POLE_PER_S, TableRow, _crossings, measure_noise_band, spec_margins
 from hydrosize.qft.expm import expm_stack
 from hydrosize.qft.noise import NoiseBandGain
 from hydrosize.qft.requirements import Requirement, Tracking
 
-__all__ = ["analyse_sampled", "SampledAnalysis"]
+__all__ = ["analyse_sampled", "closed_loop_pole_radius", "SampledAnalysis"]
 
 
 def _zoh_plants(family: PlantFamily, sample_time_s: float):
-    """ZOH equivalents of every plant: one stacked matrix exponential, then back to num/den."""
+    """ZOH equivalents of every plant: one stacked matrix exponential, then back to num/den.
+
+    Returns a list of ``((num, den), (phi, gamma, c, d))``: each plant's pulse transfer function
+    and the state-space form it came from (the closed loop's poles are taken from the latter).
+    """
     from scipy import signal
 
     systems = [signal.tf2ss(np.trim_zeros(num, "f"), den) for num, den in zip(family.num, family.den)]
@@ -31,9 +35,42 @@ def _zoh_plants(family: PlantFamily, sample_time_s: float):
     out = []
     for i, (a, b, c, d) in enumerate(systems):
         k = a.shape[0]
-        numd, dend = signal.ss2tf(e[i, :k, :k], e[i, :k, order:order + 1], c, d)
-        out.append((np.atleast_1d(np.squeeze(numd)), np.atleast_1d(dend)))
+        phi, gamma = e[i, :k, :k], e[i, :k, order:order + 1]
+        numd, dend = signal.ss2tf(phi, gamma, c, d)
+        out.append(((np.atleast_1d(np.squeeze(numd)), np.atleast_1d(dend)), (phi, gamma, c, d)))
     return out
+
+
+def closed_loop_pole_radius(controller: DiscreteFilter, plant, sample_time_s: float) -> float:
+    """Largest |z| of the poles of C(z) in unity negative feedback around a sampled plant, leaving
+    out a pole within :data:`~hydrosize.qft.analysis.CANCELLED_POLE_PER_S` of the unit circle
+    (an exact cancellation on it, as the continuous analysis does); 0 if none is left.
+
+    From the eigenvalues of the loop's state-space matrix, not the roots of its characteristic
+    polynomial: an integrator, a corner near 0 rad/s and a plant's slow pole cluster the
+    polynomial's roots within 1e-6 of z = 1, where ``np.roots`` errs by more than their distance
+    from the unit circle (a loop stable to 1e-3 1/s read as unstable).
+
+    Parameters
+    ----------
+    controller : DiscreteFilter
+        C(z).
+    plant : tuple of ndarray
+        The sampled plant's ``(phi, gamma, c, d)``: x+ = phi x + gamma u, y = c x + d u.
+    sample_time_s : float
+        The sampling period, s.
+    """
+    from scipy import signal
+
+    ap, bp, cp, dp = (np.atleast_2d(np.asarray(m, dtype=float)) for m in plant)
+    num = np.trim_zeros(np.asarray(controller.num, dtype=float), "f")
+    ac, bc, cc, dc = (np.atleast_2d(m) for m in signal.tf2ss(num, np.asarray(controller.den, dtype=float)))
+    g = 1.0 / (1.0 + float(dc[0, 0]) * float(dp[0, 0]))   # u = g (Cc xc - Dc Cp xp), y = Cp xp + Dp u
+    top = np.hstack([ap - g * bp @ dc @ cp, g * bp @ cc])
+    bottom = np.hstack([-g * bc @ cp, ac - g * bc @ dp @ cc])
+    radius = np.abs(np.linalg.eigvals(np.vstack([top, bottom])))
+    kept = radius[np.abs(radius - 1.0) > CANCELLED_POLE_PER_S * sample_time_s]   # |ln|z|| ~ ||z| - 1| there
+    return float(kept.max()) if kept.size else 0.0
 
 
 @dataclass
@@ -105,12 +142,9 @@ def analyse_sampled(controller: DiscreteFilter, prefilter: DiscreteFilter, famil
     w = w[w < np.pi / ts * (1 - 1e-9)]
     z = np.exp(1j * w * ts)
     plants = _zoh_plants(family, ts)
-    P = np.array([np.polyval(n, z) / np.polyval(d, z) for n, d in plants])
+    P = np.array([np.polyval(n, z) / np.polyval(d, z) for (n, d), _ in plants])
     margins = spec_margins(w, P, controller.response(w), requirements, tracking, prefilter.response(w))
-    radius = np.zeros(len(plants))
-    for i, (n, d) in enumerate(plants):
-        char = np.polyadd(np.polymul(controller.den, d), np.polymul(controller.num, n))
-        radius[i] = np.abs(np.roots(np.trim_zeros(char, "f"))).max()
+    radius = np.array([closed_loop_pole_radius(controller, realisation, ts) for _, realisation in plants])
     worst = int(np.argmax(radius))
     # Expressed like the continuous row: -ln|z|/T_s is the decay rate, 1/s.
     stable = bool(np.all(radius < 1))

@@ -723,7 +723,7 @@ class Sampling:
         from hydrosize.qft.discretise import _zoh_plants
 
         z = np.exp(1j * np.asarray(frequency_rad_s, dtype=float) * self.sample_time_s)
-        return np.array([np.polyval(n, z) / np.polyval(d, z) for n, d in _zoh_plants(family, self.sample_time_s)])
+        return np.array([np.polyval(n, z) / np.polyval(d, z) for (n, d), _ in _zoh_plants(family, self.sample_time_s)])
 
 
 def _template(family, freqs, sampling: Optional[Sampling]):

@@ -398,7 +398,7 @@ def sampled_closed_loops(result) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     w = result.analysis.frequency_rad_s
     w = w[w < np.pi / ts * (1 - 1e-9)]
     z = np.exp(1j * w * ts)
-    plants = np.array([np.polyval(n, z) / np.polyval(d, z) for n, d in _zoh_plants(result.analysis_family, ts)])
+    plants = np.array([np.polyval(n, z) / np.polyval(d, z) for (n, d), _ in _zoh_plants(result.analysis_family, ts)])
     loops = controller.response(w)[None, :] * plants
     return w, _db(loops / (1 + loops)), _db(1 / (1 + loops))
 
