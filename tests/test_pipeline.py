@@ -319,11 +319,13 @@ def test_a_stage_takes_upstream_results_in_memory_when_they_ran_and_artefacts_wh
 
 
 @pytest.mark.long
-@pytest.mark.parametrize("name", ["cbv_pipeline", "pocv_pipeline"])
-def test_the_shipped_pipelines_design_a_controller_that_meets_every_spec_and_settles(tmp_path, name):
-    # make pipeline CASE=configs/<name>.yaml as a user runs it, its artefacts in tmp_path: the automatic
-    # design on the 13-plant family meets every spec as the 1 kHz controller that runs (pocv_pipeline once
-    # parked its PI zero at 1e-3 rad/s and was refused by a sampled check that misread z-poles near 1).
+@pytest.mark.parametrize("name, least_settled", [("demo", 4), ("cbv_pipeline", 20), ("pocv_pipeline", 19)])
+def test_the_shipped_pipelines_design_a_controller_that_meets_every_spec_and_settles(tmp_path, name, least_settled):
+    # make demo / make pipeline CASE=configs/<name>.yaml as a user runs it, its artefacts in tmp_path: the
+    # automatic design meets every spec as the 1 kHz controller that runs, and the loop settles (the
+    # search once parked the PI zero at 1e-3 rad/s: a 2-3 % error through every run, and pocv_pipeline's
+    # design refused by a sampled check that misread z-poles near 1). Configuration 1 extending at 368 kg
+    # and +0.03 m/s is still creeping at 6 s (docs/closed-loop.md).
     import yaml
 
     from conftest import CONFIGS
@@ -338,4 +340,4 @@ def test_the_shipped_pipelines_design_a_controller_that_meets_every_spec_and_set
     lines = {line.split()[0]: line for line in result.output.splitlines() if line.strip()}
     assert "all specs met: True" in lines["qft-design"], lines["qft-design"]
     settled = int(lines["closed-loop"].split(" of ")[0].split()[-1])
-    assert settled >= 19, lines["closed-loop"]
+    assert settled >= least_settled, lines["closed-loop"]
