@@ -43,7 +43,9 @@ qft:
       lower: {gain: 1, poles_rad_s: [15, 3, 4, 5, 60, 20000]}
       band_rad_s: [0.37, 7.5]
   design_frequencies_rad_s: [0.05, 0.1, 0.2, 0.37, 0.75, 1.5, 3, 5, 7.5]
-  controller: {mode: auto, integrators: 1, real_zeros: 2, real_poles: 2}
+  # No corner more than a decade below the lowest design frequency: no bound sees one there, and
+  # the search once parked the sequential chain's PI zero at 1e-3 rad/s (a 2 % error for ~1000 s).
+  controller: {mode: auto, integrators: 1, real_zeros: 2, real_poles: 2, corner_range_rad_s: [0.005, 1.0e+5]}
   prefilter: {mode: auto, real_zeros: 2, real_poles: 3}
   discretise: {sample_time_s: 0.001, method: tustin}
 closed_loop:
