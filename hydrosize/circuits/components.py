@@ -191,8 +191,8 @@ def friction_force(v_m_s, p_a_pa, p_b_pa, viscous_n_s_m, coulomb_n_per_pa, prelo
 def load_force(x_m, law, stiffness_n_m, centre_m, constant_n):
     """External load F_L, N (positive opposes extension).
 
-    law 0: none; 1: the backhoe arm's position spring ``c_m M (x - x_c)``
-    (Table 4.2 as read in docs/model.md); 2: a constant force.
+    law 0: none; 1: the backhoe arm's position spring ``c_m (M + M_arm) (x - x_c)``
+    (Table 4.2 as read in docs/model.md; its slope comes in as ``stiffness_n_m``); 2: a constant force.
 
     Parameters
     ----------
