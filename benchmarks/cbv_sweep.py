@@ -1,12 +1,13 @@
 """Configuration 2's sizing over the CBVs' poppet dynamics (docs/model.md, "Configuration 2's RMS
 jerk"): the shipped cases cbv_high_load and cbv_low_load by MNM at their default budget (15 local
 runs), from the box's centroid or from the baseline, with both CBVs' main poppets static or second
-order (no pilot lag: a lagged CBV pilot chatters). Prints one Markdown row per setting: the
+order (no pilot lag: a lagged CBV pilot chatters), with or without hysteresis (a reseat pressure
+below the opening one). Prints one Markdown row per setting: the
 baseline's RMS jerk and retraction oscillations (more than 15: a limit cycle, which section 5.4.2's
 finding excludes), the search's ratio, and which parameters end on the box's edge.
 
 Run: .venv/bin/python benchmarks/cbv_sweep.py [--frequencies 50,100,200,300] [--damping 0.5,1,2]
-     [--start centroid|baseline] [--cases cbv_high_load,cbv_low_load] [--workers 2]
+     [--hysteresis 0,0.15] [--start centroid|baseline] [--cases cbv_high_load,cbv_low_load] [--workers 2]
 (the whole default grid, both starts: about an hour on 2 cores)
 """
 import argparse
@@ -29,12 +30,12 @@ EDGE_SHARE = 0.03  # within 3 % of the box's width from a bound: "on the edge", 
 
 
 def run(task):
-    case, frequency_hz, damping_ratio, start = task
+    case, frequency_hz, damping_ratio, hysteresis, start = task
     spec = load_case(ROOT / "configs" / f"{case}.yaml").spec
     values = {"optimize.mnm.start": start}
     if frequency_hz is not None:
         dynamics = {"model": "second_order", "natural_frequency_hz": frequency_hz,
-                    "damping_ratio": damping_ratio, "pilot_time_constant_s": 0.0}
+                    "damping_ratio": damping_ratio, "pilot_time_constant_s": 0.0, "hysteresis_fraction": hysteresis}
         values.update({"circuit.cbv_a.dynamics": dynamics, "circuit.cbv_b.dynamics": dynamics})
     spec = with_values(spec, values)
     started = time.perf_counter()
@@ -43,7 +44,8 @@ def run(task):
     problem = sized.problem
     edges = [name for name, x, low, high in zip(problem.names, sized.best_x, problem.lower, problem.upper)
              if min(x - low, high - x) <= EDGE_SHARE * (high - low)]
-    return {"case": case, "frequency_hz": frequency_hz, "damping_ratio": damping_ratio, "start": start,
+    return {"case": case, "frequency_hz": frequency_hz, "damping_ratio": damping_ratio,
+            "hysteresis": hysteresis, "start": start,
             "baseline": sized.baseline_objective, "best": sized.best_objective,
             "cycles": oscillation_cycles(baseline.t, baseline.v, baseline.u, -1),
             "best_parameters": sized.best_parameters, "edges": edges, "nfev": sized.result.nfev,
@@ -52,6 +54,8 @@ def run(task):
 
 def row(r) -> str:
     setting = "static" if r["frequency_hz"] is None else f"{r['frequency_hz']:g} Hz, zeta {r['damping_ratio']:g}"
+    if r["hysteresis"]:
+        setting += f", reseat {1 - r['hysteresis']:.0%}"
     x = ", ".join(f"{value:.2f}" for value in r["best_parameters"].values())
     return (f"| {r['case']} | {r['start']} | {setting} | {r['baseline']:.3g} ({r['cycles']}) | {r['best']:.3g} | "
             f"{r['best'] / r['baseline']:.3f} | {x} | {', '.join(r['edges']) or '-'} | {r['nfev']} |")
@@ -62,12 +66,17 @@ def main():
     parser.add_argument("--cases", default="cbv_high_load,cbv_low_load")
     parser.add_argument("--frequencies", default="50,100,200,300")
     parser.add_argument("--damping", default="0.5,1,2")
+    parser.add_argument("--hysteresis", default="0", help="hysteresis: shares of cracking, comma-separated")
+    parser.add_argument("--static", action=argparse.BooleanOptionalAction, default=True,
+                        help="include the static valves' row")
     parser.add_argument("--start", choices=("centroid", "baseline"), default="centroid")
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
-    settings = [(None, None)] + list(itertools.product((float(f) for f in args.frequencies.split(",")),
-                                                       (float(z) for z in args.damping.split(","))))
-    tasks = [(case, f, z, args.start) for case in args.cases.split(",") for f, z in settings]
+    settings = [(None, None, 0.0)] if args.static else []
+    settings += list(itertools.product((float(f) for f in args.frequencies.split(",")),
+                                       (float(z) for z in args.damping.split(",")),
+                                       (float(h) for h in args.hysteresis.split(","))))
+    tasks = [(case, f, z, h, args.start) for case in args.cases.split(",") for f, z, h in settings]
     print("| case | start | CBV poppets | baseline RMS jerk (retraction oscillations) | best | ratio "
           "| best: K_A, K_B, s_A, s_B | on the box's edge | evaluations |")
     print("|---|---|---|---|---|---|---|---|---|")

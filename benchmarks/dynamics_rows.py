@@ -8,7 +8,10 @@ docs/closed-loop.md "The published designs on our model"):
   `configs/pocv_closed_loop.yaml`) at 41 and 245 kg, +/-0.03 m/s, over the same settings (POCV lags
   0, 10, 30 ms); one line per setting: each run's time on the command limit and envelope violation.
 
-Run: .venv/bin/python benchmarks/dynamics_rows.py tables|closed-loop   (a few minutes each on 2 cores)
+With ``--hysteresis h`` every moving poppet reseats at (1 - h) of its cracking pressure.
+
+Run: .venv/bin/python benchmarks/dynamics_rows.py tables|closed-loop [--hysteresis 0.15]
+     (a few minutes each on 2 cores)
 """
 import argparse
 import itertools
@@ -27,37 +30,40 @@ FREQUENCIES_HZ = (50.0, 100.0, 300.0)
 DAMPING_RATIOS = (0.7, 2.0)
 
 
-def dynamics(valves, frequency_hz, damping_ratio, pilot_lag_s) -> dict:
+def dynamics(valves, frequency_hz, damping_ratio, pilot_lag_s, hysteresis=0.0) -> dict:
     """Dotted overrides making ``valves`` second order, all alike."""
     return {f"circuit.{valve}.dynamics": {"model": "second_order", "natural_frequency_hz": frequency_hz,
-                                          "damping_ratio": damping_ratio, "pilot_time_constant_s": pilot_lag_s}
+                                          "damping_ratio": damping_ratio, "pilot_time_constant_s": pilot_lag_s,
+                                          "hysteresis_fraction": hysteresis}
             for valve in valves}
 
 
-def settings(configuration, lags_s):
+def settings(configuration, lags_s, hysteresis=0.0):
     valves = ("pocv_a", "pocv_b") if configuration == 1 else ("cbv_a", "cbv_b")
     lags = lags_s if configuration == 1 else (0.0,)      # a lagged CBV pilot limit-cycles
-    return [(f, z, lag, dynamics(valves, f, z, lag)) for f, z, lag in itertools.product(FREQUENCIES_HZ, DAMPING_RATIOS, lags)]
+    return [(f, z, lag, dynamics(valves, f, z, lag, hysteresis))
+            for f, z, lag in itertools.product(FREQUENCIES_HZ, DAMPING_RATIOS, lags)]
 
 
-def tables():
+def tables(hysteresis=0.0):
     for configuration in (1, 2):
-        for f, z, lag, values in settings(configuration, (0.0, 0.01)):
+        for f, z, lag, values in settings(configuration, (0.0, 0.01), hysteresis):
             found = rig.identified_family(configuration, overrides=values)
             outside = found.values["outside"]
-            print(f"configuration {configuration}, {f:g} Hz, zeta {z:g}, pilot lag {lag * 1e3:g} ms: "
+            print(f"configuration {configuration}, {f:g} Hz, zeta {z:g}, pilot lag {lag * 1e3:g} ms, "
+                  f"hysteresis {hysteresis:g}: "
                   f"{len(outside)} of 12 outside ({', '.join(outside) or '-'}); poles above 8.5 rad/s: "
                   f"{found.values['too_fast'] or '-'}", flush=True)
 
 
-def closed_loop():
+def closed_loop(hysteresis=0.0):
     for configuration, name in ((2, "cbv_closed_loop"), (1, "pocv_closed_loop")):
         spec = load_case(ROOT / "configs" / f"{name}.yaml").spec
-        for f, z, lag, values in settings(configuration, (0.0, 0.01, 0.03)):
+        for f, z, lag, values in settings(configuration, (0.0, 0.01, 0.03), hysteresis):
             case = with_values(spec, {**values, "closed_loop.loads_kg": [41, 245],
                                       "closed_loop.references_m_s": [0.03, -0.03]})
             runs = run_closed_loop(case, workers=2).runs
-            print(f"{name}, {f:g} Hz, zeta {z:g}, pilot lag {lag * 1e3:g} ms: saturated "
+            print(f"{name}, {f:g} Hz, zeta {z:g}, pilot lag {lag * 1e3:g} ms, hysteresis {hysteresis:g}: saturated "
                   + ", ".join(f"{r.metrics['saturation_time_s']:.2f}" for r in runs) + " s; envelope violation "
                   + ", ".join(f"{r.metrics['envelope_violation_m_s'] * 1e3:.0f}" for r in runs) + " mm/s", flush=True)
 
@@ -65,8 +71,10 @@ def closed_loop():
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("row", choices=("tables", "closed-loop"))
+    parser.add_argument("--hysteresis", type=float, default=0.0,
+                        help="the poppets' hysteresis, share of cracking (default 0: none)")
     args = parser.parse_args()
-    tables() if args.row == "tables" else closed_loop()
+    tables(args.hysteresis) if args.row == "tables" else closed_loop(args.hysteresis)
 
 
 if __name__ == "__main__":

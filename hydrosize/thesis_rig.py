@@ -449,15 +449,17 @@ FINDINGS = {
 # --- the valve-dynamics sweep ---------------------------------------------------------------------
 
 #: The physical ranges the valve-dynamics sweep walks for both POCVs (docs/model.md, "Valve dynamics"):
-#: small cartridge poppets ring at 50-300 Hz; a pilot orifice lags by up to tens of milliseconds.
+#: small cartridge poppets ring at 50-300 Hz; a pilot orifice lags by up to tens of milliseconds. No
+#: hysteresis by default; a reseat at 70-95 % of cracking (0.05-0.3) is the catalogues' range.
 DYNAMICS_GRID = {"natural_frequency_hz": (50.0, 100.0, 200.0, 300.0), "damping_ratio": (0.3, 0.7, 1.0, 2.0),
-                 "pilot_time_constant_s": (0.0, 0.002, 0.01, 0.03)}
+                 "pilot_time_constant_s": (0.0, 0.002, 0.01, 0.03), "hysteresis_fraction": (0.0,)}
 #: The findings the sweep checks at each setting.
 DYNAMICS_FINDINGS = ("pocv_pilot_ratio_cycles", "pocv_table52_overlap", "pocv_zero_load_drift",
                      "pocv_low_load_vibration")
 
 
-def pocv_dynamics(natural_frequency_hz: float, damping_ratio: float, pilot_time_constant_s: float) -> dict:
+def pocv_dynamics(natural_frequency_hz: float, damping_ratio: float, pilot_time_constant_s: float,
+                  hysteresis_fraction: float = 0.0) -> dict:
     """Overrides (dotted paths from the root) that give both POCVs second-order dynamics.
 
     Parameters
@@ -468,13 +470,16 @@ def pocv_dynamics(natural_frequency_hz: float, damping_ratio: float, pilot_time_
         Their damping ratio, -.
     pilot_time_constant_s : float
         Their pilot lag, s (0: none).
+    hysteresis_fraction : float, optional
+        Their hysteresis, share of the cracking pressure they reseat below it (default 0: none).
     """
     out = {}
     for valve in ("pocv_a", "pocv_b"):
         out.update({f"circuit.{valve}.dynamics.model": "second_order",
                     f"circuit.{valve}.dynamics.natural_frequency_hz": natural_frequency_hz,
                     f"circuit.{valve}.dynamics.damping_ratio": damping_ratio,
-                    f"circuit.{valve}.dynamics.pilot_time_constant_s": pilot_time_constant_s})
+                    f"circuit.{valve}.dynamics.pilot_time_constant_s": pilot_time_constant_s,
+                    f"circuit.{valve}.dynamics.hysteresis_fraction": hysteresis_fraction})
     return out
 
 
@@ -485,8 +490,8 @@ def valve_dynamics_sweep(grid=None, findings=DYNAMICS_FINDINGS, parameter_set=DE
     Parameters
     ----------
     grid : dict, optional
-        ``natural_frequency_hz``, ``damping_ratio``, ``pilot_time_constant_s`` -> the values to walk;
-        default :data:`DYNAMICS_GRID`.
+        ``natural_frequency_hz``, ``damping_ratio``, ``pilot_time_constant_s``, ``hysteresis_fraction``
+        -> the values to walk; a name left out keeps :data:`DYNAMICS_GRID`'s.
     findings : sequence of str, optional
         Names in :data:`FINDINGS` to check at each point; default :data:`DYNAMICS_FINDINGS`.
     parameter_set : str, optional
@@ -499,7 +504,7 @@ def valve_dynamics_sweep(grid=None, findings=DYNAMICS_FINDINGS, parameter_set=DE
     Returns
     -------
     list of dict
-        One row per point: its three settings, then each finding by name.
+        One row per point: its four settings, then each finding by name.
     """
     grid = {**DYNAMICS_GRID, **(grid or {})}
     rows = []
@@ -519,10 +524,10 @@ def dynamics_sweep_line(row: dict) -> str:
     Parameters
     ----------
     row : dict
-        A row: the three settings and :class:`Finding` values by name.
+        A row: the four settings and :class:`Finding` values by name.
     """
     cells = [f"{row['natural_frequency_hz']:g}", f"{row['damping_ratio']:g}",
-             f"{row['pilot_time_constant_s'] * 1e3:g}"]
+             f"{row['pilot_time_constant_s'] * 1e3:g}", f"{row['hysteresis_fraction']:g}"]
     for name, value in row.items():
         if isinstance(value, Finding):
             cells.append(f"{'yes' if value.reproduced else 'no'}: {value.model}")
@@ -635,8 +640,8 @@ def shipped_differences(chosen: dict, parameter_set=DEFAULT_PARAMETER_SET) -> li
 
 
 def main(argv=None) -> int:
-    """``python -m hydrosize.thesis_rig [search.yaml] [--findings-only | --dynamics-sweep]``: rerun the search,
-    compare, check findings (or walk :data:`DYNAMICS_GRID`).
+    """``python -m hydrosize.thesis_rig [search.yaml] [--findings-only | --dynamics-sweep [--damping-ratio 0.7,2
+    ...]]``: rerun the search, compare, check findings (or walk :data:`DYNAMICS_GRID`, or the values given).
 
     Parameters
     ----------
@@ -655,11 +660,17 @@ def main(argv=None) -> int:
     parser.add_argument("--findings-only", action="store_true")
     parser.add_argument("--dynamics-sweep", action="store_true",
                         help="check configuration 1's findings over DYNAMICS_GRID's POCV dynamics instead")
+    for name, unit in (("natural_frequency_hz", "Hz"), ("damping_ratio", "-"), ("pilot_time_constant_s", "s"),
+                       ("hysteresis_fraction", "share of cracking")):
+        parser.add_argument("--" + name.replace("_", "-"), metavar="VALUES",
+                            help=f"with --dynamics-sweep: comma-separated {name} ({unit}) instead of DYNAMICS_GRID's")
     args = parser.parse_args(argv)
     if args.dynamics_sweep:
-        print("| f_n (Hz) | zeta | tau_pilot (ms) | " + " | ".join(DYNAMICS_FINDINGS) + " |")
-        print("|---" * (3 + len(DYNAMICS_FINDINGS)) + "|")
-        valve_dynamics_sweep(progress=lambda row: print(dynamics_sweep_line(row), flush=True))
+        grid = {name: tuple(float(v) for v in getattr(args, name).split(","))
+                for name in DYNAMICS_GRID if getattr(args, name) is not None}
+        print("| f_n (Hz) | zeta | tau_pilot (ms) | hysteresis | " + " | ".join(DYNAMICS_FINDINGS) + " |")
+        print("|---" * (4 + len(DYNAMICS_FINDINGS)) + "|")
+        valve_dynamics_sweep(grid, progress=lambda row: print(dynamics_sweep_line(row), flush=True))
         return 0
     status = 0
     if not args.findings_only:

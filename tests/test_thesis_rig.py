@@ -84,6 +84,22 @@ def test_no_poppet_dynamics_in_the_physical_range_gives_figure_5_6s_cut():
         assert not found.reproduced
 
 
+def test_hysteretic_pocvs_give_no_figure_5_6_cut_and_lose_the_zero_load_vibration():
+    # docs/model.md, "Valve dynamics", "Hysteresis": a reseat at 85 % of cracking at the sweep's corners.
+    # The 0 kg vibration holds static and with unhysteretic poppets; seal friction holds POCV_A still.
+    grid = {"natural_frequency_hz": (50.0, 300.0), "damping_ratio": (0.7,), "pilot_time_constant_s": (0.0, 0.01),
+            "hysteresis_fraction": (0.15,)}
+    rows = rig.valve_dynamics_sweep(grid=grid, findings=("pocv_pilot_ratio_cycles", "pocv_low_load_vibration"))
+    assert len(rows) == 4
+    for row in rows:
+        cut = row["pocv_pilot_ratio_cycles"]
+        assert cut.values["after"] > 0.7 * cut.values["before"], rig.dynamics_sweep_line(row)
+        vibration = row["pocv_low_load_vibration"]
+        assert vibration.values["cycles"][0] == 0 and not vibration.reproduced, rig.dynamics_sweep_line(row)
+    unhysteretic = rig.pocv_low_load_vibration(overrides=rig.pocv_dynamics(100.0, 0.7, 0.0))
+    assert unhysteretic.values["cycles"][0] > 20, unhysteretic.line()
+
+
 def test_table_5_2s_set_halves_the_pocv_overlap_and_leaves_some_oscillation():
     # A characterisation test, as above (docs/model.md, "What it does not reproduce").
     found = rig.pocv_table52_overlap()

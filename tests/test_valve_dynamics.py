@@ -1,8 +1,8 @@
 """Valve dynamics (``circuit.<valve>.dynamics``): a static model is the static
-law bit for bit; a poppet is a damped oscillator held by its seat; a stiff
-fast poppet converges to the static law; the integrators carry the new
-states as accurately as the circuit's own (LSODA, the step halved, the
-plain-Python path)."""
+law bit for bit; a poppet is a damped oscillator held by its seat, and with
+hysteresis reseats below where it opened; a stiff fast poppet converges to
+the static law; the integrators carry the new states as accurately as the
+circuit's own (LSODA, the step halved, the plain-Python path)."""
 import math
 
 import numpy as np
@@ -11,7 +11,9 @@ from scipy.integrate import solve_ivp
 
 from conftest import make_spec, run
 from hydrosize.circuits import layout as L
-from hydrosize.circuits.components import CONTACT_FREQUENCY_RATIO, poppet_acceleration
+from hydrosize.circuits.components import (
+    CONTACT_FREQUENCY_RATIO, clipped_linear_area, held_lift_rate, poppet_acceleration, poppet_equilibrium_lift,
+)
 from hydrosize.circuits.parameters import initial_state, parameter_vector, state_count, state_names
 from hydrosize.circuits.rhs import circuit_rhs
 from hydrosize.errors import SimulationDiverged
@@ -58,11 +60,11 @@ def test_the_static_model_is_the_static_law_bit_for_bit(configuration):
 def test_the_dynamic_valves_states_follow_the_circuits_own_and_are_named():
     spec = make_spec(2, 245.0, circuit={
         "pocv_b": {"dynamics": {"model": "second_order", "pilot_time_constant_s": 0.0}},
-        "cbv_a": {"dynamics": {"model": "second_order", "pilot_time_constant_s": 0.01}}})
+        "cbv_a": {"dynamics": {"model": "second_order", "pilot_time_constant_s": 0.01, "hysteresis_fraction": 0.1}}})
     p = parameter_vector(spec.circuit, spec.load)
     assert state_names(p) == ("x", "v", "p_A", "p_B", "Q_pump", "p_a", "p_b", "pocv_b.lift", "pocv_b.lift_rate",
-                              "cbv_a.lift", "cbv_a.lift_rate", "cbv_a.pilot_pressure")
-    assert state_count(spec.circuit) == 12 == initial_state(spec.circuit, spec.load, spec.initial).size
+                              "cbv_a.lift", "cbv_a.lift_rate", "cbv_a.pilot_pressure", "cbv_a.held_lift")
+    assert state_count(spec.circuit) == 13 == initial_state(spec.circuit, spec.load, spec.initial).size
 
 
 @pytest.mark.parametrize("damping_ratio", [0.3, 1.0, 2.5])
@@ -96,9 +98,10 @@ def test_the_seat_holds_a_pressed_poppet_without_a_bounce():
     assert lift[-1] == pytest.approx(balance / (1 + CONTACT_FREQUENCY_RATIO ** 2), rel=1e-4)
 
 
+@pytest.mark.parametrize("hysteresis", [0.0, 0.15])
 @pytest.mark.parametrize("configuration", [1, 2])
-def test_dynamic_valves_start_at_rest_where_the_static_law_puts_them(configuration):
-    spec = dynamic_spec(configuration, 41.0)
+def test_dynamic_valves_start_at_rest_where_the_static_law_puts_them(configuration, hysteresis):
+    spec = dynamic_spec(configuration, 41.0, hysteresis_fraction=hysteresis)
     p = parameter_vector(spec.circuit, spec.load)
     y0 = initial_state(spec.circuit, spec.load, spec.initial)
     static = make_spec(configuration, 41.0)
@@ -117,10 +120,53 @@ def test_dynamic_valves_start_at_rest_where_the_static_law_puts_them(configurati
             assert abs(dydt[lift + 1]) < 1e-6 * p[L.DYN_POCV_A + L.DYN_OMEGA] ** 2
         if f"{name}.pilot_pressure" in names:
             assert dydt[names.index(f"{name}.pilot_pressure")] == 0.0
+        assert (f"{name}.held_lift" in names) == (hysteresis > 0)
+        if hysteresis:
+            assert dydt[names.index(f"{name}.held_lift")] == pytest.approx(0.0, abs=1e-9)
     # The valves' areas, hence every flow and the circuit's own derivatives, are the static law's.
     for index in (L.AREA_POCV_A, L.AREA_POCV_B, L.AREA_CBV_A_PILOT, L.AREA_CBV_B_PILOT):
         assert aux[index] == pytest.approx(aux_static[index], rel=1e-12, abs=1e-15)
     assert np.allclose(dydt[:own.size], dydt_static, rtol=1e-12, atol=1e-9)
+
+
+def _ramped_poppet(hysteresis_fraction, peak_pa=9e5, period_s=4.0, omega=2 * math.pi * 100.0):
+    """A POCV-sized poppet (the spec's defaults) under an effective pressure ramped from 0 up to
+    ``peak_pa`` and back: the time, the pressure and the lift."""
+    crack, gain, max_area = 2e5, 8.33e-11, 0.44e-4
+    width = hysteresis_fraction * crack * gain / max_area
+
+    def pressure(t):
+        return peak_pa * (1 - abs(2 * t / period_s - 1))
+
+    def rhs(t, y):
+        pe = pressure(t)
+        balance = poppet_equilibrium_lift(clipped_linear_area(pe, crack, gain, max_area), pe, crack, gain, max_area)
+        return [y[1], poppet_acceleration(y[0], y[1], y[2], omega, 1.0),
+                held_lift_rate(balance, y[2], width, CONTACT_FREQUENCY_RATIO * omega)]
+
+    t = np.linspace(0.0, period_s, 40001)
+    sol = solve_ivp(rhs, (0.0, period_s), [0.0, 0.0, -crack * gain / max_area], t_eval=t, max_step=2e-4,
+                    rtol=1e-8, atol=1e-10, method="LSODA")
+    assert sol.success
+    return t, pressure(t), sol.y[0]
+
+
+@pytest.mark.parametrize("hysteresis", [0.0, 0.15, 0.4])
+def test_a_hysteretic_poppet_opens_at_cracking_and_reseats_the_hysteresis_below_it(hysteresis):
+    t, pe, lift = _ramped_poppet(hysteresis)
+    crack, ramp_pa = 2e5, 0.44e-4 / 8.33e-11        # cracking, and the pressure rise to full stroke
+    rising, falling = t < t[-1] / 2, t > t[-1] / 2
+    opened = pe[rising][np.argmax(lift[rising] > 0.1)]
+    reseated = pe[falling][np.argmax(lift[falling] < 0.1)]
+    # Quasi-static (the ramp is slow against 100 Hz): a tenth of the stroke a tenth of the ramp
+    # above cracking going up, and that far above the reseat pressure coming down.
+    assert opened == pytest.approx(crack + 0.1 * ramp_pa, abs=3e3)
+    assert reseated == pytest.approx((1 - hysteresis) * crack + 0.1 * ramp_pa, abs=3e3)
+    # Inside the band the poppet stays where it is, instead of creeping: fully open at the peak,
+    # still fully open once the pressure has fallen by less than the hysteresis below full opening.
+    if hysteresis:
+        held = falling & (pe < crack + ramp_pa) & (pe > crack + ramp_pa - 0.9 * hysteresis * crack)
+        assert held.any() and np.all(lift[held] > 0.999)
 
 
 @pytest.mark.parametrize("configuration", [1, 2])
@@ -159,6 +205,29 @@ def test_dynamic_valves_agree_with_lsoda_within_1_percent_rms_velocity(configura
     y = _lsoda(spec, r.t)
     assert _rms(r.v - y[L.V]) < 0.01 * _rms(y[L.V])
     assert np.allclose(r.p_A, y[L.P_A], rtol=1e-2, atol=2e4)
+
+
+@pytest.mark.parametrize("method", ["rkc", "trbdf2"])
+@pytest.mark.parametrize("configuration", [1, 2])
+def test_hysteretic_valves_agree_with_lsoda_within_1_percent_rms_velocity(configuration, method):
+    # Damped well: at damping 0.7 configuration 2's hysteretic CBVs chatter, and the chatter's phase
+    # differs by ~1 % RMS velocity between any two accurate methods (LSODA and RK4 at 2.5 us: 0.5 %).
+    hysteretic = {"hysteresis_fraction": 0.15, "damping_ratio": 2.0}
+    spec = dynamic_spec(configuration, signal=REVERSING, solver={"method": method}, **hysteretic)
+    r = simulate(spec)
+    y = _lsoda(spec, r.t)
+    assert _rms(r.v - y[L.V]) < 0.01 * _rms(y[L.V])
+    assert np.allclose(r.p_A, y[L.P_A], rtol=1e-2, atol=2e4)
+    # And hysteresis changes the run: the valves reseat later, so the circuit moves otherwise.
+    plain = simulate(dynamic_spec(configuration, signal=REVERSING, solver={"method": method}, damping_ratio=2.0))
+    assert _rms(r.v - plain.v) > 1e-3 * _rms(plain.v)
+
+
+def test_a_hysteresis_of_the_whole_cracking_pressure_is_refused():
+    from pydantic import ValidationError
+
+    with pytest.raises(ValidationError, match="hysteresis_fraction"):
+        dynamic_spec(1, hysteresis_fraction=1.0)
 
 
 @pytest.mark.parametrize("method", ["rkc", "trbdf2"])

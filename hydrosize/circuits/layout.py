@@ -7,21 +7,21 @@ is SI: m, m/s, Pa, m^3/s, kg, N.
 
 __all__ = ["ACCELERATION", "AREA_CBV_A_CHECK", "AREA_CBV_A_PILOT", "AREA_CBV_B_CHECK", "AREA_CBV_B_PILOT",
            "AREA_POCV_A", "AREA_POCV_B", "AREA_RELIEF_A", "AREA_RELIEF_B", "BULK_MODULUS", "CAP_AREA",
-           "CAVITATION_KNEE", "CAVITATION_PRESSURE", "CBV_A", "CBV_AMAX", "CBV_B", "CBV_CHECK_AMAX",
-           "CBV_CHECK_CRACK", "CBV_CHECK_GAIN", "CBV_CRACK", "CBV_GAIN", "CBV_PILOT", "CHARGE_PRESSURE",
-           "CONFIGURATION", "DENSITY", "DISCHARGE_COEFF", "DYN_BLOCKS", "DYN_CBV_A", "DYN_CBV_B",
-           "DYN_INV_PILOT_TAU", "DYN_LIFT_STATE", "DYN_OMEGA", "DYN_PILOT_STATE", "DYN_POCV_A", "DYN_POCV_B",
-           "DYN_ZETA", "END_STOP_DAMPING", "END_STOP_STIFFNESS", "FRICTION", "FRICTION_BREAKAWAY_RATIO",
+           "CAVITATION_KNEE", "CAVITATION_PRESSURE", "CBV_A", "CBV_AMAX", "CBV_B", "CBV_CHECK_AMAX", "CBV_CHECK_CRACK",
+           "CBV_CHECK_GAIN", "CBV_CRACK", "CBV_GAIN", "CBV_PILOT", "CHARGE_PRESSURE", "CONFIGURATION", "DENSITY",
+           "DISCHARGE_COEFF", "DYN_BLOCKS", "DYN_CBV_A", "DYN_CBV_B", "DYN_INV_PILOT_TAU", "DYN_LIFT_STATE",
+           "DYN_OMEGA", "DYN_PILOT_STATE", "DYN_PLAY_STATE", "DYN_PLAY_WIDTH", "DYN_POCV_A", "DYN_POCV_B", "DYN_ZETA",
+           "END_STOP_DAMPING", "END_STOP_STIFFNESS", "FRICTION", "FRICTION_BREAKAWAY_RATIO",
            "FRICTION_COULOMB_PRESSURE", "FRICTION_PRELOAD", "FRICTION_REG_VELOCITY", "FRICTION_STRIBECK",
            "FRICTION_VISCOUS", "HALF_STROKE", "HYDRAULIC_FORCE", "INV_CAVITATION_KNEE", "INV_LINE_VOLUME_A",
            "INV_LINE_VOLUME_B", "INV_MASS", "INV_PUMP_TAU", "LINE_DRAG", "LINE_VISCOUS", "LINE_VOLUME_A",
-           "LINE_VOLUME_B", "LOAD", "LOAD_CENTRE", "LOAD_FORCE", "LOAD_LAW", "LOAD_STIFFNESS", "MASS",
-           "N_AUX", "N_PARAMS", "N_STATES_CONFIG1", "N_STATES_CONFIG2", "ORIFICE_TRANSITION",
-           "ORIFICE_TRANSITION_SQ", "POCV_A", "POCV_AMAX", "POCV_B", "POCV_CRACK", "POCV_FULL", "POCV_GAIN",
-           "POCV_PILOT", "PRESSURE_LIMIT_HIGH", "PRESSURE_LIMIT_LOW", "PUMP_DEAD_BAND", "PUMP_GAIN",
-           "PUMP_LEAKAGE", "PUMP_MAX_FLOW", "PUMP_TAU", "P_A", "P_B", "P_NA", "P_NB", "P_PORT_A", "P_PORT_B",
-           "Q_CHARGE", "Q_PORT_A", "Q_PUMP", "RELIEF_AMAX", "RELIEF_OVERRIDE", "RELIEF_SETTING", "ROD_AREA",
-           "SQRT_2_OVER_DENSITY", "STROKE", "V", "VALVE_DYNAMICS", "VOLUME_A_MID", "VOLUME_B_MID", "X"]
+           "LINE_VOLUME_B", "LOAD", "LOAD_CENTRE", "LOAD_FORCE", "LOAD_LAW", "LOAD_STIFFNESS", "MASS", "N_AUX",
+           "N_PARAMS", "N_STATES_CONFIG1", "N_STATES_CONFIG2", "ORIFICE_TRANSITION", "ORIFICE_TRANSITION_SQ", "POCV_A",
+           "POCV_AMAX", "POCV_B", "POCV_CRACK", "POCV_FULL", "POCV_GAIN", "POCV_PILOT", "PRESSURE_LIMIT_HIGH",
+           "PRESSURE_LIMIT_LOW", "PUMP_DEAD_BAND", "PUMP_GAIN", "PUMP_LEAKAGE", "PUMP_MAX_FLOW", "PUMP_TAU", "P_A",
+           "P_B", "P_NA", "P_NB", "P_PORT_A", "P_PORT_B", "Q_CHARGE", "Q_PORT_A", "Q_PUMP", "RELIEF_AMAX",
+           "RELIEF_OVERRIDE", "RELIEF_SETTING", "ROD_AREA", "SQRT_2_OVER_DENSITY", "STROKE", "V", "VALVE_DYNAMICS",
+           "VOLUME_A_MID", "VOLUME_B_MID", "X"]
 
 # --- state vector -----------------------------------------------------------
 # Configuration 1 uses the first five entries, configuration 2 all seven.
@@ -104,15 +104,18 @@ INV_LINE_VOLUME_B = 71       # 1 / V_04, 1/m^3
 # carries its lift (fraction of full stroke, -) and lift rate (1/s) at
 # LIFT_STATE and LIFT_STATE + 1, and, with a pilot lag, the lagged pilot
 # pressure (Pa) at PILOT_STATE; its states follow the circuit's own
-# (N_STATES_CONFIG1 or N_STATES_CONFIG2 of them), in block order.
+# (N_STATES_CONFIG1 or N_STATES_CONFIG2 of them), in block order. With
+# hysteresis it carries, at PLAY_STATE, the lift its friction holds it towards
+# (a play PLAY_WIDTH wide, fraction of the stroke; components.held_lift_rate).
 DYN_POCV_A = 72
-DYN_POCV_B = 77
-DYN_CBV_A = 82
-DYN_CBV_B = 87
+DYN_POCV_B = 79
+DYN_CBV_A = 86
+DYN_CBV_B = 93
 DYN_BLOCKS = (DYN_POCV_A, DYN_POCV_B, DYN_CBV_A, DYN_CBV_B)
-(DYN_LIFT_STATE, DYN_PILOT_STATE, DYN_OMEGA, DYN_ZETA, DYN_INV_PILOT_TAU) = 0, 1, 2, 3, 4
-VALVE_DYNAMICS = 92          # 1 when any valve is dynamic (the right-hand side's one test), else 0
-N_PARAMS = 93
+(DYN_LIFT_STATE, DYN_PILOT_STATE, DYN_OMEGA, DYN_ZETA, DYN_INV_PILOT_TAU,
+ DYN_PLAY_STATE, DYN_PLAY_WIDTH) = 0, 1, 2, 3, 4, 5, 6
+VALVE_DYNAMICS = 100         # 1 when any valve is dynamic (the right-hand side's one test), else 0
+N_PARAMS = 101
 
 # --- auxiliary outputs, computed alongside the derivative ----------------------
 ACCELERATION = 0

@@ -3,7 +3,7 @@ kernels take."""
 import numpy as np
 
 from hydrosize.circuits import layout as L
-from hydrosize.circuits.components import load_force
+from hydrosize.circuits.components import CONTACT_FREQUENCY_RATIO, load_force
 from hydrosize.circuits.rhs import circuit_rhs
 
 __all__ = ["LOAD_LAWS", "PRESSURE_LIMIT_HIGH_PA", "PRESSURE_LIMIT_LOW_PA", "VALVE_BLOCKS", "derive_constants",
@@ -33,11 +33,13 @@ def dynamic_valves(circuit) -> dict:
 
 
 def _valve_states(valve) -> int:
-    return 3 if valve.dynamics.pilot_time_constant_s > 0.0 else 2
+    # Lift and lift rate, then the lagged pilot and the held lift where the spec asks for them.
+    dynamics = valve.dynamics
+    return 2 + (dynamics.pilot_time_constant_s > 0.0) + (dynamics.hysteresis_fraction > 0.0)
 
 
 def state_count(circuit) -> int:
-    """Length of the circuit's state: its own states, then two or three per dynamic valve.
+    """Length of the circuit's state: its own states, then two to four per dynamic valve.
 
     Parameters
     ----------
@@ -51,7 +53,7 @@ def state_count(circuit) -> int:
 def state_names(p) -> tuple:
     """The names of the states a parameter vector's circuit carries, in order
     (``x``, ``v``, ``p_A``, ... then ``pocv_a.lift``, ``pocv_a.lift_rate``,
-    ``pocv_a.pilot_pressure`` for each dynamic valve).
+    ``pocv_a.pilot_pressure``, ``pocv_a.held_lift`` for each dynamic valve).
 
     Parameters
     ----------
@@ -68,6 +70,9 @@ def state_names(p) -> tuple:
         pilot = int(p[block + L.DYN_PILOT_STATE])
         if pilot >= 0:
             names[pilot] = f"{valve}.pilot_pressure"
+        held = int(p[block + L.DYN_PLAY_STATE])
+        if held >= 0:
+            names[held] = f"{valve}.held_lift"
     return tuple(names[i] for i in range(len(names)))
 
 
@@ -151,7 +156,7 @@ def parameter_vector(circuit, load) -> np.ndarray:
 def _fill_valve_dynamics(p, circuit):
     # Static valves: no states. Dynamic ones: their states after the circuit's, in VALVE_BLOCKS order.
     for block in VALVE_BLOCKS.values():
-        p[block + L.DYN_LIFT_STATE] = p[block + L.DYN_PILOT_STATE] = -1.0
+        p[block + L.DYN_LIFT_STATE] = p[block + L.DYN_PILOT_STATE] = p[block + L.DYN_PLAY_STATE] = -1.0
     index = L.N_STATES_CONFIG1 if circuit.configuration == 1 else L.N_STATES_CONFIG2
     for name, valve in dynamic_valves(circuit).items():
         block = VALVE_BLOCKS[name]
@@ -163,6 +168,12 @@ def _fill_valve_dynamics(p, circuit):
         if dynamics.pilot_time_constant_s > 0.0:
             p[block + L.DYN_PILOT_STATE] = index
             p[block + L.DYN_INV_PILOT_TAU] = 1.0 / dynamics.pilot_time_constant_s
+            index += 1
+        if dynamics.hysteresis_fraction > 0.0:
+            # The reseat pressure's distance below cracking, as lift on the opening ramp.
+            hysteresis_pa = dynamics.hysteresis_fraction * valve.cracking_pressure_pa
+            p[block + L.DYN_PLAY_STATE] = index
+            p[block + L.DYN_PLAY_WIDTH] = hysteresis_pa * valve.area_gain_m2_per_pa / valve.max_area_m2
             index += 1
         p[L.VALVE_DYNAMICS] = 1.0
 
@@ -251,6 +262,18 @@ def _rest_valves(y, circuit, load):
         if pilot >= 0:
             # Cross-piloted: a valve on side a by node b, on side b by node a.
             y[pilot] = y[node_b] if name.endswith("_a") else y[node_a]
+    held = [int(p[block + L.DYN_PLAY_STATE]) for block in VALVE_BLOCKS.values()]
+    if any(h >= 0 for h in held):
+        # A held lift starts at the nearest edge of its band around the balance (the
+        # play's rate is linear in it there): one derivative puts it there.
+        for block, h in zip(VALVE_BLOCKS.values(), held):
+            if h >= 0:
+                y[h] = y[int(p[block + L.DYN_LIFT_STATE])]
+        dydt = np.empty(y.shape[0])
+        circuit_rhs(y, 0.0, p, dydt, aux)
+        for block, h in zip(VALVE_BLOCKS.values(), held):
+            if h >= 0:
+                y[h] += dydt[h] / (CONTACT_FREQUENCY_RATIO * p[block + L.DYN_OMEGA])
 
 
 # Each valve's area output and the parameter of its full-open area.

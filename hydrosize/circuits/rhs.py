@@ -15,8 +15,8 @@ from numba import njit
 
 from hydrosize.circuits import layout as L
 from hydrosize.circuits.components import (
-    clipped_linear_area, effective_bulk_modulus, end_stop_force,
-    friction_force, line_pressure_drop, load_force, orifice_flow, pocv_area, pocv_effective_pressure,
+    CONTACT_FREQUENCY_RATIO, clipped_linear_area, effective_bulk_modulus, end_stop_force, friction_force,
+    held_lift_rate, line_pressure_drop, load_force, orifice_flow, pocv_area, pocv_effective_pressure,
     poppet_acceleration, poppet_equilibrium_lift, pump_displacement_flow, relief_area,
 )
 
@@ -45,30 +45,39 @@ def _lagged_pilot(y, p, dyn, p_pilot):
 
 @njit(cache=True, inline="always")
 def _poppet(y, p, dyn, static_area, p_effective, cracking, gain, max_area):
-    """Area, lift rate and lift acceleration of a dynamic valve's poppet."""
+    """Area, lift rate, lift acceleration and held-lift rate (hysteresis; 0
+    without) of a dynamic valve's poppet."""
     i = int(p[dyn + L.DYN_LIFT_STATE])
     lift = y[i]
     rate = y[i + 1]
+    omega = p[dyn + L.DYN_OMEGA]
     balance = poppet_equilibrium_lift(static_area, p_effective, cracking, gain, max_area)
-    acceleration = poppet_acceleration(lift, rate, balance, p[dyn + L.DYN_OMEGA], p[dyn + L.DYN_ZETA])
-    return max_area * min(max(lift, 0.0), 1.0), rate, acceleration
+    d_held = 0.0
+    h = int(p[dyn + L.DYN_PLAY_STATE])
+    if h >= 0:
+        # The play relaxes as fast as the seat contact acts: rate-independent on the poppet's time scale.
+        d_held = held_lift_rate(balance, y[h], p[dyn + L.DYN_PLAY_WIDTH], CONTACT_FREQUENCY_RATIO * omega)
+        balance = y[h]
+    acceleration = poppet_acceleration(lift, rate, balance, omega, p[dyn + L.DYN_ZETA])
+    return max_area * min(max(lift, 0.0), 1.0), rate, acceleration, d_held
 
 
 @njit(cache=True, inline="always")
 def _pocv_dynamic(y, p_valve, p_pilot, p, block, dyn, pc, cd, s2r, dp_tr_sq):
-    """Area, flow, lift rate, lift acceleration and pilot-lag derivative of a dynamic POCV."""
+    """Area, flow, lift rate, lift acceleration, pilot-lag derivative and
+    held-lift rate of a dynamic POCV."""
     pilot, d_pilot = _lagged_pilot(y, p, dyn, p_pilot)
     pe = pocv_effective_pressure(p_valve, pilot, pc, p[block + L.POCV_PILOT])
     static = pocv_area(pe, p[block + L.POCV_CRACK], p[block + L.POCV_FULL],
                        p[block + L.POCV_AMAX], p[block + L.POCV_GAIN])
-    area, rate, acceleration = _poppet(y, p, dyn, static, pe, p[block + L.POCV_CRACK], p[block + L.POCV_GAIN],
-                                       p[block + L.POCV_AMAX])
+    area, rate, acceleration, d_held = _poppet(y, p, dyn, static, pe, p[block + L.POCV_CRACK],
+                                               p[block + L.POCV_GAIN], p[block + L.POCV_AMAX])
     flow = orifice_flow(cd, area, p_valve - pc, s2r, dp_tr_sq)
-    return area, flow, rate, acceleration, d_pilot
+    return area, flow, rate, acceleration, d_pilot, d_held
 
 
 @njit(cache=True, inline="always")
-def _store_valve(dydt, p, dyn, rate, acceleration, d_pilot):
+def _store_valve(dydt, p, dyn, rate, acceleration, d_pilot, d_held):
     """Write a dynamic valve's state derivatives (nothing for a static valve)."""
     i = int(p[dyn + L.DYN_LIFT_STATE])
     if i < 0:
@@ -78,6 +87,9 @@ def _store_valve(dydt, p, dyn, rate, acceleration, d_pilot):
     j = int(p[dyn + L.DYN_PILOT_STATE])
     if j >= 0:
         dydt[j] = d_pilot
+    h = int(p[dyn + L.DYN_PLAY_STATE])
+    if h >= 0:
+        dydt[h] = d_held
 
 
 @njit(cache=True, inline="always")
@@ -103,15 +115,16 @@ def _cbv_areas(p_load, p_pilot, p_check_dp, p, block):
 @njit(cache=True, inline="always")
 def _cbv_areas_dynamic(y, p_load, p_pilot, p_check_dp, p, block, dyn):
     """As :func:`_cbv_areas` with the main poppet dynamic: its area, the check
-    area, the poppet's lift rate and acceleration and the pilot-lag derivative."""
+    area, the poppet's lift rate and acceleration, the pilot-lag derivative
+    and the held-lift rate."""
     pilot, d_pilot = _lagged_pilot(y, p, dyn, p_pilot)
     pe = p[block + L.CBV_PILOT] * pilot + p_load
     static = clipped_linear_area(pe, p[block + L.CBV_CRACK], p[block + L.CBV_GAIN], p[block + L.CBV_AMAX])
-    pilot_area, rate, acceleration = _poppet(y, p, dyn, static, pe, p[block + L.CBV_CRACK], p[block + L.CBV_GAIN],
-                                             p[block + L.CBV_AMAX])
+    pilot_area, rate, acceleration, d_held = _poppet(y, p, dyn, static, pe, p[block + L.CBV_CRACK],
+                                                     p[block + L.CBV_GAIN], p[block + L.CBV_AMAX])
     check_area = clipped_linear_area(p_check_dp, p[block + L.CBV_CHECK_CRACK],
                                      p[block + L.CBV_CHECK_GAIN], p[block + L.CBV_CHECK_AMAX])
-    return pilot_area, check_area, rate, acceleration, d_pilot
+    return pilot_area, check_area, rate, acceleration, d_pilot, d_held
 
 
 @njit(cache=True)
@@ -167,15 +180,17 @@ def circuit_rhs(y, u_v, p, dydt, aux, with_aux=True):
     # A dynamic valve's poppet has states of its own; the static law (the
     # default) has none, and its arithmetic is the same as without the option.
     dynamic = p[L.VALVE_DYNAMICS] != 0.0
-    rate_pocv_a = acc_pocv_a = dpilot_pocv_a = rate_pocv_b = acc_pocv_b = dpilot_pocv_b = 0.0
-    rate_cbv_a = acc_cbv_a = dpilot_cbv_a = rate_cbv_b = acc_cbv_b = dpilot_cbv_b = 0.0
+    rate_pocv_a = acc_pocv_a = dpilot_pocv_a = held_pocv_a = 0.0
+    rate_pocv_b = acc_pocv_b = dpilot_pocv_b = held_pocv_b = 0.0
+    rate_cbv_a = acc_cbv_a = dpilot_cbv_a = held_cbv_a = 0.0
+    rate_cbv_b = acc_cbv_b = dpilot_cbv_b = held_cbv_b = 0.0
     if dynamic and p[L.DYN_POCV_A + L.DYN_LIFT_STATE] >= 0.0:
-        area_pocv_a, q_pocv_a, rate_pocv_a, acc_pocv_a, dpilot_pocv_a = _pocv_dynamic(
+        area_pocv_a, q_pocv_a, rate_pocv_a, acc_pocv_a, dpilot_pocv_a, held_pocv_a = _pocv_dynamic(
             y, p_node_a, p_node_b, p, L.POCV_A, L.DYN_POCV_A, pc, cd, s2r, dp_tr_sq)
     else:
         area_pocv_a, q_pocv_a = _pocv(p_node_a, p_node_b, p, L.POCV_A, pc, cd, s2r, dp_tr_sq)
     if dynamic and p[L.DYN_POCV_B + L.DYN_LIFT_STATE] >= 0.0:
-        area_pocv_b, q_pocv_b, rate_pocv_b, acc_pocv_b, dpilot_pocv_b = _pocv_dynamic(
+        area_pocv_b, q_pocv_b, rate_pocv_b, acc_pocv_b, dpilot_pocv_b, held_pocv_b = _pocv_dynamic(
             y, p_node_b, p_node_a, p, L.POCV_B, L.DYN_POCV_B, pc, cd, s2r, dp_tr_sq)
     else:
         area_pocv_b, q_pocv_b = _pocv(p_node_b, p_node_a, p, L.POCV_B, pc, cd, s2r, dp_tr_sq)
@@ -194,12 +209,12 @@ def circuit_rhs(y, u_v, p, dydt, aux, with_aux=True):
     if config2:
         # CBVs between the pump-side lines and the actuator (eqs. 3.13-3.24).
         if dynamic and p[L.DYN_CBV_A + L.DYN_LIFT_STATE] >= 0.0:
-            a3, a5, rate_cbv_a, acc_cbv_a, dpilot_cbv_a = _cbv_areas_dynamic(
+            a3, a5, rate_cbv_a, acc_cbv_a, dpilot_cbv_a, held_cbv_a = _cbv_areas_dynamic(
                 y, p_cap, p_node_b, p_node_a - p_cap, p, L.CBV_A, L.DYN_CBV_A)
         else:
             a3, a5 = _cbv_areas(p_cap, p_node_b, p_node_a - p_cap, p, L.CBV_A)
         if dynamic and p[L.DYN_CBV_B + L.DYN_LIFT_STATE] >= 0.0:
-            a4, a6, rate_cbv_b, acc_cbv_b, dpilot_cbv_b = _cbv_areas_dynamic(
+            a4, a6, rate_cbv_b, acc_cbv_b, dpilot_cbv_b, held_cbv_b = _cbv_areas_dynamic(
                 y, p_rod, p_node_a, p_node_b - p_rod, p, L.CBV_B, L.DYN_CBV_B)
         else:
             a4, a6 = _cbv_areas(p_rod, p_node_a, p_node_b - p_rod, p, L.CBV_B)
@@ -239,10 +254,10 @@ def circuit_rhs(y, u_v, p, dydt, aux, with_aux=True):
         dydt[L.P_NA] = dp_na
         dydt[L.P_NB] = dp_nb
     if dynamic:
-        _store_valve(dydt, p, L.DYN_POCV_A, rate_pocv_a, acc_pocv_a, dpilot_pocv_a)
-        _store_valve(dydt, p, L.DYN_POCV_B, rate_pocv_b, acc_pocv_b, dpilot_pocv_b)
-        _store_valve(dydt, p, L.DYN_CBV_A, rate_cbv_a, acc_cbv_a, dpilot_cbv_a)
-        _store_valve(dydt, p, L.DYN_CBV_B, rate_cbv_b, acc_cbv_b, dpilot_cbv_b)
+        _store_valve(dydt, p, L.DYN_POCV_A, rate_pocv_a, acc_pocv_a, dpilot_pocv_a, held_pocv_a)
+        _store_valve(dydt, p, L.DYN_POCV_B, rate_pocv_b, acc_pocv_b, dpilot_pocv_b, held_pocv_b)
+        _store_valve(dydt, p, L.DYN_CBV_A, rate_cbv_a, acc_cbv_a, dpilot_cbv_a, held_cbv_a)
+        _store_valve(dydt, p, L.DYN_CBV_B, rate_cbv_b, acc_cbv_b, dpilot_cbv_b, held_cbv_b)
     if not with_aux:
         return
     aux[L.ACCELERATION] = acceleration

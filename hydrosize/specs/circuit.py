@@ -118,7 +118,9 @@ class ValveDynamicsSpec(Section):
     ``second_order``: the poppet is a damped mass on its spring, driven by the
     force balance the static law writes (its equilibrium is the static area),
     stopped by its seat and its full stroke; the pilot pressure reaches it
-    through a first-order lag (the pilot line's orifice).
+    through a first-order lag (the pilot line's orifice), and with
+    hysteresis its seal friction holds it open until the balance has fallen
+    ``hysteresis_fraction`` of the cracking pressure below cracking.
     """
 
     model: Literal["static", "second_order"] = Field(
@@ -131,6 +133,12 @@ class ValveDynamicsSpec(Section):
     pilot_time_constant_s: float = Field(0.002, ge=0, le=1,
                                          description="Lag of the pilot pressure reaching the poppet, s "
                                                      "(second_order; 0: none).")
+    hysteresis_fraction: float = Field(
+        0.0, ge=0, lt=1,
+        description="Reseat below opening, as a share of the cracking pressure: the poppet's seal friction "
+                    "holds it open until its effective pressure has fallen to (1 - this) x cracking, - "
+                    "(second_order; 0: none; Sun counterbalance cartridges: reseat above 85 % of a standard "
+                    "setting, lower below it).")
 
 
 class PocvSpec(Section):
