@@ -7,7 +7,7 @@ baseline's RMS jerk and retraction oscillations (more than 15: a limit cycle, wh
 finding excludes), the search's ratio, and which parameters end on the box's edge.
 
 Run: .venv/bin/python benchmarks/cbv_sweep.py [--frequencies 50,100,200,300] [--damping 0.5,1,2]
-     [--hysteresis 0,0.15] [--start centroid|baseline] [--cases cbv_high_load,cbv_low_load] [--workers 2]
+     [--hysteresis 0,7e5] [--start centroid|baseline] [--cases cbv_high_load,cbv_low_load] [--workers 2]
 (the whole default grid, both starts: about an hour on 2 cores)
 """
 import argparse
@@ -30,12 +30,12 @@ EDGE_SHARE = 0.03  # within 3 % of the box's width from a bound: "on the edge", 
 
 
 def run(task):
-    case, frequency_hz, damping_ratio, hysteresis, start = task
+    case, frequency_hz, damping_ratio, hysteresis_pa, start = task
     spec = load_case(ROOT / "configs" / f"{case}.yaml").spec
     values = {"optimize.mnm.start": start}
     if frequency_hz is not None:
         dynamics = {"model": "second_order", "natural_frequency_hz": frequency_hz,
-                    "damping_ratio": damping_ratio, "pilot_time_constant_s": 0.0, "hysteresis_fraction": hysteresis}
+                    "damping_ratio": damping_ratio, "pilot_time_constant_s": 0.0, "hysteresis_pa": hysteresis_pa}
         values.update({"circuit.cbv_a.dynamics": dynamics, "circuit.cbv_b.dynamics": dynamics})
     spec = with_values(spec, values)
     started = time.perf_counter()
@@ -45,7 +45,7 @@ def run(task):
     edges = [name for name, x, low, high in zip(problem.names, sized.best_x, problem.lower, problem.upper)
              if min(x - low, high - x) <= EDGE_SHARE * (high - low)]
     return {"case": case, "frequency_hz": frequency_hz, "damping_ratio": damping_ratio,
-            "hysteresis": hysteresis, "start": start,
+            "hysteresis_pa": hysteresis_pa, "start": start,
             "baseline": sized.baseline_objective, "best": sized.best_objective,
             "cycles": oscillation_cycles(baseline.t, baseline.v, baseline.u, -1),
             "best_parameters": sized.best_parameters, "edges": edges, "nfev": sized.result.nfev,
@@ -54,8 +54,8 @@ def run(task):
 
 def row(r) -> str:
     setting = "static" if r["frequency_hz"] is None else f"{r['frequency_hz']:g} Hz, zeta {r['damping_ratio']:g}"
-    if r["hysteresis"]:
-        setting += f", reseat {1 - r['hysteresis']:.0%}"
+    if r["hysteresis_pa"]:
+        setting += f", hysteresis {r['hysteresis_pa'] / 1e6:g} MPa"
     x = ", ".join(f"{value:.2f}" for value in r["best_parameters"].values())
     return (f"| {r['case']} | {r['start']} | {setting} | {r['baseline']:.3g} ({r['cycles']}) | {r['best']:.3g} | "
             f"{r['best'] / r['baseline']:.3f} | {x} | {', '.join(r['edges']) or '-'} | {r['nfev']} |")
@@ -66,7 +66,7 @@ def main():
     parser.add_argument("--cases", default="cbv_high_load,cbv_low_load")
     parser.add_argument("--frequencies", default="50,100,200,300")
     parser.add_argument("--damping", default="0.5,1,2")
-    parser.add_argument("--hysteresis", default="0", help="hysteresis: shares of cracking, comma-separated")
+    parser.add_argument("--hysteresis", default="0", help="hysteresis, Pa, comma-separated")
     parser.add_argument("--static", action=argparse.BooleanOptionalAction, default=True,
                         help="include the static valves' row")
     parser.add_argument("--start", choices=("centroid", "baseline"), default="centroid")

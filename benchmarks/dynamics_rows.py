@@ -8,9 +8,10 @@ docs/closed-loop.md "The published designs on our model"):
   `configs/pocv_closed_loop.yaml`) at 41 and 245 kg, +/-0.03 m/s, over the same settings (POCV lags
   0, 10, 30 ms); one line per setting: each run's time on the command limit and envelope violation.
 
-With ``--hysteresis h`` every moving poppet reseats at (1 - h) of its cracking pressure.
+With ``--pocv-hysteresis H`` (configuration 1) and ``--cbv-hysteresis H`` (configuration 2) the
+moving poppets reseat H Pa below their cracking pressure.
 
-Run: .venv/bin/python benchmarks/dynamics_rows.py tables|closed-loop [--hysteresis 0.15]
+Run: .venv/bin/python benchmarks/dynamics_rows.py tables|closed-loop [--pocv-hysteresis 3e4] [--cbv-hysteresis 2e6]
      (a few minutes each on 2 cores)
 """
 import argparse
@@ -30,11 +31,11 @@ FREQUENCIES_HZ = (50.0, 100.0, 300.0)
 DAMPING_RATIOS = (0.7, 2.0)
 
 
-def dynamics(valves, frequency_hz, damping_ratio, pilot_lag_s, hysteresis=0.0) -> dict:
+def dynamics(valves, frequency_hz, damping_ratio, pilot_lag_s, hysteresis_pa=0.0) -> dict:
     """Dotted overrides making ``valves`` second order, all alike."""
     return {f"circuit.{valve}.dynamics": {"model": "second_order", "natural_frequency_hz": frequency_hz,
                                           "damping_ratio": damping_ratio, "pilot_time_constant_s": pilot_lag_s,
-                                          "hysteresis_fraction": hysteresis}
+                                          "hysteresis_pa": hysteresis_pa}
             for valve in valves}
 
 
@@ -45,25 +46,28 @@ def settings(configuration, lags_s, hysteresis=0.0):
             for f, z, lag in itertools.product(FREQUENCIES_HZ, DAMPING_RATIOS, lags)]
 
 
-def tables(hysteresis=0.0):
+def tables(hysteresis_pa):
     for configuration in (1, 2):
+        hysteresis = hysteresis_pa[configuration]
         for f, z, lag, values in settings(configuration, (0.0, 0.01), hysteresis):
             found = rig.identified_family(configuration, overrides=values)
             outside = found.values["outside"]
             print(f"configuration {configuration}, {f:g} Hz, zeta {z:g}, pilot lag {lag * 1e3:g} ms, "
-                  f"hysteresis {hysteresis:g}: "
+                  f"hysteresis {hysteresis / 1e6:g} MPa: "
                   f"{len(outside)} of 12 outside ({', '.join(outside) or '-'}); poles above 8.5 rad/s: "
                   f"{found.values['too_fast'] or '-'}", flush=True)
 
 
-def closed_loop(hysteresis=0.0):
+def closed_loop(hysteresis_pa):
     for configuration, name in ((2, "cbv_closed_loop"), (1, "pocv_closed_loop")):
+        hysteresis = hysteresis_pa[configuration]
         spec = load_case(ROOT / "configs" / f"{name}.yaml").spec
         for f, z, lag, values in settings(configuration, (0.0, 0.01, 0.03), hysteresis):
             case = with_values(spec, {**values, "closed_loop.loads_kg": [41, 245],
                                       "closed_loop.references_m_s": [0.03, -0.03]})
             runs = run_closed_loop(case, workers=2).runs
-            print(f"{name}, {f:g} Hz, zeta {z:g}, pilot lag {lag * 1e3:g} ms, hysteresis {hysteresis:g}: saturated "
+            print(f"{name}, {f:g} Hz, zeta {z:g}, pilot lag {lag * 1e3:g} ms, hysteresis {hysteresis / 1e6:g} MPa: "
+                  "saturated "
                   + ", ".join(f"{r.metrics['saturation_time_s']:.2f}" for r in runs) + " s; envelope violation "
                   + ", ".join(f"{r.metrics['envelope_violation_m_s'] * 1e3:.0f}" for r in runs) + " mm/s", flush=True)
 
@@ -71,10 +75,13 @@ def closed_loop(hysteresis=0.0):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("row", choices=("tables", "closed-loop"))
-    parser.add_argument("--hysteresis", type=float, default=0.0,
-                        help="the poppets' hysteresis, share of cracking (default 0: none)")
+    parser.add_argument("--pocv-hysteresis", type=float, default=0.0,
+                        help="configuration 1's POCVs' hysteresis, Pa (default 0: none)")
+    parser.add_argument("--cbv-hysteresis", type=float, default=0.0,
+                        help="configuration 2's CBVs' hysteresis, Pa (default 0: none)")
     args = parser.parse_args()
-    tables(args.hysteresis) if args.row == "tables" else closed_loop(args.hysteresis)
+    hysteresis_pa = {1: args.pocv_hysteresis, 2: args.cbv_hysteresis}
+    tables(hysteresis_pa) if args.row == "tables" else closed_loop(hysteresis_pa)
 
 
 if __name__ == "__main__":

@@ -450,16 +450,16 @@ FINDINGS = {
 
 #: The physical ranges the valve-dynamics sweep walks for both POCVs (docs/model.md, "Valve dynamics"):
 #: small cartridge poppets ring at 50-300 Hz; a pilot orifice lags by up to tens of milliseconds. No
-#: hysteresis by default; a reseat at 70-95 % of cracking (0.05-0.3) is the catalogues' range.
+#: hysteresis by default; POCVs cracking at 2 bar: a reseat at 0.1-1 bar below it.
 DYNAMICS_GRID = {"natural_frequency_hz": (50.0, 100.0, 200.0, 300.0), "damping_ratio": (0.3, 0.7, 1.0, 2.0),
-                 "pilot_time_constant_s": (0.0, 0.002, 0.01, 0.03), "hysteresis_fraction": (0.0,)}
+                 "pilot_time_constant_s": (0.0, 0.002, 0.01, 0.03), "hysteresis_pa": (0.0,)}
 #: The findings the sweep checks at each setting.
 DYNAMICS_FINDINGS = ("pocv_pilot_ratio_cycles", "pocv_table52_overlap", "pocv_zero_load_drift",
                      "pocv_low_load_vibration")
 
 
 def pocv_dynamics(natural_frequency_hz: float, damping_ratio: float, pilot_time_constant_s: float,
-                  hysteresis_fraction: float = 0.0) -> dict:
+                  hysteresis_pa: float = 0.0) -> dict:
     """Overrides (dotted paths from the root) that give both POCVs second-order dynamics.
 
     Parameters
@@ -470,8 +470,8 @@ def pocv_dynamics(natural_frequency_hz: float, damping_ratio: float, pilot_time_
         Their damping ratio, -.
     pilot_time_constant_s : float
         Their pilot lag, s (0: none).
-    hysteresis_fraction : float, optional
-        Their hysteresis, share of the cracking pressure they reseat below it (default 0: none).
+    hysteresis_pa : float, optional
+        Their hysteresis, how far below cracking they reseat, Pa (default 0: none).
     """
     out = {}
     for valve in ("pocv_a", "pocv_b"):
@@ -479,7 +479,7 @@ def pocv_dynamics(natural_frequency_hz: float, damping_ratio: float, pilot_time_
                     f"circuit.{valve}.dynamics.natural_frequency_hz": natural_frequency_hz,
                     f"circuit.{valve}.dynamics.damping_ratio": damping_ratio,
                     f"circuit.{valve}.dynamics.pilot_time_constant_s": pilot_time_constant_s,
-                    f"circuit.{valve}.dynamics.hysteresis_fraction": hysteresis_fraction})
+                    f"circuit.{valve}.dynamics.hysteresis_pa": hysteresis_pa})
     return out
 
 
@@ -490,14 +490,15 @@ def valve_dynamics_sweep(grid=None, findings=DYNAMICS_FINDINGS, parameter_set=DE
     Parameters
     ----------
     grid : dict, optional
-        ``natural_frequency_hz``, ``damping_ratio``, ``pilot_time_constant_s``, ``hysteresis_fraction``
+        ``natural_frequency_hz``, ``damping_ratio``, ``pilot_time_constant_s``, ``hysteresis_pa``
         -> the values to walk; a name left out keeps :data:`DYNAMICS_GRID`'s.
     findings : sequence of str, optional
         Names in :data:`FINDINGS` to check at each point; default :data:`DYNAMICS_FINDINGS`.
     parameter_set : str, optional
         The parameter set the cases run on.
     overrides : dict, optional
-        More dotted paths -> values, held at every point.
+        More dotted paths -> values, held at every point (over the grid's, where both set one: e.g.
+        one POCV's ``hysteresis_pa``).
     progress : callable, optional
         Called with each row as it is done.
 
@@ -510,7 +511,7 @@ def valve_dynamics_sweep(grid=None, findings=DYNAMICS_FINDINGS, parameter_set=DE
     rows = []
     for values in itertools.product(*(grid[name] for name in DYNAMICS_GRID)):
         settings = dict(zip(DYNAMICS_GRID, values))
-        held = {**(overrides or {}), **pocv_dynamics(**settings)}
+        held = {**pocv_dynamics(**settings), **(overrides or {})}
         row = {**settings, **{name: FINDINGS[name](parameter_set, held) for name in findings}}
         rows.append(row)
         if progress is not None:
@@ -527,7 +528,7 @@ def dynamics_sweep_line(row: dict) -> str:
         A row: the four settings and :class:`Finding` values by name.
     """
     cells = [f"{row['natural_frequency_hz']:g}", f"{row['damping_ratio']:g}",
-             f"{row['pilot_time_constant_s'] * 1e3:g}", f"{row['hysteresis_fraction']:g}"]
+             f"{row['pilot_time_constant_s'] * 1e3:g}", f"{row['hysteresis_pa'] / 1e5:g}"]
     for name, value in row.items():
         if isinstance(value, Finding):
             cells.append(f"{'yes' if value.reproduced else 'no'}: {value.model}")
@@ -661,14 +662,14 @@ def main(argv=None) -> int:
     parser.add_argument("--dynamics-sweep", action="store_true",
                         help="check configuration 1's findings over DYNAMICS_GRID's POCV dynamics instead")
     for name, unit in (("natural_frequency_hz", "Hz"), ("damping_ratio", "-"), ("pilot_time_constant_s", "s"),
-                       ("hysteresis_fraction", "share of cracking")):
+                       ("hysteresis_pa", "Pa")):
         parser.add_argument("--" + name.replace("_", "-"), metavar="VALUES",
                             help=f"with --dynamics-sweep: comma-separated {name} ({unit}) instead of DYNAMICS_GRID's")
     args = parser.parse_args(argv)
     if args.dynamics_sweep:
         grid = {name: tuple(float(v) for v in getattr(args, name).split(","))
                 for name in DYNAMICS_GRID if getattr(args, name) is not None}
-        print("| f_n (Hz) | zeta | tau_pilot (ms) | hysteresis | " + " | ".join(DYNAMICS_FINDINGS) + " |")
+        print("| f_n (Hz) | zeta | tau_pilot (ms) | hysteresis (bar) | " + " | ".join(DYNAMICS_FINDINGS) + " |")
         print("|---" * (4 + len(DYNAMICS_FINDINGS)) + "|")
         valve_dynamics_sweep(grid, progress=lambda row: print(dynamics_sweep_line(row), flush=True))
         return 0

@@ -62,6 +62,20 @@ def test_configuration_2s_rms_jerk_is_its_three_starts(mass_kg):
     assert rig.jerk_share_after_starts(no_breakaway) > 0.9
 
 
+@pytest.mark.parametrize("mass_kg", [41, 245])
+def test_hysteretic_cbvs_add_jerk_in_the_motion_without_a_limit_cycle(mass_kg):
+    # docs/model.md, "Configuration 2's RMS jerk": CBV poppets (100 Hz, damping 2) reseating 1 MPa
+    # below cracking, the catalogue's bound, stick and slip while the rod moves: a quarter of the jerk
+    # leaves the starts, and the baseline keeps clear of a retraction limit cycle. (The searches from
+    # that baseline still end at 0.42-0.47 of it, against the thesis's 0.94: benchmarks/cbv_sweep.py.)
+    dynamics = {"model": "second_order", "natural_frequency_hz": 100.0, "damping_ratio": 2.0,
+                "pilot_time_constant_s": 0.0, "hysteresis_pa": 1e6}
+    run = rig._simulate(2, mass_kg, overrides={f"circuit.{v}.dynamics": dynamics for v in ("cbv_a", "cbv_b")})
+    assert 0.5 < rig.jerk_share_after_starts(run) < 0.85
+    assert rig._cycles(run) <= 15
+    assert rig.jerk_share_after_starts(rig._simulate(2, mass_kg)) > 0.99
+
+
 def test_figure_5_6s_pilot_ratios_reduce_the_retraction_oscillations_but_by_less_than_the_thesis():
     # A characterisation test: the model does not reproduce this finding, and the test pins what it does.
     found = rig.pocv_pilot_ratio_cycles()
@@ -85,10 +99,10 @@ def test_no_poppet_dynamics_in_the_physical_range_gives_figure_5_6s_cut():
 
 
 def test_hysteretic_pocvs_give_no_figure_5_6_cut_and_lose_the_zero_load_vibration():
-    # docs/model.md, "Valve dynamics", "Hysteresis": a reseat at 85 % of cracking at the sweep's corners.
+    # docs/model.md, "Valve dynamics", "Hysteresis": a reseat 0.3 bar below cracking at the sweep's corners.
     # The 0 kg vibration holds static and with unhysteretic poppets; seal friction holds POCV_A still.
     grid = {"natural_frequency_hz": (50.0, 300.0), "damping_ratio": (0.7,), "pilot_time_constant_s": (0.0, 0.01),
-            "hysteresis_fraction": (0.15,)}
+            "hysteresis_pa": (3e4,)}
     rows = rig.valve_dynamics_sweep(grid=grid, findings=("pocv_pilot_ratio_cycles", "pocv_low_load_vibration"))
     assert len(rows) == 4
     for row in rows:

@@ -19,6 +19,7 @@ from hydrosize.circuits.rhs import circuit_rhs
 from hydrosize.errors import SimulationDiverged
 from hydrosize.simulation import command_grid, run_kernel, simulate
 from hydrosize.sim.integrate import rhs_at
+from hydrosize.specs.params import with_values
 
 STEP = {"kind": "step", "amplitude_v": 2.0, "start_s": 0.05, "duration_s": 1.0}
 # Extends, then retracts through the POCVs' switching (the pilot-ratio findings' regime).
@@ -60,7 +61,7 @@ def test_the_static_model_is_the_static_law_bit_for_bit(configuration):
 def test_the_dynamic_valves_states_follow_the_circuits_own_and_are_named():
     spec = make_spec(2, 245.0, circuit={
         "pocv_b": {"dynamics": {"model": "second_order", "pilot_time_constant_s": 0.0}},
-        "cbv_a": {"dynamics": {"model": "second_order", "pilot_time_constant_s": 0.01, "hysteresis_fraction": 0.1}}})
+        "cbv_a": {"dynamics": {"model": "second_order", "pilot_time_constant_s": 0.01, "hysteresis_pa": 3e5}}})
     p = parameter_vector(spec.circuit, spec.load)
     assert state_names(p) == ("x", "v", "p_A", "p_B", "Q_pump", "p_a", "p_b", "pocv_b.lift", "pocv_b.lift_rate",
                               "cbv_a.lift", "cbv_a.lift_rate", "cbv_a.pilot_pressure", "cbv_a.held_lift")
@@ -98,10 +99,10 @@ def test_the_seat_holds_a_pressed_poppet_without_a_bounce():
     assert lift[-1] == pytest.approx(balance / (1 + CONTACT_FREQUENCY_RATIO ** 2), rel=1e-4)
 
 
-@pytest.mark.parametrize("hysteresis", [0.0, 0.15])
+@pytest.mark.parametrize("hysteresis", [0.0, 3e4])
 @pytest.mark.parametrize("configuration", [1, 2])
 def test_dynamic_valves_start_at_rest_where_the_static_law_puts_them(configuration, hysteresis):
-    spec = dynamic_spec(configuration, 41.0, hysteresis_fraction=hysteresis)
+    spec = dynamic_spec(configuration, 41.0, hysteresis_pa=hysteresis)
     p = parameter_vector(spec.circuit, spec.load)
     y0 = initial_state(spec.circuit, spec.load, spec.initial)
     static = make_spec(configuration, 41.0)
@@ -129,11 +130,11 @@ def test_dynamic_valves_start_at_rest_where_the_static_law_puts_them(configurati
     assert np.allclose(dydt[:own.size], dydt_static, rtol=1e-12, atol=1e-9)
 
 
-def _ramped_poppet(hysteresis_fraction, peak_pa=9e5, period_s=4.0, omega=2 * math.pi * 100.0):
+def _ramped_poppet(hysteresis_pa, peak_pa=9e5, period_s=4.0, omega=2 * math.pi * 100.0):
     """A POCV-sized poppet (the spec's defaults) under an effective pressure ramped from 0 up to
     ``peak_pa`` and back: the time, the pressure and the lift."""
     crack, gain, max_area = 2e5, 8.33e-11, 0.44e-4
-    width = hysteresis_fraction * crack * gain / max_area
+    width = hysteresis_pa * gain / max_area
 
     def pressure(t):
         return peak_pa * (1 - abs(2 * t / period_s - 1))
@@ -151,7 +152,7 @@ def _ramped_poppet(hysteresis_fraction, peak_pa=9e5, period_s=4.0, omega=2 * mat
     return t, pressure(t), sol.y[0]
 
 
-@pytest.mark.parametrize("hysteresis", [0.0, 0.15, 0.4])
+@pytest.mark.parametrize("hysteresis", [0.0, 3e4, 8e4])
 def test_a_hysteretic_poppet_opens_at_cracking_and_reseats_the_hysteresis_below_it(hysteresis):
     t, pe, lift = _ramped_poppet(hysteresis)
     crack, ramp_pa = 2e5, 0.44e-4 / 8.33e-11        # cracking, and the pressure rise to full stroke
@@ -161,11 +162,11 @@ def test_a_hysteretic_poppet_opens_at_cracking_and_reseats_the_hysteresis_below_
     # Quasi-static (the ramp is slow against 100 Hz): a tenth of the stroke a tenth of the ramp
     # above cracking going up, and that far above the reseat pressure coming down.
     assert opened == pytest.approx(crack + 0.1 * ramp_pa, abs=3e3)
-    assert reseated == pytest.approx((1 - hysteresis) * crack + 0.1 * ramp_pa, abs=3e3)
+    assert reseated == pytest.approx(crack - hysteresis + 0.1 * ramp_pa, abs=3e3)
     # Inside the band the poppet stays where it is, instead of creeping: fully open at the peak,
     # still fully open once the pressure has fallen by less than the hysteresis below full opening.
     if hysteresis:
-        held = falling & (pe < crack + ramp_pa) & (pe > crack + ramp_pa - 0.9 * hysteresis * crack)
+        held = falling & (pe < crack + ramp_pa) & (pe > crack + ramp_pa - 0.9 * hysteresis)
         assert held.any() and np.all(lift[held] > 0.999)
 
 
@@ -212,22 +213,24 @@ def test_dynamic_valves_agree_with_lsoda_within_1_percent_rms_velocity(configura
 def test_hysteretic_valves_agree_with_lsoda_within_1_percent_rms_velocity(configuration, method):
     # Damped well: at damping 0.7 configuration 2's hysteretic CBVs chatter, and the chatter's phase
     # differs by ~1 % RMS velocity between any two accurate methods (LSODA and RK4 at 2.5 us: 0.5 %).
-    hysteretic = {"hysteresis_fraction": 0.15, "damping_ratio": 2.0}
-    spec = dynamic_spec(configuration, signal=REVERSING, solver={"method": method}, **hysteretic)
+    plain = dynamic_spec(configuration, signal=REVERSING, solver={"method": method}, damping_ratio=2.0)
+    # The POCVs reseat 0.3 bar below their 2 bar, the CBVs 7 bar below their 39-47 bar.
+    spec = with_values(plain, {f"circuit.{name}.dynamics.hysteresis_pa": 3e4 if name.startswith("pocv") else 7e5
+                               for name in _valves(configuration)})
     r = simulate(spec)
     y = _lsoda(spec, r.t)
     assert _rms(r.v - y[L.V]) < 0.01 * _rms(y[L.V])
     assert np.allclose(r.p_A, y[L.P_A], rtol=1e-2, atol=2e4)
     # And hysteresis changes the run: the valves reseat later, so the circuit moves otherwise.
-    plain = simulate(dynamic_spec(configuration, signal=REVERSING, solver={"method": method}, damping_ratio=2.0))
-    assert _rms(r.v - plain.v) > 1e-3 * _rms(plain.v)
+    unhysteretic = simulate(plain)
+    assert _rms(r.v - unhysteretic.v) > 1e-3 * _rms(unhysteretic.v)
 
 
-def test_a_hysteresis_of_the_whole_cracking_pressure_is_refused():
+def test_a_negative_hysteresis_is_refused():
     from pydantic import ValidationError
 
-    with pytest.raises(ValidationError, match="hysteresis_fraction"):
-        dynamic_spec(1, hysteresis_fraction=1.0)
+    with pytest.raises(ValidationError, match="hysteresis_pa"):
+        dynamic_spec(1, hysteresis_pa=-1.0)
 
 
 @pytest.mark.parametrize("method", ["rkc", "trbdf2"])

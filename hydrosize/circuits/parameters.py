@@ -35,7 +35,7 @@ def dynamic_valves(circuit) -> dict:
 def _valve_states(valve) -> int:
     # Lift and lift rate, then the lagged pilot and the held lift where the spec asks for them.
     dynamics = valve.dynamics
-    return 2 + (dynamics.pilot_time_constant_s > 0.0) + (dynamics.hysteresis_fraction > 0.0)
+    return 2 + (dynamics.pilot_time_constant_s > 0.0) + (dynamics.hysteresis_pa > 0.0)
 
 
 def state_count(circuit) -> int:
@@ -169,11 +169,10 @@ def _fill_valve_dynamics(p, circuit):
             p[block + L.DYN_PILOT_STATE] = index
             p[block + L.DYN_INV_PILOT_TAU] = 1.0 / dynamics.pilot_time_constant_s
             index += 1
-        if dynamics.hysteresis_fraction > 0.0:
+        if dynamics.hysteresis_pa > 0.0:
             # The reseat pressure's distance below cracking, as lift on the opening ramp.
-            hysteresis_pa = dynamics.hysteresis_fraction * valve.cracking_pressure_pa
             p[block + L.DYN_PLAY_STATE] = index
-            p[block + L.DYN_PLAY_WIDTH] = hysteresis_pa * valve.area_gain_m2_per_pa / valve.max_area_m2
+            p[block + L.DYN_PLAY_WIDTH] = dynamics.hysteresis_pa * valve.area_gain_m2_per_pa / valve.max_area_m2
             index += 1
         p[L.VALVE_DYNAMICS] = 1.0
 

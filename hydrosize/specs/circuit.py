@@ -120,7 +120,7 @@ class ValveDynamicsSpec(Section):
     stopped by its seat and its full stroke; the pilot pressure reaches it
     through a first-order lag (the pilot line's orifice), and with
     hysteresis its seal friction holds it open until the balance has fallen
-    ``hysteresis_fraction`` of the cracking pressure below cracking.
+    ``hysteresis_pa`` below cracking.
     """
 
     model: Literal["static", "second_order"] = Field(
@@ -133,12 +133,12 @@ class ValveDynamicsSpec(Section):
     pilot_time_constant_s: float = Field(0.002, ge=0, le=1,
                                          description="Lag of the pilot pressure reaching the poppet, s "
                                                      "(second_order; 0: none).")
-    hysteresis_fraction: float = Field(
-        0.0, ge=0, lt=1,
-        description="Reseat below opening, as a share of the cracking pressure: the poppet's seal friction "
-                    "holds it open until its effective pressure has fallen to (1 - this) x cracking, - "
-                    "(second_order; 0: none; Sun counterbalance cartridges: reseat above 85 % of a standard "
-                    "setting, lower below it).")
+    hysteresis_pa: float = Field(
+        0.0, ge=0, le=1e8,
+        description="Seal friction as a pressure on the poppet's balance: it opens at cracking and reseats this "
+                    "far below, Pa (second_order; 0: none). A friction force, so the same at any setting: a "
+                    "catalogue's reseat share at its standard setting gives it (Sun counterbalance cartridges: "
+                    "above 85 %, lower at lower settings). At or above cracking an opened poppet never reseats.")
 
 
 class PocvSpec(Section):
