@@ -17,7 +17,8 @@ With ``--valve-dynamics`` every case runs with its valves second order (the
 spec's defaults: 100 Hz, damping 0.7, a 2 ms pilot lag on the POCVs; the CBVs'
 pilots unlagged, docs/model.md "Valve dynamics"), at each method's default step.
 
-Run: make bench   (or .venv/bin/python benchmarks/bench_simulate.py [--valve-dynamics] [case ...])
+Run: make bench   (or .venv/bin/python benchmarks/bench_simulate.py [--valve-dynamics [--poppet-hz 300
+     --poppet-damping 1]] [case ...])
 Results go in docs/benchmarks.md.
 """
 import argparse
@@ -102,13 +103,14 @@ def rms(values):
     return float(np.sqrt(np.mean(np.square(values))))
 
 
-def with_dynamic_valves(spec):
-    """``spec`` with every valve's poppet second order (the POCVs' pilots lagged by the default, the CBVs' not)."""
+def with_dynamic_valves(spec, **dynamics):
+    """``spec`` with every valve's poppet second order (the POCVs' pilots lagged by the default, the CBVs' not),
+    at the spec's defaults or the ``dynamics`` given (``natural_frequency_hz``, ``damping_ratio``)."""
     data = spec.model_dump(mode="json")
     for name in ("pocv_a", "pocv_b", "cbv_a", "cbv_b"):
         if name in data["circuit"]:
             lag = data["circuit"][name]["dynamics"]["pilot_time_constant_s"] if name.startswith("pocv") else 0.0
-            data["circuit"][name]["dynamics"].update(model="second_order", pilot_time_constant_s=lag)
+            data["circuit"][name]["dynamics"].update(model="second_order", pilot_time_constant_s=lag, **dynamics)
     data["solver"]["method"] = None       # the defaults for dynamic valves
     return type(spec).model_validate(data)
 
@@ -119,7 +121,13 @@ def main():
     parser.add_argument("cases", nargs="*", metavar="case",
                         help=f"shipped cases to run (default all: {', '.join(CASES)})")
     parser.add_argument("--valve-dynamics", action="store_true", help="every valve second order")
+    parser.add_argument("--poppet-hz", type=float, help="with --valve-dynamics: the poppets' natural frequency, Hz "
+                                                         "(default: the spec's)")
+    parser.add_argument("--poppet-damping", type=float, help="with --valve-dynamics: their damping ratio "
+                                                              "(default: the spec's)")
     args = parser.parse_args()
+    poppet = {key: value for key, value in (("natural_frequency_hz", args.poppet_hz),
+                                            ("damping_ratio", args.poppet_damping)) if value is not None}
     unknown = [name for name in args.cases if name not in CASES]
     if unknown:
         parser.error(f"no shipped case {', '.join(unknown)}; the cases are {', '.join(CASES)}")
@@ -133,7 +141,7 @@ def main():
     for name in cases:
         case = load_case(ROOT / "configs" / f"{name}.yaml").spec
         if dynamic:
-            case = with_dynamic_valves(case)
+            case = with_dynamic_valves(case, **poppet)
         # Reference: RK4 at an eighth of its default step.
         rk4_step = with_solver(case, method="rk4").step_s
         reference = simulate(with_solver(case, method="rk4", step_s=rk4_step / 8))
