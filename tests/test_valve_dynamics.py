@@ -243,8 +243,10 @@ def test_halving_the_step_with_dynamic_valves_changes_rms_velocity_by_less_than_
     assert abs(coarse.rms_jerk / fine.rms_jerk - 1) < 5e-3
 
 
-def test_plain_python_reproduces_the_jitted_run_with_dynamic_valves(tmp_path):
-    spec = dynamic_spec(2, 41.0, signal={**STEP, "duration_s": 0.15}, solver={"method": "rkc"})
+@pytest.mark.parametrize("hysteresis", [0.0, 3e4])
+def test_plain_python_reproduces_the_jitted_run_with_dynamic_valves(tmp_path, hysteresis):
+    spec = dynamic_spec(2, 41.0, signal={**STEP, "duration_s": 0.15}, solver={"method": "rkc"},
+                        hysteresis_pa=hysteresis)
     jitted = run(spec, "jit")
     plain = run(spec, "python", tmp_path)
     for name in ("x", "v", "p_A", "p_B", "p_a", "p_b"):
