@@ -12,7 +12,7 @@ from scipy.integrate import solve_ivp
 from conftest import make_spec, run
 from hydrosize.circuits import layout as L
 from hydrosize.circuits.components import (
-    CONTACT_FREQUENCY_RATIO, clipped_linear_area, held_lift_rate, poppet_acceleration, poppet_equilibrium_lift,
+    CONTACT_FREQUENCY_RATIO, held_pressure_rate, pocv_area, poppet_acceleration, poppet_equilibrium_lift,
 )
 from hydrosize.circuits.parameters import initial_state, parameter_vector, state_count, state_names
 from hydrosize.circuits.rhs import circuit_rhs
@@ -64,7 +64,7 @@ def test_the_dynamic_valves_states_follow_the_circuits_own_and_are_named():
         "cbv_a": {"dynamics": {"model": "second_order", "pilot_time_constant_s": 0.01, "hysteresis_pa": 3e5}}})
     p = parameter_vector(spec.circuit, spec.load)
     assert state_names(p) == ("x", "v", "p_A", "p_B", "Q_pump", "p_a", "p_b", "pocv_b.lift", "pocv_b.lift_rate",
-                              "cbv_a.lift", "cbv_a.lift_rate", "cbv_a.pilot_pressure", "cbv_a.held_lift")
+                              "cbv_a.lift", "cbv_a.lift_rate", "cbv_a.pilot_pressure", "cbv_a.held_opening")
     assert state_count(spec.circuit) == 13 == initial_state(spec.circuit, spec.load, spec.initial).size
 
 
@@ -121,33 +121,34 @@ def test_dynamic_valves_start_at_rest_where_the_static_law_puts_them(configurati
             assert abs(dydt[lift + 1]) < 1e-6 * p[L.DYN_POCV_A + L.DYN_OMEGA] ** 2
         if f"{name}.pilot_pressure" in names:
             assert dydt[names.index(f"{name}.pilot_pressure")] == 0.0
-        assert (f"{name}.held_lift" in names) == (hysteresis > 0)
+        assert (f"{name}.held_opening" in names) == (hysteresis > 0)
         if hysteresis:
-            assert dydt[names.index(f"{name}.held_lift")] == pytest.approx(0.0, abs=1e-9)
+            assert dydt[names.index(f"{name}.held_opening")] == pytest.approx(0.0, abs=1e-9)
     # The valves' areas, hence every flow and the circuit's own derivatives, are the static law's.
     for index in (L.AREA_POCV_A, L.AREA_POCV_B, L.AREA_CBV_A_PILOT, L.AREA_CBV_B_PILOT):
         assert aux[index] == pytest.approx(aux_static[index], rel=1e-12, abs=1e-15)
     assert np.allclose(dydt[:own.size], dydt_static, rtol=1e-12, atol=1e-9)
 
 
-def _ramped_poppet(hysteresis_pa, peak_pa=9e5, period_s=4.0, omega=2 * math.pi * 100.0):
-    """A POCV-sized poppet (the spec's defaults) under an effective pressure ramped from 0 up to
-    ``peak_pa`` and back: the time, the pressure and the lift."""
+def _ramped_poppet(hysteresis_pa, full_open_pa=7.28e5, peak_pa=9e5, period_s=4.0, omega=2 * math.pi * 100.0):
+    """A POCV-sized poppet (the spec's defaults; ``full_open_pa`` at or below cracking: snap-open) under
+    an effective pressure ramped from 0 up to ``peak_pa`` and back: the time, the pressure and the lift."""
     crack, gain, max_area = 2e5, 8.33e-11, 0.44e-4
-    width = hysteresis_pa * gain / max_area
 
     def pressure(t):
         return peak_pa * (1 - abs(2 * t / period_s - 1))
 
     def rhs(t, y):
-        pe = pressure(t)
-        balance = poppet_equilibrium_lift(clipped_linear_area(pe, crack, gain, max_area), pe, crack, gain, max_area)
-        return [y[1], poppet_acceleration(y[0], y[1], y[2], omega, 1.0),
-                held_lift_rate(balance, y[2], width, CONTACT_FREQUENCY_RATIO * omega)]
+        held = y[2]
+        balance = poppet_equilibrium_lift(pocv_area(held, crack, full_open_pa, max_area, gain), held, crack, gain,
+                                          max_area)
+        return [y[1], poppet_acceleration(y[0], y[1], balance, omega, 1.0),
+                held_pressure_rate(pressure(t), held, hysteresis_pa, CONTACT_FREQUENCY_RATIO * omega)]
 
     t = np.linspace(0.0, period_s, 40001)
-    sol = solve_ivp(rhs, (0.0, period_s), [0.0, 0.0, -crack * gain / max_area], t_eval=t, max_step=2e-4,
-                    rtol=1e-8, atol=1e-10, method="LSODA")
+    # BDF: LSODA's difference Jacobian turns the denormal lift rate of a poppet at rest on its stop into nan.
+    sol = solve_ivp(rhs, (0.0, period_s), [0.0, 0.0, 0.0], t_eval=t, max_step=1e-3,
+                    rtol=1e-8, atol=[1e-10, 1e-8, 1e-3], method="BDF")
     assert sol.success
     return t, pressure(t), sol.y[0]
 
@@ -168,6 +169,18 @@ def test_a_hysteretic_poppet_opens_at_cracking_and_reseats_the_hysteresis_below_
     if hysteresis:
         held = falling & (pe < crack + ramp_pa) & (pe > crack + ramp_pa - 0.9 * hysteresis)
         assert held.any() and np.all(lift[held] > 0.999)
+
+
+def test_a_hysteretic_snap_open_poppet_holds_its_full_stroke_down_to_the_reseat_pressure():
+    # Full opening at or below cracking: the static law jumps to A_max at cracking (eq. 3.10 as
+    # written). The friction holds the whole stroke until the pressure is the hysteresis below it.
+    crack, hysteresis = 2e5, 3e4
+    t, pe, lift = _ramped_poppet(hysteresis, full_open_pa=1.5e5)
+    rising, falling = t < t[-1] / 2, t > t[-1] / 2
+    assert pe[rising][np.argmax(lift[rising] > 0.5)] == pytest.approx(crack, abs=3e3)
+    assert pe[falling][np.argmax(lift[falling] < 0.5)] == pytest.approx(crack - hysteresis, abs=3e3)
+    between = falling & (pe < crack - 0.1 * hysteresis) & (pe > crack - 0.9 * hysteresis)
+    assert between.any() and np.all(lift[between] > 0.99)
 
 
 @pytest.mark.parametrize("configuration", [1, 2])

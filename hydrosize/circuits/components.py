@@ -9,7 +9,7 @@ import math
 from numba import njit
 
 __all__ = ["clipped_linear_area", "dead_band", "effective_bulk_modulus", "end_stop_force", "friction_force",
-           "held_lift_rate", "line_pressure_drop", "load_force", "orifice_flow", "pocv_area", "pocv_effective_pressure",
+           "held_pressure_rate", "line_pressure_drop", "load_force", "orifice_flow", "pocv_area", "pocv_effective_pressure",
            "poppet_acceleration", "poppet_equilibrium_lift", "pump_displacement_flow", "relief_area"]
 
 #: The seat and the stroke stop of a dynamic poppet are spring-dampers this many times
@@ -368,35 +368,35 @@ def poppet_equilibrium_lift(static_area_m2, p_effective_pa, cracking_pa, area_ga
 
 
 @njit(cache=True)
-def held_lift_rate(equilibrium_lift, held_lift, width, rate_per_s):
-    """Rate of change of the lift a poppet's friction holds it towards, 1/s.
+def held_pressure_rate(p_effective_pa, held_pa, hysteresis_pa, rate_per_s):
+    """Rate of change of the effective pressure a poppet's seal friction holds it at, Pa/s.
 
-    Hysteresis as a play (backlash) on the force balance: the held lift
-    ``z_h`` stays where it is while ``z_eq <= z_h <= z_eq + width``, and is
-    pulled back into that band at ``rate_per_s`` once outside it. The poppet
-    then opens as the balance rises past cracking, as without hysteresis, and
-    recloses only once the balance has fallen ``width`` below it (a reseat
-    pressure ``width A_max / k`` below the opening one). A play, not a
+    Hysteresis as a play (backlash) on the force balance: the held pressure
+    ``p_h`` stays where it is while ``p_e <= p_h <= p_e + hysteresis``, and is
+    pulled back into that band at ``rate_per_s`` once outside it; the valve's
+    law then acts on ``p_h`` instead of ``p_e``. So the poppet opens as ``p_e``
+    rises past cracking, as without hysteresis, and every opening it reaches
+    (a ramp's, or a snap-open law's full stroke) is held until ``p_e`` has
+    fallen ``hysteresis_pa`` below the pressure that gave it. A play, not a
     regularised Coulomb force: a poppet inside the band stays put instead of
     creeping.
 
     Parameters
     ----------
-    equilibrium_lift : float
-        Where the forces on the poppet balance without friction, fraction of
-        the stroke (:func:`poppet_equilibrium_lift`).
-    held_lift : float
-        The held lift ``z_h``, fraction of the stroke.
-    width : float
-        The play's width, fraction of the stroke.
+    p_effective_pa : float
+        The effective opening pressure ``p_e`` the forces give, Pa.
+    held_pa : float
+        The held pressure ``p_h``, Pa.
+    hysteresis_pa : float
+        The play's width: how far below opening the poppet reseats, Pa.
     rate_per_s : float
-        How fast the held lift returns into the band, 1/s (stiff: the play is
-        rate-independent in the limit).
+        How fast the held pressure returns into the band, 1/s (stiff: the
+        play is rate-independent in the limit).
     """
-    if held_lift < equilibrium_lift:
-        return rate_per_s * (equilibrium_lift - held_lift)
-    if held_lift > equilibrium_lift + width:
-        return rate_per_s * (equilibrium_lift + width - held_lift)
+    if held_pa < p_effective_pa:
+        return rate_per_s * (p_effective_pa - held_pa)
+    if held_pa > p_effective_pa + hysteresis_pa:
+        return rate_per_s * (p_effective_pa + hysteresis_pa - held_pa)
     return 0.0
 
 

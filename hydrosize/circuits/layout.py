@@ -105,8 +105,8 @@ INV_LINE_VOLUME_B = 71       # 1 / V_04, 1/m^3
 # LIFT_STATE and LIFT_STATE + 1, and, with a pilot lag, the lagged pilot
 # pressure (Pa) at PILOT_STATE; its states follow the circuit's own
 # (N_STATES_CONFIG1 or N_STATES_CONFIG2 of them), in block order. With
-# hysteresis it carries, at PLAY_STATE, the lift its friction holds it towards
-# (a play PLAY_WIDTH wide, fraction of the stroke; components.held_lift_rate).
+# hysteresis it carries, at PLAY_STATE, the opening its seal friction holds it at
+# (a play PLAY_WIDTH Pa wide on its effective pressure; rhs._held).
 DYN_POCV_A = 72
 DYN_POCV_B = 79
 DYN_CBV_A = 86

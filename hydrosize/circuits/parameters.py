@@ -33,7 +33,7 @@ def dynamic_valves(circuit) -> dict:
 
 
 def _valve_states(valve) -> int:
-    # Lift and lift rate, then the lagged pilot and the held lift where the spec asks for them.
+    # Lift and lift rate, then the lagged pilot and the held opening where the spec asks for them.
     dynamics = valve.dynamics
     return 2 + (dynamics.pilot_time_constant_s > 0.0) + (dynamics.hysteresis_pa > 0.0)
 
@@ -53,7 +53,7 @@ def state_count(circuit) -> int:
 def state_names(p) -> tuple:
     """The names of the states a parameter vector's circuit carries, in order
     (``x``, ``v``, ``p_A``, ... then ``pocv_a.lift``, ``pocv_a.lift_rate``,
-    ``pocv_a.pilot_pressure``, ``pocv_a.held_lift`` for each dynamic valve).
+    ``pocv_a.pilot_pressure``, ``pocv_a.held_opening`` for each dynamic valve).
 
     Parameters
     ----------
@@ -72,7 +72,7 @@ def state_names(p) -> tuple:
             names[pilot] = f"{valve}.pilot_pressure"
         held = int(p[block + L.DYN_PLAY_STATE])
         if held >= 0:
-            names[held] = f"{valve}.held_lift"
+            names[held] = f"{valve}.held_opening"
     return tuple(names[i] for i in range(len(names)))
 
 
@@ -170,9 +170,8 @@ def _fill_valve_dynamics(p, circuit):
             p[block + L.DYN_INV_PILOT_TAU] = 1.0 / dynamics.pilot_time_constant_s
             index += 1
         if dynamics.hysteresis_pa > 0.0:
-            # The reseat pressure's distance below cracking, as lift on the opening ramp.
             p[block + L.DYN_PLAY_STATE] = index
-            p[block + L.DYN_PLAY_WIDTH] = dynamics.hysteresis_pa * valve.area_gain_m2_per_pa / valve.max_area_m2
+            p[block + L.DYN_PLAY_WIDTH] = dynamics.hysteresis_pa
             index += 1
         p[L.VALVE_DYNAMICS] = 1.0
 
@@ -263,16 +262,18 @@ def _rest_valves(y, circuit, load):
             y[pilot] = y[node_b] if name.endswith("_a") else y[node_a]
     held = [int(p[block + L.DYN_PLAY_STATE]) for block in VALVE_BLOCKS.values()]
     if any(h >= 0 for h in held):
-        # A held lift starts at the nearest edge of its band around the balance (the
-        # play's rate is linear in it there): one derivative puts it there.
-        for block, h in zip(VALVE_BLOCKS.values(), held):
+        # A held opening starts at the effective pressure's, as if the forces had risen to it: from
+        # far below, the play's rate (linear there) takes it there in one derivative; a second one
+        # settles the rounding.
+        for h in held:
             if h >= 0:
-                y[h] = y[int(p[block + L.DYN_LIFT_STATE])]
+                y[h] = -1e6
         dydt = np.empty(y.shape[0])
-        circuit_rhs(y, 0.0, p, dydt, aux)
-        for block, h in zip(VALVE_BLOCKS.values(), held):
-            if h >= 0:
-                y[h] += dydt[h] / (CONTACT_FREQUENCY_RATIO * p[block + L.DYN_OMEGA])
+        for _ in range(2):
+            circuit_rhs(y, 0.0, p, dydt, aux)
+            for block, h in zip(VALVE_BLOCKS.values(), held):
+                if h >= 0 and dydt[h] > 0.0:
+                    y[h] += dydt[h] / (CONTACT_FREQUENCY_RATIO * p[block + L.DYN_OMEGA])
 
 
 # Each valve's area output and the parameter of its full-open area.

@@ -16,7 +16,7 @@ from numba import njit
 from hydrosize.circuits import layout as L
 from hydrosize.circuits.components import (
     CONTACT_FREQUENCY_RATIO, clipped_linear_area, effective_bulk_modulus, end_stop_force, friction_force,
-    held_lift_rate, line_pressure_drop, load_force, orifice_flow, pocv_area, pocv_effective_pressure,
+    held_pressure_rate, line_pressure_drop, load_force, orifice_flow, pocv_area, pocv_effective_pressure,
     poppet_acceleration, poppet_equilibrium_lift, pump_displacement_flow, relief_area,
 )
 
@@ -44,34 +44,44 @@ def _lagged_pilot(y, p, dyn, p_pilot):
 
 
 @njit(cache=True, inline="always")
+def _held(y, p, dyn, p_effective, cracking, gain, max_area):
+    """The effective pressure a dynamic valve's law acts on, and the rate of
+    its state: with hysteresis the pressure its seal friction holds, else
+    ``p_effective`` and 0. The state is that pressure's place on the opening
+    ramp, ``(p_h - p_cr) k / A_max`` (0 at cracking, 1 at full stroke), so the
+    error control sees it on the scale of the valve's opening, as the lift."""
+    h = int(p[dyn + L.DYN_PLAY_STATE])
+    if h < 0:
+        return p_effective, 0.0
+    ramp = max_area / gain
+    held = cracking + y[h] * ramp
+    # The play relaxes as fast as the seat contact acts: rate-independent on the poppet's time scale.
+    rate = CONTACT_FREQUENCY_RATIO * p[dyn + L.DYN_OMEGA]
+    return held, held_pressure_rate(p_effective, held, p[dyn + L.DYN_PLAY_WIDTH], rate) / ramp
+
+
+@njit(cache=True, inline="always")
 def _poppet(y, p, dyn, static_area, p_effective, cracking, gain, max_area):
-    """Area, lift rate, lift acceleration and held-lift rate (hysteresis; 0
-    without) of a dynamic valve's poppet."""
+    """Area, lift rate and lift acceleration of a dynamic valve's poppet."""
     i = int(p[dyn + L.DYN_LIFT_STATE])
     lift = y[i]
     rate = y[i + 1]
-    omega = p[dyn + L.DYN_OMEGA]
     balance = poppet_equilibrium_lift(static_area, p_effective, cracking, gain, max_area)
-    d_held = 0.0
-    h = int(p[dyn + L.DYN_PLAY_STATE])
-    if h >= 0:
-        # The play relaxes as fast as the seat contact acts: rate-independent on the poppet's time scale.
-        d_held = held_lift_rate(balance, y[h], p[dyn + L.DYN_PLAY_WIDTH], CONTACT_FREQUENCY_RATIO * omega)
-        balance = y[h]
-    acceleration = poppet_acceleration(lift, rate, balance, omega, p[dyn + L.DYN_ZETA])
-    return max_area * min(max(lift, 0.0), 1.0), rate, acceleration, d_held
+    acceleration = poppet_acceleration(lift, rate, balance, p[dyn + L.DYN_OMEGA], p[dyn + L.DYN_ZETA])
+    return max_area * min(max(lift, 0.0), 1.0), rate, acceleration
 
 
 @njit(cache=True, inline="always")
 def _pocv_dynamic(y, p_valve, p_pilot, p, block, dyn, pc, cd, s2r, dp_tr_sq):
     """Area, flow, lift rate, lift acceleration, pilot-lag derivative and
-    held-lift rate of a dynamic POCV."""
+    held-opening rate of a dynamic POCV."""
     pilot, d_pilot = _lagged_pilot(y, p, dyn, p_pilot)
-    pe = pocv_effective_pressure(p_valve, pilot, pc, p[block + L.POCV_PILOT])
+    pe, d_held = _held(y, p, dyn, pocv_effective_pressure(p_valve, pilot, pc, p[block + L.POCV_PILOT]),
+                       p[block + L.POCV_CRACK], p[block + L.POCV_GAIN], p[block + L.POCV_AMAX])
     static = pocv_area(pe, p[block + L.POCV_CRACK], p[block + L.POCV_FULL],
                        p[block + L.POCV_AMAX], p[block + L.POCV_GAIN])
-    area, rate, acceleration, d_held = _poppet(y, p, dyn, static, pe, p[block + L.POCV_CRACK],
-                                               p[block + L.POCV_GAIN], p[block + L.POCV_AMAX])
+    area, rate, acceleration = _poppet(y, p, dyn, static, pe, p[block + L.POCV_CRACK], p[block + L.POCV_GAIN],
+                                       p[block + L.POCV_AMAX])
     flow = orifice_flow(cd, area, p_valve - pc, s2r, dp_tr_sq)
     return area, flow, rate, acceleration, d_pilot, d_held
 
@@ -116,12 +126,13 @@ def _cbv_areas(p_load, p_pilot, p_check_dp, p, block):
 def _cbv_areas_dynamic(y, p_load, p_pilot, p_check_dp, p, block, dyn):
     """As :func:`_cbv_areas` with the main poppet dynamic: its area, the check
     area, the poppet's lift rate and acceleration, the pilot-lag derivative
-    and the held-lift rate."""
+    and the held-opening rate."""
     pilot, d_pilot = _lagged_pilot(y, p, dyn, p_pilot)
-    pe = p[block + L.CBV_PILOT] * pilot + p_load
+    pe, d_held = _held(y, p, dyn, p[block + L.CBV_PILOT] * pilot + p_load, p[block + L.CBV_CRACK],
+                       p[block + L.CBV_GAIN], p[block + L.CBV_AMAX])
     static = clipped_linear_area(pe, p[block + L.CBV_CRACK], p[block + L.CBV_GAIN], p[block + L.CBV_AMAX])
-    pilot_area, rate, acceleration, d_held = _poppet(y, p, dyn, static, pe, p[block + L.CBV_CRACK],
-                                                     p[block + L.CBV_GAIN], p[block + L.CBV_AMAX])
+    pilot_area, rate, acceleration = _poppet(y, p, dyn, static, pe, p[block + L.CBV_CRACK], p[block + L.CBV_GAIN],
+                                             p[block + L.CBV_AMAX])
     check_area = clipped_linear_area(p_check_dp, p[block + L.CBV_CHECK_CRACK],
                                      p[block + L.CBV_CHECK_GAIN], p[block + L.CBV_CHECK_AMAX])
     return pilot_area, check_area, rate, acceleration, d_pilot, d_held

@@ -156,8 +156,8 @@ def _check_state(y, p):
 def typical_state(p, n):
     """A typical magnitude of each of the ``n`` states of ``p``'s circuit:
     ``TYPICAL_STATE`` for the circuit's own, and for a dynamic valve's a full
-    stroke (lift), the poppet's natural frequency (lift rate) and 1 MPa (its
-    lagged pilot, as the chambers).
+    stroke (lift, and the held opening of a hysteretic one), the poppet's
+    natural frequency (lift rate) and 1 MPa (its lagged pilot, as the chambers).
 
     Parameters
     ----------

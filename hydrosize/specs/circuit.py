@@ -138,7 +138,7 @@ class ValveDynamicsSpec(Section):
         description="Seal friction as a pressure on the poppet's balance: it opens at cracking and reseats this "
                     "far below, Pa (second_order; 0: none). A friction force, so the same at any setting: a "
                     "catalogue's reseat share at its standard setting gives it (Sun counterbalance cartridges: "
-                    "above 85 %, lower at lower settings). At or above cracking an opened poppet never reseats.")
+                    "above 85 %, lower at lower settings). A CBV with it at or above cracking never reseats.")
 
 
 class PocvSpec(Section):
