@@ -67,7 +67,7 @@ def test_hysteretic_cbvs_add_jerk_in_the_motion_without_a_limit_cycle(mass_kg):
     # docs/model.md, "Configuration 2's RMS jerk": CBV poppets (100 Hz, damping 2) reseating 1 MPa
     # below cracking, the catalogue's bound, stick and slip while the rod moves: a quarter of the jerk
     # leaves the starts, and the baseline keeps clear of a retraction limit cycle. (The searches from
-    # that baseline still end at 0.42-0.47 of it, against the thesis's 0.94: benchmarks/cbv_sweep.py.)
+    # that baseline still end at 0.46-0.49 of it, against the thesis's 0.94: benchmarks/cbv_sweep.py.)
     dynamics = {"model": "second_order", "natural_frequency_hz": 100.0, "damping_ratio": 2.0,
                 "pilot_time_constant_s": 0.0, "hysteresis_pa": 1e6}
     run = rig._simulate(2, mass_kg, overrides={f"circuit.{v}.dynamics": dynamics for v in ("cbv_a", "cbv_b")})
