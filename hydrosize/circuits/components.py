@@ -8,8 +8,9 @@ import math
 
 from numba import njit
 
-__all__ = ["clipped_linear_area", "dead_band", "effective_bulk_modulus", "end_stop_force", "friction_force",
-           "held_pressure_rate", "line_pressure_drop", "load_force", "orifice_flow", "pocv_area", "pocv_effective_pressure",
+__all__ = ["clipped_linear_area", "clipped_linear_area_against_flow_force", "dead_band", "effective_bulk_modulus", "end_stop_force", "friction_force",
+           "held_pressure_rate", "line_pressure_drop", "load_force", "orifice_flow", "pocv_area",
+           "pocv_area_against_flow_force", "pocv_effective_pressure",
            "poppet_acceleration", "poppet_equilibrium_lift", "pump_displacement_flow", "relief_area"]
 
 #: The seat and the stroke stop of a dynamic poppet are spring-dampers this many times
@@ -111,6 +112,61 @@ def pocv_area(p_effective_pa, cracking_pa, full_open_pa, max_area_m2, area_gain_
     if p_effective_pa >= full_open_pa:
         return max_area_m2
     return min(area_gain_m2_per_pa * (p_effective_pa - cracking_pa), max_area_m2)
+
+
+@njit(cache=True)
+def pocv_area_against_flow_force(p_effective_pa, cracking_pa, full_open_pa, max_area_m2, area_gain_m2_per_pa,
+                                 closing_pa_per_m2):
+    """POCV opening area (eq. 3.10) with the jet's closing force, m^2: the area ``A`` that solves
+    ``A = law(p_e - c A)``, ``c A`` the flow force over the seat's area.
+
+    On the ramp ``A = k (p_e - p_cr) / (1 + k c)``; fully open where ``p_e - c A_max`` still reaches
+    ``p_max``. With ``c = 0`` it is :func:`pocv_area`.
+
+    Parameters
+    ----------
+    p_effective_pa : float
+        Effective opening pressure ``p_e``, Pa (:func:`pocv_effective_pressure`).
+    cracking_pa : float
+        Cracking pressure ``p_cr``, Pa.
+    full_open_pa : float
+        Full-opening pressure ``p_max``, Pa.
+    max_area_m2 : float
+        Full-open area ``A_max``, m^2.
+    area_gain_m2_per_pa : float
+        Slope ``k`` of the opening ramp, m^2/Pa.
+    closing_pa_per_m2 : float
+        ``c = 2 C_d cos(theta) |dp| / A_seat``, Pa/m^2: the flow force's pressure per m^2 of opening.
+    """
+    if p_effective_pa <= cracking_pa:
+        return 0.0
+    if p_effective_pa - closing_pa_per_m2 * max_area_m2 >= full_open_pa:
+        return max_area_m2
+    return min(area_gain_m2_per_pa * (p_effective_pa - cracking_pa)
+               / (1.0 + area_gain_m2_per_pa * closing_pa_per_m2), max_area_m2)
+
+
+@njit(cache=True)
+def clipped_linear_area_against_flow_force(p_effective_pa, cracking_pa, area_gain_m2_per_pa, max_area_m2,
+                                           closing_pa_per_m2):
+    """:func:`clipped_linear_area` with the jet's closing force: ``k (p_e - p_cr) / (1 + k c)`` clipped
+    to ``[0, A_max]``, the area that solves ``A = k (p_e - c A - p_cr)``, m^2.
+
+    Parameters
+    ----------
+    p_effective_pa : float
+        Effective opening pressure ``p_e``, Pa.
+    cracking_pa : float
+        Cracking pressure ``p_cr``, Pa.
+    area_gain_m2_per_pa : float
+        Slope ``k`` of the opening ramp, m^2/Pa.
+    max_area_m2 : float
+        Full-open area ``A_max``, m^2.
+    closing_pa_per_m2 : float
+        ``c = 2 C_d cos(theta) |dp| / A_seat``, Pa/m^2.
+    """
+    return clipped_linear_area(p_effective_pa, cracking_pa,
+                               area_gain_m2_per_pa / (1.0 + area_gain_m2_per_pa * closing_pa_per_m2), max_area_m2)
 
 
 @njit(cache=True)

@@ -13,6 +13,7 @@ __all__ = ["ACCELERATION", "AREA_CBV_A_CHECK", "AREA_CBV_A_PILOT", "AREA_CBV_B_C
            "DYN_OMEGA", "DYN_PILOT_STATE", "DYN_PLAY_STATE", "DYN_PLAY_WIDTH", "DYN_POCV_A", "DYN_POCV_B", "DYN_ZETA",
            "END_STOP_DAMPING", "END_STOP_STIFFNESS", "FRICTION", "FRICTION_BREAKAWAY_RATIO",
            "FRICTION_COULOMB_PRESSURE", "FRICTION_PRELOAD", "FRICTION_REG_VELOCITY", "FRICTION_STRIBECK",
+           "FLOW_FORCE_CBV_A", "FLOW_FORCE_CBV_B", "FLOW_FORCE_POCV_A", "FLOW_FORCE_POCV_B",
            "FRICTION_VISCOUS", "HALF_STROKE", "HYDRAULIC_FORCE", "INV_CAVITATION_KNEE", "INV_LINE_VOLUME_A",
            "INV_LINE_VOLUME_B", "INV_MASS", "INV_PUMP_TAU", "LINE_DRAG", "LINE_VISCOUS", "LINE_VOLUME_A",
            "LINE_VOLUME_B", "LOAD", "LOAD_CENTRE", "LOAD_FORCE", "LOAD_LAW", "LOAD_STIFFNESS", "MASS", "N_AUX",
@@ -115,7 +116,13 @@ DYN_BLOCKS = (DYN_POCV_A, DYN_POCV_B, DYN_CBV_A, DYN_CBV_B)
 (DYN_LIFT_STATE, DYN_PILOT_STATE, DYN_OMEGA, DYN_ZETA, DYN_INV_PILOT_TAU,
  DYN_PLAY_STATE, DYN_PLAY_WIDTH) = 0, 1, 2, 3, 4, 5, 6
 VALVE_DYNAMICS = 100         # 1 when any valve is dynamic (the right-hand side's one test), else 0
-N_PARAMS = 101
+# Flow forces (docs/model.md, "Flow forces"): per valve 2 cos(theta) / A_seat, 1/m^2 (times C_d A |dp|,
+# the jet's closing pressure on the balance); 0: none.
+FLOW_FORCE_POCV_A = 101
+FLOW_FORCE_POCV_B = 102
+FLOW_FORCE_CBV_A = 103
+FLOW_FORCE_CBV_B = 104
+N_PARAMS = 105
 
 # --- auxiliary outputs, computed alongside the derivative ----------------------
 ACCELERATION = 0

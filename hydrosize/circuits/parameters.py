@@ -149,6 +149,12 @@ def parameter_vector(circuit, load) -> np.ndarray:
     p[L.RELIEF_AMAX] = circuit.relief.max_area_m2
     p[L.PRESSURE_LIMIT_HIGH] = PRESSURE_LIMIT_HIGH_PA
     p[L.PRESSURE_LIMIT_LOW] = PRESSURE_LIMIT_LOW_PA
+    # The flow force's geometry without C_d (the right-hand side multiplies by it): 2 cos(theta) / A_seat.
+    for index, name in ((L.FLOW_FORCE_POCV_A, "pocv_a"), (L.FLOW_FORCE_POCV_B, "pocv_b"),
+                        (L.FLOW_FORCE_CBV_A, "cbv_a"), (L.FLOW_FORCE_CBV_B, "cbv_b")):
+        valve = getattr(circuit, name, None)
+        if valve is not None:
+            p[index] = valve.flow_force.closing_pa_per_m2(1.0)
     _fill_valve_dynamics(p, circuit)
     return derive_constants(p)
 

@@ -15,22 +15,39 @@ from numba import njit
 
 from hydrosize.circuits import layout as L
 from hydrosize.circuits.components import (
-    CONTACT_FREQUENCY_RATIO, clipped_linear_area, effective_bulk_modulus, end_stop_force, friction_force,
-    held_pressure_rate, line_pressure_drop, load_force, orifice_flow, pocv_area, pocv_effective_pressure,
-    poppet_acceleration, poppet_equilibrium_lift, pump_displacement_flow, relief_area,
+    CONTACT_FREQUENCY_RATIO, clipped_linear_area, clipped_linear_area_against_flow_force, effective_bulk_modulus,
+    end_stop_force, friction_force, held_pressure_rate, line_pressure_drop, load_force, orifice_flow, pocv_area,
+    pocv_area_against_flow_force, pocv_effective_pressure, poppet_acceleration, poppet_equilibrium_lift,
+    pump_displacement_flow, relief_area,
 )
 
 __all__ = ["circuit_rhs"]
 
 
 @njit(cache=True, inline="always")
-def _pocv(p_valve, p_pilot, p, block, pc, cd, s2r, dp_tr_sq):
-    """Area and flow (node -> charge) of the POCV whose parameters start at ``block``."""
+def _pocv(p_valve, p_pilot, p, block, flow_force, pc, cd, s2r, dp_tr_sq):
+    """Area and flow (node -> charge) of the POCV whose parameters start at ``block`` (its flow
+    force's coefficient at ``flow_force``)."""
     pe = pocv_effective_pressure(p_valve, p_pilot, pc, p[block + L.POCV_PILOT])
-    area = pocv_area(pe, p[block + L.POCV_CRACK], p[block + L.POCV_FULL],
-                     p[block + L.POCV_AMAX], p[block + L.POCV_GAIN])
+    if p[flow_force] != 0.0:
+        area = pocv_area_against_flow_force(pe, p[block + L.POCV_CRACK], p[block + L.POCV_FULL],
+                                            p[block + L.POCV_AMAX], p[block + L.POCV_GAIN],
+                                            p[flow_force] * cd * abs(p_valve - pc))
+    else:
+        area = pocv_area(pe, p[block + L.POCV_CRACK], p[block + L.POCV_FULL],
+                         p[block + L.POCV_AMAX], p[block + L.POCV_GAIN])
     flow = orifice_flow(cd, area, p_valve - pc, s2r, dp_tr_sq)
     return area, flow
+
+
+@njit(cache=True, inline="always")
+def _jet_closing(y, p, dyn, flow_force, cd, dp, max_area):
+    """The flow force on a dynamic poppet as a pressure off its balance, Pa: ``2 C_d cos(theta) A |dp| /
+    A_seat`` at its present opening ``A``."""
+    if p[flow_force] == 0.0:
+        return 0.0
+    lift = y[int(p[dyn + L.DYN_LIFT_STATE])]
+    return p[flow_force] * cd * abs(dp) * max_area * min(max(lift, 0.0), 1.0)
 
 
 @njit(cache=True, inline="always")
@@ -72,12 +89,13 @@ def _poppet(y, p, dyn, static_area, p_effective, cracking, gain, max_area):
 
 
 @njit(cache=True, inline="always")
-def _pocv_dynamic(y, p_valve, p_pilot, p, block, dyn, pc, cd, s2r, dp_tr_sq):
+def _pocv_dynamic(y, p_valve, p_pilot, p, block, dyn, flow_force, pc, cd, s2r, dp_tr_sq):
     """Area, flow, lift rate, lift acceleration, pilot-lag derivative and
     held-opening rate of a dynamic POCV."""
     pilot, d_pilot = _lagged_pilot(y, p, dyn, p_pilot)
-    pe, d_held = _held(y, p, dyn, pocv_effective_pressure(p_valve, pilot, pc, p[block + L.POCV_PILOT]),
-                       p[block + L.POCV_CRACK], p[block + L.POCV_GAIN], p[block + L.POCV_AMAX])
+    balance = (pocv_effective_pressure(p_valve, pilot, pc, p[block + L.POCV_PILOT])
+               - _jet_closing(y, p, dyn, flow_force, cd, p_valve - pc, p[block + L.POCV_AMAX]))
+    pe, d_held = _held(y, p, dyn, balance, p[block + L.POCV_CRACK], p[block + L.POCV_GAIN], p[block + L.POCV_AMAX])
     static = pocv_area(pe, p[block + L.POCV_CRACK], p[block + L.POCV_FULL],
                        p[block + L.POCV_AMAX], p[block + L.POCV_GAIN])
     area, rate, acceleration = _poppet(y, p, dyn, static, pe, p[block + L.POCV_CRACK], p[block + L.POCV_GAIN],
@@ -111,25 +129,32 @@ def _relief(p_node, p, pc, cd, s2r, dp_tr_sq):
 
 
 @njit(cache=True, inline="always")
-def _cbv_areas(p_load, p_pilot, p_check_dp, p, block):
+def _cbv_areas(p_load, p_pilot, p_check_dp, p, block, flow_force, cd):
     """Pilot-assisted throttling area (A_3/A_4, eqs. 3.19-3.21) and check
-    area (A_5/A_6, eq. 3.22) of one counterbalance valve."""
+    area (A_5/A_6, eq. 3.22) of one counterbalance valve (``p_check_dp`` is
+    the drop across it, pump side to actuator)."""
     pe = p[block + L.CBV_PILOT] * p_pilot + p_load
-    pilot_area = clipped_linear_area(pe, p[block + L.CBV_CRACK], p[block + L.CBV_GAIN],
-                                     p[block + L.CBV_AMAX])
+    if p[flow_force] != 0.0:
+        pilot_area = clipped_linear_area_against_flow_force(pe, p[block + L.CBV_CRACK], p[block + L.CBV_GAIN],
+                                                            p[block + L.CBV_AMAX],
+                                                            p[flow_force] * cd * abs(p_check_dp))
+    else:
+        pilot_area = clipped_linear_area(pe, p[block + L.CBV_CRACK], p[block + L.CBV_GAIN],
+                                         p[block + L.CBV_AMAX])
     check_area = clipped_linear_area(p_check_dp, p[block + L.CBV_CHECK_CRACK],
                                      p[block + L.CBV_CHECK_GAIN], p[block + L.CBV_CHECK_AMAX])
     return pilot_area, check_area
 
 
 @njit(cache=True, inline="always")
-def _cbv_areas_dynamic(y, p_load, p_pilot, p_check_dp, p, block, dyn):
+def _cbv_areas_dynamic(y, p_load, p_pilot, p_check_dp, p, block, dyn, flow_force, cd):
     """As :func:`_cbv_areas` with the main poppet dynamic: its area, the check
     area, the poppet's lift rate and acceleration, the pilot-lag derivative
     and the held-opening rate."""
     pilot, d_pilot = _lagged_pilot(y, p, dyn, p_pilot)
-    pe, d_held = _held(y, p, dyn, p[block + L.CBV_PILOT] * pilot + p_load, p[block + L.CBV_CRACK],
-                       p[block + L.CBV_GAIN], p[block + L.CBV_AMAX])
+    balance = (p[block + L.CBV_PILOT] * pilot + p_load
+               - _jet_closing(y, p, dyn, flow_force, cd, p_check_dp, p[block + L.CBV_AMAX]))
+    pe, d_held = _held(y, p, dyn, balance, p[block + L.CBV_CRACK], p[block + L.CBV_GAIN], p[block + L.CBV_AMAX])
     static = clipped_linear_area(pe, p[block + L.CBV_CRACK], p[block + L.CBV_GAIN], p[block + L.CBV_AMAX])
     pilot_area, rate, acceleration = _poppet(y, p, dyn, static, pe, p[block + L.CBV_CRACK], p[block + L.CBV_GAIN],
                                              p[block + L.CBV_AMAX])
@@ -197,14 +222,14 @@ def circuit_rhs(y, u_v, p, dydt, aux, with_aux=True):
     rate_cbv_b = acc_cbv_b = dpilot_cbv_b = held_cbv_b = 0.0
     if dynamic and p[L.DYN_POCV_A + L.DYN_LIFT_STATE] >= 0.0:
         area_pocv_a, q_pocv_a, rate_pocv_a, acc_pocv_a, dpilot_pocv_a, held_pocv_a = _pocv_dynamic(
-            y, p_node_a, p_node_b, p, L.POCV_A, L.DYN_POCV_A, pc, cd, s2r, dp_tr_sq)
+            y, p_node_a, p_node_b, p, L.POCV_A, L.DYN_POCV_A, L.FLOW_FORCE_POCV_A, pc, cd, s2r, dp_tr_sq)
     else:
-        area_pocv_a, q_pocv_a = _pocv(p_node_a, p_node_b, p, L.POCV_A, pc, cd, s2r, dp_tr_sq)
+        area_pocv_a, q_pocv_a = _pocv(p_node_a, p_node_b, p, L.POCV_A, L.FLOW_FORCE_POCV_A, pc, cd, s2r, dp_tr_sq)
     if dynamic and p[L.DYN_POCV_B + L.DYN_LIFT_STATE] >= 0.0:
         area_pocv_b, q_pocv_b, rate_pocv_b, acc_pocv_b, dpilot_pocv_b, held_pocv_b = _pocv_dynamic(
-            y, p_node_b, p_node_a, p, L.POCV_B, L.DYN_POCV_B, pc, cd, s2r, dp_tr_sq)
+            y, p_node_b, p_node_a, p, L.POCV_B, L.DYN_POCV_B, L.FLOW_FORCE_POCV_B, pc, cd, s2r, dp_tr_sq)
     else:
-        area_pocv_b, q_pocv_b = _pocv(p_node_b, p_node_a, p, L.POCV_B, pc, cd, s2r, dp_tr_sq)
+        area_pocv_b, q_pocv_b = _pocv(p_node_b, p_node_a, p, L.POCV_B, L.FLOW_FORCE_POCV_B, pc, cd, s2r, dp_tr_sq)
     area_rv_a, q_rv_a = _relief(p_node_a, p, pc, cd, s2r, dp_tr_sq)
     area_rv_b, q_rv_b = _relief(p_node_b, p, pc, cd, s2r, dp_tr_sq)
 
@@ -221,14 +246,14 @@ def circuit_rhs(y, u_v, p, dydt, aux, with_aux=True):
         # CBVs between the pump-side lines and the actuator (eqs. 3.13-3.24).
         if dynamic and p[L.DYN_CBV_A + L.DYN_LIFT_STATE] >= 0.0:
             a3, a5, rate_cbv_a, acc_cbv_a, dpilot_cbv_a, held_cbv_a = _cbv_areas_dynamic(
-                y, p_cap, p_node_b, p_node_a - p_cap, p, L.CBV_A, L.DYN_CBV_A)
+                y, p_cap, p_node_b, p_node_a - p_cap, p, L.CBV_A, L.DYN_CBV_A, L.FLOW_FORCE_CBV_A, cd)
         else:
-            a3, a5 = _cbv_areas(p_cap, p_node_b, p_node_a - p_cap, p, L.CBV_A)
+            a3, a5 = _cbv_areas(p_cap, p_node_b, p_node_a - p_cap, p, L.CBV_A, L.FLOW_FORCE_CBV_A, cd)
         if dynamic and p[L.DYN_CBV_B + L.DYN_LIFT_STATE] >= 0.0:
             a4, a6, rate_cbv_b, acc_cbv_b, dpilot_cbv_b, held_cbv_b = _cbv_areas_dynamic(
-                y, p_rod, p_node_a, p_node_b - p_rod, p, L.CBV_B, L.DYN_CBV_B)
+                y, p_rod, p_node_a, p_node_b - p_rod, p, L.CBV_B, L.DYN_CBV_B, L.FLOW_FORCE_CBV_B, cd)
         else:
-            a4, a6 = _cbv_areas(p_rod, p_node_a, p_node_b - p_rod, p, L.CBV_B)
+            a4, a6 = _cbv_areas(p_rod, p_node_a, p_node_b - p_rod, p, L.CBV_B, L.FLOW_FORCE_CBV_B, cd)
         q_cbv_a = orifice_flow(cd, a3 + a5, p_node_a - p_cap, s2r, dp_tr_sq)
         q_cbv_b = orifice_flow(cd, a4 + a6, p_rod - p_node_b, s2r, dp_tr_sq)
         dp_cap = k_cap / volume_cap * (q_cbv_a - a_cap * v)

@@ -6,6 +6,7 @@ or, where the thesis is silent, the default parameter set's values
 """
 from __future__ import annotations
 
+import math
 from typing import Annotated, Literal, Optional, Union
 
 from pydantic import Field, model_validator
@@ -13,7 +14,7 @@ from pydantic import Field, model_validator
 from hydrosize.specs.parameter_sets import default_value
 from hydrosize.specs.base import Section
 
-__all__ = ["ActuatorSpec", "CbvCircuitSpec", "CbvSpec", "EndStopSpec", "FluidSpec", "FrictionSpec",
+__all__ = ["ActuatorSpec", "CbvCircuitSpec", "CbvSpec", "EndStopSpec", "FlowForceSpec", "FluidSpec", "FrictionSpec",
            "InitialSpec", "LinesSpec", "LoadSpec", "OrificeSpec", "PocvCircuitSpec", "PocvSpec", "PumpSpec",
            "ReliefSpec", "ValveDynamicsSpec"]
 
@@ -141,6 +142,39 @@ class ValveDynamicsSpec(Section):
                     "above 85 %, lower at lower settings). A CBV with it at or above cracking never reseats.")
 
 
+class FlowForceSpec(Section):
+    """The steady flow force on a valve's poppet (docs/model.md, "Flow forces").
+
+    The jet through the opening pulls the poppet shut with ``2 C_d A |dp| cos(theta)``
+    (von Mises; Merritt, "Hydraulic Control Systems", section 5.3): over the seat's area
+    that is a pressure ``2 C_d cos(theta) A |dp| / A_seat`` taken off the opening balance,
+    so the opening at a given effective pressure shrinks as the pressure drop grows. The
+    thesis's laws have none (``seat_area_m2`` unset, the default).
+    """
+
+    seat_area_m2: Optional[float] = Field(
+        None, gt=0, le=1e-2,
+        description="Area the opening pressure acts on, m^2 (unset: no flow force, the thesis's laws). A "
+                    "poppet's seat is about its full-open flow area (the curtain area at a quarter of the "
+                    "seat's diameter equals the seat's): 44 mm^2 for Table 4.2's POCVs.")
+    jet_angle_deg: float = Field(69.0, ge=0, lt=90,
+                                 description="Angle of the jet to the poppet's axis, degrees (69: a sharp-edged "
+                                             "orifice, von Mises); a flow-force-compensated poppet has a larger one.")
+
+    def closing_pa_per_m2(self, discharge_coefficient: float) -> float:
+        """The flow force's pressure on the balance per unit of ``A |dp|``, ``2 C_d cos(theta) / A_seat``,
+        1/m^2 (0 without a seat area).
+
+        Parameters
+        ----------
+        discharge_coefficient : float
+            The orifice's C_d, -.
+        """
+        if self.seat_area_m2 is None:
+            return 0.0
+        return 2.0 * discharge_coefficient * math.cos(math.radians(self.jet_angle_deg)) / self.seat_area_m2
+
+
 class PocvSpec(Section):
     """Pilot-operated check valve (eqs. 3.7-3.10). Defaults: section 5.2, before optimisation."""
 
@@ -154,6 +188,8 @@ class PocvSpec(Section):
     area_gain_m2_per_pa: float = Field(8.33e-11, gt=0, le=1e-6, description="k, m^2/Pa (constants list).")
     dynamics: ValveDynamicsSpec = Field(default_factory=ValveDynamicsSpec,
                                         description="The poppet's motion: static (eq. 3.10 at once) or second order.")
+    flow_force: FlowForceSpec = Field(default_factory=FlowForceSpec,
+                                      description="The jet's closing force on the poppet (default none).")
 
 
 
@@ -179,6 +215,8 @@ class CbvSpec(Section):
         default_factory=ValveDynamicsSpec,
         description="The main (pilot-assisted) poppet's motion: static (eqs. 3.20-3.21 at once) or second "
                     "order; the check part stays static.")
+    flow_force: FlowForceSpec = Field(default_factory=FlowForceSpec,
+                                      description="The jet's closing force on the main poppet (default none).")
 
     @property
     def cracking_pressure_pa(self) -> float:
