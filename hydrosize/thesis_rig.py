@@ -27,13 +27,13 @@ from hydrosize.sim.metrics import oscillation_cycles, overlap_time_s
 __all__ = ["CANCELLING_RELATIVE_DISTANCE", "case", "cbv_baseline_near_optimal",
            "cbv_published_optimum", "cbv_retraction_cycles", "DYNAMICS_FINDINGS", "DYNAMICS_GRID",
            "dynamics_sweep_line", "FIGURE_5_14_HIGH_LOAD", "FIGURE_5_16_LOW_LOAD",
-           "FIGURE_5_6_PILOT_RATIOS", "Finding", "FINDINGS", "fitted_poles", "identified_family",
-           "IDENTIFY_AMPLITUDES_V", "IDENTIFY_LOADS_KG", "jerk_share_after_starts", "main",
-           "pocv_dynamics", "pocv_low_load_vibration", "pocv_pilot_ratio_cycles",
+           "FIGURE_5_6_LEAST_CUT", "FIGURE_5_6_PILOT_RATIOS", "FIGURE_5_7_LOW_LOAD_RMS_JERK", "FIGURE_5_9_MOST_OVERLAP_S", "Finding", "FINDINGS", "fitted_poles", "identified_family",
+           "IDENTIFY_AMPLITUDES_V", "IDENTIFY_LOADS_KG", "LOW_LOAD_JERK_FACTOR", "jerk_share_after_starts", "main",
+           "pocv_dynamics", "pocv_low_load_jerk", "pocv_low_load_vibration", "pocv_pilot_ratio_cycles",
            "pocv_table52_overlap", "pocv_zero_load_drift", "pump_flow_limit", "search",
            "SECTION_5_4_2_HIGH_LOAD_RATIO", "shipped_differences", "SLOW_POLE_RAD_S", "StageOutcome",
            "TABLE_5_2_HIGH_LOAD", "TABLE_6_2_FASTEST_POLE_RAD_S", "table_6_coefficients",
-           "TABLE_6_RANGES", "TABLE_6_WIDENING", "TABLE_B1_RANGE", "valve_dynamics_sweep"]
+           "TABLE_6_RANGES", "TABLE_6_WIDENING", "TABLE_B1_RANGE", "VALVE_ROWS", "valve_dynamics_sweep"]
 
 # Table 5.2's high-load set and Fig. 5.6's pilot ratios (configuration 1, 245 kg).
 TABLE_5_2_HIGH_LOAD = {
@@ -43,6 +43,14 @@ TABLE_5_2_HIGH_LOAD = {
     "pocv_a.max_area_m2": 0.31e-4, "pocv_b.max_area_m2": 0.27e-4,
     "pocv_a.area_gain_m2_per_pa": 3.42e-10, "pocv_b.area_gain_m2_per_pa": 3.35e-10}
 FIGURE_5_6_PILOT_RATIOS = {"pocv_a.pilot_ratio": 4.99, "pocv_b.pilot_ratio": 3.65}
+# Issue 27's bars for the thesis's 41 % cut (17 -> 10) and for Fig. 5.9's "no overlap".
+FIGURE_5_6_LEAST_CUT = 0.30
+FIGURE_5_9_MOST_OVERLAP_S = 0.02
+# Configuration 1's simulated RMS jerk before optimisation, read off the jerk plots: ~80-110 m/s^3 at
+# 41 kg (Fig. 5.7) against ~145-190 at 245 kg (Fig. 5.5); issue 27 asks for 41 kg within a factor of
+# 2 of the thesis's and below the 245 kg value.
+FIGURE_5_7_LOW_LOAD_RMS_JERK = (80.0, 110.0)
+LOW_LOAD_JERK_FACTOR = 2.0
 # Section 5.4.2's 4-parameter optima of configuration 2 (Figs. 5.14 and 5.16; Table 5.3 is the
 # 2-parameter screw search in [1.5, 5] turns, 2.01/1.53 at 245 kg) and the objectives it prints:
 # 100.1 at 245 kg and 93.49 at 41 kg, against 106.68 for the screw search that returns the baseline.
@@ -113,7 +121,8 @@ def case(configuration: int, mass_kg: float, parameter_set: str = DEFAULT_PARAME
     parameter_set : str, optional
         The parameter set; default :data:`~hydrosize.specs.parameter_sets.DEFAULT_PARAMETER_SET`.
     overrides : dict, optional
-        Dotted spec paths -> values, set after the rest.
+        Dotted spec paths -> values, set after the rest; configuration 1 skips its CBVs' (it has none,
+        and the stated search holds both circuits' values).
     signal : dict, optional
         The ``signal`` section; default ``{"kind": "multistep"}``.
     **sections
@@ -126,6 +135,8 @@ def case(configuration: int, mass_kg: float, parameter_set: str = DEFAULT_PARAME
             "load": {"attached_mass_kg": float(mass_kg)},
             "signal": signal or {"kind": "multistep"}, **sections}
     for path, value in (overrides or {}).items():
+        if configuration == 1 and path.startswith(("circuit.cbv_a.", "circuit.cbv_b.")):
+            continue      # the search holds configuration 2's valves too; configuration 1 has none
         set_value(data, path, value)
     return CaseSpec.model_validate(data)
 
@@ -249,6 +260,8 @@ def cbv_retraction_cycles(parameter_set=DEFAULT_PARAMETER_SET, overrides=None, m
 def pocv_pilot_ratio_cycles(parameter_set=DEFAULT_PARAMETER_SET, overrides=None) -> Finding:
     """Section 5.5.1, Fig. 5.6: pilot ratios 4.99/3.65 cut the retraction oscillations at 245 kg from 17 to 10.
 
+    Reproduced where the cut is at least :data:`FIGURE_5_6_LEAST_CUT` (issue 27's bar).
+
     Parameters
     ----------
     parameter_set : str, optional
@@ -260,12 +273,15 @@ def pocv_pilot_ratio_cycles(parameter_set=DEFAULT_PARAMETER_SET, overrides=None)
     after = _simulate(1, 245, parameter_set, {**(overrides or {}), **_circuit(FIGURE_5_6_PILOT_RATIOS)})
     n0, n1 = _cycles(before), _cycles(after)
     return Finding("pocv_pilot_ratio_cycles", "17 -> 10 retraction oscillations (-41 %)",
-                   f"{n0} -> {n1} ({(n1 - n0) / max(n0, 1):+.0%})", n1 <= 0.75 * n0,
+                   f"{n0} -> {n1} ({(n1 - n0) / max(n0, 1):+.0%})", n1 <= (1 - FIGURE_5_6_LEAST_CUT) * n0,
                    {"before": n0, "after": n1})
 
 
 def pocv_table52_overlap(parameter_set=DEFAULT_PARAMETER_SET, overrides=None) -> Finding:
     """Fig. 5.9: Table 5.2's high-load set removes the POCVs' area overlap and the undesirable regions.
+
+    Reproduced where less than :data:`FIGURE_5_9_MOST_OVERLAP_S` of overlap and no retraction
+    oscillation are left (issue 27's bar).
 
     Parameters
     ----------
@@ -281,7 +297,7 @@ def pocv_table52_overlap(parameter_set=DEFAULT_PARAMETER_SET, overrides=None) ->
     return Finding("pocv_table52_overlap", "no area overlap and no undesirable regions left (Fig. 5.9)",
                    f"overlap {overlap[0]:.2f} -> {overlap[1]:.2f} s, retraction oscillations "
                    f"{cycles[0]} -> {cycles[1]}, RMS jerk {before.rms_jerk:.3g} -> {after.rms_jerk:.3g} m/s^3",
-                   overlap[1] < 0.01 and cycles[1] == 0,
+                   overlap[1] < FIGURE_5_9_MOST_OVERLAP_S and cycles[1] == 0,
                    {"overlap_s": overlap, "cycles": cycles, "rms_jerk": [before.rms_jerk, after.rms_jerk]})
 
 
@@ -302,6 +318,28 @@ def pocv_low_load_vibration(parameter_set=DEFAULT_PARAMETER_SET, overrides=None)
                    "against ~145-190 at 245 kg",
                    ", ".join(f"{m} kg: {cycles[m]} retraction oscillations, RMS jerk {jerk[m]:.3g}" for m in runs),
                    all(n > 0 for n in cycles.values()), {"cycles": cycles, "rms_jerk": jerk})
+
+
+def pocv_low_load_jerk(parameter_set=DEFAULT_PARAMETER_SET, overrides=None) -> Finding:
+    """Figs. 5.5 and 5.7: configuration 1's RMS jerk at 41 kg (~80-110 m/s^3) is below its 245 kg value
+    (~145-190), on the multistep before optimisation.
+
+    Reproduced where the 41 kg value is within :data:`LOW_LOAD_JERK_FACTOR` of
+    :data:`FIGURE_5_7_LOW_LOAD_RMS_JERK` and below the 245 kg value (issue 27's bar).
+
+    Parameters
+    ----------
+    parameter_set : str, optional
+        The parameter set the case runs on; default :data:`~hydrosize.specs.parameter_sets.DEFAULT_PARAMETER_SET`.
+    overrides : dict, optional
+        Dotted spec paths from the root -> values, set over the set's (see :func:`case`).
+    """
+    jerk = {m: _simulate(1, m, parameter_set, overrides).rms_jerk for m in (41, 245)}
+    low, high = FIGURE_5_7_LOW_LOAD_RMS_JERK
+    near = low / LOW_LOAD_JERK_FACTOR <= jerk[41] <= high * LOW_LOAD_JERK_FACTOR
+    return Finding("pocv_low_load_jerk", "RMS jerk ~80-110 at 41 kg, below ~145-190 at 245 kg",
+                   f"{jerk[41]:.3g} at 41 kg, {jerk[245]:.3g} at 245 kg", near and jerk[41] < jerk[245],
+                   {"rms_jerk": jerk})
 
 
 def pocv_zero_load_drift(parameter_set=DEFAULT_PARAMETER_SET, overrides=None) -> Finding:
@@ -439,6 +477,7 @@ FINDINGS = {
     "pocv_pilot_ratio_cycles": pocv_pilot_ratio_cycles,
     "pocv_table52_overlap": pocv_table52_overlap,
     "pocv_low_load_vibration": pocv_low_load_vibration,
+    "pocv_low_load_jerk": pocv_low_load_jerk,
     "pocv_zero_load_drift": pocv_zero_load_drift,
     "identified_family_1": lambda s=DEFAULT_PARAMETER_SET, o=None: identified_family(1, s, o),
     "identified_family_2": lambda s=DEFAULT_PARAMETER_SET, o=None: identified_family(2, s, o),
@@ -450,16 +489,17 @@ FINDINGS = {
 
 #: The physical ranges the valve-dynamics sweep walks for both POCVs (docs/model.md, "Valve dynamics"):
 #: small cartridge poppets ring at 50-300 Hz; a pilot orifice lags by up to tens of milliseconds. No
-#: hysteresis by default; POCVs cracking at 2 bar: a reseat at 0.1-1 bar below it.
+#: hysteresis by default; POCVs cracking at 2 bar: a reseat at 0.1-1 bar below it. No flow force by default
+#: (``seat_area_m2`` 0); a seat of the valves' 44 mm^2 flow area is the middle of its range.
 DYNAMICS_GRID = {"natural_frequency_hz": (50.0, 100.0, 200.0, 300.0), "damping_ratio": (0.3, 0.7, 1.0, 2.0),
-                 "pilot_time_constant_s": (0.0, 0.002, 0.01, 0.03), "hysteresis_pa": (0.0,)}
+                 "pilot_time_constant_s": (0.0, 0.002, 0.01, 0.03), "hysteresis_pa": (0.0,), "seat_area_m2": (0.0,)}
 #: The findings the sweep checks at each setting.
 DYNAMICS_FINDINGS = ("pocv_pilot_ratio_cycles", "pocv_table52_overlap", "pocv_zero_load_drift",
-                     "pocv_low_load_vibration")
+                     "pocv_low_load_jerk", "pocv_low_load_vibration")
 
 
 def pocv_dynamics(natural_frequency_hz: float, damping_ratio: float, pilot_time_constant_s: float,
-                  hysteresis_pa: float = 0.0) -> dict:
+                  hysteresis_pa: float = 0.0, seat_area_m2: float = 0.0) -> dict:
     """Overrides (dotted paths from the root) that give both POCVs second-order dynamics.
 
     Parameters
@@ -472,6 +512,8 @@ def pocv_dynamics(natural_frequency_hz: float, damping_ratio: float, pilot_time_
         Their pilot lag, s (0: none).
     hysteresis_pa : float, optional
         Their hysteresis, how far below cracking they reseat, Pa (default 0: none).
+    seat_area_m2 : float, optional
+        The seat area their jet's flow force acts over, m^2 (default 0: no flow force).
     """
     out = {}
     for valve in ("pocv_a", "pocv_b"):
@@ -480,6 +522,8 @@ def pocv_dynamics(natural_frequency_hz: float, damping_ratio: float, pilot_time_
                     f"circuit.{valve}.dynamics.damping_ratio": damping_ratio,
                     f"circuit.{valve}.dynamics.pilot_time_constant_s": pilot_time_constant_s,
                     f"circuit.{valve}.dynamics.hysteresis_pa": hysteresis_pa})
+        if seat_area_m2 > 0.0:
+            out[f"circuit.{valve}.flow_force.seat_area_m2"] = seat_area_m2
     return out
 
 
@@ -490,8 +534,8 @@ def valve_dynamics_sweep(grid=None, findings=DYNAMICS_FINDINGS, parameter_set=DE
     Parameters
     ----------
     grid : dict, optional
-        ``natural_frequency_hz``, ``damping_ratio``, ``pilot_time_constant_s``, ``hysteresis_pa``
-        -> the values to walk; a name left out keeps :data:`DYNAMICS_GRID`'s.
+        ``natural_frequency_hz``, ``damping_ratio``, ``pilot_time_constant_s``, ``hysteresis_pa``,
+        ``seat_area_m2`` -> the values to walk; a name left out keeps :data:`DYNAMICS_GRID`'s.
     findings : sequence of str, optional
         Names in :data:`FINDINGS` to check at each point; default :data:`DYNAMICS_FINDINGS`.
     parameter_set : str, optional
@@ -505,7 +549,7 @@ def valve_dynamics_sweep(grid=None, findings=DYNAMICS_FINDINGS, parameter_set=DE
     Returns
     -------
     list of dict
-        One row per point: its four settings, then each finding by name.
+        One row per point: its five settings, then each finding by name.
     """
     grid = {**DYNAMICS_GRID, **(grid or {})}
     rows = []
@@ -525,10 +569,11 @@ def dynamics_sweep_line(row: dict) -> str:
     Parameters
     ----------
     row : dict
-        A row: the four settings and :class:`Finding` values by name.
+        A row: the five settings and :class:`Finding` values by name.
     """
     cells = [f"{row['natural_frequency_hz']:g}", f"{row['damping_ratio']:g}",
-             f"{row['pilot_time_constant_s'] * 1e3:g}", f"{row['hysteresis_pa'] / 1e5:g}"]
+             f"{row['pilot_time_constant_s'] * 1e3:g}", f"{row['hysteresis_pa'] / 1e5:g}",
+             f"{row['seat_area_m2'] * 1e6:g}"]
     for name, value in row.items():
         if isinstance(value, Finding):
             cells.append(f"{'yes' if value.reproduced else 'no'}: {value.model}")
@@ -537,8 +582,31 @@ def dynamics_sweep_line(row: dict) -> str:
 
 # --- the stated search ------------------------------------------------------------------------
 
+#: The search's composite findings (``configs/thesis_rig/search.yaml``): each passes where every
+#: finding in it is reproduced, its badness is how many are not. The simulations come first; the
+#: identification (8 s a candidate) last, run only where they all pass (else counted as failed).
+VALVE_ROWS = {
+    # What second-order POCVs were built for (issue 27), and the row they must keep (the 0 kg vibration).
+    "pocv_valve_rows": ("pocv_pilot_ratio_cycles", "pocv_table52_overlap", "pocv_zero_load_drift",
+                        "pocv_low_load_jerk", "pocv_low_load_vibration", "identified_family_1"),
+    # What the CBVs' poppets and hysteresis were built for, and the row they must keep (no limit cycle).
+    "cbv_valve_rows": ("cbv_retraction_cycles", "identified_family_2"),
+}
+
+
 def _score(finding: str, parameter_set: str, overrides: dict) -> tuple:
     """(passes, badness, the finding or findings) of one candidate for a stage's finding."""
+    if finding in VALVE_ROWS:
+        found, failed = [], 0
+        for name in VALVE_ROWS[finding]:
+            expensive = name.startswith("identified_family")
+            if expensive and failed:
+                failed += 1
+                continue
+            f = FINDINGS[name](parameter_set, overrides)
+            found.append(f)
+            failed += 0 if f.reproduced else 1
+        return failed == 0, failed, found
     if finding == "cbv_retraction_cycles":
         f = cbv_retraction_cycles(parameter_set, overrides)
         return f.reproduced, f.values["cycles"], f
@@ -580,11 +648,15 @@ class StageOutcome:
 def search(path="configs/thesis_rig/search.yaml", progress=print) -> tuple[dict, list]:
     """Run the stages of ``path``; return the chosen values (dotted paths) and each stage's outcome.
 
-    A stage's candidates are its grid's points in the order written (the
-    file lists each parameter from the most to the least plausible value);
-    it chooses the first candidate whose finding passes, or the one with the
-    least badness when none does. The values chosen so far are held in later
-    stages; ``sweeps`` repeats the whole sequence.
+    A stage's candidates are its ``first`` candidate if it gives one (the model
+    as it stands: ``{}``), then its grid's points in the order written (the
+    file lists each parameter from the most to the least plausible value),
+    each with the stage's ``fixed`` values and its ``tied`` copies. It chooses
+    the first candidate whose finding passes; when none does, the one with
+    the least badness, or with ``adopt: passing`` the first candidate (new
+    states are taken only where they reproduce what they were built for).
+    The values chosen so far are held in later stages; ``sweeps`` repeats
+    the whole sequence. A candidate scored once is not run again.
 
     Parameters
     ----------
@@ -597,24 +669,38 @@ def search(path="configs/thesis_rig/search.yaml", progress=print) -> tuple[dict,
     start = spec["start"]
     chosen = {}
     outcomes = []
+    scored = {}
     for sweep in range(int(spec.get("sweeps", 1))):
         for stage in spec["stages"]:
+            adopt = stage.get("adopt", "least_bad")
+            if adopt not in ("least_bad", "passing"):
+                raise ValueError(f"search: stage {stage['name']!r}: adopt must be least_bad or passing, not {adopt!r}")
             names = list(stage["grid"])
             tied = stage.get("tied", {})
+            candidates = [dict(stage["first"])] if "first" in stage else []
+            for values in itertools.product(*(stage["grid"][n] for n in names)):
+                candidate = {**stage.get("fixed", {}), **dict(zip(names, values))}
+                candidate.update({t: candidate[s] for t, s in tied.items()})
+                candidates.append(candidate)
             rows = []
             best = None
-            for values in itertools.product(*(stage["grid"][n] for n in names)):
-                candidate = dict(zip(names, values))
-                candidate.update({t: candidate[s] for t, s in tied.items()})
-                passes, badness, _ = _score(stage["finding"], start, {**chosen, **candidate})
+            for candidate in candidates:
+                held = {**chosen, **candidate}
+                key = (stage["finding"], tuple(sorted((k, repr(v)) for k, v in held.items())))
+                if key not in scored:
+                    passes, badness, found = _score(stage["finding"], start, held)
+                    reproduced = [f.name for f in found if f.reproduced] if stage["finding"] in VALVE_ROWS else []
+                    scored[key] = passes, badness, reproduced
+                passes, badness, reproduced = scored[key]
                 rows.append((candidate, passes, badness))
-                progress(f"  sweep {sweep + 1} {stage['name']}: {candidate} -> "
-                         f"{'passes' if passes else 'fails'} ({badness})")
+                shown = {n: candidate[n] for n in names if n in candidate} or "as it stands"
+                progress(f"  sweep {sweep + 1} {stage['name']}: {shown} -> {'passes' if passes else 'fails'} "
+                         f"({badness})" + (f", reproduces {', '.join(reproduced)}" if reproduced else ""))
                 if passes:
                     best = candidate
                     break
             if best is None:
-                best = min(rows, key=lambda row: row[2])[0]
+                best = rows[0][0] if adopt == "passing" else min(rows, key=lambda row: row[2])[0]
             chosen.update(best)
             outcomes.append(StageOutcome(stage["name"], best, rows))
     return chosen, outcomes
@@ -622,6 +708,8 @@ def search(path="configs/thesis_rig/search.yaml", progress=print) -> tuple[dict,
 
 def shipped_differences(chosen: dict, parameter_set=DEFAULT_PARAMETER_SET) -> list[str]:
     """Where the search's choice differs from the shipped set (empty: it reproduces it).
+
+    A path the set does not give is compared with the spec's default.
 
     Parameters
     ----------
@@ -631,12 +719,28 @@ def shipped_differences(chosen: dict, parameter_set=DEFAULT_PARAMETER_SET) -> li
         The shipped set to compare with; default
         :data:`~hydrosize.specs.parameter_sets.DEFAULT_PARAMETER_SET`.
     """
+    from hydrosize.specs.params import PathError, value_at
+
     shipped = PARAMETER_SETS[parameter_set].values
     out = []
     for path, value in chosen.items():
-        have = shipped[path].value if path in shipped else None
-        if have is None or not np.isclose(float(value), float(have), rtol=1e-9):
-            out.append(f"{path}: search {value:g}, shipped {have}")
+        if path in shipped:
+            have = shipped[path].value
+        else:
+            have = None
+            for configuration in (1, 2):
+                try:
+                    have = value_at(case(configuration, 0, parameter_set), path)
+                    break
+                except PathError:
+                    continue
+        if isinstance(value, str) or isinstance(have, str) or have is None:
+            same = value == have
+        else:
+            same = bool(np.isclose(float(value), float(have), rtol=1e-9))
+        if not same:
+            shown = f"{value:g}" if isinstance(value, (int, float)) else str(value)
+            out.append(f"{path}: search {shown}, shipped {have}")
     return out
 
 
@@ -662,15 +766,16 @@ def main(argv=None) -> int:
     parser.add_argument("--dynamics-sweep", action="store_true",
                         help="check configuration 1's findings over DYNAMICS_GRID's POCV dynamics instead")
     for name, unit in (("natural_frequency_hz", "Hz"), ("damping_ratio", "-"), ("pilot_time_constant_s", "s"),
-                       ("hysteresis_pa", "Pa")):
+                       ("hysteresis_pa", "Pa"), ("seat_area_m2", "m^2, 0: no flow force")):
         parser.add_argument("--" + name.replace("_", "-"), metavar="VALUES",
                             help=f"with --dynamics-sweep: comma-separated {name} ({unit}) instead of DYNAMICS_GRID's")
     args = parser.parse_args(argv)
     if args.dynamics_sweep:
         grid = {name: tuple(float(v) for v in getattr(args, name).split(","))
                 for name in DYNAMICS_GRID if getattr(args, name) is not None}
-        print("| f_n (Hz) | zeta | tau_pilot (ms) | hysteresis (bar) | " + " | ".join(DYNAMICS_FINDINGS) + " |")
-        print("|---" * (4 + len(DYNAMICS_FINDINGS)) + "|")
+        print("| f_n (Hz) | zeta | tau_pilot (ms) | hysteresis (bar) | seat (mm^2) | " + " | ".join(DYNAMICS_FINDINGS)
+              + " |")
+        print("|---" * (5 + len(DYNAMICS_FINDINGS)) + "|")
         valve_dynamics_sweep(grid, progress=lambda row: print(dynamics_sweep_line(row), flush=True))
         return 0
     status = 0

@@ -114,6 +114,34 @@ def test_hysteretic_pocvs_give_no_figure_5_6_cut_and_lose_the_zero_load_vibratio
     assert unhysteretic.values["cycles"][0] > 20, unhysteretic.line()
 
 
+def test_configuration_1s_jerk_at_41_kg_is_above_its_245_kg_value_where_the_thesis_has_it_below():
+    # A characterisation test (docs/model.md, "What it reproduces"): the thesis has ~80-110 at 41 kg
+    # against ~145-190 at 245 kg; the model's low-load vibration makes 41 kg's several times 245 kg's.
+    found = rig.pocv_low_load_jerk()
+    jerk = found.values["rms_jerk"]
+    assert not found.reproduced
+    assert jerk[41] > 2 * jerk[245], found.line()
+    assert jerk[41] > rig.LOW_LOAD_JERK_FACTOR * rig.FIGURE_5_7_LOW_LOAD_RMS_JERK[1], found.line()
+    assert jerk[41] == pytest.approx(rig._simulate(1, 41).rms_jerk)
+
+
+def test_the_jets_flow_force_moves_no_open_pocv_row_and_softens_configuration_2s_starts_only():
+    # docs/model.md, "Valve dynamics", "Flow forces": a sharp-edged jet over a seat of half the valves' flow
+    # area, the strongest of the range. A POCV is shut or wide open (its drop while open ~0.02 bar).
+    pocv_seat = {f"circuit.{v}.flow_force.seat_area_m2": 2.2e-5 for v in ("pocv_a", "pocv_b")}
+    cut = rig.pocv_pilot_ratio_cycles(overrides=pocv_seat)
+    assert cut.values["after"] > 0.7 * cut.values["before"], cut.line()
+    assert rig.pocv_low_load_vibration(overrides=pocv_seat).reproduced
+    # The CBVs throttle tens of bar: the jet softens the baseline, whose jerk stays in the starts.
+    cbv_seat = {f"circuit.{v}.flow_force.seat_area_m2": 1.94e-5 for v in ("cbv_a", "cbv_b")}
+    plain, seated = rig._simulate(2, 245), rig._simulate(2, 245, overrides=cbv_seat)
+    assert 0.6 * plain.rms_jerk < seated.rms_jerk < 0.9 * plain.rms_jerk
+    assert rig.jerk_share_after_starts(seated) > 0.99
+    # The dynamics sweep carries the flow force on its POCVs.
+    assert rig.pocv_dynamics(100.0, 0.7, 0.0, seat_area_m2=2.2e-5)["circuit.pocv_b.flow_force.seat_area_m2"] == 2.2e-5
+    assert not any("flow_force" in k for k in rig.pocv_dynamics(100.0, 0.7, 0.0))
+
+
 def test_table_5_2s_set_halves_the_pocv_overlap_and_leaves_some_oscillation():
     # A characterisation test, as above (docs/model.md, "What it does not reproduce").
     found = rig.pocv_table52_overlap()
@@ -242,6 +270,77 @@ stages:
     assert rig.shipped_differences(chosen) == []
     assert rig.shipped_differences({"circuit.pump.time_constant_s": 0.1}) == [
         "circuit.pump.time_constant_s: search 0.1, shipped 0.3"]
+
+
+def _valve_stage(adopt):
+    return f"""
+start: first_guess_2025
+sweeps: 2
+stages:
+  - name: poppets
+    finding: pocv_valve_rows
+    adopt: {adopt}
+    first: {{}}
+    fixed: {{circuit.pocv_a.dynamics.model: second_order}}
+    grid:
+      circuit.pocv_a.dynamics.natural_frequency_hz: [100.0, 50.0]
+    tied: {{circuit.pocv_b.dynamics.natural_frequency_hz: circuit.pocv_a.dynamics.natural_frequency_hz}}
+"""
+
+
+@pytest.mark.parametrize("adopt, passing_hz, expected_hz", [
+    ("passing", None, None),        # none passes: the valves as they stand, though 50 Hz is less bad
+    ("least_bad", None, 50.0),
+    ("passing", 50.0, 50.0),
+])
+def test_a_valve_stage_adopts_new_states_only_where_they_pass(tmp_path, monkeypatch, adopt, passing_hz,
+                                                              expected_hz):
+    calls = []
+
+    def score(finding, start, overrides):
+        calls.append(dict(overrides))
+        hz = overrides.get("circuit.pocv_a.dynamics.natural_frequency_hz")
+        badness = {None: 3, 100.0: 2, 50.0: 1}[hz]
+        return hz is not None and hz == passing_hz, badness, []
+
+    monkeypatch.setattr(rig, "_score", score)
+    search = tmp_path / "search.yaml"
+    search.write_text(_valve_stage(adopt))
+    chosen, outcomes = rig.search(search, progress=lambda line: None)
+    candidates = [row[0] for row in outcomes[0].rows]
+    # The first candidate is the model as it stands; the grid's carry the fixed and the tied values.
+    assert candidates[0] == {}
+    assert candidates[1] == {"circuit.pocv_a.dynamics.model": "second_order",
+                             "circuit.pocv_a.dynamics.natural_frequency_hz": 100.0,
+                             "circuit.pocv_b.dynamics.natural_frequency_hz": 100.0}
+    if expected_hz is None:
+        assert chosen == {}
+    else:
+        assert chosen["circuit.pocv_a.dynamics.natural_frequency_hz"] == expected_hz
+        assert chosen["circuit.pocv_b.dynamics.natural_frequency_hz"] == expected_hz
+    # The second sweep holds the same values: every candidate is scored once.
+    assert len(outcomes) == 2 and len(calls) == len({repr(sorted(c.items())) for c in calls})
+
+
+def test_a_stage_with_an_unknown_adoption_rule_is_refused_by_name(tmp_path):
+    search = tmp_path / "search.yaml"
+    search.write_text(_valve_stage("best"))
+    with pytest.raises(ValueError, match="poppets.*least_bad or passing"):
+        rig.search(search, progress=lambda line: None)
+
+
+def test_the_shipped_set_is_compared_with_the_specs_defaults_where_it_gives_no_value():
+    # thesis_rig_2026 keeps every valve static, the spec's default.
+    assert rig.shipped_differences({"circuit.pocv_a.dynamics.model": "static",
+                                    "circuit.cbv_b.dynamics.hysteresis_pa": 0.0}) == []
+    assert rig.shipped_differences({"circuit.cbv_a.dynamics.model": "second_order"}) == [
+        "circuit.cbv_a.dynamics.model: search second_order, shipped static"]
+
+
+def test_configuration_1s_case_leaves_out_the_cbv_values_a_search_holds():
+    held = {"circuit.cbv_a.screw_turns": 3.0, "load.arm_mass_kg": 10.0}
+    assert rig.case(1, 0, overrides=held).load.arm_mass_kg == 10.0
+    assert rig.case(2, 0, overrides=held).circuit.cbv_a.screw_turns == 3.0
 
 
 def test_a_parameter_set_applies_to_sections_given_as_objects_and_cannot_be_relabelled():

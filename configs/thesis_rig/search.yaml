@@ -39,3 +39,68 @@ stages:
     finding: identified_families
     grid:
       circuit.pump.time_constant_s: [0.03, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4]
+  - name: POCV poppet and pilot dynamics
+    # Issue 27: second-order POCVs (docs/model.md "Valve dynamics"), both alike, over their physical
+    # range: small cartridge poppets ring at 50-300 Hz, a pilot orifice lags by up to tens of
+    # milliseconds, seal friction reseats them 0.1-0.6 bar below their 2 bar. They are taken only
+    # where they reproduce what they were built for (Figs. 5.6, 5.9, 6.7, 41 kg's jerk below 245 kg's,
+    # Table 6.1) and keep the 0 kg vibration; else the valves stay as they stand (static).
+    finding: pocv_valve_rows
+    adopt: passing
+    first: {}
+    fixed:
+      circuit.pocv_a.dynamics.model: second_order
+    grid:
+      circuit.pocv_a.dynamics.natural_frequency_hz: [100.0, 50.0, 200.0, 300.0]
+      circuit.pocv_a.dynamics.damping_ratio: [0.7, 1.0, 2.0, 0.3]
+      circuit.pocv_a.dynamics.pilot_time_constant_s: [0.002, 0.01, 0.03, 0.0]
+      circuit.pocv_a.dynamics.hysteresis_pa: [0.0, 3.0e+4]
+    tied:
+      circuit.pocv_b.dynamics.model: circuit.pocv_a.dynamics.model
+      circuit.pocv_b.dynamics.natural_frequency_hz: circuit.pocv_a.dynamics.natural_frequency_hz
+      circuit.pocv_b.dynamics.damping_ratio: circuit.pocv_a.dynamics.damping_ratio
+      circuit.pocv_b.dynamics.pilot_time_constant_s: circuit.pocv_a.dynamics.pilot_time_constant_s
+      circuit.pocv_b.dynamics.hysteresis_pa: circuit.pocv_a.dynamics.hysteresis_pa
+  - name: CBV poppet dynamics
+    # Issue 27: configuration 2's counterbalance poppets second order, both alike, unlagged (a 2 ms
+    # pilot lag limit-cycles the baseline at any damping), with seal friction up to the catalogue's
+    # bound (Sun's reseat above 85 % of a standard 1000 psi setting: at most ~1 MPa). Taken only where
+    # they bring Table 6.2's 12 fits inside its ranges (each end moved out by a quarter, poles at most
+    # 8.5 rad/s) and keep the baseline free of a retraction limit cycle.
+    finding: cbv_valve_rows
+    adopt: passing
+    first: {}
+    fixed:
+      circuit.cbv_a.dynamics.model: second_order
+      circuit.cbv_a.dynamics.pilot_time_constant_s: 0.0
+    grid:
+      circuit.cbv_a.dynamics.natural_frequency_hz: [100.0, 200.0, 300.0]
+      circuit.cbv_a.dynamics.damping_ratio: [0.7, 1.0, 2.0]
+      circuit.cbv_a.dynamics.hysteresis_pa: [0.0, 5.0e+5, 1.0e+6]
+    tied:
+      circuit.cbv_b.dynamics.model: circuit.cbv_a.dynamics.model
+      circuit.cbv_b.dynamics.natural_frequency_hz: circuit.cbv_a.dynamics.natural_frequency_hz
+      circuit.cbv_b.dynamics.damping_ratio: circuit.cbv_a.dynamics.damping_ratio
+      circuit.cbv_b.dynamics.pilot_time_constant_s: circuit.cbv_a.dynamics.pilot_time_constant_s
+      circuit.cbv_b.dynamics.hysteresis_pa: circuit.cbv_a.dynamics.hysteresis_pa
+  - name: POCV flow forces
+    # The jet's closing force on the POCVs' poppets (docs/model.md, "Flow forces"), unset in the
+    # thesis's laws: a sharp-edged poppet's (69 degrees) over a seat of twice, once and half the
+    # valves' 44 mm^2 flow area. Taken only where it reproduces the POCV stage's findings.
+    finding: pocv_valve_rows
+    adopt: passing
+    first: {}
+    grid:
+      circuit.pocv_a.flow_force.seat_area_m2: [8.8e-5, 4.4e-5, 2.2e-5]
+    tied:
+      circuit.pocv_b.flow_force.seat_area_m2: circuit.pocv_a.flow_force.seat_area_m2
+  - name: CBV flow forces
+    # The same on the CBVs' main poppets (38.7 mm^2 of flow area), where the load-holding drop is tens
+    # of bar. Taken only where it reproduces the CBV stage's findings.
+    finding: cbv_valve_rows
+    adopt: passing
+    first: {}
+    grid:
+      circuit.cbv_a.flow_force.seat_area_m2: [7.74e-5, 3.87e-5, 1.94e-5]
+    tied:
+      circuit.cbv_b.flow_force.seat_area_m2: circuit.cbv_a.flow_force.seat_area_m2
