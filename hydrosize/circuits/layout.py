@@ -115,7 +115,7 @@ DYN_CBV_B = 93
 DYN_BLOCKS = (DYN_POCV_A, DYN_POCV_B, DYN_CBV_A, DYN_CBV_B)
 (DYN_LIFT_STATE, DYN_PILOT_STATE, DYN_OMEGA, DYN_ZETA, DYN_INV_PILOT_TAU,
  DYN_PLAY_STATE, DYN_PLAY_WIDTH) = 0, 1, 2, 3, 4, 5, 6
-VALVE_DYNAMICS = 100         # 1 when any valve is dynamic (the right-hand side's one test), else 0
+VALVE_DYNAMICS = 100         # 1 when any valve is dynamic or feels a flow force (the right-hand side's one test)
 # Flow forces (docs/model.md, "Flow forces"): per valve 2 cos(theta) / A_seat, 1/m^2 (times C_d A |dp|,
 # the jet's closing pressure on the balance); 0: none.
 FLOW_FORCE_POCV_A = 101

@@ -155,6 +155,8 @@ def parameter_vector(circuit, load) -> np.ndarray:
         valve = getattr(circuit, name, None)
         if valve is not None:
             p[index] = valve.flow_force.closing_pa_per_m2(1.0)
+            if p[index] != 0.0:
+                p[L.VALVE_DYNAMICS] = 1.0
     _fill_valve_dynamics(p, circuit)
     return derive_constants(p)
 
@@ -253,7 +255,8 @@ def _rest_valves(y, circuit, load):
     # At rest the lagged pilot equals the pilot, so each poppet rests where the static law puts it.
     p = parameter_vector(circuit, load)
     static = p.copy()
-    static[L.VALVE_DYNAMICS] = 0.0
+    for block in VALVE_BLOCKS.values():      # every valve on its static law (a flow force kept)
+        static[block + L.DYN_LIFT_STATE] = static[block + L.DYN_PILOT_STATE] = static[block + L.DYN_PLAY_STATE] = -1.0
     aux = np.empty(L.N_AUX)
     circuit_rhs(y, 0.0, static, np.empty(y.shape[0]), aux)
     node_a, node_b = (L.P_NA, L.P_NB) if circuit.configuration == 2 else (L.P_A, L.P_B)

@@ -25,17 +25,23 @@ __all__ = ["circuit_rhs"]
 
 
 @njit(cache=True, inline="always")
-def _pocv(p_valve, p_pilot, p, block, flow_force, pc, cd, s2r, dp_tr_sq):
-    """Area and flow (node -> charge) of the POCV whose parameters start at ``block`` (its flow
-    force's coefficient at ``flow_force``)."""
+def _pocv(p_valve, p_pilot, p, block, pc, cd, s2r, dp_tr_sq):
+    """Area and flow (node -> charge) of the POCV whose parameters start at ``block``."""
     pe = pocv_effective_pressure(p_valve, p_pilot, pc, p[block + L.POCV_PILOT])
-    if p[flow_force] != 0.0:
-        area = pocv_area_against_flow_force(pe, p[block + L.POCV_CRACK], p[block + L.POCV_FULL],
-                                            p[block + L.POCV_AMAX], p[block + L.POCV_GAIN],
-                                            p[flow_force] * cd * abs(p_valve - pc))
-    else:
-        area = pocv_area(pe, p[block + L.POCV_CRACK], p[block + L.POCV_FULL],
-                         p[block + L.POCV_AMAX], p[block + L.POCV_GAIN])
+    area = pocv_area(pe, p[block + L.POCV_CRACK], p[block + L.POCV_FULL],
+                     p[block + L.POCV_AMAX], p[block + L.POCV_GAIN])
+    flow = orifice_flow(cd, area, p_valve - pc, s2r, dp_tr_sq)
+    return area, flow
+
+
+# Not inlined: only a valve with a flow force calls it, and the static laws' code stays as small as before.
+@njit(cache=True)
+def _pocv_against_jet(p_valve, p_pilot, p, block, flow_force, pc, cd, s2r, dp_tr_sq):
+    """As :func:`_pocv` with the jet's flow force on the poppet (its coefficient at ``flow_force``)."""
+    pe = pocv_effective_pressure(p_valve, p_pilot, pc, p[block + L.POCV_PILOT])
+    area = pocv_area_against_flow_force(pe, p[block + L.POCV_CRACK], p[block + L.POCV_FULL],
+                                        p[block + L.POCV_AMAX], p[block + L.POCV_GAIN],
+                                        p[flow_force] * cd * abs(p_valve - pc))
     flow = orifice_flow(cd, area, p_valve - pc, s2r, dp_tr_sq)
     return area, flow
 
@@ -129,18 +135,25 @@ def _relief(p_node, p, pc, cd, s2r, dp_tr_sq):
 
 
 @njit(cache=True, inline="always")
-def _cbv_areas(p_load, p_pilot, p_check_dp, p, block, flow_force, cd):
+def _cbv_areas(p_load, p_pilot, p_check_dp, p, block):
     """Pilot-assisted throttling area (A_3/A_4, eqs. 3.19-3.21) and check
-    area (A_5/A_6, eq. 3.22) of one counterbalance valve (``p_check_dp`` is
-    the drop across it, pump side to actuator)."""
+    area (A_5/A_6, eq. 3.22) of one counterbalance valve."""
     pe = p[block + L.CBV_PILOT] * p_pilot + p_load
-    if p[flow_force] != 0.0:
-        pilot_area = clipped_linear_area_against_flow_force(pe, p[block + L.CBV_CRACK], p[block + L.CBV_GAIN],
-                                                            p[block + L.CBV_AMAX],
-                                                            p[flow_force] * cd * abs(p_check_dp))
-    else:
-        pilot_area = clipped_linear_area(pe, p[block + L.CBV_CRACK], p[block + L.CBV_GAIN],
-                                         p[block + L.CBV_AMAX])
+    pilot_area = clipped_linear_area(pe, p[block + L.CBV_CRACK], p[block + L.CBV_GAIN],
+                                     p[block + L.CBV_AMAX])
+    check_area = clipped_linear_area(p_check_dp, p[block + L.CBV_CHECK_CRACK],
+                                     p[block + L.CBV_CHECK_GAIN], p[block + L.CBV_CHECK_AMAX])
+    return pilot_area, check_area
+
+
+# Not inlined: only a valve with a flow force calls it, and the static laws' code stays as small as before.
+@njit(cache=True)
+def _cbv_areas_against_jet(p_load, p_pilot, p_check_dp, p, block, flow_force, cd):
+    """As :func:`_cbv_areas` with the jet's flow force on the main poppet (``p_check_dp``, the drop
+    from the pump side to the actuator, is the drop across it)."""
+    pe = p[block + L.CBV_PILOT] * p_pilot + p_load
+    pilot_area = clipped_linear_area_against_flow_force(pe, p[block + L.CBV_CRACK], p[block + L.CBV_GAIN],
+                                                        p[block + L.CBV_AMAX], p[flow_force] * cd * abs(p_check_dp))
     check_area = clipped_linear_area(p_check_dp, p[block + L.CBV_CHECK_CRACK],
                                      p[block + L.CBV_CHECK_GAIN], p[block + L.CBV_CHECK_AMAX])
     return pilot_area, check_area
@@ -213,8 +226,10 @@ def circuit_rhs(y, u_v, p, dydt, aux, with_aux=True):
     q_port = q_pump - p[L.PUMP_LEAKAGE] * (p_node_a - p_node_b)
 
     # POCVs and relief valves sit on the pump-side nodes, piloted crosswise.
-    # A dynamic valve's poppet has states of its own; the static law (the
-    # default) has none, and its arithmetic is the same as without the option.
+    # A dynamic valve's poppet has states of its own; a static one feeling a
+    # flow force has its own law; the thesis's static law (the default) has
+    # neither, and its arithmetic is the same as without the options. One test
+    # (``dynamic``) guards both, so the thesis's laws run the code they ran.
     dynamic = p[L.VALVE_DYNAMICS] != 0.0
     rate_pocv_a = acc_pocv_a = dpilot_pocv_a = held_pocv_a = 0.0
     rate_pocv_b = acc_pocv_b = dpilot_pocv_b = held_pocv_b = 0.0
@@ -223,13 +238,19 @@ def circuit_rhs(y, u_v, p, dydt, aux, with_aux=True):
     if dynamic and p[L.DYN_POCV_A + L.DYN_LIFT_STATE] >= 0.0:
         area_pocv_a, q_pocv_a, rate_pocv_a, acc_pocv_a, dpilot_pocv_a, held_pocv_a = _pocv_dynamic(
             y, p_node_a, p_node_b, p, L.POCV_A, L.DYN_POCV_A, L.FLOW_FORCE_POCV_A, pc, cd, s2r, dp_tr_sq)
+    elif dynamic and p[L.FLOW_FORCE_POCV_A] != 0.0:
+        area_pocv_a, q_pocv_a = _pocv_against_jet(p_node_a, p_node_b, p, L.POCV_A, L.FLOW_FORCE_POCV_A, pc, cd, s2r,
+                                                  dp_tr_sq)
     else:
-        area_pocv_a, q_pocv_a = _pocv(p_node_a, p_node_b, p, L.POCV_A, L.FLOW_FORCE_POCV_A, pc, cd, s2r, dp_tr_sq)
+        area_pocv_a, q_pocv_a = _pocv(p_node_a, p_node_b, p, L.POCV_A, pc, cd, s2r, dp_tr_sq)
     if dynamic and p[L.DYN_POCV_B + L.DYN_LIFT_STATE] >= 0.0:
         area_pocv_b, q_pocv_b, rate_pocv_b, acc_pocv_b, dpilot_pocv_b, held_pocv_b = _pocv_dynamic(
             y, p_node_b, p_node_a, p, L.POCV_B, L.DYN_POCV_B, L.FLOW_FORCE_POCV_B, pc, cd, s2r, dp_tr_sq)
+    elif dynamic and p[L.FLOW_FORCE_POCV_B] != 0.0:
+        area_pocv_b, q_pocv_b = _pocv_against_jet(p_node_b, p_node_a, p, L.POCV_B, L.FLOW_FORCE_POCV_B, pc, cd, s2r,
+                                                  dp_tr_sq)
     else:
-        area_pocv_b, q_pocv_b = _pocv(p_node_b, p_node_a, p, L.POCV_B, L.FLOW_FORCE_POCV_B, pc, cd, s2r, dp_tr_sq)
+        area_pocv_b, q_pocv_b = _pocv(p_node_b, p_node_a, p, L.POCV_B, pc, cd, s2r, dp_tr_sq)
     area_rv_a, q_rv_a = _relief(p_node_a, p, pc, cd, s2r, dp_tr_sq)
     area_rv_b, q_rv_b = _relief(p_node_b, p, pc, cd, s2r, dp_tr_sq)
 
@@ -247,13 +268,17 @@ def circuit_rhs(y, u_v, p, dydt, aux, with_aux=True):
         if dynamic and p[L.DYN_CBV_A + L.DYN_LIFT_STATE] >= 0.0:
             a3, a5, rate_cbv_a, acc_cbv_a, dpilot_cbv_a, held_cbv_a = _cbv_areas_dynamic(
                 y, p_cap, p_node_b, p_node_a - p_cap, p, L.CBV_A, L.DYN_CBV_A, L.FLOW_FORCE_CBV_A, cd)
+        elif dynamic and p[L.FLOW_FORCE_CBV_A] != 0.0:
+            a3, a5 = _cbv_areas_against_jet(p_cap, p_node_b, p_node_a - p_cap, p, L.CBV_A, L.FLOW_FORCE_CBV_A, cd)
         else:
-            a3, a5 = _cbv_areas(p_cap, p_node_b, p_node_a - p_cap, p, L.CBV_A, L.FLOW_FORCE_CBV_A, cd)
+            a3, a5 = _cbv_areas(p_cap, p_node_b, p_node_a - p_cap, p, L.CBV_A)
         if dynamic and p[L.DYN_CBV_B + L.DYN_LIFT_STATE] >= 0.0:
             a4, a6, rate_cbv_b, acc_cbv_b, dpilot_cbv_b, held_cbv_b = _cbv_areas_dynamic(
                 y, p_rod, p_node_a, p_node_b - p_rod, p, L.CBV_B, L.DYN_CBV_B, L.FLOW_FORCE_CBV_B, cd)
+        elif dynamic and p[L.FLOW_FORCE_CBV_B] != 0.0:
+            a4, a6 = _cbv_areas_against_jet(p_rod, p_node_a, p_node_b - p_rod, p, L.CBV_B, L.FLOW_FORCE_CBV_B, cd)
         else:
-            a4, a6 = _cbv_areas(p_rod, p_node_a, p_node_b - p_rod, p, L.CBV_B, L.FLOW_FORCE_CBV_B, cd)
+            a4, a6 = _cbv_areas(p_rod, p_node_a, p_node_b - p_rod, p, L.CBV_B)
         q_cbv_a = orifice_flow(cd, a3 + a5, p_node_a - p_cap, s2r, dp_tr_sq)
         q_cbv_b = orifice_flow(cd, a4 + a6, p_rod - p_node_b, s2r, dp_tr_sq)
         dp_cap = k_cap / volume_cap * (q_cbv_a - a_cap * v)
