@@ -256,6 +256,23 @@ def test_halving_the_step_with_dynamic_valves_changes_rms_velocity_by_less_than_
     assert abs(coarse.rms_jerk / fine.rms_jerk - 1) < 5e-3
 
 
+@pytest.mark.parametrize("case", ["pocv_high_load", "pocv_low_load"])
+def test_configuration_1s_default_step_with_dynamic_valves_passes_the_convergence_test(case):
+    # docs/model.md, "Integration": each default changes RMS velocity by < 0.1 % when its step halves, on
+    # the shipped cases (here with the spec's poppets: 100 Hz, damping 0.7, a 2 ms pilot lag).
+    from pathlib import Path
+
+    from hydrosize.specs import load_case
+
+    shipped = load_case(Path(__file__).resolve().parents[1] / "configs" / f"{case}.yaml").spec
+    spec = with_values(shipped, {f"circuit.{v}.dynamics.model": "second_order" for v in ("pocv_a", "pocv_b")})
+    assert spec.method == "trbdf2" and spec.step_s == pytest.approx(2.5e-4)
+    coarse = simulate(spec)
+    fine = simulate(with_values(spec, {"solver.step_s": spec.step_s / 2}))
+    assert abs(_rms(coarse.v) / _rms(fine.v) - 1) < 1e-3
+    assert abs(coarse.rms_jerk / fine.rms_jerk - 1) < 1e-3
+
+
 @pytest.mark.parametrize("hysteresis", [0.0, 3e4])
 def test_plain_python_reproduces_the_jitted_run_with_dynamic_valves(tmp_path, hysteresis):
     spec = dynamic_spec(2, 41.0, signal={**STEP, "duration_s": 0.15}, solver={"method": "rkc"},
