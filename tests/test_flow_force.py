@@ -53,6 +53,15 @@ def test_the_static_area_solves_the_poppets_balance_with_the_jets_force(closing)
             assert cbv == clipped_linear_area(p_e, CRACK, GAIN, A_MAX)
 
 
+def test_a_seat_area_is_a_number_field_an_optimisation_can_size():
+    from hydrosize.specs.params import number_field
+
+    spec = make_spec(2, 245.0)
+    assert spec.circuit.cbv_a.flow_force.seat_area_m2 == 0.0              # 0: none
+    assert FlowForceSpec().closing_pa_per_m2(0.61) == 0.0
+    assert number_field(spec, "circuit.cbv_a.flow_force.seat_area_m2")
+
+
 def test_the_jet_force_closes_a_valve_more_the_larger_its_pressure_drop():
     p_e = CRACK + 0.5 * (FULL - CRACK)
     seat = FlowForceSpec(seat_area_m2=A_MAX)
@@ -108,7 +117,7 @@ def test_flow_forces_agree_with_lsoda_within_1_percent_rms_velocity(configuratio
     assert np.allclose(r.p_A, y[L.P_A], rtol=1e-2, atol=2e4)
 
 
-@pytest.mark.parametrize("field, value", [("seat_area_m2", 0.0), ("seat_area_m2", -1e-5), ("jet_angle_deg", 90.0),
+@pytest.mark.parametrize("field, value", [("seat_area_m2", -1e-5), ("seat_area_m2", 0.1), ("jet_angle_deg", 90.0),
                                           ("jet_angle_deg", -1.0)])
 def test_a_seat_area_or_jet_angle_out_of_range_is_refused_by_name(field, value):
     with pytest.raises(ValidationError, match=field):

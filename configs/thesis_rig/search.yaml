@@ -84,7 +84,7 @@ stages:
       circuit.cbv_b.dynamics.pilot_time_constant_s: circuit.cbv_a.dynamics.pilot_time_constant_s
       circuit.cbv_b.dynamics.hysteresis_pa: circuit.cbv_a.dynamics.hysteresis_pa
   - name: POCV flow forces
-    # The jet's closing force on the POCVs' poppets (docs/model.md, "Flow forces"), unset in the
+    # The jet's closing force on the POCVs' poppets (docs/model.md, "Flow forces"), none in the
     # thesis's laws: a sharp-edged poppet's (69 degrees) over a seat of twice, once and half the
     # valves' 44 mm^2 flow area. Taken only where it reproduces the POCV stage's findings.
     finding: pocv_valve_rows

@@ -149,14 +149,14 @@ class FlowForceSpec(Section):
     (von Mises; Merritt, "Hydraulic Control Systems", section 5.3): over the seat's area
     that is a pressure ``2 C_d cos(theta) A |dp| / A_seat`` taken off the opening balance,
     so the opening at a given effective pressure shrinks as the pressure drop grows. The
-    thesis's laws have none (``seat_area_m2`` unset, the default).
+    thesis's laws have none (``seat_area_m2`` 0, the default).
     """
 
-    seat_area_m2: Optional[float] = Field(
-        None, gt=0, le=1e-2,
-        description="Area the opening pressure acts on, m^2 (unset: no flow force, the thesis's laws). A "
-                    "poppet's seat is about its full-open flow area (the curtain area at a quarter of the "
-                    "seat's diameter equals the seat's): 44 mm^2 for Table 4.2's POCVs.")
+    seat_area_m2: float = Field(
+        0.0, ge=0, le=1e-2,
+        description="Area the opening pressure acts on, m^2 (0: no flow force, the thesis's laws; the force grows "
+                    "as the seat shrinks). A poppet's seat is about its full-open flow area (the curtain area at a "
+                    "quarter of the seat's diameter equals the seat's): 44 mm^2 for Table 4.2's POCVs.")
     jet_angle_deg: float = Field(69.0, ge=0, lt=90,
                                  description="Angle of the jet to the poppet's axis, degrees (69: a sharp-edged "
                                              "orifice, von Mises); a flow-force-compensated poppet has a larger one.")
@@ -170,7 +170,7 @@ class FlowForceSpec(Section):
         discharge_coefficient : float
             The orifice's C_d, -.
         """
-        if self.seat_area_m2 is None:
+        if self.seat_area_m2 == 0.0:
             return 0.0
         return 2.0 * discharge_coefficient * math.cos(math.radians(self.jet_angle_deg)) / self.seat_area_m2
 
