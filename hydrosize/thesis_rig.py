@@ -645,6 +645,30 @@ class StageOutcome:
     rows: list
 
 
+def _check_stage(stage: dict) -> None:
+    """Refuse a stage of the search file that cannot run, naming it, before any stage runs."""
+    name = stage.get("name", "?")
+    for key in ("name", "finding", "grid"):
+        if key not in stage:
+            raise ValueError(f"search: stage {name!r} has no {key!r}")
+    if stage["finding"] not in VALVE_ROWS and stage["finding"] not in ("cbv_retraction_cycles", "identified_families",
+                                                                        "pocv_low_load_vibration"):
+        raise ValueError(f"search: stage {name!r}: unknown finding {stage['finding']!r}")
+    if not isinstance(stage["grid"], dict) or not stage["grid"] or not all(stage["grid"].values()):
+        raise ValueError(f"search: stage {name!r}: grid must map each path to a non-empty list of values")
+    adopt = stage.get("adopt", "least_bad")
+    if adopt not in ("least_bad", "passing"):
+        raise ValueError(f"search: stage {name!r}: adopt must be least_bad or passing, not {adopt!r}")
+    if adopt == "passing" and "first" not in stage:
+        raise ValueError(f"search: stage {name!r}: adopt: passing keeps the first candidate, so it needs one "
+                         "(first: {} for the model as it stands)")
+    known = set(stage["grid"]) | set(stage.get("fixed", {}))
+    for target, source in stage.get("tied", {}).items():
+        if source not in known:
+            raise ValueError(f"search: stage {name!r}: {target} is tied to {source}, which is neither in its grid "
+                             "nor fixed")
+
+
 def search(path="configs/thesis_rig/search.yaml", progress=print) -> tuple[dict, list]:
     """Run the stages of ``path``; return the chosen values (dotted paths) and each stage's outcome.
 
@@ -670,11 +694,11 @@ def search(path="configs/thesis_rig/search.yaml", progress=print) -> tuple[dict,
     chosen = {}
     outcomes = []
     scored = {}
+    for stage in spec["stages"]:
+        _check_stage(stage)
     for sweep in range(int(spec.get("sweeps", 1))):
         for stage in spec["stages"]:
             adopt = stage.get("adopt", "least_bad")
-            if adopt not in ("least_bad", "passing"):
-                raise ValueError(f"search: stage {stage['name']!r}: adopt must be least_bad or passing, not {adopt!r}")
             names = list(stage["grid"])
             tied = stage.get("tied", {})
             candidates = [dict(stage["first"])] if "first" in stage else []
@@ -682,11 +706,16 @@ def search(path="configs/thesis_rig/search.yaml", progress=print) -> tuple[dict,
                 candidate = {**stage.get("fixed", {}), **dict(zip(names, values))}
                 candidate.update({t: candidate[s] for t, s in tied.items()})
                 candidates.append(candidate)
+            # The stage's own values from an earlier sweep are not held: its first candidate is the model
+            # as the other stages leave it.
+            own = set(names) | set(stage.get("fixed", {})) | set(tied) | set(stage.get("first", {}))
+            chosen = {k: v for k, v in chosen.items() if k not in own}
             rows = []
             best = None
             for candidate in candidates:
                 held = {**chosen, **candidate}
-                key = (stage["finding"], tuple(sorted((k, repr(v)) for k, v in held.items())))
+                key = (stage["finding"], tuple(sorted((k, repr(float(v) if isinstance(v, int) else v))
+                                                      for k, v in held.items())))
                 if key not in scored:
                     passes, badness, found = _score(stage["finding"], start, held)
                     reproduced = [f.name for f in found if f.reproduced] if stage["finding"] in VALVE_ROWS else []
@@ -706,6 +735,10 @@ def search(path="configs/thesis_rig/search.yaml", progress=print) -> tuple[dict,
     return chosen, outcomes
 
 
+def _shown(value) -> str:
+    return f"{value:g}" if isinstance(value, (int, float)) and not isinstance(value, bool) else str(value)
+
+
 def shipped_differences(chosen: dict, parameter_set=DEFAULT_PARAMETER_SET) -> list[str]:
     """Where the search's choice differs from the shipped set (empty: it reproduces it).
 
@@ -718,6 +751,11 @@ def shipped_differences(chosen: dict, parameter_set=DEFAULT_PARAMETER_SET) -> li
     parameter_set : str, optional
         The shipped set to compare with; default
         :data:`~hydrosize.specs.parameter_sets.DEFAULT_PARAMETER_SET`.
+
+    Raises
+    ------
+    PathError
+        A path that names no field of either configuration's spec.
     """
     from hydrosize.specs.params import PathError, value_at
 
@@ -727,20 +765,19 @@ def shipped_differences(chosen: dict, parameter_set=DEFAULT_PARAMETER_SET) -> li
         if path in shipped:
             have = shipped[path].value
         else:
-            have = None
+            errors = []
             for configuration in (1, 2):
                 try:
                     have = value_at(case(configuration, 0, parameter_set), path)
                     break
-                except PathError:
-                    continue
-        if isinstance(value, str) or isinstance(have, str) or have is None:
-            same = value == have
-        else:
-            same = bool(np.isclose(float(value), float(have), rtol=1e-9))
+                except PathError as error:
+                    errors.append(str(error))
+            else:
+                raise PathError(f"search chose {path}, which neither configuration has: {errors[-1]}")
+        numbers = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (value, have))
+        same = bool(np.isclose(float(value), float(have), rtol=1e-9)) if numbers else value == have
         if not same:
-            shown = f"{value:g}" if isinstance(value, (int, float)) else str(value)
-            out.append(f"{path}: search {shown}, shipped {have}")
+            out.append(f"{path}: search {_shown(value)}, shipped {_shown(have)}")
     return out
 
 
@@ -782,7 +819,7 @@ def main(argv=None) -> int:
     if not args.findings_only:
         chosen, _ = search(args.search)
         differences = shipped_differences(chosen)
-        print("search chose: " + ", ".join(f"{k} = {v:g}" for k, v in chosen.items()))
+        print("search chose: " + ", ".join(f"{k} = {_shown(v)}" for k, v in chosen.items()))
         if differences:
             status = 1
             print("differs from the shipped set " + DEFAULT_PARAMETER_SET + ": " + "; ".join(differences))

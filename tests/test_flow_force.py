@@ -31,26 +31,40 @@ def _seated(configuration, seat_area_m2, jet_angle_deg=69.0):
         f"circuit.{name}.flow_force.jet_angle_deg": jet_angle_deg for name in _valves(configuration)}
 
 
-@pytest.mark.parametrize("closing", [0.0, 5e9, 5e10, 5e11])
-def test_the_static_area_solves_the_poppets_balance_with_the_jets_force(closing):
+# Three of eq. 3.10's shapes: the baseline's ramp that reaches A_max at p_max, a law that jumps up to A_max
+# at p_max from part-way up its ramp, and a snap-open law (p_max at or below cracking; Table 5.1 searches both).
+LAWS = {"ramp": (CRACK, FULL, A_MAX, GAIN), "jump": (2e5, 4e5, A_MAX, GAIN), "snap": (5e5, 3e5, A_MAX, GAIN)}
+
+
+@pytest.mark.parametrize("law", LAWS)
+@pytest.mark.parametrize("closing", [0.0, 5e9, 5e10, 2e11])
+def test_the_static_area_solves_the_poppets_balance_with_the_jets_force(law, closing):
     # A = law(p_e - c A): the flow force c A is taken off the opening pressure at the opening it makes.
-    for p_e in np.linspace(0.0, 3e6, 301):
-        area = pocv_area_against_flow_force(p_e, CRACK, FULL, A_MAX, GAIN, closing)
-        assert 0.0 <= area <= A_MAX
-        if 0.0 < area < A_MAX:
-            assert area == pytest.approx(GAIN * (p_e - closing * area - CRACK), rel=1e-12)
-            assert p_e - closing * area < FULL
-        elif area == A_MAX:
-            # Full open: held there against the jet, or the ramp reaches the stroke on its own.
-            assert p_e - closing * A_MAX >= FULL or GAIN * (p_e - closing * A_MAX - CRACK) >= A_MAX
-        else:
-            assert p_e <= CRACK
-        cbv = clipped_linear_area_against_flow_force(p_e, CRACK, GAIN, A_MAX, closing)
-        if 0.0 < cbv < A_MAX:
-            assert cbv == pytest.approx(GAIN * (p_e - closing * cbv - CRACK), rel=1e-12)
+    # Where the law jumps, no area solves it exactly: the poppet rides the jump, the balance held on it.
+    crack, full, a_max, gain = LAWS[law]
+    jump = max(full, crack)
+    for p_e in np.linspace(0.0, 3e6, 601):
+        area = pocv_area_against_flow_force(p_e, crack, full, a_max, gain, closing)
+        assert 0.0 <= area <= a_max
+        balance = p_e - closing * area
+        law_area = pocv_area(balance, crack, full, a_max, gain)
         if closing == 0.0:
-            assert area == pocv_area(p_e, CRACK, FULL, A_MAX, GAIN)
-            assert cbv == clipped_linear_area(p_e, CRACK, GAIN, A_MAX)
+            assert area == pocv_area(p_e, crack, full, a_max, gain)
+            assert clipped_linear_area_against_flow_force(p_e, crack, gain, a_max, 0.0) == clipped_linear_area(
+                p_e, crack, gain, a_max)
+        elif law_area != pytest.approx(area, rel=1e-9, abs=1e-15):
+            # On the jump: the balance sits at it, and the area lies between the law's two sides there.
+            assert balance == pytest.approx(jump, rel=1e-9), (p_e, area)
+            below = 0.0 if full <= crack else min(gain * (jump - crack), a_max)
+            assert below - 1e-15 <= area <= a_max
+        cbv = clipped_linear_area_against_flow_force(p_e, crack, gain, a_max, closing)
+        if 0.0 < cbv < a_max:
+            assert cbv == pytest.approx(gain * (p_e - closing * cbv - crack), rel=1e-12)
+        elif cbv == a_max:
+            assert clipped_linear_area(p_e - closing * a_max, crack, gain, a_max) == a_max
+    # The area never falls as the opening pressure rises.
+    areas = [pocv_area_against_flow_force(p_e, crack, full, a_max, gain, closing) for p_e in np.linspace(0, 3e6, 601)]
+    assert np.all(np.diff(areas) >= -1e-18)
 
 
 def test_a_seat_area_is_a_number_field_an_optimisation_can_size():
@@ -77,17 +91,23 @@ def test_the_jet_force_closes_a_valve_more_the_larger_its_pressure_drop():
 
 
 @pytest.mark.parametrize("configuration", [1, 2])
-def test_no_seat_area_is_the_static_law_bit_for_bit(configuration):
+def test_no_seat_area_runs_the_static_laws_and_a_vanishing_force_tends_to_them(configuration):
     plain = make_spec(configuration, 245.0, signal=REVERSING)
     p = parameter_vector(plain.circuit, plain.load)
+    # No flag and no coefficient: the right-hand side takes the thesis's laws' branch, untouched.
     assert not np.any(p[[L.FLOW_FORCE_POCV_A, L.FLOW_FORCE_POCV_B, L.FLOW_FORCE_CBV_A, L.FLOW_FORCE_CBV_B]])
-    angled = with_values(plain, {f"circuit.{n}.flow_force.jet_angle_deg": 30.0 for n in _valves(configuration)})
-    a, b = simulate(plain), simulate(angled)
-    for name in ("x", "v", "p_A", "p_B", "jerk"):
-        assert np.array_equal(getattr(a, name), getattr(b, name)), name
-    # With a seat the run changes (configuration 2's CBVs throttle tens of bar).
+    assert p[L.VALVE_DYNAMICS] == 0.0
+    a = simulate(plain)
+    angled = simulate(with_values(plain, {f"circuit.{n}.flow_force.jet_angle_deg": 30.0 for n in _valves(configuration)}))
+    assert np.array_equal(a.v, angled.v) and np.array_equal(a.p_A, angled.p_A)
+    # The laws with a flow force tend to the thesis's as the force vanishes (a seat of 1e-2 m^2, the
+    # bound: a force 450 times smaller than the 22 mm^2 seat's) ...
+    faint = simulate(with_values(plain, _seated(configuration, 1e-2)))
+    assert _rms(faint.v - a.v) < 1e-4 * _rms(a.v)
+    # ... and a strong one changes the run (configuration 2's CBVs throttle tens of bar).
     seated = simulate(with_values(plain, _seated(configuration, 2.2e-5)))
     assert _rms(seated.v - a.v) > 3e-3 * _rms(a.v)
+    assert _rms(seated.v - a.v) > 30 * _rms(faint.v - a.v)
 
 
 @pytest.mark.parametrize("configuration", [1, 2])
@@ -106,11 +126,12 @@ def test_a_stiff_fast_poppet_with_flow_force_converges_to_the_static_law_with_it
     assert errors[2] < 5e-3
 
 
+@pytest.mark.parametrize("model", ["static", "second_order"])
 @pytest.mark.parametrize("method", ["rkc", "trbdf2"])
 @pytest.mark.parametrize("configuration", [1, 2])
-def test_flow_forces_agree_with_lsoda_within_1_percent_rms_velocity(configuration, method):
-    spec = with_values(dynamic_spec(configuration, signal=REVERSING, solver={"method": method}, damping_ratio=2.0),
-                       _seated(configuration, 2.2e-5))
+def test_flow_forces_agree_with_lsoda_within_1_percent_rms_velocity(configuration, method, model):
+    spec = with_values(dynamic_spec(configuration, signal=REVERSING, solver={"method": method}, damping_ratio=2.0,
+                                    model=model), _seated(configuration, 2.2e-5))
     r = simulate(spec)
     y = _lsoda(spec, r.t)
     assert _rms(r.v - y[L.V]) < 0.01 * _rms(y[L.V])

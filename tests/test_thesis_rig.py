@@ -129,9 +129,14 @@ def test_the_jets_flow_force_moves_no_open_pocv_row_and_softens_configuration_2s
     # docs/model.md, "Valve dynamics", "Flow forces": a sharp-edged jet over a seat of half the valves' flow
     # area, the strongest of the range. A POCV is shut or wide open (its drop while open ~0.02 bar).
     pocv_seat = {f"circuit.{v}.flow_force.seat_area_m2": 2.2e-5 for v in ("pocv_a", "pocv_b")}
+    verdicts = {}
+    for label, overrides in (("plain", {}), ("seated", pocv_seat)):
+        passes, failed, found = rig._score("pocv_valve_rows", DEFAULT_PARAMETER_SET, overrides)
+        verdicts[label] = (passes, failed, [(f.name, f.reproduced) for f in found])
+    # The same rows reproduced (the 0 kg vibration) and the same failed, the identification not run.
+    assert verdicts["seated"] == verdicts["plain"] and verdicts["plain"][:2] == (False, 5), verdicts
     cut = rig.pocv_pilot_ratio_cycles(overrides=pocv_seat)
     assert cut.values["after"] > 0.7 * cut.values["before"], cut.line()
-    assert rig.pocv_low_load_vibration(overrides=pocv_seat).reproduced
     # The CBVs throttle tens of bar: the jet softens the baseline, whose jerk stays in the starts.
     cbv_seat = {f"circuit.{v}.flow_force.seat_area_m2": 1.94e-5 for v in ("cbv_a", "cbv_b")}
     plain, seated = rig._simulate(2, 245), rig._simulate(2, 245, overrides=cbv_seat)
@@ -272,12 +277,7 @@ stages:
         "circuit.pump.time_constant_s: search 0.1, shipped 0.3"]
 
 
-def _valve_stage(adopt):
-    return f"""
-start: first_guess_2025
-sweeps: 2
-stages:
-  - name: poppets
+_STAGE = """  - name: {name}
     finding: pocv_valve_rows
     adopt: {adopt}
     first: {{}}
@@ -286,6 +286,10 @@ stages:
       circuit.pocv_a.dynamics.natural_frequency_hz: [100.0, 50.0]
     tied: {{circuit.pocv_b.dynamics.natural_frequency_hz: circuit.pocv_a.dynamics.natural_frequency_hz}}
 """
+
+
+def _valve_stage(adopt, before=""):
+    return "start: first_guess_2025\nsweeps: 2\nstages:\n" + before + _STAGE.format(name="poppets", adopt=adopt)
 
 
 @pytest.mark.parametrize("adopt, passing_hz, expected_hz", [
@@ -318,14 +322,30 @@ def test_a_valve_stage_adopts_new_states_only_where_they_pass(tmp_path, monkeypa
     else:
         assert chosen["circuit.pocv_a.dynamics.natural_frequency_hz"] == expected_hz
         assert chosen["circuit.pocv_b.dynamics.natural_frequency_hz"] == expected_hz
-    # The second sweep holds the same values: every candidate is scored once.
-    assert len(outcomes) == 2 and len(calls) == len({repr(sorted(c.items())) for c in calls})
+    # The second sweep chooses what the first did, its first candidate again the model without the stage's
+    # own values (not the first sweep's choice held over), and every candidate is scored once.
+    assert len(outcomes) == 2 and outcomes[1].chosen == outcomes[0].chosen
+    assert outcomes[1].rows[0] == outcomes[0].rows[0] == ({}, False, 3)
+    assert len(calls) == len({repr(sorted(c.items())) for c in calls})
 
 
-def test_a_stage_with_an_unknown_adoption_rule_is_refused_by_name(tmp_path):
+@pytest.mark.parametrize("change, message", [
+    (("adopt: passing", "adopt: best"), "poppets.*least_bad or passing"),
+    (("    first: {}\n", ""), "poppets.*needs one"),
+    (("[100.0, 50.0]", "[]"), "poppets.*non-empty"),
+    (("circuit.pocv_b.dynamics.natural_frequency_hz: circuit.pocv_a.dynamics.natural_frequency_hz",
+      "circuit.pocv_b.dynamics.damping_ratio: circuit.pocv_a.dynamics.damping_ratio"), "poppets.*neither in its grid"),
+    (("finding: pocv_valve_rows", "finding: nonsense"), "poppets.*unknown finding"),
+])
+def test_a_stage_that_cannot_run_is_refused_by_name_before_any_runs(tmp_path, monkeypatch, change, message):
+    monkeypatch.setattr(rig, "_score", lambda *args: pytest.fail("a stage ran"))
     search = tmp_path / "search.yaml"
-    search.write_text(_valve_stage("best"))
-    with pytest.raises(ValueError, match="poppets.*least_bad or passing"):
+    text = _valve_stage("passing", before=_STAGE.format(name="fine", adopt="passing"))
+    bad_start = text.index("name: poppets")
+    assert change[0] in text[bad_start:]
+    # The bad stage comes second: it is refused before the good one runs.
+    search.write_text(text[:bad_start] + text[bad_start:].replace(*change))
+    with pytest.raises(ValueError, match=message):
         rig.search(search, progress=lambda line: None)
 
 
@@ -335,6 +355,12 @@ def test_the_shipped_set_is_compared_with_the_specs_defaults_where_it_gives_no_v
                                     "circuit.cbv_b.dynamics.hysteresis_pa": 0.0}) == []
     assert rig.shipped_differences({"circuit.cbv_a.dynamics.model": "second_order"}) == [
         "circuit.cbv_a.dynamics.model: search second_order, shipped static"]
+    assert rig.shipped_differences({"circuit.cbv_a.flow_force.seat_area_m2": 2e-5}) == [
+        "circuit.cbv_a.flow_force.seat_area_m2: search 2e-05, shipped 0"]
+    from hydrosize.specs.params import PathError
+
+    with pytest.raises(PathError, match="circuit.cbv_a.nonsense"):
+        rig.shipped_differences({"circuit.cbv_a.nonsense": 1.0})
 
 
 def test_configuration_1s_case_leaves_out_the_cbv_values_a_search_holds():

@@ -121,7 +121,11 @@ def pocv_area_against_flow_force(p_effective_pa, cracking_pa, full_open_pa, max_
     ``A = law(p_e - c A)``, ``c A`` the flow force over the seat's area.
 
     On the ramp ``A = k (p_e - p_cr) / (1 + k c)``; fully open where ``p_e - c A_max`` still reaches
-    ``p_max``. With ``c = 0`` it is :func:`pocv_area`.
+    the law's jump to ``A_max`` (at ``p_max``, or at cracking for a snap-open law, ``p_max <= p_cr``).
+    Between, where the ramp's answer would put the balance past the jump and the full stroke would put
+    it below, no area solves the law exactly: the poppet rides the jump, opened just so far that the
+    jet holds the balance there, ``A = (p_e - p_jump) / c`` (the mean a moving poppet chatters about).
+    With ``c = 0`` it is :func:`pocv_area`.
 
     Parameters
     ----------
@@ -140,10 +144,14 @@ def pocv_area_against_flow_force(p_effective_pa, cracking_pa, full_open_pa, max_
     """
     if p_effective_pa <= cracking_pa:
         return 0.0
-    if p_effective_pa - closing_pa_per_m2 * max_area_m2 >= full_open_pa:
+    jump = max(full_open_pa, cracking_pa)
+    if p_effective_pa - closing_pa_per_m2 * max_area_m2 >= jump:
         return max_area_m2
-    return min(area_gain_m2_per_pa * (p_effective_pa - cracking_pa)
+    ramp = min(area_gain_m2_per_pa * (p_effective_pa - cracking_pa)
                / (1.0 + area_gain_m2_per_pa * closing_pa_per_m2), max_area_m2)
+    if p_effective_pa - closing_pa_per_m2 * ramp < jump:
+        return ramp
+    return (p_effective_pa - jump) / closing_pa_per_m2
 
 
 @njit(cache=True)
