@@ -120,7 +120,7 @@ def _circuit_mutations(spec):
 
     base = spec.model_dump(mode="json")
     for path, value in leaves(spec.circuit, ["circuit"]):
-        for candidate in (value * 1.05, value * 0.95, value + 1.0, 0.5):
+        for candidate in (value * 1.05, value * 0.95, value + 1.0, 0.5, 1e-3):   # 1e-3: a field of 0 bounded near it
             data = copy.deepcopy(base)
             node = data
             for part in path[:-1]:
