@@ -22,14 +22,13 @@ from hydrosize.closedloop.kernel import closed_loop
 from hydrosize.closedloop.run import run_loop, sampled_controller
 from hydrosize.errors import SimulationDiverged
 from hydrosize.sim.implicit import C_N_REJECTED, C_N_RHS
-from hydrosize.sim.integrate import METHODS, POS_ROW, POS_STEP, advance_run, integrate, start_run
+from hydrosize.sim.integrate import METHODS, POS_ROW, POS_STEP, POS_UNTIL_RECORD, advance_run, integrate, start_run
 from hydrosize.simulation import command_grid, run_kernel
 from hydrosize.specs import CaseSpec, load_case
 
-# Out, back through the centre and home: both directions, valve events, quiet holds (where
-# TR-BDF2 doubles its steps), 1.8 s.
+# Out, back through the centre and home: both directions, valve events, quiet holds, 1.8 s.
 SHORT_SIGNAL = {"kind": "multistep", "levels": [0, 1, -1, 0], "hold_s": 0.3, "ramp_s": 0.2}
-# Chunk sizes in steps: one step, odd sizes that cut TR-BDF2's double steps, one large.
+# Chunk sizes in steps: one step, odd sizes, one large.
 CHUNK_SIZES = [1, 7, 333, 100_000]
 
 
@@ -50,18 +49,15 @@ def _kernel_arguments(spec):
 
 
 def _in_chunks(y0, params, u_grid, step_s, n_steps, record_every, method, rtol, size):
-    """The run in chunks of ``size`` steps: the records, the final state, the workspace, and
-    how many chunks ended past their end (inside a double step)."""
+    """The run in chunks of ``size`` steps: the records, the final state and the workspace."""
     y, last, work, states, aux, u, position = start_run(y0, params, u_grid, n_steps, record_every, method, rtol)
-    crossed = 0
     while position[POS_STEP] < n_steps:
         end = min(n_steps, position[POS_STEP] + size)
         status, _, _ = advance_run(y, last, params, u_grid, step_s, n_steps, record_every, method, work, states,
                                    aux, u, position, end)
-        assert status == 0
-        crossed += position[POS_STEP] > end
+        assert status == 0 and position[POS_STEP] == end
     rows = position[POS_ROW]
-    return states[:rows], aux[:rows], u[:rows], y, work, crossed
+    return states[:rows], aux[:rows], u[:rows], y, work
 
 
 @pytest.mark.parametrize("name", ["pocv_high_load", "cbv_high_load"])
@@ -72,7 +68,7 @@ def test_a_run_in_chunks_of_any_size_is_the_one_call_run_bit_for_bit(name, metho
     assert status == 0 and rows == arguments[4] // arguments[5] + 1
     reference = _in_chunks(*arguments, 10 ** 9)[4]
     for size in CHUNK_SIZES:
-        got_states, got_aux, got_u, got_final, work, _ = _in_chunks(*arguments, size)
+        got_states, got_aux, got_u, got_final, work = _in_chunks(*arguments, size)
         assert np.array_equal(got_states, states[:rows]), (method, size)
         assert np.array_equal(got_aux, aux[:rows]) and np.array_equal(got_u, u[:rows]), (method, size)
         assert np.array_equal(got_final, final), (method, size)
@@ -90,9 +86,21 @@ def test_a_run_in_chunks_of_any_size_is_the_one_call_run_bit_for_bit(name, metho
         assert all(np.array_equal(a, b) for a, b in zip(got, (states[:rows], aux[:rows], u[:rows])))
 
 
-def test_trbdf2s_double_steps_do_cross_chunk_ends():
-    # Else the test above would not try a chunk's end inside a double step.
-    assert _in_chunks(*_kernel_arguments(_short("cbv_high_load", "trbdf2")), 1)[5] > 100
+@pytest.mark.parametrize("method", list(METHODS))
+def test_a_run_told_its_command_a_step_at_a_time_is_the_one_call_run_bit_for_bit(method):
+    # What a co-simulation does (hydrosize.fmu): each call sees only the command up to the end
+    # of the steps it takes, on a grid of its own.
+    y0, params, u_grid, step_s, n_steps, every, code, rtol = _kernel_arguments(_short("cbv_high_load", method))
+    status, rows, _, _, _, final, states, *_ = integrate(y0, params, u_grid, step_s, n_steps, 1, code, rtol)
+    assert status == 0
+    y, last, work, got, aux, u, position = start_run(y0, params, u_grid[:2].copy(), 1, 1, code, rtol)
+    for k in range(n_steps):
+        position[POS_ROW], position[POS_UNTIL_RECORD], position[POS_STEP] = 1, 1, 0
+        status, _, _ = advance_run(y, last, params, u_grid[k:k + 2].copy(), step_s, 1, 1, code, work, got, aux, u,
+                                   position, 1)
+        assert status == 0
+        assert np.array_equal(got[1], states[k + 1]), (method, k)
+    assert np.array_equal(y, final)
 
 
 @pytest.mark.parametrize("size", [1, 13])

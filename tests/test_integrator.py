@@ -172,12 +172,10 @@ def test_newton_matrix_inverse_pivots_and_reports_a_singular_matrix():
     assert ctl[implicit.C_SLOT_H + level] == 0.0
 
 
-def test_trbdf2_takes_quiet_steps_two_at_a_time_and_the_samples_between_do_not_perturb_the_run():
+def test_trbdf2_takes_quiet_steps_whole_and_recording_less_often_does_not_perturb_the_run():
     # Configuration 2 holding a steady extension: once settled, TR-BDF2
-    # steps 2 ms at a time, under 1.5 right-hand sides per millisecond
-    # where 1 ms steps need two. The samples between are interpolated
-    # (cubic Hermite): recording at 1 kHz or 500 Hz integrates the same
-    # trajectory.
+    # takes each 1 ms step whole (about two right-hand sides, no substeps),
+    # and recording at 1 kHz or 500 Hz integrates the same trajectory.
     from hydrosize.sim.integrate import METHODS as CODES, integrate
     def run(duration_s, record_every):
         spec = make_spec(2, 245.0, signal={"kind": "step", "amplitude_v": 1.0, "start_s": 0.05,
@@ -190,22 +188,9 @@ def test_trbdf2_takes_quiet_steps_two_at_a_time_and_the_samples_between_do_not_p
         return out[6][:out[1]], out[9][0]
     states_6s, work_6s = run(6.0, 1)
     _, work_3s = run(3.0, 1)
-    assert (work_6s - work_3s) / 3000.0 < 1.5      # right-hand sides per ms over the last 3 s
+    assert (work_6s - work_3s) / 3000.0 < 2.5      # right-hand sides per ms over the last 3 s
     states_500hz, _ = run(6.0, 2)
     np.testing.assert_array_equal(states_500hz, states_6s[::2])
-
-
-def test_the_sample_between_double_steps_is_exact_for_a_cubic():
-    # The cubic Hermite midpoint from the ends' values and derivatives
-    # reproduces any cubic (the interpolant TR-BDF2's double steps record).
-    from hydrosize.sim.integrate import hermite_midpoint
-    coefficients = np.array([[0.3, -1.2, 4.0, 7.5], [-2.0, 0.5, -3.0, 11.0]])   # a + b t + c t^2 + d t^3
-    t0, h = 0.7, 2e-3
-    value = lambda t: coefficients @ np.array([1.0, t, t * t, t ** 3])
-    slope = lambda t: coefficients @ np.array([0.0, 1.0, 2.0 * t, 3.0 * t * t])
-    out = np.empty(2)
-    hermite_midpoint(value(t0), slope(t0), value(t0 + h), slope(t0 + h), h, out)
-    np.testing.assert_allclose(out, value(t0 + 0.5 * h), rtol=0, atol=1e-14)
 
 
 def test_an_edited_kernel_source_drops_numbas_cache(tmp_path):

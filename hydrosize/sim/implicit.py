@@ -42,7 +42,7 @@ from numba import njit
 
 from hydrosize.circuits.rhs import circuit_rhs, circuit_rhs_inlined
 
-__all__ = ["BASE", "C2", "C_ETA", "C_J_FRESH", "C_J_STALE", "C_LAST_ERROR", "C_LEVEL", "C_N_FACTOR",
+__all__ = ["BASE", "C2", "C_ETA", "C_J_FRESH", "C_J_STALE", "C_LEVEL", "C_N_FACTOR",
            "C_N_JACOBIAN", "C_N_REJECTED", "C_N_RHS", "C_RTOL", "C_SLOT_H", "C_U_K0", "D", "DELTA", "E1",
            "E2", "E3", "F", "F_PROBE", "INV_C2", "INVERSE", "JAC", "K0", "K1", "K2", "K_SAVED", "MAX_DEPTH",
            "N_CTL", "N_MATS", "N_ROWS", "NEWTON_KAPPA", "NEWTON_MAX_ITERATIONS", "PROBE", "ROUND_OFF",
@@ -76,8 +76,7 @@ C_N_FACTOR = 7
 C_N_REJECTED = 8
 C_SLOT_H = 9                   # per depth: the step its inverse was made for (0: none)
 C_U_K0 = C_SLOT_H + MAX_DEPTH + 1  # the command vec[K0] was evaluated at
-C_LAST_ERROR = C_U_K0 + 1      # error estimate of the last accepted substep, in tolerances
-N_CTL = C_LAST_ERROR + 1
+N_CTL = C_U_K0 + 1
 
 
 # The workspace is four arrays (vec, mats, aux, ctl) indexed by the
@@ -199,7 +198,6 @@ def start(y, u_v, p, rtol, vec, mats, aux, ctl):
     ctl[C_RTOL] = rtol
     ctl[C_ETA] = 1.0
     ctl[C_LEVEL] = 0.0
-    ctl[C_LAST_ERROR] = math.inf     # no step taken yet: none to double
     _jacobian_at(y, u_v, p, vec, mats, aux, ctl)
     vec[K0] = vec[F]
     vec[SLOPE] = 0.0
@@ -383,8 +381,6 @@ def advance(y, h, u_start, u_end, p, vec, mats, aux, ctl):
         # engaging) the local error is O(h) and no halving meets the tolerance.
         if error <= 1.0 or (level == MAX_DEPTH and error < math.inf):
             done += size
-            # Only a full-length substep's estimate says the next step may double.
-            ctl[C_LAST_ERROR] = error if level == 0 else math.inf
             for i in range(n):
                 vec[SLOPE, i] = (vec[K2, i] - vec[K1, i]) * inv_bdf_span
             # Second order: doubling the step multiplies the local error by ~8.

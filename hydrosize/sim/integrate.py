@@ -16,8 +16,8 @@ Three methods behind one entry point, :func:`integrate`, chosen by the spec's
   so a valve opening inside a step is seen, and local halving of the step
   where Newton fails or the embedded error estimate exceeds ``rtol``. The
   stiff line nodes of configuration 2 (eigenvalues ~1e5 1/s behind an open
-  CBV) then no longer set the step: 1 ms there (2 ms where quiet), 13-20
-  times faster than RK4 at equal accuracy (docs/benchmarks.md).
+  CBV) then no longer set the step: 1 ms there, 13-20 times faster than
+  RK4 at equal accuracy (docs/benchmarks.md).
   The default for configuration 2, where the CBVs' chatter defeats RKC's
   long steps.
 - ``rk4``: the classical fourth-order Runge-Kutta method, whose step is
@@ -30,9 +30,9 @@ explicit on the mode the opening creates, and it diverged on the shipped
 cases.
 
 The command ``u`` is sampled on the step grid and interpolated linearly
-inside a step. Where TR-BDF2 could double its last step and the command is
-linear across the next two, it takes them as one (a sample in between is
-interpolated). The integrator records the state, the command and the
+inside a step. No step crosses a point of the grid, so a run cut at any of
+them (a co-simulation's communication points, :mod:`hydrosize.fmu`) is the
+same run. The integrator records the state, the command and the
 auxiliary outputs every ``record_every`` steps (the auxiliary outputs are
 computed only there), and stops at the first step whose state is not
 finite or whose pressures leave the physical limits, or where TR-BDF2's
@@ -48,10 +48,10 @@ from hydrosize.circuits import layout as L
 from hydrosize.circuits.rhs import circuit_rhs
 from hydrosize.sim import implicit, rkc
 
-__all__ = ["DOUBLING_ERROR", "METHOD_RK4", "METHOD_RKC", "METHOD_TRBDF2", "METHODS", "POS_ROW", "POS_STEP",
+__all__ = ["METHOD_RK4", "METHOD_RKC", "METHOD_TRBDF2", "METHODS", "POS_ROW", "POS_STEP",
            "POS_UNTIL_RECORD", "STATUS_NO_CONVERGENCE", "STATUS_NOT_FINITE", "STATUS_OK",
            "STATUS_PRESSURE_HIGH", "STATUS_PRESSURE_LOW", "TYPICAL_STATE", "advance_run", "command_at",
-           "hermite_midpoint", "integrate", "newton_culprit", "rhs_at", "start_run", "step_once", "typical_state",
+           "integrate", "newton_culprit", "rhs_at", "start_run", "step_once", "typical_state",
            "workspace"]
 
 STATUS_OK = 0
@@ -73,9 +73,6 @@ METHODS = {"rk4": METHOD_RK4, "trbdf2": METHOD_TRBDF2, "rkc": METHOD_RKC}
 # while the errors in RMS velocity and RMS jerk against a fine RK4 run moved
 # by at most 3e-5 at 0-368 kg (docs/benchmarks.md).
 TYPICAL_STATE = np.array([0.01, 0.01, 1e6, 1e6, 1e-5, 1e7, 1e7])
-# Second order: doubling a step multiplies its local error by ~8, so below
-# this estimate (in tolerances) the next step may be twice as long.
-DOUBLING_ERROR = 0.1
 
 
 @njit(cache=True)
@@ -326,11 +323,11 @@ def start_run(y0, p, u_grid, n_steps, record_every, method, rtol):
 def advance_run(y, last_good, p, u_grid, step_s, n_steps, record_every, method, work, states, aux_out, u_out,
                 position, step_stop):
     """Carry a run of :func:`start_run` on from step ``position[POS_STEP]``
-    until ``step_stop`` (a double step of TR-BDF2 may end one step past it)
-    or the step that fails, updating every argument after ``method`` in place.
+    until ``step_stop`` or the step that fails, updating every argument after
+    ``method`` in place.
 
-    Whether a step is doubled depends on ``n_steps``, never on ``step_stop``,
-    so a run in chunks is the same, bit for bit, as one call to ``n_steps``.
+    A step reads the command at its two ends only, so a run in chunks is the
+    same, bit for bit, as one call to ``n_steps``, whatever the chunks.
 
     Parameters
     ----------
@@ -376,57 +373,25 @@ def advance_run(y, last_good, p, u_grid, step_s, n_steps, record_every, method, 
     k1, k2, k3, k4, tmp, aux, vec, mats, ctl = work
     rk4 = method == METHOD_RK4
     rkc_method = method == METHOD_RKC
-    trbdf2 = method == METHOD_TRBDF2
     row = position[POS_ROW]
     until_record = position[POS_UNTIL_RECORD]
     step = position[POS_STEP]
     while step < step_stop:
         u0 = u_grid[step]
-        # Where TR-BDF2's last step went at full length with an error
-        # estimate small enough to double, it takes the next two steps as
-        # one (its own control halves it again if need be), the command
-        # being linear across both; a recorded sample in between is
-        # interpolated (cubic Hermite on the end states and derivatives).
-        # Not RKC: on pocv_high_load that moved the onset of the retracting
-        # limit cycle (RMS-jerk error 7.8e-4 -> 1.7e-3, docs/benchmarks.md).
-        span = 1
-        # (C_LAST_ERROR is inf unless the step's last substep was full length.)
-        if trbdf2 and step + 2 <= n_steps and ctl[implicit.C_LAST_ERROR] < DOUBLING_ERROR:
-            u2 = u_grid[step + 2]
-            if abs(u_grid[step + 1] - 0.5 * (u0 + u2)) <= 1e-12 * (1.0 + abs(u0) + abs(u2)):
-                span = 2
+        u_end = u_grid[step + 1]
         for i in range(n):
             last_good[i] = y[i]
-        if span == 2:
-            implicit.refresh_first_derivative(y, u0, p, vec, aux, ctl)
-            for i in range(n):
-                tmp[i] = vec[implicit.K0, i]
-        while True:
-            u_end = u_grid[step + span]
-            h = span * step_s
-            converged = True
-            if rk4:
-                # Each method directly rather than through step_once: passing the
-                # work tuple costs reference counting of its nine arrays every
-                # step, ~15 % of an RK4 step.
-                _rk4_step(y, u0, 0.5 * (u0 + u_end), u_end, step_s, p, k1, k2, k3, k4, tmp, aux)
-            elif rkc_method:
-                rkc.advance(y, h, u0, u_end, p, vec, aux, ctl)
-            else:
-                converged = implicit.advance(y, h, u0, u_end, p, vec, mats, aux, ctl)
-            status, bad = _check_state(y, p) if converged else (STATUS_NO_CONVERGENCE, -1)
-            if status == STATUS_OK or span == 1:
-                break
-            # A double step that failed (its smallest substep is twice as long):
-            # the two steps again, one at a time.
-            for i in range(n):
-                y[i] = last_good[i]
-                vec[implicit.K0, i] = tmp[i]
-            vec[implicit.SLOPE] = 0.0
-            ctl[implicit.C_U_K0] = u0
-            ctl[implicit.C_LEVEL] = 0.0
-            ctl[implicit.C_LAST_ERROR] = math.inf
-            span = 1
+        converged = True
+        if rk4:
+            # Each method directly rather than through step_once: passing the
+            # work tuple costs reference counting of its nine arrays every
+            # step, ~15 % of an RK4 step.
+            _rk4_step(y, u0, 0.5 * (u0 + u_end), u_end, step_s, p, k1, k2, k3, k4, tmp, aux)
+        elif rkc_method:
+            rkc.advance(y, step_s, u0, u_end, p, vec, aux, ctl)
+        else:
+            converged = implicit.advance(y, step_s, u0, u_end, p, vec, mats, aux, ctl)
+        status, bad = _check_state(y, p) if converged else (STATUS_NO_CONVERGENCE, -1)
         if status != STATUS_OK:
             if status == STATUS_NO_CONVERGENCE:
                 bad = newton_culprit(work)
@@ -436,30 +401,20 @@ def advance_run(y, last_good, p, u_grid, step_s, n_steps, record_every, method, 
             position[POS_ROW] = row
             position[POS_UNTIL_RECORD] = until_record
             position[POS_STEP] = step
-            return status, bad, (step + span) * step_s
-        if span == 2 and ctl[implicit.C_LEVEL] > 0.0:
-            ctl[implicit.C_LEVEL] -= 1.0      # the level is relative to the step taken
-        for sub in range(span):
-            until_record -= 1
-            if until_record != 0:
-                continue
+            return status, bad, (step + 1) * step_s
+        step += 1
+        until_record -= 1
+        if until_record == 0:
             until_record = record_every
-            if sub + 1 < span:
-                hermite_midpoint(last_good, tmp, y, vec[implicit.K0], h, k2)
-                point = k2
-            else:
-                point = y
-            u_point = u_grid[step + sub + 1]
-            circuit_rhs(point, u_point, p, k1, aux)
+            circuit_rhs(y, u_end, p, k1, aux)
             # Element by element: a slice assignment costs numba a view and a
             # broadcast check each, more than the right-hand side.
             for i in range(n):
-                states[row, i] = point[i]
+                states[row, i] = y[i]
             for i in range(L.N_AUX):
                 aux_out[row, i] = aux[i]
-            u_out[row] = u_point
+            u_out[row] = u_end
             row += 1
-        step += span
     position[POS_ROW] = row
     position[POS_UNTIL_RECORD] = until_record
     position[POS_STEP] = step
@@ -523,26 +478,6 @@ def integrate(y0, p, u_grid, step_s, n_steps, record_every, method=METHOD_RK4, r
     if status == STATUS_OK:
         return STATUS_OK, position[POS_ROW], -1, math.nan, y, y, states, aux_out, u_out, counts
     return status, position[POS_ROW], bad, failed_time_s, last_good, y, states, aux_out, u_out, counts
-
-
-@njit(cache=True)
-def hermite_midpoint(y0, f0, y1, f1, h, out):
-    """The cubic Hermite interpolant of a step ``h`` from ``(y0, f0)`` to
-    ``(y1, f1)`` (states and their derivatives) at its midpoint, into ``out``.
-
-    Parameters
-    ----------
-    y0, f0 : ndarray
-        The state at the step's start and its time derivative.
-    y1, f1 : ndarray
-        The state at the step's end and its time derivative.
-    h : float
-        The step, s.
-    out : ndarray
-        Output: the state at the midpoint, same length as ``y0``.
-    """
-    for i in range(y0.shape[0]):
-        out[i] = 0.5 * (y0[i] + y1[i]) + 0.125 * h * (f0[i] - f1[i])
 
 
 @njit(cache=True)

@@ -40,7 +40,7 @@ from numba import njit
 from hydrosize.circuits import layout as L
 from hydrosize.circuits.components import CONTACT_FREQUENCY_RATIO
 from hydrosize.circuits.rhs import circuit_rhs, circuit_rhs_inlined
-from hydrosize.sim.implicit import (BASE, C_LAST_ERROR, C_LEVEL, C_N_REJECTED, C_N_RHS, C_RTOL, C_U_K0, DELTA, F, K0,
+from hydrosize.sim.implicit import (BASE, C_LEVEL, C_N_REJECTED, C_N_RHS, C_RTOL, C_U_K0, DELTA, F, K0,
                                     K1, K_SAVED, STAGE, TYPICAL, Y_SAVED, refresh_first_derivative)
 
 __all__ = ["C", "COEFFICIENTS", "DAMPING", "GAMMA_T", "MAX_DEPTH", "MAX_STAGES", "MIN_STAGES", "MU", "MU_T",
@@ -168,7 +168,6 @@ def start(y, u_v, p, rtol, vec, aux, ctl):
     """
     ctl[C_RTOL] = rtol
     ctl[C_LEVEL] = 0.0
-    ctl[C_LAST_ERROR] = math.inf
     circuit_rhs(y, u_v, p, vec[K0], aux, False)
     ctl[C_N_RHS] += 1
     ctl[C_U_K0] = u_v
@@ -312,7 +311,6 @@ def advance(y, h, u_start, u_end, p, vec, aux, ctl):
                 ctl[C_U_K0] = math.nan
                 return True
             done += size
-            ctl[C_LAST_ERROR] = error if level == 0 else math.inf
             # Second order: doubling the step multiplies the local error by ~8.
             if error < 0.1 and level > 0:
                 level -= 1
