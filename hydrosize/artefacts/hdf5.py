@@ -316,15 +316,31 @@ def contents(path, ignore_attrs=PROVENANCE_ONLY, timings: bool = True) -> dict:
     ``timings=False`` also the wall times (attributes ending ``wall_time_s``),
     which measure the machine, not the result.
 
+    An artefact that is a zip archive (an FMU) gives each member by its name: an HDF5
+    member's contents under ``member:/group/name``, any other member's bytes.
+
     Parameters
     ----------
     path : path-like
-        An artefact (HDF5).
+        An artefact (HDF5, or a zip archive holding one).
     ignore_attrs : sequence of str
         Attribute names left out (anywhere in the file).
     timings : bool
         False: leave out the attributes ending ``wall_time_s`` too.
     """
+    import zipfile
+
+    if zipfile.is_zipfile(path):
+        out = {}
+        with zipfile.ZipFile(path) as archive:
+            for name in sorted(archive.namelist()):
+                data = archive.read(name)
+                if name.endswith(".h5"):
+                    for key, value in contents(io.BytesIO(data), ignore_attrs, timings).items():
+                        out[f"{name}:{key}"] = value
+                else:
+                    out[name] = np.frombuffer(data, dtype=np.uint8)
+        return out
     out = {}
 
     def visit(name, obj):

@@ -299,7 +299,7 @@ def circuit_rhs(y, u_v, p, dydt, aux, with_aux=True):
                               p[L.FRICTION_COULOMB_PRESSURE], p[L.FRICTION_PRELOAD],
                               p[L.FRICTION_BREAKAWAY_RATIO], p[L.FRICTION_STRIBECK],
                               p[L.FRICTION_REG_VELOCITY])
-    load = load_force(x, p[L.LOAD_LAW], p[L.LOAD_STIFFNESS], p[L.LOAD_CENTRE], p[L.LOAD_FORCE])
+    load = load_force(x, p[L.LOAD_LAW], p[L.LOAD_STIFFNESS], p[L.LOAD_CENTRE], p[L.LOAD_FORCE]) + p[L.EXTERNAL_FORCE]
     stop = end_stop_force(x, v, p[L.HALF_STROKE], p[L.END_STOP_STIFFNESS], p[L.END_STOP_DAMPING])
     acceleration = (hydraulic - friction - load + stop) * p[L.INV_MASS]
     if with_aux:

@@ -8,6 +8,7 @@ __getattr__, __dir__, __all__ = exports(__name__, {
     "SimulationResult": ".result",
     "VALVES": ".run",
     "command_grid": ".run",
+    "divergence": ".run",
     "run_kernel": ".run",
     "simulate": ".run",
 })

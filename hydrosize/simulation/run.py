@@ -22,7 +22,7 @@ from hydrosize.sim.integrate import (METHODS, POS_ROW, POS_STEP, STATUS_NO_CONVE
 from hydrosize.simulation.result import VALVE_NAMES, SimulationResult
 from hydrosize.specs import LoadedCase, as_loaded_case
 
-__all__ = ["VALVES", "command_grid", "run_kernel", "simulate"]
+__all__ = ["VALVES", "command_grid", "divergence", "run_kernel", "simulate"]
 
 # Valve opening areas saved per configuration: name -> aux index.
 _AREA_OUTPUT = {"pocv_a": L.AREA_POCV_A, "pocv_b": L.AREA_POCV_B, "cbv_a_pilot": L.AREA_CBV_A_PILOT,
@@ -116,14 +116,33 @@ def run_kernel(params, y0, u_grid, step_s, n_steps, record_every, method="trbdf2
         if status != STATUS_OK:
             break
     if status != STATUS_OK:
-        reason = {STATUS_NOT_FINITE: "is not finite",
-                  STATUS_PRESSURE_HIGH: f"exceeds {params[L.PRESSURE_LIMIT_HIGH]:.3g} Pa",
-                  STATUS_NO_CONVERGENCE: "stopped Newton's iterations converging"}.get(
-            status, f"is below {params[L.PRESSURE_LIMIT_LOW]:.3g} Pa")
-        names = state_names(params)
-        raise SimulationDiverged(t_fail, names[bad], y[bad], reason, dict(zip(names, last)))
+        raise divergence(params, status, bad, t_fail, y, last)
     rows = position[POS_ROW]
     return states[:rows], aux[:rows], u[:rows]
+
+
+def divergence(params, status, bad, time_s, y, last) -> SimulationDiverged:
+    """The error a run that stopped says: when, in which state, why, and the last good state.
+
+    Parameters
+    ----------
+    params : ndarray
+        The run's parameter vector.
+    status : int
+        The kernel's ``STATUS_*`` (not ``STATUS_OK``).
+    bad : int
+        Index of the state that failed.
+    time_s : float
+        Time at the end of the failed step, s.
+    y, last : ndarray
+        The state after the failed step, and before it.
+    """
+    reason = {STATUS_NOT_FINITE: "is not finite",
+              STATUS_PRESSURE_HIGH: f"exceeds {params[L.PRESSURE_LIMIT_HIGH]:.3g} Pa",
+              STATUS_NO_CONVERGENCE: "stopped Newton's iterations converging"}.get(
+        status, f"is below {params[L.PRESSURE_LIMIT_LOW]:.3g} Pa")
+    names = state_names(params)
+    return SimulationDiverged(time_s, names[bad], y[bad], reason, dict(zip(names, last)))
 
 
 def simulate(case, *, workers=None, progress=None, inputs=None, base_dir=None) -> SimulationResult:

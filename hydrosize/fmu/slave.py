@@ -1,0 +1,260 @@
+"""The FMU's slave: a pythonfmu ``Fmi2Slave`` around :class:`~hydrosize.fmu.runtime.CoSimulation`.
+
+An exported FMU's script (``resources/hydrosize_actuator.py``) subclasses
+:class:`ActuatorSlave`; the FMU's own ``resources/hydrosize_case/export.h5``
+(the export's artefact) gives the case. Its variables, value references in
+this order:
+
+- inputs ``u`` (V), ``u_rate`` (V/s), ``F_ext`` (N) (:data:`~hydrosize.fmu.runtime.INPUTS`);
+- parameters: every number field and choice of the case's circuit, load and initial state by
+  its path (``circuit.cbv_a.screw_turns``, ``load.law``), numbers with their unit, bounds and
+  description, choices as strings (:func:`~hydrosize.fmu.runtime.parameter_paths`); fixed:
+  set before initialisation, checked as the spec checks them when it ends;
+- outputs (:data:`~hydrosize.fmu.runtime.OUTPUTS`, and ``A_<valve>``, each valve's opening area).
+
+The model description adds what pythonfmu leaves out: units, bounds, the
+outputs as initial unknowns; its GUID is a hash of the export, so one case
+exported twice gives one model description.
+"""
+from __future__ import annotations
+
+import hashlib
+import uuid
+from pathlib import Path
+from xml.etree.ElementTree import Element, SubElement
+
+from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
+from pythonfmu.enums import Fmi2Status
+
+__all__ = ["ActuatorSlave", "BUNDLE", "MODEL_NAME", "case_of_bundle", "hold_namespace"]
+
+#: The FMU's model identifier (its binaries' name) and the class its script defines.
+MODEL_NAME = "HydrosizeActuator"
+#: The export's artefact inside the FMU's resources.
+BUNDLE = Path("hydrosize_case") / "export.h5"
+
+
+def case_of_bundle(resources) -> tuple:
+    """``(spec, guid)`` of the export an FMU's resources hold (its artefact checked on reading).
+
+    Parameters
+    ----------
+    resources : path-like
+        The FMU's resources folder.
+    """
+    from hydrosize.artefacts.hdf5 import open_artefact, read_spec
+
+    with open_artefact(Path(resources) / BUNDLE, "fmu") as f:
+        spec = read_spec(f)
+        digest = str(f.attrs["spec_sha256"]) + str(f.attrs["hydrosize_version"])
+    return spec, str(uuid.UUID(hashlib.sha256(digest.encode("utf-8")).hexdigest()[:32]))
+
+
+class _Described:
+    """Unit, bounds and description on a pythonfmu variable's type element."""
+
+    def __init__(self, name, *, unit=None, minimum=None, maximum=None, **kwargs):
+        super().__init__(name, **kwargs)
+        self.type_attributes = {key: value for key, value in
+                                (("unit", unit), ("min", minimum), ("max", maximum)) if value is not None}
+
+    def to_xml(self) -> Element:
+        node = super().to_xml()
+        typed = node[0]
+        for key, value in self.type_attributes.items():
+            typed.set(key, value if isinstance(value, str) else f"{value:.16g}")
+        return node
+
+
+class _Real(_Described, Real):
+    pass
+
+
+class _Integer(_Described, Integer):
+    pass
+
+
+def _bounds(info) -> tuple:
+    import annotated_types as at
+
+    low = high = None
+    for item in info.metadata:
+        if isinstance(item, (at.Gt, at.Ge)):
+            low = getattr(item, "gt", getattr(item, "ge", None))
+        elif isinstance(item, (at.Lt, at.Le)):
+            high = getattr(item, "lt", getattr(item, "le", None))
+    return low, high
+
+
+def hold_namespace(namespace: dict):
+    """Take a reference to the FMU script's namespace (its ``globals()``) for pythonfmu's wrapper.
+
+    pythonfmu 0.7's ``findClass`` runs the script in the module's namespace at each
+    instantiation, then releases a reference to that namespace that it never took
+    (``Py_DECREF`` of ``PyModule_GetDict``'s borrowed one). The script calls this as it runs,
+    so each run takes the reference that is released after it. Without it the first instance
+    frees the namespace, and the next one in the process (a second FMU, or the same one
+    simulated again) finds the module emptied and fails to instantiate. Should the wrapper be
+    mended, one reference per instance leaks: harmless.
+
+    Parameters
+    ----------
+    namespace : dict
+        The script's ``globals()``.
+    """
+    import ctypes
+
+    ctypes.pythonapi.Py_IncRef(ctypes.py_object(namespace))
+
+
+class ActuatorSlave(Fmi2Slave):
+    """The case's circuit as an FMI 2.0 co-simulation slave.
+
+    Parameters
+    ----------
+    **kwargs
+        pythonfmu's: ``instance_name``, ``resources`` (the FMU's resources folder, which holds
+        the case), ``visible``, ``logger``.
+    """
+
+    author = "hydrosize"
+    description = "Pump-controlled single-rod hydraulic actuator (hydrosize export-fmu)"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        from hydrosize import __version__
+        from hydrosize.fmu.runtime import INPUTS, OUTPUTS, choices, parameter_paths
+        from hydrosize.simulation.run import VALVES
+        from hydrosize.specs.params import number_field, parts_of, unit_of, value_at
+
+        self.spec, guid = case_of_bundle(self.resources)
+        self.guid = guid
+        self.version = __version__
+        spec = self.spec
+        self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=None,
+                                                    step_size=spec.step_s * spec.record_every)
+        self.inputs = {name: 0.0 for name in INPUTS}
+        self.values = {}
+        self.output_values = {}
+        self.units = set()
+        self.run = None
+        self.start_time = 0.0
+        for name, (unit, text) in INPUTS.items():
+            self._register(_Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
+                                 description=text, unit=unit, getter=lambda n=name: self.inputs[n],
+                                 setter=lambda v, n=name: self.inputs.__setitem__(n, float(v))))
+        for path in parameter_paths(spec):
+            getter = lambda p=path: self.values.get(p, value_at(self.spec, p))   # noqa: E731
+            setter = lambda v, p=path: self.values.__setitem__(p, v)             # noqa: E731
+            *owner, name = parts_of(path)
+            allowed = choices(value_at(spec, ".".join(owner)), name)
+            if allowed:
+                info = type(value_at(spec, ".".join(owner))).model_fields[name]
+                self._register(String(path, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+                                      description=f"{info.description} One of: {', '.join(allowed)}.",
+                                      getter=getter, setter=setter))
+                continue
+            info = number_field(spec, path)
+            low, high = _bounds(info)
+            unit = unit_of(path)
+            kind = _Integer if info.annotation is int else _Real
+            self._register(kind(path, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+                                description=info.description, unit=None if unit == "-" else unit,
+                                minimum=low, maximum=high, getter=getter, setter=setter))
+        outputs = {name: (unit, text) for name, (unit, text, _, _) in OUTPUTS.items()}
+        outputs.update({f"A_{valve}": ("m^2", f"opening area of {valve}")
+                        for valve in VALVES[spec.circuit.configuration]})
+        for name, (unit, text) in outputs.items():
+            self.output_values[name] = 0.0
+            self._register(_Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+                                 description=text, unit=unit, getter=lambda n=name: self.output_values[n]))
+
+    def _register(self, variable):
+        unit = getattr(variable, "type_attributes", {}).get("unit")
+        if unit:
+            self.units.add(unit)
+        self.register_variable(variable, nested=False)
+
+    # -- FMI calls -------------------------------------------------------------------------------
+
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        """Where the run starts (the stop time and tolerance are the case's solver's business).
+
+        Parameters
+        ----------
+        start_time : float
+            The run's start, s.
+        stop_time : float or None
+            Not used: the run goes on as long as the master steps it.
+        tolerance : float or None
+            Not used: the case's ``solver.rtol`` is the integrator's.
+        """
+        self.start_time = float(start_time)
+
+    def exit_initialization_mode(self):
+        """Make the run: the case with the parameters the master set, checked as the spec checks them."""
+        from hydrosize.fmu.runtime import CoSimulation
+
+        try:
+            self.run = CoSimulation(self.spec, self.values)
+        except Exception as error:   # a value its field refuses: the importer's log says which, in one line
+            raise ValueError(f"hydrosize: {error}".replace("\n", "; ")) from None
+        self.run.start(self.inputs["u"], self.start_time, self.inputs["F_ext"])
+        self.output_values.update(self.run.outputs())
+
+    def do_step(self, current_time, step_size):
+        """Advance the run over a communication step with the inputs as set; False where it diverged.
+
+        Parameters
+        ----------
+        current_time : float
+            The communication point the step starts at, s.
+        step_size : float
+            The communication step, s: a whole number of the case's steps.
+        """
+        from hydrosize.errors import SimulationDiverged
+
+        try:
+            self.run.advance(current_time, step_size, self.inputs["u"], self.inputs["u_rate"], self.inputs["F_ext"])
+        except SimulationDiverged as error:
+            # fmi2Discard, the run over: the importer keeps what came before, the log says when and where.
+            self.log(f"hydrosize: {error}".replace("\n", "; "), status=Fmi2Status.error)
+            return False
+        except ValueError as error:   # a step the master should not have asked for (fmi2Fatal)
+            raise ValueError(f"hydrosize: {error}") from None
+        self.output_values.update(self.run.outputs())
+        return True
+
+    def _get_fmu_state(self):
+        return {"run": self.run.snapshot() if self.run else None, "inputs": dict(self.inputs),
+                "outputs": dict(self.output_values)}
+
+    def _set_fmu_state(self, state):
+        if state["run"] is not None:
+            self.run.restore(state["run"])
+        self.inputs = dict(state["inputs"])
+        self.output_values = dict(state["outputs"])
+
+    # -- the model description -------------------------------------------------------------------
+
+    def to_xml(self, model_options=dict()) -> Element:
+        """pythonfmu's model description, with units, the outputs as initial unknowns and no build date.
+
+        Parameters
+        ----------
+        model_options : dict
+            pythonfmu's model options (``canGetAndSetFMUstate``, ...).
+        """
+        root = super().to_xml(model_options)
+        root.attrib.pop("generationDateAndTime", None)   # one case exported twice: one description
+        units = Element("UnitDefinitions")
+        for unit in sorted(self.units):
+            SubElement(units, "Unit", attrib={"name": unit})
+        index = list(root).index(root.find("CoSimulation")) + 1
+        root.insert(index, units)
+        structure = root.find("ModelStructure")
+        initial = SubElement(structure, "InitialUnknowns")
+        for i, variable in enumerate(self.vars.values()):
+            if variable.causality == Fmi2Causality.output:
+                SubElement(initial, "Unknown", attrib={"index": str(i + 1)})
+        return root

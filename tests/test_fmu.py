@@ -1,0 +1,258 @@
+"""``export-fmu`` (issue 31): the FMU fmpy validates, and simulates as ``simulate`` does.
+
+fmpy runs each FMU in this process, as an importer would: the FMU's
+pythonfmu wrapper calls the installed hydrosize. Every comparison is against
+``simulate`` of the same case with the command the FMU was given.
+"""
+import numpy as np
+import pytest
+import yaml
+from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.fmi2 import FMU2Slave
+from fmpy.validation import validate_fmu
+from typer.testing import CliRunner
+
+from conftest import CONFIGS
+from hydrosize import load_case
+from hydrosize.cli import app
+from hydrosize.fmu import FmuExport, export_fmu
+from hydrosize.simulation import command_grid, simulate
+from hydrosize.specs import CaseSpec
+from hydrosize.specs.params import with_values
+
+CASES = ["pocv_high_load", "cbv_high_load"]
+CHANNELS = ("x", "v", "p_A", "p_B")
+BAR = 1e-6      # issue 31: relative RMS against simulate
+runner = CliRunner()
+
+
+def _relative_rms(got, want):
+    return float(np.sqrt(np.mean((got - want) ** 2)) / np.sqrt(np.mean(want ** 2)))
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    """Each case's FMU, written by the command line as a user would."""
+    folder = tmp_path_factory.mktemp("fmu")
+    paths = {}
+    for name in CASES:
+        path = folder / f"{name}.fmu"
+        invoked = runner.invoke(app, ["export-fmu", str(CONFIGS / f"{name}.yaml"), "--out", str(path), "--quiet"])
+        assert invoked.exit_code == 0, invoked.output
+        paths[name] = path
+    return paths
+
+
+def _table(u, step_s, every):
+    """fmpy's input table: the command at every ``every``-th step, with its rate up to the next; no F_ext."""
+    knots = u[::every]
+    rate = np.append(np.diff(knots) / (every * step_s), 0.0)
+    signals = np.zeros(knots.size, dtype=[("time", float), ("u", float), ("u_rate", float), ("F_ext", float)])
+    signals["time"] = np.arange(knots.size) * every * step_s
+    signals["u"], signals["u_rate"] = knots, rate
+    return signals
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_fmpy_validates_the_fmu_and_finds_every_variable_with_its_unit(exported, name):
+    assert validate_fmu(str(exported[name])) == []
+    description = read_model_description(str(exported[name]))
+    assert description.coSimulation.canGetAndSetFMUstate
+    variables = {v.name: v for v in description.modelVariables}
+    assert [v.name for v in description.modelVariables if v.causality == "input"] == ["u", "u_rate", "F_ext"]
+    assert variables["u"].unit == "V" and variables["F_ext"].unit == "N"
+    assert {"x", "v", "a", "p_A", "p_B", "p_a", "p_b", "Q_pump", "Q_charge", "F_load"} <= set(variables)
+    assert variables["p_A"].unit == "Pa" and variables["Q_pump"].unit == "m^3/s"
+    spec = load_case(CONFIGS / f"{name}.yaml").spec
+    pressure = variables["circuit.charge_pressure_pa"]
+    assert pressure.causality == "parameter" and pressure.unit == "Pa"
+    assert float(pressure.start) == spec.circuit.charge_pressure_pa
+    assert variables["load.law"].type == "String" and variables["load.law"].start == "position_spring"
+    # Only the case's own circuit: no counterbalance valves in configuration 1.
+    assert any(n.startswith("circuit.cbv_a.") for n in variables) == (spec.circuit.configuration == 2)
+
+
+@pytest.mark.parametrize("name", CASES)
+@pytest.mark.parametrize("every", [1, 10], ids=["1ms", "10ms"])
+def test_fmpy_cosimulating_the_cases_command_matches_simulate(exported, name, every, tmp_path):
+    case = load_case(CONFIGS / f"{name}.yaml")
+    spec = case.spec
+    assert spec.step_s == 1e-3 and spec.record_every == 1
+    u, n_steps = command_grid(spec.signal, spec.step_s)
+    signals = _table(u, spec.step_s, every)
+    got = simulate_fmu(str(exported[name]), stop_time=n_steps * spec.step_s, output_interval=every * spec.step_s,
+                       input=signals, output=list(CHANNELS))
+    if every == 1:
+        reference = simulate(case)           # the case itself: its command is the table
+    else:
+        # The command as the importer gave it: linear between its 10 ms samples.
+        np.savetxt(tmp_path / "command.csv", np.column_stack([signals["time"], signals["u"]]), delimiter=",",
+                   header="t,u", comments="", fmt="%.17g")
+        data = spec.model_dump(mode="json")
+        data["signal"] = {"kind": "csv", "path": "command.csv"}
+        reference = simulate(CaseSpec.model_validate(data), base_dir=tmp_path)
+    assert got.size == n_steps // every + 1
+    np.testing.assert_allclose(got["time"], reference.t[::every], rtol=0, atol=1e-9)
+    for channel in CHANNELS:
+        assert _relative_rms(got[channel], getattr(reference, channel)[::every]) < BAR, channel
+    # Not a comparison of two runs at rest: the case moves both ways.
+    assert reference.v.max() > 0.02 and reference.v.min() < -0.02
+
+
+def test_a_parameter_set_through_fmpy_changes_the_result_as_the_same_override_does_in_simulate(exported):
+    case = load_case(CONFIGS / "cbv_high_load.yaml")
+    u, n_steps = command_grid(case.spec.signal, case.spec.step_s)
+    change = {"circuit.cbv_a.screw_turns": 3.0, "circuit.cbv_b.pilot_ratio": 2.5}
+    got = simulate_fmu(str(exported["cbv_high_load"]), stop_time=n_steps * 1e-3, output_interval=1e-3,
+                       input=_table(u, 1e-3, 1), output=list(CHANNELS), start_values=change)
+    changed = simulate(with_values(case.spec, change, whole=True))
+    unchanged = simulate(case)
+    for channel in CHANNELS:
+        assert _relative_rms(got[channel], getattr(changed, channel)) < BAR, channel
+    assert _relative_rms(changed.p_A, unchanged.p_A) > 1e-2     # the settings do change the run
+
+
+def test_the_external_force_with_no_load_law_is_the_constant_load_law(exported):
+    # F_ext is a load on the rod like the load law's: 3 kN given through the input, the case's
+    # law set to none through its parameter, against the case with law constant at 3 kN.
+    case = load_case(CONFIGS / "pocv_high_load.yaml")
+    u, n_steps = command_grid(case.spec.signal, case.spec.step_s)
+    signals = _table(u, 1e-3, 1)
+    signals["F_ext"] = 3000.0
+    got = simulate_fmu(str(exported["pocv_high_load"]), stop_time=n_steps * 1e-3, output_interval=1e-3,
+                       input=signals, output=[*CHANNELS, "F_load"],
+                       start_values={"load.law": "none", "initial.pressures": "charge"})
+    constant = simulate(with_values(case.spec, {"load.law": "constant", "load.force_n": 3000.0,
+                                                "initial.pressures": "charge"}, whole=True))
+    for channel in CHANNELS:
+        assert _relative_rms(got[channel], getattr(constant, channel)) < BAR, channel
+    np.testing.assert_allclose(got["F_load"], 3000.0)
+
+
+def _slave(path, name="a"):
+    description = read_model_description(str(path))
+    fmu = FMU2Slave(guid=description.guid, unzipDirectory=extract(str(path)), instanceName=name,
+                    modelIdentifier=description.coSimulation.modelIdentifier)
+    fmu.instantiate()
+    return fmu, {v.name: v.valueReference for v in description.modelVariables}
+
+
+def test_a_saved_state_restored_gives_the_same_steps_again(exported):
+    fmu, refs = _slave(exported["cbv_high_load"])
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    outputs = [refs[c] for c in CHANNELS]
+    fmu.setReal([refs["u"]], [3.0])
+    t = 0.0
+    for _ in range(300):
+        fmu.doStep(t, 1e-3)
+        t += 1e-3
+    state = fmu.getFMUstate()
+
+    def onwards():
+        history = []
+        for k in range(200):
+            fmu.setReal([refs["u"]], [3.0 - 0.03 * k])
+            fmu.doStep(0.3 + k * 1e-3, 1e-3)
+            history.append(fmu.getReal(outputs))
+        return np.array(history)
+
+    first = onwards()
+    fmu.setFMUstate(state)
+    again = onwards()
+    assert np.array_equal(first, again) and np.ptp(first[:, 1]) > 0.01
+    fmu.freeFMUstate(state)
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+def test_a_communication_step_that_is_no_multiple_of_the_cases_step_is_refused_with_its_reason(exported):
+    messages = []
+    with pytest.raises(Exception):
+        simulate_fmu(str(exported["pocv_high_load"]), stop_time=0.01, output_interval=1.5e-3, debug_logging=True,
+                     logger=lambda *args: messages.append(args[-1].decode() if isinstance(args[-1], bytes)
+                                                          else str(args[-1])))
+    assert any("not a whole number of the case's 0.001 s steps" in m for m in messages), messages
+
+
+def test_a_parameter_its_field_refuses_fails_initialisation_naming_the_field(exported):
+    messages = []
+    with pytest.raises(Exception):
+        simulate_fmu(str(exported["cbv_high_load"]), stop_time=0.01, output_interval=1e-3,
+                     start_values={"circuit.cbv_a.screw_turns": -1.0}, debug_logging=True,
+                     logger=lambda *args: messages.append(args[-1].decode() if isinstance(args[-1], bytes)
+                                                          else str(args[-1])))
+    assert any("screw_turns" in m and "greater than or equal to 0" in m for m in messages), messages
+
+
+def test_the_fmu_reads_back_with_its_check_and_the_case_it_was_built_from(exported):
+    back = FmuExport.read(exported["cbv_high_load"])
+    assert back.spec.circuit.configuration == 2 and not back.failures()
+    assert back.worst_relative_rms < BAR
+    assert back.archive == exported["cbv_high_load"].read_bytes()
+    assert "circuit.cbv_a.screw_turns" in back.parameters
+
+
+def test_a_damaged_fmu_is_refused(exported, tmp_path):
+    from hydrosize.errors import UserError
+
+    data = bytearray(exported["pocv_high_load"].read_bytes())
+    data[len(data) // 3: len(data) // 3 + 64] = bytes(64)
+    damaged = tmp_path / "damaged.fmu"
+    damaged.write_bytes(bytes(data))
+    with pytest.raises(UserError, match="damaged.fmu"):
+        FmuExport.read(damaged)
+    (tmp_path / "plain.fmu").write_text("not a zip")
+    with pytest.raises(UserError, match="not an FMU"):
+        FmuExport.read(tmp_path / "plain.fmu")
+
+
+def test_a_csv_command_is_refused_in_one_line_with_exit_2_and_nothing_written(tmp_path):
+    (tmp_path / "command.csv").write_text("t,u\n0,0\n1,1\n")
+    spec = tmp_path / "csv.yaml"
+    spec.write_text(yaml.safe_dump({"circuit": {"configuration": 1}, "signal": {"kind": "csv",
+                                                                                "path": "command.csv"}}))
+    out = tmp_path / "out.fmu"
+    invoked = runner.invoke(app, ["export-fmu", str(spec), "--out", str(out), "--quiet"])
+    assert invoked.exit_code == 2
+    lines = invoked.output.strip().splitlines()
+    assert len(lines) == 1 and "signal.kind: csv" in lines[0] and "Traceback" not in invoked.output
+    assert not out.exists()
+
+
+def test_a_malformed_case_is_refused_with_exit_2(tmp_path):
+    spec = tmp_path / "bad.yaml"
+    spec.write_text("circuit:\n  configuration: 2\n  cbv_a:\n    screw_turns: -3\n")
+    out = tmp_path / "out.fmu"
+    invoked = runner.invoke(app, ["export-fmu", str(spec), "--out", str(out), "--quiet"])
+    assert invoked.exit_code == 2 and "screw_turns" in invoked.output and "Traceback" not in invoked.output
+    assert not out.exists()
+
+
+def test_the_library_export_checks_itself_against_simulate_with_dynamic_valves_too():
+    case = load_case(CONFIGS / "pocv_low_load.yaml")
+    dynamic = with_values(case.spec, {"circuit.pocv_a.dynamics.model": "second_order",
+                                      "circuit.pocv_b.dynamics.model": "second_order",
+                                      "signal.hold_s": 0.5}, whole=True)
+    result = export_fmu(dynamic)
+    assert result.worst_relative_rms < BAR and not result.failures()
+    assert "circuit.pocv_a.dynamics.natural_frequency_hz" in result.parameters
+
+
+def test_a_run_that_diverges_says_when_and_in_which_state_as_simulate_does():
+    from hydrosize.errors import SimulationDiverged
+    from hydrosize.fmu import CoSimulation
+
+    spec = CaseSpec.model_validate({"circuit": {"configuration": 2, "lines": {"volume_a_m3": 1.3e-4,
+                                                                               "volume_b_m3": 1.3e-4}},
+                                    "solver": {"method": "rk4", "step_s": 1.0e-3}})
+    with pytest.raises(SimulationDiverged) as simulated:
+        simulate(spec)
+    u, n_steps = command_grid(spec.signal, spec.step_s)
+    run = CoSimulation(spec)
+    run.start(float(u[0]))
+    with pytest.raises(SimulationDiverged) as cosimulated:
+        for k in range(n_steps):
+            run.advance(k * 1e-3, 1e-3, float(u[k]), float((u[k + 1] - u[k]) / 1e-3))
+    assert str(cosimulated.value) == str(simulated.value)
