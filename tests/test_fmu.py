@@ -95,6 +95,8 @@ def test_fmpy_cosimulating_the_cases_command_matches_simulate(exported, name, ev
     np.testing.assert_allclose(got["time"], reference.t[::every], rtol=0, atol=1e-9)
     for channel in CHANNELS:
         assert _relative_rms(got[channel], getattr(reference, channel)[::every]) < BAR, channel
+        if every == 1:   # the command given at every step: the same run, bit for bit
+            assert np.array_equal(got[channel], getattr(reference, channel)), channel
     # Not a comparison of two runs at rest: the case moves both ways.
     assert reference.v.max() > 0.02 and reference.v.min() < -0.02
 
@@ -167,23 +169,61 @@ def test_a_saved_state_restored_gives_the_same_steps_again(exported):
     fmu.freeInstance()
 
 
-def test_a_communication_step_that_is_no_multiple_of_the_cases_step_is_refused_with_its_reason(exported):
+def _logged(messages):
+    return lambda *args: messages.append(args[-1].decode() if isinstance(args[-1], bytes) else str(args[-1]))
+
+
+def test_a_communication_step_that_is_no_multiple_of_the_cases_step_ends_the_run_with_its_reason(exported):
+    # pythonfmu's wrapper passes messages on with the importer's logging on; the step is
+    # discarded and the run ends there (fmi2Discard, terminate), with no step taken.
     messages = []
-    with pytest.raises(Exception):
-        simulate_fmu(str(exported["pocv_high_load"]), stop_time=0.01, output_interval=1.5e-3, debug_logging=True,
-                     logger=lambda *args: messages.append(args[-1].decode() if isinstance(args[-1], bytes)
-                                                          else str(args[-1])))
+    got = simulate_fmu(str(exported["pocv_high_load"]), stop_time=0.01, output_interval=1.5e-3, debug_logging=True,
+                       logger=_logged(messages))
+    assert got["time"][-1] == 0.0
     assert any("not a whole number of the case's 0.001 s steps" in m for m in messages), messages
 
 
-def test_a_parameter_its_field_refuses_fails_initialisation_naming_the_field(exported):
+def test_a_parameter_its_field_refuses_ends_the_run_at_its_first_step_naming_the_field(exported):
     messages = []
-    with pytest.raises(Exception):
-        simulate_fmu(str(exported["cbv_high_load"]), stop_time=0.01, output_interval=1e-3,
-                     start_values={"circuit.cbv_a.screw_turns": -1.0}, debug_logging=True,
-                     logger=lambda *args: messages.append(args[-1].decode() if isinstance(args[-1], bytes)
-                                                          else str(args[-1])))
+    got = simulate_fmu(str(exported["cbv_high_load"]), stop_time=0.01, output_interval=1e-3,
+                       start_values={"circuit.cbv_a.screw_turns": -1.0}, debug_logging=True,
+                       logger=_logged(messages))
+    assert got["time"][-1] == 0.0
     assert any("screw_turns" in m and "greater than or equal to 0" in m for m in messages), messages
+
+
+def test_a_parameter_set_after_initialisation_is_refused_and_the_run_keeps_its_value(exported):
+    description = read_model_description(str(exported["pocv_high_load"]))
+    messages = []
+    from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2CallbackAllocateMemoryTYPE, \
+        fmi2CallbackFreeMemoryTYPE, calloc, free
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(lambda *args: messages.append(args[-1].decode()))
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    fmu = FMU2Slave(guid=description.guid, unzipDirectory=extract(str(exported["pocv_high_load"])), instanceName="b",
+                    modelIdentifier=description.coSimulation.modelIdentifier)
+    fmu.instantiate(callbacks=callbacks, loggingOn=True)
+    refs = {v.name: v.valueReference for v in description.modelVariables}
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    fmu.setReal([refs["circuit.pocv_a.pilot_ratio"]], [4.99])
+    assert fmu.getReal([refs["circuit.pocv_a.pilot_ratio"]]) == [load_case(CONFIGS / "pocv_high_load.yaml")
+                                                                 .spec.circuit.pocv_a.pilot_ratio]
+    assert any("circuit.pocv_a.pilot_ratio is fixed once initialisation has ended" in m for m in messages), messages
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+def test_one_case_exported_twice_gives_one_model_description(exported, tmp_path):
+    again = export_fmu(load_case(CONFIGS / "pocv_high_load.yaml")).write(tmp_path / "again.fmu")
+    import zipfile
+
+    with zipfile.ZipFile(again) as a, zipfile.ZipFile(exported["pocv_high_load"]) as b:
+        assert a.read("modelDescription.xml") == b.read("modelDescription.xml")
+    other = read_model_description(str(exported["cbv_high_load"]))
+    assert read_model_description(str(again)).guid != other.guid
 
 
 def test_the_fmu_reads_back_with_its_check_and_the_case_it_was_built_from(exported):
@@ -226,7 +266,9 @@ def test_a_malformed_case_is_refused_with_exit_2(tmp_path):
     spec.write_text("circuit:\n  configuration: 2\n  cbv_a:\n    screw_turns: -3\n")
     out = tmp_path / "out.fmu"
     invoked = runner.invoke(app, ["export-fmu", str(spec), "--out", str(out), "--quiet"])
-    assert invoked.exit_code == 2 and "screw_turns" in invoked.output and "Traceback" not in invoked.output
+    assert invoked.exit_code == 2 and "Traceback" not in invoked.output
+    lines = invoked.output.strip().splitlines()
+    assert len(lines) == 1 and "screw_turns" in lines[0], invoked.output
     assert not out.exists()
 
 
@@ -256,3 +298,46 @@ def test_a_run_that_diverges_says_when_and_in_which_state_as_simulate_does():
         for k in range(n_steps):
             run.advance(k * 1e-3, 1e-3, float(u[k]), float((u[k + 1] - u[k]) / 1e-3))
     assert str(cosimulated.value) == str(simulated.value)
+
+
+def test_a_force_that_changes_between_steps_is_felt_from_the_step_it_changes_at():
+    # RKC and TR-BDF2 carry the derivative from a step's end into the next: a new F_ext must
+    # not be integrated with the old force's. Against RK4 at a hundredth of the step.
+    from hydrosize.fmu import CoSimulation
+
+    for name in CASES:
+        spec = load_case(CONFIGS / f"{name}.yaml").spec
+        fine = with_values(spec, {"solver.method": "rk4", "solver.step_s": 1e-5}, whole=True)
+        runs = {}
+        for label, case in (("case", spec), ("fine", fine)):
+            run = CoSimulation(case)
+            run.start(1.0)
+            velocity = []
+            for k in range(600):
+                run.advance(k * 1e-3, 1e-3, 1.0, 0.0, 0.0 if k < 200 else 20e3)
+                velocity.append(run.outputs()["v"])
+            runs[label] = np.array(velocity)
+        assert _relative_rms(runs["case"], runs["fine"]) < 2e-3, name
+        assert np.ptp(runs["fine"][200:]) > 0.2 * np.abs(runs["fine"][199])     # the force does move it
+
+
+def test_a_diverged_run_refuses_to_go_on_until_a_saved_state_is_restored():
+    from hydrosize.errors import SimulationDiverged
+    from hydrosize.fmu import CoSimulation
+
+    spec = CaseSpec.model_validate({"circuit": {"configuration": 2, "lines": {"volume_a_m3": 1.3e-4,
+                                                                               "volume_b_m3": 1.3e-4}},
+                                    "solver": {"method": "rk4", "step_s": 1.0e-3}})
+    u, n_steps = command_grid(spec.signal, spec.step_s)
+    run = CoSimulation(spec)
+    run.start(float(u[0]))
+    saved = run.snapshot()
+    k = 0
+    with pytest.raises(SimulationDiverged):
+        for k in range(n_steps):
+            run.advance(k * 1e-3, 1e-3, float(u[k]), 0.0)
+    with pytest.raises(ValueError, match="diverged"):
+        run.advance(k * 1e-3, 1e-3, float(u[k]), 0.0)
+    run.restore(saved)
+    run.advance(0.0, 1e-3, float(u[0]), 0.0)
+    assert run.time_s == pytest.approx(1e-3)

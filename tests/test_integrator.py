@@ -188,7 +188,7 @@ def test_trbdf2_takes_quiet_steps_whole_and_recording_less_often_does_not_pertur
         return out[6][:out[1]], out[9][0]
     states_6s, work_6s = run(6.0, 1)
     _, work_3s = run(3.0, 1)
-    assert (work_6s - work_3s) / 3000.0 < 2.5      # right-hand sides per ms over the last 3 s
+    assert (work_6s - work_3s) / 3000.0 < 2.2      # right-hand sides per ms over the last 3 s (2.08)
     states_500hz, _ = run(6.0, 2)
     np.testing.assert_array_equal(states_500hz, states_6s[::2])
 

@@ -24,6 +24,7 @@ default. The rod force ``F_ext`` is held over the step.
 from __future__ import annotations
 
 import copy
+import math
 import typing
 
 import numpy as np
@@ -31,11 +32,12 @@ import numpy as np
 from hydrosize.circuits import layout as L
 from hydrosize.circuits.parameters import initial_state, parameter_vector
 from hydrosize.circuits.rhs import circuit_rhs
+from hydrosize.sim.implicit import C_U_K0
 from hydrosize.sim.integrate import METHODS, POS_ROW, POS_STEP, POS_UNTIL_RECORD, STATUS_OK, advance_run, start_run
 from hydrosize.simulation.run import VALVES, divergence
 from hydrosize.specs.params import with_values
 
-__all__ = ["CoSimulation", "INPUTS", "OUTPUTS", "PARAMETER_SECTIONS", "choices", "parameter_paths"]
+__all__ = ["CoSimulation", "INPUTS", "OUTPUTS", "PARAMETER_SECTIONS", "choices", "number_info", "parameter_paths"]
 
 #: The inputs: name -> (unit, description).
 INPUTS = {
@@ -77,6 +79,23 @@ def choices(model, name: str) -> tuple:
     return arguments if arguments and all(isinstance(a, str) for a in arguments) else ()
 
 
+def number_info(model, name: str):
+    """The field ``name`` of a spec model if it holds a number now (a float or int field, or an
+    optional one that is set: ``circuit.pump.displacement_m3_per_rev``), else None.
+
+    Parameters
+    ----------
+    model : pydantic.BaseModel
+        The spec section or subsection.
+    name : str
+        The field's name.
+    """
+    info = type(model).model_fields[name]
+    numbers = (float, int, typing.Optional[float], typing.Optional[int])
+    value = getattr(model, name)
+    return info if info.annotation in numbers and type(value) in (float, int) else None
+
+
 def _paths(model, prefix: str) -> list:
     from pydantic import BaseModel
 
@@ -86,8 +105,7 @@ def _paths(model, prefix: str) -> list:
         path = f"{prefix}.{name}"
         if isinstance(value, BaseModel):
             paths.extend(_paths(value, path))
-        elif choices(model, name) or (type(value) in (float, int)
-                                      and type(model).model_fields[name].annotation in (float, int)):
+        elif choices(model, name) or number_info(model, name) is not None:
             paths.append(path)
     return paths
 
@@ -152,6 +170,7 @@ class CoSimulation:
         self._run = None
         self._aux = np.zeros(L.N_AUX)
         self._u_v = 0.0
+        self._diverged = None
 
     def start(self, u_v: float, time_s: float = 0.0, force_n: float = 0.0):
         """Start the run at ``time_s`` from the case's initial state, the command at ``u_v``.
@@ -205,24 +224,33 @@ class CoSimulation:
         Raises
         ------
         ValueError
-            ``t_s`` is not where the run is, or ``h_s`` no whole number of steps.
+            ``t_s`` is not where the run is, ``h_s`` no whole number of steps, or the run
+            diverged before (restore a state saved before that).
         hydrosize.errors.SimulationDiverged
             The run left the physical domain; the message names when and which state.
         """
         if self._run is None:
             self.start(u_v, t_s, force_n)
+        if self._diverged is not None:
+            raise ValueError(f"the run diverged ({self._diverged}); restore a state saved before it")
         if abs(t_s - self.time_s) > 1e-9 * max(1.0, abs(t_s)):
             raise ValueError(f"a step from {t_s:g} s, but the run is at {self.time_s:g} s (restore a saved state "
                              "to go back)")
         m = self.steps_in(h_s)
         u_grid = u_v + u_rate_v_s * (np.arange(m + 1) * self.step_s)
-        self.params[L.EXTERNAL_FORCE] = force_n
         y, last, work, states, aux_out, u_out, position = self._run
+        if force_n != self.params[L.EXTERNAL_FORCE]:
+            self.params[L.EXTERNAL_FORCE] = force_n
+            # RKC and TR-BDF2 carry the derivative from the last step's end, taken again only
+            # where the command jumped: a new force is a jump too.
+            work[8][C_U_K0] = math.nan
         position[POS_ROW], position[POS_UNTIL_RECORD], position[POS_STEP] = 1, m, 0
         status, bad, t_fail = advance_run(y, last, self.params, u_grid, self.step_s, m, m, self.method, work,
                                           states, aux_out, u_out, position, m)
         if status != STATUS_OK:
-            raise divergence(self.params, status, bad, t_s + t_fail, y, last)
+            error = divergence(self.params, status, bad, t_s + t_fail, y, last)
+            self._diverged = str(error)
+            raise error
         self._aux[:] = aux_out[1]
         self._u_v = float(u_grid[m])
         self.time_s = t_s + h_s
@@ -238,7 +266,7 @@ class CoSimulation:
 
     def snapshot(self):
         """Everything the run carries, copied: :meth:`restore` goes back to it."""
-        return copy.deepcopy((self._run, self._aux, self._u_v, self.time_s, self.params))
+        return copy.deepcopy((self._run, self._aux, self._u_v, self.time_s, self.params, self._diverged))
 
     def restore(self, snapshot):
         """Go back to a :meth:`snapshot` (a copy of it: the snapshot can be restored again).
@@ -248,5 +276,5 @@ class CoSimulation:
         snapshot : object
             What :meth:`snapshot` returned.
         """
-        self._run, self._aux, self._u_v, self.time_s, self.params = copy.deepcopy(snapshot)
+        self._run, self._aux, self._u_v, self.time_s, self.params, self._diverged = copy.deepcopy(snapshot)
 

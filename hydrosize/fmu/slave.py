@@ -35,19 +35,22 @@ BUNDLE = Path("hydrosize_case") / "export.h5"
 
 
 def case_of_bundle(resources) -> tuple:
-    """``(spec, guid)`` of the export an FMU's resources hold (its artefact checked on reading).
+    """``(spec, guid, parameters, outputs)`` of the export an FMU's resources hold, its artefact
+    checked on reading: the case, the FMU's GUID (a hash of the case, the version and the
+    variables) and the parameter paths and outputs it was exported with.
 
     Parameters
     ----------
     resources : path-like
         The FMU's resources folder.
     """
-    from hydrosize.artefacts.hdf5 import open_artefact, read_spec
+    from hydrosize.artefacts.hdf5 import open_artefact, read_spec, texts
 
     with open_artefact(Path(resources) / BUNDLE, "fmu") as f:
         spec = read_spec(f)
-        digest = str(f.attrs["spec_sha256"]) + str(f.attrs["hydrosize_version"])
-    return spec, str(uuid.UUID(hashlib.sha256(digest.encode("utf-8")).hexdigest()[:32]))
+        parameters, outputs = texts(f["parameters"]), texts(f["outputs"])
+        digest = "\n".join([str(f.attrs["spec_sha256"]), str(f.attrs["hydrosize_version"]), *parameters, *outputs])
+    return spec, str(uuid.UUID(hashlib.sha256(digest.encode("utf-8")).hexdigest()[:32])), parameters, outputs
 
 
 class _Described:
@@ -123,49 +126,54 @@ class ActuatorSlave(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         from hydrosize import __version__
-        from hydrosize.fmu.runtime import INPUTS, OUTPUTS, choices, parameter_paths
+        from hydrosize.fmu.runtime import INPUTS, OUTPUTS, CoSimulation, choices, number_info, parameter_paths
         from hydrosize.simulation.run import VALVES
-        from hydrosize.specs.params import number_field, parts_of, unit_of, value_at
+        from hydrosize.specs.params import parts_of, unit_of, value_at
 
-        self.spec, guid = case_of_bundle(self.resources)
-        self.guid = guid
-        self.version = __version__
+        self.spec, self.guid, parameters, outputs = case_of_bundle(self.resources)
         spec = self.spec
+        output_units = {name: (unit, text) for name, (unit, text, _, _) in OUTPUTS.items()}
+        output_units.update({f"A_{valve}": ("m^2", f"opening area of {valve}")
+                             for valve in VALVES[spec.circuit.configuration]})
+        if parameter_paths(spec) != parameters or list(output_units) != outputs:
+            # The value references are the variables' order: another order would read the wrong ones.
+            raise ValueError(f"this FMU's variables are not those the installed hydrosize {__version__} gives its "
+                             "case: export it again with the installed hydrosize")
+        self.version = __version__
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=None,
                                                     step_size=spec.step_s * spec.record_every)
         self.inputs = {name: 0.0 for name in INPUTS}
         self.values = {}
-        self.output_values = {}
         self.units = set()
         self.run = None
+        self.failed = None        # why the run cannot go on (said at the next step), or None
         self.start_time = 0.0
+        at_rest = CoSimulation(spec)  # the outputs before initialisation: the case at rest
+        at_rest.start(0.0)
+        self.output_values = at_rest.outputs()
         for name, (unit, text) in INPUTS.items():
             self._register(_Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
                                  description=text, unit=unit, getter=lambda n=name: self.inputs[n],
                                  setter=lambda v, n=name: self.inputs.__setitem__(n, float(v))))
-        for path in parameter_paths(spec):
+        for path in parameters:
             getter = lambda p=path: self.values.get(p, value_at(self.spec, p))   # noqa: E731
-            setter = lambda v, p=path: self.values.__setitem__(p, v)             # noqa: E731
+            setter = lambda v, p=path: self._set_parameter(p, v)                 # noqa: E731
             *owner, name = parts_of(path)
-            allowed = choices(value_at(spec, ".".join(owner)), name)
+            model = value_at(spec, ".".join(owner))
+            info = type(model).model_fields[name]
+            allowed = choices(model, name)
             if allowed:
-                info = type(value_at(spec, ".".join(owner))).model_fields[name]
                 self._register(String(path, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
                                       description=f"{info.description} One of: {', '.join(allowed)}.",
                                       getter=getter, setter=setter))
                 continue
-            info = number_field(spec, path)
-            low, high = _bounds(info)
+            low, high = _bounds(number_info(model, name))
             unit = unit_of(path)
-            kind = _Integer if info.annotation is int else _Real
+            kind = _Integer if type(value_at(spec, path)) is int else _Real
             self._register(kind(path, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
                                 description=info.description, unit=None if unit == "-" else unit,
                                 minimum=low, maximum=high, getter=getter, setter=setter))
-        outputs = {name: (unit, text) for name, (unit, text, _, _) in OUTPUTS.items()}
-        outputs.update({f"A_{valve}": ("m^2", f"opening area of {valve}")
-                        for valve in VALVES[spec.circuit.configuration]})
-        for name, (unit, text) in outputs.items():
-            self.output_values[name] = 0.0
+        for name, (unit, text) in output_units.items():
             self._register(_Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
                                  description=text, unit=unit, getter=lambda n=name: self.output_values[n]))
 
@@ -175,7 +183,20 @@ class ActuatorSlave(Fmi2Slave):
             self.units.add(unit)
         self.register_variable(variable, nested=False)
 
+    def _say(self, message: str):
+        """Log an error for the importer, one line (pythonfmu passes it on with the importer's logging on)."""
+        self.log(f"hydrosize: {message}".replace("\n", "; "), status=Fmi2Status.error)
+
+    def _set_parameter(self, path, value):
+        if self.run is not None:
+            self._say(f"{path} is fixed once initialisation has ended; the value {value!r} is ignored")
+            return
+        self.values[path] = value
+
     # -- FMI calls -------------------------------------------------------------------------------
+    # pythonfmu 0.7's wrapper releases the slave twice once a call has raised (at the error and
+    # again when the instance is freed), so no call raises: each logs what went wrong, and a
+    # failed initialisation or step ends the run at the next step (fmi2Discard, terminate).
 
     def setup_experiment(self, start_time, stop_time, tolerance):
         """Where the run starts (the stop time and tolerance are the case's solver's business).
@@ -192,18 +213,22 @@ class ActuatorSlave(Fmi2Slave):
         self.start_time = float(start_time)
 
     def exit_initialization_mode(self):
-        """Make the run: the case with the parameters the master set, checked as the spec checks them."""
+        """Make the run: the case with the parameters the master set, checked as the spec checks
+        them (a value its field refuses is logged, and the first step fails with it)."""
         from hydrosize.fmu.runtime import CoSimulation
 
         try:
             self.run = CoSimulation(self.spec, self.values)
-        except Exception as error:   # a value its field refuses: the importer's log says which, in one line
-            raise ValueError(f"hydrosize: {error}".replace("\n", "; ")) from None
+        except Exception as error:
+            self.failed = f"the parameters set: {error}"
+            self._say(self.failed)
+            return
         self.run.start(self.inputs["u"], self.start_time, self.inputs["F_ext"])
-        self.output_values.update(self.run.outputs())
+        self.output_values = self.run.outputs()
 
     def do_step(self, current_time, step_size):
-        """Advance the run over a communication step with the inputs as set; False where it diverged.
+        """Advance the run over a communication step with the inputs as set; False (logged) where
+        it cannot: parameters refused, a step that is no multiple of the case's, a diverged run.
 
         Parameters
         ----------
@@ -214,26 +239,34 @@ class ActuatorSlave(Fmi2Slave):
         """
         from hydrosize.errors import SimulationDiverged
 
+        if self.failed is not None:
+            self._say(self.failed)
+            return False
         try:
             self.run.advance(current_time, step_size, self.inputs["u"], self.inputs["u_rate"], self.inputs["F_ext"])
-        except SimulationDiverged as error:
-            # fmi2Discard, the run over: the importer keeps what came before, the log says when and where.
-            self.log(f"hydrosize: {error}".replace("\n", "; "), status=Fmi2Status.error)
+        except (SimulationDiverged, ValueError) as error:
+            self._say(str(error))
             return False
-        except ValueError as error:   # a step the master should not have asked for (fmi2Fatal)
-            raise ValueError(f"hydrosize: {error}") from None
-        self.output_values.update(self.run.outputs())
+        self.output_values = self.run.outputs()
         return True
 
     def _get_fmu_state(self):
-        return {"run": self.run.snapshot() if self.run else None, "inputs": dict(self.inputs),
-                "outputs": dict(self.output_values)}
+        return {"run": self.run.snapshot() if self.run is not None else None, "inputs": dict(self.inputs),
+                "outputs": dict(self.output_values), "values": dict(self.values), "failed": self.failed}
 
     def _set_fmu_state(self, state):
-        if state["run"] is not None:
+        if state["run"] is None:
+            self.run = None
+        else:
+            if self.run is None:
+                from hydrosize.fmu.runtime import CoSimulation
+
+                self.run = CoSimulation(self.spec, state["values"])
             self.run.restore(state["run"])
         self.inputs = dict(state["inputs"])
         self.output_values = dict(state["outputs"])
+        self.values = dict(state["values"])
+        self.failed = state["failed"]
 
     # -- the model description -------------------------------------------------------------------
 
