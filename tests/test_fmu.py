@@ -192,29 +192,69 @@ def test_a_parameter_its_field_refuses_ends_the_run_at_its_first_step_naming_the
     assert any("screw_turns" in m and "greater than or equal to 0" in m for m in messages), messages
 
 
-def test_a_parameter_set_after_initialisation_is_refused_and_the_run_keeps_its_value(exported):
-    description = read_model_description(str(exported["pocv_high_load"]))
-    messages = []
-    from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2CallbackAllocateMemoryTYPE, \
-        fmi2CallbackFreeMemoryTYPE, calloc, free
+def _logging_slave(path, messages):
+    """An FMU2Slave of ``path`` whose log goes into ``messages``, and its value references."""
+    from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                           fmi2CallbackLoggerTYPE, calloc, free)
+
+    description = read_model_description(str(path))
     callbacks = fmi2CallbackFunctions()
     callbacks.logger = fmi2CallbackLoggerTYPE(lambda *args: messages.append(args[-1].decode()))
     callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
     callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    fmu = FMU2Slave(guid=description.guid, unzipDirectory=extract(str(exported["pocv_high_load"])), instanceName="b",
+    fmu = FMU2Slave(guid=description.guid, unzipDirectory=extract(str(path)), instanceName="logged",
                     modelIdentifier=description.coSimulation.modelIdentifier)
     fmu.instantiate(callbacks=callbacks, loggingOn=True)
-    refs = {v.name: v.valueReference for v in description.modelVariables}
+    fmu._callbacks_kept = callbacks     # the C side holds pointers to them
+    return fmu, {v.name: v.valueReference for v in description.modelVariables}
+
+
+def test_a_parameter_set_after_initialisation_is_refused_and_the_run_keeps_its_value(exported):
+    messages = []
+    fmu, refs = _logging_slave(exported["pocv_high_load"], messages)
+    spec = load_case(CONFIGS / "pocv_high_load.yaml").spec
     fmu.setupExperiment(startTime=0.0)
     fmu.enterInitializationMode()
     fmu.exitInitializationMode()
     fmu.setReal([refs["circuit.pocv_a.pilot_ratio"]], [4.99])
-    assert fmu.getReal([refs["circuit.pocv_a.pilot_ratio"]]) == [load_case(CONFIGS / "pocv_high_load.yaml")
-                                                                 .spec.circuit.pocv_a.pilot_ratio]
+    assert fmu.getReal([refs["circuit.pocv_a.pilot_ratio"]]) == [spec.circuit.pocv_a.pilot_ratio]
     assert any("circuit.pocv_a.pilot_ratio is fixed once initialisation has ended" in m for m in messages), messages
+    from hydrosize.fmu import CoSimulation
+
+    unchanged = CoSimulation(spec)
+    unchanged.start(0.0)
+    for k in range(300):      # the run is the case's, pilot ratio and all
+        fmu.setReal([refs["u"]], [-2.0])
+        fmu.doStep(k * 1e-3, 1e-3)
+        unchanged.advance(k * 1e-3, 1e-3, -2.0)
+    assert fmu.getReal([refs["x"], refs["p_A"]]) == [unchanged.outputs()["x"], unchanged.outputs()["p_A"]]
     fmu.terminate()
     fmu.freeInstance()
 
+
+def test_an_importers_mistakes_are_said_in_the_log_and_never_raised_inside_the_fmu(exported):
+    # pythonfmu releases the slave twice after a call raised; so no call may raise.
+    from fmpy.fmi1 import FMICallException
+
+    messages = []
+    fmu, refs = _logging_slave(exported["cbv_high_load"], messages)
+    before = fmu.getFMUstate()                               # saved before initialisation
+    assert fmu.getInteger([refs["x"]]) == [0]                # a Real read as an Integer
+    assert any("value references" in m and "not of type Integer" in m for m in messages), messages
+    fmu.setReal([refs["x"]], [1.0])                          # an output set
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    with pytest.raises(FMICallException):                    # fmi2Discard, said
+        fmu.doStep(0.0, float("inf"))
+    assert any("give a finite multiple" in m for m in messages), messages
+    fmu.setFMUstate(before)
+    with pytest.raises(FMICallException):
+        fmu.doStep(0.0, 1e-3)
+    assert any("no run to step" in m for m in messages), messages
+    fmu.freeFMUstate(before)
+    fmu.terminate()
+    fmu.freeInstance()
 
 def test_one_case_exported_twice_gives_one_model_description(exported, tmp_path):
     again = export_fmu(load_case(CONFIGS / "pocv_high_load.yaml")).write(tmp_path / "again.fmu")
@@ -302,7 +342,9 @@ def test_a_run_that_diverges_says_when_and_in_which_state_as_simulate_does():
 
 def test_a_force_that_changes_between_steps_is_felt_from_the_step_it_changes_at():
     # RKC and TR-BDF2 carry the derivative from a step's end into the next: a new F_ext must
-    # not be integrated with the old force's. Against RK4 at a hundredth of the step.
+    # not be integrated with the old force's. Against RK4 at a hundredth of the step. RKC's run
+    # was 9.4e-3 off with the stale derivative; TR-BDF2's Newton iterations absorb most of it
+    # (8.5e-4 against 8.2e-4), so its half guards the bar, it does not tell the two apart.
     from hydrosize.fmu import CoSimulation
 
     for name in CASES:

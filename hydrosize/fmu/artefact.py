@@ -1,6 +1,7 @@
 """The export's layout (``kind="fmu"``), kept inside the FMU as ``resources/hydrosize_case/export.h5``:
 ``check/t`` and ``check/<channel>/{reference,cosimulated}`` (``simulate``'s and the FMU's own
-co-simulation's series), each channel's ``relative_rms``; the FMU's parameter paths and outputs."""
+co-simulation's series), each channel's ``relative_rms``; the FMU's parameter paths, outputs and
+``interface`` (every variable in value-reference order)."""
 from __future__ import annotations
 
 import numpy as np
@@ -31,6 +32,7 @@ def fill_export(f, result):
         group.attrs["relative_rms"] = result.relative_rms[name]
     put_texts(f, "parameters", result.parameters)
     put_texts(f, "outputs", result.outputs)
+    put_texts(f, "interface", result.interface)
     f.attrs["cosimulation_wall_time_s"] = result.cosimulation_wall_time_s
     f.attrs["simulate_wall_time_s"] = result.simulate_wall_time_s
 
@@ -55,6 +57,6 @@ def read_export(f, spec) -> FmuExport:
             raise ValueError(f"check/{name} is not one number per sample of check/t {t.shape}")
         relative[name] = float(check[name].attrs["relative_rms"])
     return FmuExport(t=t, reference=reference, cosimulated=cosimulated, relative_rms=relative,
-                     parameters=texts(f["parameters"]), outputs=texts(f["outputs"]),
+                     parameters=texts(f["parameters"]), outputs=texts(f["outputs"]), interface=texts(f["interface"]),
                      cosimulation_wall_time_s=float(f.attrs["cosimulation_wall_time_s"]),
                      simulate_wall_time_s=float(f.attrs["simulate_wall_time_s"]), spec=spec)

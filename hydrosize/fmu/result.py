@@ -41,6 +41,9 @@ class FmuExport(StageResult):
         The paths of the case's values the FMU takes as parameters.
     outputs : list of str
         The FMU's outputs.
+    interface : list of str
+        Every variable in value-reference order, ``"causality type name"``
+        (:func:`~hydrosize.fmu.runtime.interface`).
     cosimulation_wall_time_s, simulate_wall_time_s : float
         The check's co-simulation and ``simulate``'s kernel, wall time, s.
     archive : bytes
@@ -60,6 +63,7 @@ class FmuExport(StageResult):
     relative_rms: dict
     parameters: list
     outputs: list
+    interface: list
     cosimulation_wall_time_s: float = float("nan")
     simulate_wall_time_s: float = float("nan")
     archive: bytes = field(default=b"", repr=False)

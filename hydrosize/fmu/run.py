@@ -18,7 +18,7 @@ import numpy as np
 
 from hydrosize.errors import UserError
 from hydrosize.fmu.result import CHANNELS, FmuExport
-from hydrosize.fmu.runtime import CoSimulation, OUTPUTS, parameter_paths
+from hydrosize.fmu.runtime import CoSimulation, interface, output_names, parameter_paths
 from hydrosize.fmu.slave import BUNDLE, MODEL_NAME
 from hydrosize.specs import LoadedCase, as_loaded_case
 
@@ -143,9 +143,7 @@ def export_fmu(case, *, workers=None, progress=None, inputs=None) -> FmuExport:
                         f"feeds a recorded command as the FMU's input u: give the case a built-in command "
                         f"(step, multistep, ...) for the export's check")
     check = check_cosimulation(spec, base_dir)
-    from hydrosize.simulation.run import VALVES
-
-    outputs = list(OUTPUTS) + [f"A_{valve}" for valve in VALVES[spec.circuit.configuration]]
-    result = FmuExport(parameters=parameter_paths(spec), outputs=outputs, spec=spec, **check)
+    result = FmuExport(parameters=parameter_paths(spec), outputs=output_names(spec), interface=interface(spec),
+                       spec=spec, **check)
     result.archive = build_archive(result)
     return result

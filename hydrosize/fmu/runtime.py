@@ -37,7 +37,8 @@ from hydrosize.sim.integrate import METHODS, POS_ROW, POS_STEP, POS_UNTIL_RECORD
 from hydrosize.simulation.run import VALVES, divergence
 from hydrosize.specs.params import with_values
 
-__all__ = ["CoSimulation", "INPUTS", "OUTPUTS", "PARAMETER_SECTIONS", "choices", "number_info", "parameter_paths"]
+__all__ = ["CoSimulation", "INPUTS", "OUTPUTS", "PARAMETER_SECTIONS", "choices", "interface", "number_info",
+           "output_names", "parameter_paths"]
 
 #: The inputs: name -> (unit, description).
 INPUTS = {
@@ -132,6 +133,40 @@ def parameter_paths(spec) -> list:
     return paths
 
 
+def output_names(spec) -> list:
+    """The FMU's outputs for the case: :data:`OUTPUTS`, then ``A_<valve>`` for each of its valves.
+
+    Parameters
+    ----------
+    spec : CaseSpec
+        The case.
+    """
+    return list(OUTPUTS) + [f"A_{valve}" for valve in VALVES[spec.circuit.configuration]]
+
+
+def interface(spec) -> list:
+    """The FMU's variables for the case in value-reference order, one ``"causality type name"``
+    line each (``parameter String load.law``): what an exported FMU and the installed hydrosize
+    must agree on, since a value reference is a variable's place in this list.
+
+    Parameters
+    ----------
+    spec : CaseSpec
+        The case.
+    """
+    from hydrosize.specs.params import parts_of, value_at
+
+    lines = [f"input Real {name}" for name in INPUTS]
+    for path in parameter_paths(spec):
+        *owner, name = parts_of(path)
+        if choices(value_at(spec, ".".join(owner)), name):
+            kind = "String"
+        else:
+            kind = "Integer" if type(value_at(spec, path)) is int else "Real"
+        lines.append(f"parameter {kind} {path}")
+    return lines + [f"output Real {name}" for name in output_names(spec)]
+
+
 class CoSimulation:
     """One run of a case's circuit, advanced a communication step at a time.
 
@@ -199,6 +234,8 @@ class CoSimulation:
         h_s : float
             The communication step, s.
         """
+        if not math.isfinite(h_s):
+            raise ValueError(f"communication step {h_s} s: give a finite multiple of the case's {self.step_s:g} s steps")
         m = int(round(h_s / self.step_s))
         if m < 1 or abs(m * self.step_s - h_s) > 1e-9 * max(h_s, self.step_s):
             raise ValueError(f"communication step {h_s:g} s is not a whole number of the case's {self.step_s:g} s "
@@ -256,7 +293,8 @@ class CoSimulation:
         self.time_s = t_s + h_s
 
     def outputs(self) -> dict:
-        """The outputs (:data:`OUTPUTS`, and each valve's opening area ``A_<valve>``, m^2) where the run is."""
+        """The outputs (:func:`output_names`: :data:`OUTPUTS` and each valve's opening area ``A_<valve>``,
+        m^2) where the run is."""
         y = self._run[0] if self._run is not None else self.y0
         out = {name: float(self._aux[aux] if aux is not None else y[state])
                for name, (_, _, aux, state) in OUTPUTS.items()}

@@ -35,9 +35,9 @@ BUNDLE = Path("hydrosize_case") / "export.h5"
 
 
 def case_of_bundle(resources) -> tuple:
-    """``(spec, guid, parameters, outputs)`` of the export an FMU's resources hold, its artefact
-    checked on reading: the case, the FMU's GUID (a hash of the case, the version and the
-    variables) and the parameter paths and outputs it was exported with.
+    """``(spec, guid, interface)`` of the export an FMU's resources hold, its artefact checked on
+    reading: the case, the FMU's GUID (a hash of the case, the version and the variables) and
+    the variables it was exported with (:func:`~hydrosize.fmu.runtime.interface`).
 
     Parameters
     ----------
@@ -48,9 +48,9 @@ def case_of_bundle(resources) -> tuple:
 
     with open_artefact(Path(resources) / BUNDLE, "fmu") as f:
         spec = read_spec(f)
-        parameters, outputs = texts(f["parameters"]), texts(f["outputs"])
-        digest = "\n".join([str(f.attrs["spec_sha256"]), str(f.attrs["hydrosize_version"]), *parameters, *outputs])
-    return spec, str(uuid.UUID(hashlib.sha256(digest.encode("utf-8")).hexdigest()[:32])), parameters, outputs
+        lines = texts(f["interface"])
+        digest = "\n".join([str(f.attrs["spec_sha256"]), str(f.attrs["hydrosize_version"]), *lines])
+    return spec, str(uuid.UUID(hashlib.sha256(digest.encode("utf-8")).hexdigest()[:32])), lines
 
 
 class _Described:
@@ -126,17 +126,13 @@ class ActuatorSlave(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         from hydrosize import __version__
-        from hydrosize.fmu.runtime import INPUTS, OUTPUTS, CoSimulation, choices, number_info, parameter_paths
-        from hydrosize.simulation.run import VALVES
+        from hydrosize.fmu.runtime import INPUTS, OUTPUTS, CoSimulation, choices, interface, number_info
         from hydrosize.specs.params import parts_of, unit_of, value_at
 
-        self.spec, self.guid, parameters, outputs = case_of_bundle(self.resources)
+        self.spec, self.guid, lines = case_of_bundle(self.resources)
         spec = self.spec
-        output_units = {name: (unit, text) for name, (unit, text, _, _) in OUTPUTS.items()}
-        output_units.update({f"A_{valve}": ("m^2", f"opening area of {valve}")
-                             for valve in VALVES[spec.circuit.configuration]})
-        if parameter_paths(spec) != parameters or list(output_units) != outputs:
-            # The value references are the variables' order: another order would read the wrong ones.
+        if interface(spec) != lines:
+            # A value reference is a variable's place in the list: another list would read the wrong ones.
             raise ValueError(f"this FMU's variables are not those the installed hydrosize {__version__} gives its "
                              "case: export it again with the installed hydrosize")
         self.version = __version__
@@ -146,36 +142,41 @@ class ActuatorSlave(Fmi2Slave):
         self.values = {}
         self.units = set()
         self.run = None
+        self.initialised = False  # exitInitializationMode has been called (parameters are fixed from then)
         self.failed = None        # why the run cannot go on (said at the next step), or None
         self.start_time = 0.0
         at_rest = CoSimulation(spec)  # the outputs before initialisation: the case at rest
         at_rest.start(0.0)
         self.output_values = at_rest.outputs()
-        for name, (unit, text) in INPUTS.items():
-            self._register(_Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
-                                 description=text, unit=unit, getter=lambda n=name: self.inputs[n],
-                                 setter=lambda v, n=name: self.inputs.__setitem__(n, float(v))))
-        for path in parameters:
-            getter = lambda p=path: self.values.get(p, value_at(self.spec, p))   # noqa: E731
-            setter = lambda v, p=path: self._set_parameter(p, v)                 # noqa: E731
-            *owner, name = parts_of(path)
-            model = value_at(spec, ".".join(owner))
-            info = type(model).model_fields[name]
-            allowed = choices(model, name)
-            if allowed:
-                self._register(String(path, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
-                                      description=f"{info.description} One of: {', '.join(allowed)}.",
-                                      getter=getter, setter=setter))
-                continue
-            low, high = _bounds(number_info(model, name))
-            unit = unit_of(path)
-            kind = _Integer if type(value_at(spec, path)) is int else _Real
-            self._register(kind(path, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
-                                description=info.description, unit=None if unit == "-" else unit,
-                                minimum=low, maximum=high, getter=getter, setter=setter))
-        for name, (unit, text) in output_units.items():
-            self._register(_Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
-                                 description=text, unit=unit, getter=lambda n=name: self.output_values[n]))
+        for line in lines:
+            causality, kind, name = line.split(" ", 2)
+            if causality == "input":
+                unit, text = INPUTS[name]
+                self._register(_Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
+                                     description=text, unit=unit, getter=lambda n=name: self.inputs[n],
+                                     setter=lambda v, n=name: self.inputs.__setitem__(n, float(v))))
+            elif causality == "output":
+                unit, text = OUTPUTS[name][:2] if name in OUTPUTS else ("m^2", f"opening area of {name[2:]}")
+                self._register(_Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+                                     description=text, unit=unit, getter=lambda n=name: self.output_values[n]))
+            else:
+                getter = lambda p=name: self.values.get(p, value_at(self.spec, p))   # noqa: E731
+                setter = lambda v, p=name: self._set_parameter(p, v)                 # noqa: E731
+                *owner, field = parts_of(name)
+                model = value_at(spec, ".".join(owner))
+                info = type(model).model_fields[field]
+                if kind == "String":
+                    self._register(String(name, causality=Fmi2Causality.parameter,
+                                          variability=Fmi2Variability.fixed,
+                                          description=f"{info.description} One of: {', '.join(choices(model, field))}.",
+                                          getter=getter, setter=setter))
+                    continue
+                low, high = _bounds(number_info(model, field))
+                unit = unit_of(name)
+                variable = _Integer if kind == "Integer" else _Real
+                self._register(variable(name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+                                        description=info.description, unit=None if unit == "-" else unit,
+                                        minimum=low, maximum=high, getter=getter, setter=setter))
 
     def _register(self, variable):
         unit = getattr(variable, "type_attributes", {}).get("unit")
@@ -188,7 +189,7 @@ class ActuatorSlave(Fmi2Slave):
         self.log(f"hydrosize: {message}".replace("\n", "; "), status=Fmi2Status.error)
 
     def _set_parameter(self, path, value):
-        if self.run is not None:
+        if self.initialised:
             self._say(f"{path} is fixed once initialisation has ended; the value {value!r} is ignored")
             return
         self.values[path] = value
@@ -217,6 +218,7 @@ class ActuatorSlave(Fmi2Slave):
         them (a value its field refuses is logged, and the first step fails with it)."""
         from hydrosize.fmu.runtime import CoSimulation
 
+        self.initialised = True
         try:
             self.run = CoSimulation(self.spec, self.values)
         except Exception as error:
@@ -242,17 +244,122 @@ class ActuatorSlave(Fmi2Slave):
         if self.failed is not None:
             self._say(self.failed)
             return False
+        if self.run is None:
+            self._say("no run to step: initialisation has not ended (or a state saved before it was restored)")
+            return False
         try:
             self.run.advance(current_time, step_size, self.inputs["u"], self.inputs["u_rate"], self.inputs["F_ext"])
-        except (SimulationDiverged, ValueError) as error:
+        except (SimulationDiverged, ValueError, OverflowError) as error:
             self._say(str(error))
+            return False
+        except Exception as error:    # anything else: said, never raised (see above)
+            self._say(f"{type(error).__name__}: {error}")
             return False
         self.output_values = self.run.outputs()
         return True
 
+    # The getters and setters: a wrong value reference or type is the importer's mistake; said,
+    # never raised (see above), with a neutral value back.
+
+    def _guarded(self, call, vrs, fallback):
+        try:
+            return call()
+        except Exception as error:
+            self._say(f"value references {list(vrs)}: {type(error).__name__}: {error}")
+            return fallback
+
+    def get_real(self, vrs):
+        """pythonfmu's ``get_real``, its failure said, not raised.
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references.
+        """
+        return self._guarded(lambda: super(ActuatorSlave, self).get_real(vrs), vrs, [0.0] * len(vrs))
+
+    def get_integer(self, vrs):
+        """pythonfmu's ``get_integer``, its failure said, not raised.
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references.
+        """
+        return self._guarded(lambda: super(ActuatorSlave, self).get_integer(vrs), vrs, [0] * len(vrs))
+
+    def get_boolean(self, vrs):
+        """pythonfmu's ``get_boolean``, its failure said, not raised.
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references.
+        """
+        return self._guarded(lambda: super(ActuatorSlave, self).get_boolean(vrs), vrs, [False] * len(vrs))
+
+    def get_string(self, vrs):
+        """pythonfmu's ``get_string``, its failure said, not raised.
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references.
+        """
+        return self._guarded(lambda: super(ActuatorSlave, self).get_string(vrs), vrs, [""] * len(vrs))
+
+    def set_real(self, vrs, values):
+        """pythonfmu's ``set_real``, its failure said, not raised.
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references.
+        values : list
+            Their values.
+        """
+        self._guarded(lambda: super(ActuatorSlave, self).set_real(vrs, values), vrs, None)
+
+    def set_integer(self, vrs, values):
+        """pythonfmu's ``set_integer``, its failure said, not raised.
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references.
+        values : list
+            Their values.
+        """
+        self._guarded(lambda: super(ActuatorSlave, self).set_integer(vrs, values), vrs, None)
+
+    def set_boolean(self, vrs, values):
+        """pythonfmu's ``set_boolean``, its failure said, not raised.
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references.
+        values : list
+            Their values.
+        """
+        self._guarded(lambda: super(ActuatorSlave, self).set_boolean(vrs, values), vrs, None)
+
+    def set_string(self, vrs, values):
+        """pythonfmu's ``set_string``, its failure said, not raised.
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references.
+        values : list
+            Their values.
+        """
+        self._guarded(lambda: super(ActuatorSlave, self).set_string(vrs, values), vrs, None)
+
     def _get_fmu_state(self):
         return {"run": self.run.snapshot() if self.run is not None else None, "inputs": dict(self.inputs),
-                "outputs": dict(self.output_values), "values": dict(self.values), "failed": self.failed}
+                "outputs": dict(self.output_values), "values": dict(self.values), "failed": self.failed,
+                "initialised": self.initialised}
 
     def _set_fmu_state(self, state):
         if state["run"] is None:
@@ -267,6 +374,7 @@ class ActuatorSlave(Fmi2Slave):
         self.output_values = dict(state["outputs"])
         self.values = dict(state["values"])
         self.failed = state["failed"]
+        self.initialised = state["initialised"]
 
     # -- the model description -------------------------------------------------------------------
 
