@@ -110,6 +110,40 @@ def hold_namespace(namespace: dict):
     ctypes.pythonapi.Py_IncRef(ctypes.py_object(namespace))
 
 
+def _guarded_getter(kind: str, neutral):
+    """pythonfmu's ``get_<kind>``, a failure (a wrong value reference or type) said, not raised."""
+    def get(self, vrs):
+        return self._guarded(lambda: getattr(Fmi2Slave, f"get_{kind}")(self, vrs), vrs, [neutral] * len(vrs))
+
+    get.__name__ = get.__qualname__ = f"get_{kind}"
+    get.__doc__ = f"""pythonfmu's ``get_{kind}``, its failure said in the log, not raised.
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references.
+        """
+    return get
+
+
+def _guarded_setter(kind: str):
+    """pythonfmu's ``set_<kind>``, a failure (a wrong value reference or type, an output) said, not raised."""
+    def set_(self, vrs, values):
+        self._guarded(lambda: getattr(Fmi2Slave, f"set_{kind}")(self, vrs, values), vrs, None)
+
+    set_.__name__ = set_.__qualname__ = f"set_{kind}"
+    set_.__doc__ = f"""pythonfmu's ``set_{kind}``, its failure said in the log, not raised.
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references.
+        values : list
+            Their values.
+        """
+    return set_
+
+
 class ActuatorSlave(Fmi2Slave):
     """The case's circuit as an FMI 2.0 co-simulation slave.
 
@@ -268,93 +302,14 @@ class ActuatorSlave(Fmi2Slave):
             self._say(f"value references {list(vrs)}: {type(error).__name__}: {error}")
             return fallback
 
-    def get_real(self, vrs):
-        """pythonfmu's ``get_real``, its failure said, not raised.
-
-        Parameters
-        ----------
-        vrs : list of int
-            Value references.
-        """
-        return self._guarded(lambda: super(ActuatorSlave, self).get_real(vrs), vrs, [0.0] * len(vrs))
-
-    def get_integer(self, vrs):
-        """pythonfmu's ``get_integer``, its failure said, not raised.
-
-        Parameters
-        ----------
-        vrs : list of int
-            Value references.
-        """
-        return self._guarded(lambda: super(ActuatorSlave, self).get_integer(vrs), vrs, [0] * len(vrs))
-
-    def get_boolean(self, vrs):
-        """pythonfmu's ``get_boolean``, its failure said, not raised.
-
-        Parameters
-        ----------
-        vrs : list of int
-            Value references.
-        """
-        return self._guarded(lambda: super(ActuatorSlave, self).get_boolean(vrs), vrs, [False] * len(vrs))
-
-    def get_string(self, vrs):
-        """pythonfmu's ``get_string``, its failure said, not raised.
-
-        Parameters
-        ----------
-        vrs : list of int
-            Value references.
-        """
-        return self._guarded(lambda: super(ActuatorSlave, self).get_string(vrs), vrs, [""] * len(vrs))
-
-    def set_real(self, vrs, values):
-        """pythonfmu's ``set_real``, its failure said, not raised.
-
-        Parameters
-        ----------
-        vrs : list of int
-            Value references.
-        values : list
-            Their values.
-        """
-        self._guarded(lambda: super(ActuatorSlave, self).set_real(vrs, values), vrs, None)
-
-    def set_integer(self, vrs, values):
-        """pythonfmu's ``set_integer``, its failure said, not raised.
-
-        Parameters
-        ----------
-        vrs : list of int
-            Value references.
-        values : list
-            Their values.
-        """
-        self._guarded(lambda: super(ActuatorSlave, self).set_integer(vrs, values), vrs, None)
-
-    def set_boolean(self, vrs, values):
-        """pythonfmu's ``set_boolean``, its failure said, not raised.
-
-        Parameters
-        ----------
-        vrs : list of int
-            Value references.
-        values : list
-            Their values.
-        """
-        self._guarded(lambda: super(ActuatorSlave, self).set_boolean(vrs, values), vrs, None)
-
-    def set_string(self, vrs, values):
-        """pythonfmu's ``set_string``, its failure said, not raised.
-
-        Parameters
-        ----------
-        vrs : list of int
-            Value references.
-        values : list
-            Their values.
-        """
-        self._guarded(lambda: super(ActuatorSlave, self).set_string(vrs, values), vrs, None)
+    get_real = _guarded_getter("real", 0.0)
+    get_integer = _guarded_getter("integer", 0)
+    get_boolean = _guarded_getter("boolean", False)
+    get_string = _guarded_getter("string", "")
+    set_real = _guarded_setter("real")
+    set_integer = _guarded_setter("integer")
+    set_boolean = _guarded_setter("boolean")
+    set_string = _guarded_setter("string")
 
     def _get_fmu_state(self):
         return {"run": self.run.snapshot() if self.run is not None else None, "inputs": dict(self.inputs),
