@@ -307,9 +307,9 @@ def check_output_path(path, option: str, folder: bool = False):
             raise UserError(f"{where}: is a folder; give the artefact's file path (e.g. {path / 'name.h5'})")
         if path.exists() and not path.is_dir() and folder:
             raise UserError(f"{where}: is a file; give a folder for the artefacts")
-        if path.is_file() and not folder and not _is_hdf5(path):
-            raise UserError(f"{where}: is a file that is no artefact (not HDF5), and an artefact would replace it; "
-                            f"give another path (e.g. {path.with_suffix('.h5')})")
+        if path.is_file() and not folder and not (_is_hdf5(path) or _holds_hdf5(path)):
+            raise UserError(f"{where}: is a file that is no artefact (not HDF5), nor an FMU export-fmu wrote, and an "
+                            f"artefact would replace it; give another path (e.g. {path.with_suffix('.h5')})")
         nearest = path if path.is_dir() else path.parent
         while not nearest.exists() and not nearest.is_symlink() and nearest.parent != nearest:
             nearest = nearest.parent
@@ -325,6 +325,18 @@ def check_output_path(path, option: str, folder: bool = False):
 
 
 HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+
+
+def _holds_hdf5(path: Path) -> bool:
+    """The file is a zip archive with an HDF5 member (an FMU ``export-fmu`` wrote holds its artefact)."""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as archive:
+            return any(name.endswith(".h5") and archive.read(name)[:len(HDF5_SIGNATURE)] == HDF5_SIGNATURE
+                       for name in archive.namelist())
+    except (zipfile.BadZipFile, OSError, KeyError):
+        return False
 
 
 def _is_hdf5(path: Path) -> bool:

@@ -301,6 +301,22 @@ def test_a_csv_command_is_refused_in_one_line_with_exit_2_and_nothing_written(tm
     assert not out.exists()
 
 
+def test_an_fmu_is_written_again_over_the_last_one_but_a_foreign_file_is_not_replaced(exported, tmp_path):
+    out = tmp_path / "circuit.fmu"
+    out.write_bytes(exported["pocv_high_load"].read_bytes())
+    again = runner.invoke(app, ["export-fmu", str(CONFIGS / "pocv_high_load.yaml"), "--out", str(out), "--quiet"])
+    assert again.exit_code == 0, again.output
+    import zipfile
+
+    foreign = tmp_path / "other.fmu"
+    with zipfile.ZipFile(foreign, "w") as archive:
+        archive.writestr("notes.txt", "someone else's")
+    refused = runner.invoke(app, ["export-fmu", str(CONFIGS / "pocv_high_load.yaml"), "--out", str(foreign),
+                                  "--quiet"])
+    assert refused.exit_code == 2 and "is a file that is no artefact" in refused.output
+    assert zipfile.ZipFile(foreign).namelist() == ["notes.txt"]
+
+
 def test_a_malformed_case_is_refused_with_exit_2(tmp_path):
     spec = tmp_path / "bad.yaml"
     spec.write_text("circuit:\n  configuration: 2\n  cbv_a:\n    screw_turns: -3\n")
